@@ -1,0 +1,589 @@
+"""Scenario configuration: YAML → a typed, validated, immutable :class:`Scenario`.
+
+The key names are the contract of ``DESIGN.md`` ("Config contract"); keys may be added,
+none renamed. SI units throughout unless a key's name says otherwise (``separation_deg``,
+``helix_deg``, ``linear_amplitude_mm``).
+
+Loading goes: file → YAML mapping → ``--set a.b.c=value`` overrides (the value parsed as
+YAML) → validation of the whole scenario, before any work starts. Every problem found is
+reported as one line naming the key path, the value and what is allowed, collected into one
+:class:`~vibrobowl.errors.ConfigError`.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import re
+import types
+import typing
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from .errors import ConfigError
+
+class _Loader(yaml.SafeLoader):
+    """PyYAML's safe loader with YAML 1.2 floats: ``5.0e7`` and ``1e-3`` are numbers.
+
+    (YAML 1.1, PyYAML's default, reads an exponent without a sign as a string.)
+    """
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+                    |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+                    |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+                    |[-+]?\.(?:inf|Inf|INF)
+                    |\.(?:nan|NaN|NAN))$""", re.X),
+    list("-+0123456789."),
+)
+
+
+def parse_yaml(text: str):
+    """Parse YAML text as configs are parsed (safe, YAML 1.2 floats)."""
+    return yaml.load(text, Loader=_Loader)
+
+
+# --------------------------------------------------------------------------------------
+# Value types. ``strict`` keeps YAML strings and booleans from passing as numbers.
+# --------------------------------------------------------------------------------------
+Positive = Annotated[float, Field(gt=0)]
+NonNegative = Annotated[float, Field(ge=0)]
+Fraction = Annotated[float, Field(gt=0, lt=1)]
+PoissonRatio = Annotated[float, Field(gt=-1, lt=0.5)]
+PositiveInt = Annotated[int, Field(ge=1)]
+NonNegativeInt = Annotated[int, Field(ge=0)]
+
+
+class _CrossCheck(ValueError):
+    """A failed check across keys; carries the key path relative to the section it checks."""
+
+    def __init__(self, path: str, value: Any, allowed: str):
+        super().__init__(allowed)
+        self.path, self.value, self.allowed = path, value, allowed
+
+
+
+class _Section(BaseModel):
+    """Base of every config section: unknown keys are errors, values are immutable."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
+
+
+# --------------------------------------------------------------------------------------
+# machine: the oscillating system (seed paper, Tables 1 and 2)
+# --------------------------------------------------------------------------------------
+class Inertia(_Section):
+    """Principal central moments of inertia of the oscillating part, kg·m² (Table 2)."""
+
+    phi: Positive = 0.14678
+    theta: Positive = 0.14678
+    psi: Positive = 0.24755
+
+
+class Stiffness(_Section):
+    """Suspension stiffness per generalized coordinate: N/m (x, y, z), N·m/rad (φ, θ, ψ)."""
+
+    x: Positive = 47261.0
+    y: Positive = 47261.0
+    z: Positive = 29296.0
+    phi: Positive = 1384.0
+    theta: Positive = 1384.0
+    psi: Positive = 680.0
+
+
+class Damping(_Section):
+    """Viscous damping per coordinate: N·s/m (x, y, z), N·m·s/rad (φ, θ, ψ)."""
+
+    x: NonNegative = 325.0
+    y: NonNegative = 325.0
+    z: NonNegative = 256.0
+    phi: NonNegative = 5.0
+    theta: NonNegative = 5.0
+    psi: NonNegative = 5.0
+
+
+class Unbalance(_Section):
+    """The two unbalances on the vertical shaft (Table 2, eqs. 6–9)."""
+
+    mass: Positive = 0.3  # kg, m_d, each unbalance
+    eccentricity: Positive = 0.03  # m, r_d, shaft axis to the unbalance's centre of mass
+    spacing: Positive = 0.18  # m, h_d, between the two unbalance planes along the shaft
+    separation_deg: Annotated[float, Field(ge=0, lt=360)] = 90.0  # γ, deg
+    # Moment arm in eq. (9): "paper" uses M = 2·m_d·r_d·α̇²·h_d·sin(γ/2) as printed (this is
+    # what reproduces Table 3); "physical" uses the arm h_d/2 of two planes h_d apart, i.e.
+    # half that moment, as eqs. (11)–(12) of the design calculation imply.
+    moment_convention: Literal["paper", "physical"] = "paper"
+
+
+class Drive(_Section):
+    """Asynchronous motor and shaft (eqs. 4, 5, 7; Table 2)."""
+
+    synchronous_speed: Positive = 150.0  # rad/s, ω
+    rated_power: Positive = 180.0  # W, P
+    breakdown_slip: Fraction = 0.15  # s_m, slip at the breakdown torque
+    breakdown_torque_factor: Positive = 2.2  # M_max = factor · P / ω (eq. 5)
+    bearing_diameter: Positive = 0.02  # m, d
+    bearing_friction: NonNegative = 0.004  # f, bearing friction coefficient
+    damping: NonNegative = 0.001  # N·m·s/rad, c_α
+    # J of eq. (4), kg·m². Not in the paper. 2.0e-3 = the two unbalances as half discs
+    # (0.3 kg each, centroid 4R/3π = 30 mm → R = 70.7 mm, ½·m·R² = 7.5e-4 each) plus the
+    # steel shaft (Ø20 mm × 250 mm, 3e-5) and a 180 W four-pole rotor and coupling (~4.7e-4).
+    shaft_inertia: Positive = 2.0e-3
+
+
+class Springs(_Section):
+    """Helical suspension springs (Table 1, eqs. 15–18)."""
+
+    wire_diameter: Positive = 1.25e-3  # m, d_s
+    coil_diameter: Positive = 10e-3  # m, D_c, mean coil diameter
+    active_coils: Positive = 5.0  # N_c
+    pitch: Positive = 5.45e-3  # m, t_0, free-state pitch
+    helix_deg: Annotated[float, Field(gt=0, lt=90)] = 10.0  # τ, deg
+    second_moment_area: Positive = 9.6e-14  # m⁴, J_s of the wire section (Table 1)
+    count: PositiveInt = 6  # n_s
+    mount_radius: Positive = 0.120  # m, R_0
+    mount_height: Positive = 0.130  # m, Z_k, centre of mass to the lower mounting plane
+    youngs_modulus: Positive = 207e9  # Pa, E
+    shear_modulus: Positive = 80e9  # Pa, G
+    poisson_ratio: PoissonRatio = 0.29  # σ
+
+
+class Machine(_Section):
+    """The oscillating system: bowl + load on six springs, driven by the unbalance shaft."""
+
+    mass: Positive = 13.55  # kg, m, incl. the attached mass of the load
+    inertia: Inertia = Inertia()
+    # null or omitted: computed from ``springs`` by the reading of eqs. (15)–(18) that
+    # matches Table 2 (see vibrobowl.design.spring_stiffness)
+    stiffness: Stiffness | None = Stiffness()
+    # give either the damping table or a damping ratio ξ (eqs. 19–20), not both
+    damping: Damping | None = Damping()
+    damping_ratio: Annotated[float, Field(gt=0, lt=1)] | None = None
+    unbalance: Unbalance = Unbalance()
+    drive: Drive = Drive()
+    springs: Springs = Springs()
+    gravity: Positive = 9.81  # m/s², for the weight Q in eqs. (16)–(18)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _stiffness_keyword(cls, data: Any) -> Any:
+        if isinstance(data, dict) and data.get("stiffness") == "from_springs":
+            data = {**data, "stiffness": None}
+        return data
+
+    @model_validator(mode="after")
+    def _one_damping_source(self) -> "Machine":
+        if self.damping is not None and self.damping_ratio is not None:
+            raise _CrossCheck("damping_ratio", self.damping_ratio,
+                         "give either machine.damping or machine.damping_ratio, not both "
+                         "(set machine.damping=null to use the ratio)")
+        if self.damping is None and self.damping_ratio is None:
+            raise _CrossCheck("damping", None,
+                         "give machine.damping (a table) or machine.damping_ratio")
+        return self
+
+
+# --------------------------------------------------------------------------------------
+# motion, design
+# --------------------------------------------------------------------------------------
+class Motion(_Section):
+    """How the bowl moves in the DEM, and the start-up time history."""
+
+    mode: Literal["steady", "startup"] = "steady"
+    startup_time: Positive = 3.0  # s of run-up from rest to simulate (time history, figures)
+    rtol: Annotated[float, Field(gt=0, lt=1e-2)] = 1e-8  # ODE solver relative tolerance
+
+
+class Design(_Section):
+    """Targets of the design calculation (eqs. 10–14)."""
+
+    linear_amplitude_mm: Positive = 1.0  # X
+    angular_amplitude_rad: Positive = 0.007  # Φ
+    efficiency: Annotated[float, Field(gt=0, le=1)] = 0.6  # η of the motor, eq. (14)
+    damping_ratio: Annotated[float, Field(gt=0, lt=1)] = 0.2  # ξ for eqs. (19)–(20)
+
+
+# --------------------------------------------------------------------------------------
+# bowl, media, parts, materials, contacts
+# --------------------------------------------------------------------------------------
+class Resolution(_Section):
+    toroidal: Annotated[int, Field(ge=8)] = 96
+    poloidal: Annotated[int, Field(ge=4)] = 24
+
+
+class Bowl(_Section):
+    """The toroidal bowl: the lower half of a torus tube plus vertical rims."""
+
+    mean_radius: Positive = 0.135  # m, R_t
+    tube_radius: Positive = 0.05  # m
+    rim_height: NonNegative = 0.04  # m
+    center_height: float = 0.0  # m, channel centre circle above the centre of mass
+    mesh: str | None = None  # path to STL/OBJ/PLY instead of the parametric bowl
+    mesh_units: Literal["m", "mm"] = "m"
+    resolution: Resolution = Resolution()
+    material: str = "steel"
+
+    @model_validator(mode="after")
+    def _tube_inside(self) -> "Bowl":
+        if self.tube_radius >= self.mean_radius:
+            raise _CrossCheck("tube_radius", self.tube_radius,
+                         f"must be smaller than bowl.mean_radius ({self.mean_radius})")
+        return self
+
+
+class RadiusRange(_Section):
+    min: Positive
+    max: Positive
+
+    @model_validator(mode="after")
+    def _ordered(self) -> "RadiusRange":
+        if self.min > self.max:
+            raise _CrossCheck("min", self.min, f"must not exceed max ({self.max})")
+        return self
+
+
+class Media(_Section):
+    count: PositiveInt | None = 5000  # grains; or fill_level
+    fill_level: Annotated[float, Field(gt=0, le=1)] | None = None  # of the channel volume
+    radius: Positive | RadiusRange = 0.003  # m, or {min, max}
+    material: str = "ceramic"
+
+    @model_validator(mode="after")
+    def _one_amount(self) -> "Media":
+        if (self.count is None) == (self.fill_level is None):
+            raise _CrossCheck("count", self.count,
+                         "give exactly one of media.count and media.fill_level "
+                         "(set the other to null)")
+        return self
+
+
+class PartGroup(_Section):
+    shape: Literal["proximal_phalanx", "middle_phalanx", "distal_phalanx"] | None = None
+    mesh: str | None = None
+    count: PositiveInt = 1
+    material: str = "pa12"
+
+    @model_validator(mode="after")
+    def _one_source(self) -> "PartGroup":
+        if (self.shape is None) == (self.mesh is None):
+            raise _CrossCheck("shape", self.shape, "give exactly one of shape and mesh")
+        return self
+
+
+class Material(_Section):
+    density: Positive  # kg/m³
+    youngs_modulus: Positive  # Pa (the reduced values usual in DEM)
+    poisson_ratio: PoissonRatio
+
+
+class ContactProps(_Section):
+    restitution: Annotated[float, Field(gt=0, le=1)] = 0.5
+    friction: NonNegative = 0.5  # sliding (Coulomb)
+    rolling_friction: NonNegative = 0.05
+    rolling_model: Literal["epsd2", "cdt", "none"] = "epsd2"
+
+
+def _default_materials() -> dict[str, Material]:
+    return {
+        "ceramic": Material(density=2500, youngs_modulus=5.0e7, poisson_ratio=0.25),
+        "pa12": Material(density=1010, youngs_modulus=5.0e7, poisson_ratio=0.35),
+        "steel": Material(density=7800, youngs_modulus=5.0e7, poisson_ratio=0.30),
+    }
+
+
+# --------------------------------------------------------------------------------------
+# simulation, output
+# --------------------------------------------------------------------------------------
+class Simulation(_Section):
+    time_step: Positive | Literal["auto"] = "auto"  # s
+    settle_time: NonNegative = 0.2  # s
+    duration: Positive = 1.0  # s of vibration
+    measure_from: NonNegative = 0.5  # s after the vibration starts
+    precision: Literal["f32", "f64"] = "f32"
+    threads: NonNegativeInt = 0  # 0 = all cores
+    arch: Literal["cpu", "cuda", "vulkan", "metal", "gpu"] = "cpu"
+    seed: NonNegativeInt = 1
+
+    @model_validator(mode="after")
+    def _window(self) -> "Simulation":
+        if self.measure_from >= self.duration:
+            raise _CrossCheck("measure_from", self.measure_from,
+                         f"must be smaller than simulation.duration ({self.duration})")
+        return self
+
+
+class EnergyMap(_Section):
+    toroidal_bins: PositiveInt = 72
+    poloidal_bins: PositiveInt = 24
+
+
+class Output(_Section):
+    path: str = "results.h5"
+    snapshot_interval: Positive = 0.05  # s of simulated time
+    checkpoint_interval: Positive = 60.0  # s of wall time
+    energy_map: EnergyMap = EnergyMap()
+
+
+# --------------------------------------------------------------------------------------
+# the scenario
+# --------------------------------------------------------------------------------------
+class Scenario(_Section):
+    """One validated, immutable scenario. Build it with :func:`load` or :func:`from_mapping`."""
+
+    machine: Machine = Machine()
+    motion: Motion = Motion()
+    design: Design = Design()
+    bowl: Bowl = Bowl()
+    media: Media = Media()
+    parts: tuple[PartGroup, ...] = ()
+    materials: dict[str, Material] = Field(default_factory=_default_materials)
+    contacts: dict[str, ContactProps] = Field(default_factory=lambda: {"default": ContactProps()})
+    simulation: Simulation = Simulation()
+    output: Output = Output()
+
+    @model_validator(mode="before")
+    @classmethod
+    def _lists_as_tuples(cls, data: Any) -> Any:
+        # YAML gives lists; strict mode wants the tuple that keeps the scenario immutable
+        if isinstance(data, dict) and isinstance(data.get("parts"), list):
+            data = {**data, "parts": tuple(data["parts"])}
+        return data
+
+    @model_validator(mode="after")
+    def _references(self) -> "Scenario":
+        known = sorted(self.materials)
+        uses = [("bowl.material", self.bowl.material), ("media.material", self.media.material)]
+        uses += [(f"parts.{i}.material", p.material) for i, p in enumerate(self.parts)]
+        for path, name in uses:
+            if name not in self.materials:
+                raise _CrossCheck(path, name, f"must name a material in materials: {known}")
+        if "default" not in self.contacts:
+            raise _CrossCheck("contacts", sorted(self.contacts), "must have a 'default' entry")
+        for key in self.contacts:
+            if key == "default":
+                continue
+            pair = key.split("-")
+            if len(pair) != 2 or any(p not in self.materials for p in pair):
+                raise _CrossCheck(f"contacts.{key}", key,
+                             f"must be 'default' or 'a-b' with a and b in materials: {known}")
+        return self
+
+    def contact(self, a: str, b: str) -> ContactProps:
+        """Contact properties of the material pair (a, b), falling back to ``default``."""
+        return self.contacts.get(f"{a}-{b}") or self.contacts.get(f"{b}-{a}") or self.contacts["default"]
+
+    def to_dict(self) -> dict[str, Any]:
+        """The resolved scenario as plain data (every default filled in)."""
+        return self.model_dump(mode="json")
+
+    def to_yaml(self) -> str:
+        """The resolved scenario as YAML; loading it gives an equal scenario."""
+        return yaml.safe_dump(self.to_dict(), sort_keys=False)
+
+
+# --------------------------------------------------------------------------------------
+# loading, overrides, error messages
+# --------------------------------------------------------------------------------------
+def load(path: str | Path, overrides: typing.Sequence[str] = ()) -> Scenario:
+    """Read a YAML config file, apply ``--set`` overrides, validate everything.
+
+    Raises :class:`ConfigError` naming the file for a missing or unparsable file, and one
+    line per bad key or value otherwise.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(f"config file '{path}' not found") from None
+    except IsADirectoryError:
+        raise ConfigError(f"config file '{path}' is a directory, not a YAML file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"config file '{path}' cannot be read: {exc}") from None
+    try:
+        data = parse_yaml(text)
+    except yaml.YAMLError as exc:
+        where = ""
+        mark = getattr(exc, "problem_mark", None)
+        if mark is not None:
+            where = f" at line {mark.line + 1}, column {mark.column + 1}"
+        problem = getattr(exc, "problem", None) or str(exc)
+        raise ConfigError(f"config file '{path}' is not valid YAML{where}: {problem}") from None
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"config file '{path}' must hold a mapping of sections "
+                          f"(machine:, bowl:, ...), not a {type(data).__name__}")
+    return from_mapping(data, overrides, source=str(path))
+
+
+def from_mapping(data: dict[str, Any], overrides: typing.Sequence[str] = (),
+                 source: str = "<config>") -> Scenario:
+    """Validate a config mapping (as parsed from YAML) after applying ``--set`` overrides."""
+    data = copy.deepcopy(data)
+    for name in ("materials", "contacts"):  # so that --set can reach into their defaults
+        if name not in data:
+            data[name] = Scenario.model_fields[name].default_factory()
+            data[name] = {k: v.model_dump() for k, v in data[name].items()}
+    for item in overrides:
+        key, value = parse_override(item)
+        apply_override(data, key, value)
+    try:
+        return Scenario.model_validate(data)
+    except ValidationError as exc:
+        lines = _describe(exc, data)
+        raise ConfigError(f"invalid config '{source}':\n" + "\n".join(f"  {l}" for l in lines)) from None
+
+
+def parse_override(item: str) -> tuple[str, Any]:
+    """Split ``a.b.c=value`` into the key path and the YAML-parsed value."""
+    key, sep, raw = item.partition("=")
+    key = key.strip()
+    if not sep or not key or any(not part for part in key.split(".")):
+        raise ConfigError(f"--set '{item}': expected KEY.PATH=VALUE, e.g. machine.mass=14")
+    try:
+        value = parse_yaml(raw) if raw.strip() else None
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"--set '{item}': the value is not valid YAML: {exc}") from None
+    return key, value
+
+
+def apply_override(data: dict[str, Any], key: str, value: Any) -> None:
+    """Set ``data[a][b][c] = value`` for ``key = 'a.b.c'``, creating mappings on the way.
+
+    List elements are addressed by index (``parts.0.count``).
+    """
+    parts = key.split(".")
+    node: Any = data
+    for depth, part in enumerate(parts):
+        last = depth == len(parts) - 1
+        here = ".".join(parts[: depth + 1])
+        if isinstance(node, list):
+            if not part.isdigit() or int(part) >= len(node):
+                raise ConfigError(f"--set {key}: '{here}' must be an index below {len(node)}")
+            index: Any = int(part)
+        elif isinstance(node, dict):
+            index = part
+        else:
+            raise ConfigError(f"--set {key}: '{'.'.join(parts[:depth])}' is a value "
+                              f"({node!r}), not a section with keys")
+        if last:
+            node[index] = value
+        else:
+            if isinstance(node, dict) and not isinstance(node.get(index), (dict, list)):
+                if node.get(index) is None:
+                    node[index] = {}
+            node = node[index]
+
+
+_PHRASES = {
+    "greater_than": "must be greater than {gt}",
+    "greater_than_equal": "must be at least {ge}",
+    "less_than": "must be less than {lt}",
+    "less_than_equal": "must be at most {le}",
+    "float_type": "must be a number",
+    "int_type": "must be a whole number",
+    "string_type": "must be a string",
+    "bool_type": "must be true or false",
+    "model_type": "must be a mapping of keys",
+    "dict_type": "must be a mapping of keys",
+    "tuple_type": "must be a list",
+    "missing": "is required",
+}
+
+
+_TYPE_PHRASES = {_PHRASES[k] for k in ("float_type", "int_type", "string_type", "model_type",
+                                         "dict_type")}
+
+
+def _describe(exc: ValidationError, data: Any) -> list[str]:
+    """One line per bad key: 'path = value: what is allowed'. Union alternatives merged."""
+    merged: dict[str, tuple[Any, list[str]]] = {}
+    for err in exc.errors(include_url=False):
+        ctx = err.get("ctx") or {}
+        cause = ctx.get("error")
+        if isinstance(cause, _CrossCheck):
+            prefix = _data_path(err["loc"], data)
+            path = ".".join(p for p in (prefix, cause.path) if p)
+            value, allowed = cause.value, cause.allowed
+        else:
+            path = _data_path(err["loc"], data, keep_last=err["type"] == "missing")
+            value = err.get("input")
+            if err["type"] == "extra_forbidden":
+                allowed = "unknown key; allowed here: " + ", ".join(_allowed_keys(err["loc"][:-1]))
+            elif err["type"] == "literal_error":
+                allowed = f"must be one of {ctx.get('expected')}"
+            else:
+                allowed = _PHRASES.get(err["type"], err["msg"]).format(**ctx)
+        entry = merged.setdefault(path or "(top level)", (value, []))
+        if allowed not in entry[1]:
+            entry[1].append(allowed)
+    # A union (a number or a mapping, say) reports every alternative; where one alternative
+    # got past the type check, the other's "must be a number" is noise.
+    for path, (value, allowed) in list(merged.items()):
+        deeper = any(p.startswith(path + ".") for p in merged)
+        kept = [a for a in allowed if a not in _TYPE_PHRASES and not a.startswith("must be one of")]
+        if deeper and not kept:
+            del merged[path]
+        elif kept:
+            merged[path] = (value, kept)
+    lines = []
+    for path, (value, allowed) in merged.items():
+        shown = "(missing)" if "is required" in allowed else _show(value)
+        lines.append(f"{path} = {shown}: {', or '.join(allowed)}")
+    return lines
+
+
+def _show(value: Any) -> str:
+    if isinstance(value, dict):
+        return "{...}"
+    if isinstance(value, float) and math.isfinite(value):
+        return repr(value)
+    return repr(value) if isinstance(value, str) else str(value)
+
+
+def _data_path(loc: tuple, data: Any, keep_last: bool = False) -> str:
+    """The key path of ``loc`` in the user's data, without pydantic's union-member tags."""
+    out: list[str] = []
+    node = data
+    for i, part in enumerate(loc):
+        if isinstance(node, dict) and part in node:
+            node = node[part]
+        elif isinstance(node, (list, tuple)) and isinstance(part, int) and part < len(node):
+            node = node[part]
+        elif keep_last and i == len(loc) - 1:
+            pass  # the missing key itself
+        else:
+            continue  # a tag pydantic adds for a union member: not a key of the user's
+        out.append(str(part))
+    return ".".join(out)
+
+
+def _allowed_keys(loc: tuple) -> list[str]:
+    """Field names of the section at ``loc`` (walking the schema), for unknown-key errors."""
+    model: Any = Scenario
+    for part in loc:
+        fields = getattr(model, "model_fields", None)
+        if fields is None:
+            return []
+        if part in fields:
+            model = _section_type(fields[part].annotation)
+        # else: a list index, a dict key (a material's name) or a union tag: same section
+    fields = getattr(model, "model_fields", None)
+    return sorted(fields) if fields else []
+
+
+def _section_type(annotation: Any) -> Any:
+    """The config section class inside an annotation (Optional, tuple[...], dict[str, ...])."""
+    origin = typing.get_origin(annotation)
+    if origin is None:
+        return annotation
+    for arg in reversed(typing.get_args(annotation)):
+        found = _section_type(arg)
+        if isinstance(found, type) and issubclass(found, BaseModel):
+            return found
+    return annotation if origin not in (typing.Union, types.UnionType) else None
