@@ -1,0 +1,138 @@
+"""Design calculator of the seed paper: eqs. (10)–(20) and the natural frequencies.
+
+All inputs and outputs SI unless a name says otherwise. Coordinates are keyed
+``x y z phi theta psi`` as in the config.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from .config import Machine, Scenario, Springs
+
+COORDS = ("x", "y", "z", "phi", "theta", "psi")
+
+# The reading of eqs. (16)–(18) that matches Table 2 (DESIGN.md, "Seed paper"): the bending
+# terms — those with 12·E·J_s — multiplied by 8/π. With it, Table 1 gives Table 2's
+# 47 261 / 680 / 1 384 to 0.1 %; as printed they give 18 555 / 267 / 900.
+BENDING_FACTOR_TABLE2 = 8.0 / math.pi
+
+
+@dataclass(frozen=True)
+class UnbalanceDesign:
+    """Eqs. (10)–(13): what the unbalance drive must deliver for the target amplitudes."""
+
+    required_force_N: float  # F_0 = m·X·ω², eq. (10)
+    required_moment_Nm: float  # M_0 = J_φ·Φ·ω², eq. (10)
+    force_per_unbalance_N: float  # F_in, eq. (11)
+    separation_deg: float  # γ, eq. (12)
+    static_moment_kg_m: float  # m_d·r_d = F_in / ω², eq. (13)
+
+
+def unbalance_design(machine: Machine, linear_amplitude: float, angular_amplitude: float,
+                     speed: float | None = None) -> UnbalanceDesign:
+    """Eqs. (10)–(13) for the target amplitudes X (m) and Φ (rad) at ``speed`` (rad/s).
+
+    ``speed`` defaults to the synchronous speed ω of the drive.
+    """
+    w = machine.drive.synchronous_speed if speed is None else speed
+    h = machine.unbalance.spacing
+    f0 = machine.mass * linear_amplitude * w**2  # eq. (10)
+    m0 = machine.inertia.phi * angular_amplitude * w**2  # eq. (10)
+    a, b = f0**2 * h**2, 4.0 * m0**2
+    f_in = math.sqrt(a + b) / (2.0 * h)  # eq. (11)
+    gamma = math.degrees(math.acos((a - b) / (a + b)))  # eq. (12)
+    return UnbalanceDesign(f0, m0, f_in, gamma, f_in / w**2)  # eq. (13)
+
+
+def required_power(machine: Machine, linear_amplitude: float, angular_amplitude: float,
+                   efficiency: float, speed: float | None = None) -> float:
+    """Eq. (14): P = √6·ω³/(2η)·(m·X² + J_ψ·Φ²), W."""
+    w = machine.drive.synchronous_speed if speed is None else speed
+    return (math.sqrt(6.0) * w**3 / (2.0 * efficiency)
+            * (machine.mass * linear_amplitude**2 + machine.inertia.psi * angular_amplitude**2))
+
+
+def spring_stiffness(springs: Springs, weight: float,
+                     bending_factor: float = BENDING_FACTOR_TABLE2) -> dict[str, float]:
+    """Suspension stiffness from the spring data, eqs. (15)–(18).
+
+    ``weight`` is Q = m·g in N. ``bending_factor`` multiplies the bending terms (12·E·J_s):
+    1.0 gives the formulas as printed, the default the reading that matches Table 2.
+    Returns N/m for x, y, z and N·m/rad for φ, θ, ψ.
+    """
+    s = springs
+    d4 = s.wire_diameter**4
+    axial = s.shear_modulus * d4 / (8.0 * s.coil_diameter**3 * s.active_coils)  # one spring
+    k_z = axial * s.count  # eq. (15)
+    # Loaded pitch: the free pitch less the static compression per coil under the weight Q.
+    loaded_pitch = s.pitch - 8.0 * weight * s.coil_diameter**3 / (s.count * s.shear_modulus * d4)
+    tau = math.radians(s.helix_deg)
+    shape = (2.0 + s.poisson_ratio * math.cos(tau)) / (2.0 * math.sin(tau))
+    lateral = (bending_factor * 12.0 * s.youngs_modulus * s.second_moment_area * s.count
+               / ((s.active_coils * loaded_pitch) ** 3 * shape))
+    k_x = lateral  # eq. (16)
+    k_psi = lateral * s.mount_radius**2  # eq. (17)
+    k_theta = lateral * s.mount_height**2 + axial * s.mount_radius  # eq. (18), last term as printed
+    return {"x": k_x, "y": k_x, "z": k_z, "phi": k_theta, "theta": k_theta, "psi": k_psi}
+
+
+def stiffness(machine: Machine) -> dict[str, float]:
+    """The stiffness the model uses: the config's table, or eqs. (15)–(18) (Table-2 reading)."""
+    if machine.stiffness is not None:
+        return machine.stiffness.model_dump()
+    return spring_stiffness(machine.springs, machine.mass * machine.gravity)
+
+
+def modal_masses(machine: Machine) -> dict[str, float]:
+    """Mass (kg) or moment of inertia (kg·m²) per coordinate."""
+    i = machine.inertia
+    return {"x": machine.mass, "y": machine.mass, "z": machine.mass,
+            "phi": i.phi, "theta": i.theta, "psi": i.psi}
+
+
+def damping_from_ratio(machine: Machine, ratio: float) -> dict[str, float]:
+    """Eqs. (19)–(20): c_i = 2·ξ·√(m_i·k_i) per coordinate."""
+    k, m = stiffness(machine), modal_masses(machine)
+    return {c: 2.0 * ratio * math.sqrt(m[c] * k[c]) for c in COORDS}
+
+
+def damping(machine: Machine) -> dict[str, float]:
+    """The damping the model uses: the config's table or eqs. (19)–(20) from its ratio."""
+    if machine.damping is not None:
+        return machine.damping.model_dump()
+    return damping_from_ratio(machine, machine.damping_ratio)
+
+
+def natural_frequencies(machine: Machine) -> dict[str, float]:
+    """Undamped natural frequencies f_0 = √(k/m)/2π per coordinate, Hz (uncoupled model)."""
+    k, m = stiffness(machine), modal_masses(machine)
+    return {c: math.sqrt(k[c] / m[c]) / (2.0 * math.pi) for c in COORDS}
+
+
+def design_report(scenario: Scenario) -> dict:
+    """Everything ``vibrobowl design`` prints; the keys are the JSON contract of the CLI."""
+    mach, des = scenario.machine, scenario.design
+    x, phi = des.linear_amplitude_mm * 1e-3, des.angular_amplitude_rad
+    ub = unbalance_design(mach, x, phi)
+    weight = mach.mass * mach.gravity
+    return {
+        "unbalance": {
+            "force_per_unbalance_N": ub.force_per_unbalance_N,
+            "separation_deg": ub.separation_deg,
+            "static_moment_kg_m": ub.static_moment_kg_m,
+            "required_force_N": ub.required_force_N,
+            "required_moment_Nm": ub.required_moment_Nm,
+        },
+        "required_power_W": required_power(mach, x, phi, des.efficiency),
+        "efficiency": des.efficiency,
+        "spring_stiffness": spring_stiffness(mach.springs, weight),
+        "spring_stiffness_printed": spring_stiffness(mach.springs, weight, bending_factor=1.0),
+        "damping": damping_from_ratio(mach, mach.damping_ratio or des.damping_ratio),
+        "natural_frequencies_hz": natural_frequencies(mach),
+        "targets": {"linear_amplitude_mm": des.linear_amplitude_mm,
+                    "angular_amplitude_rad": des.angular_amplitude_rad,
+                    "damping_ratio": des.damping_ratio,
+                    "speed_rad_s": mach.drive.synchronous_speed},
+    }
