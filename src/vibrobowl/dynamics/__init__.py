@@ -1,0 +1,30 @@
+"""The bowl's rigid-body dynamics: the seed paper's 6-DOF + drive model, eqs. (1)–(23).
+
+:func:`solve` gives the :class:`BowlMotion` the DEM consumes, per ``motion.mode``.
+"""
+
+from __future__ import annotations
+
+from ..config import Scenario
+from .model import MachineModel
+from .motion import BowlMotion, HarmonicMotion, StartupMotion
+from .startup import StartupHistory, solve_startup
+from .steady import steady_state
+from .trajectory import mean_radius_point, point_amplitude
+
+__all__ = ["BowlMotion", "HarmonicMotion", "StartupMotion", "StartupHistory", "MachineModel",
+           "solve", "solve_startup", "steady_state", "mean_radius_point", "point_amplitude"]
+
+
+def solve(scenario: Scenario, gamma_deg: float | None = None,
+          t_end: float | None = None) -> BowlMotion:
+    """The bowl motion of ``scenario`` (``motion.mode``: steady or startup).
+
+    ``gamma_deg`` overrides the separation angle; ``t_end`` (s) is how far a start-up is
+    solved (default ``motion.startup_time``).
+    """
+    model = MachineModel.from_config(scenario.machine, gamma_deg)
+    if scenario.motion.mode == "steady":
+        return steady_state(model)
+    horizon = scenario.motion.startup_time if t_end is None else t_end
+    return solve_startup(model, horizon, rtol=scenario.motion.rtol).motion
