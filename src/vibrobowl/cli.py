@@ -1,0 +1,151 @@
+"""The ``vibrobowl`` command line.
+
+Human-readable tables by default; ``--json`` prints exactly one JSON object on stdout and
+nothing else. A bad input (config key, value, file) prints one message per problem on
+stderr and exits with status 2, never with a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+from . import __version__, config, design
+from .errors import ConfigError, UserError
+
+
+def _parser() -> argparse.ArgumentParser:
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("config", metavar="CONFIG", help="scenario YAML file")
+    common.add_argument("--set", dest="overrides", action="append", default=[],
+                        metavar="KEY=VALUE",
+                        help="override a config key, e.g. --set machine.mass=14 "
+                             "(value parsed as YAML; repeatable)")
+    common.add_argument("--json", action="store_true",
+                        help="print exactly one JSON object on stdout")
+
+    p = argparse.ArgumentParser(prog="vibrobowl", description=(
+        "Vibratory finishing in a toroidal bowl: machine dynamics and a DEM of the media."))
+    p.add_argument("--version", action="version", version=f"vibrobowl {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    m = sub.add_parser("motion", parents=[common], help="steady motion and run-up of the bowl",
+                       description="Solve the 6-DOF + drive model (seed paper eqs. 2–9) and "
+                                   "report the bowl's steady motion per separation angle.")
+    m.add_argument("--gamma", type=float, nargs="+", metavar="DEG",
+                   help="separation angles γ in deg, [0, 360) (default: the config's)")
+    m.add_argument("--out", type=Path, metavar="FILE.h5",
+                   help="write the steady state and the run-up per γ to HDF5")
+    m.add_argument("--plots", type=Path, metavar="DIR",
+                   help="write the paper's Figs. 4–6, a resonance curve and Table 3 here")
+    m.set_defaults(run=_motion)
+
+    d = sub.add_parser("design", parents=[common], help="design calculation, eqs. 10–20",
+                       description="Unbalance drive, motor power, spring stiffness, damping "
+                                   "and natural frequencies (seed paper eqs. 10–20).")
+    d.set_defaults(run=_design)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        scenario = config.load(args.config, args.overrides)
+        result = args.run(args, scenario)
+    except UserError as exc:
+        print(f"vibrobowl {args.command}: error: {exc}", file=sys.stderr)
+        return exc.exit_code
+    if args.json:
+        print(json.dumps(result, allow_nan=False))
+    return 0
+
+
+# ---------------------------------------------------------------------------------------
+def _motion(args, scenario) -> dict:
+    from .dynamics.study import run_study, summary
+
+    gammas = args.gamma or [scenario.machine.unbalance.separation_deg]
+    for g in gammas:
+        if not (math.isfinite(g) and 0.0 <= g < 360.0):
+            raise ConfigError(f"--gamma {g:g}: a separation angle must be in [0, 360) deg")
+    if args.out is not None and args.out.is_dir():
+        raise UserError(f"--out '{args.out}' is a directory; give a file name (FILE.h5)")
+    if args.plots is not None and args.plots.exists() and not args.plots.is_dir():
+        raise UserError(f"--plots '{args.plots}' is a file; give a directory")
+
+    wants_startup = args.out is not None or args.plots is not None
+    results = run_study(scenario, gammas, with_startup=wants_startup)
+    out = summary(scenario, results)
+    if args.out is not None:
+        from .results import write_motion
+
+        write_motion(args.out, scenario, results, out["natural_frequencies_hz"])
+    written = _motion_plots(args.plots, scenario, results) if args.plots is not None else []
+    if not args.json:
+        _print_motion(out)
+        for path in ([args.out] if args.out else []) + written:
+            print(f"wrote {path}")
+    return out
+
+
+def _motion_plots(folder: Path, scenario, results) -> list[Path]:
+    from .dynamics.model import MachineModel
+    from .report import dynamics as figs
+
+    bowl = scenario.bowl
+    own = scenario.machine.unbalance.separation_deg
+    first = next((r for r in results if r.gamma_deg == own), results[0])
+    model = MachineModel.from_config(scenario.machine, first.gamma_deg)
+    return [
+        figs.fig4_displacements(first, folder),
+        figs.fig5_drive(first, model, folder),
+        figs.fig6_trajectories(results, bowl.mean_radius, bowl.center_height, folder),
+        figs.fig_frequency_response(model, bowl.mean_radius, bowl.center_height, folder,
+                                    first.gamma_deg),
+        *figs.table3(results, folder),
+    ]
+
+
+def _print_motion(out: dict) -> None:
+    print("Steady motion (half peak-to-peak amplitudes)")
+    head = (f"{'γ deg':>6} {'Ω rad/s':>9} | {'A_x1':>6} {'A_y1':>6} {'A_z1':>6} mm | "
+            f"{'x_cm':>6} {'y_cm':>6} {'z_cm':>6} mm | {'φ':>7} {'θ':>7} {'ψ':>7} mrad")
+    print(head)
+    print("-" * len(head))
+    for i, g in enumerate(out["gamma_deg"]):
+        a, c, t = out["amplitude_mm"][i], out["cm_amplitude_mm"][i], out["tilt_amplitude_rad"][i]
+        print(f"{g:6g} {out['shaft_speed_rad_s'][i]:9.3f} | "
+              + " ".join(f"{v:6.3f}" for v in a) + " mm | "
+              + " ".join(f"{v:6.3f}" for v in c) + " mm | "
+              + " ".join(f"{v * 1e3:7.3f}" for v in t) + " mrad")
+    nf = out["natural_frequencies_hz"]
+    print("Natural frequencies (Hz): " + ", ".join(f"{k} {v:.3f}" for k, v in nf.items()))
+
+
+# ---------------------------------------------------------------------------------------
+def _design(args, scenario) -> dict:
+    out = design.design_report(scenario)
+    if not args.json:
+        ub, tg = out["unbalance"], out["targets"]
+        print(f"Design targets: X = {tg['linear_amplitude_mm']:g} mm, "
+              f"Φ = {tg['angular_amplitude_rad']:g} rad at ω = {tg['speed_rad_s']:g} rad/s")
+        print(f"  required force F0 (10)          {ub['required_force_N']:10.2f} N")
+        print(f"  required moment M0 (10)         {ub['required_moment_Nm']:10.3f} N·m")
+        print(f"  force per unbalance F_in (11)   {ub['force_per_unbalance_N']:10.2f} N")
+        print(f"  separation angle γ (12)         {ub['separation_deg']:10.2f} deg")
+        print(f"  static moment m_d·r_d (13)      {ub['static_moment_kg_m'] * 1e3:10.3f} g·m")
+        print(f"  motor power P (14), η = {out['efficiency']:g}     "
+              f"{out['required_power_W']:10.1f} W")
+        units = {"x": "N/m", "y": "N/m", "z": "N/m", "phi": "N·m/rad", "theta": "N·m/rad",
+                 "psi": "N·m/rad"}
+        print(f"{'':8}{'stiffness (Table-2 reading)':>28}{'as printed (15–18)':>20}"
+              f"{'damping ξ=' + format(tg['damping_ratio'], 'g') + ' (19–20)':>24}"
+              f"{'f0, Hz':>9}")
+        for c in design.COORDS:
+            print(f"  {c:<6}{out['spring_stiffness'][c]:>20.1f} {units[c]:<7}"
+                  f"{out['spring_stiffness_printed'][c]:>20.1f}"
+                  f"{out['damping'][c]:>24.2f}{out['natural_frequencies_hz'][c]:>9.3f}")
+    return out

@@ -1,0 +1,1 @@
+"""Figures and tables for users: PNG, CSV, Markdown."""
