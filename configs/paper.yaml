@@ -38,6 +38,8 @@ machine:
     damping: 0.001            # N·m·s/rad  c_α    drive damping coefficient (Table 2, eq. 4)
     shaft_inertia: 2.0e-3     # kg·m²      J      NOT in the paper: two half-disc unbalances
                               #                   (2 × 7.5e-4) + shaft + rotor and coupling
+    tilt_reaction: false      # eq. (6) as printed: V from the bowl's x, y motion only;
+                              # true adds the rocking's reaction (energy-consistent)
   springs:                    # Table 1: six identical helical springs of spring steel
     wire_diameter: 1.25e-3    # m          d      spring wire diameter
     coil_diameter: 10.0e-3    # m          D      mean coil diameter

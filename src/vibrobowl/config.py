@@ -134,6 +134,10 @@ class Drive(_Section):
     # (0.3 kg each, centroid 4R/3π = 30 mm → R = 70.7 mm, ½·m·R² = 7.5e-4 each) plus the
     # steel shaft (Ø20 mm × 250 mm, 3e-5) and a 180 W four-pole rotor and coupling (~4.7e-4).
     shaft_inertia: Positive = 2.0e-3
+    # false: eq. (6) as printed, the shaft feels the bowl's x and y motion only (this is
+    # what reproduces Table 3 best). true: the rocking acts back on the shaft too, which
+    # closes the drive's energy balance; it slows the steady shaft by up to 3 % (γ = 180°).
+    tilt_reaction: bool = False
 
 
 class Springs(_Section):

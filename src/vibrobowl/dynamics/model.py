@@ -34,6 +34,7 @@ class MachineModel:
     bearing_friction: float  # f
     shaft_damping: float  # N·m·s/rad, c_α
     shaft_inertia: float  # kg·m², J
+    tilt_reaction: float  # 1.0: the rocking acts back on the shaft (see vibratory_torque); 0.0
 
     @classmethod
     def from_config(cls, machine: Machine, gamma_deg: float | None = None) -> "MachineModel":
@@ -57,6 +58,7 @@ class MachineModel:
             bearing_friction=dr.bearing_friction,
             shaft_damping=dr.damping,
             shaft_inertia=dr.shaft_inertia,
+            tilt_reaction=1.0 if dr.tilt_reaction else 0.0,
         )
 
     # ---- the drive, eqs. (5)–(7) -------------------------------------------------------
@@ -71,17 +73,26 @@ class MachineModel:
         return (self.bearing_friction * self.static_moment * speed * np.abs(speed)
                 * self.bearing_diameter / 2.0)
 
-    def vibratory_torque(self, alpha, acc_x, acc_y):
-        """Eq. (6): the torque on the shaft from the bowl's acceleration, N·m.
+    def vibratory_torque(self, alpha, acc):
+        """Eq. (6): the torque on the shaft from the bowl's acceleration ``acc`` = q̈, N·m.
 
-        V = m_d·r_d·Σ (ÿ·cos α_i − ẍ·sin α_i) over α_i = α, α + γ. The extracted text of
-        the paper shows ẋ, ẏ (a momentum, not a torque); the torque of the inertial force
-        −m_d·a on an unbalance at radius r_d is this form with accelerations. Its mean times
-        α̇ equals the power the bowl's damping dissipates, as it must.
+        V = m_d·r_d·Σ_i (a_y,i·cos α_i − a_x,i·sin α_i) over the unbalances at α_1 = α
+        (height +arm) and α_2 = α + γ (height −arm), the arm being that of eq. (9). The
+        extracted text of the paper shows ẋ, ẏ (a momentum, not a torque); the torque of
+        the inertial force −m_d·a_i on an unbalance at radius r_d has the accelerations.
+
+        With ``tilt_reaction`` the unbalance's acceleration includes the rocking of the
+        bowl, a_i = (ẍ + z_i·θ̈, ÿ − z_i·φ̈): then ⟨V⟩·α̇ equals the power the excitation
+        puts into the bowl, tilts included, as energy conservation demands. Without it
+        a_i = (ẍ, ÿ) as eq. (6) prints, and the drive never pays for the rocking.
         """
-        a2 = alpha + self.gamma
-        return self.static_moment * (acc_y * (np.cos(alpha) + np.cos(a2))
-                                     - acc_x * (np.sin(alpha) + np.sin(a2)))
+        acc = np.asarray(acc, dtype=float)
+        ax, ay = acc[..., 0], acc[..., 1]
+        rx, ry = self.tilt_reaction * acc[..., 4], -self.tilt_reaction * acc[..., 3]
+        a1, a2 = alpha, alpha + self.gamma
+        z = self.moment_arm
+        return self.static_moment * ((ay + z * ry) * np.cos(a1) - (ax + z * rx) * np.sin(a1)
+                                     + (ay - z * ry) * np.cos(a2) - (ax - z * rx) * np.sin(a2))
 
     # ---- excitation, eqs. (8)–(9) ------------------------------------------------------
     def excitation(self, alpha, speed) -> np.ndarray:
@@ -108,7 +119,7 @@ class MachineModel:
         """The first-order system of eqs. (2)–(4): y = [q (6), q̇ (6), α, α̇]."""
         q, qd, alpha, speed = y[:6], y[6:12], y[12], y[13]
         qdd = self.accelerations(q, qd, alpha, speed)
-        vib = self.vibratory_torque(alpha, qdd[0], qdd[1])
+        vib = self.vibratory_torque(alpha, qdd)
         out = np.empty(14)
         out[:6] = qd
         out[6:12] = qdd

@@ -35,7 +35,7 @@ def mean_load_torque(model: MachineModel, speed: float) -> float:
     motion = response_at(model, speed)
     alpha = np.linspace(0.0, 2.0 * np.pi, _SAMPLES, endpoint=False)
     acc = -(speed**2) * motion.coordinates(alpha / speed)[0]
-    vib = model.vibratory_torque(alpha, acc[:, 0], acc[:, 1]).mean()
+    vib = model.vibratory_torque(alpha, acc).mean()
     return model.shaft_damping * speed + model.bearing_torque(speed) + vib
 
 
