@@ -1,0 +1,119 @@
+"""The command-line contract: JSON keys, files written, clean errors."""
+
+import json
+
+import h5py
+import numpy as np
+import pytest
+
+from vibrobowl import cli
+
+COORDS = ["x", "y", "z", "phi", "theta", "psi"]
+
+
+def run(capsys, *argv):
+    code = cli.main([str(a) for a in argv])
+    cap = capsys.readouterr()
+    return code, cap.out, cap.err
+
+
+def test_motion_json_contract(capsys, paper_path):
+    code, out, err = run(capsys, "motion", paper_path, "--gamma", 0, 90, 180, "--json")
+    assert code == 0
+    data = json.loads(out)  # exactly one JSON object, nothing else on stdout
+    assert isinstance(data, dict) and out.count("\n") == 1
+    assert data["gamma_deg"] == [0.0, 90.0, 180.0]
+    for key in ("amplitude_mm", "cm_amplitude_mm", "tilt_amplitude_rad"):
+        assert np.shape(data[key]) == (3, 3)
+    assert len(data["shaft_speed_rad_s"]) == 3
+    assert all(140 < w < 150 for w in data["shaft_speed_rad_s"])
+    assert list(data["natural_frequencies_hz"]) == COORDS
+    # γ = 90°: the paper's A_z1 = 3.41 mm at the mean radius
+    assert data["amplitude_mm"][1][2] == pytest.approx(3.41, rel=0.05)
+
+
+def test_motion_default_gamma_is_the_configs(capsys, paper_path):
+    code, out, _ = run(capsys, "motion", paper_path, "--json",
+                       "--set", "machine.unbalance.separation_deg=120")
+    assert code == 0 and json.loads(out)["gamma_deg"] == [120.0]
+
+
+def test_motion_table(capsys, paper_path):
+    code, out, _ = run(capsys, "motion", paper_path, "--gamma", 90)
+    assert code == 0
+    assert "Natural frequencies" in out and "149." in out
+
+
+def test_design_json_contract(capsys, paper_path):
+    code, out, _ = run(capsys, "design", paper_path, "--json")
+    assert code == 0
+    data = json.loads(out)
+    assert set(data["unbalance"]) >= {"force_per_unbalance_N", "separation_deg", "static_moment_kg_m"}
+    assert isinstance(data["required_power_W"], float) and data["efficiency"] == 0.6
+    for key in ("spring_stiffness", "spring_stiffness_printed", "damping", "natural_frequencies_hz"):
+        assert list(data[key]) == COORDS
+    assert data["spring_stiffness"]["z"] == pytest.approx(29296, rel=0.005)
+
+
+def test_set_works_on_design(capsys, paper_path):
+    code, out, _ = run(capsys, "design", paper_path, "--json", "--set", "design.efficiency=0.5")
+    assert code == 0 and json.loads(out)["efficiency"] == 0.5
+
+
+def test_motion_writes_hdf5_plots_and_table3(capsys, paper_path, tmp_path):
+    h5 = tmp_path / "out" / "motion.h5"
+    plots = tmp_path / "figs"
+    code, out, _ = run(capsys, "motion", paper_path, "--gamma", 90, 270, "--out", h5,
+                       "--plots", plots, "--set", "motion.startup_time=1.0")
+    assert code == 0
+    with h5py.File(h5) as f:
+        assert "machine:" in f.attrs["config"]
+        np.testing.assert_array_equal(f["gamma_deg"][:], [90.0, 270.0])
+        assert f["steady/amplitude"].shape == (2, 6)
+        assert f["steady/point_amplitude"][0, 2] == pytest.approx(3.41e-3, rel=0.05)
+        g = f["startup/gamma_90"]
+        assert g["time"][-1] == pytest.approx(1.0)
+        assert g["q"].shape == (len(g["time"]), 6)
+        assert g["shaft_speed"][0] == 0.0 and g["shaft_speed"][-1] > 140
+    names = {p.name for p in plots.iterdir()}
+    assert names == {"fig4_displacement.png", "fig5_drive.png", "fig6_trajectories.png",
+                     "frequency_response.png", "table3.csv", "table3.md"}
+    for p in plots.glob("*.png"):
+        assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    table = (plots / "table3.md").read_text()
+    assert "| 90 | 1.09" in table and "3.410 |" in table
+    assert not list(tmp_path.rglob("*.tmp"))  # nothing half-written left behind
+
+
+@pytest.mark.parametrize("gamma", ["360", "-1", "nan"])
+def test_bad_gamma_flag(capsys, paper_path, gamma):
+    code, out, err = run(capsys, "motion", paper_path, "--gamma", gamma, "--json")
+    assert code == 2 and out == ""
+    assert "--gamma" in err and "[0, 360)" in err
+
+
+def test_out_that_is_a_directory(capsys, paper_path, tmp_path):
+    code, out, err = run(capsys, "motion", paper_path, "--out", tmp_path)
+    assert code == 2 and "is a directory" in err
+
+
+def test_weak_motor_exits_2(capsys, paper_path):
+    code, out, err = run(capsys, "motion", paper_path, "--json",
+                         "--set", "machine.drive.rated_power=0.5")
+    assert code == 2 and out == "" and "raise machine.drive.rated_power" in err
+
+
+def test_unknown_command_exits_2(capsys):
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["fly"])
+    assert exc.value.code == 2
+
+
+def test_output_files_get_the_usual_permissions(capsys, paper_path, tmp_path):
+    import os
+
+    h5 = tmp_path / "m.h5"
+    assert run(capsys, "motion", paper_path, "--out", h5, "--set", "motion.startup_time=0.2")[0] == 0
+    mask = os.umask(0)
+    os.umask(mask)
+    assert h5.stat().st_mode & 0o777 == 0o666 & ~mask
