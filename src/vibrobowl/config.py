@@ -312,6 +312,11 @@ class Simulation(_Section):
     threads: NonNegativeInt = 0  # 0 = all cores
     arch: Literal["cpu", "cuda", "vulkan", "metal", "gpu"] = "cpu"
     seed: NonNegativeInt = 1
+    # time_step: auto = this fraction of the smallest Rayleigh time (0.1–0.4 is usual)
+    rayleigh_fraction: Annotated[float, Field(gt=0, le=1)] = 0.2
+    skin: Positive = 0.3  # neighbour-list skin as a fraction of the smallest grain radius
+    neighbor_slots: Annotated[int, Field(ge=4, le=256)] = 24  # history slots per grain
+    wall_slots: Annotated[int, Field(ge=1, le=31)] = 8  # wall contacts per grain at once
 
     @model_validator(mode="after")
     def _window(self) -> "Simulation":

@@ -1,0 +1,140 @@
+"""The contact law: Hertz–Mindlin (no-slip) with history, Coulomb limit, rolling resistance.
+
+One ``@ti.func``, :func:`hertz_mindlin`, serves every pair type (sphere–sphere,
+sphere–wall, and later clump members): the caller supplies the contact geometry and the
+relative motion, the law returns the force, the rolling torque, the updated history and
+the work dissipated in the step, split by mechanism.
+
+Forms (as EDEM and LIGGGHTS ``model hertz tangential history``):
+
+- normal: F_n = 4/3·E*·√R*·δ^{3/2} + γ_n·δ̇, stiffness S_n = 2·E*·√(R*·δ);
+- tangential: spring ξ (history, the tangential displacement) with S_t = 8·G*·√(R*·δ),
+  F_t = −S_t·ξ − γ_t·v_t while S_t·|ξ| ≤ μ·|F_n|; beyond, the spring is rescaled to
+  S_t·|ξ| = μ·|F_n| and F_t = −S_t·ξ (sliding, no damping) — LIGGGHTS's ``tangential
+  history``;
+- damping: γ = −2·√(5/6)·β·√(S·m*), β = ln e / √(ln²e + π²);
+- rolling: EPSD2 (LIGGGHTS ``rolling_friction epsd2``): a torque spring of stiffness
+  k_r = S_t·R*² on the relative rolling rotation, limited by μ_r·R*·|F_n|, no damping;
+  or CDT, a constant torque μ_r·R*·F_n,el against the relative rolling velocity.
+
+Conventions: ``n`` is the unit normal pointing *towards* the body the force acts on ("a");
+``v_rel`` is the velocity of a's surface at the contact relative to the partner's;
+``w_rel`` = ω_a − ω_b. Returned force and torque act on a; the partner gets the opposite.
+"""
+
+
+import math
+
+import taichi as ti
+
+ROLLING_NONE = 0
+ROLLING_EPSD2 = 1
+ROLLING_CDT = 2
+
+# 2·√(5/6): the Hertz damping prefactor of Tsuji et al. (1992) as written by EDEM/LIGGGHTS
+DAMPING_PREFACTOR = 2.0 * math.sqrt(5.0 / 6.0)
+
+
+@ti.func
+def _tangent_part(vec, n):
+    """``vec`` rotated into the tangent plane of ``n``, keeping its length."""
+    t = vec - vec.dot(n) * n
+    old, new = vec.norm(), t.norm()
+    out = t
+    if new > 0.0:
+        out = t * (old / new)
+    return out
+
+
+@ti.func
+def hertz_mindlin(n, delta, v_rel, w_rel, r_eff, m_eff, e_star, g_star, beta, mu, mu_r,
+                  rolling_model: ti.i32, xi, m_roll, s_t_old, dt):
+    """One contact for one step.
+
+    Inputs: unit normal ``n`` (towards a), overlap ``delta`` > 0 (m), relative velocity
+    ``v_rel`` (m/s) and angular velocity ``w_rel`` (rad/s), effective radius ``r_eff`` (m)
+    and mass ``m_eff`` (kg), effective moduli ``e_star`` and ``g_star`` (Pa), damping
+    ``beta`` (≤ 0), friction ``mu``, rolling friction ``mu_r``, the history: tangential
+    spring ``xi`` (m), rolling spring torque ``m_roll`` (N·m) and the tangential stiffness
+    of the last step ``s_t_old`` (N/m, 0 for a new contact), time step ``dt`` (s).
+
+    Returns (force on a, rolling torque on a, new xi, new m_roll, new s_t, dissipated work
+    [normal, tangential, rolling] in J). The work is booked by mechanism — damping γ·v²·dt,
+    the limit force (torque) times the distance (angle) slipped, and the energy a history
+    spring loses or gains when its stiffness changes with the overlap — so that kinetic +
+    stored + dissipated energy is conserved up to the integrator's own error.
+    """
+    sqrt_rd = ti.sqrt(r_eff * delta)
+    s_n = 2.0 * e_star * sqrt_rd
+    s_t = 8.0 * g_star * sqrt_rd
+    gamma_n = -DAMPING_PREFACTOR * beta * ti.sqrt(s_n * m_eff)
+    gamma_t = -DAMPING_PREFACTOR * beta * ti.sqrt(s_t * m_eff)
+
+    vn = v_rel.dot(n)  # < 0 while approaching
+    fn_elastic = (2.0 / 3.0) * s_n * delta  # = 4/3·E*·√R*·δ^{3/2}
+    fn = fn_elastic - gamma_n * vn
+    work_n = gamma_n * vn * vn * dt
+
+    # tangential spring: carried history turned into today's tangent plane, then loaded
+    vt = v_rel - vn * n
+    xi_old = _tangent_part(xi, n)
+    work_t = 0.5 * (s_t_old - s_t) * xi_old.norm_sqr()  # stiffness change at fixed ξ
+    xi_new = xi_old + vt * dt
+    ft_max = mu * ti.abs(fn)
+    spring = s_t * xi_new.norm()
+    ft = -s_t * xi_new
+    if spring > ft_max:
+        # sliding (as LIGGGHTS): the spring is cut back to the Coulomb limit and carries the
+        # force alone; the work is the limit force times the distance slipped this step
+        ft *= ft_max / spring
+        work_t += ft_max * (xi_new.norm() - ft_max / s_t)
+        xi_new = -ft / s_t
+    else:
+        ft -= gamma_t * vt
+        work_t += gamma_t * vt.norm_sqr() * dt
+
+    # rolling resistance on the tangential part of the relative rotation
+    wt = w_rel - w_rel.dot(n) * n
+    torque = ti.Vector([0.0, 0.0, 0.0])
+    m_new = ti.Vector([0.0, 0.0, 0.0])
+    work_r = 0.0
+    if rolling_model == ROLLING_EPSD2:
+        k_r = s_t * r_eff * r_eff
+        m_old = _tangent_part(m_roll, n)
+        if s_t_old > 0.0:  # stored |M|²/2k_r at fixed torque: changes with k_r
+            work_r = 0.5 * m_old.norm_sqr() * (1.0 / (s_t_old * r_eff * r_eff) - 1.0 / k_r)
+        m_new = m_old + k_r * wt * dt
+        m_max = mu_r * r_eff * ti.abs(fn)
+        m_mag = m_new.norm()
+        if m_mag > m_max:  # the limit torque times the rotation slipped in this step
+            work_r += m_max * (m_mag - m_max) / k_r
+            m_new *= m_max / m_mag
+        torque = -m_new
+    elif rolling_model == ROLLING_CDT:
+        wt_mag = wt.norm()
+        if wt_mag > 0.0:
+            torque = -mu_r * r_eff * fn_elastic * wt / wt_mag
+            work_r = mu_r * r_eff * fn_elastic * wt_mag * dt
+    return fn * n + ft, torque, xi_new, m_new, s_t, ti.Vector([work_n, work_t, work_r])
+
+
+@ti.func
+def released_energy(r_eff, xi, m_roll, s_t_old):
+    """[0, tangential, rolling] energy (J) a contact's springs still hold when it ends —
+    lost with the history."""
+    out = ti.Vector([0.0, 0.5 * s_t_old * xi.norm_sqr(), 0.0])
+    if s_t_old > 0.0:
+        out[2] = 0.5 * m_roll.norm_sqr() / (s_t_old * r_eff * r_eff)
+    return out
+
+
+@ti.func
+def stored_energy(delta, r_eff, e_star, g_star, xi, m_roll):
+    """Elastic energy held by a contact (J): normal Hertz, tangential and rolling springs."""
+    sqrt_rd = ti.sqrt(r_eff * delta)
+    s_t = 8.0 * g_star * sqrt_rd
+    energy = (8.0 / 15.0) * e_star * sqrt_rd * delta * delta + 0.5 * s_t * xi.norm_sqr()
+    k_r = s_t * r_eff * r_eff
+    if k_r > 0.0:
+        energy += 0.5 * m_roll.norm_sqr() / k_r
+    return energy

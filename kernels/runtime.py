@@ -1,0 +1,41 @@
+"""Starting Taichi for the DEM: backend, threads, precision, seed — quietly.
+
+Taichi prints a line on ``ti.init`` to stdout, which would spoil ``--json`` output; it goes
+to stderr instead (the import banner is switched off in ``vibrobowl/__init__.py``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import sys
+
+import taichi as ti
+
+_ARCHS = {"cpu": "cpu", "cuda": "cuda", "vulkan": "vulkan", "metal": "metal", "gpu": "gpu"}
+_state: dict = {}
+
+
+def init(arch: str = "cpu", threads: int = 0, precision: str = "f32", seed: int = 1):
+    """(Re)start Taichi; returns the real type of the run (``ti.f32`` or ``ti.f64``).
+
+    ``threads`` = 0 uses every core. Positions are kept in f64 whatever ``precision`` says
+    (see ``vibrobowl.dem.state``). Re-initialising discards every field allocated before.
+    """
+    fp = ti.f64 if precision == "f64" else ti.f32
+    key = (arch, threads, precision, seed)
+    if _state.get("key") == key:
+        return fp
+    kwargs = dict(arch=getattr(ti, _ARCHS[arch]), default_fp=fp, random_seed=seed,
+                  log_level=ti.WARN, offline_cache=True)
+    if arch == "cpu":
+        kwargs["cpu_max_num_threads"] = threads if threads > 0 else (os.cpu_count() or 1)
+    with contextlib.redirect_stdout(sys.stderr):
+        ti.init(**kwargs)
+    _state["key"] = key
+    return fp
+
+
+def real() -> object:
+    """The real type of the running Taichi (after :func:`init`)."""
+    return ti.f64 if _state.get("key", (None, None, "f32"))[2] == "f64" else ti.f32

@@ -1,0 +1,205 @@
+"""One DEM step: velocity Verlet in two launches.
+
+``kick_drift``: v½ = v + ½·dt·a, ω½ = ω + ½·dt·α, x += dt·v½ (returns the largest squared
+displacement since the last neighbour-list build, for the rebuild test).
+``forces``: each particle gathers the forces and torques of its own contacts at
+(x, v½, ω½) — no atomics, so the result does not depend on the thread count — then
+finishes its step, v = v½ + ½·dt·a, ω = ω½ + ½·dt·α.
+
+Each pair is evaluated by both partners in one canonical orientation (from the lower id
+"a" to the higher "b"), so both compute the same numbers bit for bit and momentum is
+exactly conserved; each books half the pair's dissipated work to its ledger.
+"""
+
+
+import taichi as ti
+
+from .broadphase import FLAG_NOT_FINITE, FLAG_WALL_OVERFLOW
+from .contact import hertz_mindlin, released_energy, stored_energy
+
+
+@ti.kernel
+def kick_drift(m: ti.template(), s: ti.template(), w: ti.template(), dt: float) -> ti.f64:
+    worst = ti.cast(0.0, ti.f64)
+    ti.loop_config(serialize=m.serial)
+    for i in range(m.n):
+        acc = s.f[i] * m.inv_mass[i] + m.gravity[None]
+        w.v_half[i] = s.v[i] + 0.5 * dt * acc
+        w.w_half[i] = s.w[i] + 0.5 * dt * s.tau[i] * m.inv_inertia[i]
+        s.x[i] += ti.cast(dt * w.v_half[i], ti.f64)
+        ti.atomic_max(worst, (s.x[i] - w.x_ref[i]).norm_sqr())
+    return worst
+
+
+@ti.func
+def _pair(m: ti.template(), s: ti.template(), w: ti.template(), a, b, slot_owner, k, dt):
+    """Contact of particles a < b stored in slot k of ``slot_owner``'s row.
+
+    Returns (force on a, torque on a, torque on b, dissipated works (3,)); writes the
+    slot's history.
+    """
+    d = ti.cast(s.x[a] - s.x[b], float)
+    dist = d.norm()
+    ra, rb = m.radius[a], m.radius[b]
+    delta = ra + rb - dist
+    f_a = ti.Vector([0.0, 0.0, 0.0])
+    t_a = ti.Vector([0.0, 0.0, 0.0])
+    t_b = ti.Vector([0.0, 0.0, 0.0])
+    works = ti.Vector([0.0, 0.0, 0.0])
+    if delta > 0.0 and dist > 0.0:
+        n = d / dist
+        arm_a, arm_b = ra - 0.5 * delta, rb - 0.5 * delta
+        v_rel = (w.v_half[a] + w.w_half[a].cross(-arm_a * n)) - (w.v_half[b] + w.w_half[b].cross(arm_b * n))
+        w_rel = w.w_half[a] - w.w_half[b]
+        ma, mb = m.material[a], m.material[b]
+        r_eff = ra * rb / (ra + rb)
+        m_eff = m.mass[a] * m.mass[b] / (m.mass[a] + m.mass[b])
+        f, tr, xi, mr, st, works = hertz_mindlin(
+            n, delta, v_rel, w_rel, r_eff, m_eff, m.e_star[ma, mb], m.g_star[ma, mb],
+            m.beta[ma, mb], m.friction[ma, mb], m.rolling_friction[ma, mb],
+            m.rolling_model[ma, mb], s.hist_xi[slot_owner, k], s.hist_mr[slot_owner, k],
+            s.hist_st[slot_owner, k], dt)
+        s.hist_xi[slot_owner, k] = xi
+        s.hist_mr[slot_owner, k] = mr
+        s.hist_st[slot_owner, k] = st
+        ft = f - f.dot(n) * n
+        f_a = f
+        t_a = (-arm_a * n).cross(ft) + tr
+        t_b = (arm_b * n).cross(-ft) - tr
+    elif s.hist_st[slot_owner, k] > 0.0:  # the contact just ended
+        r_eff = ra * rb / (ra + rb)
+        works = released_energy(r_eff, s.hist_xi[slot_owner, k], s.hist_mr[slot_owner, k],
+                                s.hist_st[slot_owner, k])
+        s.hist_xi[slot_owner, k] = ti.Vector([0.0, 0.0, 0.0])
+        s.hist_mr[slot_owner, k] = ti.Vector([0.0, 0.0, 0.0])
+        s.hist_st[slot_owner, k] = 0.0
+    return f_a, t_a, t_b, works
+
+
+@ti.func
+def _planes(m: ti.template(), s: ti.template(), w: ti.template(), i, dt):
+    """Contacts of particle i with the analytic planes; history in its wall slots."""
+    force = ti.Vector([0.0, 0.0, 0.0])
+    torque = ti.Vector([0.0, 0.0, 0.0])
+    works = ti.Vector([0.0, 0.0, 0.0])
+    touched = 0  # bit s set: wall slot s in contact this step
+    for p in range(m.n_planes):
+        n = m.plane_normal[p]
+        gap = ti.cast((s.x[i] - m.plane_point[p]).dot(ti.cast(n, ti.f64)), float)
+        delta = m.radius[i] - gap
+        if delta > 0.0:
+            slot = -1
+            free = -1
+            for q in range(m.wall_slots):
+                if s.wall_id[i, q] == p:
+                    slot = q
+                elif s.wall_id[i, q] < 0 and free < 0:
+                    free = q
+            if slot < 0 and free >= 0:
+                slot = free
+                s.wall_id[i, slot] = p
+                s.wall_xi[i, slot] = ti.Vector([0.0, 0.0, 0.0])
+                s.wall_mr[i, slot] = ti.Vector([0.0, 0.0, 0.0])
+                s.wall_st[i, slot] = 0.0
+            if slot < 0:
+                ti.atomic_or(w.flags[None], FLAG_WALL_OVERFLOW)
+            else:
+                touched |= 1 << slot
+                arm = m.radius[i] - delta
+                v_rel = w.v_half[i] + w.w_half[i].cross(-arm * n)
+                ma, mb = m.material[i], m.plane_material[p]
+                f, tr, xi, mr, st, work = hertz_mindlin(
+                    n, delta, v_rel, w.w_half[i], m.radius[i], m.mass[i], m.e_star[ma, mb],
+                    m.g_star[ma, mb], m.beta[ma, mb], m.friction[ma, mb],
+                    m.rolling_friction[ma, mb], m.rolling_model[ma, mb], s.wall_xi[i, slot],
+                    s.wall_mr[i, slot], s.wall_st[i, slot], dt)
+                s.wall_xi[i, slot] = xi
+                s.wall_mr[i, slot] = mr
+                s.wall_st[i, slot] = st
+                ft = f - f.dot(n) * n
+                force += f
+                torque += (-arm * n).cross(ft) + tr
+                works += work
+                _book_wall(s, p, work)
+    for q in range(m.wall_slots):  # contacts that ended release their springs' energy
+        p = s.wall_id[i, q]
+        if p >= 0 and (touched >> q) & 1 == 0:
+            work = released_energy(m.radius[i], s.wall_xi[i, q], s.wall_mr[i, q], s.wall_st[i, q])
+            works += work
+            _book_wall(s, p, work)
+            s.wall_id[i, q] = -1
+    return force, torque, works
+
+
+@ti.func
+def _book_wall(s: ti.template(), element, work):
+    for c in ti.static(range(3)):
+        ti.atomic_add(s.wall_energy[element][c], ti.cast(work[c], ti.f64))
+
+
+@ti.kernel
+def forces(m: ti.template(), s: ti.template(), w: ti.template(), dt: float):
+    ti.loop_config(serialize=m.serial)
+    for i in range(m.n):
+        force = ti.Vector([0.0, 0.0, 0.0])
+        torque = ti.Vector([0.0, 0.0, 0.0])
+        works = ti.Vector([0.0, 0.0, 0.0])
+        for k in range(s.nbr_count[i]):
+            j = s.nbr[i, k]
+            a, b = ti.min(i, j), ti.max(i, j)
+            f_a, t_a, t_b, wk = _pair(m, s, w, a, b, i, k, dt)
+            if i == a:
+                force += f_a
+                torque += t_a
+            else:
+                force -= f_a
+                torque += t_b
+            works += 0.5 * wk
+        fw, tw, ww = _planes(m, s, w, i, dt)
+        force += fw
+        torque += tw
+        works += ww
+        s.f[i] = force
+        s.tau[i] = torque
+        s.v[i] = w.v_half[i] + 0.5 * dt * (force * m.inv_mass[i] + m.gravity[None])
+        s.w[i] = w.w_half[i] + 0.5 * dt * torque * m.inv_inertia[i]
+        s.dissipated[i] += ti.cast(works, ti.f64)
+        if not (ti.abs(force.norm_sqr()) < 1e30 and ti.abs(s.v[i].norm_sqr()) < 1e30):
+            ti.atomic_or(w.flags[None], FLAG_NOT_FINITE)
+
+
+@ti.kernel
+def energies(m: ti.template(), s: ti.template(), out: ti.template()):
+    """out[0] kinetic, [1] gravitational potential (0 at z = 0), [2] stored elastic, [3:6]
+    dissipated (normal, tangential, rolling), J, all in f64."""
+    for c in range(6):
+        out[c] = 0.0
+    ti.loop_config(serialize=m.serial)
+    for i in range(m.n):
+        v, om = s.v[i], s.w[i]
+        ke = 0.5 * m.mass[i] * v.norm_sqr() + 0.5 * om.norm_sqr() / m.inv_inertia[i]
+        out[0] += ti.cast(ke, ti.f64)
+        out[1] += -ti.cast(m.mass[i], ti.f64) * s.x[i].dot(ti.cast(m.gravity[None], ti.f64))
+        stored = 0.0
+        for k in range(s.nbr_count[i]):
+            j = s.nbr[i, k]
+            dist = ti.cast((s.x[i] - s.x[j]).norm(), float)
+            delta = m.radius[i] + m.radius[j] - dist
+            if delta > 0.0:
+                ma, mb = m.material[i], m.material[j]
+                r_eff = m.radius[i] * m.radius[j] / (m.radius[i] + m.radius[j])
+                stored += 0.5 * stored_energy(delta, r_eff, m.e_star[ma, mb], m.g_star[ma, mb],
+                                              s.hist_xi[i, k], s.hist_mr[i, k])
+        for q in range(m.wall_slots):
+            p = s.wall_id[i, q]
+            if p >= 0:
+                n = m.plane_normal[p]
+                gap = ti.cast((s.x[i] - m.plane_point[p]).dot(ti.cast(n, ti.f64)), float)
+                delta = m.radius[i] - gap
+                if delta > 0.0:
+                    ma, mb = m.material[i], m.plane_material[p]
+                    stored += stored_energy(delta, m.radius[i], m.e_star[ma, mb],
+                                            m.g_star[ma, mb], s.wall_xi[i, q], s.wall_mr[i, q])
+        out[2] += ti.cast(stored, ti.f64)
+        for c in ti.static(range(3)):
+            out[3 + c] += s.dissipated[i][c]

@@ -1,0 +1,1 @@
+"""The DEM, host side: model (static), state (dynamic), engine (the loop)."""

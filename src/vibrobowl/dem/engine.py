@@ -1,0 +1,96 @@
+"""Host orchestration of the DEM: time step, neighbour-list rebuilds, steps, energy ledger.
+
+Physics lives in ``vibrobowl.kernels``; here only the order of launches and the checks
+between them.
+"""
+
+from __future__ import annotations
+
+import taichi as ti
+
+from ..errors import ModelError
+from ..kernels import broadphase, step
+from .model import Model
+from .state import State
+
+@ti.data_oriented
+class Workspace:
+    """Scratch fields of the broad phase and the step; rebuilt from the state at will."""
+
+    def __init__(self, model: Model):
+        n, k, fp = model.n, model.slots, model.fp
+        self.cell_count = ti.field(ti.i32, model.n_cells)
+        self.cell_start = ti.field(ti.i32, model.n_cells)
+        self.cell_cursor = ti.field(ti.i32, model.n_cells)
+        self.particle_cell = ti.field(ti.i32, n)
+        self.sorted_ids = ti.field(ti.i32, n)
+        self.nbr_new = ti.field(ti.i32, (n, k))
+        self.xi_new = ti.Vector.field(3, fp, (n, k))
+        self.mr_new = ti.Vector.field(3, fp, (n, k))
+        self.st_new = ti.field(fp, (n, k))
+        self.x_ref = ti.Vector.field(3, ti.f64, n)
+        self.v_half = ti.Vector.field(3, fp, n)
+        self.w_half = ti.Vector.field(3, fp, n)
+        self.flags = ti.field(ti.i32, ())
+        self.worst_count = ti.field(ti.i32, ())
+        self.energy = ti.field(ti.f64, 6)
+
+
+class Engine:
+    """Steps a :class:`Model` and :class:`State` with time step ``dt`` (s)."""
+
+    def __init__(self, model: Model, state: State, dt: float):
+        self.model, self.state, self.dt = model, state, float(dt)
+        self.work = Workspace(model)
+        self.steps = 0
+        self.rebuilds = 0
+        self._half_skin2 = (0.5 * float(model.skin[None])) ** 2
+        self.rebuild()
+        # forces of the initial configuration, for the first half kick (dt = 0: no history
+        # change, no velocity change)
+        self.work.v_half.copy_from(state.v)
+        self.work.w_half.copy_from(state.w)
+        step.forces(model, state, self.work, 0.0)
+        self._check()
+
+    def rebuild(self) -> None:
+        broadphase.rebuild(self.model, self.state, self.work)
+        self.rebuilds += 1
+        flags = self.work.flags[None]
+        if flags & broadphase.FLAG_NEIGHBOUR_OVERFLOW:
+            raise ModelError(
+                f"a particle has {self.work.worst_count[None]} neighbours within reach, more "
+                f"than the {self.model.slots} history slots: raise simulation.neighbor_slots "
+                f"(or lower simulation.skin)")
+
+    def run(self, n_steps: int) -> None:
+        """Advance ``n_steps`` steps."""
+        m, s, w, dt = self.model, self.state, self.work, self.dt
+        for k in range(n_steps):
+            if step.kick_drift(m, s, w, dt) > self._half_skin2:
+                self.rebuild()
+            step.forces(m, s, w, dt)
+            self.steps += 1
+            if k % 200 == 199:
+                self._check()
+        self._check()
+
+    def _check(self) -> None:
+        flags = self.work.flags[None]
+        if flags & broadphase.FLAG_WALL_OVERFLOW:
+            raise ModelError(f"a particle touches more than {self.model.wall_slots} wall "
+                             "elements at once: raise simulation.wall_slots")
+        if flags & broadphase.FLAG_NOT_FINITE:
+            raise ModelError(f"the simulation blew up at step {self.steps} (a force or velocity "
+                             "is not finite): lower simulation.time_step")
+
+    def energies(self) -> dict[str, float]:
+        """Energy ledger, J: kinetic, potential (gravity, 0 at z = 0), elastic (stored in
+        contacts), dissipated by normal damping, tangential work, rolling; and the total."""
+        step.energies(self.model, self.state, self.work.energy)
+        e = self.work.energy.to_numpy()
+        out = dict(kinetic=e[0], potential=e[1], elastic=e[2], normal=e[3], tangential=e[4],
+                   rolling=e[5])
+        out["total"] = float(e.sum())
+        return {k: float(v) for k, v in out.items()}
+

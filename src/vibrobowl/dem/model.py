@@ -1,0 +1,111 @@
+"""The DEM model: everything that does not change during a run (Taichi fields).
+
+Per particle: radius (m), mass (kg), moment of inertia (kg·m², a solid sphere 2/5·m·r²),
+material index. Per material pair: the contact-law tables. Walls: analytic planes (point,
+unit normal into the granular domain, material). The broad-phase grid: a box domain and a
+cell size of at least the largest contact reach (2·r_max + skin).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import taichi as ti
+
+from .materials import PairTables
+
+
+SERIAL_BELOW = 256
+
+
+@dataclass(frozen=True)
+class Plane:
+    """An infinite wall through ``point`` (m) with unit ``normal`` pointing into the domain."""
+
+    point: tuple[float, float, float]
+    normal: tuple[float, float, float]
+    material: str
+
+
+@ti.data_oriented
+class Model:
+    """Static fields of a run; build it with :meth:`build`."""
+
+    def __init__(self, n: int, n_materials: int, n_planes: int, slots: int, wall_slots: int,
+                 grid_dims: tuple[int, int, int], fp):
+        self.n, self.n_planes, self.slots, self.wall_slots = n, n_planes, slots, wall_slots
+        self.grid_dims = tuple(int(g) for g in grid_dims)
+        self.n_cells = int(np.prod(self.grid_dims))
+        self.fp = fp
+        # A parallel loop costs ~0.1 ms to dispatch on the CPU backend (measured on the 2-core
+        # development VM); below this many particles one thread is faster.
+        self.serial = n < SERIAL_BELOW
+        self.radius = ti.field(fp, n)
+        self.mass = ti.field(fp, n)
+        self.inv_mass = ti.field(fp, n)
+        self.inv_inertia = ti.field(fp, n)
+        self.material = ti.field(ti.i32, n)
+        mm = (n_materials, n_materials)
+        self.e_star, self.g_star, self.beta = (ti.field(fp, mm) for _ in range(3))
+        self.friction, self.rolling_friction = ti.field(fp, mm), ti.field(fp, mm)
+        self.rolling_model = ti.field(ti.i32, mm)
+        planes = max(n_planes, 1)
+        self.plane_point = ti.Vector.field(3, ti.f64, planes)
+        self.plane_normal = ti.Vector.field(3, fp, planes)
+        self.plane_material = ti.field(ti.i32, planes)
+        self.gravity = ti.Vector.field(3, fp, ())
+        self.domain_lo = ti.Vector.field(3, ti.f64, ())
+        self.cell_size = ti.field(ti.f64, ())
+        self.skin = ti.field(fp, ())
+        self.tables: PairTables | None = None
+        self.radius_np = np.zeros(n)
+        self.mass_np = np.zeros(n)
+
+    @classmethod
+    def build(cls, radius, density, material, tables: PairTables, planes=(), gravity=(0, 0, -9.81),
+              domain=((-1, -1, -1), (1, 1, 1)), skin: float | None = None, slots: int = 24,
+              wall_slots: int = 8, fp=ti.f32) -> "Model":
+        """A model of spheres.
+
+        ``radius`` (m), ``density`` (kg/m³) and ``material`` (names in ``tables``) per
+        particle; ``domain`` = (lo, hi) box of the broad-phase grid, m (particles outside
+        still interact, in the edge cells); ``skin`` (m, default 0.3·r_min).
+        """
+        radius = np.asarray(radius, dtype=float)
+        n = radius.size
+        density = np.broadcast_to(np.asarray(density, dtype=float), (n,))
+        names = [material] * n if isinstance(material, str) else list(material)
+        mat = np.array([tables.index(k) for k in names], dtype=np.int32)
+        skin = 0.3 * float(radius.min()) if skin is None else float(skin)
+        lo, hi = np.asarray(domain[0], float), np.asarray(domain[1], float)
+        cell = 2.0 * float(radius.max()) + skin
+        dims = np.maximum(np.ceil((hi - lo) / cell).astype(int), 1)
+        model = cls(n, len(tables.names), len(planes), slots, wall_slots, tuple(dims), fp)
+        mass = density * 4.0 / 3.0 * math.pi * radius**3
+        inertia = 0.4 * mass * radius**2
+        model.radius.from_numpy(radius.astype(np.float64 if fp == ti.f64 else np.float32))
+        model.mass.from_numpy(mass.astype(model._np))
+        model.inv_mass.from_numpy((1.0 / mass).astype(model._np))
+        model.inv_inertia.from_numpy((1.0 / inertia).astype(model._np))
+        model.material.from_numpy(mat)
+        for name in ("e_star", "g_star", "beta", "friction", "rolling_friction"):
+            getattr(model, name).from_numpy(getattr(tables, name).astype(model._np))
+        model.rolling_model.from_numpy(tables.rolling_model.astype(np.int32))
+        for k, p in enumerate(planes):
+            normal = np.asarray(p.normal, float)
+            model.plane_point[k] = p.point
+            model.plane_normal[k] = normal / np.linalg.norm(normal)
+            model.plane_material[k] = tables.index(p.material)
+        model.gravity[None] = gravity
+        model.domain_lo[None] = lo
+        model.cell_size[None] = cell
+        model.skin[None] = skin
+        model.tables = tables
+        model.radius_np, model.mass_np = radius, mass
+        return model
+
+    @property
+    def _np(self):
+        return np.float64 if self.fp == ti.f64 else np.float32

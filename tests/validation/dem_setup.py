@@ -1,0 +1,76 @@
+"""Small DEM set-ups for the validation tests."""
+
+import math
+
+import numpy as np
+
+from vibrobowl.config import from_mapping
+from vibrobowl.dem.engine import Engine
+from vibrobowl.dem.materials import scenario_tables
+from vibrobowl.dem.model import Model, Plane
+from vibrobowl.dem.state import State
+from vibrobowl.kernels import runtime
+
+R = 0.003  # m
+RHO = 2500.0  # kg/m³
+E = 5.0e7  # Pa
+NU = 0.25
+
+
+def tables(restitution=0.5, friction=0.5, rolling=0.0, model="none", **materials):
+    sets = [f"contacts.default.restitution={restitution}", f"contacts.default.friction={friction}",
+            f"contacts.default.rolling_friction={rolling}", f"contacts.default.rolling_model={model}",
+            f"materials.ceramic={{density: {RHO}, youngs_modulus: {E}, poisson_ratio: {NU}}}",
+            f"materials.steel={{density: 7800, youngs_modulus: {E}, poisson_ratio: {NU}}}"]
+    return scenario_tables(from_mapping({}, sets))
+
+
+def engine(x, v=None, w=None, radius=R, planes=(), gravity=(0, 0, 0), dt=1e-6,
+           precision="f64", threads=1, box=0.05, slots=24, **law):
+    fp = runtime.init(precision=precision, threads=threads)
+    x = np.atleast_2d(np.asarray(x, dtype=float))
+    n = len(x)
+    radius = np.broadcast_to(np.asarray(radius, dtype=float), (n,))
+    model = Model.build(radius, RHO, "ceramic", tables(**law), planes=planes, gravity=gravity,
+                        domain=((-box, -box, -box), (box, box, box)), slots=slots, fp=fp)
+    state = State(model)
+    state.set(x, v if v is not None else np.zeros((n, 3)), w if w is not None else np.zeros((n, 3)))
+    return Engine(model, state, dt)
+
+
+FLOOR = Plane((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), "ceramic")
+
+
+def box_planes(side, material="ceramic"):
+    """Floor and four side walls of a box [0, side]² (open at the top)."""
+    return [Plane((0, 0, 0), (0, 0, 1), material), Plane((0, 0, 0), (1, 0, 0), material),
+            Plane((side, 0, 0), (-1, 0, 0), material), Plane((0, 0, 0), (0, 1, 0), material),
+            Plane((0, side, 0), (0, -1, 0), material)]
+
+
+def lattice(n, side, radius=R, seed=1, jitter=0.05, z0=None):
+    """n centres on a cubic lattice of pitch 2.2·r inside a box [0, side]², jittered."""
+    pitch = 2.2 * radius
+    per_row = int(side // pitch)
+    k = np.arange(n)
+    x = np.stack([(k % per_row + 0.5) * pitch, (k // per_row % per_row + 0.5) * pitch,
+                  (k // per_row**2 + 0.5) * pitch + (z0 or 0.0)], axis=1)
+    rng = np.random.default_rng(seed)
+    return x + rng.uniform(-jitter * radius, jitter * radius, x.shape)
+
+
+def hertz_impact(v, m_eff, r_eff, e_star):
+    """Hertz theory of an elastic impact at approach speed v: (max overlap, duration)."""
+    from scipy.integrate import quad
+
+    delta_max = (15.0 * m_eff * v**2 / (16.0 * e_star * math.sqrt(r_eff))) ** 0.4
+    shape, _ = quad(lambda s: 1.0 / math.sqrt(1.0 - s**2.5), 0.0, 1.0)
+    return delta_max, 2.0 * shape * delta_max / v
+
+
+def e_star_same(e=E, nu=NU):
+    return e / (2.0 * (1.0 - nu**2))
+
+
+def sphere_mass(r=R):
+    return RHO * 4.0 / 3.0 * math.pi * r**3

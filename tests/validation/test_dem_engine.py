@@ -1,0 +1,89 @@
+"""The DEM engine: energy, rest, determinism, precision, and its clean failures."""
+
+import numpy as np
+import pytest
+
+from dem_setup import FLOOR, R, box_planes, engine, lattice
+from vibrobowl.errors import ModelError
+
+
+def _gas(n=40, side=0.03, seed=3, **law):
+    """Spheres with random velocities in a closed box, no gravity."""
+    rng = np.random.default_rng(seed)
+    x = lattice(n, side, seed=seed, jitter=0.2) + [0, 0, 0.002]
+    v = rng.normal(0.0, 0.3, (n, 3))
+    planes = box_planes(side) + [type(FLOOR)((0, 0, side), (0, 0, -1), "ceramic")]
+    return engine(x, v, planes=planes, dt=2e-6, box=side, **law)
+
+
+def test_elastic_frictionless_gas_conserves_energy():
+    eng = _gas(restitution=1.0, friction=0.0)
+    e0 = eng.energies()
+    eng.run(25000)  # 50 ms: a few hundred collisions
+    e1 = eng.energies()
+    collisions = eng.rebuilds  # at least one list rebuild per ~skin/2 of travel
+    assert collisions > 20
+    assert abs(e1["total"] - e0["total"]) / e0["total"] < 1e-4
+    assert e1["normal"] == 0.0 and e1["tangential"] == 0.0
+
+
+def test_energy_ledger_closes_with_damping_friction_and_rolling():
+    eng = _gas(restitution=0.5, friction=0.5, rolling=0.05, model="epsd2")
+    e0 = eng.energies()
+    eng.run(25000)
+    e1 = eng.energies()
+    lost = e1["normal"] + e1["tangential"] + e1["rolling"]
+    assert lost > 0.3 * e0["total"]  # it really dissipated
+    assert min(e1["normal"], e1["tangential"], e1["rolling"]) > 0.0
+    assert abs(e1["total"] - e0["total"]) / e0["total"] < 1e-3
+
+
+def _settled_pile(precision="f64", threads=1, n=120, side=0.03, settle=0.4):
+    eng = engine(lattice(n, side), planes=box_planes(side), gravity=(0, 0, -9.81), dt=2e-5,
+                 precision=precision, threads=threads, box=side, restitution=0.3,
+                 friction=0.5, rolling=0.05, model="epsd2")
+    eng.run(int(settle / 2e-5))
+    return eng
+
+
+def test_settled_pile_stays_at_rest():
+    """No creep, no jitter growing. (A grain may keep spinning about its contact normal:
+    the model, like LIGGGHTS's, has no torsional friction; that spin's energy stays
+    constant, and it moves nothing.)"""
+    eng = _settled_pile()
+    x0 = eng.state.x.to_numpy()
+    m = eng.model.mass_np
+    kes, translational = [], []
+    for _ in range(5):
+        eng.run(2500)  # 5 × 0.05 s
+        kes.append(eng.energies()["kinetic"])
+        translational.append(0.5 * np.sum(m * np.sum(eng.state.v.to_numpy() ** 2, axis=1)))
+    drift = np.linalg.norm(eng.state.x.to_numpy() - x0, axis=1)
+    weight_energy = np.sum(m) * 9.81 * R  # m·g·R summed over the grains
+    assert np.median(drift) < 1e-4 * R  # the bed does not creep
+    assert drift.max() < 1e-2 * R  # nor does any grain wander
+    assert max(translational) < 1e-9 * weight_energy
+    assert kes[-1] <= kes[0] * (1 + 1e-3)  # jitter does not grow
+
+
+def test_one_thread_runs_are_bitwise_identical():
+    a = _settled_pile(n=60).state.to_numpy()
+    b = _settled_pile(n=60).state.to_numpy()
+    for name in ("x", "v", "w", "hist_xi", "dissipated"):
+        np.testing.assert_array_equal(a[name], b[name])
+
+
+def test_slow_grain_moves_correctly_in_f32():
+    """1 mm/s with dt = 2e-5 s is 2e-8 m a step, below f32's 7.5e-9 m resolution at
+    0.1 m: positions are kept in f64, so the grain still moves exactly."""
+    x0 = np.array([[0.1, 0.1, 0.1]])
+    eng = engine(x0, [[1e-3, 0, 0]], dt=2e-5, precision="f32", box=0.2)
+    eng.run(10000)  # 0.2 s
+    x = eng.state.x.to_numpy()[0]
+    assert x[0] - 0.1 == pytest.approx(2e-4, rel=1e-6)
+    assert x[1] == 0.1 and x[2] == 0.1
+
+
+def test_full_neighbour_slots_are_an_error_with_advice():
+    with pytest.raises(ModelError, match="raise simulation.neighbor_slots"):
+        engine(lattice(64, 0.027, jitter=0.0), slots=4, box=0.03)  # interior grains: 6 neighbours
