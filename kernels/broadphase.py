@@ -1,7 +1,8 @@
 """Broad phase: a uniform grid filled by counting sort, and per-particle neighbour lists.
 
 The list of particle i holds every j with |x_i − x_j| < r_i + r_j + skin, sorted by j, in
-fixed slots that also carry the contact history (``s.hist_xi``, ``s.hist_mr``). A rebuild
+fixed slots that also carry the contact history (``s.hist_xi``, ``s.hist_mr``, ``s.hist_st``;
+used in the row of the pair's lower id). A rebuild
 moves each pair's history to the pair's new slot by partner id, so contacts survive it;
 the sorted order makes force sums independent of thread timing.
 
@@ -57,6 +58,22 @@ def rebuild(m: ti.template(), s: ti.template(), w: ti.template()):
     for i in range(m.n):
         _build_row(m, s, w, i)
         w.x_ref[i] = s.x[i]
+    ti.loop_config(serialize=m.serial)
+    for i in range(m.n):  # where each pair sits in the partner's row (rows are sorted)
+        upper = s.nbr_count[i]
+        for k in range(s.nbr_count[i]):
+            j = s.nbr[i, k]
+            if j > i and upper == s.nbr_count[i]:
+                upper = k
+            lo, hi = 0, s.nbr_count[j]
+            while lo < hi:
+                mid = (lo + hi) // 2
+                if s.nbr[j, mid] < i:
+                    lo = mid + 1
+                else:
+                    hi = mid
+            w.reverse[i, k] = lo
+        w.first_upper[i] = upper
 
 
 @ti.func

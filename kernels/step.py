@@ -6,9 +6,11 @@ displacement since the last neighbour-list build, for the rebuild test).
 (x, v½, ω½) — no atomics, so the result does not depend on the thread count — then
 finishes its step, v = v½ + ½·dt·a, ω = ω½ + ½·dt·α.
 
-Each pair is evaluated by both partners in one canonical orientation (from the lower id
-"a" to the higher "b"), so both compute the same numbers bit for bit and momentum is
-exactly conserved; each books half the pair's dissipated work to its ledger.
+Each pair is evaluated once, by its lower id "a", in a first pass that parks the force
+and the partner's torque in the pair's slot; a second pass lets the higher id "b" gather
+them through the reverse slot index built with the lists. Sums run in slot order (sorted
+by partner id), so results do not depend on the thread count, and momentum is exactly
+conserved. The pair's dissipated work is booked to a's ledger.
 """
 
 
@@ -139,37 +141,45 @@ def _book_wall(s: ti.template(), element, work):
 
 @ti.kernel
 def forces(m: ti.template(), s: ti.template(), w: ti.template(), dt: float):
+    # pass 1: every pair once, by its lower id; results parked in the pair's slot
     ti.loop_config(serialize=m.serial)
     for i in range(m.n):
         force = ti.Vector([0.0, 0.0, 0.0])
         torque = ti.Vector([0.0, 0.0, 0.0])
         works = ti.Vector([0.0, 0.0, 0.0])
-        for k in range(s.nbr_count[i]):
-            j = s.nbr[i, k]
-            a, b = ti.min(i, j), ti.max(i, j)
-            f_a, t_a, t_b, wk = _pair(m, s, w, a, b, i, k, dt)
-            if i == a:
-                force += f_a
-                torque += t_a
-            else:
-                force -= f_a
-                torque += t_b
-            works += 0.5 * wk
+        for k in range(w.first_upper[i], s.nbr_count[i]):
+            f_a, t_a, t_b, wk = _pair(m, s, w, i, s.nbr[i, k], i, k, dt)
+            w.pair_f[i, k] = f_a
+            w.pair_tb[i, k] = t_b
+            force += f_a
+            torque += t_a
+            works += wk
+        w.part_f[i] = force
+        w.part_t[i] = torque
+        s.dissipated[i] += ti.cast(works, ti.f64)
+    # pass 2: gather the pairs computed by lower partners, the walls; finish the step
+    ti.loop_config(serialize=m.serial)
+    for i in range(m.n):
+        force = w.part_f[i]
+        torque = w.part_t[i]
+        for k in range(w.first_upper[i]):
+            j, r = s.nbr[i, k], w.reverse[i, k]
+            force -= w.pair_f[j, r]
+            torque += w.pair_tb[j, r]
         fw, tw, ww = _planes(m, s, w, i, dt)
         force += fw
         torque += tw
-        works += ww
+        s.dissipated[i] += ti.cast(ww, ti.f64)
         s.f[i] = force
         s.tau[i] = torque
         s.v[i] = w.v_half[i] + 0.5 * dt * (force * m.inv_mass[i] + m.gravity[None])
         s.w[i] = w.w_half[i] + 0.5 * dt * torque * m.inv_inertia[i]
-        s.dissipated[i] += ti.cast(works, ti.f64)
         if not (ti.abs(force.norm_sqr()) < 1e30 and ti.abs(s.v[i].norm_sqr()) < 1e30):
             ti.atomic_or(w.flags[None], FLAG_NOT_FINITE)
 
 
 @ti.kernel
-def energies(m: ti.template(), s: ti.template(), out: ti.template()):
+def energies(m: ti.template(), s: ti.template(), w: ti.template(), out: ti.template()):
     """out[0] kinetic, [1] gravitational potential (0 at z = 0), [2] stored elastic, [3:6]
     dissipated (normal, tangential, rolling), J, all in f64."""
     for c in range(6):
@@ -181,15 +191,15 @@ def energies(m: ti.template(), s: ti.template(), out: ti.template()):
         out[0] += ti.cast(ke, ti.f64)
         out[1] += -ti.cast(m.mass[i], ti.f64) * s.x[i].dot(ti.cast(m.gravity[None], ti.f64))
         stored = 0.0
-        for k in range(s.nbr_count[i]):
+        for k in range(w.first_upper[i], s.nbr_count[i]):  # each pair once, as in forces
             j = s.nbr[i, k]
             dist = ti.cast((s.x[i] - s.x[j]).norm(), float)
             delta = m.radius[i] + m.radius[j] - dist
             if delta > 0.0:
                 ma, mb = m.material[i], m.material[j]
                 r_eff = m.radius[i] * m.radius[j] / (m.radius[i] + m.radius[j])
-                stored += 0.5 * stored_energy(delta, r_eff, m.e_star[ma, mb], m.g_star[ma, mb],
-                                              s.hist_xi[i, k], s.hist_mr[i, k])
+                stored += stored_energy(delta, r_eff, m.e_star[ma, mb], m.g_star[ma, mb],
+                                        s.hist_xi[i, k], s.hist_mr[i, k])
         for q in range(m.wall_slots):
             p = s.wall_id[i, q]
             if p >= 0:

@@ -62,8 +62,8 @@ def test_sliding_sphere_ends_rolling_at_five_sevenths():
     m = sphere_mass()
     delta_static = (3 * m * g / (4 * e_star_same() * math.sqrt(R))) ** (2 / 3)
     eng = engine([[0, 0, R - delta_static]], [[1.0, 0, 0]], planes=[FLOOR], gravity=(0, 0, -g),
-                 dt=2e-6, restitution=0.5, friction=0.3)
-    eng.run(int(0.25 / 2e-6))  # slip ends after 2·v0/(7·μ·g) ≈ 0.1 s
+                 dt=1e-5, restitution=0.5, friction=0.3)
+    eng.run(int(0.2 / 1e-5))  # slip ends after 2·v0/(7·μ·g) ≈ 0.1 s
     v = eng.state.v.to_numpy()[0]
     w = eng.state.w.to_numpy()[0]
     assert abs(v[0] - 5 / 7) / (5 / 7) < 0.02

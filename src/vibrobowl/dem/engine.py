@@ -28,6 +28,12 @@ class Workspace:
         self.xi_new = ti.Vector.field(3, fp, (n, k))
         self.mr_new = ti.Vector.field(3, fp, (n, k))
         self.st_new = ti.field(fp, (n, k))
+        self.reverse = ti.field(ti.i32, (n, k))  # slot of i in the row of nbr[i, k]
+        self.first_upper = ti.field(ti.i32, n)  # first slot of i's row with partner > i
+        self.pair_f = ti.Vector.field(3, fp, (n, k))  # force on the lower id of the pair
+        self.pair_tb = ti.Vector.field(3, fp, (n, k))  # torque on the higher id
+        self.part_f = ti.Vector.field(3, fp, n)
+        self.part_t = ti.Vector.field(3, fp, n)
         self.x_ref = ti.Vector.field(3, ti.f64, n)
         self.v_half = ti.Vector.field(3, fp, n)
         self.w_half = ti.Vector.field(3, fp, n)
@@ -87,7 +93,7 @@ class Engine:
     def energies(self) -> dict[str, float]:
         """Energy ledger, J: kinetic, potential (gravity, 0 at z = 0), elastic (stored in
         contacts), dissipated by normal damping, tangential work, rolling; and the total."""
-        step.energies(self.model, self.state, self.work.energy)
+        step.energies(self.model, self.state, self.work, self.work.energy)
         e = self.work.energy.to_numpy()
         out = dict(kinetic=e[0], potential=e[1], elastic=e[2], normal=e[3], tangential=e[4],
                    rolling=e[5])
