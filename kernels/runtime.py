@@ -35,7 +35,3 @@ def init(arch: str = "cpu", threads: int = 0, precision: str = "f32", seed: int 
     _state["key"] = key
     return fp
 
-
-def real() -> object:
-    """The real type of the running Taichi (after :func:`init`)."""
-    return ti.f64 if _state.get("key", (None, None, "f32"))[2] == "f64" else ti.f32

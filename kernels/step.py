@@ -34,8 +34,8 @@ def kick_drift(m: ti.template(), s: ti.template(), w: ti.template(), dt: float) 
 
 
 @ti.func
-def _pair(m: ti.template(), s: ti.template(), w: ti.template(), a, b, slot_owner, k, dt):
-    """Contact of particles a < b stored in slot k of ``slot_owner``'s row.
+def _pair(m: ti.template(), s: ti.template(), w: ti.template(), a, b, k, dt):
+    """Contact of particles a < b whose history is slot k of a's row.
 
     Returns (force on a, torque on a, torque on b, dissipated works (3,)); writes the
     slot's history.
@@ -59,22 +59,22 @@ def _pair(m: ti.template(), s: ti.template(), w: ti.template(), a, b, slot_owner
         f, tr, xi, mr, st, works = hertz_mindlin(
             n, delta, v_rel, w_rel, r_eff, m_eff, m.e_star[ma, mb], m.g_star[ma, mb],
             m.beta[ma, mb], m.friction[ma, mb], m.rolling_friction[ma, mb],
-            m.rolling_model[ma, mb], s.hist_xi[slot_owner, k], s.hist_mr[slot_owner, k],
-            s.hist_st[slot_owner, k], dt)
-        s.hist_xi[slot_owner, k] = xi
-        s.hist_mr[slot_owner, k] = mr
-        s.hist_st[slot_owner, k] = st
+            m.rolling_model[ma, mb], s.hist_xi[a, k], s.hist_mr[a, k],
+            s.hist_st[a, k], dt)
+        s.hist_xi[a, k] = xi
+        s.hist_mr[a, k] = mr
+        s.hist_st[a, k] = st
         ft = f - f.dot(n) * n
         f_a = f
         t_a = (-arm_a * n).cross(ft) + tr
         t_b = (arm_b * n).cross(-ft) - tr
-    elif s.hist_st[slot_owner, k] > 0.0:  # the contact just ended
+    elif s.hist_st[a, k] > 0.0:  # the contact just ended
         r_eff = ra * rb / (ra + rb)
-        works = released_energy(r_eff, s.hist_xi[slot_owner, k], s.hist_mr[slot_owner, k],
-                                s.hist_st[slot_owner, k])
-        s.hist_xi[slot_owner, k] = ti.Vector([0.0, 0.0, 0.0])
-        s.hist_mr[slot_owner, k] = ti.Vector([0.0, 0.0, 0.0])
-        s.hist_st[slot_owner, k] = 0.0
+        works = released_energy(r_eff, s.hist_xi[a, k], s.hist_mr[a, k],
+                                s.hist_st[a, k])
+        s.hist_xi[a, k] = ti.Vector([0.0, 0.0, 0.0])
+        s.hist_mr[a, k] = ti.Vector([0.0, 0.0, 0.0])
+        s.hist_st[a, k] = 0.0
     return f_a, t_a, t_b, works
 
 
@@ -148,7 +148,7 @@ def forces(m: ti.template(), s: ti.template(), w: ti.template(), dt: float):
         torque = ti.Vector([0.0, 0.0, 0.0])
         works = ti.Vector([0.0, 0.0, 0.0])
         for k in range(w.first_upper[i], s.nbr_count[i]):
-            f_a, t_a, t_b, wk = _pair(m, s, w, i, s.nbr[i, k], i, k, dt)
+            f_a, t_a, t_b, wk = _pair(m, s, w, i, s.nbr[i, k], k, dt)
             w.pair_f[i, k] = f_a
             w.pair_tb[i, k] = t_b
             force += f_a
