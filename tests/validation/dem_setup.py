@@ -26,7 +26,7 @@ def tables(restitution=0.5, friction=0.5, rolling=0.0, model="none", **materials
 
 
 def engine(x, v=None, w=None, radius=R, planes=(), gravity=(0, 0, 0), dt=1e-6,
-           precision="f64", threads=1, box=0.05, slots=24, **law):
+           precision="f64", threads=1, box=0.05, slots=16, **law):
     fp = runtime.init(precision=precision, threads=threads)
     x = np.atleast_2d(np.asarray(x, dtype=float))
     n = len(x)

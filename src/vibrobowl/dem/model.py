@@ -65,7 +65,7 @@ class Model:
 
     @classmethod
     def build(cls, radius, density, material, tables: PairTables, planes=(), gravity=(0, 0, -9.81),
-              domain=((-1, -1, -1), (1, 1, 1)), skin: float | None = None, slots: int = 24,
+              domain=((-1, -1, -1), (1, 1, 1)), skin: float | None = None, slots: int = 16,
               wall_slots: int = 8, fp=ti.f32) -> "Model":
         """A model of spheres.
 
