@@ -13,6 +13,7 @@ from ..kernels import broadphase, step
 from .model import Model
 from .state import State
 
+
 @ti.data_oriented
 class Workspace:
     """Scratch fields of the broad phase and the step; rebuilt from the state at will."""
