@@ -231,6 +231,8 @@ class Bowl(_Section):
     mesh_units: Literal["m", "mm"] = "m"
     resolution: Resolution = Resolution()
     material: str = "steel"
+    central_column: bool = False  # the inner rim carried up to column_height and closed
+    column_height: float = 0.08  # m, top of the central column (body frame)
 
     @model_validator(mode="after")
     def _tube_inside(self) -> "Bowl":

@@ -1,0 +1,1 @@
+"""Geometry: the bowl's wall mesh (and, later, the finger parts)."""

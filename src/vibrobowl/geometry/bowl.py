@@ -1,0 +1,139 @@
+"""The toroidal bowl's wall mesh, in the bowl's body frame (m, z up along the bowl axis).
+
+The parametric bowl is a U-channel: the lower half of a torus tube of radius a =
+``bowl.tube_radius`` about the circle of radius R_t = ``bowl.mean_radius`` at height
+z_c = ``bowl.center_height``, plus vertical rims of ``bowl.rim_height`` on both sides, and
+optionally a central column (the inner rim carried up to ``bowl.column_height`` and closed
+by a flat top). It is a surface of revolution of that profile, ``bowl.resolution.toroidal``
+sections around the axis and ``bowl.resolution.poloidal`` segments across the half tube.
+Or any STL/OBJ/PLY file as ``bowl.mesh`` (``bowl.mesh_units`` m | mm).
+
+Face normals point into the channel, towards the media.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+from ..config import Bowl, Media
+from ..errors import ConfigError
+
+# A bowl outside 1 cm – 10 m across is almost certainly in the wrong units.
+_PLAUSIBLE_SPAN_M = (0.01, 10.0)
+# Random loose packing of spheres: what a channel volume holds at the most.
+_PACKING_FRACTION = 0.6
+
+
+def profile(bowl: Bowl) -> np.ndarray:
+    """The channel's cross-section as (ρ, z) points, m: inner rim top → bottom → outer rim top."""
+    rt, a, zc, h = bowl.mean_radius, bowl.tube_radius, bowl.center_height, bowl.rim_height
+    n = bowl.resolution.poloidal
+    beta = np.linspace(math.pi, 2.0 * math.pi, n + 1)
+    tube = np.stack([rt + a * np.cos(beta), zc + a * np.sin(beta)], axis=1)
+    rim_segments = max(int(math.ceil(h / (math.pi * a / n))), 1) if h > 0 else 0
+    if rim_segments:
+        up = np.linspace(0.0, h, rim_segments + 1)[1:]
+        inner = np.stack([np.full_like(up, rt - a), zc + up], axis=1)[::-1]
+        outer = np.stack([np.full_like(up, rt + a), zc + up], axis=1)
+        tube = np.concatenate([inner, tube, outer])
+    if bowl.central_column:
+        top = bowl.column_height
+        if top > zc + h:
+            steps = max(int(math.ceil((top - zc - h) / (math.pi * a / n))), 1)
+            up = np.linspace(zc + h, top, steps + 1)[1:][::-1]
+            column = np.stack([np.full_like(up, rt - a), up], axis=1)
+            tube = np.concatenate([column, tube])
+        tube = np.concatenate([[[0.0, max(top, zc + h)]], tube])  # the flat top of the column
+    return tube
+
+
+def parametric_mesh(bowl: Bowl) -> trimesh.Trimesh:
+    """The parametric U-channel bowl as a triangle mesh, normals into the channel."""
+    mesh = trimesh.creation.revolve(profile(bowl), sections=bowl.resolution.toroidal)
+    mesh.merge_vertices()
+    mesh.update_faces(mesh.nondegenerate_faces())  # the column top's fan meets on the axis
+    mesh.remove_unreferenced_vertices()
+    return _normals_into_channel(mesh, bowl)
+
+
+def _normals_into_channel(mesh: trimesh.Trimesh, bowl: Bowl) -> trimesh.Trimesh:
+    c = mesh.triangles_center
+    phi = np.arctan2(c[:, 1], c[:, 0])
+    inside = np.stack([bowl.mean_radius * np.cos(phi), bowl.mean_radius * np.sin(phi),
+                       np.full_like(phi, bowl.center_height + 0.5 * bowl.rim_height)], axis=1)
+    facing = np.einsum("ij,ij->i", mesh.face_normals, inside - c)
+    if np.median(facing) < 0:
+        # reversed winding (trimesh's invert() leaves revolve()'s cached normals as they were)
+        mesh = trimesh.Trimesh(mesh.vertices, mesh.faces[:, ::-1], process=False)
+    return mesh
+
+
+def load_mesh(bowl: Bowl, base: Path | None = None) -> trimesh.Trimesh:
+    """``bowl.mesh`` read and checked (file, faces, units); normals into the channel."""
+    path = Path(bowl.mesh)
+    if base is not None and not path.is_absolute():
+        path = base / path
+    if not path.is_file():
+        raise ConfigError(f"bowl.mesh = '{bowl.mesh}': no such file ({path})")
+    try:
+        mesh = trimesh.load(path, force="mesh")
+    except Exception as exc:  # trimesh raises many kinds for a bad file
+        raise ConfigError(f"bowl.mesh = '{bowl.mesh}': cannot read it as STL/OBJ/PLY ({exc})") from None
+    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
+        raise ConfigError(f"bowl.mesh = '{bowl.mesh}': the file holds no triangles")
+    if bowl.mesh_units == "mm":
+        mesh.apply_scale(1e-3)
+    span = float(np.max(mesh.extents))
+    lo, hi = _PLAUSIBLE_SPAN_M
+    if span > hi:
+        raise ConfigError(f"bowl.mesh = '{bowl.mesh}' spans {span:g} m with bowl.mesh_units: "
+                          f"{bowl.mesh_units}; if the file is in millimetres set "
+                          f"bowl.mesh_units: mm")
+    if span < lo:
+        raise ConfigError(f"bowl.mesh = '{bowl.mesh}' spans {span:g} m with bowl.mesh_units: "
+                          f"{bowl.mesh_units}; if the file is in metres set bowl.mesh_units: m")
+    areas = mesh.area_faces
+    degenerate = int(np.sum(areas <= 1e-12 * span**2))
+    if degenerate:
+        raise ConfigError(f"bowl.mesh = '{bowl.mesh}' has {degenerate} degenerate (zero-area) "
+                          f"faces of {len(areas)}; repair the mesh (e.g. merge duplicate "
+                          f"vertices) and try again")
+    return _normals_into_channel(mesh, bowl)
+
+
+def bowl_mesh(bowl: Bowl, base: Path | None = None) -> trimesh.Trimesh:
+    """The bowl's wall mesh: ``bowl.mesh`` if given (relative to ``base``), else parametric."""
+    return parametric_mesh(bowl) if bowl.mesh is None else load_mesh(bowl, base)
+
+
+def channel_volume(bowl: Bowl) -> float:
+    """Volume of the parametric channel up to the rim top, m³ (Pappus: 2π·R_t·area)."""
+    a, h = bowl.tube_radius, bowl.rim_height
+    return 2.0 * math.pi * bowl.mean_radius * (0.5 * math.pi * a * a + 2.0 * a * h)
+
+
+def media_volume(media: Media) -> float:
+    """Solid volume of ``media.count`` grains (of the mean radius for a range), m³."""
+    r = media.radius if isinstance(media.radius, float) else 0.5 * (media.radius.min + media.radius.max)
+    return media.count * 4.0 / 3.0 * math.pi * r**3
+
+
+def check_capacity(bowl: Bowl, media: Media) -> None:
+    """The channel must hold the media at loose packing, and a grain must fit the channel."""
+    r_max = media.radius if isinstance(media.radius, float) else media.radius.max
+    if 2.0 * r_max >= bowl.tube_radius:
+        raise ConfigError(f"media.radius = {r_max:g} m: a grain must be smaller than half the "
+                          f"channel (bowl.tube_radius = {bowl.tube_radius:g} m)")
+    if media.count is None:
+        return  # a fill level is a fraction of the channel by definition
+    need = media_volume(media) / _PACKING_FRACTION
+    room = channel_volume(bowl)
+    if need > room:
+        raise ConfigError(
+            f"media.count = {media.count}: {media.count} grains take {need * 1e3:.3g} L at "
+            f"loose packing, more than the bowl's channel holds up to the rim "
+            f"({room * 1e3:.3g} L); lower media.count or raise bowl.rim_height")
