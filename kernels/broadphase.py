@@ -1,15 +1,17 @@
 """Broad phase: a uniform grid filled by counting sort, and per-particle neighbour lists.
 
-The list of particle i holds every j with |x_i − x_j| < r_i + r_j + skin, sorted by j, in
-fixed slots that also carry the contact history (``s.hist_xi``, ``s.hist_mr``, ``s.hist_st``;
-used in the row of the pair's lower id). A rebuild
-moves each pair's history to the pair's new slot by partner id, so contacts survive it;
-the sorted order makes force sums independent of thread timing.
+The list of particle i holds every j with |x_i − x_j| < r_i + r_j + skin, sorted by j. The
+lists are stored back to back (compressed rows: row i is entries ``s.nbr_start[i]`` to
+``+ s.nbr_count[i]``) so that a step touches only entries in use — the engine is bound by
+memory traffic, and fixed-width rows cost up to 2× at 200k grains. Each entry also carries
+the pair's contact history (``s.hist_xi``, ``s.hist_mr``, ``s.hist_st``; used in the row
+of the pair's lower id). A rebuild moves each history to the pair's new entry by partner
+id (a merge walk of the old and new sorted rows), so contacts survive it; the sorted order
+makes force sums independent of thread timing.
 
-Fields used: model ``m`` (radius, domain, grid), state ``s`` (x, lists, history),
-workspace ``w`` (cells, sorted particle ids, reference positions, flags).
+Fields used: model ``m`` (radius, domain, grid, capacity), state ``s`` (x, lists,
+history), workspace ``w`` (cells, sorted ids, new lists, reference positions, flags).
 """
-
 
 import taichi as ti
 
@@ -34,8 +36,9 @@ def cell_index(m: ti.template(), c):
 
 
 @ti.kernel
-def rebuild(m: ti.template(), s: ti.template(), w: ti.template()):
-    """Bin the particles, then rebuild every neighbour list and carry its history over."""
+def count_neighbours(m: ti.template(), s: ti.template(), w: ti.template()):
+    """Bin the particles, count every new row and place the rows back to back (flags an
+    overflow of the capacity; then :func:`fill_neighbours` must not run)."""
     for c in range(m.n_cells):
         w.cell_count[c] = 0
     ti.loop_config(serialize=m.serial)
@@ -55,29 +58,60 @@ def rebuild(m: ti.template(), s: ti.template(), w: ti.template()):
         slot = ti.atomic_add(w.cell_cursor[w.particle_cell[i]], 1)
         w.sorted_ids[slot] = i
     ti.loop_config(serialize=m.serial)
+    for i in range(m.n):  # row lengths
+        w.new_count[i] = _scan_neighbours(m, s, w, i, -1)
+    ti.loop_config(serialize=True)  # row starts
     for i in range(m.n):
-        _build_row(m, s, w, i)
+        start = 0
+        if i > 0:
+            start = w.new_start[i - 1] + w.new_count[i - 1]
+        w.new_start[i] = start
+        if i == m.n - 1 and start + w.new_count[i] > m.capacity:
+            ti.atomic_or(w.flags[None], FLAG_NEIGHBOUR_OVERFLOW)
+            w.worst_count[None] = start + w.new_count[i]
+
+
+@ti.kernel
+def fill_neighbours(m: ti.template(), s: ti.template(), w: ti.template()):
+    """Write the new rows counted by :func:`count_neighbours`, carrying the histories."""
+    ti.loop_config(serialize=m.serial)
+    for i in range(m.n):  # the new rows, with the history carried from the old ones
+        _scan_neighbours(m, s, w, i, w.new_start[i])
+        _carry_history(s, w, i)
+    ti.loop_config(serialize=m.serial)
+    for i in range(m.n):  # the old rows are read; now the new ones replace them
+        start, count = w.new_start[i], w.new_count[i]
+        for e in range(start, start + count):
+            s.nbr[e] = w.nbr_new[e]
+            s.hist_xi[e] = w.xi_new[e]
+            s.hist_mr[e] = w.mr_new[e]
+            s.hist_st[e] = w.st_new[e]
+        s.nbr_start[i] = start
+        s.nbr_count[i] = count
         w.x_ref[i] = s.x[i]
     ti.loop_config(serialize=m.serial)
     for i in range(m.n):  # where each pair sits in the partner's row (rows are sorted)
-        upper = s.nbr_count[i]
-        for k in range(s.nbr_count[i]):
-            j = s.nbr[i, k]
-            if j > i and upper == s.nbr_count[i]:
+        start, count = s.nbr_start[i], s.nbr_count[i]
+        upper = count
+        for k in range(count):
+            j = s.nbr[start + k]
+            if j > i and upper == count:
                 upper = k
-            lo, hi = 0, s.nbr_count[j]
+            lo, hi = s.nbr_start[j], s.nbr_start[j] + s.nbr_count[j]
             while lo < hi:
                 mid = (lo + hi) // 2
-                if s.nbr[j, mid] < i:
+                if s.nbr[mid] < i:
                     lo = mid + 1
                 else:
                     hi = mid
-            w.reverse[i, k] = lo
+            w.reverse[start + k] = lo
         w.first_upper[i] = upper
 
 
 @ti.func
-def _build_row(m: ti.template(), s: ti.template(), w: ti.template(), i):
+def _scan_neighbours(m: ti.template(), s: ti.template(), w: ti.template(), i, start):
+    """Count i's partners within reach; with ``start`` ≥ 0 also write them, sorted, to
+    ``w.nbr_new[start:]``."""
     xi = s.x[i]
     ri = m.radius[i]
     home = cell_coords(m, xi)
@@ -95,35 +129,30 @@ def _build_row(m: ti.template(), s: ti.template(), w: ti.template(), i):
                 j = w.sorted_ids[idx]
                 reach = ri + m.radius[j] + m.skin[None]
                 if j != i and (xi - s.x[j]).norm_sqr() < reach * reach:
-                    if count < m.slots:
-                        p = count  # insertion keeps the row sorted by partner id
-                        while p > 0 and w.nbr_new[i, p - 1] > j:
-                            w.nbr_new[i, p] = w.nbr_new[i, p - 1]
+                    if start >= 0:
+                        p = start + count  # insertion keeps the row sorted by partner id
+                        while p > start and w.nbr_new[p - 1] > j:
+                            w.nbr_new[p] = w.nbr_new[p - 1]
                             p -= 1
-                        w.nbr_new[i, p] = j
+                        w.nbr_new[p] = j
                     count += 1
-    if count > m.slots:
-        ti.atomic_or(w.flags[None], FLAG_NEIGHBOUR_OVERFLOW)
-        ti.atomic_max(w.worst_count[None], count)
-        count = m.slots
-    # carry the history: both rows are sorted, so one merge walk pairs old and new slots
-    old = 0
-    old_count = s.nbr_count[i]
-    for k in range(count):
-        j = w.nbr_new[i, k]
-        while old < old_count and s.nbr[i, old] < j:
+    return count
+
+
+@ti.func
+def _carry_history(s: ti.template(), w: ti.template(), i):
+    """Pair the new row of i with its old one (both sorted) and move each history over."""
+    old, old_end = s.nbr_start[i], s.nbr_start[i] + s.nbr_count[i]
+    start = w.new_start[i]
+    for e in range(start, start + w.new_count[i]):
+        j = w.nbr_new[e]
+        while old < old_end and s.nbr[old] < j:
             old += 1
-        if old < old_count and s.nbr[i, old] == j:
-            w.xi_new[i, k] = s.hist_xi[i, old]
-            w.mr_new[i, k] = s.hist_mr[i, old]
-            w.st_new[i, k] = s.hist_st[i, old]
+        if old < old_end and s.nbr[old] == j:
+            w.xi_new[e] = s.hist_xi[old]
+            w.mr_new[e] = s.hist_mr[old]
+            w.st_new[e] = s.hist_st[old]
         else:
-            w.xi_new[i, k] = ti.Vector([0.0, 0.0, 0.0])
-            w.mr_new[i, k] = ti.Vector([0.0, 0.0, 0.0])
-            w.st_new[i, k] = 0.0
-    for k in range(count):
-        s.nbr[i, k] = w.nbr_new[i, k]
-        s.hist_xi[i, k] = w.xi_new[i, k]
-        s.hist_mr[i, k] = w.mr_new[i, k]
-        s.hist_st[i, k] = w.st_new[i, k]
-    s.nbr_count[i] = count
+            w.xi_new[e] = ti.Vector([0.0, 0.0, 0.0])
+            w.mr_new[e] = ti.Vector([0.0, 0.0, 0.0])
+            w.st_new[e] = 0.0

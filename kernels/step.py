@@ -7,8 +7,8 @@ displacement since the last neighbour-list build, for the rebuild test).
 finishes its step, v = v½ + ½·dt·a, ω = ω½ + ½·dt·α.
 
 Each pair is evaluated once, by its lower id "a", in a first pass that parks the force
-and the partner's torque in the pair's slot; a second pass lets the higher id "b" gather
-them through the reverse slot index built with the lists. Sums run in slot order (sorted
+and the partner's torque in the pair's list entry; a second pass lets the higher id "b"
+gather them through the reverse index built with the lists. Sums run in slot order (sorted
 by partner id), so results do not depend on the thread count, and momentum is exactly
 conserved. The pair's dissipated work is booked to a's ledger.
 """
@@ -35,7 +35,7 @@ def kick_drift(m: ti.template(), s: ti.template(), w: ti.template(), dt: float) 
 
 @ti.func
 def _pair(m: ti.template(), s: ti.template(), w: ti.template(), a, b, k, dt):
-    """Contact of particles a < b whose history is slot k of a's row.
+    """Contact of particles a < b whose history is entry k of the lists (in a's row).
 
     Returns (force on a, torque on a, torque on b, dissipated works (3,)); writes the
     slot's history.
@@ -59,22 +59,22 @@ def _pair(m: ti.template(), s: ti.template(), w: ti.template(), a, b, k, dt):
         f, tr, xi, mr, st, works = hertz_mindlin(
             n, delta, v_rel, w_rel, r_eff, m_eff, m.e_star[ma, mb], m.g_star[ma, mb],
             m.beta[ma, mb], m.friction[ma, mb], m.rolling_friction[ma, mb],
-            m.rolling_model[ma, mb], s.hist_xi[a, k], s.hist_mr[a, k],
-            s.hist_st[a, k], dt)
-        s.hist_xi[a, k] = xi
-        s.hist_mr[a, k] = mr
-        s.hist_st[a, k] = st
+            m.rolling_model[ma, mb], s.hist_xi[k], s.hist_mr[k],
+            s.hist_st[k], dt)
+        s.hist_xi[k] = xi
+        s.hist_mr[k] = mr
+        s.hist_st[k] = st
         ft = f - f.dot(n) * n
         f_a = f
         t_a = (-arm_a * n).cross(ft) + tr
         t_b = (arm_b * n).cross(-ft) - tr
-    elif s.hist_st[a, k] > 0.0:  # the contact just ended
+    elif s.hist_st[k] > 0.0:  # the contact just ended
         r_eff = ra * rb / (ra + rb)
-        works = released_energy(r_eff, s.hist_xi[a, k], s.hist_mr[a, k],
-                                s.hist_st[a, k])
-        s.hist_xi[a, k] = ti.Vector([0.0, 0.0, 0.0])
-        s.hist_mr[a, k] = ti.Vector([0.0, 0.0, 0.0])
-        s.hist_st[a, k] = 0.0
+        works = released_energy(r_eff, s.hist_xi[k], s.hist_mr[k],
+                                s.hist_st[k])
+        s.hist_xi[k] = ti.Vector([0.0, 0.0, 0.0])
+        s.hist_mr[k] = ti.Vector([0.0, 0.0, 0.0])
+        s.hist_st[k] = 0.0
     return f_a, t_a, t_b, works
 
 
@@ -147,10 +147,11 @@ def forces(m: ti.template(), s: ti.template(), w: ti.template(), dt: float):
         force = ti.Vector([0.0, 0.0, 0.0])
         torque = ti.Vector([0.0, 0.0, 0.0])
         works = ti.Vector([0.0, 0.0, 0.0])
-        for k in range(w.first_upper[i], s.nbr_count[i]):
-            f_a, t_a, t_b, wk = _pair(m, s, w, i, s.nbr[i, k], k, dt)
-            w.pair_f[i, k] = f_a
-            w.pair_tb[i, k] = t_b
+        start = s.nbr_start[i]
+        for e in range(start + w.first_upper[i], start + s.nbr_count[i]):
+            f_a, t_a, t_b, wk = _pair(m, s, w, i, s.nbr[e], e, dt)
+            w.pair_f[e] = f_a
+            w.pair_tb[e] = t_b
             force += f_a
             torque += t_a
             works += wk
@@ -162,10 +163,11 @@ def forces(m: ti.template(), s: ti.template(), w: ti.template(), dt: float):
     for i in range(m.n):
         force = w.part_f[i]
         torque = w.part_t[i]
-        for k in range(w.first_upper[i]):
-            j, r = s.nbr[i, k], w.reverse[i, k]
-            force -= w.pair_f[j, r]
-            torque += w.pair_tb[j, r]
+        start = s.nbr_start[i]
+        for e in range(start, start + w.first_upper[i]):
+            r = w.reverse[e]  # the pair's entry in the partner's row
+            force -= w.pair_f[r]
+            torque += w.pair_tb[r]
         fw, tw, ww = _planes(m, s, w, i, dt)
         force += fw
         torque += tw
@@ -191,15 +193,16 @@ def energies(m: ti.template(), s: ti.template(), w: ti.template(), out: ti.templ
         out[0] += ti.cast(ke, ti.f64)
         out[1] += -ti.cast(m.mass[i], ti.f64) * s.x[i].dot(ti.cast(m.gravity[None], ti.f64))
         stored = 0.0
-        for k in range(w.first_upper[i], s.nbr_count[i]):  # each pair once, as in forces
-            j = s.nbr[i, k]
+        start = s.nbr_start[i]
+        for e in range(start + w.first_upper[i], start + s.nbr_count[i]):  # pairs once
+            j = s.nbr[e]
             dist = ti.cast((s.x[i] - s.x[j]).norm(), float)
             delta = m.radius[i] + m.radius[j] - dist
             if delta > 0.0:
                 ma, mb = m.material[i], m.material[j]
                 r_eff = m.radius[i] * m.radius[j] / (m.radius[i] + m.radius[j])
                 stored += stored_energy(delta, r_eff, m.e_star[ma, mb], m.g_star[ma, mb],
-                                        s.hist_xi[i, k], s.hist_mr[i, k])
+                                        s.hist_xi[e], s.hist_mr[e])
         for q in range(m.wall_slots):
             p = s.wall_id[i, q]
             if p >= 0:

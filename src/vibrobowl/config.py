@@ -317,8 +317,8 @@ class Simulation(_Section):
     # time_step: auto = this fraction of the smallest Rayleigh time (0.1–0.4 is usual)
     rayleigh_fraction: Annotated[float, Field(gt=0, le=1)] = 0.2
     skin: Positive = 0.3  # neighbour-list skin as a fraction of the smallest grain radius
-    # history slots per grain (rows are this wide: memory traffic grows with it — 16 instead
-    # of 24 took a 200k-grain bed from 4.5 to 7.5 M particle-steps/s on 2 cores)
+    # neighbour-list entries (each with its contact history) reserved per grain on average;
+    # rows are stored back to back, so a grain may have more as long as the total fits
     neighbor_slots: Annotated[int, Field(ge=4, le=256)] = 16
     wall_slots: Annotated[int, Field(ge=1, le=31)] = 8  # wall contacts per grain at once
 

@@ -86,4 +86,4 @@ def test_slow_grain_moves_correctly_in_f32():
 
 def test_full_neighbour_slots_are_an_error_with_advice():
     with pytest.raises(ModelError, match="raise simulation.neighbor_slots"):
-        engine(lattice(64, 0.027, jitter=0.0), slots=4, box=0.03)  # interior grains: 6 neighbours
+        engine(lattice(64, 0.027, jitter=0.0), slots=4, box=0.03)  # 4×4×4 lattice: 4.5 a grain

@@ -19,20 +19,22 @@ class Workspace:
     """Scratch fields of the broad phase and the step; rebuilt from the state at will."""
 
     def __init__(self, model: Model):
-        n, k, fp = model.n, model.slots, model.fp
+        n, c, fp = model.n, model.capacity, model.fp
         self.cell_count = ti.field(ti.i32, model.n_cells)
         self.cell_start = ti.field(ti.i32, model.n_cells)
         self.cell_cursor = ti.field(ti.i32, model.n_cells)
         self.particle_cell = ti.field(ti.i32, n)
         self.sorted_ids = ti.field(ti.i32, n)
-        self.nbr_new = ti.field(ti.i32, (n, k))
-        self.xi_new = ti.Vector.field(3, fp, (n, k))
-        self.mr_new = ti.Vector.field(3, fp, (n, k))
-        self.st_new = ti.field(fp, (n, k))
-        self.reverse = ti.field(ti.i32, (n, k))  # slot of i in the row of nbr[i, k]
-        self.first_upper = ti.field(ti.i32, n)  # first slot of i's row with partner > i
-        self.pair_f = ti.Vector.field(3, fp, (n, k))  # force on the lower id of the pair
-        self.pair_tb = ti.Vector.field(3, fp, (n, k))  # torque on the higher id
+        self.new_start = ti.field(ti.i32, n)
+        self.new_count = ti.field(ti.i32, n)
+        self.nbr_new = ti.field(ti.i32, c)
+        self.xi_new = ti.Vector.field(3, fp, c)
+        self.mr_new = ti.Vector.field(3, fp, c)
+        self.st_new = ti.field(fp, c)
+        self.reverse = ti.field(ti.i32, c)  # entry of the same pair in the partner's row
+        self.first_upper = ti.field(ti.i32, n)  # first entry of i's row with partner > i
+        self.pair_f = ti.Vector.field(3, fp, c)  # force on the lower id of the pair
+        self.pair_tb = ti.Vector.field(3, fp, c)  # torque on the higher id
         self.part_f = ti.Vector.field(3, fp, n)
         self.part_t = ti.Vector.field(3, fp, n)
         self.x_ref = ti.Vector.field(3, ti.f64, n)
@@ -61,14 +63,15 @@ class Engine:
         self._check()
 
     def rebuild(self) -> None:
-        broadphase.rebuild(self.model, self.state, self.work)
-        self.rebuilds += 1
-        flags = self.work.flags[None]
-        if flags & broadphase.FLAG_NEIGHBOUR_OVERFLOW:
+        broadphase.count_neighbours(self.model, self.state, self.work)
+        if self.work.flags[None] & broadphase.FLAG_NEIGHBOUR_OVERFLOW:
+            m = self.model
             raise ModelError(
-                f"a particle has {self.work.worst_count[None]} neighbours within reach, more "
-                f"than the {self.model.slots} history slots: raise simulation.neighbor_slots "
-                f"(or lower simulation.skin)")
+                f"the neighbour lists need {self.work.worst_count[None]} entries, more than "
+                f"the {m.capacity} of simulation.neighbor_slots = {m.slots} a grain × {m.n} "
+                f"grains: raise simulation.neighbor_slots (or lower simulation.skin)")
+        broadphase.fill_neighbours(self.model, self.state, self.work)
+        self.rebuilds += 1
 
     def run(self, n_steps: int) -> None:
         """Advance ``n_steps`` steps."""

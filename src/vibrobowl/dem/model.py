@@ -36,6 +36,7 @@ class Model:
     def __init__(self, n: int, n_materials: int, n_planes: int, slots: int, wall_slots: int,
                  grid_dims: tuple[int, int, int], fp):
         self.n, self.n_planes, self.slots, self.wall_slots = n, n_planes, slots, wall_slots
+        self.capacity = n * slots  # neighbour-list entries, shared by all rows
         self.grid_dims = tuple(int(g) for g in grid_dims)
         self.n_cells = int(np.prod(self.grid_dims))
         self.fp = fp

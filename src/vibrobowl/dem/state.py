@@ -14,24 +14,27 @@ import taichi as ti
 
 from .model import Model
 
-_FIELDS = ("x", "v", "w", "f", "tau", "nbr", "nbr_count", "hist_xi", "hist_mr", "hist_st",
+_FIELDS = ("x", "v", "w", "f", "tau", "nbr_start", "nbr_count", "nbr", "hist_xi", "hist_mr",
+           "hist_st",
            "wall_id", "wall_xi", "wall_mr", "wall_st", "dissipated", "wall_energy")
 
 
 @ti.data_oriented
 class State:
     def __init__(self, model: Model):
-        n, k, q, fp = model.n, model.slots, model.wall_slots, model.fp
+        n, q, fp = model.n, model.wall_slots, model.fp
         self.x = ti.Vector.field(3, ti.f64, n)  # m, lab frame
         self.v = ti.Vector.field(3, fp, n)  # m/s
         self.w = ti.Vector.field(3, fp, n)  # rad/s
         self.f = ti.Vector.field(3, fp, n)  # N, contact force of the last step
         self.tau = ti.Vector.field(3, fp, n)  # N·m, contact torque of the last step
-        self.nbr = ti.field(ti.i32, (n, k))  # partner ids, sorted, in the history slots
+        c = model.capacity  # list entries, all rows back to back (kernels/broadphase.py)
+        self.nbr_start = ti.field(ti.i32, n)  # row i: entries nbr_start[i] … + nbr_count[i]
         self.nbr_count = ti.field(ti.i32, n)
-        self.hist_xi = ti.Vector.field(3, fp, (n, k))  # m, tangential spring
-        self.hist_mr = ti.Vector.field(3, fp, (n, k))  # N·m, rolling spring torque
-        self.hist_st = ti.field(fp, (n, k))  # N/m, tangential stiffness of the last step
+        self.nbr = ti.field(ti.i32, c)  # partner ids, sorted within a row
+        self.hist_xi = ti.Vector.field(3, fp, c)  # m, tangential spring
+        self.hist_mr = ti.Vector.field(3, fp, c)  # N·m, rolling spring torque
+        self.hist_st = ti.field(fp, c)  # N/m, tangential stiffness of the last step
         self.wall_id = ti.field(ti.i32, (n, q))  # wall element in contact, −1 = free slot
         self.wall_xi = ti.Vector.field(3, fp, (n, q))
         self.wall_mr = ti.Vector.field(3, fp, (n, q))
