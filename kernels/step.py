@@ -1,10 +1,11 @@
-"""One DEM step: velocity Verlet in two launches.
+"""One DEM step: velocity Verlet.
 
 ``kick_drift``: v½ = v + ½·dt·a, ω½ = ω + ½·dt·α, x += dt·v½ (returns the largest squared
 displacement since the last neighbour-list build, for the rebuild test).
 ``forces``: each particle gathers the forces and torques of its own contacts at
 (x, v½, ω½) — no atomics, so the result does not depend on the thread count — then
-finishes its step, v = v½ + ½·dt·a, ω = ω½ + ½·dt·α.
+finishes its step, v = v½ + ½·dt·a, ω = ω½ + ½·dt·α, and, inside a run, begins the next
+one with the kick and drift (so a step is one launch of two parallel loops).
 
 Each pair is evaluated once, by its lower id "a", in a first pass that parks the force
 and the partner's torque in the pair's list entry; a second pass lets the higher id "b"
@@ -25,12 +26,18 @@ def kick_drift(m: ti.template(), s: ti.template(), w: ti.template(), dt: float) 
     worst = ti.cast(0.0, ti.f64)
     ti.loop_config(serialize=m.serial)
     for i in range(m.n):
-        acc = s.f[i] * m.inv_mass[i] + m.gravity[None]
-        w.v_half[i] = s.v[i] + 0.5 * dt * acc
-        w.w_half[i] = s.w[i] + 0.5 * dt * s.tau[i] * m.inv_inertia[i]
-        s.x[i] += ti.cast(dt * w.v_half[i], ti.f64)
-        ti.atomic_max(worst, (s.x[i] - w.x_ref[i]).norm_sqr())
+        ti.atomic_max(worst, _kick_drift(m, s, w, i, dt))
     return worst
+
+
+@ti.func
+def _kick_drift(m: ti.template(), s: ti.template(), w: ti.template(), i, dt):
+    """Half kick and drift of particle i; its squared displacement since the last build."""
+    acc = s.f[i] * m.inv_mass[i] + m.gravity[None]
+    w.v_half[i] = s.v[i] + 0.5 * dt * acc
+    w.w_half[i] = s.w[i] + 0.5 * dt * s.tau[i] * m.inv_inertia[i]
+    s.x[i] += ti.cast(dt * w.v_half[i], ti.f64)
+    return (s.x[i] - w.x_ref[i]).norm_sqr()
 
 
 @ti.func
@@ -103,6 +110,7 @@ def _planes(m: ti.template(), s: ti.template(), w: ti.template(), i, dt):
                 s.wall_xi[i, slot] = ti.Vector([0.0, 0.0, 0.0])
                 s.wall_mr[i, slot] = ti.Vector([0.0, 0.0, 0.0])
                 s.wall_st[i, slot] = 0.0
+                s.wall_work[i, slot] = ti.Vector([0.0, 0.0, 0.0], ti.f64)
             if slot < 0:
                 ti.atomic_or(w.flags[None], FLAG_WALL_OVERFLOW)
             else:
@@ -122,25 +130,47 @@ def _planes(m: ti.template(), s: ti.template(), w: ti.template(), i, dt):
                 force += f
                 torque += (-arm * n).cross(ft) + tr
                 works += work
-                _book_wall(s, p, work)
+                s.wall_work[i, slot] += ti.cast(work, ti.f64)
     for q in range(m.wall_slots):  # contacts that ended release their springs' energy
         p = s.wall_id[i, q]
         if p >= 0 and (touched >> q) & 1 == 0:
             work = released_energy(m.radius[i], s.wall_xi[i, q], s.wall_mr[i, q], s.wall_st[i, q])
             works += work
-            _book_wall(s, p, work)
+            s.wall_work[i, q] += ti.cast(work, ti.f64)
+            _book_wall(s, i, q)
             s.wall_id[i, q] = -1
     return force, torque, works
 
 
 @ti.func
-def _book_wall(s: ti.template(), element, work):
+def _book_wall(s: ti.template(), i, q):
+    """Move the work gathered in i's wall slot q to the wall element's total. Done once a
+    contact, not once a step: a few elements shared by many grains would make per-step
+    atomics a hot spot (a third of the step time of a 10k-grain bed in a box)."""
+    element = s.wall_id[i, q]
     for c in ti.static(range(3)):
-        ti.atomic_add(s.wall_energy[element][c], ti.cast(work[c], ti.f64))
+        ti.atomic_add(s.wall_energy[element][c], s.wall_work[i, q][c])
+    s.wall_work[i, q] = ti.Vector([0.0, 0.0, 0.0], ti.f64)
 
 
 @ti.kernel
-def forces(m: ti.template(), s: ti.template(), w: ti.template(), dt: float):
+def flush_wall_energy(m: ti.template(), s: ti.template()):
+    """Book the work of the contacts still open to their wall elements (before reading
+    ``s.wall_energy``)."""
+    ti.loop_config(serialize=m.serial)
+    for i in range(m.n):
+        for q in range(m.wall_slots):
+            if s.wall_id[i, q] >= 0:
+                _book_wall(s, i, q)
+
+
+@ti.kernel
+def forces(m: ti.template(), s: ti.template(), w: ti.template(), dt: float,
+           drift: ti.template()) -> ti.f64:
+    """Contacts and the end of the step; with ``drift`` also the half kick and drift that
+    begin the next step (returning the largest squared displacement since the last build,
+    as ``kick_drift`` does) — one parallel loop less a step."""
+    worst = ti.cast(0.0, ti.f64)
     # pass 1: every pair once, by its lower id; results parked in the pair's slot
     ti.loop_config(serialize=m.serial)
     for i in range(m.n):
@@ -178,6 +208,9 @@ def forces(m: ti.template(), s: ti.template(), w: ti.template(), dt: float):
         s.w[i] = w.w_half[i] + 0.5 * dt * torque * m.inv_inertia[i]
         if not (ti.abs(force.norm_sqr()) < 1e30 and ti.abs(s.v[i].norm_sqr()) < 1e30):
             ti.atomic_or(w.flags[None], FLAG_NOT_FINITE)
+        if ti.static(drift):  # no other particle reads i's x or v½ in this pass
+            ti.atomic_max(worst, _kick_drift(m, s, w, i, dt))
+    return worst
 
 
 @ti.kernel

@@ -87,3 +87,18 @@ def test_slow_grain_moves_correctly_in_f32():
 def test_full_neighbour_slots_are_an_error_with_advice():
     with pytest.raises(ModelError, match="raise simulation.neighbor_slots"):
         engine(lattice(64, 0.027, jitter=0.0), slots=4, box=0.03)  # 4×4×4 lattice: 4.5 a grain
+
+
+def test_wall_elements_get_all_the_work_done_against_them():
+    """Grains on a floor only: what the floor's ledger holds is what the grains dissipated
+    at walls (the grains' ledgers hold pair and wall work alike, and there are no pairs)."""
+    x = np.array([[0.01, 0.01, 0.004], [0.03, 0.01, 0.006], [0.01, 0.03, 0.005]])
+    eng = engine(x, [[0.2, 0, -0.3], [0, 0.1, -0.2], [0.1, 0.1, 0.0]], planes=[FLOOR],
+                 gravity=(0, 0, -9.81), dt=2e-6, restitution=0.5, friction=0.5, rolling=0.05,
+                 model="epsd2")
+    for _ in range(3):  # the floor's ledger is read with contacts open and after they end
+        eng.run(10000)
+        floor = eng.wall_energy()[0]
+        grains = eng.state.dissipated.to_numpy().sum(axis=0)
+        np.testing.assert_allclose(floor, grains, rtol=1e-9, atol=1e-15)
+    assert floor[0] > 0 and floor[1] > 0 and floor[2] > 0

@@ -59,7 +59,7 @@ class Engine:
         # change, no velocity change)
         self.work.v_half.copy_from(state.v)
         self.work.w_half.copy_from(state.w)
-        step.forces(model, state, self.work, 0.0)
+        step.forces(model, state, self.work, 0.0, False)
         self._check()
 
     def rebuild(self) -> None:
@@ -76,10 +76,14 @@ class Engine:
     def run(self, n_steps: int) -> None:
         """Advance ``n_steps`` steps."""
         m, s, w, dt = self.model, self.state, self.work, self.dt
+        if n_steps <= 0:
+            return
+        worst = step.kick_drift(m, s, w, dt)
         for k in range(n_steps):
-            if step.kick_drift(m, s, w, dt) > self._half_skin2:
+            if worst > self._half_skin2:
                 self.rebuild()
-            step.forces(m, s, w, dt)
+            # all but the last step also begin the next one: the state is whole between runs
+            worst = step.forces(m, s, w, dt, k < n_steps - 1)
             self.steps += 1
             if k % 200 == 199:
                 self._check()
@@ -93,6 +97,12 @@ class Engine:
         if flags & broadphase.FLAG_NOT_FINITE:
             raise ModelError(f"the simulation blew up at step {self.steps} (a force or velocity "
                              "is not finite): lower simulation.time_step")
+
+    def wall_energy(self):
+        """Dissipated work per wall element, J, shape (elements, 3): normal, tangential,
+        rolling (open contacts included)."""
+        step.flush_wall_energy(self.model, self.state)
+        return self.state.wall_energy.to_numpy()
 
     def energies(self) -> dict[str, float]:
         """Energy ledger, J: kinetic, potential (gravity, 0 at z = 0), elastic (stored in

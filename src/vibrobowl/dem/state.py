@@ -16,7 +16,7 @@ from .model import Model
 
 _FIELDS = ("x", "v", "w", "f", "tau", "nbr_start", "nbr_count", "nbr", "hist_xi", "hist_mr",
            "hist_st",
-           "wall_id", "wall_xi", "wall_mr", "wall_st", "dissipated", "wall_energy")
+           "wall_id", "wall_xi", "wall_mr", "wall_st", "wall_work", "dissipated", "wall_energy")
 
 
 @ti.data_oriented
@@ -39,6 +39,7 @@ class State:
         self.wall_xi = ti.Vector.field(3, fp, (n, q))
         self.wall_mr = ti.Vector.field(3, fp, (n, q))
         self.wall_st = ti.field(fp, (n, q))
+        self.wall_work = ti.Vector.field(3, ti.f64, (n, q))  # J, not yet in wall_energy
         self.dissipated = ti.Vector.field(3, ti.f64, n)  # J: normal, tangential, rolling
         self.wall_energy = ti.Vector.field(3, ti.f64, (max(model.n_planes, 1),))
         self.wall_id.fill(-1)
