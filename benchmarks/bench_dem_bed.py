@@ -5,8 +5,8 @@
 
 The bed: 3 mm ceramic grains (the default media) stacked on a simple cubic lattice of
 pitch 2r — six contacts a grain, like a random dense bed — in a box with a floor and four
-walls, under gravity; it relaxes for ``--relax`` steps before the timed ``--steps``.
-Particle-steps/s count only the timed steps. Compile time is measured cold (an empty
+walls, under gravity; it relaxes for ``--relax`` steps before ``--repeat`` timed windows of ``--steps``.
+Particle-steps/s count only the timed steps: the best window, the median beside it. Compile time is measured cold (an empty
 Taichi offline cache) and warm (the same cache again) in child processes.
 """
 
@@ -66,18 +66,22 @@ def field_bytes(*holders) -> int:
     return total
 
 
-def measure(n, precision, threads, steps, relax) -> dict:
+def measure(n, precision, threads, steps, relax, repeat=3) -> dict:
     t0 = time.perf_counter()
     eng = build(n, precision, threads)
     eng.run(1)
     first = time.perf_counter() - t0
     eng.run(relax)
-    t0 = time.perf_counter()
-    eng.run(steps)
-    wall = time.perf_counter() - t0
+    walls = []
+    for _ in range(repeat):  # the VM's timing wanders: keep the best and the median window
+        t0 = time.perf_counter()
+        eng.run(steps)
+        walls.append(time.perf_counter() - t0)
+    wall = min(walls)
     return {"n": n, "precision": precision, "threads": threads, "steps": steps,
             "particle_steps_per_s": n * steps / wall, "us_per_particle_step": wall / (n * steps) * 1e6,
-            "rebuilds_per_100_steps": 100 * eng.rebuilds / (steps + relax + 1),
+            "median_particle_steps_per_s": n * steps / float(np.median(walls)),
+            "rebuilds_per_100_steps": 100 * eng.rebuilds / (repeat * steps + relax + 1),
             "bytes_per_grain": field_bytes(eng.model, eng.state, eng.work) / n,
             "build_and_first_step_s": first, "dt": eng.dt}
 
@@ -100,12 +104,13 @@ def main() -> None:
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--steps", type=int, default=500)
     p.add_argument("--relax", type=int, default=1500)
+    p.add_argument("--repeat", type=int, default=3, help="timed windows; the best is reported")
     p.add_argument("--no-startup", action="store_true")
     args = p.parse_args()
     rows = []
     for prec in args.precision:
         for n in args.n:
-            row = measure(n, prec, args.threads, args.steps, args.relax)
+            row = measure(n, prec, args.threads, args.steps, args.relax, args.repeat)
             rows.append(row)
             print(json.dumps(row), flush=True)
     if not args.no_startup:
@@ -113,10 +118,12 @@ def main() -> None:
             cold, warm = startup(cache), startup(cache)
         print(json.dumps({"startup_2000_grains_s": {"cold_cache": cold, "warm_cache": warm}}))
     print()
-    print(f"{'N':>8} {'prec':>5} {'thr':>4} {'M p-steps/s':>12} {'µs/p-step':>10} {'B/grain':>8}")
+    print(f"{'N':>8} {'prec':>5} {'thr':>4} {'M p-steps/s':>12} {'median':>7} {'µs/p-step':>10} "
+          f"{'B/grain':>8}")
     for r in rows:
         print(f"{r['n']:>8} {r['precision']:>5} {r['threads']:>4} {r['particle_steps_per_s'] / 1e6:>12.2f} "
-              f"{r['us_per_particle_step']:>10.3f} {r['bytes_per_grain']:>8.0f}")
+              f"{r['median_particle_steps_per_s'] / 1e6:>7.2f} {r['us_per_particle_step']:>10.3f} "
+              f"{r['bytes_per_grain']:>8.0f}")
 
 
 if __name__ == "__main__":
