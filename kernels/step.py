@@ -19,6 +19,7 @@ import taichi as ti
 
 from .broadphase import FLAG_NOT_FINITE, FLAG_WALL_OVERFLOW
 from .contact import hertz_mindlin, released_energy, stored_energy
+from .triangle import REGION_FACE, closest_point
 
 
 @ti.kernel
@@ -86,51 +87,120 @@ def _pair(m: ti.template(), s: ti.template(), w: ti.template(), a, b, k, dt):
 
 
 @ti.func
-def _planes(m: ti.template(), s: ti.template(), w: ti.template(), i, dt):
-    """Contacts of particle i with the analytic planes; history in its wall slots."""
+def _wall_contact(m: ti.template(), s: ti.template(), w: ti.template(), i, element, n, delta,
+                  material, dt):
+    """One contact of particle i with wall element ``element`` (unit normal ``n`` towards
+    the grain, overlap ``delta``): the slot keyed by the element holds its history.
+
+    Returns (force, torque, works, slot); slot −1 when the slots are full (flagged).
+    """
     force = ti.Vector([0.0, 0.0, 0.0])
     torque = ti.Vector([0.0, 0.0, 0.0])
     works = ti.Vector([0.0, 0.0, 0.0])
-    touched = 0  # bit s set: wall slot s in contact this step
+    slot = -1
+    free = -1
+    for q in range(m.wall_slots):
+        if s.wall_id[i, q] == element:
+            slot = q
+        elif s.wall_id[i, q] < 0 and free < 0:
+            free = q
+    if slot < 0 and free >= 0:
+        slot = free
+        s.wall_id[i, slot] = element
+        s.wall_xi[i, slot] = ti.Vector([0.0, 0.0, 0.0])
+        s.wall_mr[i, slot] = ti.Vector([0.0, 0.0, 0.0])
+        s.wall_st[i, slot] = 0.0
+        s.wall_work[i, slot] = ti.Vector([0.0, 0.0, 0.0], ti.f64)
+    if slot < 0:
+        ti.atomic_or(w.flags[None], FLAG_WALL_OVERFLOW)
+    else:
+        arm = m.radius[i] - delta
+        v_rel = w.v_half[i] + w.w_half[i].cross(-arm * n)
+        ma, mb = m.material[i], material
+        f, tr, xi, mr, st, work = hertz_mindlin(
+            n, delta, v_rel, w.w_half[i], m.radius[i], m.mass[i], m.e_star[ma, mb],
+            m.g_star[ma, mb], m.beta[ma, mb], m.friction[ma, mb],
+            m.rolling_friction[ma, mb], m.rolling_model[ma, mb], s.wall_xi[i, slot],
+            s.wall_mr[i, slot], s.wall_st[i, slot], dt)
+        s.wall_xi[i, slot] = xi
+        s.wall_mr[i, slot] = mr
+        s.wall_st[i, slot] = st
+        ft = f - f.dot(n) * n
+        force = f
+        torque = (-arm * n).cross(ft) + tr
+        works = work
+        s.wall_work[i, slot] += ti.cast(work, ti.f64)
+    return force, torque, works, slot
+
+
+@ti.func
+def _walls(m: ti.template(), s: ti.template(), w: ti.template(), i, dt):
+    """Contacts of particle i with the analytic planes and the wall mesh's triangles (the
+    elements 0 … n_planes − 1, then n_planes + face); history in its wall slots.
+
+    On a tessellated wall the grain feels the faces it is over, not also the neighbours'
+    shared edges and vertices (see the mesh part below and ``vibrobowl.geometry.features``).
+    """
+    force = ti.Vector([0.0, 0.0, 0.0])
+    torque = ti.Vector([0.0, 0.0, 0.0])
+    works = ti.Vector([0.0, 0.0, 0.0])
+    touched = 0  # bit q set: wall slot q in contact this step
     for p in range(m.n_planes):
         n = m.plane_normal[p]
         gap = ti.cast((s.x[i] - m.plane_point[p]).dot(ti.cast(n, ti.f64)), float)
         delta = m.radius[i] - gap
         if delta > 0.0:
-            slot = -1
-            free = -1
-            for q in range(m.wall_slots):
-                if s.wall_id[i, q] == p:
-                    slot = q
-                elif s.wall_id[i, q] < 0 and free < 0:
-                    free = q
-            if slot < 0 and free >= 0:
-                slot = free
-                s.wall_id[i, slot] = p
-                s.wall_xi[i, slot] = ti.Vector([0.0, 0.0, 0.0])
-                s.wall_mr[i, slot] = ti.Vector([0.0, 0.0, 0.0])
-                s.wall_st[i, slot] = 0.0
-                s.wall_work[i, slot] = ti.Vector([0.0, 0.0, 0.0], ti.f64)
-            if slot < 0:
-                ti.atomic_or(w.flags[None], FLAG_WALL_OVERFLOW)
-            else:
+            f, t, wk, slot = _wall_contact(m, s, w, i, p, n, delta, m.plane_material[p], dt)
+            if slot >= 0:
                 touched |= 1 << slot
-                arm = m.radius[i] - delta
-                v_rel = w.v_half[i] + w.w_half[i].cross(-arm * n)
-                ma, mb = m.material[i], m.plane_material[p]
-                f, tr, xi, mr, st, work = hertz_mindlin(
-                    n, delta, v_rel, w.w_half[i], m.radius[i], m.mass[i], m.e_star[ma, mb],
-                    m.g_star[ma, mb], m.beta[ma, mb], m.friction[ma, mb],
-                    m.rolling_friction[ma, mb], m.rolling_model[ma, mb], s.wall_xi[i, slot],
-                    s.wall_mr[i, slot], s.wall_st[i, slot], dt)
-                s.wall_xi[i, slot] = xi
-                s.wall_mr[i, slot] = mr
-                s.wall_st[i, slot] = st
-                ft = f - f.dot(n) * n
                 force += f
-                torque += (-arm * n).cross(ft) + tr
-                works += work
-                s.wall_work[i, slot] += ti.cast(work, ti.f64)
+                torque += t
+                works += wk
+    if ti.static(m.n_faces > 0):
+        # Faces touched in their face region are contacts. A grain whose nearest points lie
+        # on edges or vertices (over a shared edge, say, where both faces report the same
+        # point) gets one contact: the deepest such point — of an active feature (a real
+        # ridge or a free edge) always, of an inactive one only if no face touches it.
+        x = s.x[i]
+        c = _mesh_cell(m, x)
+        faces_touched = 0
+        best_active, best_inactive = -1, -1
+        depth_active, depth_inactive = 0.0, 0.0
+        n_active = ti.Vector([0.0, 0.0, 0.0])
+        n_inactive = ti.Vector([0.0, 0.0, 0.0])
+        for idx in range(m.face_cell_start[c], m.face_cell_start[c + 1]):
+            face = m.face_cell_ids[idx]
+            q, region = closest_point(x, m.face_vertex[face, 0], m.face_vertex[face, 1],
+                                      m.face_vertex[face, 2])
+            d = x - q
+            dist = ti.cast(d.norm(), float)
+            delta = m.radius[i] - dist
+            if delta > 0.0 and dist > 0.0:
+                n = ti.cast(d, float) / dist
+                if region == REGION_FACE:
+                    faces_touched += 1
+                    f, t, wk, slot = _wall_contact(m, s, w, i, m.n_planes + face, n, delta,
+                                                   m.mesh_material, dt)
+                    if slot >= 0:
+                        touched |= 1 << slot
+                        force += f
+                        torque += t
+                        works += wk
+                elif (m.face_flags[face] >> (region - 1)) & 1 == 1:
+                    if delta > depth_active:
+                        best_active, depth_active, n_active = face, delta, n
+                elif delta > depth_inactive:
+                    best_inactive, depth_inactive, n_inactive = face, delta, n
+        if best_active < 0 and faces_touched == 0 and best_inactive >= 0:
+            best_active, depth_active, n_active = best_inactive, depth_inactive, n_inactive
+        if best_active >= 0:
+            f, t, wk, slot = _wall_contact(m, s, w, i, m.n_planes + best_active, n_active,
+                                           depth_active, m.mesh_material, dt)
+            if slot >= 0:
+                touched |= 1 << slot
+                force += f
+                torque += t
+                works += wk
     for q in range(m.wall_slots):  # contacts that ended release their springs' energy
         p = s.wall_id[i, q]
         if p >= 0 and (touched >> q) & 1 == 0:
@@ -140,6 +210,34 @@ def _planes(m: ti.template(), s: ti.template(), w: ti.template(), i, dt):
             _book_wall(s, i, q)
             s.wall_id[i, q] = -1
     return force, torque, works
+
+
+@ti.func
+def _wall_overlap(m: ti.template(), s: ti.template(), i, element):
+    """(overlap of particle i with wall element ``element``, the element's material)."""
+    delta = 0.0
+    material = m.mesh_material
+    if element < m.n_planes:
+        n = m.plane_normal[element]
+        gap = ti.cast((s.x[i] - m.plane_point[element]).dot(ti.cast(n, ti.f64)), float)
+        delta = m.radius[i] - gap
+        material = m.plane_material[element]
+    elif ti.static(m.n_faces > 0):
+        face = element - m.n_planes
+        q, _ = closest_point(s.x[i], m.face_vertex[face, 0], m.face_vertex[face, 1],
+                             m.face_vertex[face, 2])
+        delta = m.radius[i] - ti.cast((s.x[i] - q).norm(), float)
+    return delta, material
+
+
+@ti.func
+def _mesh_cell(m: ti.template(), x):
+    """Index of the wall mesh's grid cell holding position x (clamped into the grid)."""
+    rel = (x - m.mesh_lo[None]) / m.mesh_cell[None]
+    c = ti.Vector([0, 0, 0])
+    for d in ti.static(range(3)):
+        c[d] = ti.min(ti.max(ti.cast(ti.floor(rel[d]), ti.i32), 0), m.mesh_dims[d] - 1)
+    return (c[2] * m.mesh_dims[1] + c[1]) * m.mesh_dims[0] + c[0]
 
 
 @ti.func
@@ -198,7 +296,7 @@ def forces(m: ti.template(), s: ti.template(), w: ti.template(), dt: float,
             r = w.reverse[e]  # the pair's entry in the partner's row
             force -= w.pair_f[r]
             torque += w.pair_tb[r]
-        fw, tw, ww = _planes(m, s, w, i, dt)
+        fw, tw, ww = _walls(m, s, w, i, dt)
         force += fw
         torque += tw
         s.dissipated[i] += ti.cast(ww, ti.f64)
@@ -239,11 +337,9 @@ def energies(m: ti.template(), s: ti.template(), w: ti.template(), out: ti.templ
         for q in range(m.wall_slots):
             p = s.wall_id[i, q]
             if p >= 0:
-                n = m.plane_normal[p]
-                gap = ti.cast((s.x[i] - m.plane_point[p]).dot(ti.cast(n, ti.f64)), float)
-                delta = m.radius[i] - gap
+                delta, mb = _wall_overlap(m, s, i, p)
                 if delta > 0.0:
-                    ma, mb = m.material[i], m.plane_material[p]
+                    ma = m.material[i]
                     stored += stored_energy(delta, m.radius[i], m.e_star[ma, mb],
                                             m.g_star[ma, mb], s.wall_xi[i, q], s.wall_mr[i, q])
         out[2] += ti.cast(stored, ti.f64)

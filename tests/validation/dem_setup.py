@@ -26,13 +26,14 @@ def tables(restitution=0.5, friction=0.5, rolling=0.0, model="none", **materials
 
 
 def engine(x, v=None, w=None, radius=R, planes=(), gravity=(0, 0, 0), dt=1e-6,
-           precision="f64", threads=1, box=0.05, slots=16, **law):
+           precision="f64", threads=1, box=0.05, slots=16, mesh=None, **law):
     fp = runtime.init(precision=precision, threads=threads)
     x = np.atleast_2d(np.asarray(x, dtype=float))
     n = len(x)
     radius = np.broadcast_to(np.asarray(radius, dtype=float), (n,))
     model = Model.build(radius, RHO, "ceramic", tables(**law), planes=planes, gravity=gravity,
-                        domain=((-box, -box, -box), (box, box, box)), slots=slots, fp=fp)
+                        domain=((-box, -box, -box), (box, box, box)), slots=slots, fp=fp,
+                        mesh=mesh, mesh_material="ceramic")
     state = State(model)
     state.set(x, v if v is not None else np.zeros((n, 3)), w if w is not None else np.zeros((n, 3)))
     return Engine(model, state, dt)
@@ -74,3 +75,26 @@ def e_star_same(e=E, nu=NU):
 
 def sphere_mass(r=R):
     return RHO * 4.0 / 3.0 * math.pi * r**3
+
+
+def floor_mesh(n, half=0.05):
+    """The plane z = 0 over [−half, half]² as 2·n² triangles, normals up."""
+    import trimesh
+
+    xs, ys = np.meshgrid(np.linspace(-half, half, n + 1), np.linspace(-half, half, n + 1))
+    verts = np.stack([xs.ravel(), ys.ravel(), np.zeros(xs.size)], axis=1)
+    faces = []
+    for j in range(n):
+        for i in range(n):
+            a = j * (n + 1) + i
+            faces += [[a, a + 1, a + n + 2], [a, a + n + 2, a + n + 1]]
+    return trimesh.Trimesh(verts, faces, process=False)
+
+
+def single_triangle_floor(half=0.05):
+    """The plane z = 0 as one triangle covering [−half, half]² with room, normal up."""
+    import trimesh
+
+    big = 4 * half
+    return trimesh.Trimesh([[-big, -big, 0], [big * 2, -big, 0], [-big, big * 2, 0]],
+                           [[0, 1, 2]], process=False)

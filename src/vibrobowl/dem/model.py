@@ -21,6 +21,54 @@ SERIAL_BELOW = 256
 
 
 @dataclass(frozen=True)
+class MeshWall:
+    """A triangle wall prepared for the kernels: triangles, active-feature bits and a static
+    grid of cells (size ``cell``, from ``lo``) listing the faces within ``reach`` of it."""
+
+    faces: np.ndarray  # (F, 3) vertex indices
+    triangles: np.ndarray  # (F, 3, 3) m
+    flags: np.ndarray  # (F,) int32: bit k edge k active, bit 3 + k vertex k active
+    lo: np.ndarray  # (3,) m
+    cell: float  # m
+    dims: tuple[int, int, int]
+    cell_start: np.ndarray  # (cells + 1,) int32, CSR over cells
+    cell_ids: np.ndarray  # (entries,) int32 face ids
+    material_index: int
+
+    @classmethod
+    def build(cls, mesh, reach: float, material_index: int) -> "MeshWall":
+        """From a trimesh with normals towards the media; ``reach`` (m) is the largest grain
+        radius: a grain can touch a face only if its centre is within that distance."""
+        from ..geometry.features import active_features
+
+        edge_active, vertex_active = active_features(mesh)
+        tri = np.asarray(mesh.triangles, dtype=np.float64)
+        flags = (edge_active.astype(np.int32) << np.arange(3)).sum(axis=1)
+        flags += (vertex_active[mesh.faces].astype(np.int32) << (3 + np.arange(3))).sum(axis=1)
+        cell = max(2.0 * reach, float(np.median(mesh.edges_unique_length)))
+        lo = tri.reshape(-1, 3).min(axis=0) - reach
+        hi = tri.reshape(-1, 3).max(axis=0) + reach
+        dims = tuple(int(d) for d in np.maximum(np.ceil((hi - lo) / cell), 1))
+        tlo = np.floor((tri.min(axis=1) - reach - lo) / cell).astype(int)
+        thi = np.floor((tri.max(axis=1) + reach - lo) / cell).astype(int)
+        tlo = np.clip(tlo, 0, np.array(dims) - 1)
+        thi = np.clip(thi, 0, np.array(dims) - 1)
+        cells, ids = [], []
+        for f in range(len(tri)):  # each face into the cells its reach-padded box overlaps
+            gx, gy, gz = (np.arange(tlo[f, d], thi[f, d] + 1) for d in range(3))
+            idx = ((gz[:, None, None] * dims[1] + gy[None, :, None]) * dims[0]
+                   + gx[None, None, :]).ravel()
+            cells.append(idx)
+            ids.append(np.full(idx.size, f))
+        cells, ids = np.concatenate(cells), np.concatenate(ids)
+        order = np.argsort(cells, kind="stable")
+        counts = np.bincount(cells, minlength=int(np.prod(dims)))
+        start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
+        return cls(np.asarray(mesh.faces), tri, flags.astype(np.int32), lo, cell, dims, start,
+                   ids[order].astype(np.int32), material_index)
+
+
+@dataclass(frozen=True)
 class Plane:
     """An infinite wall through ``point`` (m) with unit ``normal`` pointing into the domain."""
 
@@ -34,7 +82,7 @@ class Model:
     """Static fields of a run; build it with :meth:`build`."""
 
     def __init__(self, n: int, n_materials: int, n_planes: int, slots: int, wall_slots: int,
-                 grid_dims: tuple[int, int, int], fp):
+                 grid_dims: tuple[int, int, int], fp, mesh: "MeshWall | None" = None):
         self.n, self.n_planes, self.slots, self.wall_slots = n, n_planes, slots, wall_slots
         self.capacity = n * slots  # neighbour-list entries, shared by all rows
         self.grid_dims = tuple(int(g) for g in grid_dims)
@@ -56,6 +104,18 @@ class Model:
         self.plane_point = ti.Vector.field(3, ti.f64, planes)
         self.plane_normal = ti.Vector.field(3, fp, planes)
         self.plane_material = ti.field(ti.i32, planes)
+        # the wall mesh: triangles (body frame), active-feature bits (edges 0–2, vertices
+        # 3–5), and a static grid listing, per cell, the faces within reach of a grain there
+        self.n_faces = 0 if mesh is None else len(mesh.faces)
+        self.mesh_material = 0 if mesh is None else mesh.material_index
+        self.mesh_dims = (1, 1, 1) if mesh is None else mesh.dims
+        faces = max(self.n_faces, 1)
+        self.face_vertex = ti.Vector.field(3, ti.f64, (faces, 3))
+        self.face_flags = ti.field(ti.i32, faces)
+        self.mesh_lo = ti.Vector.field(3, ti.f64, ())
+        self.mesh_cell = ti.field(ti.f64, ())
+        self.face_cell_start = ti.field(ti.i32, int(np.prod(self.mesh_dims)) + 1)
+        self.face_cell_ids = ti.field(ti.i32, 1 if mesh is None else max(len(mesh.cell_ids), 1))
         self.gravity = ti.Vector.field(3, fp, ())
         self.domain_lo = ti.Vector.field(3, ti.f64, ())
         self.cell_size = ti.field(ti.f64, ())
@@ -67,7 +127,8 @@ class Model:
     @classmethod
     def build(cls, radius, density, material, tables: PairTables, planes=(), gravity=(0, 0, -9.81),
               domain=((-1, -1, -1), (1, 1, 1)), skin: float | None = None, slots: int = 16,
-              wall_slots: int = 8, fp=ti.f32) -> "Model":
+              wall_slots: int = 8, fp=ti.f32, mesh=None, mesh_material: str | None = None,
+              ) -> "Model":
         """A model of spheres.
 
         ``radius`` (m), ``density`` (kg/m³) and ``material`` (names in ``tables``) per
@@ -83,7 +144,19 @@ class Model:
         lo, hi = np.asarray(domain[0], float), np.asarray(domain[1], float)
         cell = 2.0 * float(radius.max()) + skin
         dims = np.maximum(np.ceil((hi - lo) / cell).astype(int), 1)
-        model = cls(n, len(tables.names), len(planes), slots, wall_slots, tuple(dims), fp)
+        wall = None
+        if mesh is not None:
+            wall = MeshWall.build(mesh, reach=float(radius.max()),
+                                  material_index=tables.index(mesh_material))
+        model = cls(n, len(tables.names), len(planes), slots, wall_slots, tuple(dims), fp, wall)
+        if wall is not None:
+            model.face_vertex.from_numpy(wall.triangles)
+            model.face_flags.from_numpy(wall.flags)
+            model.mesh_lo[None] = wall.lo
+            model.mesh_cell[None] = wall.cell
+            model.face_cell_start.from_numpy(wall.cell_start)
+            if len(wall.cell_ids):
+                model.face_cell_ids.from_numpy(wall.cell_ids)
         mass = density * 4.0 / 3.0 * math.pi * radius**3
         inertia = 0.4 * mass * radius**2
         model.radius.from_numpy(radius.astype(np.float64 if fp == ti.f64 else np.float32))

@@ -41,7 +41,7 @@ class State:
         self.wall_st = ti.field(fp, (n, q))
         self.wall_work = ti.Vector.field(3, ti.f64, (n, q))  # J, not yet in wall_energy
         self.dissipated = ti.Vector.field(3, ti.f64, n)  # J: normal, tangential, rolling
-        self.wall_energy = ti.Vector.field(3, ti.f64, (max(model.n_planes, 1),))
+        self.wall_energy = ti.Vector.field(3, ti.f64, (max(model.n_planes + model.n_faces, 1),))
         self.wall_id.fill(-1)
 
     def set(self, x, v=None, w=None) -> None:
