@@ -21,13 +21,20 @@ FLAG_NOT_FINITE = 4
 
 
 @ti.func
-def cell_coords(m: ti.template(), x):
-    """Integer cell coordinates of position ``x`` (f64), clamped into the grid."""
-    rel = (x - m.domain_lo[None]) / m.cell_size[None]
+def clamped_cell(x, lo, size, dims: ti.template()):
+    """Integer coordinates of the cell of a grid (origin ``lo``, cell ``size``, ``dims``
+    cells) holding position ``x``, clamped into the grid."""
+    rel = (x - lo) / size
     c = ti.Vector([0, 0, 0])
     for d in ti.static(range(3)):
-        c[d] = ti.min(ti.max(ti.cast(ti.floor(rel[d]), ti.i32), 0), m.grid_dims[d] - 1)
+        c[d] = ti.min(ti.max(ti.cast(ti.floor(rel[d]), ti.i32), 0), dims[d] - 1)
     return c
+
+
+@ti.func
+def cell_coords(m: ti.template(), x):
+    """Cell coordinates of position ``x`` (f64) in the particles' grid."""
+    return clamped_cell(x, m.domain_lo[None], m.cell_size[None], m.grid_dims)
 
 
 @ti.func

@@ -17,7 +17,7 @@ conserved. The pair's dissipated work is booked to a's ledger.
 
 import taichi as ti
 
-from .broadphase import FLAG_NOT_FINITE, FLAG_WALL_OVERFLOW
+from .broadphase import FLAG_NOT_FINITE, FLAG_WALL_OVERFLOW, clamped_cell
 from .contact import hertz_mindlin, released_energy, stored_energy
 from .triangle import REGION_FACE, closest_point
 
@@ -233,10 +233,7 @@ def _wall_overlap(m: ti.template(), s: ti.template(), i, element):
 @ti.func
 def _mesh_cell(m: ti.template(), x):
     """Index of the wall mesh's grid cell holding position x (clamped into the grid)."""
-    rel = (x - m.mesh_lo[None]) / m.mesh_cell[None]
-    c = ti.Vector([0, 0, 0])
-    for d in ti.static(range(3)):
-        c[d] = ti.min(ti.max(ti.cast(ti.floor(rel[d]), ti.i32), 0), m.mesh_dims[d] - 1)
+    c = clamped_cell(x, m.mesh_lo[None], m.mesh_cell[None], m.mesh_dims)
     return (c[2] * m.mesh_dims[1] + c[1]) * m.mesh_dims[0] + c[0]
 
 

@@ -3,6 +3,7 @@
 import numpy as np
 import trimesh
 
+from validation.dem_setup import floor_mesh
 from vibrobowl.config import from_mapping
 from vibrobowl.geometry.bowl import parametric_mesh
 from vibrobowl.geometry.features import active_features
@@ -17,22 +18,14 @@ def _edge_midpoints(mesh, edge_active):
 
 def test_flat_tessellated_plane_has_only_its_border_active():
     n = 6
-    xs, ys = np.meshgrid(np.linspace(0, 1, n + 1), np.linspace(0, 1, n + 1))
-    verts = np.stack([xs.ravel(), ys.ravel(), np.zeros(xs.size)], axis=1)
-    faces = []
-    for j in range(n):
-        for i in range(n):
-            a = j * (n + 1) + i
-            faces += [[a, a + 1, a + n + 2], [a, a + n + 2, a + n + 1]]
-    mesh = trimesh.Trimesh(verts, faces, process=False)
+    mesh = floor_mesh(n, half=0.5)  # [−0.5, 0.5]², normals up
+    verts = mesh.vertices
     assert np.all(mesh.face_normals[:, 2] > 0)
     edges, vertices = active_features(mesh)
     mids = _edge_midpoints(mesh, edges)
-    on_border = (np.isclose(mids[:, 0], 0) | np.isclose(mids[:, 0], 1)
-                 | np.isclose(mids[:, 1], 0) | np.isclose(mids[:, 1], 1))
+    on_border = np.isclose(np.abs(mids[:, 0]), 0.5) | np.isclose(np.abs(mids[:, 1]), 0.5)
     assert np.all(on_border) and edges.sum() == 4 * n
-    border_vertex = (np.isclose(verts[:, 0], 0) | np.isclose(verts[:, 0], 1)
-                     | np.isclose(verts[:, 1], 0) | np.isclose(verts[:, 1], 1))
+    border_vertex = np.isclose(np.abs(verts[:, 0]), 0.5) | np.isclose(np.abs(verts[:, 1]), 0.5)
     np.testing.assert_array_equal(vertices, border_vertex)
 
 
