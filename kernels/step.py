@@ -88,15 +88,13 @@ def _pair(m: ti.template(), s: ti.template(), w: ti.template(), a, b, k, dt):
 
 @ti.func
 def _wall_contact(m: ti.template(), s: ti.template(), w: ti.template(), i, element, n, delta,
-                  material, dt):
+                  material, dt, force, torque, works, touched):
     """One contact of particle i with wall element ``element`` (unit normal ``n`` towards
     the grain, overlap ``delta``): the slot keyed by the element holds its history.
 
-    Returns (force, torque, works, slot); slot −1 when the slots are full (flagged).
+    Adds the contact to the running (force, torque, works, touched-slot bits) and returns
+    them; full slots are flagged and the contact skipped.
     """
-    force = ti.Vector([0.0, 0.0, 0.0])
-    torque = ti.Vector([0.0, 0.0, 0.0])
-    works = ti.Vector([0.0, 0.0, 0.0])
     slot = -1
     free = -1
     for q in range(m.wall_slots):
@@ -126,11 +124,12 @@ def _wall_contact(m: ti.template(), s: ti.template(), w: ti.template(), i, eleme
         s.wall_mr[i, slot] = mr
         s.wall_st[i, slot] = st
         ft = f - f.dot(n) * n
-        force = f
-        torque = (-arm * n).cross(ft) + tr
-        works = work
+        force += f
+        torque += (-arm * n).cross(ft) + tr
+        works += work
+        touched |= 1 << slot
         s.wall_work[i, slot] += ti.cast(work, ti.f64)
-    return force, torque, works, slot
+    return force, torque, works, touched
 
 
 @ti.func
@@ -146,16 +145,11 @@ def _walls(m: ti.template(), s: ti.template(), w: ti.template(), i, dt):
     works = ti.Vector([0.0, 0.0, 0.0])
     touched = 0  # bit q set: wall slot q in contact this step
     for p in range(m.n_planes):
-        n = m.plane_normal[p]
-        gap = ti.cast((s.x[i] - m.plane_point[p]).dot(ti.cast(n, ti.f64)), float)
-        delta = m.radius[i] - gap
+        delta, material = _wall_overlap(m, s, i, p)
         if delta > 0.0:
-            f, t, wk, slot = _wall_contact(m, s, w, i, p, n, delta, m.plane_material[p], dt)
-            if slot >= 0:
-                touched |= 1 << slot
-                force += f
-                torque += t
-                works += wk
+            force, torque, works, touched = _wall_contact(
+                m, s, w, i, p, m.plane_normal[p], delta, material, dt, force, torque, works,
+                touched)
     if ti.static(m.n_faces > 0):
         # Faces touched in their face region are contacts. A grain whose nearest points lie
         # on edges or vertices (over a shared edge, say, where both faces report the same
@@ -179,13 +173,9 @@ def _walls(m: ti.template(), s: ti.template(), w: ti.template(), i, dt):
                 n = ti.cast(d, float) / dist
                 if region == REGION_FACE:
                     faces_touched += 1
-                    f, t, wk, slot = _wall_contact(m, s, w, i, m.n_planes + face, n, delta,
-                                                   m.mesh_material, dt)
-                    if slot >= 0:
-                        touched |= 1 << slot
-                        force += f
-                        torque += t
-                        works += wk
+                    force, torque, works, touched = _wall_contact(
+                        m, s, w, i, m.n_planes + face, n, delta, m.mesh_material, dt, force,
+                        torque, works, touched)
                 elif (m.face_flags[face] >> (region - 1)) & 1 == 1:
                     if delta > depth_active:
                         best_active, depth_active, n_active = face, delta, n
@@ -194,13 +184,9 @@ def _walls(m: ti.template(), s: ti.template(), w: ti.template(), i, dt):
         if best_active < 0 and faces_touched == 0 and best_inactive >= 0:
             best_active, depth_active, n_active = best_inactive, depth_inactive, n_inactive
         if best_active >= 0:
-            f, t, wk, slot = _wall_contact(m, s, w, i, m.n_planes + best_active, n_active,
-                                           depth_active, m.mesh_material, dt)
-            if slot >= 0:
-                touched |= 1 << slot
-                force += f
-                torque += t
-                works += wk
+            force, torque, works, touched = _wall_contact(
+                m, s, w, i, m.n_planes + best_active, n_active, depth_active, m.mesh_material,
+                dt, force, torque, works, touched)
     for q in range(m.wall_slots):  # contacts that ended release their springs' energy
         p = s.wall_id[i, q]
         if p >= 0 and (touched >> q) & 1 == 0:

@@ -101,7 +101,7 @@ def _motion_plots(folder: Path, scenario, results) -> list[Path]:
     model = MachineModel.from_config(scenario.machine, first.gamma_deg)
     return [
         figs.fig4_displacements(first, folder),
-        figs.fig5_drive(first, model, folder),
+        figs.fig5_drive(first, model, design.natural_frequencies(scenario.machine), folder),
         figs.fig6_trajectories(results, bowl.mean_radius, bowl.center_height, folder),
         figs.fig_frequency_response(model, bowl.mean_radius, bowl.center_height, folder,
                                     first.gamma_deg),

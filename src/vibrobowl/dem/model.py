@@ -120,9 +120,7 @@ class Model:
         self.domain_lo = ti.Vector.field(3, ti.f64, ())
         self.cell_size = ti.field(ti.f64, ())
         self.skin = ti.field(fp, ())
-        self.tables: PairTables | None = None
-        self.radius_np = np.zeros(n)
-        self.mass_np = np.zeros(n)
+        self.mass_np = np.zeros(n)  # kg, host copy
 
     @classmethod
     def build(cls, radius, density, material, tables: PairTables, planes=(), gravity=(0, 0, -9.81),
@@ -176,8 +174,7 @@ class Model:
         model.domain_lo[None] = lo
         model.cell_size[None] = cell
         model.skin[None] = skin
-        model.tables = tables
-        model.radius_np, model.mass_np = radius, mass
+        model.mass_np = mass
         return model
 
     @property

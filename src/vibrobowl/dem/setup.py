@@ -16,11 +16,6 @@ def start(simulation: Simulation):
                         precision=simulation.precision, seed=simulation.seed)
 
 
-def rng(simulation: Simulation) -> np.random.Generator:
-    """The run's random numbers on the host (placement), from ``simulation.seed``."""
-    return np.random.default_rng(simulation.seed)
-
-
 def time_step(simulation: Simulation, radius, material, materials: dict[str, Material]) -> float:
     """``simulation.time_step`` in s, or ``rayleigh_fraction`` × the smallest Rayleigh time."""
     if simulation.time_step != "auto":

@@ -44,8 +44,10 @@ def fig4_displacements(result: GammaResult, out: Path) -> Path:
     return _save(fig, out / "fig4_displacement.png")
 
 
-def fig5_drive(result: GammaResult, model: MachineModel, out: Path) -> Path:
-    """Fig. 5: motor torque and shaft speed during the start-up."""
+def fig5_drive(result: GammaResult, model: MachineModel, frequencies: dict[str, float],
+               out: Path) -> Path:
+    """Fig. 5: motor torque and shaft speed during the start-up; ``frequencies`` (Hz, as
+    ``vibrobowl.design.natural_frequencies``) are marked on the speed axis."""
     h = result.startup
     fig, (a, b) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     a.plot(h.time, h.motor_torque, lw=0.9)
@@ -57,7 +59,7 @@ def fig5_drive(result: GammaResult, model: MachineModel, out: Path) -> Path:
               label=f"synchronous ω = {model.synchronous_speed:g} rad/s")
     b.axhline(result.steady.shaft_speed, ls="--", c="C1", lw=0.8,
               label=f"steady Ω = {result.steady.shaft_speed:.2f} rad/s")
-    for f_hz, name in _resonances(model):
+    for f_hz, name in _resonances(frequencies):
         b.axhline(2 * np.pi * f_hz, c="C3", lw=0.5, alpha=0.5)
         b.text(h.time[-1], 2 * np.pi * f_hz, f" f0{name}", va="center", fontsize=7, color="C3")
     b.set_ylabel("shaft speed, rad/s")
@@ -70,11 +72,12 @@ def fig5_drive(result: GammaResult, model: MachineModel, out: Path) -> Path:
     return _save(fig, out / "fig5_drive.png")
 
 
-def _resonances(model: MachineModel):
-    freqs = np.sqrt(model.stiffness / model.mass) / (2 * np.pi)
+def _resonances(frequencies: dict[str, float]):
+    """(f, name) per distinct natural frequency, Hz, for marking the plot."""
+    names = {"x": "x", "y": "y", "z": "z", "phi": "φ", "theta": "θ", "psi": "ψ"}
     seen = {}
-    for f_hz, name in zip(freqs, ("x", "y", "z", "φ", "θ", "ψ")):
-        seen.setdefault(round(float(f_hz), 2), name)
+    for key, f_hz in frequencies.items():
+        seen.setdefault(round(float(f_hz), 2), names[key])
     return sorted(seen.items())
 
 
