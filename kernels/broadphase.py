@@ -18,6 +18,13 @@ import taichi as ti
 FLAG_NEIGHBOUR_OVERFLOW = 1
 FLAG_WALL_OVERFLOW = 2
 FLAG_NOT_FINITE = 4
+FLAG_PENETRATION = 8
+
+# Where a grain is with respect to the wall mesh (``s.status``; vibrobowl.geometry.footprint):
+STATUS_IN = 0  # over the mesh's floor (in the bowl, or flying above it)
+STATUS_ABOVE = 1  # beyond the footprint but above the mesh's top: going over a rim
+STATUS_ESCAPED = 2  # came down outside: lost, frozen, out of every contact
+STATUS_OUTSIDE = 3  # placed outside the footprint (free grains beside a wall)
 
 
 @ti.func
@@ -123,7 +130,10 @@ def _scan_neighbours(m: ti.template(), s: ti.template(), w: ti.template(), i, st
     ri = m.radius[i]
     home = cell_coords(m, xi)
     count = 0
-    for k in range(27):  # the 3×3×3 stencil, looped dynamically (static unrolling compiles slowly)
+    n_stencil = 27
+    if s.status[i] == STATUS_ESCAPED:  # lost grains touch nothing
+        n_stencil = 0
+    for k in range(n_stencil):  # the 3×3×3 stencil, looped dynamically (static unrolling compiles slowly)
         off = ti.Vector([k % 3 - 1, (k // 3) % 3 - 1, k // 9 - 1])
         c = home + off
         inside = True
@@ -135,7 +145,8 @@ def _scan_neighbours(m: ti.template(), s: ti.template(), w: ti.template(), i, st
             for idx in range(w.cell_start[ci], w.cell_start[ci] + w.cell_count[ci]):
                 j = w.sorted_ids[idx]
                 reach = ri + m.radius[j] + m.skin[None]
-                if j != i and (xi - s.x[j]).norm_sqr() < reach * reach:
+                if (j != i and (xi - s.x[j]).norm_sqr() < reach * reach
+                        and s.status[j] != STATUS_ESCAPED):
                     if start >= 0:
                         p = start + count  # insertion keeps the row sorted by partner id
                         while p > start and w.nbr_new[p - 1] > j:

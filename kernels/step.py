@@ -12,12 +12,23 @@ and the partner's torque in the pair's list entry; a second pass lets the higher
 gather them through the reverse index built with the lists. Sums run in slot order (sorted
 by partner id), so results do not depend on the thread count, and momentum is exactly
 conserved. The pair's dissipated work is booked to a's ledger.
+
+The wall mesh moves with the bowl: slot ``k`` of the workspace's frame table holds the
+bowl's pose at the step's time (centre of mass ``frame_c``, rotation ``frame_R`` body →
+lab, velocity ``frame_v``, angular velocity ``frame_w``). A grain's position is mapped into
+the body frame, where the mesh and its grid never move; the contact normal back to the lab,
+and the wall's velocity at the contact point is v_cm + ω × r. The work the moving wall does
+on the grains, Σ dt·(F·v_wall + M_roll·ω), goes to the ledger beside the dissipation.
+Each step also follows every grain's place relative to the mesh's footprint
+(``vibrobowl.geometry.footprint``): over a rim and down outside is an escape (the grain is
+frozen and leaves every contact), out through a wall is a penetration (flagged).
 """
 
 
 import taichi as ti
 
-from .broadphase import FLAG_NOT_FINITE, FLAG_WALL_OVERFLOW, clamped_cell
+from .broadphase import (FLAG_NOT_FINITE, FLAG_PENETRATION, FLAG_WALL_OVERFLOW, STATUS_ABOVE,
+                         STATUS_ESCAPED, STATUS_IN, STATUS_OUTSIDE, clamped_cell)
 from .contact import hertz_mindlin, released_energy, stored_energy
 from .triangle import REGION_FACE, closest_point
 
@@ -33,12 +44,16 @@ def kick_drift(m: ti.template(), s: ti.template(), w: ti.template(), dt: float) 
 
 @ti.func
 def _kick_drift(m: ti.template(), s: ti.template(), w: ti.template(), i, dt):
-    """Half kick and drift of particle i; its squared displacement since the last build."""
-    acc = s.f[i] * m.inv_mass[i] + m.gravity[None]
-    w.v_half[i] = s.v[i] + 0.5 * dt * acc
-    w.w_half[i] = s.w[i] + 0.5 * dt * s.tau[i] * m.inv_inertia[i]
-    s.x[i] += ti.cast(dt * w.v_half[i], ti.f64)
-    return (s.x[i] - w.x_ref[i]).norm_sqr()
+    """Half kick and drift of particle i; its squared displacement since the last build
+    (escaped grains stay where they are)."""
+    moved = ti.cast(0.0, ti.f64)
+    if s.status[i] != STATUS_ESCAPED:
+        acc = s.f[i] * m.inv_mass[i] + m.gravity[None]
+        w.v_half[i] = s.v[i] + 0.5 * dt * acc
+        w.w_half[i] = s.w[i] + 0.5 * dt * s.tau[i] * m.inv_inertia[i]
+        s.x[i] += ti.cast(dt * w.v_half[i], ti.f64)
+        moved = (s.x[i] - w.x_ref[i]).norm_sqr()
+    return moved
 
 
 @ti.func
@@ -88,12 +103,13 @@ def _pair(m: ti.template(), s: ti.template(), w: ti.template(), a, b, k, dt):
 
 @ti.func
 def _wall_contact(m: ti.template(), s: ti.template(), w: ti.template(), i, element, n, delta,
-                  material, dt, force, torque, works, touched):
+                  material, v_wall, w_wall, dt, force, torque, works, touched, power):
     """One contact of particle i with wall element ``element`` (unit normal ``n`` towards
-    the grain, overlap ``delta``): the slot keyed by the element holds its history.
+    the grain, overlap ``delta``, wall velocity ``v_wall`` at the contact and angular
+    velocity ``w_wall``, lab frame): the slot keyed by the element holds its history.
 
-    Adds the contact to the running (force, torque, works, touched-slot bits) and returns
-    them; full slots are flagged and the contact skipped.
+    Adds the contact to the running (force, torque, works, touched-slot bits, power the
+    wall puts in) and returns them; full slots are flagged and the contact skipped.
     """
     slot = -1
     free = -1
@@ -113,10 +129,10 @@ def _wall_contact(m: ti.template(), s: ti.template(), w: ti.template(), i, eleme
         ti.atomic_or(w.flags[None], FLAG_WALL_OVERFLOW)
     else:
         arm = m.radius[i] - delta
-        v_rel = w.v_half[i] + w.w_half[i].cross(-arm * n)
+        v_rel = w.v_half[i] + w.w_half[i].cross(-arm * n) - v_wall
         ma, mb = m.material[i], material
         f, tr, xi, mr, st, work = hertz_mindlin(
-            n, delta, v_rel, w.w_half[i], m.radius[i], m.mass[i], m.e_star[ma, mb],
+            n, delta, v_rel, w.w_half[i] - w_wall, m.radius[i], m.mass[i], m.e_star[ma, mb],
             m.g_star[ma, mb], m.beta[ma, mb], m.friction[ma, mb],
             m.rolling_friction[ma, mb], m.rolling_model[ma, mb], s.wall_xi[i, slot],
             s.wall_mr[i, slot], s.wall_st[i, slot], dt)
@@ -128,65 +144,85 @@ def _wall_contact(m: ti.template(), s: ti.template(), w: ti.template(), i, eleme
         torque += (-arm * n).cross(ft) + tr
         works += work
         touched |= 1 << slot
+        power += f.dot(v_wall) + tr.dot(w_wall)  # the wall's reaction −f, −tr moves with it
         s.wall_work[i, slot] += ti.cast(work, ti.f64)
-    return force, torque, works, touched
+    return force, torque, works, touched, power
 
 
 @ti.func
-def _walls(m: ti.template(), s: ti.template(), w: ti.template(), i, dt):
+def _walls(m: ti.template(), s: ti.template(), w: ti.template(), i, dt, k):
     """Contacts of particle i with the analytic planes and the wall mesh's triangles (the
-    elements 0 … n_planes − 1, then n_planes + face); history in its wall slots.
+    elements 0 … n_planes − 1, then n_planes + face); history in its wall slots. The mesh
+    is where frame ``k`` puts it.
 
     On a tessellated wall the grain feels the faces it is over, not also the neighbours'
     shared edges and vertices (see the mesh part below and ``vibrobowl.geometry.features``).
+
+    Returns (force, torque, dissipated works, power the moving wall puts in, escaped now);
+    updates the grain's status and flags a penetration.
     """
     force = ti.Vector([0.0, 0.0, 0.0])
     torque = ti.Vector([0.0, 0.0, 0.0])
     works = ti.Vector([0.0, 0.0, 0.0])
+    still = ti.Vector([0.0, 0.0, 0.0])
+    power = 0.0
+    escaped = False
     touched = 0  # bit q set: wall slot q in contact this step
     for p in range(m.n_planes):
-        delta, material = _wall_overlap(m, s, i, p)
+        delta, material = _wall_overlap(m, s, w, i, p, k)
         if delta > 0.0:
-            force, torque, works, touched = _wall_contact(
-                m, s, w, i, p, m.plane_normal[p], delta, material, dt, force, torque, works,
-                touched)
+            force, torque, works, touched, power = _wall_contact(
+                m, s, w, i, p, m.plane_normal[p], delta, material, still, still, dt, force,
+                torque, works, touched, power)
     if ti.static(m.n_faces > 0):
         # Faces touched in their face region are contacts. A grain whose nearest points lie
         # on edges or vertices (over a shared edge, say, where both faces report the same
         # point) gets one contact: the deepest such point — of an active feature (a real
         # ridge or a free edge) always, of an inactive one only if no face touches it.
-        x = s.x[i]
+        rot = w.frame_R[k]
+        x = _to_body(w, s.x[i], k)
+        status = _follow(m, s, w, i, x)
+        escaped = status == STATUS_ESCAPED
         c = _mesh_cell(m, x)
         faces_touched = 0
         best_active, best_inactive = -1, -1
         depth_active, depth_inactive = 0.0, 0.0
-        n_active = ti.Vector([0.0, 0.0, 0.0])
-        n_inactive = ti.Vector([0.0, 0.0, 0.0])
+        n_active = ti.Vector([0.0, 0.0, 0.0], ti.f64)
+        n_inactive = ti.Vector([0.0, 0.0, 0.0], ti.f64)
+        q_active = ti.Vector([0.0, 0.0, 0.0], ti.f64)
+        q_inactive = ti.Vector([0.0, 0.0, 0.0], ti.f64)
         for idx in range(m.face_cell_start[c], m.face_cell_start[c + 1]):
+            if escaped:
+                break
             face = m.face_cell_ids[idx]
             q, region = closest_point(x, m.face_vertex[face, 0], m.face_vertex[face, 1],
                                       m.face_vertex[face, 2])
             d = x - q
-            dist = ti.cast(d.norm(), float)
-            delta = m.radius[i] - dist
+            dist = d.norm()
+            delta = m.radius[i] - ti.cast(dist, float)
             if delta > 0.0 and dist > 0.0:
-                n = ti.cast(d, float) / dist
+                n = d / dist
                 if region == REGION_FACE:
+                    if status == STATUS_IN and d.dot(m.face_normal[face]) < 0.0:
+                        _flag_penetration(w, i)  # the centre is behind the wall
                     faces_touched += 1
-                    force, torque, works, touched = _wall_contact(
-                        m, s, w, i, m.n_planes + face, n, delta, m.mesh_material, dt, force,
-                        torque, works, touched)
+                    nl, vw = _wall_point(w, rot, n, q, k)
+                    force, torque, works, touched, power = _wall_contact(
+                        m, s, w, i, m.n_planes + face, nl, delta, m.mesh_material, vw,
+                        w.frame_w[k], dt, force, torque, works, touched, power)
                 elif (m.face_flags[face] >> (region - 1)) & 1 == 1:
                     if delta > depth_active:
-                        best_active, depth_active, n_active = face, delta, n
+                        best_active, depth_active, n_active, q_active = face, delta, n, q
                 elif delta > depth_inactive:
-                    best_inactive, depth_inactive, n_inactive = face, delta, n
+                    best_inactive, depth_inactive, n_inactive, q_inactive = face, delta, n, q
         if best_active < 0 and faces_touched == 0 and best_inactive >= 0:
-            best_active, depth_active, n_active = best_inactive, depth_inactive, n_inactive
+            best_active, depth_active = best_inactive, depth_inactive
+            n_active, q_active = n_inactive, q_inactive
         if best_active >= 0:
-            force, torque, works, touched = _wall_contact(
-                m, s, w, i, m.n_planes + best_active, n_active, depth_active, m.mesh_material,
-                dt, force, torque, works, touched)
+            nl, vw = _wall_point(w, rot, n_active, q_active, k)
+            force, torque, works, touched, power = _wall_contact(
+                m, s, w, i, m.n_planes + best_active, nl, depth_active, m.mesh_material, vw,
+                w.frame_w[k], dt, force, torque, works, touched, power)
     for q in range(m.wall_slots):  # contacts that ended release their springs' energy
         p = s.wall_id[i, q]
         if p >= 0 and (touched >> q) & 1 == 0:
@@ -195,12 +231,71 @@ def _walls(m: ti.template(), s: ti.template(), w: ti.template(), i, dt):
             s.wall_work[i, q] += ti.cast(work, ti.f64)
             _book_wall(s, i, q)
             s.wall_id[i, q] = -1
-    return force, torque, works
+    return force, torque, works, power, escaped
 
 
 @ti.func
-def _wall_overlap(m: ti.template(), s: ti.template(), i, element):
-    """(overlap of particle i with wall element ``element``, the element's material)."""
+def _to_body(w: ti.template(), x, k):
+    """Lab position x (f64) in the bowl's body frame of frame k."""
+    return w.frame_R[k].transpose() @ (x - w.frame_c[k])
+
+
+@ti.func
+def _wall_point(w: ti.template(), rot, n, q, k):
+    """(lab normal, lab wall velocity v_cm + ω × r) of a contact at body-frame wall point
+    ``q`` with body-frame normal ``n``."""
+    arm = ti.cast(rot @ q, float)
+    return ti.cast(rot @ n, float), w.frame_v[k] + w.frame_w[k].cross(arm)
+
+
+@ti.func
+def _over_floor(m: ti.template(), x):
+    """Whether body-frame position x lies over the mesh's footprint."""
+    rel = (ti.Vector([x[0], x[1]]) - m.foot_lo[None]) / m.foot_cell[None]
+    ix, iy = ti.cast(ti.floor(rel[0]), ti.i32), ti.cast(ti.floor(rel[1]), ti.i32)
+    over = False
+    if 0 <= ix < m.foot_dims[0] and 0 <= iy < m.foot_dims[1]:
+        over = m.foot_mask[ix, iy] != 0
+    return over
+
+
+@ti.func
+def _follow(m: ti.template(), s: ti.template(), w: ti.template(), i, x):
+    """Update the status of grain i at body-frame position x; returns it."""
+    status = s.status[i]
+    if _over_floor(m, x):
+        status = STATUS_IN
+    elif x[2] > m.mesh_top[None]:
+        if status == STATUS_IN:
+            status = STATUS_ABOVE
+    elif status == STATUS_ABOVE:
+        status = STATUS_ESCAPED
+    elif status == STATUS_IN:
+        _flag_penetration(w, i)  # out of the footprint below the top: through a wall
+    s.status[i] = status
+    return status
+
+
+@ti.func
+def _flag_penetration(w: ti.template(), i):
+    ti.atomic_or(w.flags[None], FLAG_PENETRATION)
+    ti.atomic_min(w.culprit[None], i)
+
+
+@ti.kernel
+def classify(m: ti.template(), s: ti.template(), w: ti.template(), k: ti.i32):
+    """Initial statuses in frame k: over the footprint, in the bowl; elsewhere, outside."""
+    for i in range(m.n):
+        if ti.static(m.n_faces > 0):
+            if s.status[i] != STATUS_ESCAPED:
+                s.status[i] = STATUS_OUTSIDE
+                if _over_floor(m, _to_body(w, s.x[i], k)):
+                    s.status[i] = STATUS_IN
+
+
+@ti.func
+def _wall_overlap(m: ti.template(), s: ti.template(), w: ti.template(), i, element, k):
+    """(overlap of particle i with wall element ``element`` in frame k, its material)."""
     delta = 0.0
     material = m.mesh_material
     if element < m.n_planes:
@@ -210,9 +305,10 @@ def _wall_overlap(m: ti.template(), s: ti.template(), i, element):
         material = m.plane_material[element]
     elif ti.static(m.n_faces > 0):
         face = element - m.n_planes
-        q, _ = closest_point(s.x[i], m.face_vertex[face, 0], m.face_vertex[face, 1],
+        x = _to_body(w, s.x[i], k)
+        q, _ = closest_point(x, m.face_vertex[face, 0], m.face_vertex[face, 1],
                              m.face_vertex[face, 2])
-        delta = m.radius[i] - ti.cast((s.x[i] - q).norm(), float)
+        delta = m.radius[i] - ti.cast((x - q).norm(), float)
     return delta, material
 
 
@@ -247,10 +343,11 @@ def flush_wall_energy(m: ti.template(), s: ti.template()):
 
 @ti.kernel
 def forces(m: ti.template(), s: ti.template(), w: ti.template(), dt: float,
-           drift: ti.template()) -> ti.f64:
-    """Contacts and the end of the step; with ``drift`` also the half kick and drift that
-    begin the next step (returning the largest squared displacement since the last build,
-    as ``kick_drift`` does) — one parallel loop less a step."""
+           drift: ti.template(), k: ti.i32) -> ti.f64:
+    """Contacts (the mesh in frame ``k``) and the end of the step; with ``drift`` also the
+    half kick and drift that begin the next step (returning the largest squared
+    displacement since the last build, as ``kick_drift`` does, or 1e30 when a grain escaped:
+    the lists must drop it) — one parallel loop less a step."""
     worst = ti.cast(0.0, ti.f64)
     # pass 1: every pair once, by its lower id; results parked in the pair's slot
     ti.loop_config(serialize=m.serial)
@@ -272,39 +369,52 @@ def forces(m: ti.template(), s: ti.template(), w: ti.template(), dt: float,
     # pass 2: gather the pairs computed by lower partners, the walls; finish the step
     ti.loop_config(serialize=m.serial)
     for i in range(m.n):
-        force = w.part_f[i]
-        torque = w.part_t[i]
-        start = s.nbr_start[i]
-        for e in range(start, start + w.first_upper[i]):
-            r = w.reverse[e]  # the pair's entry in the partner's row
-            force -= w.pair_f[r]
-            torque += w.pair_tb[r]
-        fw, tw, ww = _walls(m, s, w, i, dt)
-        force += fw
-        torque += tw
-        s.dissipated[i] += ti.cast(ww, ti.f64)
-        s.f[i] = force
-        s.tau[i] = torque
-        s.v[i] = w.v_half[i] + 0.5 * dt * (force * m.inv_mass[i] + m.gravity[None])
-        s.w[i] = w.w_half[i] + 0.5 * dt * torque * m.inv_inertia[i]
-        if not (ti.abs(force.norm_sqr()) < 1e30 and ti.abs(s.v[i].norm_sqr()) < 1e30):
-            ti.atomic_or(w.flags[None], FLAG_NOT_FINITE)
-        if ti.static(drift):  # no other particle reads i's x or v½ in this pass
-            ti.atomic_max(worst, _kick_drift(m, s, w, i, dt))
+        if s.status[i] != STATUS_ESCAPED:
+            force = w.part_f[i]
+            torque = w.part_t[i]
+            start = s.nbr_start[i]
+            for e in range(start, start + w.first_upper[i]):
+                r = w.reverse[e]  # the pair's entry in the partner's row
+                force -= w.pair_f[r]
+                torque += w.pair_tb[r]
+            fw, tw, ww, pw, gone = _walls(m, s, w, i, dt, k)
+            force += fw
+            torque += tw
+            s.dissipated[i] += ti.cast(ww, ti.f64)
+            s.exchange[i][0] += ti.cast(dt * pw, ti.f64)
+            s.f[i] = force
+            s.tau[i] = torque
+            s.v[i] = w.v_half[i] + 0.5 * dt * (force * m.inv_mass[i] + m.gravity[None])
+            s.w[i] = w.w_half[i] + 0.5 * dt * torque * m.inv_inertia[i]
+            if not (ti.abs(force.norm_sqr()) < 1e30 and ti.abs(s.v[i].norm_sqr()) < 1e30):
+                ti.atomic_or(w.flags[None], FLAG_NOT_FINITE)
+            if gone:  # over the rim and down outside: frozen, its kinetic energy booked
+                s.exchange[i][1] += ti.cast(_kinetic(m, s, i), ti.f64)
+                zero = ti.Vector([0.0, 0.0, 0.0])
+                s.v[i], s.w[i], s.f[i], s.tau[i] = zero, zero, zero, zero
+                w.v_half[i], w.w_half[i] = zero, zero
+                ti.atomic_max(worst, 1e30)
+            elif ti.static(drift):  # no other particle reads i's x or v½ in this pass
+                ti.atomic_max(worst, _kick_drift(m, s, w, i, dt))
     return worst
 
 
+@ti.func
+def _kinetic(m: ti.template(), s: ti.template(), i):
+    return 0.5 * m.mass[i] * s.v[i].norm_sqr() + 0.5 * s.w[i].norm_sqr() / m.inv_inertia[i]
+
+
 @ti.kernel
-def energies(m: ti.template(), s: ti.template(), w: ti.template(), out: ti.template()):
+def energies(m: ti.template(), s: ti.template(), w: ti.template(), out: ti.template(),
+             k: ti.i32):
     """out[0] kinetic, [1] gravitational potential (0 at z = 0), [2] stored elastic, [3:6]
-    dissipated (normal, tangential, rolling), J, all in f64."""
-    for c in range(6):
+    dissipated (normal, tangential, rolling), [6] work done by the moving wall, [7] kinetic
+    energy carried off by escaped grains; J, all in f64; the mesh in frame k."""
+    for c in range(8):
         out[c] = 0.0
     ti.loop_config(serialize=m.serial)
     for i in range(m.n):
-        v, om = s.v[i], s.w[i]
-        ke = 0.5 * m.mass[i] * v.norm_sqr() + 0.5 * om.norm_sqr() / m.inv_inertia[i]
-        out[0] += ti.cast(ke, ti.f64)
+        out[0] += ti.cast(_kinetic(m, s, i), ti.f64)
         out[1] += -ti.cast(m.mass[i], ti.f64) * s.x[i].dot(ti.cast(m.gravity[None], ti.f64))
         stored = 0.0
         start = s.nbr_start[i]
@@ -320,7 +430,7 @@ def energies(m: ti.template(), s: ti.template(), w: ti.template(), out: ti.templ
         for q in range(m.wall_slots):
             p = s.wall_id[i, q]
             if p >= 0:
-                delta, mb = _wall_overlap(m, s, i, p)
+                delta, mb = _wall_overlap(m, s, w, i, p, k)
                 if delta > 0.0:
                     ma = m.material[i]
                     stored += stored_energy(delta, m.radius[i], m.e_star[ma, mb],
@@ -328,3 +438,5 @@ def energies(m: ti.template(), s: ti.template(), w: ti.template(), out: ti.templ
         out[2] += ti.cast(stored, ti.f64)
         for c in ti.static(range(3)):
             out[3 + c] += s.dissipated[i][c]
+        out[6] += s.exchange[i][0]
+        out[7] += s.exchange[i][1]

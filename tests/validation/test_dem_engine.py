@@ -50,16 +50,22 @@ def test_settled_pile_stays_at_rest():
     """No creep, no jitter growing. (A grain may keep spinning about its contact normal:
     the model, like LIGGGHTS's, has no torsional friction; that spin's energy stays
     constant, and it moves nothing.)"""
-    eng = _settled_pile()
-    x0 = eng.state.x.to_numpy()
+    eng = _settled_pile(settle=0.3)
     m = eng.model.mass_np
+    weight_energy = np.sum(m) * 9.81 * R  # m·g·R summed over the grains
+    # settled = translational KE below 1e-9 of m·g·R; how long it takes to rearrange depends
+    # on round-off (the pile is chaotic until it is jammed), within 1.5 s
+    for _ in range(24):
+        if 0.5 * np.sum(m * np.sum(eng.state.v.to_numpy() ** 2, axis=1)) < 1e-9 * weight_energy:
+            break
+        eng.run(2500)
+    x0 = eng.state.x.to_numpy()
     kes, translational = [], []
     for _ in range(5):
         eng.run(2500)  # 5 × 0.05 s
         kes.append(eng.energies()["kinetic"])
         translational.append(0.5 * np.sum(m * np.sum(eng.state.v.to_numpy() ** 2, axis=1)))
     drift = np.linalg.norm(eng.state.x.to_numpy() - x0, axis=1)
-    weight_energy = np.sum(m) * 9.81 * R  # m·g·R summed over the grains
     assert np.median(drift) < 1e-4 * R  # the bed does not creep
     assert drift.max() < 1e-2 * R  # nor does any grain wander
     assert max(translational) < 1e-9 * weight_energy

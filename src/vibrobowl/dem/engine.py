@@ -1,4 +1,5 @@
-"""Host orchestration of the DEM: time step, neighbour-list rebuilds, steps, energy ledger.
+"""Host orchestration of the DEM: time step, neighbour-list rebuilds, steps, energy ledger,
+and the bowl motion that moves the wall mesh.
 
 Physics lives in ``vibrobowl.kernels``; here only the order of launches and the checks
 between them.
@@ -6,12 +7,19 @@ between them.
 
 from __future__ import annotations
 
+import numpy as np
 import taichi as ti
 
+from ..dynamics.motion import BowlMotion, HeldMotion
 from ..errors import ModelError
 from ..kernels import broadphase, step
+from ..kernels.broadphase import STATUS_ESCAPED
 from .model import Model
 from .state import State
+
+# Steps whose bowl poses are computed and uploaded at once (one numpy evaluation and one
+# copy per block instead of a field write per step).
+FRAMES = 256
 
 
 @ti.data_oriented
@@ -42,25 +50,65 @@ class Workspace:
         self.w_half = ti.Vector.field(3, fp, n)
         self.flags = ti.field(ti.i32, ())
         self.worst_count = ti.field(ti.i32, ())
-        self.energy = ti.field(ti.f64, 6)
+        self.culprit = ti.field(ti.i32, ())  # lowest id of a grain that went through the wall
+        self.culprit[None] = n
+        self.energy = ti.field(ti.f64, 8)
+        # the bowl's pose per step of a block: centre of mass (m), rotation body → lab,
+        # velocity (m/s), angular velocity (rad/s), lab frame
+        self.frame_c = ti.Vector.field(3, ti.f64, FRAMES)
+        self.frame_R = ti.Matrix.field(3, 3, ti.f64, FRAMES)
+        self.frame_v = ti.Vector.field(3, fp, FRAMES)
+        self.frame_w = ti.Vector.field(3, fp, FRAMES)
 
 
 class Engine:
-    """Steps a :class:`Model` and :class:`State` with time step ``dt`` (s)."""
+    """Steps a :class:`Model` and :class:`State` with time step ``dt`` (s).
 
-    def __init__(self, model: Model, state: State, dt: float):
+    ``motion`` (a :class:`~vibrobowl.dynamics.motion.BowlMotion`; default: held at rest)
+    moves the model's wall mesh; ``t0`` is the motion's time (s) of the given state.
+    """
+
+    def __init__(self, model: Model, state: State, dt: float, motion: BowlMotion | None = None,
+                 t0: float = 0.0):
         self.model, self.state, self.dt = model, state, float(dt)
         self.work = Workspace(model)
         self.steps = 0
         self.rebuilds = 0
         self._half_skin2 = (0.5 * float(model.skin[None])) ** 2
+        self._frame = 0  # the frame-table slot of the state's time
+        self._t_origin = float(t0)  # the motion's time at step 0
+        self.set_motion(HeldMotion() if motion is None else motion)
+        step.classify(model, state, self.work, 0)
         self.rebuild()
         # forces of the initial configuration, for the first half kick (dt = 0: no history
         # change, no velocity change)
         self.work.v_half.copy_from(state.v)
         self.work.w_half.copy_from(state.w)
-        step.forces(model, state, self.work, 0.0, False)
+        step.forces(model, state, self.work, 0.0, False, 0)
         self._check()
+
+    @property
+    def time(self) -> float:
+        """The motion's time of the state, s."""
+        return self._t_origin + self.steps * self.dt
+
+    def set_motion(self, motion: BowlMotion, t: float | None = None) -> None:
+        """Move the wall with ``motion`` from now on; ``t`` (s, default: the current time)
+        is the motion's time of the present state."""
+        self.motion = motion
+        if t is not None:
+            self._t_origin = float(t) - self.steps * self.dt
+        self._load_frames(np.array([self.time]))
+        self._frame = 0
+
+    def _load_frames(self, times: np.ndarray) -> None:
+        c, rot, v, om = self.motion.frames(times)
+        pad = FRAMES - len(times)
+        w, cast = self.work, self.model._np
+        w.frame_c.from_numpy(np.pad(c, ((0, pad), (0, 0))))
+        w.frame_R.from_numpy(np.pad(rot, ((0, pad), (0, 0), (0, 0))))
+        w.frame_v.from_numpy(np.pad(v, ((0, pad), (0, 0))).astype(cast))
+        w.frame_w.from_numpy(np.pad(om, ((0, pad), (0, 0))).astype(cast))
 
     def rebuild(self) -> None:
         broadphase.count_neighbours(self.model, self.state, self.work)
@@ -79,14 +127,22 @@ class Engine:
         if n_steps <= 0:
             return
         worst = step.kick_drift(m, s, w, dt)
-        for k in range(n_steps):
-            if worst > self._half_skin2:
-                self.rebuild()
-            # all but the last step also begin the next one: the state is whole between runs
-            worst = step.forces(m, s, w, dt, k < n_steps - 1)
-            self.steps += 1
-            if k % 200 == 199:
-                self._check()
+        done = 0
+        while done < n_steps:
+            block = min(FRAMES, n_steps - done)
+            # the forces of step j act at the end of the step, t = (steps + j + 1)·dt
+            self._load_frames(self._t_origin + (self.steps + 1 + np.arange(block)) * dt)
+            for k in range(block):
+                if worst > self._half_skin2:
+                    self.rebuild()
+                # all but the last step also begin the next one: the state is whole between
+                # runs
+                worst = step.forces(m, s, w, dt, done + k < n_steps - 1, k)
+                self.steps += 1
+                self._frame = k
+                if k % 200 == 199:
+                    self._check()
+            done += block
         self._check()
 
     def _check(self) -> None:
@@ -97,6 +153,19 @@ class Engine:
         if flags & broadphase.FLAG_NOT_FINITE:
             raise ModelError(f"the simulation blew up at step {self.steps} (a force or velocity "
                              "is not finite): lower simulation.time_step")
+        if flags & broadphase.FLAG_PENETRATION:
+            i = self.work.culprit[None]
+            x = self.state.x[i].to_numpy()
+            raise ModelError(
+                f"grain {i} went through the bowl wall by step {self.steps} (t = "
+                f"{self.time:.6g} s; lab position {np.array2string(x, precision=4)} m): lower "
+                "simulation.time_step, or check that the wall mesh has no holes and its "
+                "normals face the media")
+
+    @property
+    def lost(self) -> int:
+        """Grains that escaped over the rim so far."""
+        return int(np.count_nonzero(self.state.status.to_numpy() == STATUS_ESCAPED))
 
     def wall_energy(self):
         """Dissipated work per wall element, J, shape (elements, 3): normal, tangential,
@@ -106,11 +175,13 @@ class Engine:
 
     def energies(self) -> dict[str, float]:
         """Energy ledger, J: kinetic, potential (gravity, 0 at z = 0), elastic (stored in
-        contacts), dissipated by normal damping, tangential work, rolling; and the total."""
-        step.energies(self.model, self.state, self.work, self.work.energy)
+        contacts), dissipated by normal damping, tangential work, rolling; the work the
+        moving wall did on the grains (``wall_work``), the kinetic energy escaped grains
+        took away (``escaped``); and the ``total`` that stays constant:
+        kinetic + potential + elastic + dissipated + escaped − wall_work."""
+        step.energies(self.model, self.state, self.work, self.work.energy, self._frame)
         e = self.work.energy.to_numpy()
         out = dict(kinetic=e[0], potential=e[1], elastic=e[2], normal=e[3], tangential=e[4],
-                   rolling=e[5])
-        out["total"] = float(e.sum())
+                   rolling=e[5], wall_work=e[6], escaped=e[7])
+        out["total"] = float(e[:6].sum() + e[7] - e[6])
         return {k: float(v) for k, v in out.items()}
-

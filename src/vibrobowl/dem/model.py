@@ -2,8 +2,9 @@
 
 Per particle: radius (m), mass (kg), moment of inertia (kg·m², a solid sphere 2/5·m·r²),
 material index. Per material pair: the contact-law tables. Walls: analytic planes (point,
-unit normal into the granular domain, material). The broad-phase grid: a box domain and a
-cell size of at least the largest contact reach (2·r_max + skin).
+unit normal into the granular domain, material), fixed in the lab; and one triangle mesh
+(the bowl), given in its body frame and moved by the engine's motion. The broad-phase grid:
+a box domain and a cell size of at least the largest contact reach (2·r_max + skin).
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import taichi as ti
 
+from ..geometry.footprint import Footprint
 from .materials import PairTables
 
 
@@ -27,6 +29,7 @@ class MeshWall:
 
     faces: np.ndarray  # (F, 3) vertex indices
     triangles: np.ndarray  # (F, 3, 3) m
+    normals: np.ndarray  # (F, 3) unit, towards the media
     flags: np.ndarray  # (F,) int32: bit k edge k active, bit 3 + k vertex k active
     lo: np.ndarray  # (3,) m
     cell: float  # m
@@ -34,12 +37,15 @@ class MeshWall:
     cell_start: np.ndarray  # (cells + 1,) int32, CSR over cells
     cell_ids: np.ndarray  # (entries,) int32 face ids
     material_index: int
+    footprint: "Footprint"  # where the mesh has a floor (lost grains, penetrations)
 
     @classmethod
-    def build(cls, mesh, reach: float, material_index: int) -> "MeshWall":
+    def build(cls, mesh, reach: float, material_index: int, resolution: float) -> "MeshWall":
         """From a trimesh with normals towards the media; ``reach`` (m) is the largest grain
-        radius: a grain can touch a face only if its centre is within that distance."""
+        radius: a grain can touch a face only if its centre is within that distance;
+        ``resolution`` (m) the footprint raster's cell (a quarter of the smallest grain)."""
         from ..geometry.features import active_features
+        from ..geometry.footprint import footprint
 
         edge_active, vertex_active = active_features(mesh)
         tri = np.asarray(mesh.triangles, dtype=np.float64)
@@ -64,8 +70,9 @@ class MeshWall:
         order = np.argsort(cells, kind="stable")
         counts = np.bincount(cells, minlength=int(np.prod(dims)))
         start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
-        return cls(np.asarray(mesh.faces), tri, flags.astype(np.int32), lo, cell, dims, start,
-                   ids[order].astype(np.int32), material_index)
+        return cls(np.asarray(mesh.faces), tri, np.asarray(mesh.face_normals, dtype=np.float64),
+                   flags.astype(np.int32), lo, cell, dims, start, ids[order].astype(np.int32),
+                   material_index, footprint(mesh, resolution))
 
 
 @dataclass(frozen=True)
@@ -111,11 +118,18 @@ class Model:
         self.mesh_dims = (1, 1, 1) if mesh is None else mesh.dims
         faces = max(self.n_faces, 1)
         self.face_vertex = ti.Vector.field(3, ti.f64, (faces, 3))
+        self.face_normal = ti.Vector.field(3, ti.f64, faces)
         self.face_flags = ti.field(ti.i32, faces)
         self.mesh_lo = ti.Vector.field(3, ti.f64, ())
         self.mesh_cell = ti.field(ti.f64, ())
         self.face_cell_start = ti.field(ti.i32, int(np.prod(self.mesh_dims)) + 1)
         self.face_cell_ids = ti.field(ti.i32, 1 if mesh is None else max(len(mesh.cell_ids), 1))
+        # the mesh's footprint (vibrobowl.geometry.footprint) and top, body frame
+        self.foot_dims = (1, 1) if mesh is None else tuple(int(d) for d in mesh.footprint.mask.shape)
+        self.foot_mask = ti.field(ti.i8, self.foot_dims)
+        self.foot_lo = ti.Vector.field(2, ti.f64, ())
+        self.foot_cell = ti.field(ti.f64, ())
+        self.mesh_top = ti.field(ti.f64, ())
         self.gravity = ti.Vector.field(3, fp, ())
         self.domain_lo = ti.Vector.field(3, ti.f64, ())
         self.cell_size = ti.field(ti.f64, ())
@@ -145,11 +159,17 @@ class Model:
         wall = None
         if mesh is not None:
             wall = MeshWall.build(mesh, reach=float(radius.max()),
-                                  material_index=tables.index(mesh_material))
+                                  material_index=tables.index(mesh_material),
+                                  resolution=0.25 * float(radius.min()))
         model = cls(n, len(tables.names), len(planes), slots, wall_slots, tuple(dims), fp, wall)
         if wall is not None:
             model.face_vertex.from_numpy(wall.triangles)
+            model.face_normal.from_numpy(wall.normals)
             model.face_flags.from_numpy(wall.flags)
+            model.foot_mask.from_numpy(wall.footprint.mask.astype(np.int8))
+            model.foot_lo[None] = wall.footprint.lo
+            model.foot_cell[None] = wall.footprint.cell
+            model.mesh_top[None] = wall.footprint.top
             model.mesh_lo[None] = wall.lo
             model.mesh_cell[None] = wall.cell
             model.face_cell_start.from_numpy(wall.cell_start)

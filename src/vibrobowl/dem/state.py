@@ -16,7 +16,8 @@ from .model import Model
 
 _FIELDS = ("x", "v", "w", "f", "tau", "nbr_start", "nbr_count", "nbr", "hist_xi", "hist_mr",
            "hist_st",
-           "wall_id", "wall_xi", "wall_mr", "wall_st", "wall_work", "dissipated", "wall_energy")
+           "wall_id", "wall_xi", "wall_mr", "wall_st", "wall_work", "dissipated", "wall_energy",
+           "status", "exchange")
 
 
 @ti.data_oriented
@@ -42,6 +43,11 @@ class State:
         self.wall_work = ti.Vector.field(3, ti.f64, (n, q))  # J, not yet in wall_energy
         self.dissipated = ti.Vector.field(3, ti.f64, n)  # J: normal, tangential, rolling
         self.wall_energy = ti.Vector.field(3, ti.f64, (max(model.n_planes + model.n_faces, 1),))
+        # where the grain is with respect to the wall mesh (kernels/broadphase.py STATUS_*)
+        self.status = ti.field(ti.i32, n)
+        # J: [0] work done on the grain by the moving wall, [1] kinetic energy it carried off
+        # when it escaped over the rim
+        self.exchange = ti.Vector.field(2, ti.f64, n)
         self.wall_id.fill(-1)
 
     def set(self, x, v=None, w=None) -> None:

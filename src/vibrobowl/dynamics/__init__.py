@@ -7,13 +7,14 @@ from __future__ import annotations
 
 from ..config import Scenario
 from .model import MachineModel
-from .motion import BowlMotion, HarmonicMotion, StartupMotion
+from .motion import BowlMotion, HarmonicMotion, HeldMotion, StartupMotion
 from .startup import StartupHistory, solve_startup
 from .steady import steady_state
 from .trajectory import mean_radius_point, point_amplitude
 
-__all__ = ["BowlMotion", "HarmonicMotion", "StartupMotion", "StartupHistory", "MachineModel",
-           "solve", "solve_startup", "steady_state", "mean_radius_point", "point_amplitude"]
+__all__ = ["BowlMotion", "HarmonicMotion", "HeldMotion", "StartupMotion", "StartupHistory",
+           "MachineModel", "solve", "solve_startup", "steady_state", "mean_radius_point",
+           "point_amplitude"]
 
 
 def solve(scenario: Scenario, gamma_deg: float | None = None,

@@ -4,7 +4,9 @@ Two kinds, one interface (:class:`BowlMotion`):
 
 - :class:`HarmonicMotion`: the steady state, each coordinate q_j(t) = a_j·cos(Ω·t + p_j)
   at the steady shaft speed Ω (shaft angle α = Ω·t);
-- :class:`StartupMotion`: the run-up from rest, from the ODE solution's dense output.
+- :class:`StartupMotion`: the run-up from rest, from the ODE solution's dense output;
+- :class:`HeldMotion`: the bowl held still in one pose (at rest, or where another motion
+  is at some time — the DEM settles the media in the pose the vibration starts from).
 
 Lab frame: at rest the bowl's body frame coincides with it; z up. SI units.
 """
@@ -41,6 +43,14 @@ class BowlMotion:
         """Angular velocity, rad/s, lab frame, shape (..., 3)."""
         q, qd = self.coordinates(t)
         return angular_velocity(q[..., 3:], qd[..., 3:])
+
+    def frames(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Everything a moving wall needs at time(s) t, from one evaluation: (position of
+        the centre of mass (..., 3) m, rotation (..., 3, 3), velocity of the centre of mass
+        (..., 3) m/s, angular velocity (..., 3) rad/s), lab frame."""
+        q, qd = self.coordinates(t)
+        return (q[..., :3], rotation_matrix(q[..., 3:]), qd[..., :3],
+                angular_velocity(q[..., 3:], qd[..., 3:]))
 
     def point(self, t, r_body) -> np.ndarray:
         """Lab position of a body-fixed point (eq. 21): r_p = r_CM + R·r_body; (..., 3)."""
@@ -100,3 +110,21 @@ class StartupMotion(BowlMotion):
     def coordinates(self, t):
         y = self.state(t)
         return y[..., :6], y[..., 6:12]
+
+
+class HeldMotion(BowlMotion):
+    """The bowl held still in pose ``q`` = [x, y, z, φ, θ, ψ] (m, rad; default: at rest)."""
+
+    def __init__(self, q=None, shaft_speed: float = 0.0):
+        self.q = np.zeros(6) if q is None else np.asarray(q, dtype=float).reshape(6)
+        self.shaft_speed = float(shaft_speed)
+
+    @classmethod
+    def at(cls, motion: BowlMotion, t: float) -> "HeldMotion":
+        """Held where ``motion`` is at time ``t`` (s), with no velocity."""
+        q, _ = motion.coordinates(float(t))
+        return cls(q, motion.shaft_speed)
+
+    def coordinates(self, t):
+        shape = np.shape(t) + (6,)
+        return np.broadcast_to(self.q, shape).copy(), np.zeros(shape)
