@@ -47,12 +47,14 @@ def _tangent_part(vec, n):
 
 
 @ti.func
-def hertz_mindlin(n, delta, v_rel, w_rel, r_eff, m_eff, e_star, g_star, beta, mu, mu_r,
+def hertz_mindlin(n, delta, v_rel, v_end, w_rel, r_eff, m_eff, e_star, g_star, beta, mu, mu_r,
                   rolling_model: ti.i32, xi, m_roll, s_t_old, dt):
     """One contact for one step.
 
     Inputs: unit normal ``n`` (towards a), overlap ``delta`` > 0 (m), relative velocity
-    ``v_rel`` (m/s) and angular velocity ``w_rel`` (rad/s), effective radius ``r_eff`` (m)
+    ``v_rel`` at mid-step (m/s; what the force sees), the relative velocity ``v_end``
+    predicted for the end of the step (for the damping's work, below), relative angular
+    velocity ``w_rel`` (rad/s), effective radius ``r_eff`` (m)
     and mass ``m_eff`` (kg), effective moduli ``e_star`` and ``g_star`` (Pa), damping
     ``beta`` (≤ 0), friction ``mu``, rolling friction ``mu_r``, the history: tangential
     spring ``xi`` (m), rolling spring torque ``m_roll`` (N·m) and the tangential stiffness
@@ -73,7 +75,12 @@ def hertz_mindlin(n, delta, v_rel, w_rel, r_eff, m_eff, e_star, g_star, beta, mu
     vn = v_rel.dot(n)  # < 0 while approaching
     fn_elastic = (2.0 / 3.0) * s_n * delta  # = 4/3·E*·√R*·δ^{3/2}
     fn = fn_elastic - gamma_n * vn
-    work_n = gamma_n * vn * vn * dt
+    # The damping force of the step acts from its end: velocity Verlet gives the bodies
+    # ½(F_k + F_k+1)·Δx, which is F_k+1 times the end-of-step velocity summed over steps;
+    # with the mid-step velocity instead, an impact's damping work comes out O(dt) high
+    # (3 % at the default dt on a vibrating wall).
+    vn_end = v_end.dot(n)
+    work_n = gamma_n * vn * vn_end * dt
 
     # tangential spring: carried history turned into today's tangent plane, then loaded
     vt = v_rel - vn * n
@@ -91,7 +98,7 @@ def hertz_mindlin(n, delta, v_rel, w_rel, r_eff, m_eff, e_star, g_star, beta, mu
         xi_new = -ft / s_t
     else:
         ft -= gamma_t * vt
-        work_t += gamma_t * vt.norm_sqr() * dt
+        work_t += gamma_t * vt.dot(v_end - vn_end * n) * dt
 
     # rolling resistance on the tangential part of the relative rotation
     wt = w_rel - w_rel.dot(n) * n

@@ -17,8 +17,10 @@ The wall mesh moves with the bowl: slot ``k`` of the workspace's frame table hol
 bowl's pose at the step's time (centre of mass ``frame_c``, rotation ``frame_R`` body →
 lab, velocity ``frame_v``, angular velocity ``frame_w``). A grain's position is mapped into
 the body frame, where the mesh and its grid never move; the contact normal back to the lab,
-and the wall's velocity at the contact point is v_cm + ω × r. The work the moving wall does
-on the grains, Σ dt·(F·v_wall + M_roll·ω), goes to the ledger beside the dissipation.
+and the wall's velocity at the contact point is v_cm + ω × r (at mid-step, with the grain's
+mid-step velocity, for the force; at the end of the step for the work). The work the
+moving wall does on the grains, Σ dt·(F·v_wall + M_roll·ω), goes to the ledger beside the
+dissipation.
 Each step also follows every grain's place relative to the mesh's footprint
 (``vibrobowl.geometry.footprint``): over a rim and down outside is an escape (the grain is
 frozen and leaves every contact), out through a wall is a penetration (flagged).
@@ -75,12 +77,16 @@ def _pair(m: ti.template(), s: ti.template(), w: ti.template(), a, b, k, dt):
         n = d / dist
         arm_a, arm_b = ra - 0.5 * delta, rb - 0.5 * delta
         v_rel = (w.v_half[a] + w.w_half[a].cross(-arm_a * n)) - (w.v_half[b] + w.w_half[b].cross(arm_b * n))
+        # end of step, predicted: v_k+1 ≈ v_k+½ + (v_k+½ − v_k)
+        va, vb = 2.0 * w.v_half[a] - s.v[a], 2.0 * w.v_half[b] - s.v[b]
+        wa, wb = 2.0 * w.w_half[a] - s.w[a], 2.0 * w.w_half[b] - s.w[b]
+        v_end = (va + wa.cross(-arm_a * n)) - (vb + wb.cross(arm_b * n))
         w_rel = w.w_half[a] - w.w_half[b]
         ma, mb = m.material[a], m.material[b]
         r_eff = ra * rb / (ra + rb)
         m_eff = m.mass[a] * m.mass[b] / (m.mass[a] + m.mass[b])
         f, tr, xi, mr, st, works = hertz_mindlin(
-            n, delta, v_rel, w_rel, r_eff, m_eff, m.e_star[ma, mb], m.g_star[ma, mb],
+            n, delta, v_rel, v_end, w_rel, r_eff, m_eff, m.e_star[ma, mb], m.g_star[ma, mb],
             m.beta[ma, mb], m.friction[ma, mb], m.rolling_friction[ma, mb],
             m.rolling_model[ma, mb], s.hist_xi[k], s.hist_mr[k],
             s.hist_st[k], dt)
@@ -103,10 +109,12 @@ def _pair(m: ti.template(), s: ti.template(), w: ti.template(), a, b, k, dt):
 
 @ti.func
 def _wall_contact(m: ti.template(), s: ti.template(), w: ti.template(), i, element, n, delta,
-                  material, v_wall, w_wall, dt, force, torque, works, touched, power):
+                  material, v_wall, w_wall, v_wall_end, w_wall_end, dt, force, torque, works,
+                  touched, power):
     """One contact of particle i with wall element ``element`` (unit normal ``n`` towards
     the grain, overlap ``delta``, wall velocity ``v_wall`` at the contact and angular
-    velocity ``w_wall``, lab frame): the slot keyed by the element holds its history.
+    velocity ``w_wall`` at mid-step, ``…_end`` at the end of the step, lab frame): the slot
+    keyed by the element holds its history.
 
     Adds the contact to the running (force, torque, works, touched-slot bits, power the
     wall puts in) and returns them; full slots are flagged and the contact skipped.
@@ -130,9 +138,11 @@ def _wall_contact(m: ti.template(), s: ti.template(), w: ti.template(), i, eleme
     else:
         arm = m.radius[i] - delta
         v_rel = w.v_half[i] + w.w_half[i].cross(-arm * n) - v_wall
+        v_end = (2.0 * w.v_half[i] - s.v[i] + (2.0 * w.w_half[i] - s.w[i]).cross(-arm * n)
+                 - v_wall_end)
         ma, mb = m.material[i], material
         f, tr, xi, mr, st, work = hertz_mindlin(
-            n, delta, v_rel, w.w_half[i] - w_wall, m.radius[i], m.mass[i], m.e_star[ma, mb],
+            n, delta, v_rel, v_end, w.w_half[i] - w_wall, m.radius[i], m.mass[i], m.e_star[ma, mb],
             m.g_star[ma, mb], m.beta[ma, mb], m.friction[ma, mb],
             m.rolling_friction[ma, mb], m.rolling_model[ma, mb], s.wall_xi[i, slot],
             s.wall_mr[i, slot], s.wall_st[i, slot], dt)
@@ -144,7 +154,8 @@ def _wall_contact(m: ti.template(), s: ti.template(), w: ti.template(), i, eleme
         torque += (-arm * n).cross(ft) + tr
         works += work
         touched |= 1 << slot
-        power += f.dot(v_wall) + tr.dot(w_wall)  # the wall's reaction −f, −tr moves with it
+        # the wall's reaction −f, −tr moves with it (end of step, as the damping's work)
+        power += f.dot(v_wall_end) + tr.dot(w_wall_end)
         s.wall_work[i, slot] += ti.cast(work, ti.f64)
     return force, torque, works, touched, power
 
@@ -172,8 +183,8 @@ def _walls(m: ti.template(), s: ti.template(), w: ti.template(), i, dt, k):
         delta, material = _wall_overlap(m, s, w, i, p, k)
         if delta > 0.0:
             force, torque, works, touched, power = _wall_contact(
-                m, s, w, i, p, m.plane_normal[p], delta, material, still, still, dt, force,
-                torque, works, touched, power)
+                m, s, w, i, p, m.plane_normal[p], delta, material, still, still, still, still,
+                dt, force, torque, works, touched, power)
     if ti.static(m.n_faces > 0):
         # Faces touched in their face region are contacts. A grain whose nearest points lie
         # on edges or vertices (over a shared edge, say, where both faces report the same
@@ -206,10 +217,11 @@ def _walls(m: ti.template(), s: ti.template(), w: ti.template(), i, dt, k):
                     if status == STATUS_IN and d.dot(m.face_normal[face]) < 0.0:
                         _flag_penetration(w, i)  # the centre is behind the wall
                     faces_touched += 1
-                    nl, vw = _wall_point(w, rot, n, q, k)
+                    nl, vw, vw_end = _wall_point(w, rot, n, q, k)
                     force, torque, works, touched, power = _wall_contact(
                         m, s, w, i, m.n_planes + face, nl, delta, m.mesh_material, vw,
-                        w.frame_w[k], dt, force, torque, works, touched, power)
+                        w.frame_w[k], vw_end, w.frame_w_end[k], dt, force, torque, works,
+                        touched, power)
                 elif (m.face_flags[face] >> (region - 1)) & 1 == 1:
                     if delta > depth_active:
                         best_active, depth_active, n_active, q_active = face, delta, n, q
@@ -219,10 +231,11 @@ def _walls(m: ti.template(), s: ti.template(), w: ti.template(), i, dt, k):
             best_active, depth_active = best_inactive, depth_inactive
             n_active, q_active = n_inactive, q_inactive
         if best_active >= 0:
-            nl, vw = _wall_point(w, rot, n_active, q_active, k)
+            nl, vw, vw_end = _wall_point(w, rot, n_active, q_active, k)
             force, torque, works, touched, power = _wall_contact(
                 m, s, w, i, m.n_planes + best_active, nl, depth_active, m.mesh_material, vw,
-                w.frame_w[k], dt, force, torque, works, touched, power)
+                w.frame_w[k], vw_end, w.frame_w_end[k], dt, force, torque, works, touched,
+                power)
     for q in range(m.wall_slots):  # contacts that ended release their springs' energy
         p = s.wall_id[i, q]
         if p >= 0 and (touched >> q) & 1 == 0:
@@ -242,28 +255,35 @@ def _to_body(w: ti.template(), x, k):
 
 @ti.func
 def _wall_point(w: ti.template(), rot, n, q, k):
-    """(lab normal, lab wall velocity v_cm + ω × r) of a contact at body-frame wall point
-    ``q`` with body-frame normal ``n``."""
+    """(lab normal, lab wall velocity v_cm + ω × r at mid-step and at the end of the step)
+    of a contact at body-frame wall point ``q`` with body-frame normal ``n``."""
     arm = ti.cast(rot @ q, float)
-    return ti.cast(rot @ n, float), w.frame_v[k] + w.frame_w[k].cross(arm)
+    return (ti.cast(rot @ n, float), w.frame_v[k] + w.frame_w[k].cross(arm),
+            w.frame_v_end[k] + w.frame_w_end[k].cross(arm))
 
 
 @ti.func
 def _over_floor(m: ti.template(), x):
-    """Whether body-frame position x lies over the mesh's footprint."""
+    """(whether body-frame position x lies over the mesh's footprint, the lowest z of the
+    floor there)."""
     rel = (ti.Vector([x[0], x[1]]) - m.foot_lo[None]) / m.foot_cell[None]
     ix, iy = ti.cast(ti.floor(rel[0]), ti.i32), ti.cast(ti.floor(rel[1]), ti.i32)
     over = False
+    floor = ti.cast(0.0, ti.f64)
     if 0 <= ix < m.foot_dims[0] and 0 <= iy < m.foot_dims[1]:
         over = m.foot_mask[ix, iy] != 0
-    return over
+        floor = m.foot_floor[ix, iy]
+    return over, floor
 
 
 @ti.func
 def _follow(m: ti.template(), s: ti.template(), w: ti.template(), i, x):
     """Update the status of grain i at body-frame position x; returns it."""
     status = s.status[i]
-    if _over_floor(m, x):
+    over, floor = _over_floor(m, x)
+    if over:
+        if status == STATUS_IN and x[2] < floor - m.radius[i]:
+            _flag_penetration(w, i)  # fell through the floor
         status = STATUS_IN
     elif x[2] > m.mesh_top[None]:
         if status == STATUS_IN:
@@ -289,7 +309,8 @@ def classify(m: ti.template(), s: ti.template(), w: ti.template(), k: ti.i32):
         if ti.static(m.n_faces > 0):
             if s.status[i] != STATUS_ESCAPED:
                 s.status[i] = STATUS_OUTSIDE
-                if _over_floor(m, _to_body(w, s.x[i], k)):
+                over, _ = _over_floor(m, _to_body(w, s.x[i], k))
+                if over:
                     s.status[i] = STATUS_IN
 
 

@@ -109,3 +109,72 @@ def test_a_bowl_that_cannot_hold_the_media():
         2 * math.pi * RT * (math.pi * A**2 / 2 + 2 * A * H), rel=1e-12)
     with pytest.raises(ConfigError, match="smaller than half the channel"):
         geo.check_capacity(fits.bowl, from_mapping({}, ["media.radius=0.03"]).media)
+
+
+def test_footprint_is_the_annulus_between_the_rims():
+    from vibrobowl.geometry.footprint import footprint
+
+    fp = footprint(geo.parametric_mesh(bowl()), 0.00075)
+    annulus = math.pi * ((RT + A) ** 2 - (RT - A) ** 2)
+    # the 96-gon rims and the one-cell erosion shave the area by a few per cent at most
+    assert 0.96 < fp.mask.sum() * fp.cell**2 / annulus <= 1.0
+    phi = np.linspace(0, 2 * math.pi, 50, endpoint=False)[:, None]
+    rho = np.array([RT - A + 0.003, RT, RT + A - 0.003, RT + A + 0.0015, RT - A - 0.0015, 0.02])
+    xy = np.stack([rho * np.cos(phi), rho * np.sin(phi)], axis=-1)
+    over = fp.over(xy)
+    assert over[:, :3].all() and not over[:, 3:].any()
+    assert fp.top == pytest.approx(H)
+
+
+def test_the_column_top_is_floor_too():
+    from vibrobowl.geometry.footprint import footprint
+
+    fp = footprint(geo.parametric_mesh(bowl("bowl.central_column=true", "bowl.column_height=0.06")),
+                   0.001)
+    assert fp.over(np.array([[0.0, 0.0], [0.05, 0.02], [RT, 0.0]])).all()
+    assert fp.top == pytest.approx(0.06)
+
+
+def _torus_gap(x):
+    """Distance from a point to the parametric channel's wall (half torus + rims), m."""
+    rho = np.hypot(x[:, 0], x[:, 1])
+    below = x[:, 2] <= 0.0
+    tube = A - np.hypot(rho - RT, x[:, 2])
+    rims = A - np.abs(rho - RT)
+    return np.where(below, tube, rims)
+
+
+def test_fill_places_grains_in_the_channel_without_overlaps():
+    from scipy.spatial import cKDTree
+
+    from vibrobowl.dem.packing import fill_channel, media_radii
+
+    scenario = from_mapping({}, ["media.radius={min: 0.002, max: 0.003}", "media.count=3000"])
+    rng = np.random.default_rng(4)
+    r = media_radii(scenario.media, 3000, rng)
+    assert r.min() >= 0.002 and r.max() <= 0.003 and r.std() > 1e-4
+    x = fill_channel(scenario.bowl, r, rng)
+    assert np.all(_torus_gap(x) > r)  # clear of the wall
+    assert np.all(x[:, 2] + r < H)  # below the rim top
+    pairs = cKDTree(x).query_pairs(2.5 * r.max(), output_type="ndarray")  # lattice neighbours
+    gap = np.linalg.norm(x[pairs[:, 0]] - x[pairs[:, 1]], axis=1) - r[pairs].sum(axis=1)
+    assert gap.min() > 0.0
+    # the bed grows from the bottom: the lowest sites are taken
+    assert np.median(x[:, 2]) < -0.02
+
+
+def test_fill_level_counts_grains_by_channel_volume():
+    from vibrobowl.dem.packing import fill_count
+
+    scenario = from_mapping({}, ["media.count=null", "media.fill_level=0.25"])
+    grain = 4 / 3 * math.pi * 0.003**3
+    expected = 0.25 * geo.channel_volume(scenario.bowl) * 0.6 / grain
+    assert fill_count(scenario.bowl, scenario.media) == int(expected)
+
+
+def test_too_many_grains_for_the_lattice_is_a_clear_error():
+    from vibrobowl.dem.packing import fill_channel
+
+    b = bowl("bowl.rim_height=0.0")
+    with pytest.raises(ConfigError, match="do not fit the channel"):
+        fill_channel(b, np.full(40000, 0.003), np.random.default_rng(1))

@@ -199,3 +199,23 @@ def test_startup_with_tilt_reaction_reaches_its_steady_state(paper_path):
     model = MachineModel.from_config(s.machine, 120.0)
     h = solve_startup(model, 1.5)
     assert h.shaft_speed[-1] == pytest.approx(steady_state(model).shaft_speed, rel=1e-6)
+
+
+def test_frames_and_held_motion(startup90):
+    from vibrobowl.dynamics import HeldMotion
+
+    model, _ = startup90
+    motion = steady_state(model)
+    t = np.array([0.01, 0.3])
+    c, rot, v, w = motion.frames(t)
+    np.testing.assert_array_equal(c, motion.pose(t)[0])
+    np.testing.assert_array_equal(rot, motion.pose(t)[1])
+    np.testing.assert_array_equal(v, motion.velocity(t))
+    np.testing.assert_array_equal(w, motion.angular_velocity(t))
+    held = HeldMotion.at(motion, 0.01)
+    hc, hrot, hv, hw = held.frames(t)
+    np.testing.assert_array_equal(hc, np.broadcast_to(c[0], (2, 3)))
+    np.testing.assert_array_equal(hrot, np.broadcast_to(rot[0], (2, 3, 3)))
+    assert not hv.any() and not hw.any()
+    rest = HeldMotion().frames(0.5)
+    np.testing.assert_array_equal(rest[1], np.eye(3))

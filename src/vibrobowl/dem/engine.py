@@ -57,8 +57,10 @@ class Workspace:
         # velocity (m/s), angular velocity (rad/s), lab frame
         self.frame_c = ti.Vector.field(3, ti.f64, FRAMES)
         self.frame_R = ti.Matrix.field(3, 3, ti.f64, FRAMES)
-        self.frame_v = ti.Vector.field(3, fp, FRAMES)
+        self.frame_v = ti.Vector.field(3, fp, FRAMES)  # at mid-step (the force's)
         self.frame_w = ti.Vector.field(3, fp, FRAMES)
+        self.frame_v_end = ti.Vector.field(3, fp, FRAMES)  # at the end (the work's)
+        self.frame_w_end = ti.Vector.field(3, fp, FRAMES)
 
 
 class Engine:
@@ -101,14 +103,22 @@ class Engine:
         self._load_frames(np.array([self.time]))
         self._frame = 0
 
-    def _load_frames(self, times: np.ndarray) -> None:
-        c, rot, v, om = self.motion.frames(times)
+    def _load_frames(self, times: np.ndarray, lag: float = 0.0) -> None:
+        """Poses and end velocities at ``times``; the forces' velocities ``lag`` s earlier
+        (the half step: a contact sees the grain's mid-step velocity)."""
+        c, rot, v_end, om_end = self.motion.frames(times)
+        _, _, v, om = self.motion.frames(times - lag)
         pad = FRAMES - len(times)
         w, cast = self.work, self.model._np
-        w.frame_c.from_numpy(np.pad(c, ((0, pad), (0, 0))))
-        w.frame_R.from_numpy(np.pad(rot, ((0, pad), (0, 0), (0, 0))))
-        w.frame_v.from_numpy(np.pad(v, ((0, pad), (0, 0))).astype(cast))
-        w.frame_w.from_numpy(np.pad(om, ((0, pad), (0, 0))).astype(cast))
+
+        def padded(a):
+            return np.pad(a, ((0, pad),) + ((0, 0),) * (a.ndim - 1))
+
+        w.frame_c.from_numpy(padded(c))
+        w.frame_R.from_numpy(padded(rot))
+        for field, value in ((w.frame_v, v), (w.frame_w, om), (w.frame_v_end, v_end),
+                             (w.frame_w_end, om_end)):
+            field.from_numpy(padded(value).astype(cast))
 
     def rebuild(self) -> None:
         broadphase.count_neighbours(self.model, self.state, self.work)
@@ -131,7 +141,8 @@ class Engine:
         while done < n_steps:
             block = min(FRAMES, n_steps - done)
             # the forces of step j act at the end of the step, t = (steps + j + 1)·dt
-            self._load_frames(self._t_origin + (self.steps + 1 + np.arange(block)) * dt)
+            self._load_frames(self._t_origin + (self.steps + 1 + np.arange(block)) * dt,
+                              lag=0.5 * dt)
             for k in range(block):
                 if worst > self._half_skin2:
                     self.rebuild()

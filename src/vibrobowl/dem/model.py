@@ -127,6 +127,7 @@ class Model:
         # the mesh's footprint (vibrobowl.geometry.footprint) and top, body frame
         self.foot_dims = (1, 1) if mesh is None else tuple(int(d) for d in mesh.footprint.mask.shape)
         self.foot_mask = ti.field(ti.i8, self.foot_dims)
+        self.foot_floor = ti.field(ti.f64, self.foot_dims)
         self.foot_lo = ti.Vector.field(2, ti.f64, ())
         self.foot_cell = ti.field(ti.f64, ())
         self.mesh_top = ti.field(ti.f64, ())
@@ -167,6 +168,7 @@ class Model:
             model.face_normal.from_numpy(wall.normals)
             model.face_flags.from_numpy(wall.flags)
             model.foot_mask.from_numpy(wall.footprint.mask.astype(np.int8))
+            model.foot_floor.from_numpy(np.minimum(wall.footprint.floor, 1e30))
             model.foot_lo[None] = wall.footprint.lo
             model.foot_cell[None] = wall.footprint.cell
             model.mesh_top[None] = wall.footprint.top

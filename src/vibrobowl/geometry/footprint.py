@@ -9,7 +9,9 @@ numerical failure.
 
 The raster marks the cells whose centre lies under an upward-facing face (normal towards
 the media with a positive z component), then erodes the mark by one cell so that a grain
-just outside a rim is never taken as over the floor. Body frame, m.
+just outside a rim is never taken as over the floor. Each cell also keeps the lowest z of
+the faces over it: a grain whose centre is a radius below that has fallen through the
+floor (faster than a step can see it touch). Body frame, m.
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ class Footprint:
     cell: float  # m
     mask: np.ndarray  # (nx, ny) bool
     top: float  # m
+    floor: np.ndarray  # (nx, ny) m: lowest z of the faces over the cell (+inf: none)
 
     def over(self, xy) -> np.ndarray:
         """Whether body-frame points ``xy`` (..., ≥2) lie over the floor."""
@@ -52,7 +55,9 @@ def footprint(mesh: trimesh.Trimesh, cell: float) -> Footprint:
     lo = tri[..., :2].reshape(-1, 2).min(axis=0) - 2.0 * cell
     dims = np.ceil((span + 4.0 * cell) / cell).astype(int) + 1
     mask = np.zeros(tuple(dims), dtype=bool)
+    floor = np.full(tuple(dims), np.inf)
     t = tri[up][..., :2]
+    z_low = tri[up][..., 2].min(axis=1)
     if len(t):
         # per face, the cell centres lo + (i + ½)·cell inside its bounding box …
         i0 = np.ceil((t.min(axis=1) - lo) / cell - 0.5).astype(int)
@@ -74,5 +79,6 @@ def footprint(mesh: trimesh.Trimesh, cell: float) -> Footprint:
         eps = 1e-12 * cell * cell
         inside = np.all(s >= -eps, axis=1) | np.all(s <= eps, axis=1)
         mask[ix[inside], iy[inside]] = True
+        np.minimum.at(floor, (ix[inside], iy[inside]), z_low[face[inside]])
     mask = binary_erosion(mask, structure=np.ones((3, 3), dtype=bool))
-    return Footprint(lo, cell, mask, float(tri[..., 2].max()))
+    return Footprint(lo, cell, mask, float(tri[..., 2].max()), floor)

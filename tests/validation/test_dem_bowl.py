@@ -1,0 +1,153 @@
+"""Grains in the moving bowl: the wall's velocity, a bed at rest, the paper's vibration,
+escapes over the rim and penetrations of the wall."""
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dem_setup import R, engine, floor_mesh
+from vibrobowl import config
+from vibrobowl.dem.engine import Engine
+from vibrobowl.dem.setup import media_in_bowl
+from vibrobowl.dynamics import HarmonicMotion, HeldMotion, solve
+from vibrobowl.errors import ModelError
+from vibrobowl.kernels.broadphase import STATUS_ESCAPED, STATUS_IN
+
+PAPER = Path(__file__).resolve().parents[2] / "configs" / "paper.yaml"
+
+
+def _fd(f, t, h=1e-6):
+    return (f(t + h) - f(t - h)) / (2 * h)
+
+
+def test_wall_velocity_seen_by_a_grain_is_the_pose_derivative():
+    """A grain rolling without slip on a floor that translates and turns: its contact point
+    moves with the wall, whose velocity there is d/dt of the pose (finite differences of
+    BowlMotion.point), not anything the engine computes itself."""
+    omega = 2 * math.pi * 5.0
+    amp = np.array([5e-4, 3e-4, 0.0, 0.0, 0.0, 0.02])  # x, y (m) and ψ (rad)
+    motion = HarmonicMotion(amp, np.array([0.0, 1.0, 0, 0, 0, 0.4]), omega)
+    body = np.array([0.01, 0.004, R])  # the grain's centre on the floor, body frame
+    c0, rot0 = motion.pose(0.0)
+    eng = engine([c0 + rot0 @ body], mesh=floor_mesh(10), gravity=(0, 0, -9.81), dt=1e-5,
+                 restitution=0.5, friction=0.8, box=0.06)
+    eng.set_motion(HeldMotion.at(motion, 0.0), 0.0)
+    eng.run(5000)  # the contact settles
+    eng.set_motion(motion, 0.0)
+    eng.run(20000)  # a cycle for the start-up transient to die out
+    grain, wall = [], []
+    for _ in range(100):
+        eng.run(40)
+        x, v, w = (eng.state.x.to_numpy()[0], eng.state.v.to_numpy()[0],
+                   eng.state.w.to_numpy()[0])
+        c, rot = motion.pose(eng.time)
+        foot = rot.T @ (x - c) - [0.0, 0.0, R]  # the contact point in the body frame
+        n = rot @ [0.0, 0.0, 1.0]
+        grain.append(v + np.cross(w, -R * n))
+        wall.append(_fd(lambda s: motion.point(s, foot), eng.time))
+    grain, wall = np.array(grain), np.array(wall)
+    scale = np.abs(wall).max()
+    assert scale > 1e-2  # the floor really moves (m/s)
+    assert np.abs(grain - wall).max() < 0.01 * scale
+
+
+def _scenario(*sets):
+    return config.load(PAPER, ["simulation.threads=0", *sets])
+
+
+def _settle(eng, below=1e-6, limit=2.0, chunk=0.05):
+    """Run until the translational kinetic energy is ``below`` × Σ m·g·r; that many s."""
+    m = eng.model.mass_np
+    weight = np.sum(m) * 9.81 * R
+    for k in range(int(limit / chunk)):
+        eng.run(int(chunk / eng.dt))
+        if 0.5 * np.sum(m * np.sum(eng.state.v.to_numpy() ** 2, axis=1)) < below * weight:
+            return (k + 1) * chunk
+    raise AssertionError(f"the bed did not settle in {limit} s")
+
+
+def test_bed_in_a_bowl_at_rest_stays_at_rest():
+    scenario = _scenario()
+    model, state, dt, _ = media_in_bowl(scenario, count=400)
+    eng = Engine(model, state, dt)
+    _settle(eng, below=1e-9)  # jammed (a 400-grain bed takes 0.75 s)
+    x0 = eng.state.x.to_numpy()
+    eng.run(int(0.2 / dt))
+    drift = np.linalg.norm(eng.state.x.to_numpy() - x0, axis=1)
+    m = eng.model.mass_np
+    ke = 0.5 * np.sum(m * np.sum(eng.state.v.to_numpy() ** 2, axis=1))
+    assert np.median(drift) < 1e-4 * R
+    assert drift.max() < 1e-2 * R
+    assert ke < 1e-6 * np.sum(m) * 9.81 * R
+    assert eng.lost == 0
+
+
+def test_paper_vibration_at_90_degrees_loses_no_grain():
+    """2 000 grains, 1 s of the paper's steady motion at γ = 90° (3.4 mm vertical,
+    1.1 mm horizontal at 23.7 Hz: the bed is thrown up every cycle). No penetration
+    (the run would stop with a ModelError), no grain over the rim, every grain still in the
+    channel; and the energy ledger, with the wall's work, closes to 5 %."""
+    scenario = _scenario("machine.unbalance.separation_deg=90")
+    motion = solve(scenario)
+    model, state, dt, _ = media_in_bowl(scenario, count=2000, motion=motion)
+    eng = Engine(model, state, dt, HeldMotion.at(motion, 0.0))
+    _settle(eng)
+    e0 = eng.energies()
+    z_rest = eng.state.x.to_numpy()[:, 2].max()
+    eng.set_motion(motion, 0.0)
+    highest = z_rest
+    for _ in range(20):
+        eng.run(int(0.05 / dt))
+        highest = max(highest, eng.state.x.to_numpy()[:, 2].max())
+    e1 = eng.energies()
+    assert eng.lost == 0
+    assert np.all(eng.state.status.to_numpy() == STATUS_IN)
+    assert highest > z_rest + 0.005  # grains were thrown at least 5 mm above the rest bed
+    rim_top = scenario.bowl.center_height + scenario.bowl.rim_height
+    assert highest < rim_top
+    work = e1["wall_work"] - e0["wall_work"]
+    assert work > 0.1  # J: the wall drives the bed
+    assert abs(e1["total"] - e0["total"]) < 0.05 * work
+
+
+def _bowl_engine(x, v, scenario=None):
+    scenario = scenario or _scenario("simulation.threads=1")
+    model, state, dt, _ = media_in_bowl(scenario, count=len(x))
+    state.set(np.asarray(x, float), np.asarray(v, float), np.zeros((len(x), 3)))
+    return Engine(model, state, dt)
+
+
+def test_a_grain_thrown_over_the_rim_escapes_and_one_falling_back_does_not():
+    rt, a, h = 0.135, 0.05, 0.04
+    x = [[rt + a - 0.01, 0.0, h - 0.01], [rt, 0.02, 0.0]]
+    v = [[1.0, 0.0, 2.0], [0.0, 0.0, 1.0]]  # over the outer rim, clear of it; straight up
+    eng = _bowl_engine(x, v)
+    e0 = eng.energies()
+    eng.run(int(0.5 / eng.dt))  # the flight over the rim takes 0.42 s
+    status = eng.state.status.to_numpy()
+    assert eng.lost == 1
+    assert status[0] == STATUS_ESCAPED and status[1] == STATUS_IN
+    x_out = eng.state.x.to_numpy()[0]
+    assert np.hypot(x_out[0], x_out[1]) > rt + a and x_out[2] < h
+    assert not eng.state.v.to_numpy()[0].any()  # frozen where it left
+    e1 = eng.energies()
+    # ballistic: at its escape the grain had its launch energy less the potential it lost
+    m = eng.model.mass_np[0]
+    launch = 0.5 * m * (1.0**2 + 2.0**2) - m * 9.81 * (x_out[2] - x[0][2])
+    assert e1["escaped"] == pytest.approx(launch, rel=1e-3)
+    # (the other grain's bounces in the channel carry the integrator's O(dt²) ledger error)
+    assert abs(e1["total"] - e0["total"]) < 0.02 * e0["kinetic"]
+
+
+@pytest.mark.parametrize("where", ["floor", "rim"])
+def test_a_grain_through_the_wall_stops_the_run(where):
+    rt, a = 0.135, 0.05
+    if where == "floor":  # straight down through the bottom of the channel, 400 m/s
+        x, v = [[rt, 0.0, -a + 0.004]], [[0.0, 0.0, -400.0]]
+    else:  # sideways through the outer rim below its top
+        x, v = [[rt + a - 0.004, 0.0, 0.02]], [[400.0, 0.0, 0.0]]
+    eng = _bowl_engine(x, v)
+    with pytest.raises(ModelError, match="grain 0 went through the bowl wall"):
+        eng.run(200)
