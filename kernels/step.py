@@ -167,7 +167,15 @@ def _walls(m: ti.template(), s: ti.template(), w: ti.template(), i, dt, k):
     is where frame ``k`` puts it.
 
     On a tessellated wall the grain feels the faces it is over, not also the neighbours'
-    shared edges and vertices (see the mesh part below and ``vibrobowl.geometry.features``).
+    shared edges and vertices: faces touched in their face region are contacts; a grain
+    whose nearest points lie on edges or vertices (over a shared edge, say, where both faces
+    report the same point) gets one contact, the deepest such point — of an active feature
+    (a real ridge or a free edge) always, of an inactive one only if no face touches it
+    (``vibrobowl.geometry.features``).
+
+    One loop visits the planes, the faces of the grain's cell, then that edge/vertex
+    contact, and evaluates each contact at one place: the contact law is inlined once
+    (each inlined copy costs seconds of compile time).
 
     Returns (force, torque, dissipated works, power the moving wall puts in, escaped now);
     updates the grain's status and flags a penetration.
@@ -179,63 +187,73 @@ def _walls(m: ti.template(), s: ti.template(), w: ti.template(), i, dt, k):
     power = 0.0
     escaped = False
     touched = 0  # bit q set: wall slot q in contact this step
-    for p in range(m.n_planes):
-        delta, material = _wall_overlap(m, s, w, i, p, k)
-        if delta > 0.0:
-            force, torque, works, touched, power = _wall_contact(
-                m, s, w, i, p, m.plane_normal[p], delta, material, still, still, still, still,
-                dt, force, torque, works, touched, power)
+    rot = ti.Matrix.identity(ti.f64, 3)
+    x = s.x[i]
+    status = STATUS_IN
+    first, faces = 0, 0  # the grain's cell's entries in the face grid
     if ti.static(m.n_faces > 0):
-        # Faces touched in their face region are contacts. A grain whose nearest points lie
-        # on edges or vertices (over a shared edge, say, where both faces report the same
-        # point) gets one contact: the deepest such point — of an active feature (a real
-        # ridge or a free edge) always, of an inactive one only if no face touches it.
         rot = w.frame_R[k]
         x = _to_body(w, s.x[i], k)
         status = _follow(m, s, w, i, x)
         escaped = status == STATUS_ESCAPED
         c = _mesh_cell(m, x)
-        faces_touched = 0
-        best_active, best_inactive = -1, -1
-        depth_active, depth_inactive = 0.0, 0.0
-        n_active = ti.Vector([0.0, 0.0, 0.0], ti.f64)
-        n_inactive = ti.Vector([0.0, 0.0, 0.0], ti.f64)
-        q_active = ti.Vector([0.0, 0.0, 0.0], ti.f64)
-        q_inactive = ti.Vector([0.0, 0.0, 0.0], ti.f64)
-        for idx in range(m.face_cell_start[c], m.face_cell_start[c + 1]):
-            if escaped:
-                break
-            face = m.face_cell_ids[idx]
-            q, region = closest_point(x, m.face_vertex[face, 0], m.face_vertex[face, 1],
-                                      m.face_vertex[face, 2])
-            d = x - q
-            dist = d.norm()
-            delta = m.radius[i] - ti.cast(dist, float)
-            if delta > 0.0 and dist > 0.0:
-                n = d / dist
-                if region == REGION_FACE:
-                    if status == STATUS_IN and d.dot(m.face_normal[face]) < 0.0:
-                        _flag_penetration(w, i)  # the centre is behind the wall
-                    faces_touched += 1
-                    nl, vw, vw_end = _wall_point(w, rot, n, q, k)
-                    force, torque, works, touched, power = _wall_contact(
-                        m, s, w, i, m.n_planes + face, nl, delta, m.mesh_material, vw,
-                        w.frame_w[k], vw_end, w.frame_w_end[k], dt, force, torque, works,
-                        touched, power)
-                elif (m.face_flags[face] >> (region - 1)) & 1 == 1:
-                    if delta > depth_active:
-                        best_active, depth_active, n_active, q_active = face, delta, n, q
-                elif delta > depth_inactive:
-                    best_inactive, depth_inactive, n_inactive, q_inactive = face, delta, n, q
-        if best_active < 0 and faces_touched == 0 and best_inactive >= 0:
-            best_active, depth_active = best_inactive, depth_inactive
-            n_active, q_active = n_inactive, q_inactive
-        if best_active >= 0:
-            nl, vw, vw_end = _wall_point(w, rot, n_active, q_active, k)
+        first = m.face_cell_start[c]
+        if not escaped:
+            faces = m.face_cell_start[c + 1] - first
+    faces_touched = 0
+    best_active, best_inactive = -1, -1
+    depth_active, depth_inactive = 0.0, 0.0
+    n_active = ti.Vector([0.0, 0.0, 0.0], ti.f64)
+    n_inactive = ti.Vector([0.0, 0.0, 0.0], ti.f64)
+    q_active = ti.Vector([0.0, 0.0, 0.0], ti.f64)
+    q_inactive = ti.Vector([0.0, 0.0, 0.0], ti.f64)
+    feature = 1 if ti.static(m.n_faces > 0) else 0  # the edge/vertex contact's turn
+    for j in range(m.n_planes + faces + feature):
+        element = -1
+        delta = 0.0
+        normal = ti.Vector([0.0, 0.0, 0.0])  # lab, for a plane
+        n_body = ti.Vector([0.0, 0.0, 0.0], ti.f64)  # body frame, for a face
+        q_body = ti.Vector([0.0, 0.0, 0.0], ti.f64)
+        material = m.mesh_material
+        if j < m.n_planes:
+            delta, material = _plane_overlap(m, s, i, j)
+            if delta > 0.0:
+                element, normal = j, m.plane_normal[j]
+        elif ti.static(m.n_faces > 0):  # (not compiled for a model without a mesh)
+            if j < m.n_planes + faces:
+                face = m.face_cell_ids[first + j - m.n_planes]
+                q, region = closest_point(x, m.face_vertex[face, 0], m.face_vertex[face, 1],
+                                          m.face_vertex[face, 2])
+                d = x - q
+                dist = d.norm()
+                depth = m.radius[i] - ti.cast(dist, float)
+                if depth > 0.0 and dist > 0.0:
+                    n = d / dist
+                    if region == REGION_FACE:
+                        if status == STATUS_IN and d.dot(m.face_normal[face]) < 0.0:
+                            _flag_penetration(w, i)  # the centre is behind the wall
+                        faces_touched += 1
+                        element, delta, n_body, q_body = m.n_planes + face, depth, n, q
+                    elif (m.face_flags[face] >> (region - 1)) & 1 == 1:
+                        if depth > depth_active:
+                            best_active, depth_active, n_active, q_active = face, depth, n, q
+                    elif depth > depth_inactive:
+                        best_inactive, depth_inactive, n_inactive, q_inactive = face, depth, n, q
+            else:
+                if best_active < 0 and faces_touched == 0 and best_inactive >= 0:
+                    best_active, depth_active = best_inactive, depth_inactive
+                    n_active, q_active = n_inactive, q_inactive
+                if best_active >= 0:
+                    element, delta = m.n_planes + best_active, depth_active
+                    n_body, q_body = n_active, q_active
+        if element >= 0:
+            v_wall, w_wall, v_end, w_end = still, still, still, still
+            if element >= m.n_planes:
+                normal, v_wall, v_end = _wall_point(w, rot, n_body, q_body, k)
+                w_wall, w_end = w.frame_w[k], w.frame_w_end[k]
             force, torque, works, touched, power = _wall_contact(
-                m, s, w, i, m.n_planes + best_active, nl, depth_active, m.mesh_material, vw,
-                w.frame_w[k], vw_end, w.frame_w_end[k], dt, force, torque, works, touched,
-                power)
+                m, s, w, i, element, normal, delta, material, v_wall, w_wall, v_end, w_end,
+                dt, force, torque, works, touched, power)
     for q in range(m.wall_slots):  # contacts that ended release their springs' energy
         p = s.wall_id[i, q]
         if p >= 0 and (touched >> q) & 1 == 0:
@@ -320,10 +338,7 @@ def _wall_overlap(m: ti.template(), s: ti.template(), w: ti.template(), i, eleme
     delta = 0.0
     material = m.mesh_material
     if element < m.n_planes:
-        n = m.plane_normal[element]
-        gap = ti.cast((s.x[i] - m.plane_point[element]).dot(ti.cast(n, ti.f64)), float)
-        delta = m.radius[i] - gap
-        material = m.plane_material[element]
+        delta, material = _plane_overlap(m, s, i, element)
     elif ti.static(m.n_faces > 0):
         face = element - m.n_planes
         x = _to_body(w, s.x[i], k)
@@ -331,6 +346,14 @@ def _wall_overlap(m: ti.template(), s: ti.template(), w: ti.template(), i, eleme
                              m.face_vertex[face, 2])
         delta = m.radius[i] - ti.cast((x - q).norm(), float)
     return delta, material
+
+
+@ti.func
+def _plane_overlap(m: ti.template(), s: ti.template(), i, p):
+    """(overlap of particle i with plane p, the plane's material)."""
+    n = m.plane_normal[p]
+    gap = ti.cast((s.x[i] - m.plane_point[p]).dot(ti.cast(n, ti.f64)), float)
+    return m.radius[i] - gap, m.plane_material[p]
 
 
 @ti.func
@@ -364,7 +387,7 @@ def flush_wall_energy(m: ti.template(), s: ti.template()):
 
 @ti.kernel
 def forces(m: ti.template(), s: ti.template(), w: ti.template(), dt: float,
-           drift: ti.template(), k: ti.i32) -> ti.f64:
+           drift: ti.i32, k: ti.i32) -> ti.f64:
     """Contacts (the mesh in frame ``k``) and the end of the step; with ``drift`` also the
     half kick and drift that begin the next step (returning the largest squared
     displacement since the last build, as ``kick_drift`` does, or 1e30 when a grain escaped:
@@ -415,7 +438,7 @@ def forces(m: ti.template(), s: ti.template(), w: ti.template(), dt: float,
                 s.v[i], s.w[i], s.f[i], s.tau[i] = zero, zero, zero, zero
                 w.v_half[i], w.w_half[i] = zero, zero
                 ti.atomic_max(worst, 1e30)
-            elif ti.static(drift):  # no other particle reads i's x or v½ in this pass
+            elif drift != 0:  # no other particle reads i's x or v½ in this pass
                 ti.atomic_max(worst, _kick_drift(m, s, w, i, dt))
     return worst
 

@@ -11,15 +11,17 @@ from dem_setup import FLOOR, R, e_star_same, engine, floor_mesh, hertz_impact, s
 @pytest.mark.parametrize("e", [0.3, 0.8])
 def test_restitution_on_a_mesh_equals_the_plane(e):
     _, t_c = hertz_impact(0.5, sphere_mass(), R, e_star_same())
-    rebounds = []
-    for walls in ({"planes": [FLOOR]}, {"mesh": floor_mesh(8)}):
-        # dropped at a face's interior, an edge and a vertex of the 8 × 8 tessellation
-        for x0, y0 in ((0.0031, 0.0017), (0.00625, 0.002), (0.0125, 0.0125)):
-            eng = engine([[x0, y0, R + 1e-6]], [[0, 0, -0.5]], dt=t_c / 400, restitution=e,
-                         friction=0.3, **walls)
-            eng.run(int(1.5 * t_c / (t_c / 400)))
-            rebounds.append(eng.state.v.to_numpy()[0, 2] / 0.5)
-    plane, mesh = rebounds[:3], rebounds[3:]
+    # dropped at a face's interior, an edge and a vertex of the 8 × 8 tessellation (tiles of
+    # 12.5 mm), two tiles apart so that the three grains never meet: one model, one compile
+    drops = [[0.0031 - 0.025, 0.0017 - 0.025, R + 1e-6], [0.00625, 0.002, R + 1e-6],
+             [0.0125 + 0.025, 0.0125 + 0.025, R + 1e-6]]
+    rebounds = {}
+    for name, walls in (("plane", {"planes": [FLOOR]}), ("mesh", {"mesh": floor_mesh(8)})):
+        eng = engine(drops, [[0, 0, -0.5]] * 3, dt=t_c / 400, restitution=e, friction=0.3,
+                     **walls)
+        eng.run(int(1.5 * t_c / (t_c / 400)))
+        rebounds[name] = eng.state.v.to_numpy()[:, 2] / 0.5
+    plane, mesh = rebounds["plane"], rebounds["mesh"]
     assert abs(plane[0] - e) / e < 0.02
     np.testing.assert_allclose(mesh, plane, rtol=0.01)
 

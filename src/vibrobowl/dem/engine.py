@@ -86,7 +86,7 @@ class Engine:
         # change, no velocity change)
         self.work.v_half.copy_from(state.v)
         self.work.w_half.copy_from(state.w)
-        step.forces(model, state, self.work, 0.0, False, 0)
+        step.forces(model, state, self.work, 0.0, 0, 0)
         self._check()
 
     @property
@@ -148,7 +148,7 @@ class Engine:
                     self.rebuild()
                 # all but the last step also begin the next one: the state is whole between
                 # runs
-                worst = step.forces(m, s, w, dt, done + k < n_steps - 1, k)
+                worst = step.forces(m, s, w, dt, int(done + k < n_steps - 1), k)
                 self.steps += 1
                 self._frame = k
                 if k % 200 == 199:

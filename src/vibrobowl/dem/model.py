@@ -125,7 +125,8 @@ class Model:
         self.face_cell_start = ti.field(ti.i32, int(np.prod(self.mesh_dims)) + 1)
         self.face_cell_ids = ti.field(ti.i32, 1 if mesh is None else max(len(mesh.cell_ids), 1))
         # the mesh's footprint (vibrobowl.geometry.footprint) and top, body frame
-        self.foot_dims = (1, 1) if mesh is None else tuple(int(d) for d in mesh.footprint.mask.shape)
+        self.foot_dims = ((1, 1) if mesh is None
+                          else tuple(int(d) for d in mesh.footprint.mask.shape))
         self.foot_mask = ti.field(ti.i8, self.foot_dims)
         self.foot_floor = ti.field(ti.f64, self.foot_dims)
         self.foot_lo = ti.Vector.field(2, ti.f64, ())

@@ -73,7 +73,8 @@ def footprint(mesh: trimesh.Trimesh, cell: float) -> Footprint:
         a, b, c = t[face, 0], t[face, 1], t[face, 2]
 
         def side(u, v):
-            return (v[:, 0] - u[:, 0]) * (p[:, 1] - u[:, 1]) - (v[:, 1] - u[:, 1]) * (p[:, 0] - u[:, 0])
+            du, dp = v - u, p - u
+            return du[:, 0] * dp[:, 1] - du[:, 1] * dp[:, 0]
 
         s = np.stack([side(a, b), side(b, c), side(c, a)], axis=1)
         eps = 1e-12 * cell * cell
