@@ -219,3 +219,18 @@ def test_frames_and_held_motion(startup90):
     assert not hv.any() and not hw.any()
     rest = HeldMotion().frames(0.5)
     np.testing.assert_array_equal(rest[1], np.eye(3))
+
+
+def test_startup_mode_gives_the_run_up_as_the_dem_motion(paper_path):
+    from vibrobowl import config
+    from vibrobowl.dynamics import StartupMotion, solve
+
+    scenario = config.load(paper_path, ["motion.mode=startup", "motion.startup_time=0.3"])
+    motion = solve(scenario)
+    assert isinstance(motion, StartupMotion)
+    c, rot, v, w = motion.frames(np.array([0.0, 0.15, 0.3]))
+    np.testing.assert_allclose(c[0], 0.0, atol=1e-12)  # from rest
+    np.testing.assert_allclose(rot[0], np.eye(3), atol=1e-12)
+    assert np.abs(c[1:]).max() > 1e-4  # and moving by 0.15 s
+    with pytest.raises(ValueError, match="motion.startup_time"):
+        motion.frames(0.31)

@@ -51,6 +51,14 @@ def test_wall_velocity_seen_by_a_grain_is_the_pose_derivative():
     scale = np.abs(wall).max()
     assert scale > 1e-2  # the floor really moves (m/s)
     assert np.abs(grain - wall).max() < 0.01 * scale
+    # the frame the last step used is the motion at the engine's time, blocks of 256 later
+    k, work = eng._frame, eng.work
+    c, rot, v, w = motion.frames(eng.time)
+    np.testing.assert_allclose(work.frame_c[k].to_numpy(), c, atol=1e-15)
+    np.testing.assert_allclose(work.frame_R[k].to_numpy(), rot, atol=1e-15)
+    np.testing.assert_allclose(work.frame_v_end[k].to_numpy(), v, atol=1e-12)
+    np.testing.assert_allclose(work.frame_w[k].to_numpy(),
+                               motion.angular_velocity(eng.time - 0.5 * eng.dt), atol=1e-12)
 
 
 def _scenario(*sets):
