@@ -1,0 +1,1 @@
+"""Run metrics: circulation of the media and parts, energy maps."""
