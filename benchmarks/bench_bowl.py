@@ -1,7 +1,7 @@
 """DEM throughput in the vibrating bowl, at two mesh resolutions (not a test: prints figures).
 
     python benchmarks/bench_bowl.py [--n 10000] [--resolution 88x22 256x64] [--gamma 90]
-                                    [--threads 2] [--steps 500] [--repeat 3]
+                                    [--threads 2] [--steps 500] [--repeat 3] [--set K=V ...]
 
 The paper's machine (configs/paper.yaml) at separation angle ``--gamma`` in its steady
 state; ``--n`` default 3 mm grains filled into the channel, settled for ``--settle`` s in
@@ -25,7 +25,7 @@ PAPER = Path(__file__).resolve().parents[1] / "configs" / "paper.yaml"
 
 
 def measure(n: int, resolution: str, gamma: float, threads: int, settle: float, warm: float,
-            steps: int, repeat: int) -> dict:
+            steps: int, repeat: int, sets: tuple[str, ...] = ()) -> dict:
     from vibrobowl import config
     from vibrobowl.dem.engine import Engine
     from vibrobowl.dem.setup import media_in_bowl
@@ -34,7 +34,8 @@ def measure(n: int, resolution: str, gamma: float, threads: int, settle: float, 
     tor, pol = (int(v) for v in resolution.split("x"))
     scenario = config.load(PAPER, [f"machine.unbalance.separation_deg={gamma}",
                                    f"simulation.threads={threads}",
-                                   f"bowl.resolution={{toroidal: {tor}, poloidal: {pol}}}"])
+                                   f"bowl.resolution={{toroidal: {tor}, poloidal: {pol}}}",
+                                   *sets])
     motion = solve(scenario)
     t0 = time.perf_counter()
     model, state, dt, mesh = media_in_bowl(scenario, count=n, motion=motion)
@@ -72,10 +73,12 @@ def main() -> None:
     p.add_argument("--warm", type=float, default=0.1, help="s of vibration before timing")
     p.add_argument("--steps", type=int, default=500)
     p.add_argument("--repeat", type=int, default=3)
+    p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
+                   help="config overrides, e.g. simulation.skin=0.6")
     p.add_argument("--json", action="store_true", help="one JSON object per line")
     a = p.parse_args()
-    rows = [measure(a.n, r, a.gamma, a.threads, a.settle, a.warm, a.steps, a.repeat)
-            for r in a.resolution]
+    rows = [measure(a.n, r, a.gamma, a.threads, a.settle, a.warm, a.steps, a.repeat,
+                    tuple(a.set)) for r in a.resolution]
     if a.json:
         for row in rows:
             print(json.dumps(row))
