@@ -47,6 +47,14 @@ def _parser() -> argparse.ArgumentParser:
                        description="Unbalance drive, motor power, spring stiffness, damping "
                                    "and natural frequencies (seed paper eqs. 10–20).")
     d.set_defaults(run=_design)
+
+    r = sub.add_parser("run", parents=[common], help="DEM run: fill, settle, vibrate, measure",
+                       description="Fill the bowl with the media, settle them, vibrate the "
+                                   "bowl with its motion and measure circulation and wall "
+                                   "energy; results to HDF5.")
+    r.add_argument("--out", type=Path, metavar="FILE.h5",
+                   help="results file (default: the config's output.path)")
+    r.set_defaults(run=_run)
     return p
 
 
@@ -123,6 +131,42 @@ def _print_motion(out: dict) -> None:
               + " ".join(f"{v * 1e3:7.3f}" for v in t) + " mrad")
     nf = out["natural_frequencies_hz"]
     print("Natural frequencies (Hz): " + ", ".join(f"{k} {v:.3f}" for k, v in nf.items()))
+
+
+# ---------------------------------------------------------------------------------------
+def _run(args, scenario) -> dict:
+    from . import simulate
+    from .results import write_run
+
+    out = args.out if args.out is not None else Path(scenario.output.path)
+    if out.is_dir():
+        raise UserError(f"--out '{out}' is a directory; give a file name (FILE.h5)")
+
+    def progress(stage, done, total, rate):
+        speed = f", {rate / 1e6:.2f} M particle-steps/s" if rate else ""
+        print(f"\r{stage}: {done:.3f} / {total:.3f} s{speed}   ", end="", file=sys.stderr,
+              flush=True)
+
+    result = simulate.run(scenario, base=Path(args.config).resolve().parent, progress=progress)
+    print(file=sys.stderr)
+    result.summary["output"] = str(out)
+    write_run(out, scenario, result)
+    s = result.summary
+    if not args.json:
+        print(f"media {s['media_count']} grains, {s['lost_particles']} lost; "
+              f"{s['steps']} steps of {s['time_step_s']:.3g} s "
+              f"({s['particle_steps_per_s'] / 1e6:.2f} M particle-steps/s vibrating)")
+        print(f"circulation {s['circulation_rate_rad_s']:+.4f} rad/s "
+              f"({s['circulation_speed_mm_s']:+.2f} mm/s at R_t; + = counter-clockwise "
+              f"from above), poloidal {s['poloidal_rate_rad_s']:+.3f} rad/s")
+        line = f"wall energy {s['wall_energy_J']:.4g} J over the window"
+        if s["wall_energy_cov"] is not None:
+            line += f", CoV {s['wall_energy_cov']:.3f}"
+        if s["energy_balance_error"] is not None:
+            line += f"; energy balance error {s['energy_balance_error']:.2%}"
+        print(line)
+        print(f"wrote {out}")
+    return s
 
 
 # ---------------------------------------------------------------------------------------

@@ -92,3 +92,53 @@ def write_motion(path: str | Path, scenario: Scenario, results: list[GammaResult
             h = r.startup
             for name in ("time", "q", "qd", "shaft_angle", "shaft_speed", "motor_torque"):
                 g.create_dataset(name, data=getattr(h, name), compression="gzip")
+
+
+RUN_SCHEMA = """Schema of the file ``vibrobowl run --out FILE.h5`` writes (SI units; body frame for
+the bowl; more datasets join as the run grows — parts, snapshots, XDMF):
+
+=================================  =========  ==============================================
+path                               shape      meaning
+=================================  =========  ==============================================
+``/`` attribute ``config``         str        the resolved scenario as YAML
+``/`` attribute ``version``        str        vibrobowl version
+``/`` attribute ``summary``        str        the run's JSON summary
+``/metrics/time``                  (k,)       s since the vibration started
+``/metrics/circulation_rate``      ()         rad/s, + = counter-clockwise seen from above
+``/metrics/poloidal_rate``         ()         rad/s, + = up the outer wall
+``/metrics/toroidal_angle``        (k,)       rad, mean unwrapped toroidal angle
+``/metrics/poloidal_angle``        (k,)       rad, mean unwrapped poloidal angle
+``/maps/wall_energy``              (F, 3)     J per bowl face over the window: normal,
+                                              tangential, rolling
+``/maps/torus_energy``             (T, P)     J/m², toroidal × poloidal bins (NaN: no face)
+``/bowl/vertices``                 (V, 3)     m
+``/bowl/faces``                    (F, 3)     vertex indices
+``/media/position``                (n, 3)     m, lab frame, at the end
+``/media/velocity``                (n, 3)     m/s
+``/media/radius``                  (n,)       m
+=================================  =========  ==============================================
+"""
+
+
+def write_run(path: str | Path, scenario: Scenario, result) -> None:
+    """Write a :class:`vibrobowl.simulate.RunResult` to HDF5 (:data:`RUN_SCHEMA`),
+    atomically."""
+    import json
+
+    with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
+        f.attrs["config"] = scenario.to_yaml()
+        f.attrs["version"] = __version__
+        f.attrs["summary"] = json.dumps(result.summary)
+        m = f.create_group("metrics")
+        m["time"] = result.time
+        m["toroidal_angle"] = result.toroidal
+        m["poloidal_angle"] = result.poloidal
+        m["circulation_rate"] = result.summary["circulation_rate_rad_s"]
+        m["poloidal_rate"] = result.summary["poloidal_rate_rad_s"]
+        f.create_dataset("maps/wall_energy", data=result.wall_energy, compression="gzip")
+        f["maps/torus_energy"] = result.torus_energy
+        f.create_dataset("bowl/vertices", data=result.vertices, compression="gzip")
+        f.create_dataset("bowl/faces", data=result.faces, compression="gzip")
+        for name, data in (("position", result.positions), ("velocity", result.velocities),
+                           ("radius", result.radii)):
+            f.create_dataset(f"media/{name}", data=data, compression="gzip")
