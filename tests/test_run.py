@@ -49,7 +49,27 @@ def test_run_prints_one_json_object_and_writes_the_file(tmp_path):
         assert yaml.safe_load(f.attrs["config"])["media"]["count"] == 300
         # the wall energy of the window is what the summary says
         assert f["maps/wall_energy"][()].sum() == pytest.approx(summary["wall_energy_J"])
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["r.h5"]  # no temporary left
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["r.h5", "r.xdmf"]  # no temporary
+    _check_xdmf(tmp_path / "r.xdmf", out)
+
+
+def _check_xdmf(xdmf, h5):
+    """Every HDF reference of the XDMF names a dataset of the results file, of the shape the
+    XDMF declares; both grids are there."""
+    import xml.etree.ElementTree as ET
+
+    root = ET.parse(xdmf).getroot()
+    grids = {g.get("Name") for g in root.iter("Grid")}
+    assert grids == {"media", "bowl"}
+    items = [d for d in root.iter("DataItem") if d.get("Format") == "HDF"]
+    assert len(items) == 6
+    with h5py.File(h5) as f:
+        for d in items:
+            file, dataset = d.text.strip().split(":", 1)
+            assert (xdmf.parent / file).resolve() == h5.resolve()
+            assert dataset.lstrip("/") in f
+            shape = tuple(int(v) for v in d.get("Dimensions").split())
+            assert f[dataset].shape == shape
 
 
 def test_run_to_a_directory_is_a_clear_error(tmp_path):

@@ -136,7 +136,7 @@ def _print_motion(out: dict) -> None:
 # ---------------------------------------------------------------------------------------
 def _run(args, scenario) -> dict:
     from . import simulate
-    from .results import write_run
+    from .results import write_run, write_run_xdmf
 
     out = args.out if args.out is not None else Path(scenario.output.path)
     if out.is_dir():
@@ -151,6 +151,7 @@ def _run(args, scenario) -> dict:
     print(file=sys.stderr)
     result.summary["output"] = str(out)
     write_run(out, scenario, result)
+    xdmf = write_run_xdmf(out)
     s = result.summary
     if not args.json:
         print(f"media {s['media_count']} grains, {s['lost_particles']} lost; "
@@ -165,7 +166,7 @@ def _run(args, scenario) -> dict:
         if s["energy_balance_error"] is not None:
             line += f"; energy balance error {s['energy_balance_error']:.2%}"
         print(line)
-        print(f"wrote {out}")
+        print(f"wrote {out} and {xdmf}")
     return s
 
 

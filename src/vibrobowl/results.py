@@ -111,12 +111,20 @@ path                               shape      meaning
 ``/maps/wall_energy``              (F, 3)     J per bowl face over the window: normal,
                                               tangential, rolling
 ``/maps/torus_energy``             (T, P)     J/m², toroidal × poloidal bins (NaN: no face)
+``/maps/wall_energy_density``      (F,)       J/m² per bowl face over the window (all
+                                              components; the XDMF colours the bowl by it)
 ``/bowl/vertices``                 (V, 3)     m
 ``/bowl/faces``                    (F, 3)     vertex indices
 ``/media/position``                (n, 3)     m, lab frame, at the end
 ``/media/velocity``                (n, 3)     m/s
 ``/media/radius``                  (n,)       m
 =================================  =========  ==============================================
+
+Beside it, ``FILE.xdmf`` (XDMF 3) lets ParaView open the run: the grid ``media`` (points at
+``/media/position`` with ``velocity`` and ``radius``) and the grid ``bowl`` (triangles of
+``/bowl/faces`` on ``/bowl/vertices``, cells coloured by ``wall_energy_density``). The bowl
+is drawn in its body frame, the grains in the lab frame: the two differ by the bowl's
+displacement, millimetres.
 """
 
 
@@ -137,8 +145,69 @@ def write_run(path: str | Path, scenario: Scenario, result) -> None:
         m["poloidal_rate"] = result.summary["poloidal_rate_rad_s"]
         f.create_dataset("maps/wall_energy", data=result.wall_energy, compression="gzip")
         f["maps/torus_energy"] = result.torus_energy
+        f.create_dataset("maps/wall_energy_density", data=result.wall_energy.sum(axis=1)
+                         / _face_areas(result.vertices, result.faces), compression="gzip")
         f.create_dataset("bowl/vertices", data=result.vertices, compression="gzip")
         f.create_dataset("bowl/faces", data=result.faces, compression="gzip")
         for name, data in (("position", result.positions), ("velocity", result.velocities),
                            ("radius", result.radii)):
             f.create_dataset(f"media/{name}", data=data, compression="gzip")
+
+
+def _face_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    tri = np.asarray(vertices)[np.asarray(faces)]
+    return 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+
+
+def xdmf_path(h5_path: str | Path) -> Path:
+    """The XDMF file beside a results file: FILE.h5 → FILE.xdmf."""
+    return Path(h5_path).with_suffix(".xdmf")
+
+
+def write_run_xdmf(h5_path: str | Path) -> Path:
+    """Write the XDMF description of a results file written by :func:`write_run` (it reads
+    the shapes from the file), atomically; returns its path."""
+    h5_path = Path(h5_path)
+    name = h5_path.name  # referenced relative to the XDMF file, which sits beside it
+
+    def item(f, dataset, kind="Float", precision=8):
+        shape = " ".join(str(d) for d in f[dataset].shape)
+        return (f'<DataItem Dimensions="{shape}" NumberType="{kind}" Precision="{precision}" '
+                f'Format="HDF">{name}:/{dataset}</DataItem>')
+
+    with h5py.File(h5_path, "r") as f:
+        n = f["media/position"].shape[0]
+        n_faces = f["bowl/faces"].shape[0]
+        text = f"""<?xml version="1.0" ?>
+<Xdmf Version="3.0">
+  <Domain>
+    <Grid Name="media" GridType="Uniform">
+      <Topology TopologyType="Polyvertex" NumberOfElements="{n}" NodesPerElement="1"/>
+      <Geometry GeometryType="XYZ">
+        {item(f, "media/position")}
+      </Geometry>
+      <Attribute Name="velocity" AttributeType="Vector" Center="Node">
+        {item(f, "media/velocity", precision=f["media/velocity"].dtype.itemsize)}
+      </Attribute>
+      <Attribute Name="radius" AttributeType="Scalar" Center="Node">
+        {item(f, "media/radius", precision=f["media/radius"].dtype.itemsize)}
+      </Attribute>
+    </Grid>
+    <Grid Name="bowl" GridType="Uniform">
+      <Topology TopologyType="Triangle" NumberOfElements="{n_faces}">
+        {item(f, "bowl/faces", kind="Int", precision=f["bowl/faces"].dtype.itemsize)}
+      </Topology>
+      <Geometry GeometryType="XYZ">
+        {item(f, "bowl/vertices")}
+      </Geometry>
+      <Attribute Name="wall_energy_density" AttributeType="Scalar" Center="Cell">
+        {item(f, "maps/wall_energy_density")}
+      </Attribute>
+    </Grid>
+  </Domain>
+</Xdmf>
+"""
+    out = xdmf_path(h5_path)
+    with atomic_path(out) as tmp:
+        tmp.write_text(text)
+    return out
