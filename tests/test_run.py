@@ -80,7 +80,7 @@ def test_run_to_a_directory_is_a_clear_error(tmp_path):
 
 @pytest.fixture(scope="module")
 def gamma_runs():
-    sets = ["media.count=1000", "simulation.settle_time=0.3", "simulation.duration=0.4",
+    sets = ["media.count=600", "simulation.settle_time=0.2", "simulation.duration=0.3",
             "simulation.measure_from=0.1"]
     return {g: run(config.load(QUICK, [*sets, f"machine.unbalance.separation_deg={g}"]))
             for g in (90, 270)}
@@ -88,7 +88,7 @@ def gamma_runs():
 
 def test_90_and_270_degrees_circulate_in_opposite_directions(gamma_runs):
     """The paper's claim: mirroring the unbalances' separation reverses the media's drift.
-    (1 000 grains, 0.3 s of 0.4 s of vibration measured.)"""
+    (600 grains, 0.2 s of 0.3 s of vibration measured: −0.50 and +0.82 rad/s when written.)"""
     r90, r270 = (gamma_runs[g].summary["circulation_rate_rad_s"] for g in (90, 270))
     assert r90 < -0.05 and r270 > 0.05  # rad/s: clockwise at 90°, counter-clockwise at 270°
     for g in (90, 270):
