@@ -51,6 +51,14 @@ def test_run_prints_one_json_object_and_writes_the_file(tmp_path):
         assert f["maps/wall_energy"][()].sum() == pytest.approx(summary["wall_energy_J"])
     assert sorted(p.name for p in tmp_path.iterdir()) == ["r.h5", "r.xdmf"]  # no temporary
     _check_xdmf(tmp_path / "r.xdmf", out)
+    # and its report
+    p = _cli("report", str(out), "--out", str(tmp_path / "rep"), "--json")
+    assert p.returncode == 0, p.stderr
+    figures = [Path(f) for f in json.loads(p.stdout)["figures"]]
+    assert sorted(f.name for f in figures) == ["circulation.png", "media_views.png",
+                                               "torus_energy.png"]
+    for f in figures:
+        assert f.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and f.stat().st_size > 10_000
 
 
 def _check_xdmf(xdmf, h5):
@@ -70,6 +78,17 @@ def _check_xdmf(xdmf, h5):
             assert dataset.lstrip("/") in f
             shape = tuple(int(v) for v in d.get("Dimensions").split())
             assert f[dataset].shape == shape
+
+
+def test_report_of_a_file_that_is_not_a_run_result(tmp_path):
+    other = tmp_path / "other.h5"
+    with h5py.File(other, "w") as f:
+        f["x"] = 1.0
+    for target, message in ((other, "not a vibrobowl run results file"),
+                            (tmp_path / "none.h5", "no such results file")):
+        p = _cli("report", str(target), "--out", str(tmp_path / "rep"))
+        assert p.returncode == 2 and message in p.stderr and "Traceback" not in p.stderr
+    assert not (tmp_path / "rep").exists()
 
 
 def test_run_to_a_directory_is_a_clear_error(tmp_path):

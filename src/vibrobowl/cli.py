@@ -55,13 +55,25 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--out", type=Path, metavar="FILE.h5",
                    help="results file (default: the config's output.path)")
     r.set_defaults(run=_run)
+
+    rep = sub.add_parser("report", help="figures of a run's results file",
+                         description="PNGs of a `vibrobowl run` results file: circulation "
+                                     "against time, the unrolled torus energy map, the media "
+                                     "seen from above and in the cross-section.")
+    rep.add_argument("results", metavar="FILE.h5", type=Path, help="written by vibrobowl run")
+    rep.add_argument("--out", type=Path, metavar="DIR", default=Path("report"),
+                     help="folder for the PNGs (default: report)")
+    rep.add_argument("--json", action="store_true",
+                     help="print exactly one JSON object on stdout")
+    rep.set_defaults(run=_report, needs_config=False)
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
-        scenario = config.load(args.config, args.overrides)
+        scenario = (config.load(args.config, args.overrides)
+                    if getattr(args, "needs_config", True) else None)
         result = args.run(args, scenario)
     except UserError as exc:
         print(f"vibrobowl {args.command}: error: {exc}", file=sys.stderr)
@@ -168,6 +180,16 @@ def _run(args, scenario) -> dict:
         print(line)
         print(f"wrote {out} and {xdmf}")
     return s
+
+
+def _report(args, _scenario) -> dict:
+    from .report.run import report
+
+    written = report(args.results, args.out)
+    if not args.json:
+        for path in written:
+            print(f"wrote {path}")
+    return {"figures": [str(p) for p in written]}
 
 
 # ---------------------------------------------------------------------------------------

@@ -9,24 +9,14 @@ from __future__ import annotations
 import csv
 from pathlib import Path
 
-import matplotlib
+from .common import plt, save_png as _save  # noqa: I001 (sets the backend first)
+import numpy as np
 
-matplotlib.use("Agg")  # files only: CI and servers have no display
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from ..dynamics.model import MachineModel  # noqa: E402
-from ..dynamics.steady import response_at  # noqa: E402
-from ..dynamics.study import GammaResult, table3_rows  # noqa: E402
-from ..dynamics.trajectory import mean_radius_point, point_amplitude, steady_window  # noqa: E402
-from ..results import atomic_path  # noqa: E402
-
-
-def _save(fig, path: Path) -> Path:
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=130, format="png")
-    plt.close(fig)
-    return path
+from ..dynamics.model import MachineModel
+from ..dynamics.steady import response_at
+from ..dynamics.study import GammaResult, table3_rows
+from ..dynamics.trajectory import mean_radius_point, point_amplitude, steady_window
+from ..results import atomic_path
 
 
 def fig4_displacements(result: GammaResult, out: Path) -> Path:

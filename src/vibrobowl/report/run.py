@@ -1,0 +1,117 @@
+"""Figures of a ``vibrobowl run`` results file: circulation, the unrolled torus energy map,
+top and side views of the media at the end.
+
+Every writer takes the open HDF5 file and an output folder and returns the path it wrote.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import h5py
+import numpy as np
+import yaml
+
+from ..errors import UserError
+from .common import plt, save_png
+
+
+def report(path: Path, out: Path) -> list[Path]:
+    """All figures of the results file ``path`` into folder ``out``."""
+    path = Path(path)
+    if not path.is_file():
+        raise UserError(f"'{path}': no such results file")
+    try:
+        f = h5py.File(path, "r")
+    except OSError as exc:
+        raise UserError(f"'{path}': not an HDF5 file ({exc})") from None
+    with f:
+        missing = [k for k in ("metrics/time", "maps/torus_energy", "media/position")
+                   if k not in f]
+        if missing or "summary" not in f.attrs:
+            raise UserError(f"'{path}' is not a vibrobowl run results file (no "
+                            f"{', '.join(missing) or 'summary'}); `vibrobowl run` writes one")
+        if out.exists() and not out.is_dir():
+            raise UserError(f"--out '{out}' is a file; give a directory")
+        scenario = yaml.safe_load(f.attrs["config"])
+        summary = json.loads(f.attrs["summary"])
+        return [circulation(f, summary, scenario, out), torus_energy(f, scenario, out),
+                media_views(f, scenario, out)]
+
+
+def circulation(f, summary: dict, scenario: dict, out: Path) -> Path:
+    """Mean unwrapped toroidal and poloidal angle against time, with the fitted rates."""
+    t = f["metrics/time"][()]
+    start = scenario["simulation"]["measure_from"]
+    fig, axes = plt.subplots(2, 1, figsize=(7.5, 5.5), sharex=True)
+    for ax, name, key, label in ((axes[0], "toroidal_angle", "circulation_rate_rad_s",
+                                  "toroidal ϑ, rad"),
+                                 (axes[1], "poloidal_angle", "poloidal_rate_rad_s",
+                                  "poloidal β, rad")):
+        angle = f[f"metrics/{name}"][()]
+        ax.plot(t, angle - angle[0], lw=1.0, label="media, mean")
+        rate = summary[key]
+        pick = t >= start
+        if pick.any():
+            mid = np.mean(angle[pick] - angle[0]) - rate * np.mean(t[pick])
+            ax.plot(t[pick], mid + rate * t[pick], "--", lw=1.0,
+                    label=f"fit from {start:g} s: {rate:+.3f} rad/s")
+        ax.axvline(start, color="0.6", lw=0.8)
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    axes[1].set_xlabel("time since the vibration started, s")
+    gamma = scenario["machine"]["unbalance"]["separation_deg"]
+    axes[0].set_title(f"Circulation, γ = {gamma:g}° (+ = counter-clockwise from above): "
+                      f"{summary['circulation_speed_mm_s']:+.1f} mm/s at R_t", fontsize=10)
+    fig.tight_layout()
+    return save_png(fig, out / "circulation.png")
+
+
+def torus_energy(f, scenario: dict, out: Path) -> Path:
+    """The bowl's energy density (J/m²) unrolled: toroidal angle across, poloidal up."""
+    density = f["maps/torus_energy"][()]
+    fig, ax = plt.subplots(figsize=(9, 3.8))
+    shown = np.ma.masked_invalid(density.T)
+    image = ax.imshow(shown, origin="lower", aspect="auto", cmap="magma",
+                      extent=(-180, 180, -180, 180))
+    ax.set_xlabel("toroidal angle ϑ, deg")
+    ax.set_ylabel("poloidal angle β, deg\n(−90 = bottom, 0 = outer wall)")
+    fig.colorbar(image, ax=ax, label="dissipated energy, J/m²")
+    ax.set_title("Energy dissipated on the bowl over the measuring window", fontsize=10)
+    fig.tight_layout()
+    return save_png(fig, out / "torus_energy.png")
+
+
+def media_views(f, scenario: dict, out: Path) -> Path:
+    """The media at the end of the run seen from above and in the channel's cross-section."""
+    x = f["media/position"][()]
+    v = f["media/velocity"][()]
+    bowl = scenario["bowl"]
+    rt, a, zc, h = (bowl[k] for k in ("mean_radius", "tube_radius", "center_height",
+                                      "rim_height"))
+    speed = np.linalg.norm(v, axis=1) * 1e3
+    fig, (top, side) = plt.subplots(1, 2, figsize=(11, 5),
+                                    gridspec_kw={"width_ratios": [1.2, 1]})
+    sc = top.scatter(x[:, 0] * 1e3, x[:, 1] * 1e3, s=2, c=speed, cmap="viridis")
+    ring = np.linspace(0, 2 * math.pi, 200)
+    for r in (rt - a, rt + a):
+        top.plot(r * 1e3 * np.cos(ring), r * 1e3 * np.sin(ring), color="0.4", lw=0.8)
+    top.set_aspect("equal")
+    top.set_xlabel("x, mm")
+    top.set_ylabel("y, mm")
+    top.set_title("from above", fontsize=10)
+    rho = np.hypot(x[:, 0], x[:, 1])
+    side.scatter((rho - rt) * 1e3, (x[:, 2] - zc) * 1e3, s=2, c=speed, cmap="viridis")
+    beta = np.linspace(math.pi, 2 * math.pi, 100)
+    outline = np.concatenate([[[-a, h]], np.stack([a * np.cos(beta), a * np.sin(beta)], 1),
+                              [[a, h]]]) * 1e3
+    side.plot(outline[:, 0], outline[:, 1], color="0.4", lw=1.0)
+    side.set_aspect("equal")
+    side.set_xlabel("ρ − R_t, mm")
+    side.set_ylabel("z − z_c, mm")
+    side.set_title("all grains in the channel's cross-section", fontsize=10)
+    fig.colorbar(sc, ax=[top, side], label="speed, mm/s", shrink=0.8)
+    return save_png(fig, out / "media_views.png")
