@@ -3,6 +3,7 @@
 import json
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import h5py
@@ -28,12 +29,22 @@ def _cli(*args):
                           text=True, timeout=600)
 
 
-def test_run_prints_one_json_object_and_writes_the_file(tmp_path):
-    out = tmp_path / "r.h5"
-    sets = [a for s in SMALL for a in ("--set", s)]
-    p = _cli("run", str(QUICK), *sets, "--out", str(out), "--json")
+@pytest.fixture(scope="module")
+def small_run(tmp_path_factory):
+    """An uninterrupted small run through the CLI: (its JSON summary, the results file)."""
+    out = tmp_path_factory.mktemp("small") / "r.h5"
+    p = _cli("run", str(QUICK), *_sets(SMALL), "--out", str(out), "--json")
     assert p.returncode == 0, p.stderr
-    summary = json.loads(p.stdout)
+    return json.loads(p.stdout), out
+
+
+def _sets(sets):
+    return [a for s in sets for a in ("--set", s)]
+
+
+def test_run_prints_one_json_object_and_writes_the_file(small_run):
+    summary, out = small_run
+    tmp_path = out.parent
     assert set(summary) == KEYS
     assert summary["media_count"] == 300 and summary["lost_particles"] == 0
     assert summary["output"] == str(out)
@@ -89,6 +100,50 @@ def test_report_of_a_file_that_is_not_a_run_result(tmp_path):
         p = _cli("report", str(target), "--out", str(tmp_path / "rep"))
         assert p.returncode == 2 and message in p.stderr and "Traceback" not in p.stderr
     assert not (tmp_path / "rep").exists()
+
+
+def test_kill_and_resume_gives_the_uninterrupted_result(small_run, tmp_path):
+    """SIGKILL in the vibration (a checkpoint after every chunk), then --resume: the same
+    summary and maps, bit for bit (one thread), and the checkpoint gone at the end."""
+    reference, ref_file = small_run
+    out = tmp_path / "k.h5"
+    saved = out.with_suffix(".checkpoint.npz")
+    args = ["run", str(QUICK), *_sets(SMALL + ["output.checkpoint_interval=1e-9"]),
+            "--out", str(out), "--json"]
+    proc = subprocess.Popen([sys.executable, "-m", "vibrobowl", *args],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    stage = None
+    deadline = time.monotonic() + 300
+    while proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.2)
+        if saved.is_file():
+            try:
+                with np.load(saved) as data:
+                    meta = json.loads(str(data["meta"]))
+            except (OSError, ValueError, KeyError):
+                continue  # caught between writes: look again
+            if meta["stage"] == "vibrate" and meta["done"] > 0:
+                stage = meta
+                proc.kill()
+                break
+    proc.wait()
+    assert stage is not None, "the run ended before a checkpoint in the vibration"
+    assert not out.exists()  # killed: no result file, half-written or not
+    p = _cli(*args, "--resume")
+    assert p.returncode == 0, p.stderr
+    resumed = json.loads(p.stdout)
+    for key in set(reference) - {"wall_time_s", "particle_steps_per_s", "output"}:
+        assert resumed[key] == reference[key], key
+    with h5py.File(ref_file) as a, h5py.File(out) as b:
+        for name in ("maps/wall_energy", "maps/torus_energy", "media/position", "metrics/time"):
+            np.testing.assert_array_equal(a[name][()], b[name][()])
+    assert not saved.exists()
+
+
+def test_resume_without_a_checkpoint_is_a_clear_error(tmp_path):
+    p = _cli("run", str(QUICK), "--out", str(tmp_path / "x.h5"), "--resume")
+    assert p.returncode == 2
+    assert "no checkpoint" in p.stderr and "Traceback" not in p.stderr
 
 
 def test_run_to_a_directory_is_a_clear_error(tmp_path):

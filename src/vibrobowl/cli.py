@@ -54,6 +54,9 @@ def _parser() -> argparse.ArgumentParser:
                                    "energy; results to HDF5.")
     r.add_argument("--out", type=Path, metavar="FILE.h5",
                    help="results file (default: the config's output.path)")
+    r.add_argument("--resume", action="store_true",
+                   help="continue an interrupted run from FILE.checkpoint.npz (written every "
+                        "output.checkpoint_interval wall seconds)")
     r.set_defaults(run=_run)
 
     rep = sub.add_parser("report", help="figures of a run's results file",
@@ -159,11 +162,14 @@ def _run(args, scenario) -> dict:
         print(f"\r{stage}: {done:.3f} / {total:.3f} s{speed}   ", end="", file=sys.stderr,
               flush=True)
 
-    result = simulate.run(scenario, base=Path(args.config).resolve().parent, progress=progress)
+    saved = simulate.checkpoint_path(out)
+    result = simulate.run(scenario, base=Path(args.config).resolve().parent, progress=progress,
+                          checkpoint=saved, resume=args.resume)
     print(file=sys.stderr)
     result.summary["output"] = str(out)
     write_run(out, scenario, result)
     xdmf = write_run_xdmf(out)
+    saved.unlink(missing_ok=True)  # the result is whole: nothing left to resume
     s = result.summary
     if not args.json:
         print(f"media {s['media_count']} grains, {s['lost_particles']} lost; "

@@ -17,6 +17,7 @@ and uniformity (:mod:`vibrobowl.metrics.energy_maps`); the energy balance of the
 
 from __future__ import annotations
 
+import json
 import math
 import time
 from dataclasses import dataclass, field
@@ -53,14 +54,66 @@ class RunResult:
     extra: dict = field(default_factory=dict)
 
 
+@dataclass
+class _Place:
+    """Where a run is: what a checkpoint holds besides the DEM state."""
+
+    stage: str = "settle"  # settle | vibrate
+    settled: float = 0.0  # s of settling done
+    done: int = 0  # vibration steps done
+    t_origin: float = 0.0  # the motion's time at step 0 of the engine
+    e_start: dict | None = None  # energy ledger when the vibration started
+    wall_before: np.ndarray | None = None  # (elements, 3) J at the window's start
+    circulation: dict | None = None
+    vib_time: float = 0.0  # wall s spent vibrating
+
+
+def checkpoint_path(out: Path) -> Path:
+    """The checkpoint beside results file ``out``: FILE.h5 → FILE.checkpoint.npz."""
+    return Path(out).with_suffix(".checkpoint.npz")
+
+
+def _save_checkpoint(path: Path, eng, place: _Place) -> None:
+    from .results import atomic_path
+
+    meta = {"stage": place.stage, "settled": place.settled, "done": place.done,
+            "t_origin": place.t_origin, "e_start": place.e_start, "vib_time": place.vib_time,
+            "steps": eng.steps, "circulation": place.circulation}
+    arrays = {f"state/{k}": v for k, v in eng.state.to_numpy().items()}
+    if place.wall_before is not None:
+        arrays["wall_before"] = place.wall_before
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as fh:
+            np.savez(fh, meta=json.dumps(meta), **arrays)
+
+
+def _load_checkpoint(path: Path):
+    from .errors import UserError
+
+    try:
+        with np.load(path) as data:
+            meta = json.loads(str(data["meta"]))
+            state = {k[6:]: data[k] for k in data.files if k.startswith("state/")}
+            wall_before = data["wall_before"] if "wall_before" in data.files else None
+    except (OSError, ValueError, KeyError) as exc:
+        raise UserError(f"cannot resume from '{path}': {exc}") from None
+    place = _Place(meta["stage"], meta["settled"], meta["done"], meta["t_origin"],
+                   meta["e_start"], wall_before, meta["circulation"], meta["vib_time"])
+    return meta["steps"], state, place
+
+
 def run(scenario: Scenario, base: Path | None = None, count: int | None = None,
-        progress=None) -> RunResult:
+        progress=None, checkpoint: Path | None = None, resume: bool = False) -> RunResult:
     """Run ``scenario`` (``bowl.mesh`` relative to ``base``; ``count`` overrides the media
     amount). ``progress(stage, simulated_s, total_s, particle_steps_per_s)`` is called
-    between chunks, if given."""
+    between chunks, if given. With ``checkpoint`` (a path) the run saves its place there
+    every ``output.checkpoint_interval`` wall seconds; ``resume`` starts from it (the same
+    scenario is the caller's to ensure) and gives the result of an uninterrupted run — bit
+    for bit with one thread."""
     from .dem.engine import Engine
     from .dem.setup import media_in_bowl
     from .dynamics import HeldMotion, solve
+    from .errors import UserError
     from .kernels.broadphase import STATUS_ESCAPED
     from .metrics.circulation import Circulation
     from .metrics.energy_maps import torus_map, uniformity
@@ -70,24 +123,49 @@ def run(scenario: Scenario, base: Path | None = None, count: int | None = None,
     motion = solve(scenario, t_end=sim.duration * (1 + 1e-9) + 1e-6)
     model, state, dt, mesh = media_in_bowl(scenario, base, count, motion=motion)
     n = model.n
-    eng = Engine(model, state, dt, HeldMotion.at(motion, 0.0))
+    place, steps = _Place(), 0
+    if resume:
+        if checkpoint is None or not Path(checkpoint).is_file():
+            raise UserError(f"--resume: no checkpoint '{checkpoint}' to resume from")
+        steps, saved, place = _load_checkpoint(Path(checkpoint))
+        if len(saved["x"]) != n:
+            raise UserError(f"--resume: the checkpoint '{checkpoint}' holds {len(saved['x'])} "
+                            f"grains, the scenario {n}: it belongs to another run")
+        state.from_numpy(saved)
+    held = HeldMotion.at(motion, 0.0)
+    eng = Engine(model, state, dt, held if place.stage == "settle" else motion,
+                 t0=place.t_origin, steps=steps)
     mass = model.mass_np
     weight = float(np.sum(mass * 9.81 * model.radius.to_numpy()))
+    last_save = time.perf_counter()
 
-    settled = 0.0
-    chunk = max(int(round(_SETTLE_CHUNK / dt)), 1)
-    while settled < sim.settle_time - 0.5 * dt:
-        steps = min(chunk, max(int(round((sim.settle_time - settled) / dt)), 1))
-        eng.run(steps)
-        settled += steps * dt
-        if progress:
-            progress("settle", settled, sim.settle_time, None)
-        v = eng.state.v.to_numpy()
-        if 0.5 * np.sum(mass * np.sum(v * v, axis=1)) < _SETTLED * weight:
-            break
-    eng.set_motion(motion, 0.0)
+    def save_if_due():
+        nonlocal last_save
+        if checkpoint is not None and time.perf_counter() - last_save >= (
+                scenario.output.checkpoint_interval):
+            place.t_origin = eng._t_origin
+            place.circulation = circ.to_dict() if place.stage == "vibrate" else None
+            _save_checkpoint(Path(checkpoint), eng, place)
+            last_save = time.perf_counter()
 
     circ = Circulation(bowl.mean_radius, bowl.center_height)
+    if place.stage == "settle":
+        chunk = max(int(round(_SETTLE_CHUNK / dt)), 1)
+        while place.settled < sim.settle_time - 0.5 * dt:
+            steps = min(chunk, max(int(round((sim.settle_time - place.settled) / dt)), 1))
+            eng.run(steps)
+            place.settled += steps * dt
+            if progress:
+                progress("settle", place.settled, sim.settle_time, None)
+            v = eng.state.v.to_numpy()
+            if 0.5 * np.sum(mass * np.sum(v * v, axis=1)) < _SETTLED * weight:
+                break
+            save_if_due()
+        place.stage = "vibrate"
+        eng.set_motion(motion, 0.0)
+    else:
+        circ.from_dict(place.circulation)
+
     period = 2.0 * math.pi / motion.shaft_speed if motion.shaft_speed > 0 else 0.05
     every = max(int(round(period / _SAMPLES_PER_CYCLE / dt)), 1)
     total = int(round(sim.duration / dt))
@@ -98,29 +176,30 @@ def run(scenario: Scenario, base: Path | None = None, count: int | None = None,
         body = (eng.state.x.to_numpy() - c) @ rot
         circ.sample(eng.time, body, keep=eng.state.status.to_numpy() != STATUS_ESCAPED)
 
-    sample()
-    e_start = eng.energies()
-    wall_before = None
-    vib_time = 0.0
-    done = 0
-    while done < total:
-        steps = min(every, total - done)
-        if wall_before is None and done + steps > window:
-            steps = max(window - done, 0) or steps
-        if wall_before is None and done >= window:
-            wall_before = eng.wall_energy()
+    if place.e_start is None:
+        sample()
+        place.e_start = eng.energies()
+    while place.done < total:
+        steps = min(every, total - place.done)
+        if place.wall_before is None and place.done + steps > window:
+            steps = max(window - place.done, 0) or steps
+        if place.wall_before is None and place.done >= window:
+            place.wall_before = eng.wall_energy()
         t0 = time.perf_counter()
         eng.run(steps)
-        vib_time += time.perf_counter() - t0
-        done += steps
+        place.vib_time += time.perf_counter() - t0
+        place.done += steps
         sample()
         if progress:
-            progress("vibrate", done * dt, total * dt, n * done / max(vib_time, 1e-12))
-    if wall_before is None:
-        wall_before = eng.wall_energy()
-    e_end = eng.energies()
+            progress("vibrate", place.done * dt, total * dt,
+                     n * place.done / max(place.vib_time, 1e-12))
+        save_if_due()
+    if place.wall_before is None:
+        place.wall_before = eng.wall_energy()
+    e_start, e_end = place.e_start, eng.energies()
     planes = model.n_planes
-    wall = (eng.wall_energy() - wall_before)[planes:planes + model.n_faces]
+    wall = (eng.wall_energy() - place.wall_before)[planes:planes + model.n_faces]
+    vib_time = place.vib_time
 
     tor, pol = circ.rates(since=sim.measure_from)
     per_face = wall.sum(axis=1)
@@ -154,4 +233,4 @@ def run(scenario: Scenario, base: Path | None = None, count: int | None = None,
                      np.asarray(circ.poloidal), np.asarray(mesh.vertices),
                      np.asarray(mesh.faces), wall, density, eng.state.x.to_numpy(),
                      eng.state.v.to_numpy(), model.radius.to_numpy(),
-                     extra={"settle_time_s": settled})
+                     extra={"settle_time_s": place.settled})

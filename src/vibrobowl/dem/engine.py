@@ -71,22 +71,27 @@ class Engine:
     """
 
     def __init__(self, model: Model, state: State, dt: float, motion: BowlMotion | None = None,
-                 t0: float = 0.0):
+                 t0: float = 0.0, steps: int = 0):
+        """``steps`` > 0: ``state`` is a checkpoint taken after that many steps (its forces,
+        statuses and histories are used as they are, so the run goes on bit for bit);
+        ``t0`` is then still the motion's time at step 0."""
         self.model, self.state, self.dt = model, state, float(dt)
         self.work = Workspace(model)
-        self.steps = 0
+        self.steps = int(steps)
         self.rebuilds = 0
         self._half_skin2 = (0.5 * float(model.skin[None])) ** 2
         self._frame = 0  # the frame-table slot of the state's time
         self._t_origin = float(t0)  # the motion's time at step 0
         self.set_motion(HeldMotion() if motion is None else motion)
-        step.classify(model, state, self.work, 0)
+        if self.steps == 0:
+            step.classify(model, state, self.work, 0)
         self.rebuild()
-        # forces of the initial configuration, for the first half kick (dt = 0: no history
-        # change, no velocity change)
-        self.work.v_half.copy_from(state.v)
-        self.work.w_half.copy_from(state.w)
-        step.forces(model, state, self.work, 0.0, 0, 0)
+        if self.steps == 0:
+            # forces of the initial configuration, for the first half kick (dt = 0: no
+            # history change, no velocity change)
+            self.work.v_half.copy_from(state.v)
+            self.work.w_half.copy_from(state.w)
+            step.forces(model, state, self.work, 0.0, 0, 0)
         self._check()
 
     @property

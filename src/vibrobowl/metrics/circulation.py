@@ -36,6 +36,19 @@ class Circulation:
         self._last = None  # wrapped angles of the last sample
         self._turns = None  # accumulated unwrapped angles
 
+    def to_dict(self) -> dict:
+        """Everything the sampler holds, as JSON-able lists (for checkpoints)."""
+        return {"times": self.times, "toroidal": self.toroidal, "poloidal": self.poloidal,
+                "last": None if self._last is None else self._last.tolist(),
+                "turns": None if self._turns is None else self._turns.tolist()}
+
+    def from_dict(self, data: dict) -> None:
+        """Restore what :meth:`to_dict` gave (floats survive JSON exactly)."""
+        self.times, self.toroidal, self.poloidal = (list(data[k]) for k in
+                                                    ("times", "toroidal", "poloidal"))
+        self._last = None if data["last"] is None else np.array(data["last"])
+        self._turns = None if data["turns"] is None else np.array(data["turns"])
+
     def angles(self, x: np.ndarray) -> np.ndarray:
         """(n, 2) wrapped (ϑ, β) of body-frame positions x (n, 3)."""
         x = np.asarray(x, dtype=float)
