@@ -60,6 +60,13 @@ def test_run_prints_one_json_object_and_writes_the_file(small_run):
         assert yaml.safe_load(f.attrs["config"])["media"]["count"] == 300
         # the wall energy of the window is what the summary says
         assert f["maps/wall_energy"][()].sum() == pytest.approx(summary["wall_energy_J"])
+        # snapshots every output.snapshot_interval (0.05 s) of the 0.2 s, the last one the end
+        times = f["snapshots/time"][()]
+        assert len(times) == 5 and times[0] == 0.0
+        np.testing.assert_allclose(np.diff(times), 0.05, atol=0.011)  # within a sample
+        assert f["snapshots/position"].shape == (5, 300, 3)
+        np.testing.assert_allclose(f["snapshots/position"][-1], f["media/position"][()],
+                                   atol=1e-6 * 0.2)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["r.h5", "r.xdmf"]  # no temporary
     _check_xdmf(tmp_path / "r.xdmf", out)
     # and its report
@@ -135,7 +142,8 @@ def test_kill_and_resume_gives_the_uninterrupted_result(small_run, tmp_path):
     for key in set(reference) - {"wall_time_s", "particle_steps_per_s", "output"}:
         assert resumed[key] == reference[key], key
     with h5py.File(ref_file) as a, h5py.File(out) as b:
-        for name in ("maps/wall_energy", "maps/torus_energy", "media/position", "metrics/time"):
+        for name in ("maps/wall_energy", "maps/torus_energy", "media/position", "metrics/time",
+                     "snapshots/position"):
             np.testing.assert_array_equal(a[name][()], b[name][()])
     assert not saved.exists()
 

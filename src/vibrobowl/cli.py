@@ -157,10 +157,24 @@ def _run(args, scenario) -> dict:
     if out.is_dir():
         raise UserError(f"--out '{out}' is a directory; give a file name (FILE.h5)")
 
+    if scenario.parts:
+        print("vibrobowl run: warning: finger parts are not simulated yet (issue 5); "
+              "running the media only", file=sys.stderr)
+    clock = {"start": None}
+
     def progress(stage, done, total, rate):
-        speed = f", {rate / 1e6:.2f} M particle-steps/s" if rate else ""
-        print(f"\r{stage}: {done:.3f} / {total:.3f} s{speed}   ", end="", file=sys.stderr,
-              flush=True)
+        import time
+
+        line = f"\r{stage}: {done:.3f} / {total:.3f} s simulated"
+        if rate:
+            clock["start"] = clock["start"] or (time.monotonic(), done)
+            t0, d0 = clock["start"]
+            spent = time.monotonic() - t0
+            eta = (total - done) * spent / (done - d0) if done > d0 and spent > 0 else None
+            line += f", {rate / 1e6:.2f} M particle-steps/s"
+            if eta is not None:
+                line += f", ETA {eta:.0f} s"
+        print(line + "   ", end="", file=sys.stderr, flush=True)
 
     saved = simulate.checkpoint_path(out)
     result = simulate.run(scenario, base=Path(args.config).resolve().parent, progress=progress,

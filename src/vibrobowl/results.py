@@ -118,6 +118,10 @@ path                               shape      meaning
 ``/media/position``                (n, 3)     m, lab frame, at the end
 ``/media/velocity``                (n, 3)     m/s
 ``/media/radius``                  (n,)       m
+``/snapshots/time``                (k,)       s since the vibration started, every
+                                              ``output.snapshot_interval``
+``/snapshots/position``            (k, n, 3)  m, lab frame (f32)
+``/snapshots/velocity``            (k, n, 3)  m/s (f32)
 =================================  =========  ==============================================
 
 Beside it, ``FILE.xdmf`` (XDMF 3) lets ParaView open the run: the grid ``media`` (points at
@@ -152,6 +156,10 @@ def write_run(path: str | Path, scenario: Scenario, result) -> None:
         for name, data in (("position", result.positions), ("velocity", result.velocities),
                            ("radius", result.radii)):
             f.create_dataset(f"media/{name}", data=data, compression="gzip")
+        f["snapshots/time"] = result.snapshot_time
+        for name in ("position", "velocity"):
+            f.create_dataset(f"snapshots/{name}", data=getattr(result, f"snapshot_{name}"),
+                             compression="gzip")
 
 
 def _face_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:

@@ -12,7 +12,9 @@ Stages:
 Metrics: the media's toroidal and poloidal circulation rates (body frame,
 :mod:`vibrobowl.metrics.circulation`), sampled every ``_SAMPLES_PER_CYCLE``-th of a shaft
 revolution; the energy dissipated on each bowl face over the window, its torus map (J/m²)
-and uniformity (:mod:`vibrobowl.metrics.energy_maps`); the energy balance of the vibration.
+and uniformity (:mod:`vibrobowl.metrics.energy_maps`); the energy balance of the vibration;
+snapshots of the media every ``output.snapshot_interval`` s of vibration (at the first
+circulation sample at or after each multiple).
 """
 
 from __future__ import annotations
@@ -51,6 +53,9 @@ class RunResult:
     positions: np.ndarray  # (n, 3) m, lab frame, at the end
     velocities: np.ndarray  # (n, 3) m/s
     radii: np.ndarray  # (n,) m
+    snapshot_time: np.ndarray = None  # (k,) s since the vibration started
+    snapshot_position: np.ndarray = None  # (k, n, 3) m, lab frame, f32
+    snapshot_velocity: np.ndarray = None  # (k, n, 3) m/s, f32
     extra: dict = field(default_factory=dict)
 
 
@@ -66,6 +71,7 @@ class _Place:
     wall_before: np.ndarray | None = None  # (elements, 3) J at the window's start
     circulation: dict | None = None
     vib_time: float = 0.0  # wall s spent vibrating
+    snapshots: list = field(default_factory=list)  # (t, positions, velocities)
 
 
 def checkpoint_path(out: Path) -> Path:
@@ -78,8 +84,11 @@ def _save_checkpoint(path: Path, eng, place: _Place) -> None:
 
     meta = {"stage": place.stage, "settled": place.settled, "done": place.done,
             "t_origin": place.t_origin, "e_start": place.e_start, "vib_time": place.vib_time,
-            "steps": eng.steps, "circulation": place.circulation}
+            "steps": eng.steps, "circulation": place.circulation,
+            "snapshot_times": [t for t, _, _ in place.snapshots]}
     arrays = {f"state/{k}": v for k, v in eng.state.to_numpy().items()}
+    for k, (_, x, v) in enumerate(place.snapshots):
+        arrays[f"snap/x{k}"], arrays[f"snap/v{k}"] = x, v
     if place.wall_before is not None:
         arrays["wall_before"] = place.wall_before
     with atomic_path(path) as tmp:
@@ -95,10 +104,13 @@ def _load_checkpoint(path: Path):
             meta = json.loads(str(data["meta"]))
             state = {k[6:]: data[k] for k in data.files if k.startswith("state/")}
             wall_before = data["wall_before"] if "wall_before" in data.files else None
+            snapshots = [(t, data[f"snap/x{k}"], data[f"snap/v{k}"])
+                         for k, t in enumerate(meta["snapshot_times"])]
     except (OSError, ValueError, KeyError) as exc:
         raise UserError(f"cannot resume from '{path}': {exc}") from None
     place = _Place(meta["stage"], meta["settled"], meta["done"], meta["t_origin"],
-                   meta["e_start"], wall_before, meta["circulation"], meta["vib_time"])
+                   meta["e_start"], wall_before, meta["circulation"], meta["vib_time"],
+                   snapshots)
     return meta["steps"], state, place
 
 
@@ -171,10 +183,15 @@ def run(scenario: Scenario, base: Path | None = None, count: int | None = None,
     total = int(round(sim.duration / dt))
     window = int(round(sim.measure_from / dt))
 
+    snap_every = scenario.output.snapshot_interval
+
     def sample():
         c, rot, _, _ = motion.frames(eng.time)
-        body = (eng.state.x.to_numpy() - c) @ rot
-        circ.sample(eng.time, body, keep=eng.state.status.to_numpy() != STATUS_ESCAPED)
+        x = eng.state.x.to_numpy()
+        circ.sample(eng.time, (x - c) @ rot, keep=eng.state.status.to_numpy() != STATUS_ESCAPED)
+        if eng.time >= len(place.snapshots) * snap_every - 0.5 * dt:
+            place.snapshots.append((eng.time, x.astype(np.float32),
+                                    eng.state.v.to_numpy().astype(np.float32)))
 
     if place.e_start is None:
         sample()
@@ -233,4 +250,7 @@ def run(scenario: Scenario, base: Path | None = None, count: int | None = None,
                      np.asarray(circ.poloidal), np.asarray(mesh.vertices),
                      np.asarray(mesh.faces), wall, density, eng.state.x.to_numpy(),
                      eng.state.v.to_numpy(), model.radius.to_numpy(),
+                     np.array([t for t, _, _ in place.snapshots]),
+                     np.stack([x for _, x, _ in place.snapshots]),
+                     np.stack([v for _, _, v in place.snapshots]),
                      extra={"settle_time_s": place.settled})
