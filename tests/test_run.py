@@ -136,6 +136,9 @@ def test_kill_and_resume_gives_the_uninterrupted_result(small_run, tmp_path):
     proc.wait()
     assert stage is not None, "the run ended before a checkpoint in the vibration"
     assert not out.exists()  # killed: no result file, half-written or not
+    other = _cli(*args, "--set", "simulation.seed=2", "--resume")
+    assert other.returncode == 2 and "different scenario" in other.stderr
+    assert saved.exists()
     p = _cli(*args, "--resume")
     assert p.returncode == 0, p.stderr
     resumed = json.loads(p.stdout)

@@ -79,10 +79,15 @@ def checkpoint_path(out: Path) -> Path:
     return Path(out).with_suffix(".checkpoint.npz")
 
 
-def _save_checkpoint(path: Path, eng, place: _Place) -> None:
+def _identity(scenario: Scenario) -> str:
+    """What a checkpoint must share with the scenario that resumes it: all but ``output``."""
+    return json.dumps(scenario.model_dump(mode="json", exclude={"output"}), sort_keys=True)
+
+
+def _save_checkpoint(path: Path, eng, place: _Place, scenario: Scenario) -> None:
     from .results import atomic_path
 
-    meta = {"stage": place.stage, "settled": place.settled, "done": place.done,
+    meta = {"scenario": _identity(scenario), "stage": place.stage, "settled": place.settled, "done": place.done,
             "t_origin": place.t_origin, "e_start": place.e_start, "vib_time": place.vib_time,
             "steps": eng.steps, "circulation": place.circulation,
             "snapshot_times": [t for t, _, _ in place.snapshots]}
@@ -96,12 +101,15 @@ def _save_checkpoint(path: Path, eng, place: _Place) -> None:
             np.savez(fh, meta=json.dumps(meta), **arrays)
 
 
-def _load_checkpoint(path: Path):
+def _load_checkpoint(path: Path, scenario: Scenario):
     from .errors import UserError
 
     try:
         with np.load(path) as data:
             meta = json.loads(str(data["meta"]))
+            if meta["scenario"] != _identity(scenario):
+                raise UserError(f"--resume: the checkpoint '{path}' was written by a different "
+                                f"scenario (config or --set values); resume with the same ones")
             state = {k[6:]: data[k] for k in data.files if k.startswith("state/")}
             wall_before = data["wall_before"] if "wall_before" in data.files else None
             snapshots = [(t, data[f"snap/x{k}"], data[f"snap/v{k}"])
@@ -139,10 +147,7 @@ def run(scenario: Scenario, base: Path | None = None, count: int | None = None,
     if resume:
         if checkpoint is None or not Path(checkpoint).is_file():
             raise UserError(f"--resume: no checkpoint '{checkpoint}' to resume from")
-        steps, saved, place = _load_checkpoint(Path(checkpoint))
-        if len(saved["x"]) != n:
-            raise UserError(f"--resume: the checkpoint '{checkpoint}' holds {len(saved['x'])} "
-                            f"grains, the scenario {n}: it belongs to another run")
+        steps, saved, place = _load_checkpoint(Path(checkpoint), scenario)
         state.from_numpy(saved)
     held = HeldMotion.at(motion, 0.0)
     eng = Engine(model, state, dt, held if place.stage == "settle" else motion,
@@ -157,7 +162,7 @@ def run(scenario: Scenario, base: Path | None = None, count: int | None = None,
                 scenario.output.checkpoint_interval):
             place.t_origin = eng._t_origin
             place.circulation = circ.to_dict() if place.stage == "vibrate" else None
-            _save_checkpoint(Path(checkpoint), eng, place)
+            _save_checkpoint(Path(checkpoint), eng, place, scenario)
             last_save = time.perf_counter()
 
     circ = Circulation(bowl.mean_radius, bowl.center_height)
