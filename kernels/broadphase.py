@@ -145,15 +145,16 @@ def _scan_neighbours(m: ti.template(), s: ti.template(), w: ti.template(), i, st
             for idx in range(w.cell_start[ci], w.cell_start[ci] + w.cell_count[ci]):
                 j = w.sorted_ids[idx]
                 reach = ri + m.radius[j] + m.skin[None]
-                if (j != i and (xi - s.x[j]).norm_sqr() < reach * reach
-                        and s.status[j] != STATUS_ESCAPED):
-                    if start >= 0:
-                        p = start + count  # insertion keeps the row sorted by partner id
-                        while p > start and w.nbr_new[p - 1] > j:
-                            w.nbr_new[p] = w.nbr_new[p - 1]
-                            p -= 1
-                        w.nbr_new[p] = j
-                    count += 1
+                near = j != i and (xi - s.x[j]).norm_sqr() < reach * reach
+                if near:  # (Taichi's `and` does not short-circuit: status read only when near)
+                    if s.status[j] != STATUS_ESCAPED:
+                        if start >= 0:
+                            p = start + count  # insertion keeps the row sorted by partner id
+                            while p > start and w.nbr_new[p - 1] > j:
+                                w.nbr_new[p] = w.nbr_new[p - 1]
+                                p -= 1
+                            w.nbr_new[p] = j
+                        count += 1
     return count
 
 
