@@ -1,6 +1,7 @@
 """`vibrobowl run`: the JSON contract, the HDF5 file, and the paper's circulation claim."""
 
 import json
+import math
 import subprocess
 import sys
 import time
@@ -181,3 +182,15 @@ def test_90_and_270_degrees_circulate_in_opposite_directions(gamma_runs):
         assert s["lost_particles"] == 0
         assert s["energy_balance_error"] < 0.05
         assert np.isfinite(gamma_runs[g].torus_energy).any()
+
+
+def test_startup_mode_runs_the_run_up_from_rest():
+    """motion.mode: startup — the bowl starts at rest and passes its resonances (0.10–0.19 s)
+    inside the 0.3 s of vibration: the frames stay within the solved run-up, no grain is
+    lost, and the wall works the bed."""
+    scenario = config.load(QUICK, [*SMALL, "motion.mode=startup", "simulation.duration=0.3"])
+    result = run(scenario)
+    s = result.summary
+    assert s["lost_particles"] == 0
+    assert s["steps"] * s["time_step_s"] == pytest.approx(s["simulated_time_s"])
+    assert s["wall_energy_J"] > 0 and math.isfinite(s["circulation_rate_rad_s"])
