@@ -11,6 +11,7 @@ import argparse
 import json
 import math
 import sys
+import time
 from pathlib import Path
 
 from . import __version__, config, design
@@ -163,8 +164,6 @@ def _run(args, scenario) -> dict:
     clock = {"start": None}
 
     def progress(stage, done, total, rate):
-        import time
-
         line = f"\r{stage}: {done:.3f} / {total:.3f} s simulated"
         if rate:
             clock["start"] = clock["start"] or (time.monotonic(), done)

@@ -160,7 +160,7 @@ def run(scenario: Scenario, base: Path | None = None, count: int | None = None,
         nonlocal last_save
         if checkpoint is not None and time.perf_counter() - last_save >= (
                 scenario.output.checkpoint_interval):
-            place.t_origin = eng._t_origin
+            place.t_origin = eng.time_origin
             place.circulation = circ.to_dict() if place.stage == "vibrate" else None
             _save_checkpoint(Path(checkpoint), eng, place, scenario)
             last_save = time.perf_counter()

@@ -145,8 +145,9 @@ def test_a_grain_thrown_over_the_rim_escapes_and_one_falling_back_does_not():
     m = eng.model.mass_np[0]
     launch = 0.5 * m * (1.0**2 + 2.0**2) - m * 9.81 * (x_out[2] - x[0][2])
     assert e1["escaped"] == pytest.approx(launch, rel=1e-3)
-    # (the other grain's bounces in the channel carry the integrator's O(dt²) ledger error)
-    assert abs(e1["total"] - e0["total"]) < 0.02 * e0["kinetic"]
+    # the other grain's bounces in the channel carry the integrator's O(dt²) ledger error:
+    # 0.55 % of the launch energy at the default dt when written (0.04 % at dt = 4e-6 s)
+    assert abs(e1["total"] - e0["total"]) < 0.01 * e0["kinetic"]
 
 
 @pytest.mark.parametrize("where", ["floor", "rim"])

@@ -99,6 +99,11 @@ class Engine:
         """The motion's time of the state, s."""
         return self._t_origin + self.steps * self.dt
 
+    @property
+    def time_origin(self) -> float:
+        """The motion's time at step 0, s (with ``steps``, what a checkpoint needs)."""
+        return self._t_origin
+
     def set_motion(self, motion: BowlMotion, t: float | None = None) -> None:
         """Move the wall with ``motion`` from now on; ``t`` (s, default: the current time)
         is the motion's time of the present state."""
@@ -111,9 +116,10 @@ class Engine:
     def _load_frames(self, times: np.ndarray, lag: float = 0.0) -> None:
         """Poses and end velocities at ``times``; the forces' velocities ``lag`` s earlier
         (the half step: a contact sees the grain's mid-step velocity)."""
-        c, rot, v_end, om_end = self.motion.frames(times)
-        _, _, v, om = self.motion.frames(times - lag)
-        pad = FRAMES - len(times)
+        n = len(times)
+        c, rot, v, om = self.motion.frames(np.concatenate([times, times - lag]))
+        c, rot, v_end, om_end, v, om = c[:n], rot[:n], v[:n], om[:n], v[n:], om[n:]
+        pad = FRAMES - n
         w, cast = self.work, self.model._np
 
         def padded(a):
