@@ -146,6 +146,9 @@ def _scan_neighbours(m: ti.template(), s: ti.template(), w: ti.template(), i, st
                 j = w.sorted_ids[idx]
                 reach = ri + m.radius[j] + m.skin[None]
                 near = j != i and (xi - s.x[j]).norm_sqr() < reach * reach
+                if ti.static(m.n_clumps > 0):  # members of one clump never touch
+                    if m.owner[i] >= 0 and m.owner[j] == m.owner[i]:
+                        near = False
                 if near:  # (Taichi's `and` does not short-circuit: status read only when near)
                     if s.status[j] != STATUS_ESCAPED:
                         if start >= 0:

@@ -31,6 +31,7 @@ import taichi as ti
 
 from .broadphase import (FLAG_NOT_FINITE, FLAG_PENETRATION, FLAG_WALL_OVERFLOW, STATUS_ABOVE,
                          STATUS_ESCAPED, STATUS_IN, STATUS_OUTSIDE, clamped_cell)
+from . import clump
 from .contact import hertz_mindlin, released_energy, stored_energy
 from .triangle import REGION_FACE, closest_point
 
@@ -41,6 +42,10 @@ def kick_drift(m: ti.template(), s: ti.template(), w: ti.template(), dt: float) 
     ti.loop_config(serialize=m.serial)
     for i in range(m.n):
         ti.atomic_max(worst, _kick_drift(m, s, w, i, dt))
+    if ti.static(m.n_clumps > 0):
+        ti.loop_config(serialize=m.serial_clumps)
+        for c in range(m.n_clumps):  # (members move with their clump)
+            ti.atomic_max(worst, clump.kick_drift(m, s, w, c, dt))
     return worst
 
 
@@ -49,13 +54,22 @@ def _kick_drift(m: ti.template(), s: ti.template(), w: ti.template(), i, dt):
     """Half kick and drift of particle i; its squared displacement since the last build
     (escaped grains stay where they are)."""
     moved = ti.cast(0.0, ti.f64)
-    if s.status[i] != STATUS_ESCAPED:
+    if s.status[i] != STATUS_ESCAPED and _free(m, i):  # (members move with their clump)
         acc = s.f[i] * m.inv_mass[i] + m.gravity[None]
         w.v_half[i] = s.v[i] + 0.5 * dt * acc
         w.w_half[i] = s.w[i] + 0.5 * dt * s.tau[i] * m.inv_inertia[i]
         s.x[i] += ti.cast(dt * w.v_half[i], ti.f64)
         moved = (s.x[i] - w.x_ref[i]).norm_sqr()
     return moved
+
+
+@ti.func
+def _free(m: ti.template(), i):
+    """Whether particle i is a free grain (not a clump's member)."""
+    free = True
+    if ti.static(m.n_clumps > 0):
+        free = m.owner[i] < 0
+    return free
 
 
 @ti.func
@@ -404,12 +418,16 @@ def forces(m: ti.template(), s: ti.template(), w: ti.template(), dt: float,
             f_a, t_a, t_b, wk = _pair(m, s, w, i, s.nbr[e], e, dt)
             w.pair_f[e] = f_a
             w.pair_tb[e] = t_b
+            if ti.static(m.n_clumps > 0):
+                w.pair_work[e] = wk  # for the partner's surface ledger
             force += f_a
             torque += t_a
             works += wk
         w.part_f[i] = force
         w.part_t[i] = torque
         s.dissipated[i] += ti.cast(works, ti.f64)
+        if not _free(m, i):
+            s.surface[i] += ti.cast(works, ti.f64)
     # pass 2: gather the pairs computed by lower partners, the walls; finish the step
     ti.loop_config(serialize=m.serial)
     for i in range(m.n):
@@ -417,10 +435,14 @@ def forces(m: ti.template(), s: ti.template(), w: ti.template(), dt: float,
             force = w.part_f[i]
             torque = w.part_t[i]
             start = s.nbr_start[i]
+            free = _free(m, i)
+            gathered = ti.Vector([0.0, 0.0, 0.0])
             for e in range(start, start + w.first_upper[i]):
                 r = w.reverse[e]  # the pair's entry in the partner's row
                 force -= w.pair_f[r]
                 torque += w.pair_tb[r]
+                if ti.static(m.n_clumps > 0):
+                    gathered += w.pair_work[r]
             fw, tw, ww, pw, gone = _walls(m, s, w, i, dt, k)
             force += fw
             torque += tw
@@ -428,6 +450,9 @@ def forces(m: ti.template(), s: ti.template(), w: ti.template(), dt: float,
             s.exchange[i][0] += ti.cast(dt * pw, ti.f64)
             s.f[i] = force
             s.tau[i] = torque
+            if not free:  # a member: its clump ends the step (kernels/clump.py)
+                s.surface[i] += ti.cast(gathered + ww, ti.f64)
+                continue
             s.v[i] = w.v_half[i] + 0.5 * dt * (force * m.inv_mass[i] + m.gravity[None])
             s.w[i] = w.w_half[i] + 0.5 * dt * torque * m.inv_inertia[i]
             if not (ti.abs(force.norm_sqr()) < 1e30 and ti.abs(s.v[i].norm_sqr()) < 1e30):
@@ -440,6 +465,10 @@ def forces(m: ti.template(), s: ti.template(), w: ti.template(), dt: float,
                 ti.atomic_max(worst, 1e30)
             elif drift != 0:  # no other particle reads i's x or v½ in this pass
                 ti.atomic_max(worst, _kick_drift(m, s, w, i, dt))
+    if ti.static(m.n_clumps > 0):  # pass 3: the clumps end their step from their members'
+        ti.loop_config(serialize=m.serial_clumps)
+        for c in range(m.n_clumps):
+            ti.atomic_max(worst, clump.finish(m, s, w, c, dt, drift))
     return worst
 
 
@@ -458,8 +487,9 @@ def energies(m: ti.template(), s: ti.template(), w: ti.template(), out: ti.templ
         out[c] = 0.0
     ti.loop_config(serialize=m.serial)
     for i in range(m.n):
-        out[0] += ti.cast(_kinetic(m, s, i), ti.f64)
-        out[1] += -ti.cast(m.mass[i], ti.f64) * s.x[i].dot(ti.cast(m.gravity[None], ti.f64))
+        if _free(m, i):  # (a clump's energy is its own: kernels/clump.py)
+            out[0] += ti.cast(_kinetic(m, s, i), ti.f64)
+            out[1] += -ti.cast(m.mass[i], ti.f64) * s.x[i].dot(ti.cast(m.gravity[None], ti.f64))
         stored = 0.0
         start = s.nbr_start[i]
         for e in range(start + w.first_upper[i], start + s.nbr_count[i]):  # pairs once

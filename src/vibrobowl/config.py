@@ -268,16 +268,39 @@ class Media(_Section):
         return self
 
 
+class SphereFill(_Section):
+    """How finely a part is filled with spheres (vibrobowl.geometry.parts.sphere_fill): up
+    to ``max_spheres``, stopping once the part's surface is within ``max_deviation_mm`` of
+    the spheres' union."""
+
+    max_spheres: Annotated[int, Field(ge=1, le=2000)] = 64
+    max_deviation_mm: Positive = 0.4
+
+
 class PartGroup(_Section):
+    """Finger parts: a built-in phalanx (dimensions in mm; null = the shape's default) or
+    a closed STL/OBJ/PLY mesh."""
+
     shape: Literal["proximal_phalanx", "middle_phalanx", "distal_phalanx"] | None = None
     mesh: str | None = None
+    mesh_units: Literal["m", "mm"] = "mm"
     count: PositiveInt = 1
     material: str = "pa12"
+    length_mm: Positive | None = None  # end to end
+    diameter_mm: Positive | None = None  # of the shaft
+    joint_diameter_mm: Positive | None = None  # of the joint heads
+    tip_diameter_mm: Positive | None = None  # distal phalanx: the rounded tip
+    fill: SphereFill = SphereFill()
 
     @model_validator(mode="after")
     def _one_source(self) -> "PartGroup":
         if (self.shape is None) == (self.mesh is None):
             raise _CrossCheck("shape", self.shape, "give exactly one of shape and mesh")
+        if self.mesh is not None:
+            for key in ("length_mm", "diameter_mm", "joint_diameter_mm", "tip_diameter_mm"):
+                if getattr(self, key) is not None:
+                    raise _CrossCheck(key, getattr(self, key),
+                                      "applies to a built-in shape, not to a mesh part")
         return self
 
 

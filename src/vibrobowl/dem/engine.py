@@ -12,7 +12,7 @@ import taichi as ti
 
 from ..dynamics.motion import BowlMotion, HeldMotion
 from ..errors import ModelError
-from ..kernels import broadphase, step
+from ..kernels import broadphase, clump, step
 from ..kernels.broadphase import STATUS_ESCAPED
 from .model import Model
 from .state import State
@@ -53,6 +53,12 @@ class Workspace:
         self.culprit = ti.field(ti.i32, ())  # lowest id of a grain that went through the wall
         self.culprit[None] = n
         self.energy = ti.field(ti.f64, 8)
+        # clumps: mid-step velocity and angular momentum; each pair's dissipated work, for
+        # the higher id's member ledger (``s.surface``)
+        clumps = max(model.n_clumps, 1)
+        self.clump_v_half = ti.Vector.field(3, fp, clumps)
+        self.clump_l_half = ti.Vector.field(3, ti.f64, clumps)
+        self.pair_work = ti.Vector.field(3, fp, c if model.n_clumps else 1)
         # the bowl's pose per step of a block: centre of mass (m), rotation body → lab,
         # velocity (m/s), angular velocity (rad/s), lab frame
         self.frame_c = ti.Vector.field(3, ti.f64, FRAMES)
@@ -91,6 +97,8 @@ class Engine:
             # history change, no velocity change)
             self.work.v_half.copy_from(state.v)
             self.work.w_half.copy_from(state.w)
+            self.work.clump_v_half.copy_from(state.clump_v)
+            self.work.clump_l_half.copy_from(state.clump_l)
             step.forces(model, state, self.work, 0.0, 0, 0)
         self._check()
 
@@ -186,8 +194,22 @@ class Engine:
 
     @property
     def lost(self) -> int:
-        """Grains that escaped over the rim so far."""
-        return int(np.count_nonzero(self.state.status.to_numpy() == STATUS_ESCAPED))
+        """Free grains that escaped over the rim so far."""
+        status = self.state.status.to_numpy()[: self.model.n_grains]
+        return int(np.count_nonzero(status == STATUS_ESCAPED))
+
+    @property
+    def lost_clumps(self) -> int:
+        """Clumps (parts) that escaped over the rim so far."""
+        if not self.model.n_clumps:
+            return 0
+        first = self.model.clump_members_np[:, 0]
+        return int(np.count_nonzero(self.state.status.to_numpy()[first] == STATUS_ESCAPED))
+
+    def member_energy(self) -> np.ndarray:
+        """Work dissipated in the contacts of each clump member (members × 3: normal,
+        tangential, rolling), J, in member order (clump by clump)."""
+        return self.state.surface.to_numpy()[self.model.n_grains:]
 
     def wall_energy(self):
         """Dissipated work per wall element, J, shape (elements, 3): normal, tangential,
@@ -202,6 +224,8 @@ class Engine:
         took away (``escaped``); and the ``total`` that stays constant:
         kinetic + potential + elastic + dissipated + escaped − wall_work."""
         step.energies(self.model, self.state, self.work, self.work.energy, self._frame)
+        if self.model.n_clumps:
+            clump.energies(self.model, self.state, self.work.energy)
         e = self.work.energy.to_numpy()
         out = dict(kinetic=e[0], potential=e[1], elastic=e[2], normal=e[3], tangential=e[4],
                    rolling=e[5], wall_work=e[6], escaped=e[7])

@@ -20,6 +20,8 @@ from .materials import PairTables
 
 
 SERIAL_BELOW = 256
+# a clump's step walks its members (tens): fewer clumps than this go on one thread
+SERIAL_CLUMPS_BELOW = 32
 
 
 @dataclass(frozen=True)
@@ -76,6 +78,19 @@ class MeshWall:
 
 
 @dataclass(frozen=True)
+class ClumpSpec:
+    """A rigid clump of spheres (a finger part) for :meth:`Model.build`: member centres in
+    its body frame (origin at the centre of mass, axes the principal axes of inertia), m;
+    member radii, m; mass, kg; principal moments of inertia, kg·m²; material name."""
+
+    offsets: np.ndarray  # (k, 3)
+    radii: np.ndarray  # (k,)
+    mass: float
+    inertia: np.ndarray  # (3,)
+    material: str
+
+
+@dataclass(frozen=True)
 class Plane:
     """An infinite wall through ``point`` (m) with unit ``normal`` pointing into the domain."""
 
@@ -89,7 +104,8 @@ class Model:
     """Static fields of a run; build it with :meth:`build`."""
 
     def __init__(self, n: int, n_materials: int, n_planes: int, slots: int, wall_slots: int,
-                 grid_dims: tuple[int, int, int], fp, mesh: "MeshWall | None" = None):
+                 grid_dims: tuple[int, int, int], fp, mesh: "MeshWall | None" = None,
+                 n_clumps: int = 0):
         self.n, self.n_planes, self.slots, self.wall_slots = n, n_planes, slots, wall_slots
         self.capacity = n * slots  # neighbour-list entries, shared by all rows
         self.grid_dims = tuple(int(g) for g in grid_dims)
@@ -137,22 +153,54 @@ class Model:
         self.cell_size = ti.field(ti.f64, ())
         self.skin = ti.field(fp, ())
         self.mass_np = np.zeros(n)  # kg, host copy
+        # clumps (kernels/clump.py): the particles from n_grains on are their member spheres,
+        # stored back to back by clump; a member's mass is its clump's (the contact law's
+        # effective mass)
+        self.n_clumps = int(n_clumps)
+        self.serial_clumps = self.n_clumps < SERIAL_CLUMPS_BELOW
+        self.n_grains = n
+        clumps = max(self.n_clumps, 1)
+        self.owner = ti.field(ti.i32, n)  # clump of the particle, −1 for a free grain
+        self.member_offset = ti.Vector.field(3, ti.f64, n)  # body frame, m
+        self.clump_first = ti.field(ti.i32, clumps)
+        self.clump_count = ti.field(ti.i32, clumps)
+        self.clump_inv_mass = ti.field(fp, clumps)
+        self.clump_inertia = ti.Vector.field(3, ti.f64, clumps)  # principal, kg·m²
+        self.clump_mass_np = np.zeros(self.n_clumps)
+        self.clump_members_np = np.zeros((self.n_clumps, 2), dtype=np.int64)  # first, count
 
     @classmethod
     def build(cls, radius, density, material, tables: PairTables, planes=(), gravity=(0, 0, -9.81),
               domain=((-1, -1, -1), (1, 1, 1)), skin: float | None = None, slots: int = 16,
               wall_slots: int = 8, fp=ti.f32, mesh=None, mesh_material: str | None = None,
-              ) -> "Model":
-        """A model of spheres.
+              clumps=()) -> "Model":
+        """A model of spheres and rigid clumps of spheres.
 
         ``radius`` (m), ``density`` (kg/m³) and ``material`` (names in ``tables``) per
-        particle; ``domain`` = (lo, hi) box of the broad-phase grid, m (particles outside
+        free grain; ``clumps`` a sequence of :class:`ClumpSpec` (their members follow the
+        grains); ``domain`` = (lo, hi) box of the broad-phase grid, m (particles outside
         still interact, in the edge cells); ``skin`` (m, default 0.3·r_min).
         """
-        radius = np.asarray(radius, dtype=float)
+        radius = np.asarray(radius, dtype=float).ravel()
+        n_grains = radius.size
+        density = np.broadcast_to(np.asarray(density, dtype=float), (n_grains,))
+        names = [material] * n_grains if isinstance(material, str) else list(material)
+        grain_mass = density * 4.0 / 3.0 * math.pi * radius**3
+        owner = np.full(n_grains, -1, dtype=np.int32)
+        offsets = [np.zeros((n_grains, 3))]
+        mass, inertia = [grain_mass], [0.4 * grain_mass * radius**2]
+        radii, first = [radius], []
+        for c, clump in enumerate(clumps):
+            k = len(clump.radii)
+            first.append(n_grains + sum(len(p.radii) for p in clumps[:c]))
+            radii.append(np.asarray(clump.radii, dtype=float))
+            offsets.append(np.asarray(clump.offsets, dtype=float))
+            owner = np.concatenate([owner, np.full(k, c, dtype=np.int32)])
+            mass.append(np.full(k, clump.mass))
+            inertia.append(np.full(k, float(np.mean(clump.inertia))))  # (not used: the clump's)
+            names += [clump.material] * k
+        radius = np.concatenate(radii)
         n = radius.size
-        density = np.broadcast_to(np.asarray(density, dtype=float), (n,))
-        names = [material] * n if isinstance(material, str) else list(material)
         mat = np.array([tables.index(k) for k in names], dtype=np.int32)
         skin = 0.3 * float(radius.min()) if skin is None else float(skin)
         lo, hi = np.asarray(domain[0], float), np.asarray(domain[1], float)
@@ -163,7 +211,8 @@ class Model:
             wall = MeshWall.build(mesh, reach=float(radius.max()),
                                   material_index=tables.index(mesh_material),
                                   resolution=0.25 * float(radius.min()))
-        model = cls(n, len(tables.names), len(planes), slots, wall_slots, tuple(dims), fp, wall)
+        model = cls(n, len(tables.names), len(planes), slots, wall_slots, tuple(dims), fp, wall,
+                    n_clumps=len(clumps))
         if wall is not None:
             model.face_vertex.from_numpy(wall.triangles)
             model.face_normal.from_numpy(wall.normals)
@@ -178,8 +227,18 @@ class Model:
             model.face_cell_start.from_numpy(wall.cell_start)
             if len(wall.cell_ids):
                 model.face_cell_ids.from_numpy(wall.cell_ids)
-        mass = density * 4.0 / 3.0 * math.pi * radius**3
-        inertia = 0.4 * mass * radius**2
+        mass, inertia = np.concatenate(mass), np.concatenate(inertia)
+        model.n_grains = n_grains
+        model.owner.from_numpy(owner)
+        model.member_offset.from_numpy(np.concatenate(offsets))
+        if clumps:
+            counts = np.array([len(p.radii) for p in clumps], dtype=np.int32)
+            model.clump_first.from_numpy(np.array(first, dtype=np.int32))
+            model.clump_count.from_numpy(counts)
+            model.clump_mass_np = np.array([p.mass for p in clumps], dtype=float)
+            model.clump_inv_mass.from_numpy((1.0 / model.clump_mass_np).astype(model._np))
+            model.clump_inertia.from_numpy(np.array([p.inertia for p in clumps], dtype=float))
+            model.clump_members_np = np.column_stack([first, counts])
         model.radius.from_numpy(radius.astype(np.float64 if fp == ti.f64 else np.float32))
         model.mass.from_numpy(mass.astype(model._np))
         model.inv_mass.from_numpy((1.0 / mass).astype(model._np))

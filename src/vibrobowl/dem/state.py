@@ -17,7 +17,8 @@ from .model import Model
 _FIELDS = ("x", "v", "w", "f", "tau", "nbr_start", "nbr_count", "nbr", "hist_xi", "hist_mr",
            "hist_st",
            "wall_id", "wall_xi", "wall_mr", "wall_st", "wall_work", "dissipated", "wall_energy",
-           "status", "exchange")
+           "status", "exchange", "surface", "clump_x", "clump_q", "clump_v", "clump_l",
+           "clump_w", "clump_f", "clump_t")
 
 
 @ti.data_oriented
@@ -48,6 +49,22 @@ class State:
         # J: [0] work done on the grain by the moving wall, [1] kinetic energy it carried off
         # when it escaped over the rim
         self.exchange = ti.Vector.field(2, ti.f64, n)
+        # J: work dissipated in every contact of a clump member, either side (normal,
+        # tangential, rolling) — what the part's face map spreads over its surface
+        self.surface = ti.Vector.field(3, ti.f64, n)
+        # clumps (kernels/clump.py): centre of mass (m), orientation quaternion (w, x, y, z;
+        # body → lab), velocity, angular momentum (lab, kg·m²/s), angular velocity, force
+        # and torque of the last step
+        c = max(model.n_clumps, 1)
+        self.clump_x = ti.Vector.field(3, ti.f64, c)
+        self.clump_q = ti.Vector.field(4, ti.f64, c)
+        self.clump_v = ti.Vector.field(3, fp, c)
+        self.clump_l = ti.Vector.field(3, ti.f64, c)
+        self.clump_w = ti.Vector.field(3, fp, c)
+        self.clump_f = ti.Vector.field(3, fp, c)
+        self.clump_t = ti.Vector.field(3, fp, c)
+        self.clump_q.fill(0.0)
+        self._model = model
         self.wall_id.fill(-1)
 
     def set(self, x, v=None, w=None) -> None:
@@ -60,9 +77,42 @@ class State:
         if w is not None:
             self.w.from_numpy(np.asarray(w, dtype=cast))
 
+    def set_clumps(self, x, q, v=None, w=None) -> None:
+        """Clump centres of mass (m), orientations (unit quaternions w, x, y, z, body →
+        lab), velocities (m/s) and angular velocities (rad/s, lab); the members follow.
+        Call after :meth:`set` (which places the free grains)."""
+        from ..kernels import clump
+
+        m = self._model
+        k = m.n_clumps
+        x = np.asarray(x, dtype=np.float64).reshape(k, 3)
+        q = np.asarray(q, dtype=np.float64).reshape(k, 4)
+        q = q / np.linalg.norm(q, axis=1, keepdims=True)
+        v = np.zeros((k, 3)) if v is None else np.asarray(v, dtype=np.float64).reshape(k, 3)
+        w = np.zeros((k, 3)) if w is None else np.asarray(w, dtype=np.float64).reshape(k, 3)
+        inertia = m.clump_inertia.to_numpy()
+        rot = quaternion_matrix(q)
+        big_l = np.einsum("kij,kj,klj,kl->ki", rot, inertia, rot, w)  # R I Rᵀ ω
+        cast = np.float64 if self.clump_v.dtype == ti.f64 else np.float32
+        self.clump_x.from_numpy(x)
+        self.clump_q.from_numpy(q)
+        self.clump_v.from_numpy(v.astype(cast))
+        self.clump_l.from_numpy(big_l)
+        clump.place(m, self)
+
     def to_numpy(self) -> dict[str, np.ndarray]:
         return {name: getattr(self, name).to_numpy() for name in _FIELDS}
 
     def from_numpy(self, data: dict[str, np.ndarray]) -> None:
         for name in _FIELDS:
             getattr(self, name).from_numpy(data[name])
+
+
+def quaternion_matrix(q: np.ndarray) -> np.ndarray:
+    """Rotation matrices (…, 3, 3) of unit quaternions (…, 4) = (w, x, y, z)."""
+    w, x, y, z = np.moveaxis(np.asarray(q, dtype=float), -1, 0)
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1)],
+        -2)

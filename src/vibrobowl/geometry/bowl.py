@@ -21,6 +21,7 @@ import trimesh
 
 from ..config import Bowl, Media
 from ..errors import ConfigError
+from .meshfile import read_mesh
 
 # A bowl outside 1 cm – 10 m across is almost certainly in the wrong units.
 _PLAUSIBLE_SPAN_M = (0.01, 10.0)
@@ -74,34 +75,7 @@ def _normals_into_channel(mesh: trimesh.Trimesh, bowl: Bowl) -> trimesh.Trimesh:
 
 def load_mesh(bowl: Bowl, base: Path | None = None) -> trimesh.Trimesh:
     """``bowl.mesh`` read and checked (file, faces, units); normals into the channel."""
-    path = Path(bowl.mesh)
-    if base is not None and not path.is_absolute():
-        path = base / path
-    if not path.is_file():
-        raise ConfigError(f"bowl.mesh = '{bowl.mesh}': no such file ({path})")
-    try:
-        mesh = trimesh.load(path, force="mesh")
-    except Exception as exc:  # trimesh raises many kinds for a bad file
-        raise ConfigError(f"bowl.mesh = '{bowl.mesh}': cannot read it as STL/OBJ/PLY ({exc})") from None
-    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
-        raise ConfigError(f"bowl.mesh = '{bowl.mesh}': the file holds no triangles")
-    if bowl.mesh_units == "mm":
-        mesh.apply_scale(1e-3)
-    span = float(np.max(mesh.extents))
-    lo, hi = _PLAUSIBLE_SPAN_M
-    if span > hi:
-        raise ConfigError(f"bowl.mesh = '{bowl.mesh}' spans {span:g} m with bowl.mesh_units: "
-                          f"{bowl.mesh_units}; if the file is in millimetres set "
-                          f"bowl.mesh_units: mm")
-    if span < lo:
-        raise ConfigError(f"bowl.mesh = '{bowl.mesh}' spans {span:g} m with bowl.mesh_units: "
-                          f"{bowl.mesh_units}; if the file is in metres set bowl.mesh_units: m")
-    areas = mesh.area_faces
-    degenerate = int(np.sum(areas <= 1e-12 * span**2))
-    if degenerate:
-        raise ConfigError(f"bowl.mesh = '{bowl.mesh}' has {degenerate} degenerate (zero-area) "
-                          f"faces of {len(areas)}; repair the mesh (e.g. merge duplicate "
-                          f"vertices) and try again")
+    mesh = read_mesh(bowl.mesh, "bowl.mesh", base, bowl.mesh_units, _PLAUSIBLE_SPAN_M)
     return _normals_into_channel(mesh, bowl)
 
 

@@ -1,0 +1,362 @@
+"""Finger parts: their shapes, mass properties, and the sphere clumps the DEM moves.
+
+Shapes (m): the built-in phalanges of an adult prosthetic finger are solids of revolution
+about their long axis — a shaft (a capsule of ``diameter_mm``, tapered to
+``tip_diameter_mm`` for the distal phalanx) with spherical joint heads of
+``joint_diameter_mm`` at the ends that articulate (both ends of the proximal and middle
+phalanx, the proximal end of the distal one). Or any closed STL/OBJ/PLY (``parts[].mesh``).
+
+Mass properties come from the closed mesh itself (divergence theorem over the tetrahedra
+each face spans with the origin), never from the overlapping sphere union. A part's body
+frame has its origin at the centre of mass and its axes along the principal axes of
+inertia (ascending moments), so the DEM integrates Euler's equations with a diagonal
+inertia.
+
+The sphere fill (:func:`sphere_fill`) is greedy: candidate spheres are centred on an
+interior grid with the largest radius that stays inside (the distance to the surface);
+while some surface point is farther than the allowed deviation from the union, the
+largest candidate that reaches that point (within the deviation) joins the clump. The
+deviation reported is the larger of how far the surface lies outside the union and how
+far a sphere pokes out of the surface (mm); the volume ratio is that of the union to the
+part, on the interior grid.
+
+Each face of the part's mesh is booked to the member sphere whose surface is nearest to the
+face's centroid; a member with no face (deep inside) gets its nearest face as well. A
+member's contact energy is spread over its faces in proportion to their areas
+(:class:`FaceMap`), so no energy is lost or made in the mapping.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import trimesh
+from scipy.spatial import cKDTree
+
+from ..config import PartGroup
+from ..errors import ConfigError
+from .meshfile import read_mesh
+
+# Built-in phalanx dimensions, mm: length, shaft diameter, joint-head diameter, tip diameter.
+# A prosthetic finger's parts are thicker than the bones (printed PA12 walls around pins and
+# tendon channels); lengths follow an adult index finger (proximal ~45, middle ~28,
+# distal ~22 mm).
+PHALANX_DEFAULTS = {
+    "proximal_phalanx": dict(length_mm=45.0, diameter_mm=14.0, joint_diameter_mm=17.0,
+                             tip_diameter_mm=None),
+    "middle_phalanx": dict(length_mm=28.0, diameter_mm=13.0, joint_diameter_mm=15.0,
+                           tip_diameter_mm=None),
+    "distal_phalanx": dict(length_mm=22.0, diameter_mm=12.0, joint_diameter_mm=14.0,
+                           tip_diameter_mm=8.0),
+}
+# A part outside 2 mm – 0.5 m across is almost certainly in the wrong units.
+_PLAUSIBLE_SPAN_M = (0.002, 0.5)
+_PROFILE_POINTS = 64  # along the axis
+_SECTIONS = 32  # around it
+_GRID_POINTS = 20000  # interior candidates of a sphere fill, about
+_SURFACE_SPACING = 0.5  # surface samples' spacing, in deviations
+
+
+# --------------------------------------------------------------------------------------
+# shapes
+# --------------------------------------------------------------------------------------
+def phalanx_mesh(shape: str, length_mm: float | None = None, diameter_mm: float | None = None,
+                 joint_diameter_mm: float | None = None,
+                 tip_diameter_mm: float | None = None) -> trimesh.Trimesh:
+    """The built-in ``shape`` (a key of :data:`PHALANX_DEFAULTS`; None = its default),
+    along +z from z = 0, in m."""
+    dims = dict(PHALANX_DEFAULTS[shape])
+    given = dict(length_mm=length_mm, diameter_mm=diameter_mm,
+                 joint_diameter_mm=joint_diameter_mm, tip_diameter_mm=tip_diameter_mm)
+    dims.update({k: v for k, v in given.items() if v is not None})
+    length, rs = dims["length_mm"] * 1e-3, 0.5e-3 * dims["diameter_mm"]
+    rj = 0.5e-3 * dims["joint_diameter_mm"]
+    distal = shape == "distal_phalanx"
+    rt = 0.5e-3 * (dims["tip_diameter_mm"] or dims["diameter_mm"])
+    if 2 * rj > length or 2 * max(rs, rt) > length:
+        raise ConfigError(f"parts: a {shape} of length {dims['length_mm']:g} mm cannot have "
+                          f"heads of {2e3 * max(rj, rs, rt):g} mm diameter; lower "
+                          f"joint_diameter_mm/diameter_mm or raise length_mm")
+    z = np.linspace(0.0, length, _PROFILE_POINTS)
+
+    def ball(centre, radius):
+        return np.sqrt(np.clip(radius**2 - (z - centre) ** 2, 0.0, None))
+
+    # the shaft: a capsule whose radius runs from rs (proximal) to rt (distal)
+    r_end = rt if distal else rs
+    lo, hi = rs, length - r_end
+    t = np.clip((z - lo) / max(hi - lo, 1e-12), 0.0, 1.0)
+    radius = np.where((z >= lo) & (z <= hi), rs + (r_end - rs) * t, 0.0)
+    radius = np.maximum(radius, np.maximum(ball(lo, rs), ball(hi, r_end)))
+    radius = np.maximum(radius, ball(rj, rj))  # proximal joint head
+    if not distal:
+        radius = np.maximum(radius, ball(length - rj, rj))
+    radius[0] = radius[-1] = 0.0
+    mesh = trimesh.creation.revolve(np.column_stack([radius, z]), sections=_SECTIONS)
+    mesh.merge_vertices()
+    mesh.update_faces(mesh.nondegenerate_faces())
+    mesh.remove_unreferenced_vertices()
+    mesh.fix_normals()
+    return mesh
+
+
+def part_mesh(group: PartGroup, base: Path | None = None, key: str = "parts") -> trimesh.Trimesh:
+    """The closed mesh of a part group (m): its built-in shape or its file, checked."""
+    if group.shape is not None:
+        mesh = phalanx_mesh(group.shape, group.length_mm, group.diameter_mm,
+                            group.joint_diameter_mm, group.tip_diameter_mm)
+        return check_closed(mesh, f"{key}.shape = {group.shape}")
+    mesh = read_mesh(group.mesh, f"{key}.mesh", base, group.mesh_units, _PLAUSIBLE_SPAN_M)
+    return check_closed(mesh, f"{key}.mesh = '{group.mesh}'")
+
+
+def check_closed(mesh: trimesh.Trimesh, what: str) -> trimesh.Trimesh:
+    """``mesh`` if it is closed with an interior (outward normals made so), else a
+    ConfigError naming ``what``."""
+    if not mesh.is_watertight:
+        raise ConfigError(f"{what}: the mesh is not closed (it has holes or open edges); a "
+                          f"part needs a closed surface to have an inside and a mass")
+    mesh = mesh.copy()
+    mesh.fix_normals()
+    if not mesh.is_winding_consistent or mesh.volume <= 1e-15:
+        raise ConfigError(f"{what}: the mesh encloses no volume (inconsistent faces or a flat "
+                          f"surface)")
+    return mesh
+
+
+# --------------------------------------------------------------------------------------
+# mass properties
+# --------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class MassProperties:
+    mass: float  # kg
+    center: np.ndarray  # (3,) m, centre of mass in the mesh's frame
+    inertia: np.ndarray  # (3, 3) kg·m², about the centre of mass, mesh axes
+    volume: float  # m³
+
+
+def mass_properties(mesh: trimesh.Trimesh, density: float) -> MassProperties:
+    """Of the solid a closed, outward-oriented mesh bounds, at ``density`` (kg/m³).
+
+    Each face (a, b, c) spans a tetrahedron with the origin of signed volume
+    det[a b c]/6; its first moment is vol·(a+b+c)/4 and its second moment
+    ∫ x xᵀ dV = vol/20·(a aᵀ + b bᵀ + c cᵀ + s sᵀ), s = a + b + c (the moments of a
+    simplex; e.g. Tonon, J. Math. Stat. 1 (2005) 8–11). Summed, the outside parts cancel.
+    """
+    tri = np.asarray(mesh.triangles, dtype=np.float64)
+    shift = tri.reshape(-1, 3).mean(axis=0)  # a centred origin keeps the sums well scaled
+    a, b, c = (tri - shift).transpose(1, 0, 2)
+    vol = np.einsum("ij,ij->i", a, np.cross(b, c)) / 6.0
+    volume = float(vol.sum())
+    s = a + b + c
+    first = (vol[:, None] * s).sum(axis=0) / 4.0
+    outer = sum(np.einsum("i,ij,ik->jk", vol, p, p) for p in (a, b, c, s)) / 20.0
+    com = first / volume
+    second = outer - volume * np.outer(com, com)  # about the centre of mass
+    inertia = density * (np.trace(second) * np.eye(3) - second)
+    return MassProperties(density * volume, com + shift, inertia, volume)
+
+
+# --------------------------------------------------------------------------------------
+# sphere fill and face map
+# --------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class SphereFillResult:
+    centers: np.ndarray  # (k, 3) m
+    radii: np.ndarray  # (k,) m
+    deviation: float  # m, worst of surface outside the union and sphere outside the surface
+    volume_ratio: float  # union / part
+
+
+def winding_numbers(points: np.ndarray, triangles: np.ndarray, chunk: int = 128) -> np.ndarray:
+    """Generalised winding number of each point with respect to a closed surface: 1 inside,
+    0 outside (the solid angles of the faces, Van Oosterom & Strackee 1983)."""
+    out = np.empty(len(points))
+    for lo in range(0, len(points), chunk):
+        p = points[lo:lo + chunk, None, :]
+        a, b, c = (triangles[None, :, k, :] - p for k in range(3))
+        la, lb, lc = (np.linalg.norm(v, axis=2) for v in (a, b, c))
+        num = np.einsum("pfi,pfi->pf", a, np.cross(b, c))
+        den = (la * lb * lc + np.einsum("pfi,pfi->pf", a, b) * lc
+               + np.einsum("pfi,pfi->pf", a, c) * lb + np.einsum("pfi,pfi->pf", b, c) * la)
+        out[lo:lo + chunk] = np.arctan2(num, den).sum(axis=1) / (2.0 * np.pi)
+    return out
+
+
+def _inside_grid(tri: np.ndarray, xs, ys, zs, chunk: int = 64) -> np.ndarray:
+    """The points of the grid xs × ys × zs inside the closed surface ``tri`` (F, 3, 3): along
+    each vertical column, a point is inside when an odd number of faces cross the column
+    above it. A column that crosses an odd number in all (through an edge) falls back to
+    winding numbers."""
+    cols = np.stack(np.meshgrid(xs, ys, indexing="ij"), axis=-1).reshape(-1, 2)
+    a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
+    det = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (c[:, 0] - a[:, 0]) * (b[:, 1] - a[:, 1])
+    ok = np.abs(det) > 1e-30  # faces seen edge-on from above cross no column
+    a, b, c, det = a[ok], b[ok], c[ok], det[ok]
+    out = []
+    for lo in range(0, len(cols), chunk):
+        p = cols[lo:lo + chunk, None, :]
+        u = ((b[:, 0] - p[..., 0]) * (c[:, 1] - p[..., 1])
+             - (c[:, 0] - p[..., 0]) * (b[:, 1] - p[..., 1])) / det
+        v = ((c[:, 0] - p[..., 0]) * (a[:, 1] - p[..., 1])
+             - (a[:, 0] - p[..., 0]) * (c[:, 1] - p[..., 1])) / det
+        wgt = 1.0 - u - v
+        hit = (u >= 0) & (v >= 0) & (wgt >= 0)
+        zhit = u * a[:, 2] + v * b[:, 2] + wgt * c[:, 2]
+        for k in range(hit.shape[0]):
+            z_cross = np.sort(zhit[k][hit[k]])
+            x, y = cols[lo + k]
+            pts = np.column_stack([np.full(len(zs), x), np.full(len(zs), y), zs])
+            if len(z_cross) % 2:
+                pts = pts[winding_numbers(pts, tri) > 0.5]
+            else:
+                above = len(z_cross) - np.searchsorted(z_cross, zs)
+                pts = pts[above % 2 == 1]
+            out.append(pts)
+    return np.concatenate(out) if out else np.zeros((0, 3))
+
+
+def _surface_samples(mesh: trimesh.Trimesh, spacing: float) -> np.ndarray:
+    """Points covering the surface about ``spacing`` apart (vertices included)."""
+    count = int(min(max(mesh.area / spacing**2, 2000), 200000))
+    points, _ = trimesh.sample.sample_surface(mesh, count, seed=7)
+    return np.concatenate([np.asarray(mesh.vertices), points])
+
+
+def sphere_fill(mesh: trimesh.Trimesh, max_spheres: int, max_deviation: float
+                ) -> SphereFillResult:
+    """A clump of at most ``max_spheres`` spheres inside the closed ``mesh`` (m), stopping
+    early once the surface lies within ``max_deviation`` (m) of their union."""
+    tri = np.asarray(mesh.triangles, dtype=np.float64)
+    lo, hi = mesh.bounds
+    h = float(np.prod(hi - lo) / _GRID_POINTS) ** (1.0 / 3.0)
+    # an irrational offset keeps the grid's columns off the mesh's edges and vertices
+    axes = [np.arange(lo[d] + 0.5 * h + 0.0123 * math.sqrt(2.0) * h, hi[d], h)
+            for d in range(3)]
+    inside = _inside_grid(tri, *axes)
+    if len(inside) == 0:
+        raise ConfigError("a part is too thin for its sphere fill's grid (no interior point)")
+    surface = _surface_samples(mesh, _SURFACE_SPACING * max_deviation)
+    # the distance to the nearest sample overestimates the distance to the surface by up to
+    # about the samples' spacing; the chosen spheres are trimmed to the exact one below
+    cand_r, _ = cKDTree(surface).query(inside)
+    gap = np.full(len(surface), np.inf)  # per surface point: min over members |p − c| − r
+    chosen: list[int] = []
+    while len(chosen) < max_spheres:
+        worst = int(np.argmax(gap))
+        if gap[worst] <= max_deviation:
+            break
+        reach = np.linalg.norm(inside - surface[worst], axis=1) - cand_r
+        ok = np.flatnonzero(reach <= max_deviation)
+        pick = int(ok[np.argmax(cand_r[ok])]) if len(ok) else int(np.argmin(reach))
+        if pick in chosen:  # the grid cannot do better at that point
+            break
+        chosen.append(pick)
+        gap = np.minimum(gap, np.linalg.norm(surface - inside[pick], axis=1) - cand_r[pick])
+    centers = inside[chosen]
+    radii = np.minimum(cand_r[chosen], _distance_to_surface(mesh, centers))
+    gap = np.min(np.linalg.norm(surface[:, None, :] - centers[None], axis=2) - radii[None],
+                 axis=1)
+    covered = np.zeros(len(inside), dtype=bool)
+    for c, r in zip(centers, radii):
+        covered |= np.linalg.norm(inside - c, axis=1) < r
+    return SphereFillResult(centers, radii, max(float(np.max(gap)), 0.0), float(covered.mean()))
+
+
+def _distance_to_surface(mesh: trimesh.Trimesh, points: np.ndarray) -> np.ndarray:
+    """Unsigned distance of each point to the mesh's surface (exact closest points)."""
+    from trimesh.triangles import closest_point as tri_closest
+
+    tri = np.asarray(mesh.triangles)
+    out = np.empty(len(points))
+    for i, p in enumerate(points):
+        q = tri_closest(tri, np.repeat(p[None], len(tri), axis=0))
+        out[i] = np.linalg.norm(q - p, axis=1).min()
+    return out
+
+
+@dataclass(frozen=True)
+class FaceMap:
+    """Which faces of a part's mesh each member sphere stands for: entries (member, face,
+    weight), a member's weights summing to 1 (its faces' share of their total area)."""
+
+    member: np.ndarray  # (entries,) int
+    face: np.ndarray  # (entries,) int
+    weight: np.ndarray  # (entries,)
+    n_members: int
+    n_faces: int
+
+    def faces_energy(self, member_energy: np.ndarray) -> np.ndarray:
+        """Per-face energy (faces, …) from per-member energy (members, …), J."""
+        e = np.asarray(member_energy, dtype=float)
+        out = np.zeros((self.n_faces,) + e.shape[1:])
+        np.add.at(out, self.face, self.weight.reshape((-1,) + (1,) * (e.ndim - 1))
+                  * e[self.member])
+        return out
+
+
+def face_map(mesh: trimesh.Trimesh, centers: np.ndarray, radii: np.ndarray) -> FaceMap:
+    """Each face to the member whose sphere surface is nearest to its centroid; members left
+    without a face also take the face nearest to their surface."""
+    centroids = np.asarray(mesh.triangles_center)
+    area = np.asarray(mesh.area_faces)
+    gap = np.abs(np.linalg.norm(centroids[:, None, :] - centers[None], axis=2) - radii[None])
+    owner = np.argmin(gap, axis=1)
+    members = list(owner)
+    faces = list(range(len(centroids)))
+    for k in np.setdiff1d(np.arange(len(radii)), owner):
+        members.append(int(k))
+        faces.append(int(np.argmin(gap[:, k])))
+    members, faces = np.asarray(members), np.asarray(faces)
+    total = np.bincount(members, weights=area[faces], minlength=len(radii))
+    return FaceMap(members, faces, area[faces] / total[members], len(radii), len(centroids))
+
+
+# --------------------------------------------------------------------------------------
+# the template the DEM uses
+# --------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class PartTemplate:
+    """A part in its body frame (centre of mass, principal axes), m and kg."""
+
+    name: str
+    mesh: trimesh.Trimesh  # body frame
+    mass: float  # kg
+    inertia: np.ndarray  # (3,) principal moments, kg·m², ascending
+    centers: np.ndarray  # (k, 3) member sphere centres, body frame
+    radii: np.ndarray  # (k,)
+    deviation: float  # m
+    volume_ratio: float
+    faces: FaceMap
+
+    @property
+    def extent(self) -> float:
+        """Radius of the part's bounding sphere about its centre of mass, m."""
+        return float(np.linalg.norm(self.mesh.vertices, axis=1).max())
+
+
+def template(mesh: trimesh.Trimesh, density: float, max_spheres: int, max_deviation: float,
+             name: str = "part") -> PartTemplate:
+    """A closed ``mesh`` (m) at ``density`` (kg/m³) moved to its principal frame and filled
+    with spheres (``max_spheres``, ``max_deviation`` in m)."""
+    props = mass_properties(mesh, density)
+    moments, axes = np.linalg.eigh(props.inertia)
+    if np.linalg.det(axes) < 0:
+        axes[:, 2] *= -1.0
+    body = mesh.copy()
+    body.vertices = (np.asarray(mesh.vertices) - props.center) @ axes
+    fill = sphere_fill(body, max_spheres, max_deviation)
+    return PartTemplate(name, body, props.mass, moments, fill.centers, fill.radii,
+                        fill.deviation, fill.volume_ratio,
+                        face_map(body, fill.centers, fill.radii))
+
+
+def group_template(group: PartGroup, density: float, base: Path | None = None,
+                   key: str = "parts") -> PartTemplate:
+    """The template of a config's part group."""
+    name = group.shape or Path(group.mesh).stem
+    return template(part_mesh(group, base, key), density, group.fill.max_spheres,
+                    1e-3 * group.fill.max_deviation_mm, name)

@@ -1,0 +1,124 @@
+"""Finger parts: built-in shapes, mass properties, sphere fills and face maps."""
+
+import numpy as np
+import pytest
+import trimesh
+
+from vibrobowl.config import PartGroup
+from vibrobowl.errors import ConfigError
+from vibrobowl.geometry import parts
+
+SHAPES = list(parts.PHALANX_DEFAULTS)
+
+
+@pytest.fixture(scope="module")
+def templates():
+    return {s: parts.template(parts.phalanx_mesh(s), 1010.0, 64, 0.4e-3, s) for s in SHAPES}
+
+
+@pytest.mark.parametrize("shape", SHAPES)
+def test_phalanx_is_closed_and_has_its_dimensions(shape):
+    d = parts.PHALANX_DEFAULTS[shape]
+    mesh = parts.phalanx_mesh(shape)
+    assert mesh.is_watertight and mesh.volume > 0
+    ext = mesh.extents * 1e3
+    assert ext[2] == pytest.approx(d["length_mm"], rel=1e-6)
+    # across: the joint heads (polygon of 32 sides: within cos(π/32) of the diameter)
+    assert ext[0] == pytest.approx(d["joint_diameter_mm"], rel=5e-3)
+    custom = parts.phalanx_mesh(shape, length_mm=50.0, joint_diameter_mm=20.0)
+    assert custom.extents[2] == pytest.approx(0.05) and custom.extents[0] == pytest.approx(
+        0.02, rel=5e-3)
+
+
+def _rotated_box():
+    box = trimesh.creation.box(extents=[0.03, 0.02, 0.01])
+    rot = trimesh.transformations.rotation_matrix(0.7, [1, 2, 3], point=[0, 0, 0])
+    box.apply_transform(rot)
+    box.apply_translation([0.01, -0.02, 0.03])
+    return box
+
+
+@pytest.mark.parametrize("mesh", [parts.phalanx_mesh(s) for s in SHAPES] + [_rotated_box()],
+                         ids=SHAPES + ["box"])
+def test_mass_properties_match_trimesh(mesh):
+    density = 1010.0
+    props = parts.mass_properties(mesh, density)
+    mesh.density = density
+    ref = mesh.mass_properties
+    assert props.mass == pytest.approx(ref["mass"], rel=5e-3)
+    assert np.allclose(props.center, ref["center_mass"], atol=1e-3 * np.max(mesh.extents))
+    scale = np.max(np.abs(ref["inertia"]))
+    assert np.max(np.abs(props.inertia - ref["inertia"])) < 5e-3 * scale
+
+
+def test_box_inertia_is_the_textbook_one():
+    a, b, c = 0.03, 0.02, 0.01
+    props = parts.mass_properties(trimesh.creation.box(extents=[a, b, c]), 1000.0)
+    m = 1000.0 * a * b * c
+    assert props.mass == pytest.approx(m, rel=1e-12)
+    assert np.allclose(np.diag(props.inertia), m / 12 * np.array([b*b + c*c, a*a + c*c,
+                                                                 a*a + b*b]), rtol=1e-12)
+
+
+@pytest.mark.parametrize("shape", SHAPES)
+def test_sphere_fill_stays_inside_and_meets_its_deviation(templates, shape):
+    t = templates[shape]
+    assert len(t.radii) <= 64
+    assert t.deviation <= 0.4e-3  # met before the sphere budget ran out
+    # independent check, on fresh surface samples: every point within the reported
+    # deviation (plus the samples' spacing) of the union, every sphere inside the part
+    pts, _ = trimesh.sample.sample_surface(t.mesh, 20000, seed=99)
+    gap = np.min(np.linalg.norm(pts[:, None] - t.centers[None], axis=2) - t.radii, axis=1)
+    assert gap.max() < t.deviation + 0.1e-3
+    inside = parts._distance_to_surface(t.mesh, t.centers)
+    assert np.all(inside >= t.radii - 1e-9)
+    assert parts.winding_numbers(t.centers, np.asarray(t.mesh.triangles)).min() > 0.5
+    assert 0.85 < t.volume_ratio <= 1.0
+
+
+def test_a_finer_fill_is_closer(templates):
+    coarse = parts.template(parts.phalanx_mesh("middle_phalanx"), 1010.0, 8, 0.1e-3)
+    fine = templates["middle_phalanx"]
+    assert len(coarse.radii) == 8
+    assert coarse.deviation > fine.deviation
+    assert coarse.volume_ratio < fine.volume_ratio
+
+
+def test_body_frame_is_principal(templates):
+    t = templates["proximal_phalanx"]
+    props = parts.mass_properties(t.mesh, 1010.0)
+    assert np.allclose(props.center, 0.0, atol=1e-9)
+    assert np.allclose(props.inertia, np.diag(t.inertia), atol=1e-6 * t.inertia.max())
+    assert t.mass == pytest.approx(props.mass)
+    assert np.all(np.diff(t.inertia) >= 0)
+
+
+@pytest.mark.parametrize("shape", SHAPES)
+def test_face_map_covers_every_member_and_face_and_keeps_energy(templates, shape):
+    t = templates[shape]
+    fm = t.faces
+    assert set(fm.member) == set(range(len(t.radii)))
+    assert set(fm.face) == set(range(len(t.mesh.faces)))
+    energy = np.random.default_rng(3).uniform(0, 1, (len(t.radii), 3))
+    per_face = fm.faces_energy(energy)
+    assert per_face.shape == (len(t.mesh.faces), 3)
+    assert np.allclose(per_face.sum(axis=0), energy.sum(axis=0), rtol=1e-12)
+
+
+def test_open_or_flat_meshes_are_refused(tmp_path):
+    box = trimesh.creation.box(extents=[0.02, 0.02, 0.02])
+    opened = trimesh.Trimesh(box.vertices, box.faces[:-2])
+    opened.export(tmp_path / "open.stl")
+    group = PartGroup(mesh=str(tmp_path / "open.stl"), mesh_units="m")
+    with pytest.raises(ConfigError, match="not closed"):
+        parts.part_mesh(group)
+    with pytest.raises(ConfigError, match="no such file"):
+        parts.part_mesh(PartGroup(mesh=str(tmp_path / "missing.stl")))
+    box.export(tmp_path / "box.stl")
+    with pytest.raises(ConfigError, match="mesh_units"):  # 0.02 mm across: not in mm
+        parts.part_mesh(PartGroup(mesh=str(tmp_path / "box.stl"), mesh_units="mm"))
+    flat = trimesh.Trimesh([[0, 0, 0], [0.01, 0, 0], [0, 0.01, 0], [0.01, 0.01, 0]],
+                           [[0, 1, 2], [1, 3, 2], [0, 2, 1], [1, 2, 3]])
+    flat.export(tmp_path / "flat.stl")
+    with pytest.raises(ConfigError):  # two sheets back to back: no inside
+        parts.part_mesh(PartGroup(mesh=str(tmp_path / "flat.stl"), mesh_units="m"))
