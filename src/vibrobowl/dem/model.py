@@ -157,6 +157,7 @@ class Model:
         # stored back to back by clump; a member's mass is its clump's (the contact law's
         # effective mass)
         self.n_clumps = int(n_clumps)
+        self.parts = None  # vibrobowl.dem.setup.Parts, when the clumps are a run's parts
         self.serial_clumps = self.n_clumps < SERIAL_CLUMPS_BELOW
         self.n_grains = n
         clumps = max(self.n_clumps, 1)

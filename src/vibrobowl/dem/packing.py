@@ -29,9 +29,11 @@ def media_radii(media: Media, count: int, rng: np.random.Generator) -> np.ndarra
     return rng.uniform(media.radius.min, media.radius.max, count)
 
 
-def fill_channel(bowl: Bowl, radius: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+def fill_channel(bowl: Bowl, radius: np.ndarray, rng: np.random.Generator,
+                 exclude: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
     """Centres (len(radius), 3) of grains with the given radii, inside the channel of the
-    parametric bowl ``bowl`` (for a mesh bowl, the channel its parameters describe)."""
+    parametric bowl ``bowl`` (for a mesh bowl, the channel its parameters describe), clear
+    of the spheres ``exclude`` = (centres, radii) (the parts' members)."""
     n = len(radius)
     r_max = float(np.max(radius))
     pitch = 2.0 * _PITCH * r_max
@@ -46,6 +48,16 @@ def fill_channel(bowl: Bowl, radius: np.ndarray, rng: np.random.Generator) -> np
     in_tube = np.hypot(rho - rt, sites[:, 2] - zc) <= clear
     between_rims = np.abs(rho - rt) <= clear
     sites = sites[np.where(below, in_tube, between_rims)]
+    if exclude is not None and len(exclude[1]):
+        from scipy.spatial import cKDTree
+
+        centres, radii = exclude
+        reach = float(np.max(radii)) + (_PITCH + 2 * _JITTER) * r_max
+        near = cKDTree(centres).query_ball_point(sites, reach)
+        clear = np.array([all(np.linalg.norm(sites[k] - centres[j]) >= radii[j]
+                              + (_PITCH + 2 * _JITTER) * r_max for j in js)
+                          for k, js in enumerate(near)], dtype=bool)
+        sites = sites[clear]
     if len(sites) < n:
         raise ConfigError(f"media: {n} grains of radius up to {r_max:g} m do not fit the "
                           f"channel's {len(sites)} lattice sites below the rim; lower "
@@ -67,3 +79,65 @@ def fill_count(bowl: Bowl, media: Media) -> int:
                                                                      + media.radius.max)
     grain = 4.0 / 3.0 * math.pi * r**3
     return int(media.fill_level * channel_volume(bowl) * _PACKING_FRACTION / grain)
+
+
+# Clearance between a part and the wall or another part when placed, in radii of its
+# smallest member (the lattice's gap, as for the grains).
+_PART_GAP = 0.08
+
+
+def place_parts(bowl: Bowl, templates, counts, rng: np.random.Generator):
+    """Places for ``counts[k]`` parts of each template (vibrobowl.geometry.parts
+    .PartTemplate) at the bottom of the channel of ``bowl``: long axis (body axis 0) along
+    the channel, turned at random about it, spread evenly around the bowl; a part that finds
+    no room at its angle goes higher (on top of the one there). Body frame at rest, m.
+
+    Returns (template index per part, centres of mass (k, 3), orientations (k, 4) as
+    quaternions w, x, y, z body → lab).
+    """
+    from .state import matrix_quaternion
+
+    rt, a, zc, h = bowl.mean_radius, bowl.tube_radius, bowl.center_height, bowl.rim_height
+    order = [k for k, c in enumerate(counts) for _ in range(c)]
+    total = len(order)
+    kinds, centres, quats = [], [], []
+    placed_c, placed_r = np.zeros((0, 3)), np.zeros(0)
+    for slot, k in enumerate(order):
+        t = templates[k]
+        gap = _PART_GAP * float(t.radii.min())
+        phi = 2.0 * np.pi * slot / max(total, 1)
+        roll = rng.uniform(0.0, 2.0 * np.pi)
+        # body axis 0 along the channel's tangent (−sin φ, cos φ, 0), axis 2 turned by roll
+        tangent = np.array([-np.sin(phi), np.cos(phi), 0.0])
+        radial = np.array([np.cos(phi), np.sin(phi), 0.0])
+        up = np.array([0.0, 0.0, 1.0])
+        e1 = np.cos(roll) * radial + np.sin(roll) * up
+        rot = np.column_stack([tangent, e1, np.cross(tangent, e1)])
+        members = t.centers @ rot.T
+        found = None
+        for z in np.arange(zc - a + float(t.radii.min()), zc + h, 0.25 * float(t.radii.min())):
+            x = members + np.array([rt * np.cos(phi), rt * np.sin(phi), z])
+            rho = np.hypot(x[:, 0], x[:, 1])
+            room = a - t.radii - gap
+            dist = np.where(x[:, 2] <= zc, np.hypot(rho - rt, x[:, 2] - zc), np.abs(rho - rt))
+            if np.any(dist > room) or np.any(x[:, 2] + t.radii > zc + h):
+                continue
+            if len(placed_r):
+                d = np.linalg.norm(x[:, None, :] - placed_c[None], axis=2)
+                if np.any(d < t.radii[:, None] + placed_r[None] + gap):
+                    continue
+            found = z
+            break
+        if found is None:
+            raise ConfigError(f"parts: no room in the channel for part {slot + 1} of {total} "
+                              f"({t.name}, {2e3 * t.extent:.0f} mm long); use fewer or "
+                              f"smaller parts, or a larger bowl")
+        centre = np.array([rt * np.cos(phi), rt * np.sin(phi), found])
+        placed_c = np.concatenate([placed_c, members + centre])
+        placed_r = np.concatenate([placed_r, t.radii])
+        kinds.append(k)
+        centres.append(centre)
+        quats.append(matrix_quaternion(rot))
+    return np.array(kinds, dtype=int), np.array(centres).reshape(-1, 3), np.array(
+        quats).reshape(-1, 4)
+

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -32,44 +33,85 @@ def model_options(simulation: Simulation, radius) -> dict:
             "wall_slots": simulation.wall_slots}
 
 
+@dataclass(frozen=True)
+class Parts:
+    """The parts of a run: one template per config group, and per clump of the model (in
+    order) the group it belongs to."""
+
+    templates: tuple  # vibrobowl.geometry.parts.PartTemplate per parts[] group
+    group: np.ndarray  # (clumps,) int
+
+    @property
+    def count(self) -> int:
+        return len(self.group)
+
+
+def part_templates(scenario: Scenario, base: Path | None = None) -> tuple:
+    """A :class:`~vibrobowl.geometry.parts.PartTemplate` per ``parts[]`` group."""
+    from ..geometry.parts import group_template
+
+    return tuple(group_template(g, scenario.materials[g.material].density, base, f"parts.{k}")
+                 for k, g in enumerate(scenario.parts))
+
+
 def media_in_bowl(scenario: Scenario, base: Path | None = None, count: int | None = None,
                   motion=None, t: float = 0.0):
-    """The media of ``scenario`` placed in its bowl, ready to settle.
+    """The media and parts of ``scenario`` placed in its bowl, ready to settle.
 
     Starts Taichi; builds the bowl mesh (``bowl.mesh`` relative to ``base``) and checks
-    that the channel holds the media; draws the radii and lattice places from
-    ``simulation.seed``. ``count`` overrides ``media.count``/``fill_level``. The grains are
-    placed in the bowl where ``motion`` (a BowlMotion; default: at rest) has it at time
-    ``t`` (s) — the lattice leaves a gap of 0.08 radii to the wall, less than the bowl's
-    steady displacement.
+    that the channel holds the media; builds the parts (sphere clumps of their meshes) and
+    lays them at the bottom of the channel (:func:`.packing.place_parts`); draws the radii
+    and lattice places from ``simulation.seed``. ``count`` overrides
+    ``media.count``/``fill_level``. Everything is placed in the bowl where ``motion`` (a
+    BowlMotion; default: at rest) has it at time ``t`` (s) — the lattice leaves a gap of
+    0.08 radii to the wall, less than the bowl's steady displacement.
 
-    Returns (model, state, time step in s, bowl mesh).
+    Returns (model, state, time step in s, bowl mesh); ``model.parts`` is a :class:`Parts`.
     """
     from ..geometry.bowl import bowl_mesh, check_capacity
     from .materials import scenario_tables
-    from .model import Model
-    from .packing import fill_channel, fill_count, media_radii
-    from .state import State
+    from .model import ClumpSpec, Model
+    from .packing import fill_channel, fill_count, media_radii, place_parts
+    from .state import State, matrix_quaternion, quaternion_matrix
 
     sim, bowl, media = scenario.simulation, scenario.bowl, scenario.media
     n = fill_count(bowl, media) if count is None else int(count)
     check_capacity(bowl, media.model_copy(update={"count": n, "fill_level": None}))
     mesh = bowl_mesh(bowl, base)
+    templates = part_templates(scenario, base)
     fp = start(sim)
     rng = np.random.default_rng(sim.seed)
+    group, centres, quats = place_parts(bowl, templates, [g.count for g in scenario.parts], rng)
+    rots = quaternion_matrix(quats) if len(group) else np.zeros((0, 3, 3))
+    member_x = [centres[c] + templates[k].centers @ rots[c].T for c, k in enumerate(group)]
+    member_r = [templates[k].radii for k in group]
+    exclude = (np.concatenate(member_x), np.concatenate(member_r)) if len(group) else None
     radius = media_radii(media, n, rng)
-    x = fill_channel(bowl, radius, rng)
+    x = fill_channel(bowl, radius, rng, exclude)
     if motion is not None:
         centre, rot = motion.pose(float(t))
         x = centre + x @ rot.T
-    r_max = float(radius.max())
+        centres = centre + centres @ rot.T
+        rots = rot[None] @ rots
+        quats = matrix_quaternion(rots)
+    all_r = np.concatenate([radius] + member_r)
+    r_max = float(all_r.max())
     lo, hi = mesh.bounds[0] - r_max, mesh.bounds[1] + r_max
     hi[2] += bowl.tube_radius  # head room for grains thrown above the rims
+    specs = [ClumpSpec(templates[k].centers, templates[k].radii, templates[k].mass,
+                       templates[k].inertia, scenario.parts[k].material) for k in group]
     model = Model.build(radius, scenario.materials[media.material].density, media.material,
                         scenario_tables(scenario), gravity=(0.0, 0.0, -9.81), domain=(lo, hi),
-                        fp=fp, mesh=mesh, mesh_material=bowl.material,
-                        **model_options(sim, radius))
+                        fp=fp, mesh=mesh, mesh_material=bowl.material, clumps=specs,
+                        **model_options(sim, all_r))
+    model.parts = Parts(templates, np.asarray(group, dtype=int))
     state = State(model)
-    state.set(x, np.zeros_like(x), np.zeros_like(x))
-    dt = time_step(sim, radius, [media.material] * n, scenario.materials)
+    zeros = np.zeros((model.n, 3))
+    state.set(np.concatenate([x, zeros[n:]]), zeros, zeros)
+    if len(group):
+        state.set_clumps(centres, quats)
+    materials = [media.material] * n + [scenario.parts[k].material for k in group
+                                        for _ in templates[k].radii]
+    dt = time_step(sim, all_r, materials, scenario.materials)
     return model, state, dt, mesh
+

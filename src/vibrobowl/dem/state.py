@@ -116,3 +116,14 @@ def quaternion_matrix(q: np.ndarray) -> np.ndarray:
         np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
         np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1)],
         -2)
+
+
+def matrix_quaternion(rot: np.ndarray) -> np.ndarray:
+    """Unit quaternions (…, 4) = (w, x, y, z) of rotation matrices (…, 3, 3)."""
+    from scipy.spatial.transform import Rotation
+
+    rot = np.asarray(rot, dtype=float)
+    if rot.size == 0:
+        return np.zeros(rot.shape[:-2] + (4,))
+    xyzw = Rotation.from_matrix(rot.reshape(-1, 3, 3)).as_quat()
+    return xyzw[:, [3, 0, 1, 2]].reshape(rot.shape[:-2] + (4,))
