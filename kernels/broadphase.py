@@ -56,7 +56,7 @@ def count_neighbours(m: ti.template(), s: ti.template(), w: ti.template()):
     for c in range(m.n_cells):
         w.cell_count[c] = 0
     ti.loop_config(serialize=m.serial)
-    for i in range(m.n):
+    for i in range(m.n_grains):  # (clump members are not binned)
         c = cell_index(m, cell_coords(m, s.x[i]))
         w.particle_cell[i] = c
         ti.atomic_add(w.cell_count[c], 1)
@@ -68,7 +68,7 @@ def count_neighbours(m: ti.template(), s: ti.template(), w: ti.template()):
         w.cell_start[c] = start
         w.cell_cursor[c] = start
     ti.loop_config(serialize=m.serial)
-    for i in range(m.n):
+    for i in range(m.n_grains):
         slot = ti.atomic_add(w.cell_cursor[w.particle_cell[i]], 1)
         w.sorted_ids[slot] = i
     ti.loop_config(serialize=m.serial)
@@ -125,16 +125,27 @@ def fill_neighbours(m: ti.template(), s: ti.template(), w: ti.template()):
 @ti.func
 def _scan_neighbours(m: ti.template(), s: ti.template(), w: ti.template(), i, start):
     """Count i's partners within reach; with ``start`` ≥ 0 also write them, sorted, to
-    ``w.nbr_new[start:]``."""
+    ``w.nbr_new[start:]``.
+
+    Free grains are found in the grid's cells around i (the 3×3×3 stencil for a grain; as
+    many cells as a clump member's larger reach needs for a member); clump members through
+    their clumps (any clump but i's own whose bounding sphere is within reach), so a grain's
+    stencil stays that of the grains however large the parts' spheres are."""
     xi = s.x[i]
     ri = m.radius[i]
     home = cell_coords(m, xi)
     count = 0
-    n_stencil = 27
+    half = 1  # stencil half-width, cells
+    if ti.static(m.n_clumps > 0):
+        if m.owner[i] >= 0:
+            half = ti.max(ti.cast(ti.ceil((ri + m.grain_reach[None]) / m.cell_size[None]),
+                                  ti.i32), 1)
+    side = 2 * half + 1
+    n_stencil = side * side * side
     if s.status[i] == STATUS_ESCAPED:  # lost grains touch nothing
         n_stencil = 0
-    for k in range(n_stencil):  # the 3×3×3 stencil, looped dynamically (static unrolling compiles slowly)
-        off = ti.Vector([k % 3 - 1, (k // 3) % 3 - 1, k // 9 - 1])
+    for k in range(n_stencil):  # looped dynamically (static unrolling compiles slowly)
+        off = ti.Vector([k % side - half, (k // side) % side - half, k // (side * side) - half])
         c = home + off
         inside = True
         for d in ti.static(range(3)):
@@ -144,20 +155,32 @@ def _scan_neighbours(m: ti.template(), s: ti.template(), w: ti.template(), i, st
             ci = cell_index(m, c)
             for idx in range(w.cell_start[ci], w.cell_start[ci] + w.cell_count[ci]):
                 j = w.sorted_ids[idx]
-                reach = ri + m.radius[j] + m.skin[None]
-                near = j != i and (xi - s.x[j]).norm_sqr() < reach * reach
-                if ti.static(m.n_clumps > 0):  # members of one clump never touch
-                    if m.owner[i] >= 0 and m.owner[j] == m.owner[i]:
-                        near = False
-                if near:  # (Taichi's `and` does not short-circuit: status read only when near)
-                    if s.status[j] != STATUS_ESCAPED:
-                        if start >= 0:
-                            p = start + count  # insertion keeps the row sorted by partner id
-                            while p > start and w.nbr_new[p - 1] > j:
-                                w.nbr_new[p] = w.nbr_new[p - 1]
-                                p -= 1
-                            w.nbr_new[p] = j
-                        count += 1
+                count = _consider(m, s, w, i, j, start, count)
+    if ti.static(m.n_clumps > 0):
+        if s.status[i] != STATUS_ESCAPED:
+            for c in range(m.n_clumps):
+                reach = ri + m.clump_extent[c] + m.skin[None]
+                if c != m.owner[i] and (xi - s.clump_x[c]).norm_sqr() < reach * reach:
+                    for j in range(m.clump_first[c], m.clump_first[c] + m.clump_count[c]):
+                        count = _consider(m, s, w, i, j, start, count)
+    return count
+
+
+@ti.func
+def _consider(m: ti.template(), s: ti.template(), w: ti.template(), i, j, start, count):
+    """Add j to i's new row (kept sorted, from ``start``; only counted if ``start`` < 0) if
+    it is within reach and not lost; returns the row's new length."""
+    reach = m.radius[i] + m.radius[j] + m.skin[None]
+    near = j != i and (s.x[i] - s.x[j]).norm_sqr() < reach * reach
+    if near:  # (Taichi's `and` does not short-circuit: status read only when near)
+        if s.status[j] != STATUS_ESCAPED:
+            if start >= 0:
+                p = start + count  # insertion keeps the row sorted by partner id
+                while p > start and w.nbr_new[p - 1] > j:
+                    w.nbr_new[p] = w.nbr_new[p - 1]
+                    p -= 1
+                w.nbr_new[p] = j
+            count += 1
     return count
 
 

@@ -211,6 +211,12 @@ def _walls(m: ti.template(), s: ti.template(), w: ti.template(), i, dt, k):
         status = _follow(m, s, w, i, x)
         escaped = status == STATUS_ESCAPED
         c = _mesh_cell(m, x)
+        if ti.static(m.n_clumps > 0):
+            if m.owner[i] >= 0:  # a member: the grid of the members' reach
+                cb = clamped_cell(x, m.member_mesh_lo[None], m.member_mesh_cell[None],
+                                  m.member_mesh_dims)
+                c = m.member_mesh_base + (cb[2] * m.member_mesh_dims[1] + cb[1]) * (
+                    m.member_mesh_dims[0]) + cb[0]
         first = m.face_cell_start[c]
         if not escaped:
             faces = m.face_cell_start[c + 1] - first

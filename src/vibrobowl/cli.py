@@ -158,9 +158,6 @@ def _run(args, scenario) -> dict:
     if out.is_dir():
         raise UserError(f"--out '{out}' is a directory; give a file name (FILE.h5)")
 
-    if scenario.parts:
-        print("vibrobowl run: warning: finger parts are not simulated yet (issue 5); "
-              "running the media only", file=sys.stderr)
     clock = {"start": None}
 
     def progress(stage, done, total, rate):

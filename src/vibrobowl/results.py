@@ -122,13 +122,31 @@ path                               shape      meaning
                                               ``output.snapshot_interval``
 ``/snapshots/position``            (k, n, 3)  m, lab frame (f32)
 ``/snapshots/velocity``            (k, n, 3)  m/s (f32)
+``/parts/<k>/vertices``            (V, 3)     m, part k's mesh in its body frame (centre
+                                              of mass, principal axes)
+``/parts/<k>/faces``               (F, 3)     vertex indices
+``/parts/<k>/energy``              (F, 3)     J per face over the window: normal,
+                                              tangential, rolling (its members' contacts,
+                                              spread by the face map)
+``/parts/<k>/energy_density``      (F,)       J/m² per face over the window
+``/parts/<k>/time``                (k,)       s since the vibration started
+``/parts/<k>/trajectory``          (k, 7)     centre of mass (m, lab) and orientation
+                                              quaternion (w, x, y, z; body → lab)
+``/parts/<k>/members``             (s, 4)     member spheres: centre (body frame), radius
 =================================  =========  ==============================================
 
+Each ``/parts/<k>`` also has the attributes ``name`` (shape or mesh file stem), ``group``
+(index in the config's ``parts``), ``mass`` (kg), ``inertia`` (principal, kg·m²),
+``deviation_mm`` and ``volume_ratio`` of its sphere fill, ``energy_cov`` (area-weighted
+coefficient of variation of its energy density).
+
 Beside it, ``FILE.xdmf`` (XDMF 3) lets ParaView open the run: the grid ``media`` (points at
-``/media/position`` with ``velocity`` and ``radius``) and the grid ``bowl`` (triangles of
-``/bowl/faces`` on ``/bowl/vertices``, cells coloured by ``wall_energy_density``). The bowl
-is drawn in its body frame, the grains in the lab frame: the two differ by the bowl's
-displacement, millimetres.
+``/media/position`` with ``velocity`` and ``radius``), the grid ``bowl`` (triangles of
+``/bowl/faces`` on ``/bowl/vertices``, cells coloured by ``wall_energy_density``) and a grid
+``part_<k>`` per part (its mesh in its body frame, cells coloured by ``energy_density``: a
+map of where the part was worked, not its place in the bowl). The bowl is drawn in its
+body frame, the grains in the lab frame: the two differ by the bowl's displacement,
+millimetres.
 """
 
 
@@ -160,11 +178,52 @@ def write_run(path: str | Path, scenario: Scenario, result) -> None:
         for name in ("position", "velocity"):
             f.create_dataset(f"snapshots/{name}", data=getattr(result, f"snapshot_{name}"),
                              compression="gzip")
+        for k, part in enumerate(result.parts):
+            _write_part(f.create_group(f"parts/{k}"), part)
+
+
+def _write_part(g, part: dict) -> None:
+    from .metrics.energy_maps import uniformity
+
+    mesh = part["mesh"]
+    area = np.asarray(mesh.area_faces)
+    total = part["energy"].sum(axis=1)
+    g.create_dataset("vertices", data=np.asarray(mesh.vertices), compression="gzip")
+    g.create_dataset("faces", data=np.asarray(mesh.faces), compression="gzip")
+    g.create_dataset("energy", data=part["energy"], compression="gzip")
+    g.create_dataset("energy_density", data=total / area, compression="gzip")
+    g["time"] = part["time"]
+    g["trajectory"] = part["trajectory"]
+    g["members"] = np.column_stack([part["member_centers"], part["member_radii"]])
+    g.attrs["name"] = part["name"]
+    g.attrs["group"] = part["group"]
+    g.attrs["mass"] = part["mass"]
+    g.attrs["inertia"] = part["inertia"]
+    g.attrs["deviation_mm"] = 1e3 * part["deviation"]
+    g.attrs["volume_ratio"] = part["volume_ratio"]
+    g.attrs["energy_cov"] = uniformity(total, area)["cov"] if total.sum() > 0 else np.nan
 
 
 def _face_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     tri = np.asarray(vertices)[np.asarray(faces)]
     return 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+
+
+def _part_grid(f, k: str, item) -> str:
+    p = f"parts/{k}"
+    faces = f[f"{p}/faces"]
+    return f"""    <Grid Name="part_{k}" GridType="Uniform">
+      <Topology TopologyType="Triangle" NumberOfElements="{faces.shape[0]}">
+        {item(f, f"{p}/faces", kind="Int", precision=faces.dtype.itemsize)}
+      </Topology>
+      <Geometry GeometryType="XYZ">
+        {item(f, f"{p}/vertices")}
+      </Geometry>
+      <Attribute Name="energy_density" AttributeType="Scalar" Center="Cell">
+        {item(f, f"{p}/energy_density")}
+      </Attribute>
+    </Grid>
+"""
 
 
 def xdmf_path(h5_path: str | Path) -> Path:
@@ -212,7 +271,7 @@ def write_run_xdmf(h5_path: str | Path) -> Path:
         {item(f, "maps/wall_energy_density")}
       </Attribute>
     </Grid>
-  </Domain>
+{"".join(_part_grid(f, k, item) for k in sorted(f.get("parts", {}), key=int))}  </Domain>
 </Xdmf>
 """
     out = xdmf_path(h5_path)

@@ -56,6 +56,7 @@ class RunResult:
     snapshot_time: np.ndarray = None  # (k,) s since the vibration started
     snapshot_position: np.ndarray = None  # (k, n, 3) m, lab frame, f32
     snapshot_velocity: np.ndarray = None  # (k, n, 3) m/s, f32
+    parts: list = field(default_factory=list)  # one dict a part (:func:`_part_results`)
     extra: dict = field(default_factory=dict)
 
 
@@ -72,6 +73,9 @@ class _Place:
     circulation: dict | None = None
     vib_time: float = 0.0  # wall s spent vibrating
     snapshots: list = field(default_factory=list)  # (t, positions, velocities)
+    part_circulation: dict | None = None
+    trajectory: list = field(default_factory=list)  # (t, part centres (k, 3), quaternions)
+    member_before: np.ndarray | None = None  # (members, 3) J at the window's start
 
 
 def checkpoint_path(out: Path) -> Path:
@@ -90,12 +94,18 @@ def _save_checkpoint(path: Path, eng, place: _Place, scenario: Scenario) -> None
     meta = {"scenario": _identity(scenario), "stage": place.stage, "settled": place.settled, "done": place.done,
             "t_origin": place.t_origin, "e_start": place.e_start, "vib_time": place.vib_time,
             "steps": eng.steps, "circulation": place.circulation,
-            "snapshot_times": [t for t, _, _ in place.snapshots]}
+            "part_circulation": place.part_circulation,
+            "snapshot_times": [t for t, _, _ in place.snapshots],
+            "trajectory_times": [t for t, _, _ in place.trajectory]}
     arrays = {f"state/{k}": v for k, v in eng.state.to_numpy().items()}
     for k, (_, x, v) in enumerate(place.snapshots):
         arrays[f"snap/x{k}"], arrays[f"snap/v{k}"] = x, v
+    for k, (_, x, q) in enumerate(place.trajectory):
+        arrays[f"traj/x{k}"], arrays[f"traj/q{k}"] = x, q
     if place.wall_before is not None:
         arrays["wall_before"] = place.wall_before
+    if place.member_before is not None:
+        arrays["member_before"] = place.member_before
     with atomic_path(path) as tmp:
         with open(tmp, "wb") as fh:
             np.savez(fh, meta=json.dumps(meta), **arrays)
@@ -114,11 +124,15 @@ def _load_checkpoint(path: Path, scenario: Scenario):
             wall_before = data["wall_before"] if "wall_before" in data.files else None
             snapshots = [(t, data[f"snap/x{k}"], data[f"snap/v{k}"])
                          for k, t in enumerate(meta["snapshot_times"])]
+            trajectory = [(t, data[f"traj/x{k}"], data[f"traj/q{k}"])
+                          for k, t in enumerate(meta["trajectory_times"])]
+            member_before = (data["member_before"] if "member_before" in data.files
+                             else None)
     except (OSError, ValueError, KeyError) as exc:
         raise UserError(f"cannot resume from '{path}': {exc}") from None
     place = _Place(meta["stage"], meta["settled"], meta["done"], meta["t_origin"],
                    meta["e_start"], wall_before, meta["circulation"], meta["vib_time"],
-                   snapshots)
+                   snapshots, meta["part_circulation"], trajectory, member_before)
     return meta["steps"], state, place
 
 
@@ -142,7 +156,8 @@ def run(scenario: Scenario, base: Path | None = None, count: int | None = None,
     sim, bowl = scenario.simulation, scenario.bowl
     motion = solve(scenario, t_end=sim.duration * (1 + 1e-9) + 1e-6)
     model, state, dt, mesh = media_in_bowl(scenario, base, count, motion=motion)
-    n = model.n
+    n = model.n  # particles stepped: grains and the parts' member spheres
+    grains, parts = model.n_grains, model.parts
     place, steps = _Place(), 0
     if resume:
         if checkpoint is None or not Path(checkpoint).is_file():
@@ -152,8 +167,12 @@ def run(scenario: Scenario, base: Path | None = None, count: int | None = None,
     held = HeldMotion.at(motion, 0.0)
     eng = Engine(model, state, dt, held if place.stage == "settle" else motion,
                  t0=place.t_origin, steps=steps)
-    mass = model.mass_np
-    weight = float(np.sum(mass * 9.81 * model.radius.to_numpy()))
+    mass = model.mass_np[:grains]
+    radius = model.radius.to_numpy()
+    part_mass = model.clump_mass_np
+    part_size = np.array([t.radii.max() for t in parts.templates])[parts.group] if (
+        parts.count) else np.zeros(0)
+    weight = float(np.sum(mass * 9.81 * radius[:grains]) + np.sum(part_mass * 9.81 * part_size))
     last_save = time.perf_counter()
 
     def save_if_due():
@@ -162,10 +181,13 @@ def run(scenario: Scenario, base: Path | None = None, count: int | None = None,
                 scenario.output.checkpoint_interval):
             place.t_origin = eng.time_origin
             place.circulation = circ.to_dict() if place.stage == "vibrate" else None
+            place.part_circulation = (part_circ.to_dict() if place.stage == "vibrate"
+                                      else None)
             _save_checkpoint(Path(checkpoint), eng, place, scenario)
             last_save = time.perf_counter()
 
     circ = Circulation(bowl.mean_radius, bowl.center_height)
+    part_circ = Circulation(bowl.mean_radius, bowl.center_height)
     if place.stage == "settle":
         chunk = max(int(round(_SETTLE_CHUNK / dt)), 1)
         while place.settled < sim.settle_time - 0.5 * dt:
@@ -174,14 +196,20 @@ def run(scenario: Scenario, base: Path | None = None, count: int | None = None,
             place.settled += steps * dt
             if progress:
                 progress("settle", place.settled, sim.settle_time, None)
-            v = eng.state.v.to_numpy()
-            if 0.5 * np.sum(mass * np.sum(v * v, axis=1)) < _SETTLED * weight:
+            v = eng.state.v.to_numpy()[:grains]
+            kinetic = 0.5 * np.sum(mass * np.sum(v * v, axis=1))
+            if parts.count:
+                vp = eng.state.clump_v.to_numpy()
+                kinetic += 0.5 * np.sum(part_mass * np.sum(vp * vp, axis=1))
+            if kinetic < _SETTLED * weight:
                 break
             save_if_due()
         place.stage = "vibrate"
         eng.set_motion(motion, 0.0)
     else:
         circ.from_dict(place.circulation)
+        if place.part_circulation is not None:
+            part_circ.from_dict(place.part_circulation)
 
     period = 2.0 * math.pi / motion.shaft_speed if motion.shaft_speed > 0 else 0.05
     every = max(int(round(period / _SAMPLES_PER_CYCLE / dt)), 1)
@@ -192,11 +220,17 @@ def run(scenario: Scenario, base: Path | None = None, count: int | None = None,
 
     def sample():
         c, rot, _, _ = motion.frames(eng.time)
-        x = eng.state.x.to_numpy()
-        circ.sample(eng.time, (x - c) @ rot, keep=eng.state.status.to_numpy() != STATUS_ESCAPED)
+        x = eng.state.x.to_numpy()[:grains]
+        status = eng.state.status.to_numpy()
+        circ.sample(eng.time, (x - c) @ rot, keep=status[:grains] != STATUS_ESCAPED)
+        if parts.count:
+            xp, qp = eng.state.clump_x.to_numpy(), eng.state.clump_q.to_numpy()
+            first = model.clump_members_np[:, 0]
+            part_circ.sample(eng.time, (xp - c) @ rot, keep=status[first] != STATUS_ESCAPED)
+            place.trajectory.append((eng.time, xp, qp))
         if eng.time >= len(place.snapshots) * snap_every - 0.5 * dt:
             place.snapshots.append((eng.time, x.astype(np.float32),
-                                    eng.state.v.to_numpy().astype(np.float32)))
+                                    eng.state.v.to_numpy()[:grains].astype(np.float32)))
 
     if place.e_start is None:
         sample()
@@ -207,6 +241,7 @@ def run(scenario: Scenario, base: Path | None = None, count: int | None = None,
             steps = max(window - place.done, 0) or steps
         if place.wall_before is None and place.done >= window:
             place.wall_before = eng.wall_energy()
+            place.member_before = eng.member_energy()
         t0 = time.perf_counter()
         eng.run(steps)
         place.vib_time += time.perf_counter() - t0
@@ -218,6 +253,7 @@ def run(scenario: Scenario, base: Path | None = None, count: int | None = None,
         save_if_due()
     if place.wall_before is None:
         place.wall_before = eng.wall_energy()
+        place.member_before = eng.member_energy()
     e_start, e_end = place.e_start, eng.energies()
     planes = model.n_planes
     wall = (eng.wall_energy() - place.wall_before)[planes:planes + model.n_faces]
@@ -229,33 +265,61 @@ def run(scenario: Scenario, base: Path | None = None, count: int | None = None,
     density, _ = torus_map(mesh.triangles_center, mesh.area_faces, per_face, bowl.mean_radius,
                            bowl.center_height, cfg.toroidal_bins, cfg.poloidal_bins)
     stats = uniformity(per_face, mesh.area_faces) if per_face.sum() > 0 else {"cov": math.nan}
+    part_results = _part_results(model, eng.member_energy() - place.member_before, place)
+    part_faces = np.concatenate([p["energy"].sum(axis=1) for p in part_results]) if (
+        part_results) else np.zeros(0)
+    part_areas = np.concatenate([p["mesh"].area_faces for p in part_results]) if (
+        part_results) else np.zeros(0)
+    part_stats = (uniformity(part_faces, part_areas) if part_faces.sum() > 0
+                  else {"cov": math.nan})
+    part_rate = part_circ.rates(since=sim.measure_from)[0] if parts.count else None
     work = e_end["wall_work"] - e_start["wall_work"]
     imbalance = e_end["total"] - e_start["total"]
     summary = {
         "circulation_rate_rad_s": tor,
         "circulation_speed_mm_s": 1e3 * tor * bowl.mean_radius,
         "poloidal_rate_rad_s": pol,
-        "part_circulation_rate_rad_s": None,
-        "media_count": n,
-        "part_count": 0,
-        "lost_particles": eng.lost,
+        "part_circulation_rate_rad_s": part_rate,
+        "media_count": grains,
+        "part_count": parts.count,
+        "lost_particles": eng.lost + eng.lost_clumps,
         "simulated_time_s": eng.steps * dt,
         "steps": eng.steps,
         "time_step_s": dt,
         "wall_time_s": time.perf_counter() - started,
         "particle_steps_per_s": n * total / vib_time if vib_time > 0 else None,
         "wall_energy_J": float(per_face.sum()),
-        "part_energy_J": 0.0,
+        "part_energy_J": float(part_faces.sum()),
         "wall_energy_cov": None if math.isnan(stats["cov"]) else stats["cov"],
-        "part_energy_cov": None,
+        "part_energy_cov": None if math.isnan(part_stats["cov"]) else part_stats["cov"],
         "energy_balance_error": abs(imbalance) / work if work > 0 else None,
         "output": None,
     }
     return RunResult(summary, np.asarray(circ.times), np.asarray(circ.toroidal),
                      np.asarray(circ.poloidal), np.asarray(mesh.vertices),
-                     np.asarray(mesh.faces), wall, density, eng.state.x.to_numpy(),
-                     eng.state.v.to_numpy(), model.radius.to_numpy(),
-                     np.array([t for t, _, _ in place.snapshots]),
+                     np.asarray(mesh.faces), wall, density,
+                     eng.state.x.to_numpy()[:grains], eng.state.v.to_numpy()[:grains],
+                     radius[:grains], np.array([t for t, _, _ in place.snapshots]),
                      np.stack([x for _, x, _ in place.snapshots]),
-                     np.stack([v for _, _, v in place.snapshots]),
+                     np.stack([v for _, _, v in place.snapshots]), part_results,
                      extra={"settle_time_s": place.settled})
+
+
+def _part_results(model, member_energy: np.ndarray, place: _Place) -> list[dict]:
+    """Per part: its group's template data, the energy its faces took over the window
+    (J, faces × 3, through the template's face map) and its trajectory."""
+    parts = model.parts
+    out = []
+    times = np.array([t for t, _, _ in place.trajectory])
+    for c, k in enumerate(parts.group):
+        t = parts.templates[k]
+        first, count = model.clump_members_np[c]
+        first -= model.n_grains
+        energy = t.faces.faces_energy(member_energy[first:first + count])
+        traj = np.array([np.concatenate([x[c], q[c]]) for _, x, q in place.trajectory])
+        out.append({"name": t.name, "group": int(k), "mesh": t.mesh, "energy": energy,
+                    "time": times, "trajectory": traj.reshape(-1, 7), "mass": t.mass,
+                    "inertia": t.inertia, "spheres": len(t.radii),
+                    "deviation": t.deviation, "volume_ratio": t.volume_ratio,
+                    "member_centers": t.centers, "member_radii": t.radii})
+    return out

@@ -41,11 +41,16 @@ class MeshWall:
     material_index: int
     footprint: "Footprint"  # where the mesh has a floor (lost grains, penetrations)
 
+    member_grid: tuple | None = None  # (lo, cell, dims, cell_start, cell_ids) for members
+
     @classmethod
-    def build(cls, mesh, reach: float, material_index: int, resolution: float) -> "MeshWall":
+    def build(cls, mesh, reach: float, material_index: int, resolution: float,
+              member_reach: float | None = None) -> "MeshWall":
         """From a trimesh with normals towards the media; ``reach`` (m) is the largest grain
         radius: a grain can touch a face only if its centre is within that distance;
-        ``resolution`` (m) the footprint raster's cell (a quarter of the smallest grain)."""
+        ``resolution`` (m) the footprint raster's cell (a quarter of the smallest grain).
+        ``member_reach`` (m): the largest clump member's radius, for a second grid the
+        members use (so that the grains' cells stay as small as the grains)."""
         from ..geometry.features import active_features
         from ..geometry.footprint import footprint
 
@@ -53,28 +58,38 @@ class MeshWall:
         tri = np.asarray(mesh.triangles, dtype=np.float64)
         flags = (edge_active.astype(np.int32) << np.arange(3)).sum(axis=1)
         flags += (vertex_active[mesh.faces].astype(np.int32) << (3 + np.arange(3))).sum(axis=1)
-        cell = max(2.0 * reach, float(np.median(mesh.edges_unique_length)))
-        lo = tri.reshape(-1, 3).min(axis=0) - reach
-        hi = tri.reshape(-1, 3).max(axis=0) + reach
-        dims = tuple(int(d) for d in np.maximum(np.ceil((hi - lo) / cell), 1))
-        tlo = np.floor((tri.min(axis=1) - reach - lo) / cell).astype(int)
-        thi = np.floor((tri.max(axis=1) + reach - lo) / cell).astype(int)
-        tlo = np.clip(tlo, 0, np.array(dims) - 1)
-        thi = np.clip(thi, 0, np.array(dims) - 1)
-        cells, ids = [], []
-        for f in range(len(tri)):  # each face into the cells its reach-padded box overlaps
-            gx, gy, gz = (np.arange(tlo[f, d], thi[f, d] + 1) for d in range(3))
-            idx = ((gz[:, None, None] * dims[1] + gy[None, :, None]) * dims[0]
-                   + gx[None, None, :]).ravel()
-            cells.append(idx)
-            ids.append(np.full(idx.size, f))
-        cells, ids = np.concatenate(cells), np.concatenate(ids)
-        order = np.argsort(cells, kind="stable")
-        counts = np.bincount(cells, minlength=int(np.prod(dims)))
-        start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
+        edge = float(np.median(mesh.edges_unique_length))
+        lo, cell, dims, start, ids = _face_grid(tri, reach, edge)
+        members = None if member_reach is None else _face_grid(tri, member_reach, edge)
         return cls(np.asarray(mesh.faces), tri, np.asarray(mesh.face_normals, dtype=np.float64),
-                   flags.astype(np.int32), lo, cell, dims, start, ids[order].astype(np.int32),
-                   material_index, footprint(mesh, resolution))
+                   flags.astype(np.int32), lo, cell, dims, start, ids, material_index,
+                   footprint(mesh, resolution), members)
+
+
+def _face_grid(tri: np.ndarray, reach: float, edge: float):
+    """A static grid over triangles ``tri`` (F, 3, 3): (lo, cell size, dims, CSR start per
+    cell, face ids) listing per cell the faces within ``reach`` (m) of it; cells of at least
+    2·reach and the median edge ``edge``."""
+    cell = max(2.0 * reach, edge)
+    lo = tri.reshape(-1, 3).min(axis=0) - reach
+    hi = tri.reshape(-1, 3).max(axis=0) + reach
+    dims = tuple(int(d) for d in np.maximum(np.ceil((hi - lo) / cell), 1))
+    tlo = np.floor((tri.min(axis=1) - reach - lo) / cell).astype(int)
+    thi = np.floor((tri.max(axis=1) + reach - lo) / cell).astype(int)
+    tlo = np.clip(tlo, 0, np.array(dims) - 1)
+    thi = np.clip(thi, 0, np.array(dims) - 1)
+    cells, ids = [], []
+    for f in range(len(tri)):  # each face into the cells its reach-padded box overlaps
+        gx, gy, gz = (np.arange(tlo[f, d], thi[f, d] + 1) for d in range(3))
+        idx = ((gz[:, None, None] * dims[1] + gy[None, :, None]) * dims[0]
+               + gx[None, None, :]).ravel()
+        cells.append(idx)
+        ids.append(np.full(idx.size, f))
+    cells, ids = np.concatenate(cells), np.concatenate(ids)
+    order = np.argsort(cells, kind="stable")
+    counts = np.bincount(cells, minlength=int(np.prod(dims)))
+    start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
+    return lo, cell, dims, start, ids[order].astype(np.int32)
 
 
 @dataclass(frozen=True)
@@ -138,8 +153,17 @@ class Model:
         self.face_flags = ti.field(ti.i32, faces)
         self.mesh_lo = ti.Vector.field(3, ti.f64, ())
         self.mesh_cell = ti.field(ti.f64, ())
-        self.face_cell_start = ti.field(ti.i32, int(np.prod(self.mesh_dims)) + 1)
-        self.face_cell_ids = ti.field(ti.i32, 1 if mesh is None else max(len(mesh.cell_ids), 1))
+        # the members' grid (MeshWall.member_grid) follows the grains' in the same arrays
+        grid_b = None if mesh is None else mesh.member_grid
+        self.member_mesh_dims = (1, 1, 1) if grid_b is None else grid_b[2]
+        self.member_mesh_base = int(np.prod(self.mesh_dims)) + 1  # its first start entry
+        starts = self.member_mesh_base + (0 if grid_b is None else len(grid_b[3]))
+        entries = 0 if mesh is None else len(mesh.cell_ids) + (
+            0 if grid_b is None else len(grid_b[4]))
+        self.face_cell_start = ti.field(ti.i32, starts)
+        self.face_cell_ids = ti.field(ti.i32, max(entries, 1))
+        self.member_mesh_lo = ti.Vector.field(3, ti.f64, ())
+        self.member_mesh_cell = ti.field(ti.f64, ())
         # the mesh's footprint (vibrobowl.geometry.footprint) and top, body frame
         self.foot_dims = ((1, 1) if mesh is None
                           else tuple(int(d) for d in mesh.footprint.mask.shape))
@@ -167,6 +191,8 @@ class Model:
         self.clump_count = ti.field(ti.i32, clumps)
         self.clump_inv_mass = ti.field(fp, clumps)
         self.clump_inertia = ti.Vector.field(3, ti.f64, clumps)  # principal, kg·m²
+        self.clump_extent = ti.field(ti.f64, clumps)  # m, farthest member surface from X
+        self.grain_reach = ti.field(ti.f64, ())  # m, largest grain radius + skin
         self.clump_mass_np = np.zeros(self.n_clumps)
         self.clump_members_np = np.zeros((self.n_clumps, 2), dtype=np.int64)  # first, count
 
@@ -205,13 +231,17 @@ class Model:
         mat = np.array([tables.index(k) for k in names], dtype=np.int32)
         skin = 0.3 * float(radius.min()) if skin is None else float(skin)
         lo, hi = np.asarray(domain[0], float), np.asarray(domain[1], float)
-        cell = 2.0 * float(radius.max()) + skin
+        # the grid bins the free grains only (clump members, larger and few, find their
+        # partners through their clumps: kernels/broadphase.py)
+        r_grid = float(radius[:n_grains].max()) if n_grains else float(radius.max())
+        cell = 2.0 * r_grid + skin
         dims = np.maximum(np.ceil((hi - lo) / cell).astype(int), 1)
         wall = None
         if mesh is not None:
-            wall = MeshWall.build(mesh, reach=float(radius.max()),
-                                  material_index=tables.index(mesh_material),
-                                  resolution=0.25 * float(radius.min()))
+            wall = MeshWall.build(mesh, reach=r_grid, material_index=tables.index(mesh_material),
+                                  resolution=0.25 * float(radius.min()),
+                                  member_reach=float(radius[n_grains:].max()) if clumps
+                                  else None)
         model = cls(n, len(tables.names), len(planes), slots, wall_slots, tuple(dims), fp, wall,
                     n_clumps=len(clumps))
         if wall is not None:
@@ -225,9 +255,16 @@ class Model:
             model.mesh_top[None] = wall.footprint.top
             model.mesh_lo[None] = wall.lo
             model.mesh_cell[None] = wall.cell
-            model.face_cell_start.from_numpy(wall.cell_start)
-            if len(wall.cell_ids):
-                model.face_cell_ids.from_numpy(wall.cell_ids)
+            start, ids = wall.cell_start, wall.cell_ids
+            if wall.member_grid is not None:
+                lo_b, cell_b, _, start_b, ids_b = wall.member_grid
+                model.member_mesh_lo[None] = lo_b
+                model.member_mesh_cell[None] = cell_b
+                start = np.concatenate([start, start_b + len(ids)]).astype(np.int32)
+                ids = np.concatenate([ids, ids_b]).astype(np.int32)
+            model.face_cell_start.from_numpy(start)
+            if len(ids):
+                model.face_cell_ids.from_numpy(ids)
         mass, inertia = np.concatenate(mass), np.concatenate(inertia)
         model.n_grains = n_grains
         model.owner.from_numpy(owner)
@@ -240,6 +277,9 @@ class Model:
             model.clump_inv_mass.from_numpy((1.0 / model.clump_mass_np).astype(model._np))
             model.clump_inertia.from_numpy(np.array([p.inertia for p in clumps], dtype=float))
             model.clump_members_np = np.column_stack([first, counts])
+            model.clump_extent.from_numpy(np.array(
+                [np.max(np.linalg.norm(p.offsets, axis=1) + p.radii) for p in clumps]))
+        model.grain_reach[None] = (float(radius[:n_grains].max()) if n_grains else 0.0) + skin
         model.radius.from_numpy(radius.astype(np.float64 if fp == ti.f64 else np.float32))
         model.mass.from_numpy(mass.astype(model._np))
         model.inv_mass.from_numpy((1.0 / mass).astype(model._np))
