@@ -122,3 +122,52 @@ def test_open_or_flat_meshes_are_refused(tmp_path):
     flat.export(tmp_path / "flat.stl")
     with pytest.raises(ConfigError):  # two sheets back to back: no inside
         parts.part_mesh(PartGroup(mesh=str(tmp_path / "flat.stl"), mesh_units="m"))
+
+
+def test_parts_are_placed_inside_the_channel_clear_of_each_other_and_of_the_media(templates):
+    from vibrobowl.config import Bowl
+    from vibrobowl.dem.packing import fill_channel, place_parts
+    from vibrobowl.dem.state import quaternion_matrix
+
+    bowl = Bowl()
+    rng = np.random.default_rng(1)
+    temps = [templates[s] for s in SHAPES]
+    group, centres, quats = place_parts(bowl, temps, [3, 3, 3], rng)
+    assert list(np.bincount(group)) == [3, 3, 3]
+    rot = quaternion_matrix(quats)
+    x = np.concatenate([centres[c] + temps[k].centers @ rot[c].T for c, k in enumerate(group)])
+    r = np.concatenate([temps[k].radii for k in group])
+    owner = np.concatenate([np.full(len(temps[k].radii), c) for c, k in enumerate(group)])
+    rho = np.hypot(x[:, 0], x[:, 1])
+    wall = np.where(x[:, 2] <= 0, np.hypot(rho - bowl.mean_radius, x[:, 2]),
+                    np.abs(rho - bowl.mean_radius))
+    assert np.all(wall + r <= bowl.tube_radius)  # inside the channel
+    d = np.linalg.norm(x[:, None] - x[None], axis=2)
+    other = owner[:, None] != owner[None]
+    assert np.all(d[other] >= (r[:, None] + r[None])[other])  # parts do not overlap
+    grains = fill_channel(bowl, np.full(3000, 0.003), rng, (x, r))
+    gap = np.linalg.norm(grains[:, None] - x[None], axis=2) - r[None] - 0.003
+    assert gap.min() > 0  # nor do the grains overlap them
+    # the long axes lie along the channel
+    tangent = np.stack([-np.sin(np.arctan2(centres[:, 1], centres[:, 0])),
+                        np.cos(np.arctan2(centres[:, 1], centres[:, 0])), 0 * centres[:, 0]], 1)
+    assert np.all(np.abs(np.einsum("ki,ki->k", rot[:, :, 0], tangent)) > 0.999)
+
+
+def test_too_many_parts_is_a_clear_error(templates):
+    from vibrobowl.config import Bowl
+    from vibrobowl.dem.packing import place_parts
+
+    with pytest.raises(ConfigError, match="no room in the channel"):
+        place_parts(Bowl(), [templates["proximal_phalanx"]], [400], np.random.default_rng(1))
+
+
+def test_part_config_errors_name_the_key():
+    from vibrobowl.config import from_mapping
+
+    with pytest.raises(ConfigError, match="parts.0.length_mm"):
+        from_mapping({"parts": [{"mesh": "a.stl", "length_mm": 30}]})
+    with pytest.raises(ConfigError, match="parts.0.shape"):
+        from_mapping({"parts": [{"shape": "thumb"}]})
+    with pytest.raises(ConfigError, match="parts.0.fill.max_deviation_mm"):
+        from_mapping({"parts": [{"shape": "distal_phalanx", "fill": {"max_deviation_mm": 0}}]})

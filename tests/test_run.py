@@ -48,6 +48,9 @@ def test_run_prints_one_json_object_and_writes_the_file(small_run):
     tmp_path = out.parent
     assert set(summary) == KEYS
     assert summary["media_count"] == 300 and summary["lost_particles"] == 0
+    assert summary["part_count"] == 3  # quick.yaml's three phalanges
+    assert math.isfinite(summary["part_circulation_rate_rad_s"])
+    assert summary["part_energy_J"] > 0 and summary["part_energy_cov"] > 0
     assert summary["output"] == str(out)
     dt = summary["time_step_s"]
     assert summary["steps"] * dt == pytest.approx(summary["simulated_time_s"])
@@ -68,6 +71,20 @@ def test_run_prints_one_json_object_and_writes_the_file(small_run):
         assert f["snapshots/position"].shape == (5, 300, 3)
         np.testing.assert_allclose(f["snapshots/position"][-1], f["media/position"][()],
                                    atol=1e-6 * 0.2)
+        # the parts: meshes, per-face energy summing to the summary's, trajectories
+        assert sorted(f["parts"], key=int) == ["0", "1", "2"]
+        total = 0.0
+        for k in range(3):
+            g = f[f"parts/{k}"]
+            n_faces = len(g["faces"])
+            assert g["energy"].shape == (n_faces, 3) and g["energy_density"].shape == (n_faces,)
+            assert g["vertices"].shape[1] == 3 and g["faces"][()].max() < len(g["vertices"])
+            assert g["trajectory"].shape == (len(g["time"]), 7)
+            q = g["trajectory"][:, 3:]
+            np.testing.assert_allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-9)
+            assert g.attrs["deviation_mm"] <= 0.4 + 1e-9  # the default fill meets its target
+            total += g["energy"][()].sum()
+        assert total == pytest.approx(summary["part_energy_J"], rel=1e-9)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["r.h5", "r.xdmf"]  # no temporary
     _check_xdmf(tmp_path / "r.xdmf", out)
     # and its report
@@ -75,21 +92,21 @@ def test_run_prints_one_json_object_and_writes_the_file(small_run):
     assert p.returncode == 0, p.stderr
     figures = [Path(f) for f in json.loads(p.stdout)["figures"]]
     assert sorted(f.name for f in figures) == ["circulation.png", "media_views.png",
-                                               "torus_energy.png"]
+                                               "part_energy.png", "torus_energy.png"]
     for f in figures:
         assert f.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and f.stat().st_size > 10_000
 
 
 def _check_xdmf(xdmf, h5):
     """Every HDF reference of the XDMF names a dataset of the results file, of the shape the
-    XDMF declares; both grids are there."""
+    XDMF declares; the media, bowl and part grids are there."""
     import xml.etree.ElementTree as ET
 
     root = ET.parse(xdmf).getroot()
     grids = {g.get("Name") for g in root.iter("Grid")}
-    assert grids == {"media", "bowl"}
+    assert grids == {"media", "bowl", "part_0", "part_1", "part_2"}
     items = [d for d in root.iter("DataItem") if d.get("Format") == "HDF"]
-    assert len(items) == 6
+    assert len(items) == 6 + 3 * 3
     with h5py.File(h5) as f:
         for d in items:
             file, dataset = d.text.strip().split(":", 1)
@@ -147,7 +164,7 @@ def test_kill_and_resume_gives_the_uninterrupted_result(small_run, tmp_path):
         assert resumed[key] == reference[key], key
     with h5py.File(ref_file) as a, h5py.File(out) as b:
         for name in ("maps/wall_energy", "maps/torus_energy", "media/position", "metrics/time",
-                     "snapshots/position"):
+                     "snapshots/position", "parts/0/energy", "parts/2/trajectory"):
             np.testing.assert_array_equal(a[name][()], b[name][()])
     assert not saved.exists()
 

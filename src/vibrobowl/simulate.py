@@ -154,7 +154,8 @@ def run(scenario: Scenario, base: Path | None = None, count: int | None = None,
 
     started = time.perf_counter()
     sim, bowl = scenario.simulation, scenario.bowl
-    motion = solve(scenario, t_end=sim.duration * (1 + 1e-9) + 1e-6)
+    # (the last step may end up to half a time step past the duration: a millisecond spare)
+    motion = solve(scenario, t_end=sim.duration * (1 + 1e-9) + 1e-3)
     model, state, dt, mesh = media_in_bowl(scenario, base, count, motion=motion)
     n = model.n  # particles stepped: grains and the parts' member spheres
     grains, parts = model.n_grains, model.parts

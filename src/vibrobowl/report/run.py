@@ -1,5 +1,5 @@
 """Figures of a ``vibrobowl run`` results file: circulation, the unrolled torus energy map,
-top and side views of the media at the end.
+the parts' energy maps, top and side views of the media (and parts) at the end.
 
 Every writer takes the open HDF5 file and an output folder and returns the path it wrote.
 """
@@ -37,8 +37,11 @@ def report(path: Path, out: Path) -> list[Path]:
             raise UserError(f"--out '{out}' is a file; give a directory")
         scenario = yaml.safe_load(f.attrs["config"])
         summary = json.loads(f.attrs["summary"])
-        return [circulation(f, summary, scenario, out), torus_energy(f, scenario, out),
-                media_views(f, scenario, out)]
+        figures = [circulation(f, summary, scenario, out), torus_energy(f, scenario, out),
+                   media_views(f, scenario, out)]
+        if "parts" in f and len(f["parts"]):
+            figures.append(part_energy(f, out))
+        return figures
 
 
 def circulation(f, summary: dict, scenario: dict, out: Path) -> Path:
@@ -52,6 +55,14 @@ def circulation(f, summary: dict, scenario: dict, out: Path) -> Path:
                                   "poloidal β, rad")):
         angle = f[f"metrics/{name}"][()]
         ax.plot(t, angle - angle[0], lw=1.0, label="media, mean")
+        if name == "toroidal_angle" and "parts" in f:
+            for k in sorted(f["parts"], key=int):
+                g = f[f"parts/{k}"]
+                traj = g["trajectory"][()]
+                if len(traj):
+                    phi = np.unwrap(np.arctan2(traj[:, 1], traj[:, 0]))
+                    ax.plot(g["time"][()], phi - phi[0], lw=0.8, alpha=0.7,
+                            label=f"part {k} ({g.attrs['name']})")
         rate = summary[key]
         pick = t >= start
         if pick.any():
@@ -85,6 +96,15 @@ def torus_energy(f, scenario: dict, out: Path) -> Path:
     return save_png(fig, out / "torus_energy.png")
 
 
+def _part_positions(f) -> np.ndarray:
+    """The parts' last centres of mass (k, 3), m."""
+    if "parts" not in f:
+        return np.zeros((0, 3))
+    last = [f[f"parts/{k}/trajectory"][-1, :3] for k in sorted(f["parts"], key=int)
+            if len(f[f"parts/{k}/trajectory"])]
+    return np.array(last).reshape(-1, 3)
+
+
 def media_views(f, scenario: dict, out: Path) -> Path:
     """The media at the end of the run seen from above and in the channel's cross-section."""
     x = f["media/position"][()]
@@ -96,6 +116,11 @@ def media_views(f, scenario: dict, out: Path) -> Path:
     fig, (top, side) = plt.subplots(1, 2, figsize=(11, 5),
                                     gridspec_kw={"width_ratios": [1.2, 1]})
     sc = top.scatter(x[:, 0] * 1e3, x[:, 1] * 1e3, s=2, c=speed, cmap="viridis")
+    parts = _part_positions(f)
+    if len(parts):
+        top.scatter(parts[:, 0] * 1e3, parts[:, 1] * 1e3, s=40, marker="D", color="tab:red",
+                    edgecolor="k", label="parts (centre of mass)")
+        top.legend(fontsize=8, loc="upper right")
     ring = np.linspace(0, 2 * math.pi, 200)
     for r in (rt - a, rt + a):
         top.plot(r * 1e3 * np.cos(ring), r * 1e3 * np.sin(ring), color="0.4", lw=0.8)
@@ -105,6 +130,9 @@ def media_views(f, scenario: dict, out: Path) -> Path:
     top.set_title("from above", fontsize=10)
     rho = np.hypot(x[:, 0], x[:, 1])
     side.scatter((rho - rt) * 1e3, (x[:, 2] - zc) * 1e3, s=2, c=speed, cmap="viridis")
+    if len(parts):
+        side.scatter((np.hypot(parts[:, 0], parts[:, 1]) - rt) * 1e3, (parts[:, 2] - zc) * 1e3,
+                     s=40, marker="D", color="tab:red", edgecolor="k")
     beta = np.linspace(math.pi, 2 * math.pi, 100)
     outline = np.concatenate([[[-a, h]], np.stack([a * np.cos(beta), a * np.sin(beta)], 1),
                               [[a, h]]]) * 1e3
@@ -115,3 +143,42 @@ def media_views(f, scenario: dict, out: Path) -> Path:
     side.set_title("all grains in the channel's cross-section", fontsize=10)
     fig.colorbar(sc, ax=[top, side], label="speed, mm/s", shrink=0.8)
     return save_png(fig, out / "media_views.png")
+
+
+# Bins of the parts' unrolled maps: along the long axis × around it.
+_PART_BINS = (36, 24)
+
+
+def part_energy(f, out: Path) -> Path:
+    """Each part's energy density (J/m²) unrolled: along its long axis (the principal axis of the
+    smallest moment of inertia, body x) across, the angle around that axis up — where it was worked
+    and how evenly."""
+    keys = sorted(f["parts"], key=int)
+    fig, axes = plt.subplots(len(keys), 1, figsize=(8, 1.2 + 2.0 * len(keys)), squeeze=False)
+    for ax, k in zip(axes[:, 0], keys):
+        g = f[f"parts/{k}"]
+        vertices, faces = g["vertices"][()], g["faces"][()]
+        tri = vertices[faces]
+        centre = tri.mean(axis=1)
+        area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]),
+                                    axis=1)
+        energy = g["energy"][()].sum(axis=1)
+        along = centre[:, 0] * 1e3
+        around = np.degrees(np.arctan2(centre[:, 2], centre[:, 1]))
+        span = (along.min(), along.max() + 1e-9)
+        bins = (np.linspace(*span, _PART_BINS[0] + 1), np.linspace(-180, 180, _PART_BINS[1] + 1))
+        e_sum, _, _ = np.histogram2d(along, around, bins, weights=energy)
+        a_sum, _, _ = np.histogram2d(along, around, bins, weights=area)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            density = np.where(a_sum > 0, e_sum / a_sum, np.nan)
+        image = ax.imshow(np.ma.masked_invalid(density.T), origin="lower", aspect="auto",
+                          cmap="magma", extent=(*span, -180, 180))
+        cov = g.attrs["energy_cov"]
+        ax.set_title(f"part {k}: {g.attrs['name']} — {energy.sum() * 1e3:.3g} mJ, "
+                     f"CoV {cov:.2f}", fontsize=9)
+        ax.set_ylabel("around, deg")
+        fig.colorbar(image, ax=ax, label="J/m²")
+    axes[-1, 0].set_xlabel("along the part's long axis, mm")
+    fig.suptitle("Energy dissipated on the parts over the measuring window", fontsize=10)
+    fig.tight_layout()
+    return save_png(fig, out / "part_energy.png")
