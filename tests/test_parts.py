@@ -171,3 +171,26 @@ def test_part_config_errors_name_the_key():
         from_mapping({"parts": [{"shape": "thumb"}]})
     with pytest.raises(ConfigError, match="parts.0.fill.max_deviation_mm"):
         from_mapping({"parts": [{"shape": "distal_phalanx", "fill": {"max_deviation_mm": 0}}]})
+
+
+def test_parts_command_reports_the_fills(tmp_path):
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    quick = Path(__file__).resolve().parents[1] / "configs" / "quick.yaml"
+    p = subprocess.run([sys.executable, "-m", "vibrobowl", "parts", str(quick), "--json",
+                        "--set", "parts.2.fill.max_spheres=5", "--out", str(tmp_path)],
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    out = json.loads(p.stdout)
+    names = [g["name"] for g in out["parts"]]
+    assert names == ["proximal_phalanx", "middle_phalanx", "distal_phalanx"]
+    assert out["parts"][2]["spheres"] == 5 and out["parts"][2]["deviation_mm"] > 0.4
+    assert all(g["deviation_mm"] <= 0.4 + 1e-9 for g in out["parts"][:2])
+    assert Path(out["figures"][0]).read_bytes()[:4] == b"\x89PNG"
+    bad = subprocess.run([sys.executable, "-m", "vibrobowl", "parts", str(quick), "--set",
+                          "parts.0.length_mm=5"], capture_output=True, text=True, timeout=300)
+    assert bad.returncode == 2 and "parts.0.length_mm" in bad.stderr
+    assert "Traceback" not in bad.stderr

@@ -60,6 +60,14 @@ def _parser() -> argparse.ArgumentParser:
                         "output.checkpoint_interval wall seconds)")
     r.set_defaults(run=_run)
 
+    pp = sub.add_parser("parts", parents=[common], help="the parts' sphere clumps and masses",
+                        description="Build each parts[] group's mesh, its mass properties "
+                                    "and its sphere fill; report the fill's surface deviation "
+                                    "and volume ratio (tune parts[].fill with them).")
+    pp.add_argument("--out", type=Path, metavar="DIR",
+                    help="write parts.png (each part's mesh outline and its spheres) here")
+    pp.set_defaults(run=_parts)
+
     rep = sub.add_parser("report", help="figures of a run's results file",
                          description="PNGs of a `vibrobowl run` results file: circulation "
                                      "against time, the unrolled torus energy map, the media "
@@ -196,6 +204,41 @@ def _run(args, scenario) -> dict:
         print(line)
         print(f"wrote {out} and {xdmf}")
     return s
+
+
+def _parts(args, scenario) -> dict:
+    import numpy as np
+
+    from .dem.setup import part_templates
+
+    if args.out is not None and args.out.exists() and not args.out.is_dir():
+        raise UserError(f"--out '{args.out}' is a file; give a directory")
+    base = Path(args.config).resolve().parent
+    templates = part_templates(scenario, base)
+    out = {"parts": [{
+        "group": k, "name": t.name, "count": scenario.parts[k].count,
+        "material": scenario.parts[k].material, "spheres": len(t.radii),
+        "deviation_mm": 1e3 * t.deviation, "volume_ratio": t.volume_ratio,
+        "mass_g": 1e3 * t.mass, "inertia_kg_m2": [float(v) for v in t.inertia],
+        "length_mm": float(1e3 * np.ptp(t.mesh.vertices[:, 0])),
+        "sphere_radius_mm": [float(1e3 * t.radii.min()), float(1e3 * t.radii.max())],
+        "faces": len(t.mesh.faces)} for k, t in enumerate(templates)]}
+    if args.out is not None:
+        from .report.parts import fill_views
+
+        out["figures"] = [str(fill_views(templates, args.out))]
+    if not args.json:
+        if not templates:
+            print("no parts in this config")
+        for p in out["parts"]:
+            print(f"parts.{p['group']}: {p['name']} ×{p['count']} ({p['material']}), "
+                  f"{p['length_mm']:.1f} mm long, {p['mass_g']:.2f} g; {p['spheres']} spheres "
+                  f"of {p['sphere_radius_mm'][0]:.2f}–{p['sphere_radius_mm'][1]:.2f} mm, "
+                  f"surface deviation {p['deviation_mm']:.3f} mm, volume ratio "
+                  f"{p['volume_ratio']:.3f}")
+        for path in out.get("figures", []):
+            print(f"wrote {path}")
+    return out
 
 
 def _report(args, _scenario) -> dict:

@@ -65,9 +65,9 @@ _SURFACE_SPACING = 0.5  # surface samples' spacing, in deviations
 # --------------------------------------------------------------------------------------
 def phalanx_mesh(shape: str, length_mm: float | None = None, diameter_mm: float | None = None,
                  joint_diameter_mm: float | None = None,
-                 tip_diameter_mm: float | None = None) -> trimesh.Trimesh:
+                 tip_diameter_mm: float | None = None, key: str = "parts") -> trimesh.Trimesh:
     """The built-in ``shape`` (a key of :data:`PHALANX_DEFAULTS`; None = its default),
-    along +z from z = 0, in m."""
+    along +z from z = 0, in m; ``key`` names the config group in messages."""
     dims = dict(PHALANX_DEFAULTS[shape])
     given = dict(length_mm=length_mm, diameter_mm=diameter_mm,
                  joint_diameter_mm=joint_diameter_mm, tip_diameter_mm=tip_diameter_mm)
@@ -77,9 +77,9 @@ def phalanx_mesh(shape: str, length_mm: float | None = None, diameter_mm: float 
     distal = shape == "distal_phalanx"
     rt = 0.5e-3 * (dims["tip_diameter_mm"] or dims["diameter_mm"])
     if 2 * rj > length or 2 * max(rs, rt) > length:
-        raise ConfigError(f"parts: a {shape} of length {dims['length_mm']:g} mm cannot have "
-                          f"heads of {2e3 * max(rj, rs, rt):g} mm diameter; lower "
-                          f"joint_diameter_mm/diameter_mm or raise length_mm")
+        raise ConfigError(f"{key}.length_mm = {dims['length_mm']:g}: a {shape} that short "
+                          f"cannot have heads of {2e3 * max(rj, rs, rt):g} mm diameter; lower "
+                          f"{key}.joint_diameter_mm/diameter_mm or raise {key}.length_mm")
     z = np.linspace(0.0, length, _PROFILE_POINTS)
 
     def ball(centre, radius):
@@ -107,7 +107,7 @@ def part_mesh(group: PartGroup, base: Path | None = None, key: str = "parts") ->
     """The closed mesh of a part group (m): its built-in shape or its file, checked."""
     if group.shape is not None:
         mesh = phalanx_mesh(group.shape, group.length_mm, group.diameter_mm,
-                            group.joint_diameter_mm, group.tip_diameter_mm)
+                            group.joint_diameter_mm, group.tip_diameter_mm, key)
         return check_closed(mesh, f"{key}.shape = {group.shape}")
     mesh = read_mesh(group.mesh, f"{key}.mesh", base, group.mesh_units, _PLAUSIBLE_SPAN_M)
     return check_closed(mesh, f"{key}.mesh = '{group.mesh}'")
