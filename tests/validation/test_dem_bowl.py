@@ -62,7 +62,8 @@ def test_wall_velocity_seen_by_a_grain_is_the_pose_derivative():
 
 
 def _scenario(*sets):
-    return config.load(PAPER, ["simulation.threads=0", *sets])
+    """The paper's machine and bowl with media only (the parts: test_dem_clump, test_run)."""
+    return config.load(PAPER, ["simulation.threads=0", "parts=[]", *sets])
 
 
 def _settle(eng, below=1e-6, limit=2.0, chunk=0.05):
