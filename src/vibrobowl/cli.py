@@ -68,11 +68,34 @@ def _parser() -> argparse.ArgumentParser:
                     help="write parts.png (each part's mesh outline and its spheres) here")
     pp.set_defaults(run=_parts)
 
-    rep = sub.add_parser("report", help="figures of a run's results file",
-                         description="PNGs of a `vibrobowl run` results file: circulation "
-                                     "against time, the unrolled torus energy map, the media "
-                                     "seen from above and in the cross-section.")
-    rep.add_argument("results", metavar="FILE.h5", type=Path, help="written by vibrobowl run")
+    sw = sub.add_parser("sweep", help="many runs from a sweep file, parallel and resumable",
+                        description="Run every case of a sweep file (a base config, common "
+                                    "overrides, axes of values, repeats over seeds) as "
+                                    "`vibrobowl run` does, on a local process pool or a Dask "
+                                    "cluster; results per case and DIR/summary.csv.")
+    sw.add_argument("sweep", metavar="SWEEP.yaml", type=Path, help="the sweep file")
+    sw.add_argument("--out", type=Path, metavar="DIR",
+                    help="output folder (default: the sweep file's name without .yaml)")
+    sw.add_argument("--workers", type=int, metavar="N", default=1,
+                    help="cases at once (local pool; each gets cores // N threads); with "
+                         "--dask local, the LocalCluster's workers (default 1)")
+    sw.add_argument("--dask", metavar="ADDRESS|local",
+                    help="run on the Dask scheduler at ADDRESS, or on a LocalCluster")
+    sw.add_argument("--resume", action="store_true",
+                    help="run only the cases without a summary.json")
+    sw.add_argument("--json", action="store_true",
+                    help="print exactly one JSON object on stdout")
+    sw.set_defaults(run=_sweep, needs_config=False)
+
+    rep = sub.add_parser("report", help="figures of a run's results file or a sweep folder",
+                         description="PNGs of a `vibrobowl run` results file (circulation "
+                                     "against time, the unrolled torus energy map, the parts' "
+                                     "maps, the media seen from above and in the "
+                                     "cross-section) or of a `vibrobowl sweep` folder "
+                                     "(circulation and uniformity against the first axis, "
+                                     "throughput).")
+    rep.add_argument("results", metavar="FILE.h5|DIR", type=Path,
+                     help="written by vibrobowl run, or a vibrobowl sweep folder")
     rep.add_argument("--out", type=Path, metavar="DIR", default=Path("report"),
                      help="folder for the PNGs (default: report)")
     rep.add_argument("--json", action="store_true",
@@ -90,9 +113,10 @@ def main(argv: list[str] | None = None) -> int:
     except UserError as exc:
         print(f"vibrobowl {args.command}: error: {exc}", file=sys.stderr)
         return exc.exit_code
+    code = result.pop("_exit", 0) if isinstance(result, dict) else 0
     if args.json:
         print(json.dumps(result, allow_nan=False))
-    return 0
+    return code
 
 
 # ---------------------------------------------------------------------------------------
@@ -239,6 +263,31 @@ def _parts(args, scenario) -> dict:
         for path in out.get("figures", []):
             print(f"wrote {path}")
     return out
+
+
+def _sweep(args, _scenario) -> dict:
+    from . import sweep as sweeps
+
+    if args.workers < 1:
+        raise UserError(f"--workers {args.workers}: give at least 1")
+    spec = sweeps.load(args.sweep)
+    out = args.out if args.out is not None else Path(args.sweep.stem)
+
+    def progress(done, total, rec):
+        s = rec["summary"]
+        what = (f"{s['circulation_rate_rad_s']:+.3f} rad/s, {s['wall_time_s']:.0f} s"
+                if s else f"failed: {rec['error']}")
+        print(f"case {done}/{total} {rec['id']}: {what}", file=sys.stderr, flush=True)
+
+    rows = sweeps.run(spec, out, workers=args.workers, dask=args.dask, resume=args.resume,
+                      progress=progress)
+    counts = {k: sum(r["status"] == k for r in rows) for k in ("done", "failed", "pending")}
+    result = {"cases": len(rows), **counts, "summary_csv": str(out / "summary.csv"),
+              "out": str(out), "_exit": 1 if counts["failed"] else 0}
+    if not args.json:
+        print(f"{counts['done']} of {len(rows)} cases done, {counts['failed']} failed; "
+              f"wrote {out / 'summary.csv'}")
+    return result
 
 
 def _report(args, _scenario) -> dict:

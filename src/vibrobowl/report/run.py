@@ -19,8 +19,12 @@ from .common import plt, save_png
 
 
 def report(path: Path, out: Path) -> list[Path]:
-    """All figures of the results file ``path`` into folder ``out``."""
+    """All figures of the results file (or sweep folder) ``path`` into folder ``out``."""
     path = Path(path)
+    if path.is_dir():
+        from .sweep import report as sweep_report
+
+        return sweep_report(path, out)
     if not path.is_file():
         raise UserError(f"'{path}': no such results file")
     try:

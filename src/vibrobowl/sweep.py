@@ -1,0 +1,343 @@
+"""Batch sweeps: many ``vibrobowl run`` cases from one YAML file, in parallel, resumable.
+
+A sweep file::
+
+    base: configs/quick.yaml            # relative to the sweep file, or absolute
+    set: {simulation.duration: 1.0}     # overrides for every case
+    axes:                               # key path → values
+      machine.unbalance.separation_deg: [0, 30, 60, 90]
+      media.radius: [0.002, 0.003]
+    combine: product                    # or zip (axes of equal length, taken together)
+    repeats: 2                          # seeds simulation.seed, seed + 1, ...
+
+Each case is a ``vibrobowl run`` of the base config with the sweep's ``set``, the case's axis
+values and its seed, run as its own process (its own Taichi, its own threads). Layout of the
+output folder ``DIR``::
+
+    DIR/sweep.yaml                      the resolved sweep (what --resume must match)
+    DIR/cases/<case-id>/results.h5      the run's results (+ results.xdmf)
+    DIR/cases/<case-id>/summary.json    the run's JSON summary + the case's axis values,
+                                        written last and atomically: a case is complete
+                                        exactly when it has one
+    DIR/cases/<case-id>/error.txt       why a case failed (the sweep goes on)
+    DIR/summary.csv                     one row per case: id, axis values, seed, status,
+                                        error, the summary keys
+
+``--resume`` runs only the cases without a summary.json (an interrupted case goes on from
+its run's checkpoint when it has one). Cases run on a local pool of ``--workers``
+processes, each given ``simulation.threads`` = cores // workers (so workers × threads ≤
+cores), or on a Dask cluster (``--dask ADDRESS``, or ``local`` for a LocalCluster on this
+machine; the workers must see the same files).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import itertools
+import json
+import os
+import signal
+import subprocess
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from . import config
+from .errors import ConfigError, UserError
+
+SUMMARY_KEYS = ("circulation_rate_rad_s", "circulation_speed_mm_s", "poloidal_rate_rad_s",
+                "part_circulation_rate_rad_s", "media_count", "part_count", "lost_particles",
+                "simulated_time_s", "steps", "time_step_s", "wall_time_s",
+                "particle_steps_per_s", "wall_energy_J", "part_energy_J", "wall_energy_cov",
+                "part_energy_cov", "energy_balance_error", "output")
+
+
+class SweepSpec(BaseModel):
+    """The sweep file's schema."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True,
+                              populate_by_name=True)
+
+    base: str
+    set_: dict[str, Any] = Field(default_factory=dict, alias="set")
+    axes: dict[str, list[Any]]
+    combine: Literal["product", "zip"] = "product"
+    repeats: int = Field(default=1, ge=1)
+
+
+@dataclass(frozen=True)
+class Case:
+    id: str
+    values: dict  # axis key path → value
+    repeat: int
+    seed: int
+    overrides: tuple  # --set items, the sweep's then the case's
+
+
+@dataclass
+class Sweep:
+    spec: SweepSpec
+    base: Path  # absolute
+    cases: list = field(default_factory=list)
+
+    def resolved(self) -> dict:
+        """What DIR/sweep.yaml holds: the spec with the base made absolute, and the cases."""
+        return {"base": str(self.base), "set": dict(self.spec.set_),
+                "axes": {k: list(v) for k, v in self.spec.axes.items()},
+                "combine": self.spec.combine, "repeats": self.spec.repeats,
+                "cases": [{"id": c.id, "values": c.values, "seed": c.seed}
+                          for c in self.cases]}
+
+
+def _item(key: str, value: Any) -> str:
+    return f"{key}={json.dumps(value)}"  # JSON is YAML: the value comes back as it was
+
+
+def load(path: str | Path) -> Sweep:
+    """Read and validate a sweep file; every case's config is validated too (so a wrong key
+    path or value fails here, naming it, before anything runs)."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"sweep file '{path}': no such file")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"sweep file '{path}' is not valid YAML: {exc}") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"sweep file '{path}' must hold a mapping (base:, axes:, ...)")
+    try:
+        spec = SweepSpec.model_validate(data)
+    except ValidationError as exc:
+        problems = []
+        for e in exc.errors():
+            where = ".".join(str(p) for p in e["loc"]) or "(top level)"
+            if e["type"] == "extra_forbidden":
+                problems.append(f"{where}: unknown key (allowed: base, set, axes, combine, "
+                                f"repeats)")
+            else:
+                problems.append(f"{where}: {e['msg']}")
+        raise ConfigError(f"invalid sweep file '{path}':\n  " + "\n  ".join(problems)) from None
+    base = Path(spec.base)
+    if not base.is_absolute():
+        base = (path.parent / base).resolve()
+    if not base.is_file():
+        raise ConfigError(f"sweep file '{path}': base '{spec.base}' is no file ({base})")
+    if not spec.axes:
+        raise ConfigError(f"sweep file '{path}': axes is empty; give at least one key path "
+                          f"with its values")
+    for key, values in spec.axes.items():
+        if not values:
+            raise ConfigError(f"sweep file '{path}': axes.{key} is empty; give it values")
+    lengths = {k: len(v) for k, v in spec.axes.items()}
+    if spec.combine == "zip" and len(set(lengths.values())) > 1:
+        raise ConfigError(f"sweep file '{path}': combine: zip needs axes of equal length, "
+                          f"got " + ", ".join(f"{k}: {n}" for k, n in lengths.items()))
+    keys = list(spec.axes)
+    combos = (list(zip(*spec.axes.values())) if spec.combine == "zip"
+              else list(itertools.product(*spec.axes.values())))
+    common = [_item(k, v) for k, v in spec.set_.items()]
+    sweep = Sweep(spec, base)
+    for i, combo in enumerate(combos):
+        values = dict(zip(keys, combo))
+        items = common + [_item(k, v) for k, v in values.items()]
+        try:
+            scenario = config.load(base, items)
+        except ConfigError as exc:
+            raise ConfigError(f"sweep file '{path}', case {values}: {exc}") from None
+        for r in range(spec.repeats):
+            seed = scenario.simulation.seed + r
+            case_id = f"case_{i:04d}" + (f"_r{r}" if spec.repeats > 1 else "")
+            overrides = tuple(items + ([_item("simulation.seed", seed)] if r else []))
+            sweep.cases.append(Case(case_id, values, r, seed, overrides))
+    return sweep
+
+
+# --------------------------------------------------------------------------------------
+# running
+# --------------------------------------------------------------------------------------
+def case_dir(out: Path, case: Case) -> Path:
+    return Path(out) / "cases" / case.id
+
+
+def is_complete(out: Path, case: Case) -> bool:
+    return (case_dir(out, case) / "summary.json").is_file()
+
+
+def _die_with_parent():  # pragma: no cover - runs in the child
+    """Linux: the case's process is killed when the sweep's is (no orphan writing a result
+    after a kill)."""
+    try:
+        import ctypes
+
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
+def run_case(base: str, out: str, case: Case, threads: int) -> dict:
+    """Run one case as ``vibrobowl run`` in a process of its own; write its summary.json
+    (atomically, last) or error.txt. Returns {"id", "status", "error", "summary"}."""
+    from .results import atomic_path
+
+    folder = case_dir(Path(out), case)
+    folder.mkdir(parents=True, exist_ok=True)
+    result = folder / "results.h5"
+    checkpoint = result.with_suffix(".checkpoint.npz")
+    items = list(case.overrides) + [_item("simulation.threads", threads)]
+    cmd = [sys.executable, "-m", "vibrobowl", "run", str(base), "--out", str(result), "--json"]
+    for item in items:
+        cmd += ["--set", item]
+    if checkpoint.is_file():
+        cmd.append("--resume")
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=env,
+                          preexec_fn=_die_with_parent if sys.platform == "linux" else None)
+    if proc.returncode != 0 and "--resume" in cmd and "different scenario" in proc.stderr:
+        checkpoint.unlink(missing_ok=True)  # a stale checkpoint: start the case afresh
+        cmd.remove("--resume")
+        proc = subprocess.run(cmd, capture_output=True, text=True, env=env,
+                              preexec_fn=_die_with_parent if sys.platform == "linux" else None)
+    if proc.returncode != 0:
+        lines = [l for l in proc.stderr.strip().splitlines() if l.strip()]
+        error = lines[-1] if lines else f"exit status {proc.returncode}"
+        with atomic_path(folder / "error.txt") as tmp:
+            tmp.write_text(proc.stderr)
+        return {"id": case.id, "status": "failed", "error": error, "summary": None}
+    summary = json.loads(proc.stdout)
+    record = {"case": case.id, "values": case.values, "repeat": case.repeat,
+              "seed": case.seed, **summary}
+    (folder / "error.txt").unlink(missing_ok=True)
+    with atomic_path(folder / "summary.json") as tmp:
+        tmp.write_text(json.dumps(record, indent=1))
+    return {"id": case.id, "status": "done", "error": None, "summary": summary}
+
+
+def _cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
+def run(sweep: Sweep, out: Path, workers: int | None = None, dask: str | None = None,
+        resume: bool = False, progress=None) -> list[dict]:
+    """Run the sweep's cases into folder ``out``; returns one record per case (in order)."""
+    out = Path(out)
+    _prepare(sweep, out, resume)
+    todo = [c for c in sweep.cases if not is_complete(out, c)]
+    records: dict[str, dict] = {}
+    if dask is None:
+        workers = max(1, min(workers or 1, len(todo) or 1))
+        threads = max(1, _cores() // workers)
+        _run_local(sweep, out, todo, workers, threads, records, progress)
+    else:
+        _run_dask(sweep, out, todo, dask, workers, records, progress)
+    rows = write_table(sweep, out, records)
+    return rows
+
+
+def _prepare(sweep: Sweep, out: Path, resume: bool) -> None:
+    from .results import atomic_path
+
+    resolved = yaml.safe_dump(sweep.resolved(), sort_keys=False)
+    saved = out / "sweep.yaml"
+    if out.exists() and not out.is_dir():
+        raise UserError(f"--out '{out}' is a file; give a directory")
+    if saved.is_file():
+        if not resume:
+            raise UserError(f"'{out}' already holds a sweep; --resume it, or choose another "
+                            f"--out")
+        if saved.read_text() != resolved:
+            raise UserError(f"--resume: '{saved}' was written by a different sweep (base, "
+                            f"set, axes or repeats changed); resume with the same sweep file")
+    elif resume and (out / "cases").exists():
+        raise UserError(f"--resume: '{out}' has no sweep.yaml; it is not a sweep's folder")
+    out.mkdir(parents=True, exist_ok=True)
+    with atomic_path(saved) as tmp:
+        tmp.write_text(resolved)
+
+
+def _run_local(sweep, out, todo, workers, threads, records, progress):
+    from concurrent.futures import ThreadPoolExecutor, as_completed
+
+    # threads only wait on the cases' processes: the processes are the pool
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        futures = {pool.submit(run_case, str(sweep.base), str(out), c, threads): c
+                   for c in todo}
+        for f in as_completed(futures):
+            rec = f.result()
+            records[rec["id"]] = rec
+            if progress:
+                progress(len(records), len(todo), rec)
+
+
+def _run_dask(sweep, out, todo, address, workers, records, progress):
+    try:
+        from dask.distributed import Client, LocalCluster, as_completed
+    except ImportError:
+        raise UserError("--dask needs Dask's distributed scheduler: pip install "
+                        "'dask[distributed]' (or the vibrobowl[dask] extra)") from None
+    cluster = None
+    try:
+        if address == "local":
+            n = max(1, workers or _cores())
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                   dashboard_address=None)
+            client = Client(cluster)
+        else:
+            try:
+                client = Client(address, timeout=30)
+            except (OSError, TimeoutError) as exc:
+                raise UserError(f"--dask {address}: cannot reach the scheduler ({exc})") from None
+        with client:
+            # a LocalCluster shares this machine's cores; on a remote cluster a case takes one
+            # thread (run one Dask worker per core there)
+            n_workers = max(1, len(client.scheduler_info().get("workers", {})))
+            threads = max(1, _cores() // n_workers) if address == "local" else 1
+            futures = [client.submit(run_case, str(sweep.base), str(out), c, threads,
+                                     key=f"vibrobowl-{out.resolve()}-{c.id}", pure=False)
+                       for c in todo]
+            for f in as_completed(futures):
+                rec = f.result()
+                records[rec["id"]] = rec
+                if progress:
+                    progress(len(records), len(todo), rec)
+    finally:
+        if cluster is not None:
+            cluster.close()
+
+
+def write_table(sweep: Sweep, out: Path, records: dict | None = None) -> list[dict]:
+    """DIR/summary.csv from the cases' folders (atomically); returns its rows."""
+    from .results import atomic_path
+
+    rows = []
+    for c in sweep.cases:
+        folder = case_dir(out, c)
+        row = {"case": c.id, **{k: c.values[k] for k in sweep.spec.axes}, "repeat": c.repeat,
+               "seed": c.seed}
+        if (folder / "summary.json").is_file():
+            summary = json.loads((folder / "summary.json").read_text())
+            row.update(status="done", error="", **{k: summary.get(k) for k in SUMMARY_KEYS})
+        else:
+            rec = (records or {}).get(c.id)
+            error = rec["error"] if rec else ""
+            if not error and (folder / "error.txt").is_file():
+                lines = (folder / "error.txt").read_text().strip().splitlines()
+                error = lines[-1] if lines else "failed"
+            row.update(status="failed" if error else "pending", error=error,
+                       **{k: None for k in SUMMARY_KEYS})
+        rows.append(row)
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=list(rows[0]))
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({k: ("" if v is None else v) for k, v in row.items()})
+    with atomic_path(out / "summary.csv") as tmp:
+        tmp.write_text(buf.getvalue())
+    return rows
