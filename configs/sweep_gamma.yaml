@@ -5,7 +5,7 @@
 #   vibrobowl sweep configs/sweep_gamma.yaml --workers 2 --out results/sweep_gamma
 #   vibrobowl report results/sweep_gamma --out results/sweep_gamma/report
 #
-# 30 cases of about 1.5 min each on 2 cores: about 45 min with --workers 2 (one thread a case).
+# 26 cases (13 angles × 2 seeds).
 
 base: quick.yaml
 set: {simulation.duration: 1.0, simulation.measure_from: 0.4}

@@ -26,7 +26,7 @@ output folder ``DIR``::
 ``--resume`` runs only the cases without a summary.json (an interrupted case goes on from
 its run's checkpoint when it has one). Cases run on a local pool of ``--workers``
 processes, each given ``simulation.threads`` = cores // workers (so workers × threads ≤
-cores), or on a Dask cluster (``--dask ADDRESS``, or ``local`` for a LocalCluster on this
+cores; a ``simulation.threads`` in the sweep's ``set`` or axes wins), or on a Dask cluster (``--dask ADDRESS``, or ``local`` for a LocalCluster on this
 machine; the workers must see the same files).
 """
 
@@ -188,7 +188,9 @@ def run_case(base: str, out: str, case: Case, threads: int) -> dict:
     folder.mkdir(parents=True, exist_ok=True)
     result = folder / "results.h5"
     checkpoint = result.with_suffix(".checkpoint.npz")
-    items = list(case.overrides) + [_item("simulation.threads", threads)]
+    items = list(case.overrides)
+    if not any(i.startswith("simulation.threads=") for i in items):  # the sweep's own wins
+        items.append(_item("simulation.threads", threads))
     cmd = [sys.executable, "-m", "vibrobowl", "run", str(base), "--out", str(result), "--json"]
     for item in items:
         cmd += ["--set", item]

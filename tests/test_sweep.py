@@ -1,0 +1,153 @@
+"""vibrobowl sweep: cases from a sweep file, kill and resume, Dask, bad sweep files."""
+
+import csv
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from vibrobowl import sweep
+from vibrobowl.errors import ConfigError
+
+QUICK = Path(__file__).resolve().parents[1] / "configs" / "quick.yaml"
+# a tiny case: 150 grains, no parts, 0.05 s of vibration (seconds a case)
+TINY = {"media.count": 150, "parts": [], "simulation.settle_time": 0.02,
+        "simulation.duration": 0.05, "simulation.measure_from": 0.01,
+        "simulation.threads": 1}
+
+
+def _write(tmp_path, **spec):
+    data = {"base": str(QUICK), "set": TINY, **spec}
+    path = tmp_path / "s.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def _cli(*args, timeout=600):
+    return subprocess.run([sys.executable, "-m", "vibrobowl", *args], capture_output=True,
+                          text=True, timeout=timeout)
+
+
+def _table(path):
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def test_cases_of_product_zip_and_repeats(tmp_path):
+    s = sweep.load(_write(tmp_path, axes={"machine.unbalance.separation_deg": [90, 270],
+                                          "media.radius": [0.002, 0.003]}, repeats=2))
+    assert len(s.cases) == 8
+    assert {c.seed for c in s.cases} == {1, 2}
+    assert s.cases[1].overrides[-1] == "simulation.seed=2"
+    z = sweep.load(_write(tmp_path, axes={"machine.unbalance.separation_deg": [90, 270],
+                                          "media.radius": [0.002, 0.003]}, combine="zip"))
+    assert [c.values for c in z.cases] == [
+        {"machine.unbalance.separation_deg": 90, "media.radius": 0.002},
+        {"machine.unbalance.separation_deg": 270, "media.radius": 0.003}]
+
+
+def test_kill_after_the_first_case_and_resume(tmp_path):
+    """SIGKILL the sweep once its first case is complete: --resume runs the other two, leaves
+    the finished one alone, and every case ends complete."""
+    spec = _write(tmp_path, axes={"machine.unbalance.separation_deg": [90, 180, 270]})
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "vibrobowl", "sweep", str(spec), "--out",
+                             str(out), "--workers", "1"], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 300
+    done = []
+    while proc.poll() is None and time.monotonic() < deadline:
+        done = sorted(out.glob("cases/*/summary.json"))
+        if done:
+            proc.send_signal(signal.SIGKILL)
+            break
+        time.sleep(0.05)
+    proc.wait()
+    assert len(done) == 1, "the sweep ended before it could be killed after one case"
+    first = done[0]
+    stamp = (first.stat().st_mtime_ns, (first.parent / "results.h5").stat().st_mtime_ns)
+    time.sleep(0.5)  # the killed case's process dies with the sweep: nothing writes now
+    assert sorted(out.glob("cases/*/summary.json")) == done
+    again = _cli("sweep", str(spec), "--out", str(out), "--json")
+    assert again.returncode == 2 and "--resume" in again.stderr  # not silently redone
+    p = _cli("sweep", str(spec), "--out", str(out), "--resume", "--json")
+    assert p.returncode == 0, p.stderr
+    assert json.loads(p.stdout)["done"] == 3
+    log = p.stderr
+    assert first.parent.name not in log  # the finished case was not run again
+    assert (first.stat().st_mtime_ns, (first.parent / "results.h5").stat().st_mtime_ns) == stamp
+    rows = _table(out / "summary.csv")
+    assert [r["status"] for r in rows] == ["done"] * 3
+    rates = [float(r["circulation_rate_rad_s"]) for r in rows]
+    assert rates[0] < 0 < rates[2]  # 90° clockwise, 270° counter-clockwise
+    for case in out.glob("cases/*"):
+        summary = json.loads((case / "summary.json").read_text())
+        assert set(sweep.SUMMARY_KEYS) <= set(summary)
+        assert "machine.unbalance.separation_deg" in summary["values"]
+    changed = _write(tmp_path, axes={"machine.unbalance.separation_deg": [90, 180]})
+    p = _cli("sweep", str(changed), "--out", str(out), "--resume")
+    assert p.returncode == 2 and "different sweep" in p.stderr
+
+
+def test_dask_local_cluster_gives_the_local_pool_values(tmp_path):
+    pytest.importorskip("dask.distributed")
+    spec = _write(tmp_path, axes={"machine.unbalance.separation_deg": [90, 270]})
+    local, dask = tmp_path / "local", tmp_path / "dask"
+    p = _cli("sweep", str(spec), "--out", str(local), "--workers", "2")
+    assert p.returncode == 0, p.stderr
+    p = _cli("sweep", str(spec), "--out", str(dask), "--dask", "local", "--workers", "2")
+    assert p.returncode == 0, p.stderr
+    a, b = _table(local / "summary.csv"), _table(dask / "summary.csv")
+    assert len(a) == len(b) == 2
+    for ra, rb in zip(a, b):
+        for key in set(ra) - {"wall_time_s", "particle_steps_per_s", "output"}:
+            assert ra[key] == rb[key], key
+    rep = _cli("report", str(dask), "--out", str(tmp_path / "rep"), "--json")
+    assert rep.returncode == 0, rep.stderr
+    figures = sorted(Path(f).name for f in json.loads(rep.stdout)["figures"])
+    assert figures == ["sweep_circulation.png", "sweep_throughput.png",
+                       "sweep_uniformity.png"]
+
+
+def test_a_failing_case_is_recorded_and_the_sweep_goes_on(tmp_path):
+    # a grain radius the channel accepts but a fill the channel cannot hold fails that case
+    spec = _write(tmp_path, axes={"media.count": [150, 400000]})
+    out = tmp_path / "out"
+    p = _cli("sweep", str(spec), "--out", str(out), "--json")
+    assert p.returncode == 1
+    rows = _table(out / "summary.csv")
+    assert [r["status"] for r in rows] == ["done", "failed"]
+    assert "media" in rows[1]["error"] and rows[1]["circulation_rate_rad_s"] == ""
+    assert not (out / "cases" / rows[1]["case"] / "summary.json").exists()
+
+
+@pytest.mark.parametrize("spec, message", [
+    ({"axes": {"machine.unbalance.sepration_deg": [90]}}, "sepration_deg"),
+    ({"axes": {"machine.unbalance.separation_deg": []}}, "axes.machine.unbalance"
+                                                         ".separation_deg is empty"),
+    ({"axes": {"machine.unbalance.separation_deg": [90, 270], "media.radius": [0.002]},
+      "combine": "zip"}, "equal length"),
+    ({"axes": {}}, "axes is empty"),
+    ({"axes": {"media.count": [100]}, "repeat": 2}, "repeat: unknown key"),
+    ({"axes": {"media.count": [100]}, "repeats": 0}, "repeats"),
+    ({"axes": {"media.count": [-5]}}, "media.count"),
+])
+def test_bad_sweep_files_are_clear_errors(tmp_path, spec, message):
+    path = _write(tmp_path, **spec)
+    with pytest.raises(ConfigError, match=message.replace(".", r"\.")):
+        sweep.load(path)
+    p = _cli("sweep", str(path), "--out", str(tmp_path / "o"))
+    assert p.returncode == 2 and "Traceback" not in p.stderr
+    assert not (tmp_path / "o").exists()
+
+
+def test_missing_base_is_a_clear_error(tmp_path):
+    path = tmp_path / "s.yaml"
+    path.write_text(yaml.safe_dump({"base": "nope.yaml", "axes": {"media.count": [1]}}))
+    with pytest.raises(ConfigError, match="nope.yaml"):
+        sweep.load(path)
