@@ -183,8 +183,8 @@ def test_run_to_a_directory_is_a_clear_error(tmp_path):
 
 @pytest.fixture(scope="module")
 def gamma_runs():
-    sets = ["media.count=600", "simulation.settle_time=0.2", "simulation.duration=0.3",
-            "simulation.measure_from=0.1"]
+    sets = ["media.count=600", "parts=[]", "simulation.settle_time=0.2",
+            "simulation.duration=0.3", "simulation.measure_from=0.1"]
     return {g: run(config.load(QUICK, [*sets, f"machine.unbalance.separation_deg={g}"]))
             for g in (90, 270)}
 
@@ -205,7 +205,8 @@ def test_startup_mode_runs_the_run_up_from_rest():
     """motion.mode: startup — the bowl starts at rest and passes its resonances (0.10–0.19 s)
     inside the 0.3 s of vibration: the frames stay within the solved run-up, no grain is
     lost, and the wall works the bed."""
-    scenario = config.load(QUICK, [*SMALL, "motion.mode=startup", "simulation.duration=0.3"])
+    scenario = config.load(QUICK, [*SMALL, "parts=[]", "motion.mode=startup",
+                                   "simulation.duration=0.3"])
     result = run(scenario)
     s = result.summary
     assert s["lost_particles"] == 0
