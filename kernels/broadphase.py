@@ -19,6 +19,7 @@ FLAG_NEIGHBOUR_OVERFLOW = 1
 FLAG_WALL_OVERFLOW = 2
 FLAG_NOT_FINITE = 4
 FLAG_PENETRATION = 8
+FLAG_OVERLAP = 16  # a contact's overlap beyond the model's max_overlap
 
 # Where a grain is with respect to the wall mesh (``s.status``; vibrobowl.geometry.footprint):
 STATUS_IN = 0  # over the mesh's floor (in the bowl, or flying above it)

@@ -29,7 +29,8 @@ frozen and leaves every contact), out through a wall is a penetration (flagged).
 
 import taichi as ti
 
-from .broadphase import (FLAG_NOT_FINITE, FLAG_PENETRATION, FLAG_WALL_OVERFLOW, STATUS_ABOVE,
+from .broadphase import (FLAG_NOT_FINITE, FLAG_OVERLAP, FLAG_PENETRATION, FLAG_WALL_OVERFLOW,
+                         STATUS_ABOVE,
                          STATUS_ESCAPED, STATUS_IN, STATUS_OUTSIDE, clamped_cell)
 from . import clump
 from .contact import hertz_mindlin, released_energy, stored_energy
@@ -88,6 +89,7 @@ def _pair(m: ti.template(), s: ti.template(), w: ti.template(), a, b, k, dt):
     t_b = ti.Vector([0.0, 0.0, 0.0])
     works = ti.Vector([0.0, 0.0, 0.0])
     if delta > 0.0 and dist > 0.0:
+        _check_overlap(m, w, a, delta / ti.min(ra, rb))
         n = d / dist
         arm_a, arm_b = ra - 0.5 * delta, rb - 0.5 * delta
         v_rel = (w.v_half[a] + w.w_half[a].cross(-arm_a * n)) - (w.v_half[b] + w.w_half[b].cross(arm_b * n))
@@ -150,6 +152,7 @@ def _wall_contact(m: ti.template(), s: ti.template(), w: ti.template(), i, eleme
     if slot < 0:
         ti.atomic_or(w.flags[None], FLAG_WALL_OVERFLOW)
     else:
+        _check_overlap(m, w, i, delta / m.radius[i])
         arm = m.radius[i] - delta
         v_rel = w.v_half[i] + w.w_half[i].cross(-arm * n) - v_wall
         v_end = (2.0 * w.v_half[i] - s.v[i] + (2.0 * w.w_half[i] - s.w[i]).cross(-arm * n)
@@ -332,6 +335,16 @@ def _follow(m: ti.template(), s: ti.template(), w: ti.template(), i, x):
         _flag_penetration(w, i)  # out of the footprint below the top: through a wall
     s.status[i] = status
     return status
+
+
+@ti.func
+def _check_overlap(m: ti.template(), w: ti.template(), i, fraction):
+    """Flag a contact of particle i whose overlap is ``fraction`` of the smaller radius, if
+    that is beyond the model's limit (Hertz holds for small overlaps only)."""
+    if fraction > m.max_overlap[None]:
+        ti.atomic_or(w.flags[None], FLAG_OVERLAP)
+        ti.atomic_max(w.overlap[None], fraction)
+        ti.atomic_min(w.overlap_culprit[None], i)
 
 
 @ti.func

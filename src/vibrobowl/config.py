@@ -344,6 +344,9 @@ class Simulation(_Section):
     # rows are stored back to back, so a grain may have more as long as the total fits
     neighbor_slots: Annotated[int, Field(ge=4, le=256)] = 16
     wall_slots: Annotated[int, Field(ge=1, le=31)] = 8  # wall contacts per grain at once
+    # a contact overlapping more than this fraction of its smaller radius stops the run
+    # (Hertz's law is for small overlaps; typical ones here are 1–5 %)
+    max_overlap: Annotated[float, Field(gt=0, le=1)] = 0.2
 
     @model_validator(mode="after")
     def _window(self) -> "Simulation":

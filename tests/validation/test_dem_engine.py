@@ -108,3 +108,17 @@ def test_wall_elements_get_all_the_work_done_against_them():
         grains = eng.state.dissipated.to_numpy().sum(axis=0)
         np.testing.assert_allclose(floor, grains, rtol=1e-9, atol=1e-15)
     assert floor[0] > 0 and floor[1] > 0 and floor[2] > 0
+
+
+def test_an_excessive_overlap_stops_the_run_with_a_message():
+    """Two grains 30 % of a radius into each other (the limit, simulation.max_overlap, is
+    20 %): the engine refuses to go on, naming the grain and the overlap; at 10 % it runs."""
+    import pytest
+
+    from vibrobowl.errors import ModelError
+
+    with pytest.raises(ModelError, match=r"grain 0 overlaps .* by 30% .*max_overlap = 0.2"):
+        engine([[0, 0, 0], [2 * R - 0.3 * R, 0, 0]])
+    eng = engine([[0, 0, 0], [2 * R - 0.1 * R, 0, 0]], dt=1e-7)
+    eng.run(10)
+    assert eng.state.v.to_numpy()[1, 0] > 0  # pushed apart

@@ -52,6 +52,9 @@ class Workspace:
         self.worst_count = ti.field(ti.i32, ())
         self.culprit = ti.field(ti.i32, ())  # lowest id of a grain that went through the wall
         self.culprit[None] = n
+        self.overlap = ti.field(fp, ())  # the largest overlap beyond the limit, in radii
+        self.overlap_culprit = ti.field(ti.i32, ())  # lowest id with such a contact
+        self.overlap_culprit[None] = n
         self.energy = ti.field(ti.f64, 8)
         # clumps: mid-step velocity and angular momentum; each pair's dissipated work, for
         # the higher id's member ledger (``s.surface``)
@@ -183,6 +186,15 @@ class Engine:
         if flags & broadphase.FLAG_NOT_FINITE:
             raise ModelError(f"the simulation blew up at step {self.steps} (a force or velocity "
                              "is not finite): lower simulation.time_step")
+        if flags & broadphase.FLAG_OVERLAP:
+            i = self.work.overlap_culprit[None]
+            kind = "grain" if i < self.model.n_grains else "part sphere"
+            raise ModelError(
+                f"{kind} {i} overlaps a neighbour or the wall by "
+                f"{self.work.overlap[None]:.0%} of the smaller radius by step {self.steps} "
+                f"(t = {self.time:.6g} s), more than simulation.max_overlap = "
+                f"{self.model.max_overlap[None]:g}; the contact law holds for small overlaps "
+                "only: lower simulation.time_step (or raise the Young's moduli)")
         if flags & broadphase.FLAG_PENETRATION:
             i = self.work.culprit[None]
             x = self.state.x[i].to_numpy()

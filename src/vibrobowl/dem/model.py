@@ -176,6 +176,7 @@ class Model:
         self.domain_lo = ti.Vector.field(3, ti.f64, ())
         self.cell_size = ti.field(ti.f64, ())
         self.skin = ti.field(fp, ())
+        self.max_overlap = ti.field(fp, ())  # a contact's overlap limit, in the smaller radius
         self.mass_np = np.zeros(n)  # kg, host copy
         # clumps (kernels/clump.py): the particles from n_grains on are their member spheres,
         # stored back to back by clump; a member's mass is its clump's (the contact law's
@@ -200,13 +201,14 @@ class Model:
     def build(cls, radius, density, material, tables: PairTables, planes=(), gravity=(0, 0, -9.81),
               domain=((-1, -1, -1), (1, 1, 1)), skin: float | None = None, slots: int = 16,
               wall_slots: int = 8, fp=ti.f32, mesh=None, mesh_material: str | None = None,
-              clumps=()) -> "Model":
+              clumps=(), max_overlap: float = 0.2) -> "Model":
         """A model of spheres and rigid clumps of spheres.
 
         ``radius`` (m), ``density`` (kg/m³) and ``material`` (names in ``tables``) per
         free grain; ``clumps`` a sequence of :class:`ClumpSpec` (their members follow the
         grains); ``domain`` = (lo, hi) box of the broad-phase grid, m (particles outside
-        still interact, in the edge cells); ``skin`` (m, default 0.3·r_min).
+        still interact, in the edge cells); ``skin`` (m, default 0.3·r_min); ``max_overlap``:
+        a contact overlapping more than this fraction of its smaller radius stops the run.
         """
         radius = np.asarray(radius, dtype=float).ravel()
         n_grains = radius.size
@@ -297,6 +299,7 @@ class Model:
         model.domain_lo[None] = lo
         model.cell_size[None] = cell
         model.skin[None] = skin
+        model.max_overlap[None] = max_overlap
         model.mass_np = mass
         return model
 

@@ -30,7 +30,7 @@ def time_step(simulation: Simulation, radius, material, materials: dict[str, Mat
 def model_options(simulation: Simulation, radius) -> dict:
     """Keyword arguments of :meth:`vibrobowl.dem.model.Model.build` from ``simulation``."""
     return {"skin": simulation.skin * float(np.min(radius)), "slots": simulation.neighbor_slots,
-            "wall_slots": simulation.wall_slots}
+            "wall_slots": simulation.wall_slots, "max_overlap": simulation.max_overlap}
 
 
 @dataclass(frozen=True)
