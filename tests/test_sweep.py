@@ -15,8 +15,9 @@ from vibrobowl import sweep
 from vibrobowl.errors import ConfigError
 
 QUICK = Path(__file__).resolve().parents[1] / "configs" / "quick.yaml"
-# a tiny case: 150 grains, no parts, 0.05 s of vibration (seconds a case)
-TINY = {"media.count": 150, "parts": [], "simulation.settle_time": 0.02,
+# a tiny case: 300 grains (the kernels test_run's media-only runs compile), no parts, 0.05 s
+# of vibration (seconds a case)
+TINY = {"media.count": 300, "parts": [], "simulation.settle_time": 0.02,
         "simulation.duration": 0.05, "simulation.measure_from": 0.01,
         "simulation.threads": 1}
 
@@ -116,7 +117,7 @@ def test_dask_local_cluster_gives_the_local_pool_values(tmp_path):
 
 def test_a_failing_case_is_recorded_and_the_sweep_goes_on(tmp_path):
     # a grain radius the channel accepts but a fill the channel cannot hold fails that case
-    spec = _write(tmp_path, axes={"media.count": [150, 400000]})
+    spec = _write(tmp_path, axes={"media.count": [300, 400000]})
     out = tmp_path / "out"
     p = _cli("sweep", str(spec), "--out", str(out), "--json")
     assert p.returncode == 1

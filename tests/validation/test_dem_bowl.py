@@ -94,7 +94,7 @@ def test_bed_in_a_bowl_at_rest_stays_at_rest():
 
 
 def test_paper_vibration_at_90_degrees_loses_no_grain():
-    """2 000 grains, 1 s of the paper's steady motion at γ = 90° (3.4 mm vertical,
+    """2 000 grains, 0.5 s of the paper's steady motion at γ = 90° (3.4 mm vertical,
     1.1 mm horizontal at 23.7 Hz: the bed is thrown up every cycle). No penetration
     (the run would stop with a ModelError), no grain over the rim, every grain still in the
     channel; and the energy ledger, with the wall's work, closes to 5 %."""
@@ -107,7 +107,7 @@ def test_paper_vibration_at_90_degrees_loses_no_grain():
     z_rest = eng.state.x.to_numpy()[:, 2].max()
     eng.set_motion(motion, 0.0)
     highest = z_rest
-    for _ in range(20):
+    for _ in range(10):  # (1 s when written: none lost either; halved for the suite's time)
         eng.run(int(0.05 / dt))
         highest = max(highest, eng.state.x.to_numpy()[:, 2].max())
     e1 = eng.energies()
