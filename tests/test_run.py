@@ -183,22 +183,38 @@ def test_run_to_a_directory_is_a_clear_error(tmp_path):
 
 @pytest.fixture(scope="module")
 def gamma_runs():
-    sets = ["media.count=600", "parts=[]", "simulation.settle_time=0.2",
-            "simulation.duration=0.3", "simulation.measure_from=0.1"]
-    return {g: run(config.load(QUICK, [*sets, f"machine.unbalance.separation_deg={g}"]))
+    """600 grains at γ = 90° (with quick.yaml's three parts, at half the default time step:
+    the ledger's resolution) and at 270° (media only, default time step)."""
+    sets = ["media.count=600", "simulation.settle_time=0.2", "simulation.duration=0.3",
+            "simulation.measure_from=0.1"]
+    extra = {90: ["simulation.rayleigh_fraction=0.1"], 270: ["parts=[]"]}
+    return {g: run(config.load(QUICK, [*sets, *extra[g],
+                                       f"machine.unbalance.separation_deg={g}"]))
             for g in (90, 270)}
 
 
 def test_90_and_270_degrees_circulate_in_opposite_directions(gamma_runs):
     """The paper's claim: mirroring the unbalances' separation reverses the media's drift.
-    (600 grains, 0.2 s of 0.3 s of vibration measured: −0.50 and +0.82 rad/s when written.)"""
+    (0.2 s of 0.3 s of vibration measured: −0.52 and +0.82 rad/s when written; the parts at
+    90° −0.60 rad/s.)"""
     r90, r270 = (gamma_runs[g].summary["circulation_rate_rad_s"] for g in (90, 270))
     assert r90 < -0.05 and r270 > 0.05  # rad/s: clockwise at 90°, counter-clockwise at 270°
+    assert gamma_runs[90].summary["part_circulation_rate_rad_s"] < -0.05  # the parts too
     for g in (90, 270):
         s = gamma_runs[g].summary
         assert s["lost_particles"] == 0
-        assert s["energy_balance_error"] < 0.05
         assert np.isfinite(gamma_runs[g].torus_energy).any()
+
+
+def test_energy_ledger_closes_to_one_percent(gamma_runs):
+    """At 0.1 of the Rayleigh time (simulation.rayleigh_fraction) the ledger of the vibration
+    — kinetic + potential + elastic + dissipated + escaped − the wall's work — closes to 1 %
+    of the wall's work, parts included (0.44 % when written; 2.0 % at the default 0.2, the
+    integrator's error being second order in dt: docs/run.md)."""
+    s = gamma_runs[90].summary
+    assert s["part_count"] == 3
+    assert s["energy_balance_error"] < 0.01
+    assert gamma_runs[270].summary["energy_balance_error"] < 0.05
 
 
 def test_startup_mode_runs_the_run_up_from_rest():
