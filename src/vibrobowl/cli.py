@@ -11,7 +11,6 @@ import argparse
 import json
 import math
 import sys
-import time
 from pathlib import Path
 
 from . import __version__, config, design
@@ -190,24 +189,30 @@ def _run(args, scenario) -> dict:
     if out.is_dir():
         raise UserError(f"--out '{out}' is a directory; give a file name (FILE.h5)")
 
-    clock = {"start": None}
+    from tqdm import tqdm
+
+    bars: dict = {}
 
     def progress(stage, done, total, rate):
-        line = f"\r{stage}: {done:.3f} / {total:.3f} s simulated"
+        bar = bars.get(stage)
+        if bar is None:
+            for other in bars.values():
+                other.close()
+            bar = bars[stage] = tqdm(
+                total=total, desc=stage, file=sys.stderr, dynamic_ncols=True, mininterval=0.5,
+                bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.3f}/{total:.3f} s simulated "
+                           "[{elapsed}<{remaining}{postfix}]")
         if rate:
-            clock["start"] = clock["start"] or (time.monotonic(), done)
-            t0, d0 = clock["start"]
-            spent = time.monotonic() - t0
-            eta = (total - done) * spent / (done - d0) if done > d0 and spent > 0 else None
-            line += f", {rate / 1e6:.2f} M particle-steps/s"
-            if eta is not None:
-                line += f", ETA {eta:.0f} s"
-        print(line + "   ", end="", file=sys.stderr, flush=True)
+            bar.set_postfix_str(f"{rate / 1e6:.2f} M particle-steps/s", refresh=False)
+        bar.update(min(done, total) - bar.n)
 
     saved = simulate.checkpoint_path(out)
-    result = simulate.run(scenario, base=Path(args.config).resolve().parent, progress=progress,
-                          checkpoint=saved, resume=args.resume)
-    print(file=sys.stderr)
+    try:
+        result = simulate.run(scenario, base=Path(args.config).resolve().parent,
+                              progress=progress, checkpoint=saved, resume=args.resume)
+    finally:
+        for bar in bars.values():
+            bar.close()
     result.summary["output"] = str(out)
     write_run(out, scenario, result)
     xdmf = write_run_xdmf(out)
