@@ -62,6 +62,15 @@ def test_run_prints_one_json_object_and_writes_the_file(small_run):
         assert f["maps/wall_energy"].shape == (len(f["bowl/faces"]), 3)
         assert float(f["metrics/circulation_rate"][()]) == summary["circulation_rate_rad_s"]
         assert yaml.safe_load(f.attrs["config"])["media"]["count"] == 300
+        # energy series: cumulative from 0, rates their derivative, one value a sample
+        k = len(f["metrics/time"])
+        assert f["metrics/dissipated"].shape == (k, 3) and f["metrics/wall_power"].shape == (k,)
+        assert np.all(f["metrics/dissipated"][0] == 0) and f["metrics/wall_work"][-1] > 0
+        assert np.all(np.diff(f["metrics/dissipated"][()], axis=0) >= -1e-12)
+        assert float(f["metrics/laps_per_minute"][()]) == pytest.approx(
+            summary["circulation_rate_rad_s"] * 60 / (2 * math.pi))
+        assert float(f["metrics/part_circulation_rate"][()]) == summary[
+            "part_circulation_rate_rad_s"]
         # the wall energy of the window is what the summary says
         assert f["maps/wall_energy"][()].sum() == pytest.approx(summary["wall_energy_J"])
         # snapshots every output.snapshot_interval (0.05 s) of the 0.2 s, the last one the end
@@ -91,8 +100,9 @@ def test_run_prints_one_json_object_and_writes_the_file(small_run):
     p = _cli("report", str(out), "--out", str(tmp_path / "rep"), "--json")
     assert p.returncode == 0, p.stderr
     figures = [Path(f) for f in json.loads(p.stdout)["figures"]]
-    assert sorted(f.name for f in figures) == ["circulation.png", "media_views.png",
-                                               "part_energy.png", "torus_energy.png"]
+    assert sorted(f.name for f in figures) == ["circulation.png", "energy_rate.png",
+                                               "media_views.png", "part_energy.png",
+                                               "torus_energy.png"]
     for f in figures:
         assert f.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and f.stat().st_size > 10_000
 

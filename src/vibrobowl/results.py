@@ -106,6 +106,15 @@ path                               shape      meaning
 ``/metrics/time``                  (k,)       s since the vibration started
 ``/metrics/circulation_rate``      ()         rad/s, + = counter-clockwise seen from above
 ``/metrics/poloidal_rate``         ()         rad/s, + = up the outer wall
+``/metrics/laps_per_minute``       ()         the circulation as laps around the bowl
+``/metrics/spiral_pitch``          ()         m along R_t per poloidal turn (inf: none)
+``/metrics/part_circulation_rate`` ()         rad/s, the parts' (only with parts)
+``/metrics/part_laps_per_minute``  ()         (only with parts)
+``/metrics/dissipated``            (k, 3)     J since the vibration started: normal,
+                                              tangential, rolling (all contacts)
+``/metrics/wall_work``             (k,)       J the moving wall did since then
+``/metrics/dissipation_rate``      (k, 3)     W, d/dt of ``dissipated``
+``/metrics/wall_power``            (k,)       W, d/dt of ``wall_work``
 ``/metrics/toroidal_angle``        (k,)       rad, mean unwrapped toroidal angle
 ``/metrics/poloidal_angle``        (k,)       rad, mean unwrapped poloidal angle
 ``/maps/wall_energy``              (F, 3)     J per bowl face over the window: normal,
@@ -165,6 +174,14 @@ def write_run(path: str | Path, scenario: Scenario, result) -> None:
         m["poloidal_angle"] = result.poloidal
         m["circulation_rate"] = result.summary["circulation_rate_rad_s"]
         m["poloidal_rate"] = result.summary["poloidal_rate_rad_s"]
+        extra = result.extra
+        if "dissipated" in extra:
+            for name in ("dissipated", "wall_work", "dissipation_rate", "wall_power",
+                         "spiral_pitch", "laps_per_minute"):
+                m[name] = extra[name]
+        if result.parts:
+            m["part_circulation_rate"] = result.summary["part_circulation_rate_rad_s"]
+            m["part_laps_per_minute"] = extra["part_laps_per_minute"]
         f.create_dataset("maps/wall_energy", data=result.wall_energy, compression="gzip")
         f["maps/torus_energy"] = result.torus_energy
         f.create_dataset("maps/wall_energy_density", data=result.wall_energy.sum(axis=1)

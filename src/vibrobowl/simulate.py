@@ -76,6 +76,7 @@ class _Place:
     part_circulation: dict | None = None
     trajectory: list = field(default_factory=list)  # (t, part centres (k, 3), quaternions)
     member_before: np.ndarray | None = None  # (members, 3) J at the window's start
+    energy_series: list = field(default_factory=list)  # per sample: dissipated ×3, wall work
 
 
 def checkpoint_path(out: Path) -> Path:
@@ -96,7 +97,8 @@ def _save_checkpoint(path: Path, eng, place: _Place, scenario: Scenario) -> None
             "steps": eng.steps, "circulation": place.circulation,
             "part_circulation": place.part_circulation,
             "snapshot_times": [t for t, _, _ in place.snapshots],
-            "trajectory_times": [t for t, _, _ in place.trajectory]}
+            "trajectory_times": [t for t, _, _ in place.trajectory],
+            "energy_series": place.energy_series}
     arrays = {f"state/{k}": v for k, v in eng.state.to_numpy().items()}
     for k, (_, x, v) in enumerate(place.snapshots):
         arrays[f"snap/x{k}"], arrays[f"snap/v{k}"] = x, v
@@ -132,7 +134,8 @@ def _load_checkpoint(path: Path, scenario: Scenario):
         raise UserError(f"cannot resume from '{path}': {exc}") from None
     place = _Place(meta["stage"], meta["settled"], meta["done"], meta["t_origin"],
                    meta["e_start"], wall_before, meta["circulation"], meta["vib_time"],
-                   snapshots, meta["part_circulation"], trajectory, member_before)
+                   snapshots, meta["part_circulation"], trajectory, member_before,
+                   meta["energy_series"])
     return meta["steps"], state, place
 
 
@@ -149,7 +152,7 @@ def run(scenario: Scenario, base: Path | None = None, count: int | None = None,
     from .dynamics import HeldMotion, solve
     from .errors import UserError
     from .kernels.broadphase import STATUS_ESCAPED
-    from .metrics.circulation import Circulation
+    from .metrics.circulation import Circulation, laps_per_minute, spiral_pitch
     from .metrics.energy_maps import torus_map, uniformity
 
     started = time.perf_counter()
@@ -229,6 +232,9 @@ def run(scenario: Scenario, base: Path | None = None, count: int | None = None,
             first = model.clump_members_np[:, 0]
             part_circ.sample(eng.time, (xp - c) @ rot, keep=status[first] != STATUS_ESCAPED)
             place.trajectory.append((eng.time, xp, qp))
+        e = eng.energies()
+        place.energy_series.append([e["normal"], e["tangential"], e["rolling"],
+                                    e["wall_work"]])
         if eng.time >= len(place.snapshots) * snap_every - 0.5 * dt:
             place.snapshots.append((eng.time, x.astype(np.float32),
                                     eng.state.v.to_numpy()[:grains].astype(np.float32)))
@@ -261,6 +267,11 @@ def run(scenario: Scenario, base: Path | None = None, count: int | None = None,
     vib_time = place.vib_time
 
     tor, pol = circ.rates(since=sim.measure_from)
+    series = np.asarray(place.energy_series, dtype=float).reshape(-1, 4)
+    series = series - series[:1]  # since the vibration started
+    times = np.asarray(circ.times)
+    rates = (np.gradient(series, times, axis=0) if len(times) > 1
+             else np.zeros_like(series))
     per_face = wall.sum(axis=1)
     cfg = scenario.output.energy_map
     density, _ = torus_map(mesh.triangles_center, mesh.area_faces, per_face, bowl.mean_radius,
@@ -303,7 +314,13 @@ def run(scenario: Scenario, base: Path | None = None, count: int | None = None,
                      radius[:grains], np.array([t for t, _, _ in place.snapshots]),
                      np.stack([x for _, x, _ in place.snapshots]),
                      np.stack([v for _, _, v in place.snapshots]), part_results,
-                     extra={"settle_time_s": place.settled})
+                     extra={"settle_time_s": place.settled,
+                            "dissipated": series[:, :3], "wall_work": series[:, 3],
+                            "dissipation_rate": rates[:, :3], "wall_power": rates[:, 3],
+                            "spiral_pitch": spiral_pitch(tor, pol, bowl.mean_radius),
+                            "laps_per_minute": laps_per_minute(tor),
+                            "part_laps_per_minute": (None if part_rate is None
+                                                     else laps_per_minute(part_rate))})
 
 
 def _part_results(model, member_energy: np.ndarray, place: _Place) -> list[dict]:

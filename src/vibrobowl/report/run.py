@@ -43,6 +43,8 @@ def report(path: Path, out: Path) -> list[Path]:
         summary = json.loads(f.attrs["summary"])
         figures = [circulation(f, summary, scenario, out), torus_energy(f, scenario, out),
                    media_views(f, scenario, out)]
+        if "metrics/dissipation_rate" in f:
+            figures.append(energy_rate(f, scenario, out))
         if "parts" in f and len(f["parts"]):
             figures.append(part_energy(f, out))
         return figures
@@ -79,10 +81,36 @@ def circulation(f, summary: dict, scenario: dict, out: Path) -> Path:
         ax.legend(fontsize=8)
     axes[1].set_xlabel("time since the vibration started, s")
     gamma = scenario["machine"]["unbalance"]["separation_deg"]
-    axes[0].set_title(f"Circulation, γ = {gamma:g}° (+ = counter-clockwise from above): "
-                      f"{summary['circulation_speed_mm_s']:+.1f} mm/s at R_t", fontsize=10)
+    title = (f"Circulation, γ = {gamma:g}° (+ = counter-clockwise from above): "
+             f"{summary['circulation_speed_mm_s']:+.1f} mm/s at R_t")
+    if "metrics/laps_per_minute" in f:
+        title += f", {float(f['metrics/laps_per_minute'][()]):+.2f} laps/min"
+    if "metrics/part_laps_per_minute" in f:
+        title += f"\nparts {float(f['metrics/part_laps_per_minute'][()]):+.2f} laps/min"
+    if "metrics/spiral_pitch" in f and math.isfinite(float(f["metrics/spiral_pitch"][()])):
+        title += f"; spiral pitch {1e3 * float(f['metrics/spiral_pitch'][()]):.0f} mm"
+    axes[0].set_title(title, fontsize=9)
     fig.tight_layout()
     return save_png(fig, out / "circulation.png")
+
+
+def energy_rate(f, scenario: dict, out: Path) -> Path:
+    """The power the moving wall puts in and the rate at which the contacts dissipate it, by
+    component, against time (W): how hard the bed is worked, and when it is steady."""
+    t = f["metrics/time"][()]
+    rate = f["metrics/dissipation_rate"][()]
+    fig, ax = plt.subplots(figsize=(7.5, 3.8))
+    ax.plot(t, f["metrics/wall_power"][()], color="k", lw=1.2, label="wall power in")
+    for k, name in enumerate(("normal (impact)", "tangential (shear)", "rolling")):
+        ax.plot(t, rate[:, k], lw=1.0, label=f"dissipated, {name}")
+    ax.axvline(scenario["simulation"]["measure_from"], color="0.6", lw=0.8)
+    ax.set_xlabel("time since the vibration started, s")
+    ax.set_ylabel("W")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title("Energy rates of the vibration (all contacts)", fontsize=10)
+    fig.tight_layout()
+    return save_png(fig, out / "energy_rate.png")
 
 
 def torus_energy(f, scenario: dict, out: Path) -> Path:
