@@ -30,8 +30,7 @@ frozen and leaves every contact), out through a wall is a penetration (flagged).
 import taichi as ti
 
 from .broadphase import (FLAG_NOT_FINITE, FLAG_OVERLAP, FLAG_PENETRATION, FLAG_WALL_OVERFLOW,
-                         STATUS_ABOVE,
-                         STATUS_ESCAPED, STATUS_IN, STATUS_OUTSIDE, clamped_cell)
+                         STATUS_ABOVE, STATUS_ESCAPED, STATUS_IN, STATUS_OUTSIDE, clamped_cell)
 from . import clump
 from .contact import hertz_mindlin, released_energy, stored_energy
 from .triangle import REGION_FACE, closest_point

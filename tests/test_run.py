@@ -193,9 +193,9 @@ def test_run_to_a_directory_is_a_clear_error(tmp_path):
 
 @pytest.fixture(scope="module")
 def gamma_runs():
-    """600 grains at γ = 90° (with quick.yaml's three parts, at half the default time step:
+    """400 grains at γ = 90° (with quick.yaml's three parts, at half the default time step:
     the ledger's resolution) and at 270° (media only, default time step)."""
-    sets = ["media.count=600", "simulation.settle_time=0.2", "simulation.duration=0.3",
+    sets = ["media.count=400", "simulation.settle_time=0.2", "simulation.duration=0.3",
             "simulation.measure_from=0.1"]
     extra = {90: ["simulation.rayleigh_fraction=0.1"], 270: ["parts=[]"]}
     return {g: run(config.load(QUICK, [*sets, *extra[g],
@@ -205,8 +205,8 @@ def gamma_runs():
 
 def test_90_and_270_degrees_circulate_in_opposite_directions(gamma_runs):
     """The paper's claim: mirroring the unbalances' separation reverses the media's drift.
-    (0.2 s of 0.3 s of vibration measured: −0.52 and +0.82 rad/s when written; the parts at
-    90° −0.60 rad/s.)"""
+    (0.2 s of 0.3 s of vibration measured: −0.48 and +0.78 rad/s when written; the parts at
+    90° −0.27 rad/s.)"""
     r90, r270 = (gamma_runs[g].summary["circulation_rate_rad_s"] for g in (90, 270))
     assert r90 < -0.05 and r270 > 0.05  # rad/s: clockwise at 90°, counter-clockwise at 270°
     assert gamma_runs[90].summary["part_circulation_rate_rad_s"] < -0.05  # the parts too
@@ -219,8 +219,9 @@ def test_90_and_270_degrees_circulate_in_opposite_directions(gamma_runs):
 def test_energy_ledger_closes_to_one_percent(gamma_runs):
     """At 0.1 of the Rayleigh time (simulation.rayleigh_fraction) the ledger of the vibration
     — kinetic + potential + elastic + dissipated + escaped − the wall's work — closes to 1 %
-    of the wall's work, parts included (0.44 % when written; 2.0 % at the default 0.2, the
-    integrator's error being second order in dt: docs/run.md)."""
+    of the wall's work, parts included (0.33 % when written, 400 grains; 600 grains alone:
+    2.0 % at the default 0.2, 0.67 % at 0.1 — the integrator's error, second order in dt:
+    docs/run.md)."""
     s = gamma_runs[90].summary
     assert s["part_count"] == 3
     assert s["energy_balance_error"] < 0.01

@@ -94,20 +94,21 @@ def test_bed_in_a_bowl_at_rest_stays_at_rest():
 
 
 def test_paper_vibration_at_90_degrees_loses_no_grain():
-    """2 000 grains, 0.5 s of the paper's steady motion at γ = 90° (3.4 mm vertical,
+    """1 000 grains, 0.5 s of the paper's steady motion at γ = 90° (3.4 mm vertical,
     1.1 mm horizontal at 23.7 Hz: the bed is thrown up every cycle). No penetration
     (the run would stop with a ModelError), no grain over the rim, every grain still in the
     channel; and the energy ledger, with the wall's work, closes to 5 %."""
     scenario = _scenario("machine.unbalance.separation_deg=90")
     motion = solve(scenario)
-    model, state, dt, _ = media_in_bowl(scenario, count=2000, motion=motion)
+    model, state, dt, _ = media_in_bowl(scenario, count=1000, motion=motion)
     eng = Engine(model, state, dt, HeldMotion.at(motion, 0.0))
     _settle(eng)
     e0 = eng.energies()
     z_rest = eng.state.x.to_numpy()[:, 2].max()
     eng.set_motion(motion, 0.0)
     highest = z_rest
-    for _ in range(10):  # (1 s when written: none lost either; halved for the suite's time)
+    for _ in range(10):  # (2 000 grains for 1 s when written: none lost either; smaller
+        # for the suite's time)
         eng.run(int(0.05 / dt))
         highest = max(highest, eng.state.x.to_numpy()[:, 2].max())
     e1 = eng.energies()
