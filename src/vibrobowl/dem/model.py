@@ -221,7 +221,7 @@ class Model:
         radii, first = [radius], []
         for c, clump in enumerate(clumps):
             k = len(clump.radii)
-            first.append(n_grains + sum(len(p.radii) for p in clumps[:c]))
+            first.append(n_grains + sum(len(r) for r in radii[1:]))
             radii.append(np.asarray(clump.radii, dtype=float))
             offsets.append(np.asarray(clump.offsets, dtype=float))
             owner = np.concatenate([owner, np.full(k, c, dtype=np.int32)])

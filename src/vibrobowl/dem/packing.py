@@ -49,14 +49,11 @@ def fill_channel(bowl: Bowl, radius: np.ndarray, rng: np.random.Generator,
     between_rims = np.abs(rho - rt) <= clear
     sites = sites[np.where(below, in_tube, between_rims)]
     if exclude is not None and len(exclude[1]):
-        from scipy.spatial import cKDTree
-
         centres, radii = exclude
-        reach = float(np.max(radii)) + (_PITCH + 2 * _JITTER) * r_max
-        near = cKDTree(centres).query_ball_point(sites, reach)
-        clear = np.array([all(np.linalg.norm(sites[k] - centres[j]) >= radii[j]
-                              + (_PITCH + 2 * _JITTER) * r_max for j in js)
-                          for k, js in enumerate(near)], dtype=bool)
+        gap = (_PITCH + 2 * _JITTER) * r_max  # a grain's reach from its site, plus the gap
+        clear = np.ones(len(sites), dtype=bool)
+        for c, r in zip(centres, radii):  # (members are few: tens to hundreds)
+            clear &= np.linalg.norm(sites - c, axis=1) >= r + gap
         sites = sites[clear]
     if len(sites) < n:
         raise ConfigError(f"media: {n} grains of radius up to {r_max:g} m do not fit the "

@@ -258,8 +258,9 @@ def sphere_fill(mesh: trimesh.Trimesh, max_spheres: int, max_deviation: float
         gap = np.minimum(gap, np.linalg.norm(surface - inside[pick], axis=1) - cand_r[pick])
     centers = inside[chosen]
     radii = np.minimum(cand_r[chosen], _distance_to_surface(mesh, centers))
-    gap = np.min(np.linalg.norm(surface[:, None, :] - centers[None], axis=2) - radii[None],
-                 axis=1)
+    gap = np.full(len(surface), np.inf)  # again, with the trimmed radii
+    for c, r in zip(centers, radii):
+        gap = np.minimum(gap, np.linalg.norm(surface - c, axis=1) - r)
     covered = np.zeros(len(inside), dtype=bool)
     for c, r in zip(centers, radii):
         covered |= np.linalg.norm(inside - c, axis=1) < r
