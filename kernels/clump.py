@@ -93,7 +93,9 @@ def _place(m: ti.template(), s: ti.template(), w: ti.template(), c, rot, v, om):
 
 
 @ti.func
-def _kick_drift(m: ti.template(), s: ti.template(), w: ti.template(), c, dt):
+def kick_drift(m: ti.template(), s: ti.template(), w: ti.template(), c, dt):
+    """The first half of the step of clump c (members moved with it); returns the largest
+    squared member displacement since the last neighbour-list build."""
     moved = ti.cast(0.0, ti.f64)
     if s.status[m.clump_first[c]] != STATUS_ESCAPED:
         v = s.clump_v[c] + 0.5 * dt * (s.clump_f[c] * m.clump_inv_mass[c] + m.gravity[None])
@@ -106,13 +108,6 @@ def _kick_drift(m: ti.template(), s: ti.template(), w: ti.template(), c, dt):
         om = ti.cast(angular_velocity(rot, big_l, m.clump_inertia[c]), float)
         moved = _place(m, s, w, c, rot, v, om)
     return moved
-
-
-@ti.func
-def kick_drift(m: ti.template(), s: ti.template(), w: ti.template(), c, dt):
-    """The first half of the step of clump c (members moved with it); returns the largest
-    squared member displacement since the last neighbour-list build."""
-    return _kick_drift(m, s, w, c, dt)
 
 
 @ti.func
@@ -157,7 +152,7 @@ def finish(m: ti.template(), s: ti.template(), w: ti.template(), c, dt, drift):
                 s.v[i] = v + om.cross(ti.cast(rot @ m.member_offset[i], float))
                 s.w[i] = om
             if drift != 0:
-                worst = _kick_drift(m, s, w, c, dt)
+                worst = kick_drift(m, s, w, c, dt)
     return worst
 
 

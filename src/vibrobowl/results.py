@@ -185,7 +185,7 @@ def write_run(path: str | Path, scenario: Scenario, result) -> None:
         f.create_dataset("maps/wall_energy", data=result.wall_energy, compression="gzip")
         f["maps/torus_energy"] = result.torus_energy
         f.create_dataset("maps/wall_energy_density", data=result.wall_energy.sum(axis=1)
-                         / _face_areas(result.vertices, result.faces), compression="gzip")
+                         / face_areas(result.vertices, result.faces), compression="gzip")
         f.create_dataset("bowl/vertices", data=result.vertices, compression="gzip")
         f.create_dataset("bowl/faces", data=result.faces, compression="gzip")
         for name, data in (("position", result.positions), ("velocity", result.velocities),
@@ -221,7 +221,8 @@ def _write_part(g, part: dict) -> None:
     g.attrs["energy_cov"] = uniformity(total, area)["cov"] if total.sum() > 0 else np.nan
 
 
-def _face_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+def face_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Area of each triangle (m²)."""
     tri = np.asarray(vertices)[np.asarray(faces)]
     return 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
 

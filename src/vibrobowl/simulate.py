@@ -238,10 +238,10 @@ def run(scenario: Scenario, base: Path | None = None, count: int | None = None,
         if eng.time >= len(place.snapshots) * snap_every - 0.5 * dt:
             place.snapshots.append((eng.time, x.astype(np.float32),
                                     eng.state.v.to_numpy()[:grains].astype(np.float32)))
+        return e
 
     if place.e_start is None:
-        sample()
-        place.e_start = eng.energies()
+        place.e_start = sample()
     while place.done < total:
         steps = min(every, total - place.done)
         if place.wall_before is None and place.done + steps > window:
@@ -329,14 +329,16 @@ def _part_results(model, member_energy: np.ndarray, place: _Place) -> list[dict]
     parts = model.parts
     out = []
     times = np.array([t for t, _, _ in place.trajectory])
+    # (samples, parts, 7): centre of mass and quaternion of every part at every sample
+    poses = np.array([np.concatenate([x, q], axis=1) for _, x, q in place.trajectory])
+    poses = poses.reshape(len(times), parts.count, 7)
     for c, k in enumerate(parts.group):
         t = parts.templates[k]
         first, count = model.clump_members_np[c]
         first -= model.n_grains
         energy = t.faces.faces_energy(member_energy[first:first + count])
-        traj = np.array([np.concatenate([x[c], q[c]]) for _, x, q in place.trajectory])
         out.append({"name": t.name, "group": int(k), "mesh": t.mesh, "energy": energy,
-                    "time": times, "trajectory": traj.reshape(-1, 7), "mass": t.mass,
+                    "time": times, "trajectory": poses[:, c], "mass": t.mass,
                     "inertia": t.inertia, "spheres": len(t.radii),
                     "deviation": t.deviation, "volume_ratio": t.volume_ratio,
                     "member_centers": t.centers, "member_radii": t.radii})

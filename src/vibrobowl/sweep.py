@@ -197,13 +197,16 @@ def run_case(base: str, out: str, case: Case, threads: int) -> dict:
     if checkpoint.is_file():
         cmd.append("--resume")
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    proc = subprocess.run(cmd, capture_output=True, text=True, env=env,
-                          preexec_fn=_die_with_parent if sys.platform == "linux" else None)
+
+    def launch():
+        return subprocess.run(cmd, capture_output=True, text=True, env=env,
+                              preexec_fn=_die_with_parent if sys.platform == "linux" else None)
+
+    proc = launch()
     if proc.returncode != 0 and "--resume" in cmd and "different scenario" in proc.stderr:
         checkpoint.unlink(missing_ok=True)  # a stale checkpoint: start the case afresh
         cmd.remove("--resume")
-        proc = subprocess.run(cmd, capture_output=True, text=True, env=env,
-                              preexec_fn=_die_with_parent if sys.platform == "linux" else None)
+        proc = launch()
     if proc.returncode != 0:
         lines = [l for l in proc.stderr.strip().splitlines() if l.strip()]
         error = lines[-1] if lines else f"exit status {proc.returncode}"

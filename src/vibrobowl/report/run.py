@@ -15,6 +15,7 @@ import numpy as np
 import yaml
 
 from ..errors import UserError
+from ..results import face_areas
 from .common import plt, save_png
 
 
@@ -190,10 +191,8 @@ def part_energy(f, out: Path) -> Path:
     for ax, k in zip(axes[:, 0], keys):
         g = f[f"parts/{k}"]
         vertices, faces = g["vertices"][()], g["faces"][()]
-        tri = vertices[faces]
-        centre = tri.mean(axis=1)
-        area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]),
-                                    axis=1)
+        centre = vertices[faces].mean(axis=1)
+        area = face_areas(vertices, faces)
         energy = g["energy"][()].sum(axis=1)
         along = centre[:, 0] * 1e3
         around = np.degrees(np.arctan2(centre[:, 2], centre[:, 1]))
