@@ -1,0 +1,256 @@
+"""vibrobowl against LIGGGHTS 3.8 on the same vibrating-bowl scenario (not a test: prints figures).
+
+    python benchmarks/peer_liggghts/peer.py [--config configs/paper.yaml] [--n 10000]
+        [--gamma 90 270] [--duration 0.6] [--measure-from 0.2] [--ranks 1 2] [--threads 2]
+        [--bed-of N0] [--settle 0.2] [--set KEY=VALUE ...] [--out DIR] [--json]
+
+For each N and γ: vibrobowl fills N grains of the config's media (no parts: LIGGGHTS-PUBLIC
+has no rigid clumps) into the bowl held at the pose the steady vibration starts from and
+settles them for ``--settle`` s. That settled bed is the common start: vibrobowl vibrates
+it for ``--duration`` s (``--threads`` threads), and LIGGGHTS (``liggghts``, Debian package)
+vibrates the same grains in the same bowl — exported STL at its t = 0 pose, stacked
+``move/mesh viblin``/``vibrot`` from the steady-state harmonics, the same materials, Hertz
++ tangential history + EPSD2 rolling friction, time step and neighbour skin — with 1 and 2
+MPI ranks. Both sample the grains every quarter shaft revolution (vibrobowl in memory,
+LIGGGHTS through a dump) and the same code (vibrobowl.metrics.circulation) turns the
+samples into toroidal rates, measured from ``--measure-from`` s on.
+
+Particle-steps/s: grains × steps / wall time, over the vibration from ``--timed-from`` s
+(default ``--measure-from``: the flow is established) to the end — for LIGGGHTS the "Loop
+time" of the deck's second ``run``; both include their sampling. Each LIGGGHTS run also dumps the moving mesh a
+few times and the script checks its vertices against vibrobowl's pose of the bowl
+(``mesh_error_mm``: the largest vertex distance; the steady displacement is ~3 mm).
+
+``--bed-of N0`` scales the grain radius so that N grains make the same bed as N0 grains of
+the config's radius (r = r0·(N0/N)^⅓; the time step follows the radius): 50 000 grains of
+3 mm do not fit the paper's channel.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import liggghts  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[2]
+PAPER = ROOT / "configs" / "paper.yaml"
+SAMPLES_PER_CYCLE = 4  # as vibrobowl run
+
+
+def scenario_for(config: Path, n: int, gamma: float, threads: int, bed_of: int | None,
+                 sets: tuple[str, ...]):
+    from vibrobowl import config as cfg
+
+    base = cfg.load(config, ["parts=[]"])
+    radius = base.media.radius
+    if not isinstance(radius, float):
+        raise SystemExit("peer.py: media.radius must be one value (LIGGGHTS deck: one size)")
+    over = ["parts=[]", f"machine.unbalance.separation_deg={gamma}", f"simulation.threads={threads}",
+            "motion.mode=steady"]
+    if bed_of:
+        over.append(f"media.radius={radius * (bed_of / n) ** (1.0 / 3.0):.9g}")
+    return cfg.load(config, over + list(sets))
+
+
+def settled_bed(scenario, n: int, settle: float):
+    """vibrobowl's engine with N grains settled in the bowl held at the t = 0 pose."""
+    from vibrobowl.dem.engine import Engine
+    from vibrobowl.dem.setup import media_in_bowl
+    from vibrobowl.dynamics import HeldMotion, solve
+
+    motion = solve(scenario)
+    t0 = time.perf_counter()
+    model, state, dt, mesh = media_in_bowl(scenario, count=n, motion=motion)
+    eng = Engine(model, state, dt, HeldMotion.at(motion, 0.0))
+    eng.run(int(round(settle / dt)))
+    return motion, model, eng, dt, mesh, time.perf_counter() - t0
+
+
+def body_frame(motion, t: float, x: np.ndarray) -> np.ndarray:
+    c, rot = motion.pose(t)
+    return (x - c) @ rot
+
+
+def run_vibrobowl(motion, model, eng, dt: float, steps: int, every: int, mean_radius: float,
+                  center_height: float, timed_from: int):
+    from vibrobowl.kernels.broadphase import STATUS_ESCAPED
+    from vibrobowl.metrics.circulation import Circulation
+
+    n = model.n_grains
+    circ = Circulation(mean_radius, center_height)
+    eng.set_motion(motion, 0.0)
+
+    def sample():
+        x = eng.state.x.to_numpy()[:n]
+        keep = eng.state.status.to_numpy()[:n] != STATUS_ESCAPED
+        circ.sample(eng.time, body_frame(motion, eng.time, x), keep=keep)
+
+    sample()
+    done, wall = 0, 0.0
+    while done < steps:
+        k = min(every - done % every, steps - done)  # samples on multiples of every
+        if done < timed_from:
+            k = min(k, timed_from - done)
+        t = time.perf_counter()
+        eng.run(k)
+        if done >= timed_from:
+            wall += time.perf_counter() - t
+        done += k
+        if done % every == 0 or done == steps:
+            sample()
+    return circ, wall, eng.lost
+
+
+def run_liggghts(workdir: Path, ranks: int, scenario, motion, model, eng, dt: float, mesh,
+                 steps: int, every: int, timed_from: int):
+    """Write the deck for the engine's present (settled) grains, run it, read it back."""
+    import trimesh
+
+    from vibrobowl.metrics.circulation import Circulation
+
+    workdir.mkdir(parents=True, exist_ok=True)
+    n = model.n_grains
+    x = eng.state.x.to_numpy()[:n].astype(float)
+    v = eng.state.v.to_numpy()[:n].astype(float)
+    radius = model.radius.to_numpy()[:n].astype(float)
+    centre0, rot0 = motion.pose(0.0)
+    placed = mesh.copy()
+    placed.vertices = centre0 + mesh.vertices @ rot0.T
+    # LIGGGHTS reads ASCII STL only
+    (workdir / "bowl.stl").write_text(trimesh.exchange.stl.export_stl_ascii(placed))
+    reach = float(np.abs(motion.amplitude[:3]).max() + np.abs(motion.amplitude[3:]).max()
+                  * np.linalg.norm(mesh.bounds, axis=1).max())
+    lo = mesh.bounds[0] - reach - 0.01
+    hi = mesh.bounds[1] + reach + 0.01
+    hi[2] += scenario.bowl.tube_radius
+    liggghts.write_data(workdir / "grains.data", x, v, radius,
+                        scenario.materials[scenario.media.material].density, (lo, hi))
+    mesh_every = max(steps // 3 + 7, 1)
+    liggghts.write_input(workdir / "in.bowl", materials=scenario.materials,
+                         contact=scenario.contact, grain_material=scenario.media.material,
+                         wall_material=scenario.bowl.material, dt=dt,
+                         skin=float(model.skin[None]), steps=steps, dump_every=every,
+                         motion=motion, centre0=centre0, mesh_dump_step=mesh_every,
+                         timed_from=timed_from)
+    for old in workdir.glob("mesh*.stl"):
+        old.unlink()
+    cmd = ["liggghts", "-in", "in.bowl", "-log", "log.liggghts"]  # (-screen none crashes it)
+    if ranks > 1:
+        cmd = ["mpirun", "--allow-run-as-root", "--bind-to", "none", "-np", str(ranks)] + cmd
+    env = dict(os.environ, OMP_NUM_THREADS="1")
+    t = time.perf_counter()
+    proc = subprocess.run(cmd, cwd=workdir, env=env, capture_output=True, text=True)
+    elapsed = time.perf_counter() - t
+    log = (workdir / "log.liggghts").read_text() if (workdir / "log.liggghts").exists() else ""
+    if proc.returncode != 0 or "Loop time" not in log:
+        tail = "\n".join((log or proc.stdout + proc.stderr).splitlines()[-15:])
+        raise SystemExit(f"LIGGGHTS failed in {workdir} (exit {proc.returncode}):\n{tail}")
+    loop, procs, run_steps, atoms = liggghts.loop_time(log)
+    circ = Circulation(scenario.bowl.mean_radius, scenario.bowl.center_height)
+    for step, xs in liggghts.read_dump(workdir / "dump.grains", n):
+        keep = np.isfinite(xs[:, 0])
+        xs[~keep] = 0.0
+        circ.sample(step * dt, body_frame(motion, step * dt, xs), keep=keep)
+    error = mesh_error(workdir, motion, mesh, dt, mesh_every)
+    return {"circ": circ, "loop_s": loop, "procs": procs, "steps": run_steps,
+            "atoms_end": atoms, "elapsed_s": elapsed, "mesh_error_m": error}
+
+
+def mesh_error(workdir: Path, motion, mesh, dt: float, every: int) -> float:
+    """Largest distance (m) of a dumped LIGGGHTS mesh vertex from where vibrobowl has the
+    bowl at that step (vertices matched by nearest neighbour at the t = 0 pose)."""
+    import trimesh
+    from scipy.spatial import cKDTree
+
+    worst = 0.0
+    for f in sorted(workdir.glob("mesh*.stl")):
+        step = int("".join(ch for ch in f.stem if ch.isdigit()))
+        dumped = trimesh.load(f, force="mesh", process=False)
+        c, rot = motion.pose(step * dt)
+        expected = c + mesh.vertices @ rot.T
+        d, _ = cKDTree(expected).query(np.asarray(dumped.vertices).reshape(-1, 3))
+        worst = max(worst, float(d.max()))
+    return worst
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    p.add_argument("--config", type=Path, default=PAPER)
+    p.add_argument("--n", type=int, nargs="+", default=[10000])
+    p.add_argument("--gamma", type=float, nargs="+", default=[90.0, 270.0])
+    p.add_argument("--duration", type=float, default=0.6, help="s of vibration")
+    p.add_argument("--measure-from", type=float, default=0.2,
+                   help="s into the vibration the circulation rate is fitted from")
+    p.add_argument("--timed-from", type=float, default=None,
+                   help="s into the vibration the speed is timed from (default: --measure-from)")
+    p.add_argument("--settle", type=float, default=0.2, help="s of settling (vibrobowl)")
+    p.add_argument("--ranks", type=int, nargs="+", default=[1, 2])
+    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--bed-of", type=int, default=None, metavar="N0")
+    p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE")
+    p.add_argument("--out", type=Path, default=Path("peer_runs"))
+    p.add_argument("--json", action="store_true", help="one JSON object per row")
+    a = p.parse_args()
+    if shutil.which("liggghts") is None:
+        raise SystemExit("peer.py: no 'liggghts' on PATH (apt-get install liggghts)")
+    rows = []
+    for n in a.n:
+        for gamma in a.gamma:
+            scenario = scenario_for(a.config, n, gamma, a.threads, a.bed_of, tuple(a.set))
+            motion, model, eng, dt, mesh, setup = settled_bed(scenario, n, a.settle)
+            period = 2.0 * math.pi / motion.shaft_speed
+            every = max(int(round(period / SAMPLES_PER_CYCLE / dt)), 1)
+            steps = int(round(a.duration / dt))
+            timed = int(round((a.measure_from if a.timed_from is None else a.timed_from) / dt))
+            timed = min(timed, steps - 1)
+            radius = float(model.radius.to_numpy()[0])
+            common = {"n": n, "gamma_deg": gamma, "radius_mm": radius * 1e3, "dt_s": dt,
+                      "steps": steps, "timed_steps": steps - timed, "faces": len(mesh.faces),
+                      "resolution": f"{scenario.bowl.resolution.toroidal}x"
+                                    f"{scenario.bowl.resolution.poloidal}"}
+            case = a.out / f"n{n}_g{gamma:g}"
+            for ranks in a.ranks:
+                res = run_liggghts(case / f"liggghts_np{ranks}", ranks, scenario, motion,
+                                   model, eng, dt, mesh, steps, every, timed)
+                rows.append({**common, "code": "LIGGGHTS 3.8", "parallel": f"{ranks} MPI",
+                             "particle_steps_per_s": n * res["steps"] / res["loop_s"],
+                             "timed_steps": res["steps"],
+                             "wall_s": res["loop_s"],
+                             "toroidal_rad_s": res["circ"].rates(since=a.measure_from)[0],
+                             "lost": n - res["atoms_end"],
+                             "mesh_error_mm": res["mesh_error_m"] * 1e3})
+                print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
+            circ, wall, lost = run_vibrobowl(motion, model, eng, dt, steps, every,
+                                             scenario.bowl.mean_radius,
+                                             scenario.bowl.center_height, timed)
+            rows.append({**common, "code": "vibrobowl", "parallel": f"{a.threads} threads",
+                         "particle_steps_per_s": n * (steps - timed) / wall,
+                         "wall_s": wall,
+                         "toroidal_rad_s": circ.rates(since=a.measure_from)[0], "lost": lost,
+                         "setup_and_settle_s": setup})
+            print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
+    if a.json:
+        for r in rows:
+            print(json.dumps(r))
+        return
+    print(f"{'N':>7} {'γ':>5} {'code':>13} {'parallel':>10} {'M p-steps/s':>12} "
+          f"{'wall s':>8} {'rad/s':>8} {'lost':>5}")
+    for r in rows:
+        print(f"{r['n']:>7} {r['gamma_deg']:>5g} {r['code']:>13} {r['parallel']:>10} "
+              f"{r['particle_steps_per_s'] / 1e6:>12.3f} {r['wall_s']:>8.1f} "
+              f"{r['toroidal_rad_s']:>8.3f} {r['lost']:>5}")
+
+
+if __name__ == "__main__":
+    main()
