@@ -244,11 +244,19 @@ def _walls(m: ti.template(), s: ti.template(), w: ti.template(), i, dt, k):
         elif ti.static(m.n_faces > 0):  # (not compiled for a model without a mesh)
             if j < m.n_planes + faces:
                 face = m.face_cell_ids[first + j - m.n_planes]
-                q, region = closest_point(x, m.face_vertex[face, 0], m.face_vertex[face, 1],
-                                          m.face_vertex[face, 2])
+                # cheap rejections first: the face's bounding sphere, then its plane
+                reach = m.radius[i] + m.face_bound[face]
+                rel = x - m.face_centre[face]
+                q = x
+                region = REGION_FACE
+                depth = 0.0
+                if rel.norm_sqr() < reach * reach and ti.abs(
+                        rel.dot(m.face_normal[face])) < m.radius[i]:
+                    q, region = closest_point(x, m.face_vertex[face, 0], m.face_vertex[face, 1],
+                                              m.face_vertex[face, 2])
+                    depth = m.radius[i] - ti.cast((x - q).norm(), float)
                 d = x - q
                 dist = d.norm()
-                depth = m.radius[i] - ti.cast(dist, float)
                 if depth > 0.0 and dist > 0.0:
                     n = d / dist
                     if region == REGION_FACE:

@@ -150,6 +150,10 @@ class Model:
         faces = max(self.n_faces, 1)
         self.face_vertex = ti.Vector.field(3, ti.f64, (faces, 3))
         self.face_normal = ti.Vector.field(3, ti.f64, faces)
+        # each face's bounding sphere (centroid, largest vertex distance): a grain farther
+        # than its radius from it cannot touch the face (a cheap test before the closest point)
+        self.face_centre = ti.Vector.field(3, ti.f64, faces)
+        self.face_bound = ti.field(ti.f64, faces)
         self.face_flags = ti.field(ti.i32, faces)
         self.mesh_lo = ti.Vector.field(3, ti.f64, ())
         self.mesh_cell = ti.field(ti.f64, ())
@@ -249,6 +253,10 @@ class Model:
         if wall is not None:
             model.face_vertex.from_numpy(wall.triangles)
             model.face_normal.from_numpy(wall.normals)
+            centre = wall.triangles.mean(axis=1)
+            model.face_centre.from_numpy(centre)
+            model.face_bound.from_numpy(
+                np.linalg.norm(wall.triangles - centre[:, None], axis=2).max(axis=1) * (1 + 1e-9))
             model.face_flags.from_numpy(wall.flags)
             model.foot_mask.from_numpy(wall.footprint.mask.astype(np.int8))
             model.foot_floor.from_numpy(np.minimum(wall.footprint.floor, 1e30))
