@@ -72,9 +72,10 @@ def count_neighbours(m: ti.template(), s: ti.template(), w: ti.template()):
     for i in range(m.n_grains):
         slot = ti.atomic_add(w.cell_cursor[w.particle_cell[i]], 1)
         w.sorted_ids[slot] = i
+        w.sorted_x[slot] = s.x[i]  # the scans read the cells' positions back to back
     ti.loop_config(serialize=m.serial)
-    for i in range(m.n):  # row lengths
-        w.new_count[i] = _scan_neighbours(m, s, w, i, -1)
+    for i in range(m.n):  # row lengths; rows of up to m.slots kept, sorted, in w.cand
+        w.new_count[i] = _scan_neighbours(m, s, w, i, i * m.slots, w.cand, m.slots)
     ti.loop_config(serialize=True)  # row starts
     for i in range(m.n):
         start = 0
@@ -91,7 +92,12 @@ def fill_neighbours(m: ti.template(), s: ti.template(), w: ti.template()):
     """Write the new rows counted by :func:`count_neighbours`, carrying the histories."""
     ti.loop_config(serialize=m.serial)
     for i in range(m.n):  # the new rows, with the history carried from the old ones
-        _scan_neighbours(m, s, w, i, w.new_start[i])
+        start, count = w.new_start[i], w.new_count[i]
+        if count <= m.slots:  # found by the count pass already
+            for e in range(count):
+                w.nbr_new[start + e] = w.cand[i * m.slots + e]
+        else:  # a long row: found again
+            _scan_neighbours(m, s, w, i, start, w.nbr_new, count)
         _carry_history(s, w, i)
     ti.loop_config(serialize=m.serial)
     for i in range(m.n):  # the old rows are read; now the new ones replace them
@@ -124,9 +130,10 @@ def fill_neighbours(m: ti.template(), s: ti.template(), w: ti.template()):
 
 
 @ti.func
-def _scan_neighbours(m: ti.template(), s: ti.template(), w: ti.template(), i, start):
-    """Count i's partners within reach; with ``start`` ≥ 0 also write them, sorted, to
-    ``w.nbr_new[start:]``.
+def _scan_neighbours(m: ti.template(), s: ti.template(), w: ti.template(), i, start,
+                     row: ti.template(), limit):
+    """Count i's partners within reach, and write them, sorted by id, to
+    ``row[start:start + limit]`` while they fit (a row that does not fit is not sorted).
 
     Free grains are found in the grid's cells around i (the 3×3×3 stencil for a grain; as
     many cells as a clump member's larger reach needs for a member); clump members through
@@ -155,32 +162,33 @@ def _scan_neighbours(m: ti.template(), s: ti.template(), w: ti.template(), i, st
         if inside:
             ci = cell_index(m, c)
             for idx in range(w.cell_start[ci], w.cell_start[ci] + w.cell_count[ci]):
-                j = w.sorted_ids[idx]
-                count = _consider(m, s, w, i, j, start, count)
+                count = _consider(m, s, w, i, w.sorted_ids[idx], w.sorted_x[idx], start,
+                                  count, row, limit)
     if ti.static(m.n_clumps > 0):
         if s.status[i] != STATUS_ESCAPED:
             for c in range(m.n_clumps):
                 reach = ri + m.clump_extent[c] + m.skin[None]
                 if c != m.owner[i] and (xi - s.clump_x[c]).norm_sqr() < reach * reach:
                     for j in range(m.clump_first[c], m.clump_first[c] + m.clump_count[c]):
-                        count = _consider(m, s, w, i, j, start, count)
+                        count = _consider(m, s, w, i, j, s.x[j], start, count, row, limit)
     return count
 
 
 @ti.func
-def _consider(m: ti.template(), s: ti.template(), w: ti.template(), i, j, start, count):
-    """Add j to i's new row (kept sorted, from ``start``; only counted if ``start`` < 0) if
-    it is within reach and not lost; returns the row's new length."""
+def _consider(m: ti.template(), s: ti.template(), w: ti.template(), i, j, xj, start, count,
+              row: ti.template(), limit):
+    """Add j (at ``xj``) to i's new row — kept sorted in ``row[start:start + limit]``
+    while it fits — if it is within reach and not lost; returns the row's new length."""
     reach = m.radius[i] + m.radius[j] + m.skin[None]
-    near = j != i and (s.x[i] - s.x[j]).norm_sqr() < reach * reach
+    near = j != i and (s.x[i] - xj).norm_sqr() < reach * reach
     if near:  # (Taichi's `and` does not short-circuit: status read only when near)
         if s.status[j] != STATUS_ESCAPED:
-            if start >= 0:
+            if count < limit:
                 p = start + count  # insertion keeps the row sorted by partner id
-                while p > start and w.nbr_new[p - 1] > j:
-                    w.nbr_new[p] = w.nbr_new[p - 1]
+                while p > start and row[p - 1] > j:
+                    row[p] = row[p - 1]
                     p -= 1
-                w.nbr_new[p] = j
+                row[p] = j
             count += 1
     return count
 

@@ -33,6 +33,8 @@ class Workspace:
         self.cell_cursor = ti.field(ti.i32, model.n_cells)
         self.particle_cell = ti.field(ti.i32, n)
         self.sorted_ids = ti.field(ti.i32, n)
+        self.sorted_x = ti.Vector.field(3, ti.f64, n)  # positions in cell order
+        self.cand = ti.field(ti.i32, n * model.slots)  # the count pass's rows, fixed width
         self.new_start = ti.field(ti.i32, n)
         self.new_count = ti.field(ti.i32, n)
         self.nbr_new = ti.field(ti.i32, c)
