@@ -149,19 +149,19 @@ def _scan_neighbours(m: ti.template(), s: ti.template(), w: ti.template(), i, st
             half = ti.max(ti.cast(ti.ceil((ri + m.grain_reach[None]) / m.cell_size[None]),
                                   ti.i32), 1)
     side = 2 * half + 1
-    n_stencil = side * side * side
+    n_rows = side * side
     if s.status[i] == STATUS_ESCAPED:  # lost grains touch nothing
-        n_stencil = 0
-    for k in range(n_stencil):  # looped dynamically (static unrolling compiles slowly)
-        off = ti.Vector([k % side - half, (k // side) % side - half, k // (side * side) - half])
-        c = home + off
-        inside = True
-        for d in ti.static(range(3)):
-            if c[d] < 0 or c[d] >= m.grid_dims[d]:
-                inside = False
-        if inside:
-            ci = cell_index(m, c)
-            for idx in range(w.cell_start[ci], w.cell_start[ci] + w.cell_count[ci]):
+        n_rows = 0
+    # the stencil row by row: the cells of a row (same y, z) are consecutive in the grid,
+    # so their grains are one range of the cell-sorted arrays
+    x_lo = ti.max(home[0] - half, 0)
+    x_hi = ti.min(home[0] + half, m.grid_dims[0] - 1)
+    for k in range(n_rows):  # looped dynamically (static unrolling compiles slowly)
+        cy, cz = home[1] + k % side - half, home[2] + k // side - half
+        if 0 <= cy < m.grid_dims[1] and 0 <= cz < m.grid_dims[2]:
+            row_cell = (cz * m.grid_dims[1] + cy) * m.grid_dims[0]
+            first, last = row_cell + x_lo, row_cell + x_hi
+            for idx in range(w.cell_start[first], w.cell_start[last] + w.cell_count[last]):
                 count = _consider(m, s, w, i, w.sorted_ids[idx], w.sorted_x[idx], start,
                                   count, row, limit)
     if ti.static(m.n_clumps > 0):
