@@ -207,6 +207,8 @@ def _walls(m: ti.template(), s: ti.template(), w: ti.template(), i, dt, k):
     x = s.x[i]
     status = STATUS_IN
     first, faces = 0, 0  # the grain's cell's entries in the face grid
+    feature = 0  # 1: the edge/vertex contact's turn (after the faces)
+    c = -1
     if ti.static(m.n_faces > 0):
         rot = w.frame_R[k]
         x = _to_body(w, s.x[i], k)
@@ -222,6 +224,13 @@ def _walls(m: ti.template(), s: ti.template(), w: ti.template(), i, dt, k):
         first = m.face_cell_start[c]
         if not escaped:
             faces = m.face_cell_start[c + 1] - first
+            feature = 1
+            # the last scan of this cell's faces found them all at least r + gap away:
+            # within gap of where it was, none can touch (no face, edge or vertex contact)
+            gap = w.wall_gap[i]
+            if w.wall_cell[i] == c and gap > 0.0 and (x - w.wall_ref[i]).norm_sqr() < gap * gap:
+                faces, feature = 0, 0
+    nearest = ti.cast(1e30, ti.f64)  # a lower bound on the distance to the scanned faces
     faces_touched = 0
     best_active, best_inactive = -1, -1
     depth_active, depth_inactive = 0.0, 0.0
@@ -229,7 +238,6 @@ def _walls(m: ti.template(), s: ti.template(), w: ti.template(), i, dt, k):
     n_inactive = ti.Vector([0.0, 0.0, 0.0], ti.f64)
     q_active = ti.Vector([0.0, 0.0, 0.0], ti.f64)
     q_inactive = ti.Vector([0.0, 0.0, 0.0], ti.f64)
-    feature = 1 if ti.static(m.n_faces > 0) else 0  # the edge/vertex contact's turn
     for j in range(m.n_planes + faces + feature):
         element = -1
         delta = 0.0
@@ -244,16 +252,22 @@ def _walls(m: ti.template(), s: ti.template(), w: ti.template(), i, dt, k):
         elif ti.static(m.n_faces > 0):  # (not compiled for a model without a mesh)
             if j < m.n_planes + faces:
                 face = m.face_cell_ids[first + j - m.n_planes]
-                # cheap rejections first: the face's bounding sphere, then its plane
+                # cheap rejections first: the face's bounding sphere, then its plane (each
+                # a lower bound on the distance, for the skip above)
                 reach = m.radius[i] + m.face_bound[face]
                 rel = x - m.face_centre[face]
+                height = ti.abs(rel.dot(m.face_normal[face]))
                 q = x
                 region = REGION_FACE
                 depth = 0.0
-                if rel.norm_sqr() < reach * reach and ti.abs(
-                        rel.dot(m.face_normal[face])) < m.radius[i]:
+                if rel.norm_sqr() >= reach * reach:
+                    nearest = ti.min(nearest, rel.norm() - m.face_bound[face])
+                elif height >= m.radius[i]:
+                    nearest = ti.min(nearest, height)
+                else:
                     q, region = closest_point(x, m.face_vertex[face, 0], m.face_vertex[face, 1],
                                               m.face_vertex[face, 2])
+                    nearest = ti.min(nearest, (x - q).norm())
                     depth = m.radius[i] - ti.cast((x - q).norm(), float)
                 d = x - q
                 dist = d.norm()
@@ -284,6 +298,11 @@ def _walls(m: ti.template(), s: ti.template(), w: ti.template(), i, dt, k):
             force, torque, works, touched, power = _wall_contact(
                 m, s, w, i, element, normal, delta, material, v_wall, w_wall, v_end, w_end,
                 dt, force, torque, works, touched, power)
+    if ti.static(m.n_faces > 0):
+        if feature == 1:  # scanned: remember where, and how far the faces were
+            w.wall_cell[i] = c
+            w.wall_ref[i] = x
+            w.wall_gap[i] = nearest - m.radius[i]
     for q in range(m.wall_slots):  # contacts that ended release their springs' energy
         p = s.wall_id[i, q]
         if p >= 0 and (touched >> q) & 1 == 0:
@@ -425,13 +444,26 @@ def flush_wall_energy(m: ti.template(), s: ti.template()):
                 _book_wall(s, i, q)
 
 
-@ti.kernel
-def forces(m: ti.template(), s: ti.template(), w: ti.template(), dt: float,
-           drift: ti.i32, k: ti.i32) -> ti.f64:
+def bind_forces(m, s, w):
+    """The step's kernel for model ``m``, state ``s`` and workspace ``w``:
+    ``forces(dt, drift, k) -> worst``, see :func:`_forces`. Bound once per engine: a
+    launch with three template arguments costs ~25 µs more in Python (measured: 57 against
+    ~30 µs an empty launch), 2 % of a 10k-grain step and more of a small one."""
+
+    @ti.kernel
+    def forces(dt: float, drift: ti.i32, k: ti.i32) -> ti.f64:
+        return _forces(m, s, w, dt, drift, k)
+
+    return forces
+
+
+@ti.func
+def _forces(m: ti.template(), s: ti.template(), w: ti.template(), dt, drift, k):
     """Contacts (the mesh in frame ``k``) and the end of the step; with ``drift`` also the
     half kick and drift that begin the next step (returning the largest squared
     displacement since the last build, as ``kick_drift`` does, or 1e30 when a grain escaped:
-    the lists must drop it) — one parallel loop less a step."""
+    the lists must drop it) — one parallel loop less a step. Its loops are the kernel's
+    top-level loops (parallel)."""
     worst = ti.cast(0.0, ti.f64)
     # pass 1: every pair once, by its lower id; results parked in the pair's slot
     ti.loop_config(serialize=m.serial)

@@ -48,6 +48,11 @@ class Workspace:
         self.part_f = ti.Vector.field(3, fp, n)
         self.part_t = ti.Vector.field(3, fp, n)
         self.x_ref = ti.Vector.field(3, ti.f64, n)
+        # each particle's last scan of its wall cell's faces: the cell (−1: none yet), its
+        # body-frame position then, and how much farther than its radius the faces were
+        self.wall_cell = ti.field(ti.i32, n)
+        self.wall_ref = ti.Vector.field(3, ti.f64, n)
+        self.wall_gap = ti.field(ti.f64, n)
         self.v_half = ti.Vector.field(3, fp, n)
         self.w_half = ti.Vector.field(3, fp, n)
         self.flags = ti.field(ti.i32, ())
@@ -88,6 +93,7 @@ class Engine:
         ``t0`` is then still the motion's time at step 0."""
         self.model, self.state, self.dt = model, state, float(dt)
         self.work = Workspace(model)
+        self._forces = step.bind_forces(model, state, self.work)
         self.steps = int(steps)
         self.rebuilds = 0
         self._half_skin2 = (0.5 * float(model.skin[None])) ** 2
@@ -104,7 +110,7 @@ class Engine:
             self.work.w_half.copy_from(state.w)
             self.work.clump_v_half.copy_from(state.clump_v)
             self.work.clump_l_half.copy_from(state.clump_l)
-            step.forces(model, state, self.work, 0.0, 0, 0)
+            self._forces(0.0, 0, 0)
         self._check()
 
     @property
@@ -172,7 +178,7 @@ class Engine:
                     self.rebuild()
                 # all but the last step also begin the next one: the state is whole between
                 # runs
-                worst = step.forces(m, s, w, dt, int(done + k < n_steps - 1), k)
+                worst = self._forces(dt, int(done + k < n_steps - 1), k)
                 self.steps += 1
                 self._frame = k
                 if k % 200 == 199:
