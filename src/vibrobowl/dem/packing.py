@@ -62,7 +62,24 @@ def fill_channel(bowl: Bowl, radius: np.ndarray, rng: np.random.Generator,
     # lowest first; ties broken at random so the top layer is not a sector of the bowl
     order = np.lexsort((rng.random(len(sites)), np.round(sites[:, 2] / pitch)))
     chosen = sites[order[:n]]
-    return chosen + rng.uniform(-_JITTER * r_max, _JITTER * r_max, chosen.shape)
+    chosen = chosen + rng.uniform(-_JITTER * r_max, _JITTER * r_max, chosen.shape)
+    return chosen[morton_order(chosen, pitch)]
+
+
+def morton_order(x: np.ndarray, cell: float) -> np.ndarray:
+    """The order of points x (n, 3) along a Z-order (Morton) curve through cells of size
+    ``cell``: grains placed in this order have their neighbours near them in memory, which
+    the step's gathers of partner data need (10k-grain beds fit the caches either way; at
+    50k a random order left the step memory-bound)."""
+    if len(x) == 0:
+        return np.zeros(0, dtype=np.int64)
+    ijk = np.floor((x - x.min(axis=0)) / cell).astype(np.uint64)
+    ijk = np.minimum(ijk, (1 << 21) - 1)  # 21 bits a coordinate
+    code = np.zeros(len(x), dtype=np.uint64)
+    for bit in range(21):
+        for d in range(3):
+            code |= ((ijk[:, d] >> np.uint64(bit)) & np.uint64(1)) << np.uint64(3 * bit + d)
+    return np.argsort(code, kind="stable")
 
 
 def fill_count(bowl: Bowl, media: Media) -> int:
