@@ -483,9 +483,11 @@ def _forces(m: ti.template(), s: ti.template(), w: ti.template(), dt, drift, k):
             works += wk
         w.part_f[i] = force
         w.part_t[i] = torque
-        s.dissipated[i] += ti.cast(works, ti.f64)
-        if not _free(m, i):
-            s.surface[i] += ti.cast(works, ti.f64)
+        if _nonzero(works):  # (most grains of a vibrated bed are in flight: the
+            # f64 ledger's read and write were a fifth of the step at 50k grains)
+            s.dissipated[i] += ti.cast(works, ti.f64)
+            if not _free(m, i):
+                s.surface[i] += ti.cast(works, ti.f64)
     # pass 2: gather the pairs computed by lower partners, the walls; finish the step
     ti.loop_config(serialize=m.serial)
     for i in range(m.n):
@@ -504,8 +506,9 @@ def _forces(m: ti.template(), s: ti.template(), w: ti.template(), dt, drift, k):
             fw, tw, ww, pw, gone = _walls(m, s, w, i, dt, k)
             force += fw
             torque += tw
-            s.dissipated[i] += ti.cast(ww, ti.f64)
-            s.exchange[i][0] += ti.cast(dt * pw, ti.f64)
+            if _nonzero(ww) or pw != 0.0:  # (in flight: no ledger traffic)
+                s.dissipated[i] += ti.cast(ww, ti.f64)
+                s.exchange[i][0] += ti.cast(dt * pw, ti.f64)
             s.f[i] = force
             s.tau[i] = torque
             if not free:  # a member: its clump ends the step (kernels/clump.py)
@@ -528,6 +531,11 @@ def _forces(m: ti.template(), s: ti.template(), w: ti.template(), dt, drift, k):
         for c in range(m.n_clumps):
             ti.atomic_max(worst, clump.finish(m, s, w, c, dt, drift))
     return worst
+
+
+@ti.func
+def _nonzero(v):
+    return v[0] != 0.0 or v[1] != 0.0 or v[2] != 0.0
 
 
 @ti.func
