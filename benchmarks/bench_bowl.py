@@ -1,22 +1,35 @@
-"""DEM throughput in the vibrating bowl, at two mesh resolutions (not a test: prints figures).
+"""DEM throughput in the vibrating bowl: scaling with N, mesh resolution, memory, start-up
+(not a test: prints figures).
 
-    python benchmarks/bench_bowl.py [--n 10000] [--resolution 88x22 256x64] [--gamma 90]
-                                    [--threads 2] [--steps 500] [--repeat 3] [--set K=V ...]
+    python benchmarks/bench_bowl.py [--n 10000 ...] [--bed-of N0] [--resolution 96x24 ...]
+                                    [--gamma 90] [--threads 2] [--steps 500] [--repeat 3]
+                                    [--settle 0.3] [--warm 0.1] [--startup] [--set K=V ...]
 
-The paper's machine (configs/paper.yaml) at separation angle ``--gamma`` in its steady
-state; ``--n`` default 3 mm grains filled into the channel, settled for ``--settle`` s in
-the bowl held at the pose the vibration starts from, then vibrated for ``--warm`` s before
+The paper's machine (configs/paper.yaml, media only) at separation angle ``--gamma`` in its
+steady state; ``--n`` grains filled into the channel, settled for ``--settle`` s in the
+bowl held at the pose the vibration starts from, then vibrated for ``--warm`` s before
 ``--repeat`` timed windows of ``--steps`` steps. Particle-steps/s count only the timed
-steps (best window, median beside it). The wall grid's size per resolution is printed with
-the figures: the claim is that the step cost does not depend on the face count, because a
-grain only looks at the faces binned in its cell.
+steps (best window, median beside it). ``--bed-of N0`` scales the grain radius to
+r₀·(N0/N)^⅓ so that every N makes the same bed as N0 grains of the config's 3 mm (the time
+step follows the radius): a scaling study of one bed at finer and finer resolution — 50 000
+grains of 3 mm do not fit the channel. The wall grid's size per mesh resolution is printed
+with the figures (a grain only looks at the faces binned in its cell). Memory: bytes per
+grain of all Taichi fields (model, state, workspace) and the process's peak RSS.
+``--startup``: seconds from a fresh interpreter to the end of the first vibrating step of
+the first N, with an empty Taichi offline cache (cold) and with it filled (warm).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import multiprocessing
+import os
+import subprocess
+import sys
+import tempfile
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -24,18 +37,30 @@ import numpy as np
 PAPER = Path(__file__).resolve().parents[1] / "configs" / "paper.yaml"
 
 
-def measure(n: int, resolution: str, gamma: float, threads: int, settle: float, warm: float,
-            steps: int, repeat: int, sets: tuple[str, ...] = ()) -> dict:
+def scenario_for(n: int, resolution: str, gamma: float, threads: int, bed_of: int | None,
+                 sets: tuple[str, ...] = ()):
     from vibrobowl import config
+
+    tor, pol = (int(v) for v in resolution.split("x"))
+    over = ["parts=[]", f"machine.unbalance.separation_deg={gamma}",
+            f"simulation.threads={threads}",
+            f"bowl.resolution={{toroidal: {tor}, poloidal: {pol}}}"]
+    if bed_of:
+        r0 = config.load(PAPER).media.radius
+        over.append(f"media.radius={r0 * (bed_of / n) ** (1.0 / 3.0):.9g}")
+    return config.load(PAPER, over + list(sets))
+
+
+def measure(n: int, resolution: str, gamma: float, threads: int, settle: float, warm: float,
+            steps: int, repeat: int, sets: tuple[str, ...] = (), bed_of: int | None = None) -> dict:
+    import resource
+
+    from bench_dem_bed import field_bytes
     from vibrobowl.dem.engine import Engine
     from vibrobowl.dem.setup import media_in_bowl
     from vibrobowl.dynamics import HeldMotion, solve
 
-    tor, pol = (int(v) for v in resolution.split("x"))
-    scenario = config.load(PAPER, [f"machine.unbalance.separation_deg={gamma}",
-                                   f"simulation.threads={threads}",
-                                   f"bowl.resolution={{toroidal: {tor}, poloidal: {pol}}}",
-                                   *sets])
+    scenario = scenario_for(n, resolution, gamma, threads, bed_of, sets)
     motion = solve(scenario)
     t0 = time.perf_counter()
     model, state, dt, mesh = media_in_bowl(scenario, count=n, motion=motion)
@@ -59,14 +84,43 @@ def measure(n: int, resolution: str, gamma: float, threads: int, settle: float, 
             float(np.median(rates)), "us_per_step": 1e6 * windows[best][0] / steps,
             "rebuilds_per_window": windows[best][1], "lost": eng.lost,
             "faces_per_occupied_cell": float(cells[cells > 0].mean()),
+            "radius_mm": float(model.radius.to_numpy()[0]) * 1e3,
+            "us_per_particle_step": 1e6 * windows[best][0] / (steps * n),
+            "field_bytes_per_grain": field_bytes(model, eng.state, eng.work) / n,
+            "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
             "setup_s": setup}
+
+
+def startup(n: int, resolution: str, gamma: float, threads: int, bed_of: int | None,
+            cache: str) -> float:
+    """Seconds from a fresh interpreter to the end of the first vibrating step."""
+    code = ("import time; t = time.perf_counter(); import sys; sys.path.insert(0, %r)\n"
+            "from bench_bowl import scenario_for\n"
+            "from vibrobowl.dem.engine import Engine\n"
+            "from vibrobowl.dem.setup import media_in_bowl\n"
+            "from vibrobowl.dynamics import solve\n"
+            "sc = scenario_for(%d, %r, %r, %d, %r)\n"
+            "motion = solve(sc)\n"
+            "model, state, dt, mesh = media_in_bowl(sc, count=%d, motion=motion)\n"
+            "Engine(model, state, dt, motion).run(1)\n"
+            "print(time.perf_counter() - t)\n"
+            % (str(Path(__file__).resolve().parent), n, resolution, gamma, threads, bed_of, n))
+    env = dict(os.environ, TI_OFFLINE_CACHE_FILE_PATH=cache)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
+                         check=True)
+    return float(out.stdout.strip().splitlines()[-1])
 
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    p.add_argument("--n", type=int, default=10000)
-    p.add_argument("--resolution", nargs="+", default=["88x22", "256x64"],
-                   help="toroidal x poloidal sections (88x22: 5 984 faces, 256x64: 50 176)")
+    p.add_argument("--n", type=int, nargs="+", default=[10000])
+    p.add_argument("--bed-of", type=int, default=None, metavar="N0",
+                   help="scale the radius so that N grains make the bed of N0 (see above)")
+    p.add_argument("--resolution", nargs="+", default=["96x24"],
+                   help="toroidal x poloidal sections (96x24, the paper config's: 7 296 "
+                        "faces; 256x64: 50 176)")
+    p.add_argument("--startup", action="store_true",
+                   help="also time a cold and a warm start-up (fresh interpreters)")
     p.add_argument("--gamma", type=float, default=90.0)
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--settle", type=float, default=0.3, help="s of settling")
@@ -77,22 +131,34 @@ def main() -> None:
                    help="config overrides, e.g. simulation.skin=0.6")
     p.add_argument("--json", action="store_true", help="one JSON object per line")
     a = p.parse_args()
-    rows = [measure(a.n, r, a.gamma, a.threads, a.settle, a.warm, a.steps, a.repeat,
-                    tuple(a.set)) for r in a.resolution]
+    rows = []
+    for n in a.n:
+        for r in a.resolution:
+            # each case in a fresh process: its own Taichi, its own peak RSS
+            with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
+                rows.append(pool.submit(measure, n, r, a.gamma, a.threads, a.settle, a.warm,
+                                        a.steps, a.repeat, tuple(a.set), a.bed_of).result())
+            print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
+    start = None
+    if a.startup:
+        with tempfile.TemporaryDirectory() as cache:
+            args = (a.n[0], a.resolution[0], a.gamma, a.threads, a.bed_of, cache)
+            start = {"n": a.n[0], "cold_cache_s": startup(*args), "warm_cache_s": startup(*args)}
     if a.json:
-        for row in rows:
+        for row in rows + ([{"startup": start}] if start else []):
             print(json.dumps(row))
         return
-    print(f"{'faces':>7} {'resolution':>10} {'M p-steps/s':>12} {'median':>8} {'µs/step':>8} "
-          f"{'faces/cell':>10} {'lost':>5}")
+    print(f"{'N':>7} {'r mm':>5} {'faces':>6} {'M p-steps/s':>12} {'median':>7} {'µs/p-step':>9} "
+          f"{'rebuilds':>8} {'B/grain':>8} {'RSS MB':>7} {'lost':>5}")
     for r in rows:
-        print(f"{r['faces']:>7} {r['resolution']:>10} {r['particle_steps_per_s'] / 1e6:>12.2f} "
-              f"{r['median_particle_steps_per_s'] / 1e6:>8.2f} {r['us_per_step']:>8.0f} "
-              f"{r['faces_per_occupied_cell']:>10.1f} {r['lost']:>5}")
-    if len(rows) == 2:
-        a0, a1 = rows[0]["particle_steps_per_s"], rows[1]["particle_steps_per_s"]
-        print(f"difference: {abs(a1 - a0) / max(a0, a1) * 100:.1f} % "
-              f"(n = {rows[0]['n']}, {rows[0]['threads']} threads, γ = {rows[0]['gamma_deg']}°)")
+        print(f"{r['n']:>7} {r['radius_mm']:>5.2f} {r['faces']:>6} "
+              f"{r['particle_steps_per_s'] / 1e6:>12.2f} "
+              f"{r['median_particle_steps_per_s'] / 1e6:>7.2f} {r['us_per_particle_step']:>9.4f} "
+              f"{r['rebuilds_per_window']:>8} {r['field_bytes_per_grain']:>8.0f} "
+              f"{r['peak_rss_mb']:>7.0f} {r['lost']:>5}")
+    if start:
+        print(f"start-up to the first vibrating step, N = {start['n']}: cold cache "
+              f"{start['cold_cache_s']:.1f} s, warm {start['warm_cache_s']:.1f} s")
 
 
 if __name__ == "__main__":

@@ -197,6 +197,8 @@ def main() -> None:
     p.add_argument("--settle", type=float, default=0.2, help="s of settling (vibrobowl)")
     p.add_argument("--ranks", type=int, nargs="+", default=[1, 2])
     p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--codes", nargs="+", choices=["liggghts", "vibrobowl"],
+                   default=["liggghts", "vibrobowl"], help="which codes vibrate the bed")
     p.add_argument("--bed-of", type=int, default=None, metavar="N0")
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE")
     p.add_argument("--out", type=Path, default=Path("peer_runs"))
@@ -220,7 +222,7 @@ def main() -> None:
                       "resolution": f"{scenario.bowl.resolution.toroidal}x"
                                     f"{scenario.bowl.resolution.poloidal}"}
             case = a.out / f"n{n}_g{gamma:g}"
-            for ranks in a.ranks:
+            for ranks in a.ranks if "liggghts" in a.codes else ():
                 res = run_liggghts(case / f"liggghts_np{ranks}", ranks, scenario, motion,
                                    model, eng, dt, mesh, steps, every, timed)
                 rows.append({**common, "code": "LIGGGHTS 3.8", "parallel": f"{ranks} MPI",
@@ -231,6 +233,8 @@ def main() -> None:
                              "lost": n - res["atoms_end"],
                              "mesh_error_mm": res["mesh_error_m"] * 1e3})
                 print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
+            if "vibrobowl" not in a.codes:
+                continue
             circ, wall, lost = run_vibrobowl(motion, model, eng, dt, steps, every,
                                              scenario.bowl.mean_radius,
                                              scenario.bowl.center_height, timed)
