@@ -224,6 +224,7 @@ def _walls(m: ti.template(), s: ti.template(), w: ti.template(), i, dt, k):
         first = m.face_cell_start[c]
         if not escaped:
             faces = m.face_cell_start[c + 1] - first
+        if faces > 0:  # (most cells list none: nothing to scan, skip or remember)
             feature = 1
             # the last scan of this cell's faces found them all at least r + gap away:
             # within gap of where it was, none can touch (no face, edge or vertex contact)
