@@ -24,13 +24,6 @@ SERIAL_BELOW = 256
 SERIAL_CLUMPS_BELOW = 32
 
 
-# The footprint raster's cell: a quarter of the smallest radius, but not below 0.75 mm (a
-# quarter of the default 3 mm grain). Every grain reads it every step: for 1.75 mm grains
-# a 0.44 mm raster of the paper's bowl is 6 MB, read in no cache-friendly order (each
-# grain a line of its own), and the wall pass of a 50k-grain bed was bound by it.
-FOOTPRINT_CELL_MIN = 0.00075
-
-
 @dataclass(frozen=True)
 class MeshWall:
     """A triangle wall prepared for the kernels: triangles, active-feature bits and a static
@@ -252,8 +245,7 @@ class Model:
         wall = None
         if mesh is not None:
             wall = MeshWall.build(mesh, reach=r_grid, material_index=tables.index(mesh_material),
-                                  resolution=max(0.25 * float(radius.min()),
-                                                 FOOTPRINT_CELL_MIN),
+                                  resolution=0.25 * float(radius.min()),
                                   member_reach=float(radius[n_grains:].max()) if clumps
                                   else None)
         model = cls(n, len(tables.names), len(planes), slots, wall_slots, tuple(dims), fp, wall,
