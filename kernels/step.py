@@ -339,8 +339,9 @@ def _over_floor(m: ti.template(), x):
     over = False
     floor = ti.cast(0.0, ti.f64)
     if 0 <= ix < m.foot_dims[0] and 0 <= iy < m.foot_dims[1]:
-        over = m.foot_mask[ix, iy] != 0
-        floor = m.foot_floor[ix, iy]
+        low = m.foot_floor[ix, iy]
+        over = low < 1.0e38  # (src/vibrobowl/dem/model.py FOOT_NONE where no floor)
+        floor = ti.cast(low, ti.f64)
     return over, floor
 
 

@@ -24,6 +24,19 @@ SERIAL_BELOW = 256
 SERIAL_CLUMPS_BELOW = 32
 
 
+# the footprint raster's value of a cell with no floor (kernels/step.py _over_floor)
+FOOT_NONE = 3.0e38
+
+
+def _floor_raster(mask: np.ndarray, floor: np.ndarray) -> np.ndarray:
+    """The footprint as one f32 per cell: the floor's lowest z (rounded down, so that the
+    fell-through test is never stricter than in f64) where ``mask``, else FOOT_NONE."""
+    low = np.where(mask, floor, 0.0)
+    f32 = low.astype(np.float32)
+    f32 = np.where(f32.astype(np.float64) > low, np.nextafter(f32, np.float32(-np.inf)), f32)
+    return np.where(mask, f32, np.float32(FOOT_NONE)).astype(np.float32)
+
+
 @dataclass(frozen=True)
 class MeshWall:
     """A triangle wall prepared for the kernels: triangles, active-feature bits and a static
@@ -171,8 +184,10 @@ class Model:
         # the mesh's footprint (vibrobowl.geometry.footprint) and top, body frame
         self.foot_dims = ((1, 1) if mesh is None
                           else tuple(int(d) for d in mesh.footprint.mask.shape))
-        self.foot_mask = ti.field(ti.i8, self.foot_dims)
-        self.foot_floor = ti.field(ti.f64, self.foot_dims)
+        # one f32 per cell (every grain reads it every step; two arrays, a mask and an f64
+        # floor, cost two cache lines a grain and 6 MB at 50k grains of 1.75 mm): the floor's
+        # lowest z rounded down, or FOOT_NONE where the mesh has no floor
+        self.foot_floor = ti.field(ti.f32, self.foot_dims)
         self.foot_lo = ti.Vector.field(2, ti.f64, ())
         self.foot_cell = ti.field(ti.f64, ())
         self.mesh_top = ti.field(ti.f64, ())
@@ -258,8 +273,8 @@ class Model:
             model.face_bound.from_numpy(
                 np.linalg.norm(wall.triangles - centre[:, None], axis=2).max(axis=1) * (1 + 1e-9))
             model.face_flags.from_numpy(wall.flags)
-            model.foot_mask.from_numpy(wall.footprint.mask.astype(np.int8))
-            model.foot_floor.from_numpy(np.minimum(wall.footprint.floor, 1e30))
+            model.foot_floor.from_numpy(_floor_raster(wall.footprint.mask,
+                                                      wall.footprint.floor))
             model.foot_lo[None] = wall.footprint.lo
             model.foot_cell[None] = wall.footprint.cell
             model.mesh_top[None] = wall.footprint.top
