@@ -33,6 +33,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
+from rows import emit
 
 PAPER = Path(__file__).resolve().parents[1] / "configs" / "paper.yaml"
 
@@ -144,18 +145,17 @@ def main() -> None:
         with tempfile.TemporaryDirectory() as cache:
             args = (a.n[0], a.resolution[0], a.gamma, a.threads, a.bed_of, cache)
             start = {"n": a.n[0], "cold_cache_s": startup(*args), "warm_cache_s": startup(*args)}
+    emit(rows + ([{"startup": start}] if start and a.json else []), a.json, [
+        ("N", 7, lambda r: r["n"]), ("r mm", 5, lambda r: f"{r['radius_mm']:.2f}"),
+        ("faces", 6, lambda r: r["faces"]),
+        ("M p-steps/s", 12, lambda r: f"{r['particle_steps_per_s'] / 1e6:.2f}"),
+        ("median", 7, lambda r: f"{r['median_particle_steps_per_s'] / 1e6:.2f}"),
+        ("µs/p-step", 9, lambda r: f"{r['us_per_particle_step']:.4f}"),
+        ("rebuilds", 8, lambda r: r["rebuilds_per_window"]),
+        ("B/grain", 8, lambda r: f"{r['field_bytes_per_grain']:.0f}"),
+        ("RSS MB", 7, lambda r: f"{r['peak_rss_mb']:.0f}"), ("lost", 5, lambda r: r["lost"])])
     if a.json:
-        for row in rows + ([{"startup": start}] if start else []):
-            print(json.dumps(row))
         return
-    print(f"{'N':>7} {'r mm':>5} {'faces':>6} {'M p-steps/s':>12} {'median':>7} {'µs/p-step':>9} "
-          f"{'rebuilds':>8} {'B/grain':>8} {'RSS MB':>7} {'lost':>5}")
-    for r in rows:
-        print(f"{r['n']:>7} {r['radius_mm']:>5.2f} {r['faces']:>6} "
-              f"{r['particle_steps_per_s'] / 1e6:>12.2f} "
-              f"{r['median_particle_steps_per_s'] / 1e6:>7.2f} {r['us_per_particle_step']:>9.4f} "
-              f"{r['rebuilds_per_window']:>8} {r['field_bytes_per_grain']:>8.0f} "
-              f"{r['peak_rss_mb']:>7.0f} {r['lost']:>5}")
     if start:
         print(f"start-up to the first vibrating step, N = {start['n']}: cold cache "
               f"{start['cold_cache_s']:.1f} s, warm {start['warm_cache_s']:.1f} s")

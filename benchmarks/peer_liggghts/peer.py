@@ -41,7 +41,9 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import liggghts  # noqa: E402
+from rows import emit  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 PAPER = ROOT / "configs" / "paper.yaml"
@@ -244,17 +246,12 @@ def main() -> None:
                          "toroidal_rad_s": circ.rates(since=a.measure_from)[0], "lost": lost,
                          "setup_and_settle_s": setup})
             print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
-    if a.json:
-        for r in rows:
-            print(json.dumps(r))
-        return
-    print(f"{'N':>7} {'γ':>5} {'code':>13} {'parallel':>10} {'M p-steps/s':>12} "
-          f"{'wall s':>8} {'rad/s':>8} {'lost':>5}")
-    for r in rows:
-        print(f"{r['n']:>7} {r['gamma_deg']:>5g} {r['code']:>13} {r['parallel']:>10} "
-              f"{r['particle_steps_per_s'] / 1e6:>12.3f} {r['wall_s']:>8.1f} "
-              f"{r['toroidal_rad_s']:>8.3f} {r['lost']:>5}")
-
+    emit(rows, a.json, [
+        ("N", 7, lambda r: r["n"]), ("γ", 5, lambda r: f"{r['gamma_deg']:g}"),
+        ("code", 13, lambda r: r["code"]), ("parallel", 10, lambda r: r["parallel"]),
+        ("M p-steps/s", 12, lambda r: f"{r['particle_steps_per_s'] / 1e6:.3f}"),
+        ("wall s", 8, lambda r: f"{r['wall_s']:.1f}"),
+        ("rad/s", 8, lambda r: f"{r['toroidal_rad_s']:.3f}"), ("lost", 5, lambda r: r["lost"])])
 
 if __name__ == "__main__":
     main()
