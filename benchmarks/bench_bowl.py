@@ -33,23 +33,16 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
-from rows import emit
+from common import PAPER, bowl_scenario, emit, settled_bed
 
-PAPER = Path(__file__).resolve().parents[1] / "configs" / "paper.yaml"
 
 
 def scenario_for(n: int, resolution: str, gamma: float, threads: int, bed_of: int | None,
                  sets: tuple[str, ...] = ()):
-    from vibrobowl import config
-
+    """configs/paper.yaml's bowl scenario (common.bowl_scenario) at ``resolution``."""
     tor, pol = (int(v) for v in resolution.split("x"))
-    over = ["parts=[]", f"machine.unbalance.separation_deg={gamma}",
-            f"simulation.threads={threads}",
-            f"bowl.resolution={{toroidal: {tor}, poloidal: {pol}}}"]
-    if bed_of:
-        r0 = config.load(PAPER).media.radius
-        over.append(f"media.radius={r0 * (bed_of / n) ** (1.0 / 3.0):.9g}")
-    return config.load(PAPER, over + list(sets))
+    return bowl_scenario(PAPER, n, gamma, threads, bed_of,
+                         (f"bowl.resolution={{toroidal: {tor}, poloidal: {pol}}}", *sets))
 
 
 def measure(n: int, resolution: str, gamma: float, threads: int, settle: float, warm: float,
@@ -57,17 +50,9 @@ def measure(n: int, resolution: str, gamma: float, threads: int, settle: float, 
     import resource
 
     from bench_dem_bed import field_bytes
-    from vibrobowl.dem.engine import Engine
-    from vibrobowl.dem.setup import media_in_bowl
-    from vibrobowl.dynamics import HeldMotion, solve
 
     scenario = scenario_for(n, resolution, gamma, threads, bed_of, sets)
-    motion = solve(scenario)
-    t0 = time.perf_counter()
-    model, state, dt, mesh = media_in_bowl(scenario, count=n, motion=motion)
-    eng = Engine(model, state, dt, HeldMotion.at(motion, 0.0))
-    setup = time.perf_counter() - t0
-    eng.run(int(settle / dt))
+    motion, model, eng, dt, mesh, setup = settled_bed(scenario, n, settle)
     eng.set_motion(motion, 0.0)
     eng.run(int(warm / dt))
     windows = []
@@ -89,21 +74,17 @@ def measure(n: int, resolution: str, gamma: float, threads: int, settle: float, 
             "us_per_particle_step": 1e6 * windows[best][0] / (steps * n),
             "field_bytes_per_grain": field_bytes(model, eng.state, eng.work) / n,
             "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-            "setup_s": setup}
+            "setup_and_settle_s": setup}
 
 
 def startup(n: int, resolution: str, gamma: float, threads: int, bed_of: int | None,
             cache: str) -> float:
     """Seconds from a fresh interpreter to the end of the first vibrating step."""
     code = ("import time; t = time.perf_counter(); import sys; sys.path.insert(0, %r)\n"
-            "from bench_bowl import scenario_for\n"
-            "from vibrobowl.dem.engine import Engine\n"
-            "from vibrobowl.dem.setup import media_in_bowl\n"
-            "from vibrobowl.dynamics import solve\n"
-            "sc = scenario_for(%d, %r, %r, %d, %r)\n"
-            "motion = solve(sc)\n"
-            "model, state, dt, mesh = media_in_bowl(sc, count=%d, motion=motion)\n"
-            "Engine(model, state, dt, motion).run(1)\n"
+            "from bench_bowl import scenario_for, settled_bed\n"
+            "motion, _, eng, _, _, _ = settled_bed(scenario_for(%d, %r, %r, %d, %r), %d, 0.0)\n"
+            "eng.set_motion(motion, 0.0)\n"
+            "eng.run(1)\n"
             "print(time.perf_counter() - t)\n"
             % (str(Path(__file__).resolve().parent), n, resolution, gamma, threads, bed_of, n))
     env = dict(os.environ, TI_OFFLINE_CACHE_FILE_PATH=cache)

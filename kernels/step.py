@@ -260,7 +260,7 @@ def _walls(m: ti.template(), s: ti.template(), w: ti.template(), i, dt, k):
                 height = ti.abs(rel.dot(m.face_normal[face]))
                 q = x
                 region = REGION_FACE
-                depth = 0.0
+                near = False
                 if rel.norm_sqr() >= reach * reach:
                     nearest = ti.min(nearest, rel.norm() - m.face_bound[face])
                 elif height >= m.radius[i]:
@@ -268,10 +268,13 @@ def _walls(m: ti.template(), s: ti.template(), w: ti.template(), i, dt, k):
                 else:
                     q, region = closest_point(x, m.face_vertex[face, 0], m.face_vertex[face, 1],
                                               m.face_vertex[face, 2])
-                    nearest = ti.min(nearest, (x - q).norm())
-                    depth = m.radius[i] - ti.cast((x - q).norm(), float)
+                    near = True
                 d = x - q
                 dist = d.norm()
+                depth = 0.0
+                if near:
+                    nearest = ti.min(nearest, dist)
+                    depth = m.radius[i] - ti.cast(dist, float)
                 if depth > 0.0 and dist > 0.0:
                     n = d / dist
                     if region == REGION_FACE:

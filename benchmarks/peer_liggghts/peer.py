@@ -43,40 +43,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import liggghts  # noqa: E402
-from rows import emit  # noqa: E402
+from common import PAPER, bowl_scenario, emit, settled_bed  # noqa: E402
+from vibrobowl.simulate import _SAMPLES_PER_CYCLE  # noqa: E402 (as a run samples)
 
-ROOT = Path(__file__).resolve().parents[2]
-PAPER = ROOT / "configs" / "paper.yaml"
-SAMPLES_PER_CYCLE = 4  # as vibrobowl run
-
-
-def scenario_for(config: Path, n: int, gamma: float, threads: int, bed_of: int | None,
-                 sets: tuple[str, ...]):
-    from vibrobowl import config as cfg
-
-    base = cfg.load(config, ["parts=[]"])
-    radius = base.media.radius
-    if not isinstance(radius, float):
-        raise SystemExit("peer.py: media.radius must be one value (LIGGGHTS deck: one size)")
-    over = ["parts=[]", f"machine.unbalance.separation_deg={gamma}", f"simulation.threads={threads}",
-            "motion.mode=steady"]
-    if bed_of:
-        over.append(f"media.radius={radius * (bed_of / n) ** (1.0 / 3.0):.9g}")
-    return cfg.load(config, over + list(sets))
-
-
-def settled_bed(scenario, n: int, settle: float):
-    """vibrobowl's engine with N grains settled in the bowl held at the t = 0 pose."""
-    from vibrobowl.dem.engine import Engine
-    from vibrobowl.dem.setup import media_in_bowl
-    from vibrobowl.dynamics import HeldMotion, solve
-
-    motion = solve(scenario)
-    t0 = time.perf_counter()
-    model, state, dt, mesh = media_in_bowl(scenario, count=n, motion=motion)
-    eng = Engine(model, state, dt, HeldMotion.at(motion, 0.0))
-    eng.run(int(round(settle / dt)))
-    return motion, model, eng, dt, mesh, time.perf_counter() - t0
 
 
 def body_frame(motion, t: float, x: np.ndarray) -> np.ndarray:
@@ -151,27 +120,25 @@ def run_liggghts(workdir: Path, ranks: int, scenario, motion, model, eng, dt: fl
     if ranks > 1:
         cmd = ["mpirun", "--allow-run-as-root", "--bind-to", "none", "-np", str(ranks)] + cmd
     env = dict(os.environ, OMP_NUM_THREADS="1")
-    t = time.perf_counter()
     proc = subprocess.run(cmd, cwd=workdir, env=env, capture_output=True, text=True)
-    elapsed = time.perf_counter() - t
     log = (workdir / "log.liggghts").read_text() if (workdir / "log.liggghts").exists() else ""
     if proc.returncode != 0 or "Loop time" not in log:
         tail = "\n".join((log or proc.stdout + proc.stderr).splitlines()[-15:])
         raise SystemExit(f"LIGGGHTS failed in {workdir} (exit {proc.returncode}):\n{tail}")
-    loop, procs, run_steps, atoms = liggghts.loop_time(log)
+    loop, _, run_steps, atoms = liggghts.loop_time(log)
     circ = Circulation(scenario.bowl.mean_radius, scenario.bowl.center_height)
     for step, xs in liggghts.read_dump(workdir / "dump.grains", n):
         keep = np.isfinite(xs[:, 0])
         xs[~keep] = 0.0
         circ.sample(step * dt, body_frame(motion, step * dt, xs), keep=keep)
-    error = mesh_error(workdir, motion, mesh, dt, mesh_every)
-    return {"circ": circ, "loop_s": loop, "procs": procs, "steps": run_steps,
-            "atoms_end": atoms, "elapsed_s": elapsed, "mesh_error_m": error}
+    error = mesh_error(workdir, motion, mesh, dt)
+    return {"circ": circ, "loop_s": loop, "steps": run_steps, "atoms_end": atoms,
+            "mesh_error_m": error}
 
 
-def mesh_error(workdir: Path, motion, mesh, dt: float, every: int) -> float:
-    """Largest distance (m) of a dumped LIGGGHTS mesh vertex from where vibrobowl has the
-    bowl at that step (vertices matched by nearest neighbour at the t = 0 pose)."""
+def mesh_error(workdir: Path, motion, mesh, dt: float) -> float:
+    """Largest distance (m) of a dumped LIGGGHTS mesh vertex (``mesh<step>.stl``) from the
+    nearest vertex of the bowl where vibrobowl's motion has it at that step."""
     import trimesh
     from scipy.spatial import cKDTree
 
@@ -211,13 +178,17 @@ def main() -> None:
     rows = []
     for n in a.n:
         for gamma in a.gamma:
-            scenario = scenario_for(a.config, n, gamma, a.threads, a.bed_of, tuple(a.set))
+            scenario = bowl_scenario(a.config, n, gamma, a.threads, a.bed_of, tuple(a.set))
             motion, model, eng, dt, mesh, setup = settled_bed(scenario, n, a.settle)
             period = 2.0 * math.pi / motion.shaft_speed
-            every = max(int(round(period / SAMPLES_PER_CYCLE / dt)), 1)
+            every = max(int(round(period / _SAMPLES_PER_CYCLE / dt)), 1)
             steps = int(round(a.duration / dt))
             timed = int(round((a.measure_from if a.timed_from is None else a.timed_from) / dt))
             timed = min(timed, steps - 1)
+            if steps - int(round(a.measure_from / dt)) < 2 * every:
+                raise SystemExit(f"peer.py: --duration {a.duration} s leaves fewer than two "
+                                 f"circulation samples (one every {every * dt:.4g} s) after "
+                                 f"--measure-from {a.measure_from} s")
             radius = float(model.radius.to_numpy()[0])
             common = {"n": n, "gamma_deg": gamma, "radius_mm": radius * 1e3, "dt_s": dt,
                       "steps": steps, "timed_steps": steps - timed, "faces": len(mesh.faces),

@@ -1,0 +1,53 @@
+"""What the vibrating-bowl benchmarks share: the scenario, the settled bed, printing rows."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+PAPER = Path(__file__).resolve().parents[1] / "configs" / "paper.yaml"
+
+
+def bowl_scenario(config: Path, n: int, gamma: float, threads: int, bed_of: int | None = None,
+                  sets: tuple[str, ...] = ()):
+    """``config`` without its parts at separation angle ``gamma`` on ``threads`` threads, in
+    the steady state; ``bed_of`` N0 scales the grain radius to r0·(N0/n)^⅓ so that n grains
+    make the bed of N0 grains of the config's r0; ``sets`` are further ``--set`` overrides."""
+    from vibrobowl import config as cfg
+
+    over = ["parts=[]", f"machine.unbalance.separation_deg={gamma}",
+            f"simulation.threads={threads}", "motion.mode=steady"]
+    if bed_of:
+        r0 = cfg.load(config, ["parts=[]"]).media.radius
+        if not isinstance(r0, float):
+            raise SystemExit("--bed-of needs one media.radius, not a range")
+        over.append(f"media.radius={r0 * (bed_of / n) ** (1.0 / 3.0):.9g}")
+    return cfg.load(config, over + list(sets))
+
+
+def settled_bed(scenario, n: int, settle: float):
+    """(motion, model, engine, dt, mesh, seconds): n grains of ``scenario`` filled into its
+    bowl and settled ``settle`` s with the bowl held at the pose its vibration starts from."""
+    from vibrobowl.dem.engine import Engine
+    from vibrobowl.dem.setup import media_in_bowl
+    from vibrobowl.dynamics import HeldMotion, solve
+
+    motion = solve(scenario)
+    t0 = time.perf_counter()
+    model, state, dt, mesh = media_in_bowl(scenario, count=n, motion=motion)
+    eng = Engine(model, state, dt, HeldMotion.at(motion, 0.0))
+    eng.run(int(round(settle / dt)))
+    return motion, model, eng, dt, mesh, time.perf_counter() - t0
+
+
+def emit(rows: list[dict], as_json: bool, columns: list[tuple]) -> None:
+    """``rows`` as one JSON object a line, or as a table of ``columns``: (header, width,
+    function of a row giving the cell's text)."""
+    if as_json:
+        for row in rows:
+            print(json.dumps(row))
+        return
+    print(" ".join(f"{head:>{width}}" for head, width, _ in columns))
+    for row in rows:
+        print(" ".join(f"{cell(row):>{width}}" for _, width, cell in columns))
