@@ -110,7 +110,6 @@ def fill_neighbours(m: ti.template(), s: ti.template(), w: ti.template()):
         s.nbr_start[i] = start
         s.nbr_count[i] = count
         w.x_ref[i] = s.x[i]
-        w.wall_cell[i] = -1  # positions may have been set: scan the wall faces again
     ti.loop_config(serialize=m.serial)
     for i in range(m.n):  # where each pair sits in the partner's row (rows are sorted)
         start, count = s.nbr_start[i], s.nbr_count[i]

@@ -8,7 +8,8 @@ finishes its step, v = v½ + ½·dt·a, ω = ω½ + ½·dt·α, and, inside a ru
 one with the kick and drift (so a step is one launch of two parallel loops).
 
 Each pair is evaluated once, by its lower id "a", in a first pass that parks the force
-and the partner's torque in the pair's list entry; a second pass lets the higher id "b"
+and the partner's torque in the pair's list entry (pairs in contact only, which a
+positive ``hist_st`` marks); a second pass lets the higher id "b"
 gather them through the reverse index built with the lists. Sums run in slot order (sorted
 by partner id), so results do not depend on the thread count, and momentum is exactly
 conserved. The pair's dissipated work is booked to a's ledger.
@@ -479,8 +480,11 @@ def _forces(m: ti.template(), s: ti.template(), w: ti.template(), dt, drift, k):
         start = s.nbr_start[i]
         for e in range(start + w.first_upper[i], start + s.nbr_count[i]):
             f_a, t_a, t_b, wk = _pair(m, s, w, i, s.nbr[e], e, dt)
-            w.pair_f[e] = f_a
-            w.pair_tb[e] = t_b
+            if s.hist_st[e] > 0.0:  # in contact (else f_a = t_b = 0: the partner skips
+                # the pair on seeing hist_st = 0; most entries of a vibrated bed are not
+                # touching, and their two writes and two reads were a sixth of the step)
+                w.pair_f[e] = f_a
+                w.pair_tb[e] = t_b
             if ti.static(m.n_clumps > 0):
                 w.pair_work[e] = wk  # for the partner's surface ledger
             force += f_a
@@ -504,8 +508,9 @@ def _forces(m: ti.template(), s: ti.template(), w: ti.template(), dt, drift, k):
             gathered = ti.Vector([0.0, 0.0, 0.0])
             for e in range(start, start + w.first_upper[i]):
                 r = w.reverse[e]  # the pair's entry in the partner's row
-                force -= w.pair_f[r]
-                torque += w.pair_tb[r]
+                if s.hist_st[r] > 0.0:  # (a pair not in contact parks nothing)
+                    force -= w.pair_f[r]
+                    torque += w.pair_tb[r]
                 if ti.static(m.n_clumps > 0):
                     gathered += w.pair_work[r]
             fw, tw, ww, pw, gone = _walls(m, s, w, i, dt, k)

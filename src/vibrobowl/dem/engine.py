@@ -151,6 +151,16 @@ class Engine:
             field.from_numpy(padded(value).astype(cast))
 
     def rebuild(self) -> None:
+        """New neighbour lists, and every grain scans its wall faces afresh at its next
+        step (call after setting positions from outside)."""
+        self.work.wall_cell.fill(-1)
+        self._rebuild()
+
+    def _rebuild(self) -> None:
+        """New neighbour lists from the steps' own positions: the wall scans' memory
+        (``Workspace.wall_cell``) stays valid — a grain's body-frame position moved less
+        than its gap to the faces still cannot touch them — so the grains near a wall do
+        not all scan again after every rebuild (at 50k grains half the scans were those)."""
         broadphase.count_neighbours(self.model, self.state, self.work)
         if self.work.flags[None] & broadphase.FLAG_NEIGHBOUR_OVERFLOW:
             m = self.model
@@ -175,7 +185,7 @@ class Engine:
                               lag=0.5 * dt)
             for k in range(block):
                 if worst > self._half_skin2:
-                    self.rebuild()
+                    self._rebuild()
                 # all but the last step also begin the next one: the state is whole between
                 # runs
                 worst = self._forces(dt, int(done + k < n_steps - 1), k)
