@@ -308,14 +308,21 @@ def _walls(m: ti.template(), s: ti.template(), w: ti.template(), i, dt, k):
             w.wall_cell[i] = c
             w.wall_ref[i] = x
             w.wall_gap[i] = nearest - m.radius[i]
-    for q in range(m.wall_slots):  # contacts that ended release their springs' energy
-        p = s.wall_id[i, q]
-        if p >= 0 and (touched >> q) & 1 == 0:
-            work = released_energy(m.radius[i], s.wall_xi[i, q], s.wall_mr[i, q], s.wall_st[i, q])
-            works += work
-            s.wall_work[i, q] += ti.cast(work, ti.f64)
-            _book_wall(s, i, q)
-            s.wall_id[i, q] = -1
+    # contacts that ended release their springs' energy (the slots in use are the bits
+    # of w.wall_open: a grain in flight reads one word, not its wall_slots ids)
+    opened = w.wall_open[i]
+    ended = opened & ~touched
+    if ended != 0:
+        for q in range(m.wall_slots):
+            if (ended >> q) & 1 == 1:
+                work = released_energy(m.radius[i], s.wall_xi[i, q], s.wall_mr[i, q],
+                                       s.wall_st[i, q])
+                works += work
+                s.wall_work[i, q] += ti.cast(work, ti.f64)
+                _book_wall(s, i, q)
+                s.wall_id[i, q] = -1
+    if touched != opened:  # (every open slot not touched was just closed)
+        w.wall_open[i] = touched
     return force, torque, works, power, escaped
 
 
@@ -437,6 +444,18 @@ def _book_wall(s: ti.template(), i, q):
     for c in ti.static(range(3)):
         ti.atomic_add(s.wall_energy[element][c], s.wall_work[i, q][c])
     s.wall_work[i, q] = ti.Vector([0.0, 0.0, 0.0], ti.f64)
+
+
+@ti.kernel
+def open_slots(m: ti.template(), s: ti.template(), w: ti.template()):
+    """The workspace's bit mask of each particle's wall slots in use, from ``s.wall_id``."""
+    ti.loop_config(serialize=m.serial)
+    for i in range(m.n):
+        bits = 0
+        for q in range(m.wall_slots):
+            if s.wall_id[i, q] >= 0:
+                bits |= 1 << q
+        w.wall_open[i] = bits
 
 
 @ti.kernel

@@ -53,6 +53,7 @@ class Workspace:
         self.wall_cell = ti.field(ti.i32, n)
         self.wall_ref = ti.Vector.field(3, ti.f64, n)
         self.wall_gap = ti.field(ti.f64, n)
+        self.wall_open = ti.field(ti.i32, n)  # bit q: wall slot q holds a contact
         self.v_half = ti.Vector.field(3, fp, n)
         self.w_half = ti.Vector.field(3, fp, n)
         self.flags = ti.field(ti.i32, ())
@@ -152,8 +153,9 @@ class Engine:
 
     def rebuild(self) -> None:
         """New neighbour lists, and every grain scans its wall faces afresh at its next
-        step (call after setting positions from outside)."""
+        step (call after setting the state from outside)."""
         self.work.wall_cell.fill(-1)
+        step.open_slots(self.model, self.state, self.work)
         self._rebuild()
 
     def _rebuild(self) -> None:
