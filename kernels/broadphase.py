@@ -73,6 +73,7 @@ def count_neighbours(m: ti.template(), s: ti.template(), w: ti.template()):
         slot = ti.atomic_add(w.cell_cursor[w.particle_cell[i]], 1)
         w.sorted_ids[slot] = i
         w.sorted_x[slot] = s.x[i]  # the scans read the cells' positions back to back
+        w.sorted_r[slot] = m.radius[i]
     ti.loop_config(serialize=m.serial)
     for i in range(m.n):  # row lengths; rows of up to m.slots kept, sorted, in w.cand
         w.new_count[i] = _scan_neighbours(m, s, w, i, i * m.slots, w.cand, m.slots)
@@ -111,13 +112,15 @@ def fill_neighbours(m: ti.template(), s: ti.template(), w: ti.template()):
         s.nbr_count[i] = count
         w.x_ref[i] = s.x[i]
     ti.loop_config(serialize=m.serial)
-    for i in range(m.n):  # where each pair sits in the partner's row (rows are sorted)
+    for i in range(m.n):  # where each pair with a lower partner sits in the partner's row
+        # (rows are sorted; the step gathers only those: the pair's lower id computes it)
         start, count = s.nbr_start[i], s.nbr_count[i]
         upper = count
         for k in range(count):
             j = s.nbr[start + k]
-            if j > i and upper == count:
+            if j > i:
                 upper = k
+                break
             lo, hi = s.nbr_start[j], s.nbr_start[j] + s.nbr_count[j]
             while lo < hi:
                 mid = (lo + hi) // 2
@@ -141,6 +144,7 @@ def _scan_neighbours(m: ti.template(), s: ti.template(), w: ti.template(), i, st
     stencil stays that of the grains however large the parts' spheres are."""
     xi = s.x[i]
     ri = m.radius[i]
+    reach_i = ri + m.skin[None]
     home = cell_coords(m, xi)
     count = 0
     half = 1  # stencil half-width, cells
@@ -162,25 +166,28 @@ def _scan_neighbours(m: ti.template(), s: ti.template(), w: ti.template(), i, st
             row_cell = (cz * m.grid_dims[1] + cy) * m.grid_dims[0]
             first, last = row_cell + x_lo, row_cell + x_hi
             for idx in range(w.cell_start[first], w.cell_start[last] + w.cell_count[last]):
-                count = _consider(m, s, w, i, w.sorted_ids[idx], w.sorted_x[idx], start,
-                                  count, row, limit)
+                count = _consider(s, i, xi, reach_i, w.sorted_ids[idx], w.sorted_x[idx],
+                                  w.sorted_r[idx], start, count, row, limit)
     if ti.static(m.n_clumps > 0):
         if s.status[i] != STATUS_ESCAPED:
             for c in range(m.n_clumps):
                 reach = ri + m.clump_extent[c] + m.skin[None]
                 if c != m.owner[i] and (xi - s.clump_x[c]).norm_sqr() < reach * reach:
                     for j in range(m.clump_first[c], m.clump_first[c] + m.clump_count[c]):
-                        count = _consider(m, s, w, i, j, s.x[j], start, count, row, limit)
+                        count = _consider(s, i, xi, reach_i, j, s.x[j], m.radius[j], start,
+                                          count, row, limit)
     return count
 
 
 @ti.func
-def _consider(m: ti.template(), s: ti.template(), w: ti.template(), i, j, xj, start, count,
-              row: ti.template(), limit):
-    """Add j (at ``xj``) to i's new row — kept sorted in ``row[start:start + limit]``
-    while it fits — if it is within reach and not lost; returns the row's new length."""
-    reach = m.radius[i] + m.radius[j] + m.skin[None]
-    near = j != i and (s.x[i] - xj).norm_sqr() < reach * reach
+def _consider(s: ti.template(), i, xi, reach_i, j, xj, rj, start, count, row: ti.template(),
+              limit):
+    """Add j (at ``xj``, radius ``rj``) to the new row of i (at ``xi``; its radius + the
+    skin ``reach_i``) — kept sorted in ``row[start:start + limit]`` while it fits — if it
+    is within reach and not lost; returns the row's new length. (Candidates' positions and
+    radii come in cell order; i's are loaded once, not once a candidate.)"""
+    reach = reach_i + rj
+    near = j != i and (xi - xj).norm_sqr() < reach * reach
     if near:  # (Taichi's `and` does not short-circuit: status read only when near)
         if s.status[j] != STATUS_ESCAPED:
             if count < limit:

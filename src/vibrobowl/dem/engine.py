@@ -34,6 +34,7 @@ class Workspace:
         self.particle_cell = ti.field(ti.i32, n)
         self.sorted_ids = ti.field(ti.i32, n)
         self.sorted_x = ti.Vector.field(3, ti.f64, n)  # positions in cell order
+        self.sorted_r = ti.field(fp, n)  # radii in cell order
         self.cand = ti.field(ti.i32, n * model.slots)  # the count pass's rows, fixed width
         self.new_start = ti.field(ti.i32, n)
         self.new_count = ti.field(ti.i32, n)
@@ -41,7 +42,7 @@ class Workspace:
         self.xi_new = ti.Vector.field(3, fp, c)
         self.mr_new = ti.Vector.field(3, fp, c)
         self.st_new = ti.field(fp, c)
-        self.reverse = ti.field(ti.i32, c)  # entry of the same pair in the partner's row
+        self.reverse = ti.field(ti.i32, c)  # a lower partner's entry for the pair (its row)
         self.first_upper = ti.field(ti.i32, n)  # first entry of i's row with partner > i
         self.pair_f = ti.Vector.field(3, fp, c)  # force on the lower id of the pair
         self.pair_tb = ti.Vector.field(3, fp, c)  # torque on the higher id
