@@ -81,9 +81,14 @@ def _pair(m: ti.template(), s: ti.template(), w: ti.template(), a, b, k, dt):
     slot's history.
     """
     d = ti.cast(s.x[a] - s.x[b], float)
-    dist = d.norm()
     ra, rb = m.radius[a], m.radius[b]
-    delta = ra + rb - dist
+    reach = ra + rb
+    dist = 0.0
+    delta = -1.0  # most entries are not touching: no square root for them (the margin
+    # leaves the decision to the exact test below)
+    if d.norm_sqr() < reach * reach * 1.0001:
+        dist = d.norm()
+        delta = reach - dist
     f_a = ti.Vector([0.0, 0.0, 0.0])
     t_a = ti.Vector([0.0, 0.0, 0.0])
     t_b = ti.Vector([0.0, 0.0, 0.0])
