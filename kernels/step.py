@@ -24,7 +24,9 @@ moving wall does on the grains, Σ dt·(F·v_wall + M_roll·ω), goes to the led
 dissipation.
 Each step also follows every grain's place relative to the mesh's footprint
 (``vibrobowl.geometry.footprint``): over a rim and down outside is an escape (the grain is
-frozen and leaves every contact), out through a wall is a penetration (flagged).
+frozen and leaves every contact), out through a wall is a penetration (flagged; for a grain
+in the bowl below the mesh's top, which can leave it only through a wall, the check runs
+every ``FOLLOW_EVERY``-th step).
 """
 
 
@@ -35,6 +37,12 @@ from .broadphase import (FLAG_NOT_FINITE, FLAG_OVERLAP, FLAG_PENETRATION, FLAG_W
 from . import clump
 from .contact import hertz_mindlin, released_energy, stored_energy
 from .triangle import REGION_FACE, closest_point
+
+
+# How often the footprint check of a grain in the bowl, below the top, runs (steps): a
+# grain that went through the wall is flagged within this many steps of the check that
+# would have caught it.
+FOLLOW_EVERY = 8
 
 
 @ti.kernel
@@ -183,7 +191,7 @@ def _wall_contact(m: ti.template(), s: ti.template(), w: ti.template(), i, eleme
 
 
 @ti.func
-def _walls(m: ti.template(), s: ti.template(), w: ti.template(), i, dt, k):
+def _walls(m: ti.template(), s: ti.template(), w: ti.template(), i, dt, k, step):
     """Contacts of particle i with the analytic planes and the wall mesh's triangles (the
     elements 0 … n_planes − 1, then n_planes + face); history in its wall slots. The mesh
     is where frame ``k`` puts it.
@@ -218,7 +226,13 @@ def _walls(m: ti.template(), s: ti.template(), w: ti.template(), i, dt, k):
     if ti.static(m.n_faces > 0):
         rot = w.frame_R[k]
         x = _to_body(w, s.x[i], k)
-        status = _follow(m, s, w, i, x)
+        status = s.status[i]
+        # a grain in the bowl below the mesh's top stays in it unless it goes through a
+        # wall: that check (the footprint raster, read by every grain) runs on every
+        # FOLLOW_EVERY-th step of it, staggered; grains above the top or out of the
+        # bowl are followed every step
+        if status != STATUS_IN or x[2] > m.mesh_top[None] or (step + i) % FOLLOW_EVERY == 0:
+            status = _follow(m, s, w, i, x)
         escaped = status == STATUS_ESCAPED
         c = _mesh_cell(m, x)
         if ti.static(m.n_clumps > 0):
@@ -476,20 +490,20 @@ def flush_wall_energy(m: ti.template(), s: ti.template()):
 
 def bind_forces(m, s, w):
     """The step's kernel for model ``m``, state ``s`` and workspace ``w``:
-    ``forces(dt, drift, k) -> worst``, see :func:`_forces`. Bound once per engine: a
+    ``forces(dt, drift, k, step) -> worst``, see :func:`_forces`. Bound once per engine: a
     launch with three template arguments costs ~25 µs more in Python (measured: 57 against
     ~30 µs an empty launch), 2 % of a 10k-grain step and more of a small one."""
 
     @ti.kernel
-    def forces(dt: float, drift: ti.i32, k: ti.i32) -> ti.f64:
-        return _forces(m, s, w, dt, drift, k)
+    def forces(dt: float, drift: ti.i32, k: ti.i32, step: ti.i32) -> ti.f64:
+        return _forces(m, s, w, dt, drift, k, step)
 
     return forces
 
 
 @ti.func
-def _forces(m: ti.template(), s: ti.template(), w: ti.template(), dt, drift, k):
-    """Contacts (the mesh in frame ``k``) and the end of the step; with ``drift`` also the
+def _forces(m: ti.template(), s: ti.template(), w: ti.template(), dt, drift, k, step):
+    """Contacts (the mesh in frame ``k``) and the end of step number ``step``; with ``drift`` also the
     half kick and drift that begin the next step (returning the largest squared
     displacement since the last build, as ``kick_drift`` does, or 1e30 when a grain escaped:
     the lists must drop it) — one parallel loop less a step. Its loops are the kernel's
@@ -537,7 +551,7 @@ def _forces(m: ti.template(), s: ti.template(), w: ti.template(), dt, drift, k):
                     torque += w.pair_tb[r]
                 if ti.static(m.n_clumps > 0):
                     gathered += w.pair_work[r]
-            fw, tw, ww, pw, gone = _walls(m, s, w, i, dt, k)
+            fw, tw, ww, pw, gone = _walls(m, s, w, i, dt, k, step)
             force += fw
             torque += tw
             if _nonzero(ww) or pw != 0.0:  # (in flight: no ledger traffic)

@@ -112,7 +112,7 @@ class Engine:
             self.work.w_half.copy_from(state.w)
             self.work.clump_v_half.copy_from(state.clump_v)
             self.work.clump_l_half.copy_from(state.clump_l)
-            self._forces(0.0, 0, 0)
+            self._forces(0.0, 0, 0, 0)
         self._check()
 
     @property
@@ -191,7 +191,7 @@ class Engine:
                     self._rebuild()
                 # all but the last step also begin the next one: the state is whole between
                 # runs
-                worst = self._forces(dt, int(done + k < n_steps - 1), k)
+                worst = self._forces(dt, int(done + k < n_steps - 1), k, self.steps)
                 self.steps += 1
                 self._frame = k
                 if k % 200 == 199:
