@@ -89,8 +89,11 @@ def count_neighbours(m: ti.template(), s: ti.template(), w: ti.template()):
 
 
 @ti.kernel
-def fill_neighbours(m: ti.template(), s: ti.template(), w: ti.template()):
-    """Write the new rows counted by :func:`count_neighbours`, carrying the histories."""
+def fill_neighbours(m: ti.template(), s: ti.template(), w: ti.template(), forget: ti.i32):
+    """Write the new rows counted by :func:`count_neighbours`, carrying the histories; with
+    ``forget`` (the state was set from outside) also drop every grain's wall-scan memory and
+    read its wall slots in use from ``s.wall_id`` (here, not in kernels of their own: each
+    kernel compiles once per engine)."""
     ti.loop_config(serialize=m.serial)
     for i in range(m.n):  # the new rows, with the history carried from the old ones
         start, count = w.new_start[i], w.new_count[i]
@@ -111,6 +114,13 @@ def fill_neighbours(m: ti.template(), s: ti.template(), w: ti.template()):
         s.nbr_start[i] = start
         s.nbr_count[i] = count
         w.x_ref[i] = s.x[i]
+        if forget != 0:
+            w.wall_cell[i] = -1
+            bits = 0
+            for q in range(m.wall_slots):
+                if s.wall_id[i, q] >= 0:
+                    bits |= 1 << q
+            w.wall_open[i] = bits
     ti.loop_config(serialize=m.serial)
     for i in range(m.n):  # where each pair with a lower partner sits in the partner's row
         # (rows are sorted; the step gathers only those: the pair's lower id computes it)

@@ -328,7 +328,8 @@ def _walls(m: ti.template(), s: ti.template(), w: ti.template(), i, dt, k, step)
             w.wall_ref[i] = x
             w.wall_gap[i] = nearest - m.radius[i]
     # contacts that ended release their springs' energy (the slots in use are the bits
-    # of w.wall_open: a grain in flight reads one word, not its wall_slots ids)
+    # of w.wall_open, set from the ids by the rebuild that follows a state set from outside:
+    # a grain in flight reads one word, not its wall_slots ids)
     opened = w.wall_open[i]
     ended = opened & ~touched
     if ended != 0:
@@ -466,18 +467,6 @@ def _book_wall(s: ti.template(), i, q):
 
 
 @ti.kernel
-def open_slots(m: ti.template(), s: ti.template(), w: ti.template()):
-    """The workspace's bit mask of each particle's wall slots in use, from ``s.wall_id``."""
-    ti.loop_config(serialize=m.serial)
-    for i in range(m.n):
-        bits = 0
-        for q in range(m.wall_slots):
-            if s.wall_id[i, q] >= 0:
-                bits |= 1 << q
-        w.wall_open[i] = bits
-
-
-@ti.kernel
 def flush_wall_energy(m: ti.template(), s: ti.template()):
     """Book the work of the contacts still open to their wall elements (before reading
     ``s.wall_energy``)."""
@@ -503,11 +492,11 @@ def bind_forces(m, s, w):
 
 @ti.func
 def _forces(m: ti.template(), s: ti.template(), w: ti.template(), dt, drift, k, step):
-    """Contacts (the mesh in frame ``k``) and the end of step number ``step``; with ``drift`` also the
-    half kick and drift that begin the next step (returning the largest squared
-    displacement since the last build, as ``kick_drift`` does, or 1e30 when a grain escaped:
-    the lists must drop it) — one parallel loop less a step. Its loops are the kernel's
-    top-level loops (parallel)."""
+    """Contacts (the mesh in frame ``k``) and the end of step number ``step``; with
+    ``drift`` also the half kick and drift that begin the next step (returning the largest
+    squared displacement since the last build, as ``kick_drift`` does, or 1e30 when a grain
+    escaped: the lists must drop it) — one parallel loop less a step. Its loops are the
+    kernel's top-level loops (parallel)."""
     worst = ti.cast(0.0, ti.f64)
     # pass 1: every pair once, by its lower id; results parked in the pair's slot
     ti.loop_config(serialize=m.serial)
@@ -520,7 +509,7 @@ def _forces(m: ti.template(), s: ti.template(), w: ti.template(), dt, drift, k, 
             f_a, t_a, t_b, wk = _pair(m, s, w, i, s.nbr[e], e, dt)
             if s.hist_st[e] > 0.0:  # in contact (else f_a = t_b = 0: the partner skips
                 # the pair on seeing hist_st = 0; most entries of a vibrated bed are not
-                # touching, and their two writes and two reads were a sixth of the step)
+                # touching, and each cost 48 B of writes and reads)
                 w.pair_f[e] = f_a
                 w.pair_tb[e] = t_b
             if ti.static(m.n_clumps > 0):

@@ -155,15 +155,14 @@ class Engine:
     def rebuild(self) -> None:
         """New neighbour lists, and every grain scans its wall faces afresh at its next
         step (call after setting the state from outside)."""
-        self.work.wall_cell.fill(-1)
-        step.open_slots(self.model, self.state, self.work)
-        self._rebuild()
+        self._rebuild(forget=True)
 
-    def _rebuild(self) -> None:
+    def _rebuild(self, forget: bool = False) -> None:
         """New neighbour lists from the steps' own positions: the wall scans' memory
         (``Workspace.wall_cell``) stays valid — a grain's body-frame position moved less
         than its gap to the faces still cannot touch them — so the grains near a wall do
-        not all scan again after every rebuild (at 50k grains half the scans were those)."""
+        not all scan again after every rebuild (at 50k grains 650–870 of the 1 060–2 280
+        face scans a step were those)."""
         broadphase.count_neighbours(self.model, self.state, self.work)
         if self.work.flags[None] & broadphase.FLAG_NEIGHBOUR_OVERFLOW:
             m = self.model
@@ -171,7 +170,7 @@ class Engine:
                 f"the neighbour lists need {self.work.worst_count[None]} entries, more than "
                 f"the {m.capacity} of simulation.neighbor_slots = {m.slots} a grain × {m.n} "
                 f"grains: raise simulation.neighbor_slots (or lower simulation.skin)")
-        broadphase.fill_neighbours(self.model, self.state, self.work)
+        broadphase.fill_neighbours(self.model, self.state, self.work, int(forget))
         self.rebuilds += 1
 
     def run(self, n_steps: int) -> None:
