@@ -36,7 +36,6 @@ import numpy as np
 from common import PAPER, bowl_scenario, emit, settled_bed
 
 
-
 def scenario_for(n: int, resolution: str, gamma: float, threads: int, bed_of: int | None,
                  sets: tuple[str, ...] = ()):
     """configs/paper.yaml's bowl scenario (common.bowl_scenario) at ``resolution``."""

@@ -194,7 +194,8 @@ def _wall_contact(m: ti.template(), s: ti.template(), w: ti.template(), i, eleme
 def _walls(m: ti.template(), s: ti.template(), w: ti.template(), i, dt, k, step):
     """Contacts of particle i with the analytic planes and the wall mesh's triangles (the
     elements 0 … n_planes − 1, then n_planes + face); history in its wall slots. The mesh
-    is where frame ``k`` puts it.
+    is where frame ``k`` puts it; ``step`` (the step's number) staggers the footprint check
+    (``FOLLOW_EVERY``).
 
     On a tessellated wall the grain feels the faces it is over, not also the neighbours'
     shared edges and vertices: faces touched in their face region are contacts; a grain
@@ -280,19 +281,18 @@ def _walls(m: ti.template(), s: ti.template(), w: ti.template(), i, dt, k, step)
                 height = ti.abs(rel.dot(m.face_normal[face]))
                 q = x
                 region = REGION_FACE
-                near = False
+                d = ti.Vector([0.0, 0.0, 0.0], ti.f64)
+                dist = ti.cast(0.0, ti.f64)
+                depth = 0.0
                 if rel.norm_sqr() >= reach * reach:
                     nearest = ti.min(nearest, rel.norm() - m.face_bound[face])
                 elif height >= m.radius[i]:
                     nearest = ti.min(nearest, height)
-                else:
+                else:  # (only here a distance: no square root for the rejected faces)
                     q, region = closest_point(x, m.face_vertex[face, 0], m.face_vertex[face, 1],
                                               m.face_vertex[face, 2])
-                    near = True
-                d = x - q
-                dist = d.norm()
-                depth = 0.0
-                if near:
+                    d = x - q
+                    dist = d.norm()
                     nearest = ti.min(nearest, dist)
                     depth = m.radius[i] - ti.cast(dist, float)
                 if depth > 0.0 and dist > 0.0:

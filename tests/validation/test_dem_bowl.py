@@ -152,6 +152,31 @@ def test_a_grain_thrown_over_the_rim_escapes_and_one_falling_back_does_not():
     assert abs(e1["total"] - e0["total"]) < 0.01 * e0["kinetic"]
 
 
+def test_the_wall_slot_mask_follows_the_contacts_as_they_open_and_close():
+    """The step releases ended wall contacts by the workspace's bit mask of slots in use
+    (Workspace.wall_open), not by reading every slot's id: the mask must equal the slots
+    whose wall_id is set after every stretch of steps, through a bounce on the floor (a
+    contact opens, then closes) and through a rebuild from a state set from outside."""
+    rt = 0.135
+    eng = _bowl_engine([[rt, 0.02, 0.0]], [[0.0, 0.0, 1.0]])  # thrown up, bounces back
+    q = eng.model.wall_slots
+
+    def mask_from_ids():
+        ids = eng.state.wall_id.to_numpy()
+        return ((ids >= 0) * (1 << np.arange(q))).sum(axis=1)
+
+    seen = set()
+    for _ in range(300):  # 0.7 s: up, down, rolling in the channel, at rest
+        eng.run(100)
+        assert eng.work.wall_open.to_numpy()[0] == mask_from_ids()[0]
+        seen.add(int(mask_from_ids()[0] != 0))
+    assert seen == {0, 1}  # it was on the floor and off it
+    assert mask_from_ids()[0] != 0  # at rest on the floor by now
+    eng.work.wall_open.fill(0)  # a state from outside: rebuild() reads the slots again
+    eng.rebuild()
+    assert eng.work.wall_open.to_numpy()[0] == mask_from_ids()[0]
+
+
 @pytest.mark.parametrize("where", ["floor", "rim"])
 def test_a_grain_through_the_wall_stops_the_run(where):
     rt, a = 0.135, 0.05
