@@ -228,13 +228,6 @@ def _walls(m: ti.template(), s: ti.template(), w: ti.template(), i, dt, k, step)
         rot = w.frame_R[k]
         x = _to_body(w, s.x[i], k)
         status = s.status[i]
-        # a grain in the bowl below the mesh's top stays in it unless it goes through a
-        # wall: that check (the footprint raster, read by every grain) runs on every
-        # FOLLOW_EVERY-th step of it, staggered; grains above the top or out of the
-        # bowl are followed every step
-        if status != STATUS_IN or x[2] > m.mesh_top[None] or (step + i) % FOLLOW_EVERY == 0:
-            status = _follow(m, s, w, i, x)
-        escaped = status == STATUS_ESCAPED
         c = _mesh_cell(m, x)
         if ti.static(m.n_clumps > 0):
             if m.owner[i] >= 0:  # a member: the grid of the members' reach
@@ -242,6 +235,14 @@ def _walls(m: ti.template(), s: ti.template(), w: ti.template(), i, dt, k, step)
                                   m.member_mesh_dims)
                 c = m.member_mesh_base + (cb[2] * m.member_mesh_dims[1] + cb[1]) * (
                     m.member_mesh_dims[0]) + cb[0]
+        # a grain in the bowl below the mesh's top stays in it unless it goes through a
+        # wall: that check (the footprint raster) runs on every FOLLOW_EVERY-th step of
+        # it, staggered, and not at all in a cell inside the bowl away from the faces
+        # (m.mesh_inside); grains above the top or out of the bowl are followed every step
+        if status != STATUS_IN or x[2] > m.mesh_top[None] or (
+                (step + i) % FOLLOW_EVERY == 0 and m.mesh_inside[c] == 0):
+            status = _follow(m, s, w, i, x)
+        escaped = status == STATUS_ESCAPED
         first = m.face_cell_start[c]
         if not escaped:
             faces = m.face_cell_start[c + 1] - first

@@ -187,3 +187,75 @@ def test_a_grain_through_the_wall_stops_the_run(where):
     eng = _bowl_engine(x, v)
     with pytest.raises(ModelError, match="grain 0 went through the bowl wall"):
         eng.run(200)
+
+
+def _near_faces(tri, p, reach, dims):
+    """(point, face) index pairs with the face's centroid within ``reach`` + the largest
+    face's circumradius of the point (in the first ``dims`` coordinates)."""
+    from scipy.spatial import cKDTree
+
+    centre = tri.mean(axis=1)
+    bound = np.linalg.norm(tri - centre[:, None], axis=2).max()
+    near = cKDTree(centre[:, :dims]).query_ball_point(p[:, :dims], reach + bound)
+    point = np.repeat(np.arange(len(p)), [len(f) for f in near])
+    return point, np.concatenate([np.asarray(f, dtype=int) for f in near])
+
+
+def _cells_marked_inside(inside, lo, cell, dims, mesh, reach, top, rng, per_cell=4):
+    """Points drawn in the cells marked ``inside`` (of a face grid ``lo``, ``cell``,
+    ``dims``): each must be farther than ``reach`` from the mesh, below its top, and inside
+    the bowl — a ray down from it crosses the mesh an odd number of times (the floor
+    under it, not also the far side of a wall). Returns how many cells were marked."""
+    from trimesh.triangles import closest_point
+
+    iz, iy, ix = np.unravel_index(np.flatnonzero(inside), (dims[2], dims[1], dims[0]))
+    k = np.repeat(np.column_stack([ix, iy, iz]), per_cell, axis=0)
+    p = np.asarray(lo) + cell * (k + rng.random(k.shape))
+    assert p[:, 2].max() <= top
+    tri = np.asarray(mesh.triangles)
+    point, face = _near_faces(tri, p, reach, 3)
+    if len(point):
+        gap = np.linalg.norm(closest_point(tri[face], p[point]) - p[point], axis=1)
+        assert gap.min() > reach
+    # crossings of the ray down: faces whose xy projection holds the point, below it
+    point, face = _near_faces(tri, p, 0.0, 2)
+    a, b, c = (tri[face, j] for j in range(3))
+    q = p[point]
+    e1, e2, r = b - a, c - a, q - a
+    det = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+    u = (r[:, 0] * e2[:, 1] - r[:, 1] * e2[:, 0]) / det
+    v = (e1[:, 0] * r[:, 1] - e1[:, 1] * r[:, 0]) / det
+    over = (u >= 0) & (v >= 0) & (u + v <= 1)
+    below = a[:, 2] + u * e1[:, 2] + v * e2[:, 2] < q[:, 2]
+    crossings = np.bincount(point[over & below], minlength=len(p))
+    assert np.all(crossings % 2 == 1)
+    return len(ix)
+
+
+def test_cells_marked_inside_the_bowl_are_inside_it_away_from_the_wall():
+    """The footprint check skips grains in the cells Model.mesh_inside marks (a grain there
+    cannot have left the bowl): those cells, of the grains' face grid and the larger parts'
+    members' grid, must lie wholly inside the channel and farther from every face than the
+    grid's reach; cells that list faces are never marked."""
+    scenario = config.load(PAPER, ["simulation.threads=0"])
+    model, _, _, mesh = media_in_bowl(scenario, count=200)
+    assert model.n_clumps > 0  # (the members' grid too)
+    inside = model.mesh_inside.to_numpy().astype(bool)
+    start = model.face_cell_start.to_numpy()
+    assert inside.shape == start.shape
+    assert not np.any(inside[:-1] & (np.diff(start) > 0))
+    rng = np.random.default_rng(3)
+    top = model.mesh_top[None]
+    radius = model.radius.to_numpy()
+    cells = int(np.prod(model.mesh_dims))
+    marked = _cells_marked_inside(inside[:cells], model.mesh_lo.to_numpy(),
+                                  model.mesh_cell[None], model.mesh_dims, mesh,
+                                  radius[:model.n_grains].max(), top, rng)
+    # not a vacuous mark: the channel's bulk, 9 042 of the 26 509 cells at 1.75 mm grains
+    assert marked > 0.1 * cells
+    base = model.member_mesh_base
+    members = inside[base:base + int(np.prod(model.member_mesh_dims))]
+    marked_b = _cells_marked_inside(members, model.member_mesh_lo.to_numpy(),
+                                    model.member_mesh_cell[None], model.member_mesh_dims,
+                                    mesh, radius[model.n_grains:].max(), top, rng)
+    assert marked_b > 0

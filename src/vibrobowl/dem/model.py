@@ -37,6 +37,34 @@ def _floor_raster(mask: np.ndarray, floor: np.ndarray) -> np.ndarray:
     return np.where(mask, f32, np.float32(FOOT_NONE)).astype(np.float32)
 
 
+def _interior_cells(lo, cell: float, dims, start: np.ndarray, foot, floor: np.ndarray,
+                    samples: int = 3) -> np.ndarray:
+    """Per cell of a face grid (origin ``lo``, size ``cell``, ``dims``, CSR ``start``):
+    whether it lists no face and lies inside the bowl — ``samples``³ points spread over it,
+    corners included, all over the footprint raster ``floor`` (``_floor_raster`` of
+    ``foot``), not below its floor and not above the mesh's top. A cell that lists no face
+    is farther than the grid's reach from every face, so it does not straddle the wall: the
+    whole cell is on the side its points show, and a grain in it (in the bowl, below the
+    top) is where the footprint check would leave it."""
+    dims = tuple(int(d) for d in dims)
+    empty = np.diff(start) == 0
+    iz, iy, ix = np.unravel_index(np.flatnonzero(empty), (dims[2], dims[1], dims[0]))
+    t = np.linspace(0.0, 1.0, samples)
+    ok = np.ones(ix.size, dtype=bool)
+    for fx in t:
+        for fy in t:
+            for fz in t:
+                p = np.asarray(lo, float) + cell * np.column_stack([ix + fx, iy + fy, iz + fz])
+                k = np.floor((p[:, :2] - foot.lo) / foot.cell).astype(np.int64)
+                over = np.all((k >= 0) & (k < floor.shape), axis=1)
+                k = np.where(over[:, None], k, 0)
+                low = floor[k[:, 0], k[:, 1]].astype(np.float64)
+                ok &= over & (low < FOOT_NONE) & (p[:, 2] >= low) & (p[:, 2] <= foot.top)
+    inside = np.zeros(empty.size, dtype=bool)
+    inside[np.flatnonzero(empty)] = ok
+    return inside
+
+
 @dataclass(frozen=True)
 class MeshWall:
     """A triangle wall prepared for the kernels: triangles, active-feature bits and a static
@@ -178,6 +206,9 @@ class Model:
         entries = 0 if mesh is None else len(mesh.cell_ids) + (
             0 if grid_b is None else len(grid_b[4]))
         self.face_cell_start = ti.field(ti.i32, starts)
+        # 1 where a cell lists no face and lies inside the bowl, over the floor and below
+        # the top: a grain there cannot be out of the footprint (no footprint check)
+        self.mesh_inside = ti.field(ti.i8, starts)
         self.face_cell_ids = ti.field(ti.i32, max(entries, 1))
         self.member_mesh_lo = ti.Vector.field(3, ti.f64, ())
         self.member_mesh_cell = ti.field(ti.f64, ())
@@ -273,8 +304,8 @@ class Model:
             model.face_bound.from_numpy(
                 np.linalg.norm(wall.triangles - centre[:, None], axis=2).max(axis=1) * (1 + 1e-9))
             model.face_flags.from_numpy(wall.flags)
-            model.foot_floor.from_numpy(_floor_raster(wall.footprint.mask,
-                                                      wall.footprint.floor))
+            floor = _floor_raster(wall.footprint.mask, wall.footprint.floor)
+            model.foot_floor.from_numpy(floor)
             model.foot_lo[None] = wall.footprint.lo
             model.foot_cell[None] = wall.footprint.cell
             model.mesh_top[None] = wall.footprint.top
@@ -288,6 +319,12 @@ class Model:
                 start = np.concatenate([start, start_b + len(ids)]).astype(np.int32)
                 ids = np.concatenate([ids, ids_b]).astype(np.int32)
             model.face_cell_start.from_numpy(start)
+            inside = [_interior_cells(wall.lo, wall.cell, wall.dims, wall.cell_start,
+                                      wall.footprint, floor), [False]]
+            if wall.member_grid is not None:
+                inside += [_interior_cells(lo_b, cell_b, wall.member_grid[2], start_b,
+                                           wall.footprint, floor), [False]]
+            model.mesh_inside.from_numpy(np.concatenate(inside).astype(np.int8))
             if len(ids):
                 model.face_cell_ids.from_numpy(ids)
         mass, inertia = np.concatenate(mass), np.concatenate(inertia)
