@@ -154,7 +154,7 @@ def _scan_neighbours(m: ti.template(), s: ti.template(), w: ti.template(), i, st
     stencil stays that of the grains however large the parts' spheres are."""
     xi = s.x[i]
     ri = m.radius[i]
-    reach_i = ri + m.skin[None]
+    skin = m.skin[None]
     home = cell_coords(m, xi)
     count = 0
     half = 1  # stencil half-width, cells
@@ -176,7 +176,7 @@ def _scan_neighbours(m: ti.template(), s: ti.template(), w: ti.template(), i, st
             row_cell = (cz * m.grid_dims[1] + cy) * m.grid_dims[0]
             first, last = row_cell + x_lo, row_cell + x_hi
             for idx in range(w.cell_start[first], w.cell_start[last] + w.cell_count[last]):
-                count = _consider(s, i, xi, reach_i, w.sorted_ids[idx], w.sorted_x[idx],
+                count = _consider(s, i, xi, ri, skin, w.sorted_ids[idx], w.sorted_x[idx],
                                   w.sorted_r[idx], start, count, row, limit)
     if ti.static(m.n_clumps > 0):
         if s.status[i] != STATUS_ESCAPED:
@@ -184,19 +184,24 @@ def _scan_neighbours(m: ti.template(), s: ti.template(), w: ti.template(), i, st
                 reach = ri + m.clump_extent[c] + m.skin[None]
                 if c != m.owner[i] and (xi - s.clump_x[c]).norm_sqr() < reach * reach:
                     for j in range(m.clump_first[c], m.clump_first[c] + m.clump_count[c]):
-                        count = _consider(s, i, xi, reach_i, j, s.x[j], m.radius[j], start,
+                        count = _consider(s, i, xi, ri, skin, j, s.x[j], m.radius[j], start,
                                           count, row, limit)
     return count
 
 
 @ti.func
-def _consider(s: ti.template(), i, xi, reach_i, j, xj, rj, start, count, row: ti.template(),
+def _consider(s: ti.template(), i, xi, ri, skin, j, xj, rj, start, count, row: ti.template(),
               limit):
-    """Add j (at ``xj``, radius ``rj``) to the new row of i (at ``xi``; its radius + the
-    skin ``reach_i``) — kept sorted in ``row[start:start + limit]`` while it fits — if it
-    is within reach and not lost; returns the row's new length. (Candidates' positions and
-    radii come in cell order; i's are loaded once, not once a candidate.)"""
-    reach = reach_i + rj
+    """Add j (at ``xj``, radius ``rj``) to the new row of i (at ``xi``, radius ``ri``) —
+    kept sorted in ``row[start:start + limit]`` while it fits — if it is within
+    r_i + r_j + ``skin`` and not lost; returns the row's new length. (Candidates' positions
+    and radii come in cell order; i's are loaded once, not once a candidate.)
+
+    The reach is summed from the larger radius, the smaller and the skin, in that order,
+    whichever of the two is i: the same bits from either side, so that j is in i's row
+    exactly when i is in j's (the step's reverse index relies on it; (r_i + skin) + r_j and
+    (r_j + skin) + r_i differ in the last bit for about a fifth of unequal f32 radii)."""
+    reach = (ti.max(ri, rj) + ti.min(ri, rj)) + skin
     near = j != i and (xi - xj).norm_sqr() < reach * reach
     if near:  # (Taichi's `and` does not short-circuit: status read only when near)
         if s.status[j] != STATUS_ESCAPED:

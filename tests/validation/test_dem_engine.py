@@ -122,3 +122,34 @@ def test_an_excessive_overlap_stops_the_run_with_a_message():
     eng = engine([[0, 0, 0], [2 * R - 0.1 * R, 0, 0]], dt=1e-7)
     eng.run(10)
     assert eng.state.v.to_numpy()[1, 0] > 0  # pushed apart
+
+
+def test_neighbour_lists_are_symmetric_at_the_edge_of_reach():
+    """j is in i's list exactly when i is in j's: the step's partner sums find a pair
+    through the lower id's row (the reverse index), so a pair listed on one side only would
+    hand a grain another pair's force. Pairs of unequal f32 radii placed at the edge of the
+    reach r_i + r_j + skin — within the rounding of that sum, where (r_i + skin) + r_j and
+    (r_j + skin) + r_i can differ — must be listed on both sides or on neither."""
+    rng = np.random.default_rng(7)
+    k = 1500
+    radius = rng.uniform(0.5e-3, 1.0e-3, 2 * k).astype(np.float32).astype(float)
+    skin = np.float32(0.3 * radius.min())  # the model's default, as it stores it
+    ri, rj = radius[0::2].astype(np.float32), radius[1::2].astype(np.float32)
+    one, other = (ri + skin) + rj, (rj + skin) + ri  # f32, the two orders
+    lo = np.minimum(one, other).astype(float) ** 2
+    hi = np.maximum(one, other).astype(float) ** 2
+    d = np.sqrt(lo + rng.uniform(0.0, 1.0, k) * (hi - lo))  # in the band between them
+    sites = np.stack(np.meshgrid(*[np.arange(12)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    centre = (sites[rng.choice(len(sites), k, replace=False)] - 5.5) * 7e-3
+    direction = rng.normal(size=(k, 3))
+    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+    x = np.empty((2 * k, 3))
+    x[0::2], x[1::2] = centre, centre + d[:, None] * direction
+    eng = engine(x, radius=radius, precision="f32", box=0.05, slots=8)
+    assert np.float32(eng.model.skin[None]) == skin
+    start, count = eng.state.nbr_start.to_numpy(), eng.state.nbr_count.to_numpy()
+    nbr = eng.state.nbr.to_numpy()
+    pairs = {(i, int(j)) for i in range(2 * k) for j in nbr[start[i]:start[i] + count[i]]}
+    assert np.count_nonzero(one != other) > 100  # (a band to fall in)
+    assert pairs == {(j, i) for i, j in pairs}
+    assert pairs <= {(i, i ^ 1) for i in range(2 * k)}  # (only the pairs placed)
