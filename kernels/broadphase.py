@@ -122,10 +122,12 @@ def fill_neighbours(m: ti.template(), s: ti.template(), w: ti.template(), forget
                     bits |= 1 << q
             w.wall_open[i] = bits
     ti.loop_config(serialize=m.serial)
-    for i in range(m.n):  # where each pair with a lower partner sits in the partner's row
-        # (rows are sorted; the step gathers only those: the pair's lower id computes it)
+    for i in range(m.n):  # each pair with a lower partner j: its entry in j's row (rows are
+        # sorted), where the step computes it and from where it parks the results in i's
+        # entry; whether it touches (its history, in j's row), how many such pairs do
         start, count = s.nbr_start[i], s.nbr_count[i]
         upper = count
+        touching = 0
         for k in range(count):
             j = s.nbr[start + k]
             if j > i:
@@ -138,8 +140,14 @@ def fill_neighbours(m: ti.template(), s: ti.template(), w: ti.template(), forget
                     lo = mid + 1
                 else:
                     hi = mid
-            w.reverse[start + k] = lo
+            w.mirror[lo] = start + k
+            on = 0
+            if s.hist_st[lo] > 0.0:
+                on = 1
+            w.low_on[start + k] = ti.cast(on, ti.i8)
+            touching += on
         w.first_upper[i] = upper
+        w.low_count[i] = touching
 
 
 @ti.func
@@ -199,7 +207,7 @@ def _consider(s: ti.template(), i, xi, ri, skin, j, xj, rj, start, count, row: t
 
     The reach is summed from the larger radius, the smaller and the skin, in that order,
     whichever of the two is i: the same bits from either side, so that j is in i's row
-    exactly when i is in j's (the step's reverse index relies on it; (r_i + skin) + r_j and
+    exactly when i is in j's (the step's Workspace.mirror relies on it; (r_i + skin) + r_j and
     (r_j + skin) + r_i differ in the last bit for about a fifth of unequal f32 radii)."""
     reach = (ti.max(ri, rj) + ti.min(ri, rj)) + skin
     near = j != i and (xi - xj).norm_sqr() < reach * reach

@@ -8,11 +8,13 @@ finishes its step, v = v½ + ½·dt·a, ω = ω½ + ½·dt·α, and, inside a ru
 one with the kick and drift (so a step is one launch of two parallel loops).
 
 Each pair is evaluated once, by its lower id "a", in a first pass that parks the force
-and the partner's torque in the pair's list entry (pairs in contact only, which a
-positive ``hist_st`` marks); a second pass lets the higher id "b"
-gather them through the reverse index built with the lists. Sums run in slot order (sorted
-by partner id), so results do not depend on the thread count, and momentum is exactly
-conserved. The pair's dissipated work is booked to a's ledger.
+and the partner's torque in the pair's entry of the higher id "b"'s row (pairs in
+contact only, which a positive ``hist_st`` marks; ``Workspace.mirror`` says where), and
+marks that entry (``low_on``) and counts it (``low_count``) as the contact opens and
+closes; a second pass lets b gather them from its own row — a particle with no such
+contact skips its lower entries. Sums run in slot order (sorted by partner id), so results
+do not depend on the thread count, and momentum is exactly conserved. The pair's
+dissipated work is booked to a's ledger.
 
 The wall mesh moves with the bowl: slot ``k`` of the workspace's frame table holds the
 bowl's pose at the step's time (centre of mass ``frame_c``, rotation ``frame_R`` body →
@@ -507,14 +509,26 @@ def _forces(m: ti.template(), s: ti.template(), w: ti.template(), dt, drift, k, 
         works = ti.Vector([0.0, 0.0, 0.0])
         start = s.nbr_start[i]
         for e in range(start + w.first_upper[i], start + s.nbr_count[i]):
-            f_a, t_a, t_b, wk = _pair(m, s, w, i, s.nbr[e], e, dt)
-            if s.hist_st[e] > 0.0:  # in contact (else f_a = t_b = 0: the partner skips
-                # the pair on seeing hist_st = 0; most entries of a vibrated bed are not
-                # touching, and each cost 48 B of writes and reads)
-                w.pair_f[e] = f_a
-                w.pair_tb[e] = t_b
+            j = s.nbr[e]
+            was = s.hist_st[e] > 0.0
+            f_a, t_a, t_b, wk = _pair(m, s, w, i, j, e, dt)
+            now = s.hist_st[e] > 0.0
+            # parked in j's row in contact only (else f_a = t_b = 0; most entries of a
+            # vibrated bed are not touching, and each cost 48 B of writes and reads)
+            if now:
+                low = w.mirror[e]
+                w.pair_f[low] = f_a
+                w.pair_tb[low] = t_b
+            if was != now:  # opened or closed: j's mark and count follow
+                low = w.mirror[e]
+                if now:
+                    w.low_on[low] = ti.cast(1, ti.i8)
+                    ti.atomic_add(w.low_count[j], 1)
+                else:
+                    w.low_on[low] = ti.cast(0, ti.i8)
+                    ti.atomic_sub(w.low_count[j], 1)
             if ti.static(m.n_clumps > 0):
-                w.pair_work[e] = wk  # for the partner's surface ledger
+                w.pair_work[w.mirror[e]] = wk  # for the partner's surface ledger
             force += f_a
             torque += t_a
             works += wk
@@ -534,13 +548,15 @@ def _forces(m: ti.template(), s: ti.template(), w: ti.template(), dt, drift, k, 
             start = s.nbr_start[i]
             free = _free(m, i)
             gathered = ti.Vector([0.0, 0.0, 0.0])
-            for e in range(start, start + w.first_upper[i]):
-                r = w.reverse[e]  # the pair's entry in the partner's row
-                if s.hist_st[r] > 0.0:  # (a pair not in contact parks nothing)
-                    force -= w.pair_f[r]
-                    torque += w.pair_tb[r]
+            lower = 0  # (most grains of a vibrated bed touch no lower partner: no loop)
+            if ti.static(m.n_clumps > 0) or w.low_count[i] > 0:
+                lower = w.first_upper[i]
+            for e in range(start, start + lower):
+                if w.low_on[e] != 0:  # (a pair not in contact parks nothing)
+                    force -= w.pair_f[e]
+                    torque += w.pair_tb[e]
                 if ti.static(m.n_clumps > 0):
-                    gathered += w.pair_work[r]
+                    gathered += w.pair_work[e]
             fw, tw, ww, pw, gone = _walls(m, s, w, i, dt, k, step)
             force += fw
             torque += tw

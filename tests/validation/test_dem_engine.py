@@ -125,9 +125,9 @@ def test_an_excessive_overlap_stops_the_run_with_a_message():
 
 
 def test_neighbour_lists_are_symmetric_at_the_edge_of_reach():
-    """j is in i's list exactly when i is in j's: the step's partner sums find a pair
-    through the lower id's row (the reverse index), so a pair listed on one side only would
-    hand a grain another pair's force. Pairs of unequal f32 radii placed at the edge of the
+    """j is in i's list exactly when i is in j's: the step parks a pair's results in the
+    higher id's row at the entry the lower id's row points to (Workspace.mirror), so a pair
+    listed on one side only would hand a grain another pair's force. Pairs of unequal f32 radii placed at the edge of the
     reach r_i + r_j + skin — within the rounding of that sum, where (r_i + skin) + r_j and
     (r_j + skin) + r_i can differ — must be listed on both sides or on neither."""
     rng = np.random.default_rng(7)
@@ -153,3 +153,30 @@ def test_neighbour_lists_are_symmetric_at_the_edge_of_reach():
     assert np.count_nonzero(one != other) > 100  # (a band to fall in)
     assert pairs == {(j, i) for i, j in pairs}
     assert pairs <= {(i, i ^ 1) for i in range(2 * k)}  # (only the pairs placed)
+
+
+def test_parked_pair_marks_follow_the_contacts_as_they_open_and_close():
+    """The higher id of a pair gathers the parked force from its lower entries marked in
+    contact (Workspace.low_on), and skips them all while it counts none (low_count): after
+    every stretch of steps of a colliding gas — contacts opening and closing, lists rebuilt
+    — each lower entry's mark must equal "the pair's history (in the lower id's row, at the
+    entry mirror points back from) is in contact", and the counts the marks."""
+    eng = _gas(restitution=0.9)
+    s, w = eng.state, eng.work
+    seen, rebuilds = set(), eng.rebuilds
+    for _ in range(60):
+        eng.run(250)
+        start, count, nbr = s.nbr_start.to_numpy(), s.nbr_count.to_numpy(), s.nbr.to_numpy()
+        hist, upper = s.hist_st.to_numpy(), w.first_upper.to_numpy()
+        mirror, on, touching = w.mirror.to_numpy(), w.low_on.to_numpy(), w.low_count.to_numpy()
+        for i in range(eng.model.n):
+            lower = range(start[i], start[i] + upper[i])
+            for e in lower:
+                j = nbr[e]
+                k = start[j] + int(np.searchsorted(nbr[start[j]:start[j] + count[j]], i))
+                assert nbr[k] == i and mirror[k] == e
+                assert on[e] == (hist[k] > 0)
+            assert touching[i] == sum(int(on[e]) for e in lower)
+        seen.add(int(touching.sum()))
+    assert eng.rebuilds > rebuilds + 5
+    assert 0 in seen and len(seen) > 2  # contacts came and went

@@ -42,8 +42,13 @@ class Workspace:
         self.xi_new = ti.Vector.field(3, fp, c)
         self.mr_new = ti.Vector.field(3, fp, c)
         self.st_new = ti.field(fp, c)
-        self.reverse = ti.field(ti.i32, c)  # a lower partner's entry for the pair (its row)
         self.first_upper = ti.field(ti.i32, n)  # first entry of i's row with partner > i
+        # a pair is computed in its lower id's row (an upper entry there) and parks its
+        # results in the higher id's row (a lower entry): for an upper entry, that entry
+        self.mirror = ti.field(ti.i32, c)
+        # for a lower entry: 1 while the pair touches (its force and torque parked here)
+        self.low_on = ti.field(ti.i8, c)
+        self.low_count = ti.field(ti.i32, n)  # a particle's lower entries that touch
         self.pair_f = ti.Vector.field(3, fp, c)  # force on the lower id of the pair
         self.pair_tb = ti.Vector.field(3, fp, c)  # torque on the higher id
         self.part_f = ti.Vector.field(3, fp, n)
