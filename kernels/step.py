@@ -515,20 +515,20 @@ def _forces(m: ti.template(), s: ti.template(), w: ti.template(), dt, drift, k, 
             now = s.hist_st[e] > 0.0
             # parked in j's row in contact only (else f_a = t_b = 0; most entries of a
             # vibrated bed are not touching, and each cost 48 B of writes and reads)
-            if now:
-                low = w.mirror[e]
-                w.pair_f[low] = f_a
-                w.pair_tb[low] = t_b
-            if was != now:  # opened or closed: j's mark and count follow
-                low = w.mirror[e]
+            if ti.static(m.n_clumps > 0) or now or was != now:
+                low = w.mirror[e]  # the pair's entry in j's row
                 if now:
-                    w.low_on[low] = ti.cast(1, ti.i8)
-                    ti.atomic_add(w.low_count[j], 1)
-                else:
-                    w.low_on[low] = ti.cast(0, ti.i8)
-                    ti.atomic_sub(w.low_count[j], 1)
-            if ti.static(m.n_clumps > 0):
-                w.pair_work[w.mirror[e]] = wk  # for the partner's surface ledger
+                    w.pair_f[low] = f_a
+                    w.pair_tb[low] = t_b
+                if was != now:  # opened or closed: j's mark and count follow
+                    if now:
+                        w.low_on[low] = ti.cast(1, ti.i8)
+                        ti.atomic_add(w.low_count[j], 1)
+                    else:
+                        w.low_on[low] = ti.cast(0, ti.i8)
+                        ti.atomic_sub(w.low_count[j], 1)
+                if ti.static(m.n_clumps > 0):
+                    w.pair_work[low] = wk  # for the partner's surface ledger
             force += f_a
             torque += t_a
             works += wk
