@@ -2,7 +2,7 @@
 
     python benchmarks/peer_liggghts/peer.py [--config configs/paper.yaml] [--n 10000]
         [--gamma 90 270] [--duration 0.6] [--measure-from 0.2] [--ranks 1 2] [--threads 2]
-        [--bed-of N0] [--settle 0.2] [--set KEY=VALUE ...] [--out DIR] [--json]
+        [--bed-of N0] [--settle 0.2] [--repeat 1] [--set KEY=VALUE ...] [--out DIR] [--json]
 
 For each N and γ: vibrobowl fills N grains of the config's media (no parts: LIGGGHTS-PUBLIC
 has no rigid clumps) into the bowl held at the pose the steady vibration starts from and
@@ -20,6 +20,11 @@ Particle-steps/s: grains × steps / wall time, over the vibration from ``--timed
 time" of the deck's second ``run``; both include their sampling. Each LIGGGHTS run also dumps the moving mesh a
 few times and the script checks its vertices against vibrobowl's pose of the bowl
 (``mesh_error_mm``: the largest vertex distance; the steady displacement is ~3 mm).
+
+``--repeat K`` runs K rounds of every code from the same settled bed (vibrobowl's bit for bit
+the same vibration each round) and prints vibrobowl's rate over the better LIGGGHTS run's
+per round, and their median: on a VM whose speed wanders by tens of per cent within an
+hour, a round's ratio compares runs a few minutes apart.
 
 ``--bed-of N0`` scales the grain radius so that N grains make the same bed as N0 grains of
 the config's radius (r = r0·(N0/N)^⅓; the time step follows the radius): 50 000 grains of
@@ -153,6 +158,64 @@ def mesh_error(workdir: Path, motion, mesh, dt: float) -> float:
     return worst
 
 
+def restart(model, eng, settled: dict, settled_steps: int, motion):
+    """A fresh engine on the settled bed (``settled``: its state, after ``settled_steps``
+    steps with the bowl held at the vibration's starting pose): the same vibration again."""
+    from vibrobowl.dem.engine import Engine
+    from vibrobowl.dynamics import HeldMotion
+
+    eng.state.from_numpy(settled)
+    return Engine(model, eng.state, eng.dt, HeldMotion.at(motion, 0.0), steps=settled_steps)
+
+
+def one_round(a, case: Path, scenario, motion, model, eng, dt: float, mesh, steps: int,
+              every: int, timed: int, common: dict, setup: float) -> list[dict]:
+    """Every LIGGGHTS run (``a.ranks``) and then vibrobowl's, from the engine's settled bed:
+    their rows."""
+    n = common["n"]
+    rows = []
+    for ranks in a.ranks if "liggghts" in a.codes else ():
+        res = run_liggghts(case / f"liggghts_np{ranks}", ranks, scenario, motion, model, eng,
+                           dt, mesh, steps, every, timed)
+        rows.append({**common, "code": "LIGGGHTS 3.8", "parallel": f"{ranks} MPI",
+                     "particle_steps_per_s": n * res["steps"] / res["loop_s"],
+                     "timed_steps": res["steps"], "wall_s": res["loop_s"],
+                     "toroidal_rad_s": res["circ"].rates(since=a.measure_from)[0],
+                     "lost": n - res["atoms_end"], "mesh_error_mm": res["mesh_error_m"] * 1e3})
+        print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
+    if "vibrobowl" in a.codes:
+        circ, wall, lost = run_vibrobowl(motion, model, eng, dt, steps, every,
+                                         scenario.bowl.mean_radius,
+                                         scenario.bowl.center_height, timed)
+        rows.append({**common, "code": "vibrobowl", "parallel": f"{a.threads} threads",
+                     "particle_steps_per_s": n * (steps - timed) / wall, "wall_s": wall,
+                     "toroidal_rad_s": circ.rates(since=a.measure_from)[0], "lost": lost,
+                     "setup_and_settle_s": setup})
+        print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
+    return rows
+
+
+def ratios(rows: list[dict]) -> list[str]:
+    """Per N, γ: vibrobowl's particle-steps/s over the better LIGGGHTS run's of the same
+    round, each round's and their median."""
+    out = []
+    cases = sorted({(r["n"], r["gamma_deg"]) for r in rows})
+    for n, gamma in cases:
+        per = []
+        for k in sorted({r["round"] for r in rows if (r["n"], r["gamma_deg"]) == (n, gamma)}):
+            mine = [r for r in rows if (r["n"], r["gamma_deg"], r["round"]) == (n, gamma, k)]
+            ours = [r["particle_steps_per_s"] for r in mine if r["code"] == "vibrobowl"]
+            theirs = [r["particle_steps_per_s"] for r in mine if r["code"] != "vibrobowl"]
+            if ours and theirs:
+                per.append(ours[0] / max(theirs))
+        if per:
+            out.append(f"N = {n}, γ = {gamma:g}°: vibrobowl / better LIGGGHTS = "
+                       + ", ".join(f"{x:.2f}" for x in per)
+                       + (f" (median {float(np.median(per)):.2f}, {len(per)} rounds)"
+                          if len(per) > 1 else ""))
+    return out
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("--config", type=Path, default=PAPER)
@@ -171,8 +234,13 @@ def main() -> None:
     p.add_argument("--bed-of", type=int, default=None, metavar="N0")
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE")
     p.add_argument("--out", type=Path, default=Path("peer_runs"))
+    p.add_argument("--repeat", type=int, default=1,
+                   help="rounds per N and γ, each every LIGGGHTS run then vibrobowl from the "
+                        "same settled bed (the ratio of a round compares runs minutes apart)")
     p.add_argument("--json", action="store_true", help="one JSON object per row")
     a = p.parse_args()
+    if a.repeat < 1:
+        raise SystemExit(f"peer.py: --repeat must be at least 1, not {a.repeat}")
     if shutil.which("liggghts") is None:
         raise SystemExit("peer.py: no 'liggghts' on PATH (apt-get install liggghts)")
     rows = []
@@ -195,34 +263,24 @@ def main() -> None:
                       "resolution": f"{scenario.bowl.resolution.toroidal}x"
                                     f"{scenario.bowl.resolution.poloidal}"}
             case = a.out / f"n{n}_g{gamma:g}"
-            for ranks in a.ranks if "liggghts" in a.codes else ():
-                res = run_liggghts(case / f"liggghts_np{ranks}", ranks, scenario, motion,
-                                   model, eng, dt, mesh, steps, every, timed)
-                rows.append({**common, "code": "LIGGGHTS 3.8", "parallel": f"{ranks} MPI",
-                             "particle_steps_per_s": n * res["steps"] / res["loop_s"],
-                             "timed_steps": res["steps"],
-                             "wall_s": res["loop_s"],
-                             "toroidal_rad_s": res["circ"].rates(since=a.measure_from)[0],
-                             "lost": n - res["atoms_end"],
-                             "mesh_error_mm": res["mesh_error_m"] * 1e3})
-                print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
-            if "vibrobowl" not in a.codes:
-                continue
-            circ, wall, lost = run_vibrobowl(motion, model, eng, dt, steps, every,
-                                             scenario.bowl.mean_radius,
-                                             scenario.bowl.center_height, timed)
-            rows.append({**common, "code": "vibrobowl", "parallel": f"{a.threads} threads",
-                         "particle_steps_per_s": n * (steps - timed) / wall,
-                         "wall_s": wall,
-                         "toroidal_rad_s": circ.rates(since=a.measure_from)[0], "lost": lost,
-                         "setup_and_settle_s": setup})
-            print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
+            settled, settled_steps = eng.state.to_numpy(), eng.steps
+            for round_ in range(a.repeat):
+                if round_ > 0:  # the settled bed again, on a fresh engine (bit for bit)
+                    eng = restart(model, eng, settled, settled_steps, motion)
+                common["round"] = round_ + 1
+                rows += one_round(a, case, scenario, motion, model, eng, dt, mesh, steps, every,
+                                  timed, common, setup)
     emit(rows, a.json, [
         ("N", 7, lambda r: r["n"]), ("γ", 5, lambda r: f"{r['gamma_deg']:g}"),
+        ("round", 5, lambda r: r["round"]),
         ("code", 13, lambda r: r["code"]), ("parallel", 10, lambda r: r["parallel"]),
         ("M p-steps/s", 12, lambda r: f"{r['particle_steps_per_s'] / 1e6:.3f}"),
         ("wall s", 8, lambda r: f"{r['wall_s']:.1f}"),
         ("rad/s", 8, lambda r: f"{r['toroidal_rad_s']:.3f}"), ("lost", 5, lambda r: r["lost"])])
+    if not a.json:
+        for line in ratios(rows):
+            print(line)
+
 
 if __name__ == "__main__":
     main()
