@@ -21,8 +21,8 @@ time" of the deck's second ``run``; both include their sampling. Each LIGGGHTS r
 few times and the script checks its vertices against vibrobowl's pose of the bowl
 (``mesh_error_mm``: the largest vertex distance; the steady displacement is ~3 mm).
 
-``--repeat K`` runs K rounds of every code from the same settled bed (vibrobowl's bit for bit
-the same vibration each round) and prints vibrobowl's rate over the better LIGGGHTS run's
+``--repeat K`` runs K rounds of every code from the same settled bed (vibrobowl on a fresh
+engine each round: bit for bit the same vibration) and prints vibrobowl's rate over the better LIGGGHTS run's
 per round, and their median: on a VM whose speed wanders by tens of per cent within an
 hour, a round's ratio compares runs a few minutes apart.
 
@@ -265,8 +265,10 @@ def main() -> None:
             case = a.out / f"n{n}_g{gamma:g}"
             settled, settled_steps = eng.state.to_numpy(), eng.steps
             for round_ in range(a.repeat):
-                if round_ > 0:  # the settled bed again, on a fresh engine (bit for bit)
-                    eng = restart(model, eng, settled, settled_steps, motion)
+                # every round on a fresh engine on the settled bed: the same vibration bit for
+                # bit (the settling engine itself rebuilds its lists at other steps, and with
+                # fast-math the sums' round-off can follow the lists' composition)
+                eng = restart(model, eng, settled, settled_steps, motion)
                 common["round"] = round_ + 1
                 rows += one_round(a, case, scenario, motion, model, eng, dt, mesh, steps, every,
                                   timed, common, setup)
