@@ -93,6 +93,28 @@ def test_bed_in_a_bowl_at_rest_stays_at_rest():
     assert eng.lost == 0
 
 
+def test_an_engine_started_from_a_checkpoint_goes_on_bit_for_bit():
+    """10 000 grains settled in the bowl, then 300 steps of the paper's vibration twice: by
+    the engine that settled them and by a fresh one started from its state (which rebuilds
+    its neighbour lists at other steps). The positions must be bitwise the same — with
+    Taichi's fast-math on they were not (2.5 µm apart: the sums' round-off followed the
+    lists' composition), kernels/runtime.py."""
+    scenario = _scenario("machine.unbalance.separation_deg=90")
+    motion = solve(scenario)
+    model, state, dt, _ = media_in_bowl(scenario, count=10000, motion=motion)
+    eng = Engine(model, state, dt, HeldMotion.at(motion, 0.0))
+    eng.run(int(0.05 / dt))
+    saved, settled = state.to_numpy(), eng.steps
+    eng.set_motion(motion, 0.0)
+    eng.run(300)
+    going_on = state.x.to_numpy()
+    state.from_numpy(saved)
+    fresh = Engine(model, state, dt, HeldMotion.at(motion, 0.0), steps=settled)
+    fresh.set_motion(motion, 0.0)
+    fresh.run(300)
+    np.testing.assert_array_equal(state.x.to_numpy(), going_on)
+
+
 def test_paper_vibration_at_90_degrees_loses_no_grain():
     """1 000 grains, 0.5 s of the paper's steady motion at γ = 90° (3.4 mm vertical,
     1.1 mm horizontal at 23.7 Hz: the bed is thrown up every cycle). No penetration
