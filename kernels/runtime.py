@@ -26,10 +26,10 @@ def init(arch: str = "cpu", threads: int = 0, precision: str = "f32", seed: int 
     key = (arch, threads, precision, seed)
     if _state.get("key") == key:
         return fp
-    # fast_math off: with it LLVM may reassociate the kernels' sums, and their round-off then
-    # followed the neighbour lists' composition (entries not touching add zeros): an engine
-    # started from a checkpoint rebuilds its lists at other steps than the run that wrote it
-    # and drifted from it (10 000 grains in the vibrating bowl: 2.5 µm after 300 steps);
+    # fast_math off: with it an engine started from a checkpoint, which rebuilds its
+    # neighbour lists at other steps than the run that wrote it, drifted from that run (most
+    # likely the reassociated sums' round-off followed the lists' composition: entries not
+    # touching add zeros) (10 000 grains in the vibrating bowl: 2.5 µm after 300 steps);
     # off, the two are bitwise the same, at no speed cost measured (50k bed, 3 000 steps,
     # two alternations: 9.53 and 10.15 against 9.95 and 9.85 M particle-steps/s)
     kwargs = dict(arch=getattr(ti, _ARCHS[arch]), default_fp=fp, random_seed=seed,
