@@ -22,9 +22,9 @@ few times and the script checks its vertices against vibrobowl's pose of the bow
 (``mesh_error_mm``: the largest vertex distance; the steady displacement is ~3 mm).
 
 ``--repeat K`` runs K rounds of every code from the same settled bed (vibrobowl on a fresh
-engine each round: bit for bit the same vibration) and prints vibrobowl's rate over the better LIGGGHTS run's
-per round, and their median: on a VM whose speed wanders by tens of per cent within an
-hour, a round's ratio compares runs a few minutes apart.
+engine after the first round: bit for bit the same vibration) and prints vibrobowl's rate
+over the better LIGGGHTS run's per round, and their median: on a VM whose speed wanders by
+tens of per cent within an hour, a round's ratio compares runs a few minutes apart.
 
 ``--bed-of N0`` scales the grain radius so that N grains make the same bed as N0 grains of
 the config's radius (r = r0·(N0/N)^⅓; the time step follows the radius): 50 000 grains of
@@ -198,22 +198,18 @@ def one_round(a, case: Path, scenario, motion, model, eng, dt: float, mesh, step
 def ratios(rows: list[dict]) -> list[str]:
     """Per N, γ: vibrobowl's particle-steps/s over the better LIGGGHTS run's of the same
     round, each round's and their median."""
-    out = []
-    cases = sorted({(r["n"], r["gamma_deg"]) for r in rows})
-    for n, gamma in cases:
-        per = []
-        for k in sorted({r["round"] for r in rows if (r["n"], r["gamma_deg"]) == (n, gamma)}):
-            mine = [r for r in rows if (r["n"], r["gamma_deg"], r["round"]) == (n, gamma, k)]
-            ours = [r["particle_steps_per_s"] for r in mine if r["code"] == "vibrobowl"]
-            theirs = [r["particle_steps_per_s"] for r in mine if r["code"] != "vibrobowl"]
-            if ours and theirs:
-                per.append(ours[0] / max(theirs))
-        if per:
-            out.append(f"N = {n}, γ = {gamma:g}°: vibrobowl / better LIGGGHTS = "
-                       + ", ".join(f"{x:.2f}" for x in per)
-                       + (f" (median {float(np.median(per)):.2f}, {len(per)} rounds)"
-                          if len(per) > 1 else ""))
-    return out
+    ours, theirs = {}, {}
+    for r in rows:
+        key = (r["n"], r["gamma_deg"], r["round"])
+        side = ours if r["code"] == "vibrobowl" else theirs
+        side[key] = max(side.get(key, 0.0), r["particle_steps_per_s"])
+    per: dict[tuple, list[float]] = {}
+    for key in sorted(ours.keys() & theirs.keys()):
+        per.setdefault(key[:2], []).append(ours[key] / theirs[key])
+    return [f"N = {n}, γ = {gamma:g}°: vibrobowl / better LIGGGHTS = "
+            + ", ".join(f"{x:.2f}" for x in v)
+            + (f" (median {float(np.median(v)):.2f}, {len(v)} rounds)" if len(v) > 1 else "")
+            for (n, gamma), v in per.items()]
 
 
 def main() -> None:
@@ -265,10 +261,9 @@ def main() -> None:
             case = a.out / f"n{n}_g{gamma:g}"
             settled, settled_steps = eng.state.to_numpy(), eng.steps
             for round_ in range(a.repeat):
-                # every round on a fresh engine on the settled bed: the same vibration bit for
-                # bit (the settling engine itself rebuilds its lists at other steps, and with
-                # fast-math the sums' round-off can follow the lists' composition)
-                eng = restart(model, eng, settled, settled_steps, motion)
+                if round_ > 0:  # the settled bed again on a fresh engine: bit for bit the
+                    # same vibration (tests/validation/test_dem_bowl.py, the checkpoint test)
+                    eng = restart(model, eng, settled, settled_steps, motion)
                 common["round"] = round_ + 1
                 rows += one_round(a, case, scenario, motion, model, eng, dt, mesh, steps, every,
                                   timed, common, setup)
