@@ -12,17 +12,24 @@ import sys
 
 import taichi as ti
 
+from . import awake
+
 _ARCHS = {"cpu": "cpu", "cuda": "cuda", "vulkan": "vulkan", "metal": "metal", "gpu": "gpu"}
 _state: dict = {}
 
 
-def init(arch: str = "cpu", threads: int = 0, precision: str = "f32", seed: int = 1):
+def init(arch: str = "cpu", threads: int = 0, precision: str = "f32", seed: int = 1,
+         keep_awake: bool = True):
     """(Re)start Taichi; returns the real type of the run (``ti.f32`` or ``ti.f64``).
 
     ``threads`` = 0 uses every core. Positions are kept in f64 whatever ``precision`` says
     (see ``vibrobowl.dem.state``). Re-initialising discards every field allocated before.
+    ``keep_awake``: on the CPU, keep the threads' cores from halting while an engine runs
+    (:mod:`vibrobowl.kernels.awake`).
     """
     fp = ti.f64 if precision == "f64" else ti.f32
+    n_threads = (threads if threads > 0 else (os.cpu_count() or 1)) if arch == "cpu" else 0
+    awake.configure(n_threads if keep_awake else 0)
     key = (arch, threads, precision, seed)
     if _state.get("key") == key:
         return fp
@@ -35,7 +42,7 @@ def init(arch: str = "cpu", threads: int = 0, precision: str = "f32", seed: int 
     kwargs = dict(arch=getattr(ti, _ARCHS[arch]), default_fp=fp, random_seed=seed,
                   log_level=ti.WARN, offline_cache=True, fast_math=False)
     if arch == "cpu":
-        kwargs["cpu_max_num_threads"] = threads if threads > 0 else (os.cpu_count() or 1)
+        kwargs["cpu_max_num_threads"] = n_threads
     with contextlib.redirect_stdout(sys.stderr):
         ti.init(**kwargs)
     _state["key"] = key

@@ -335,6 +335,9 @@ class Simulation(_Section):
     measure_from: NonNegative = 0.5  # s after the vibration starts
     precision: Literal["f32", "f64"] = "f32"
     threads: NonNegativeInt = 0  # 0 = all cores
+    # keep the threads' cores busy at the lowest priority while the engine steps, so that
+    # Taichi's workers start each parallel loop at once (vibrobowl.kernels.awake; Linux)
+    keep_awake: bool = True
     arch: Literal["cpu", "cuda", "vulkan", "metal", "gpu"] = "cpu"
     seed: NonNegativeInt = 1
     # time_step: auto = this fraction of the smallest Rayleigh time (0.1–0.4 is usual)

@@ -12,7 +12,7 @@ import taichi as ti
 
 from ..dynamics.motion import BowlMotion, HeldMotion
 from ..errors import ModelError
-from ..kernels import broadphase, clump, step
+from ..kernels import awake, broadphase, clump, step
 from ..kernels.broadphase import STATUS_ESCAPED
 from .model import Model
 from .state import State
@@ -180,9 +180,14 @@ class Engine:
 
     def run(self, n_steps: int) -> None:
         """Advance ``n_steps`` steps."""
-        m, s, w, dt = self.model, self.state, self.work, self.dt
         if n_steps <= 0:
             return
+        with awake.held():  # (the cores of Taichi's threads: kernels/awake.py)
+            self._steps(n_steps)
+        self._check()
+
+    def _steps(self, n_steps: int) -> None:
+        m, s, w, dt = self.model, self.state, self.work, self.dt
         worst = step.kick_drift(m, s, w, dt)
         done = 0
         while done < n_steps:
@@ -201,7 +206,6 @@ class Engine:
                 if k % 200 == 199:
                     self._check()
             done += block
-        self._check()
 
     def _check(self) -> None:
         flags = self.work.flags[None]

@@ -14,9 +14,10 @@ from .materials import auto_time_step
 
 def start(simulation: Simulation):
     """Start Taichi as ``simulation`` says (arch, threads — 0 = all cores —, precision,
-    seed); returns the real type. The seed also seeds :func:`rng`."""
+    seed, keep_awake); returns the real type. The seed also seeds :func:`rng`."""
     return runtime.init(arch=simulation.arch, threads=simulation.threads,
-                        precision=simulation.precision, seed=simulation.seed)
+                        precision=simulation.precision, seed=simulation.seed,
+                        keep_awake=simulation.keep_awake)
 
 
 def time_step(simulation: Simulation, radius, material, materials: dict[str, Material]) -> float:

@@ -1,0 +1,129 @@
+"""The processes that keep the cores of Taichi's threads awake (vibrobowl.kernels.awake):
+they spin at the lowest priority only while held, sleep otherwise, and die with their
+parent."""
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import pytest
+
+from vibrobowl.kernels import awake
+
+pytestmark = pytest.mark.skipif(not awake.supported(), reason="Linux only (SCHED_IDLE)")
+
+
+def _cpu_seconds(pid: int) -> float:
+    """User + system CPU time of process ``pid``, s (from /proc)."""
+    with open(f"/proc/{pid}/stat") as f:
+        fields = f.read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def _alive(pid: int) -> bool:
+    """Whether ``pid`` runs (a zombie, which a container's init may leave, does not)."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+@pytest.fixture(autouse=True)
+def restored():
+    """Each test leaves the process's setting as it found it."""
+    before = awake.count()
+    yield
+    awake.configure(before)
+
+
+@pytest.fixture
+def two():
+    awake.configure(2)
+
+
+def test_spinners_spin_at_idle_priority_only_while_held(two):
+    with awake.held():
+        pids = awake.pids()
+        assert len(pids) == 2
+        time.sleep(0.2)  # (they start within their 5 ms poll)
+        start = {p: _cpu_seconds(p) for p in pids}
+        time.sleep(0.6)
+        spun = {p: _cpu_seconds(p) - start[p] for p in pids}
+        policies = {os.sched_getscheduler(p) for p in pids}
+    assert policies == {os.SCHED_IDLE}
+    # a core of this machine is busy, not for others: a spinner gets what nobody else wants,
+    # at least a sixth of the wall time even with the test suite's other worker running
+    assert min(spun.values()) > 0.1, spun
+    time.sleep(0.2)
+    rest = {p: _cpu_seconds(p) for p in pids}
+    time.sleep(0.6)
+    idle = {p: _cpu_seconds(p) - rest[p] for p in pids}
+    assert max(idle.values()) < 0.05, idle  # released: a 5 ms poll, no spinning
+    assert awake.pids() == pids  # kept for the next run
+
+
+def test_nested_holds_release_at_the_outermost(two):
+    with awake.held():
+        with awake.held():
+            pass
+        pids = awake.pids()
+        time.sleep(0.2)
+        start = {p: _cpu_seconds(p) for p in pids}
+        time.sleep(0.4)
+        assert min(_cpu_seconds(p) - start[p] for p in pids) > 0.05
+
+
+def test_off_starts_nothing():
+    awake.configure(0)
+    with awake.held():
+        assert awake.pids() == []
+
+
+def test_another_count_replaces_the_spinners(two):
+    with awake.held():
+        old = awake.pids()
+    awake.configure(1)
+    assert not any(_alive(p) for p in old)
+    with awake.held():
+        assert len(awake.pids()) == 1
+
+
+def test_spinners_die_with_a_killed_parent(tmp_path):
+    script = textwrap.dedent("""
+        import sys, time
+        from vibrobowl.kernels import awake
+        awake.configure(2)
+        with awake.held():
+            print(*awake.pids(), flush=True)
+            time.sleep(60)
+    """)
+    parent = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE,
+                              text=True)
+    pids = [int(p) for p in parent.stdout.readline().split()]
+    assert len(pids) == 2 and all(_alive(p) for p in pids)
+    time.sleep(0.3)
+    start = {p: _cpu_seconds(p) for p in pids}
+    time.sleep(0.3)
+    assert all(_cpu_seconds(p) > start[p] for p in pids)  # spinning when the parent dies
+    parent.send_signal(signal.SIGKILL)  # no atexit: the spinners must notice by themselves
+    parent.wait()
+    deadline = time.monotonic() + 10.0
+    while any(_alive(p) for p in pids) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not any(_alive(p) for p in pids)
+
+
+def test_a_run_configures_them_from_the_scenario():
+    from vibrobowl.config import from_mapping
+    from vibrobowl.dem import setup
+
+    on = from_mapping({"simulation": {"threads": 2}}).simulation
+    setup.start(on)
+    assert awake.count() == 2
+    off = from_mapping({"simulation": {"threads": 2, "keep_awake": False}}).simulation
+    setup.start(off)
+    assert awake.count() == 0
