@@ -1,7 +1,8 @@
 """One DEM step: velocity Verlet.
 
 ``kick_drift``: v½ = v + ½·dt·a, ω½ = ω + ½·dt·α, x += dt·v½ (returns the largest squared
-displacement since the last neighbour-list build, for the rebuild test).
+displacement since the last neighbour-list build, for the rebuild test — or less, when
+that is too small to make the engine rebuild: see ``_rebuild_gate``).
 ``forces``: each particle gathers the forces and torques of its own contacts at
 (x, v½, ω½) — no atomics, so the result does not depend on the thread count — then
 finishes its step, v = v½ + ½·dt·a, ω = ω½ + ½·dt·α, and, inside a run, begins the next
@@ -50,9 +51,12 @@ FOLLOW_EVERY = 8
 @ti.kernel
 def kick_drift(m: ti.template(), s: ti.template(), w: ti.template(), dt: float) -> ti.f64:
     worst = ti.cast(0.0, ti.f64)
+    gate = _rebuild_gate(m)
     ti.loop_config(serialize=m.serial)
     for i in range(m.n):
-        ti.atomic_max(worst, _kick_drift(m, s, w, i, dt))
+        moved = _kick_drift(m, s, w, i, dt)
+        if moved > gate:
+            ti.atomic_max(worst, moved)
     if ti.static(m.n_clumps > 0):
         ti.loop_config(serialize=m.serial_clumps)
         for c in range(m.n_clumps):  # (members move with their clump)
@@ -72,6 +76,16 @@ def _kick_drift(m: ti.template(), s: ti.template(), w: ti.template(), i, dt):
         s.x[i] += ti.cast(dt * w.v_half[i], ti.f64)
         moved = (s.x[i] - w.x_ref[i]).norm_sqr()
     return moved
+
+
+@ti.func
+def _rebuild_gate(m: ti.template()):
+    """A squared displacement below this never makes the engine rebuild (it does beyond
+    (skin/2)²), so the step's maximum need not see it: an atomic max on one shared f64 a
+    grain was a compare-and-swap loop each (not made thread-local by Taichi), ~4 ns a grain
+    on one thread and a cache line bouncing between two."""
+    half = 0.5 * ti.cast(m.skin[None], ti.f64)
+    return 0.99 * half * half
 
 
 @ti.func
@@ -501,6 +515,7 @@ def _forces(m: ti.template(), s: ti.template(), w: ti.template(), dt, drift, k, 
     escaped: the lists must drop it) — one parallel loop less a step. Its loops are the
     kernel's top-level loops (parallel)."""
     worst = ti.cast(0.0, ti.f64)
+    gate = _rebuild_gate(m)
     # pass 1: every pair once, by its lower id; results parked in the pair's slot
     ti.loop_config(serialize=m.serial)
     for i in range(m.n):
@@ -579,7 +594,9 @@ def _forces(m: ti.template(), s: ti.template(), w: ti.template(), dt, drift, k, 
                 w.v_half[i], w.w_half[i] = zero, zero
                 ti.atomic_max(worst, 1e30)
             elif drift != 0:  # no other particle reads i's x or v½ in this pass
-                ti.atomic_max(worst, _kick_drift(m, s, w, i, dt))
+                moved = _kick_drift(m, s, w, i, dt)
+                if moved > gate:
+                    ti.atomic_max(worst, moved)
     if ti.static(m.n_clumps > 0):  # pass 3: the clumps end their step from their members'
         ti.loop_config(serialize=m.serial_clumps)
         for c in range(m.n_clumps):
