@@ -9,7 +9,8 @@ particle-steps/s (benchmarks/README.md, fifth round). OpenMP runtimes spin befor
 for the same reason (``KMP_BLOCKTIME``, ``GOMP_SPINCOUNT``); MPI ranks poll. Taichi's pool
 cannot be told to, so while :meth:`~vibrobowl.dem.engine.Engine.run` runs, one small
 process per Taichi thread spins — at ``SCHED_IDLE``, Linux's lowest class, which any other
-thread (Taichi's workers, the machine's other jobs) takes the core from at once. Between
+thread (Taichi's workers, the machine's other jobs) takes the core from at once (where a
+container forbids it, at nice 19, the lowest nice level). Between
 runs they sleep (a 5 ms poll of a shared flag); they exit with the process that started
 them, also when it is killed (they watch their parent).
 
@@ -32,7 +33,10 @@ import warnings
 _SPINNER = """
 import mmap, os, sys, time
 fd, parent = int(sys.argv[1]), int(sys.argv[2])
-os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+try:
+    os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+except OSError:  # (a container may forbid it: the lowest nice level then)
+    os.nice(19)
 flag = mmap.mmap(fd, mmap.PAGESIZE)
 os.close(fd)
 while os.getppid() == parent:
