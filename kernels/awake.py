@@ -43,7 +43,8 @@ while os.getppid() == parent:
     n = 0
     while flag[0]:
         n += 1
-        if n == 1 << 20:
+        if n == 1 << 16:  # (~9 ms of spinning here: at idle priority on a busy machine that
+            # can take long, and the parent's end should not)
             if os.getppid() != parent:
                 sys.exit()
             n = 0

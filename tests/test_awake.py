@@ -23,13 +23,31 @@ def _cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def _alive(pid: int) -> bool:
-    """Whether ``pid`` runs (a zombie, which a container's init may leave, does not)."""
+def _state(pid: int) -> str:
+    """Process ``pid``'s state letter (R running or runnable, S sleeping, Z zombie…), or ""
+    once it is gone."""
     try:
         with open(f"/proc/{pid}/stat") as f:
-            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+            return f.read().rsplit(")", 1)[1].split()[0]
     except FileNotFoundError:
-        return False
+        return ""
+
+
+def _alive(pid: int) -> bool:
+    """Whether ``pid`` runs (a zombie, which a container's init may leave, does not)."""
+    return _state(pid) not in ("", "Z")
+
+
+def _spinning(pids) -> bool:
+    """Whether every process of ``pids`` stays runnable over 0.25 s (a spinner in its loop
+    never sleeps; whether it gets a core depends on what else the machine runs — the test
+    suite's other worker may take both)."""
+    time.sleep(0.1)  # (started, out of their 5 ms poll)
+    samples = []
+    for _ in range(6):
+        samples += [_state(p) for p in pids]
+        time.sleep(0.05)
+    return set(samples) == {"R"}
 
 
 @pytest.fixture(autouse=True)
@@ -49,15 +67,9 @@ def test_spinners_spin_at_idle_priority_only_while_held(two):
     with awake.held():
         pids = awake.pids()
         assert len(pids) == 2
-        time.sleep(0.2)  # (they start within their 5 ms poll)
-        start = {p: _cpu_seconds(p) for p in pids}
-        time.sleep(0.6)
-        spun = {p: _cpu_seconds(p) - start[p] for p in pids}
+        assert _spinning(pids)
         policies = {os.sched_getscheduler(p) for p in pids}
     assert policies == {os.SCHED_IDLE}
-    # a core of this machine is busy, not for others: a spinner gets what nobody else wants,
-    # at least a sixth of the wall time even with the test suite's other worker running
-    assert min(spun.values()) > 0.1, spun
     time.sleep(0.2)
     rest = {p: _cpu_seconds(p) for p in pids}
     time.sleep(0.6)
@@ -70,11 +82,7 @@ def test_nested_holds_release_at_the_outermost(two):
     with awake.held():
         with awake.held():
             pass
-        pids = awake.pids()
-        time.sleep(0.2)
-        start = {p: _cpu_seconds(p) for p in pids}
-        time.sleep(0.4)
-        assert min(_cpu_seconds(p) - start[p] for p in pids) > 0.05
+        assert _spinning(awake.pids())
 
 
 def test_off_starts_nothing():
@@ -105,13 +113,10 @@ def test_spinners_die_with_a_killed_parent(tmp_path):
                               text=True)
     pids = [int(p) for p in parent.stdout.readline().split()]
     assert len(pids) == 2 and all(_alive(p) for p in pids)
-    time.sleep(0.3)
-    start = {p: _cpu_seconds(p) for p in pids}
-    time.sleep(0.3)
-    assert all(_cpu_seconds(p) > start[p] for p in pids)  # spinning when the parent dies
+    assert _spinning(pids)  # killed while they spin
     parent.send_signal(signal.SIGKILL)  # no atexit: the spinners must notice by themselves
     parent.wait()
-    deadline = time.monotonic() + 10.0
+    deadline = time.monotonic() + 20.0  # (at idle priority on a busy machine they wait)
     while any(_alive(p) for p in pids) and time.monotonic() < deadline:
         time.sleep(0.05)
     assert not any(_alive(p) for p in pids)
