@@ -16,21 +16,26 @@ from vibrobowl.kernels import awake
 pytestmark = pytest.mark.skipif(not awake.supported(), reason="Linux only (SCHED_IDLE)")
 
 
+def _stat(pid: int) -> list[str]:
+    """The fields of /proc/PID/stat after the command name (state first), or [] once the
+    process is gone."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()
+    except FileNotFoundError:
+        return []
+
+
 def _cpu_seconds(pid: int) -> float:
-    """User + system CPU time of process ``pid``, s (from /proc)."""
-    with open(f"/proc/{pid}/stat") as f:
-        fields = f.read().rsplit(")", 1)[1].split()
+    """User + system CPU time of process ``pid``, s."""
+    fields = _stat(pid)
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def _state(pid: int) -> str:
     """Process ``pid``'s state letter (R running or runnable, S sleeping, Z zombie…), or ""
     once it is gone."""
-    try:
-        with open(f"/proc/{pid}/stat") as f:
-            return f.read().rsplit(")", 1)[1].split()[0]
-    except FileNotFoundError:
-        return ""
+    return (_stat(pid) or [""])[0]
 
 
 def _alive(pid: int) -> bool:
