@@ -342,7 +342,7 @@ class Simulation(_Section):
     seed: NonNegativeInt = 1
     # time_step: auto = this fraction of the smallest Rayleigh time (0.1–0.4 is usual)
     rayleigh_fraction: Annotated[float, Field(gt=0, le=1)] = 0.2
-    skin: Positive = 0.3  # neighbour-list skin as a fraction of the smallest grain radius
+    skin: Positive = 0.5  # neighbour-list skin, a fraction of the smallest grain radius (dem.model.SKIN)
     # neighbour-list entries (each with its contact history) reserved per grain on average;
     # rows are stored back to back, so a grain may have more as long as the total fits
     neighbor_slots: Annotated[int, Field(ge=4, le=256)] = 16

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from dem_setup import FLOOR, R, box_planes, engine, lattice
+from vibrobowl.dem.model import SKIN
 from vibrobowl.errors import ModelError
 
 
@@ -133,7 +134,7 @@ def test_neighbour_lists_are_symmetric_at_the_edge_of_reach():
     rng = np.random.default_rng(7)
     k = 1500
     radius = rng.uniform(0.5e-3, 1.0e-3, 2 * k).astype(np.float32).astype(float)
-    skin = np.float32(0.3 * radius.min())  # the model's default, as it stores it
+    skin = np.float32(SKIN * radius.min())  # the model's default, as it stores it
     ri, rj = radius[0::2].astype(np.float32), radius[1::2].astype(np.float32)
     one, other = (ri + skin) + rj, (rj + skin) + ri  # f32, the two orders
     lo = np.minimum(one, other).astype(float) ** 2

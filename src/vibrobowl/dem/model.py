@@ -20,6 +20,13 @@ from .materials import PairTables
 
 
 SERIAL_BELOW = 256
+# The neighbour lists' default skin, a fraction of the smallest radius (``simulation.skin``
+# too). Between 0.3 and 0.7, timed in one process on two engines from the same checkpoint
+# (the same trajectory, bit for bit, so only the lists differ; 50k grains in the vibrating
+# bowl, 20 windows of 200 steps alternated): 0.5 and 0.6 ran 7–15 % faster than 0.3, 0.4
+# and 0.7 4–8 %; fewer rebuilds (57 instead of 96 in 2 020 steps at 0.5) outweigh the longer
+# rows. 10k grains: +4–7 %, 2 000 grains with three parts (configs/quick.yaml): +5–6 %.
+SKIN = 0.5
 # a clump's step walks its members (tens): fewer clumps than this go on one thread
 SERIAL_CLUMPS_BELOW = 32
 
@@ -257,7 +264,7 @@ class Model:
         ``radius`` (m), ``density`` (kg/m³) and ``material`` (names in ``tables``) per
         free grain; ``clumps`` a sequence of :class:`ClumpSpec` (their members follow the
         grains); ``domain`` = (lo, hi) box of the broad-phase grid, m (particles outside
-        still interact, in the edge cells); ``skin`` (m, default 0.3·r_min); ``max_overlap``:
+        still interact, in the edge cells); ``skin`` (m, default SKIN·r_min); ``max_overlap``:
         a contact overlapping more than this fraction of its smaller radius stops the run.
         """
         radius = np.asarray(radius, dtype=float).ravel()
@@ -281,7 +288,7 @@ class Model:
         radius = np.concatenate(radii)
         n = radius.size
         mat = np.array([tables.index(k) for k in names], dtype=np.int32)
-        skin = 0.3 * float(radius.min()) if skin is None else float(skin)
+        skin = SKIN * float(radius.min()) if skin is None else float(skin)
         lo, hi = np.asarray(domain[0], float), np.asarray(domain[1], float)
         # the grid bins the free grains only (clump members, larger and few, find their
         # partners through their clumps: kernels/broadphase.py)
