@@ -15,20 +15,15 @@ from dataclasses import dataclass
 import numpy as np
 import taichi as ti
 
+from ..config import Simulation
 from ..geometry.footprint import Footprint
 from .materials import PairTables
 
 
 SERIAL_BELOW = 256
-# The neighbour lists' default skin, a fraction of the smallest radius (``simulation.skin``
-# too). Between 0.3 and 0.7, timed in one process on two engines from the same checkpoint
-# (the same trajectory, bit for bit, so only the lists differ; 50k grains in the vibrating
-# bowl, 20 windows of 200 steps alternated): 0.5 and 0.6 ran 7–15 % faster than 0.3, 0.4
-# and 0.7 1–8 %; fewer rebuilds (57 instead of 96 in 2 020 steps at 0.5) outweigh the longer
-# rows. 0.5 was then checked at other sizes (0.6 was not): 10k grains +4–7 %, 2 000 grains
-# with three parts (configs/quick.yaml) +5–6 %, 200k no difference shown
-# (benchmarks/README.md, sixth round).
-SKIN = 0.5
+# The neighbour lists' default skin, a fraction of the smallest radius: the config's
+# (``simulation.skin``, where the choice is explained), one number for both.
+SKIN = Simulation.model_fields["skin"].default
 # a clump's step walks its members (tens): fewer clumps than this go on one thread
 SERIAL_CLUMPS_BELOW = 32
 
