@@ -25,6 +25,7 @@ Conventions: ``n`` is the unit normal pointing *towards* the body the force acts
 
 import math
 
+import numpy as np
 import taichi as ti
 
 ROLLING_NONE = 0
@@ -39,38 +40,47 @@ DAMPING_PREFACTOR = 2.0 * math.sqrt(5.0 / 6.0)
 def _tangent_part(vec, n):
     """``vec`` rotated into the tangent plane of ``n``, keeping its length."""
     t = vec - vec.dot(n) * n
-    old, new = vec.norm(), t.norm()
+    old, new = vec.norm_sqr(), t.norm_sqr()
     out = t
     if new > 0.0:
-        out = t * (old / new)
+        out = t * ti.sqrt(old / new)  # (one root and one division, not two and one)
     return out
 
 
 @ti.func
-def hertz_mindlin(n, delta, v_rel, v_end, w_rel, r_eff, m_eff, e_star, g_star, beta, mu, mu_r,
-                  rolling_model: ti.i32, xi, m_roll, s_t_old, dt):
+def hertz_mindlin(n, delta, v_rel, v_end, w_rel, r_eff, m_eff, e_star, g_star, damp_n, damp_t,
+                  mu, mu_r, rolling_model: ti.i32, xi, m_roll, s_t_old, dt):
     """One contact for one step.
 
     Inputs: unit normal ``n`` (towards a), overlap ``delta`` > 0 (m), relative velocity
     ``v_rel`` at mid-step (m/s; what the force sees), the relative velocity ``v_end``
     predicted for the end of the step (for the damping's work, below), relative angular
     velocity ``w_rel`` (rad/s), effective radius ``r_eff`` (m)
-    and mass ``m_eff`` (kg), effective moduli ``e_star`` and ``g_star`` (Pa), damping
-    ``beta`` (≤ 0), friction ``mu``, rolling friction ``mu_r``, the history: tangential
-    spring ``xi`` (m), rolling spring torque ``m_roll`` (N·m) and the tangential stiffness
-    of the last step ``s_t_old`` (N/m, 0 for a new contact), time step ``dt`` (s).
+    and mass ``m_eff`` (kg), effective moduli ``e_star`` and ``g_star`` (Pa), the damping
+    factors ``damp_n`` = −2·√(5/6)·β·√(2·E*) and ``damp_t`` = −2·√(5/6)·β·√(8·G*)
+    (:func:`damping_factors`: γ = damp·(√(R*·δ)·m*)^½, one root for both), friction ``mu``,
+    rolling friction ``mu_r``, the history: tangential spring ``xi`` (m), rolling spring
+    torque ``m_roll`` (N·m) and the tangential stiffness of the last step ``s_t_old`` (N/m,
+    0 for a new contact), time step ``dt`` (s).
 
-    Returns (force on a, rolling torque on a, new xi, new m_roll, new s_t, dissipated work
-    [normal, tangential, rolling] in J). The work is booked by mechanism — damping γ·v²·dt,
-    the limit force (torque) times the distance (angle) slipped, and the energy a history
-    spring loses or gains when its stiffness changes with the overlap — so that kinetic +
-    stored + dissipated energy is conserved up to the integrator's own error.
+    Returns (force on a, its tangential part, rolling torque on a, new xi, new m_roll, new
+    s_t, dissipated work [normal, tangential, rolling] in J). The work is booked by
+    mechanism — damping γ·v²·dt, the limit force (torque) times the distance (angle) slipped,
+    and the energy a history spring loses or gains when its stiffness changes with the
+    overlap — so that kinetic + stored + dissipated energy is conserved up to the
+    integrator's own error.
+
+    The kernels run without fast math, so every square root and division is a real one:
+    the slip tests compare squares, and a root or a division is taken only where its result
+    is used (a sticking EPSD2 pair contact, with its caller: 5 roots and 6 divisions, not 10
+    and 10; measured at 50k grains, the forces pass ran 0–2 % faster in its fastest calls).
     """
     sqrt_rd = ti.sqrt(r_eff * delta)
     s_n = 2.0 * e_star * sqrt_rd
     s_t = 8.0 * g_star * sqrt_rd
-    gamma_n = -DAMPING_PREFACTOR * beta * ti.sqrt(s_n * m_eff)
-    gamma_t = -DAMPING_PREFACTOR * beta * ti.sqrt(s_t * m_eff)
+    root = ti.sqrt(sqrt_rd * m_eff)
+    gamma_n = damp_n * root  # = −2·√(5/6)·β·√(S_n·m*)
+    gamma_t = damp_t * root  # = −2·√(5/6)·β·√(S_t·m*)
 
     vn = v_rel.dot(n)  # < 0 while approaching
     fn_elastic = (2.0 / 3.0) * s_n * delta  # = 4/3·E*·√R*·δ^{3/2}
@@ -88,14 +98,17 @@ def hertz_mindlin(n, delta, v_rel, v_end, w_rel, r_eff, m_eff, e_star, g_star, b
     work_t = 0.5 * (s_t_old - s_t) * xi_old.norm_sqr()  # stiffness change at fixed ξ
     xi_new = xi_old + vt * dt
     ft_max = mu * ti.abs(fn)
-    spring = s_t * xi_new.norm()
+    xi_sqr = xi_new.norm_sqr()
     ft = -s_t * xi_new
-    if spring > ft_max:
+    if s_t * s_t * xi_sqr > ft_max * ft_max:
         # sliding (as LIGGGHTS): the spring is cut back to the Coulomb limit and carries the
-        # force alone; the work is the limit force times the distance slipped this step
-        ft *= ft_max / spring
-        work_t += ft_max * (xi_new.norm() - ft_max / s_t)
-        xi_new = -ft / s_t
+        # force alone; the work is the limit force times the distance slipped this step,
+        # ft_max·(|ξ| − ft_max/S_t) = ft_max·|ξ|·(1 − scale)
+        xi_mag = ti.sqrt(xi_sqr)
+        scale = ft_max / (s_t * xi_mag)
+        ft *= scale
+        xi_new *= scale
+        work_t += ft_max * xi_mag * (1.0 - scale)
     else:
         ft -= gamma_t * vt
         work_t += gamma_t * vt.dot(v_end - vn_end * n) * dt
@@ -106,23 +119,35 @@ def hertz_mindlin(n, delta, v_rel, v_end, w_rel, r_eff, m_eff, e_star, g_star, b
     m_new = ti.Vector([0.0, 0.0, 0.0])
     work_r = 0.0
     if rolling_model == ROLLING_EPSD2:
-        k_r = s_t * r_eff * r_eff
+        r_sqr = r_eff * r_eff
+        k_r = s_t * r_sqr
         m_old = _tangent_part(m_roll, n)
         if s_t_old > 0.0:  # stored |M|²/2k_r at fixed torque: changes with k_r
-            work_r = 0.5 * m_old.norm_sqr() * (1.0 / (s_t_old * r_eff * r_eff) - 1.0 / k_r)
+            k_old = s_t_old * r_sqr
+            work_r = 0.5 * m_old.norm_sqr() * (k_r - k_old) / (k_old * k_r)
         m_new = m_old + k_r * wt * dt
         m_max = mu_r * r_eff * ti.abs(fn)
-        m_mag = m_new.norm()
-        if m_mag > m_max:  # the limit torque times the rotation slipped in this step
+        m_sqr = m_new.norm_sqr()
+        if m_sqr > m_max * m_max:  # the limit torque times the rotation slipped in this step
+            m_mag = ti.sqrt(m_sqr)
             work_r += m_max * (m_mag - m_max) / k_r
             m_new *= m_max / m_mag
         torque = -m_new
     elif rolling_model == ROLLING_CDT:
-        wt_mag = wt.norm()
-        if wt_mag > 0.0:
-            torque = -mu_r * r_eff * fn_elastic * wt / wt_mag
-            work_r = mu_r * r_eff * fn_elastic * wt_mag * dt
-    return fn * n + ft, torque, xi_new, m_new, s_t, ti.Vector([work_n, work_t, work_r])
+        wt_sqr = wt.norm_sqr()
+        if wt_sqr > 0.0:
+            wt_mag = ti.sqrt(wt_sqr)
+            limit = mu_r * r_eff * fn_elastic
+            torque = -(limit / wt_mag) * wt
+            work_r = limit * wt_mag * dt
+    return fn * n + ft, ft, torque, xi_new, m_new, s_t, ti.Vector([work_n, work_t, work_r])
+
+
+def damping_factors(beta, e_star, g_star):
+    """(damp_n, damp_t) of :func:`hertz_mindlin` from the damping β (≤ 0) and the effective
+    moduli (Pa); numpy arrays or floats."""
+    return (-DAMPING_PREFACTOR * beta * np.sqrt(2.0 * e_star),
+            -DAMPING_PREFACTOR * beta * np.sqrt(8.0 * g_star))
 
 
 @ti.func

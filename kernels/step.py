@@ -110,16 +110,17 @@ def _pair(m: ti.template(), s: ti.template(), w: ti.template(), a, b, k, dt):
     dist = 0.0
     delta = -1.0  # most entries are not touching: no square root for them (the margin
     # leaves the decision to the exact test below)
-    if d.norm_sqr() < reach * reach * 1.0001:
-        dist = d.norm()
+    d_sqr = d.norm_sqr()
+    if d_sqr < reach * reach * 1.0001:
+        dist = ti.sqrt(d_sqr)
         delta = reach - dist
     f_a = ti.Vector([0.0, 0.0, 0.0])
     t_a = ti.Vector([0.0, 0.0, 0.0])
     t_b = ti.Vector([0.0, 0.0, 0.0])
     works = ti.Vector([0.0, 0.0, 0.0])
     if delta > 0.0 and dist > 0.0:
-        _check_overlap(m, w, a, delta / ti.min(ra, rb))
-        n = d / dist
+        _check_overlap(m, w, a, delta, ti.min(ra, rb))
+        n = d * (1.0 / dist)
         arm_a, arm_b = ra - 0.5 * delta, rb - 0.5 * delta
         v_rel = (w.v_half[a] + w.w_half[a].cross(-arm_a * n)) - (w.v_half[b] + w.w_half[b].cross(arm_b * n))
         # end of step, predicted: v_k+1 ≈ v_k+½ + (v_k+½ − v_k)
@@ -128,17 +129,16 @@ def _pair(m: ti.template(), s: ti.template(), w: ti.template(), a, b, k, dt):
         v_end = (va + wa.cross(-arm_a * n)) - (vb + wb.cross(arm_b * n))
         w_rel = w.w_half[a] - w.w_half[b]
         ma, mb = m.material[a], m.material[b]
-        r_eff = ra * rb / (ra + rb)
+        r_eff = ra * rb / reach
         m_eff = m.mass[a] * m.mass[b] / (m.mass[a] + m.mass[b])
-        f, tr, xi, mr, st, works = hertz_mindlin(
+        f, ft, tr, xi, mr, st, works = hertz_mindlin(
             n, delta, v_rel, v_end, w_rel, r_eff, m_eff, m.e_star[ma, mb], m.g_star[ma, mb],
-            m.beta[ma, mb], m.friction[ma, mb], m.rolling_friction[ma, mb],
-            m.rolling_model[ma, mb], s.hist_xi[k], s.hist_mr[k],
+            m.damp_n[ma, mb], m.damp_t[ma, mb], m.friction[ma, mb],
+            m.rolling_friction[ma, mb], m.rolling_model[ma, mb], s.hist_xi[k], s.hist_mr[k],
             s.hist_st[k], dt)
         s.hist_xi[k] = xi
         s.hist_mr[k] = mr
         s.hist_st[k] = st
-        ft = f - f.dot(n) * n
         f_a = f
         t_a = (-arm_a * n).cross(ft) + tr
         t_b = (arm_b * n).cross(-ft) - tr
@@ -181,21 +181,20 @@ def _wall_contact(m: ti.template(), s: ti.template(), w: ti.template(), i, eleme
     if slot < 0:
         ti.atomic_or(w.flags[None], FLAG_WALL_OVERFLOW)
     else:
-        _check_overlap(m, w, i, delta / m.radius[i])
+        _check_overlap(m, w, i, delta, m.radius[i])
         arm = m.radius[i] - delta
         v_rel = w.v_half[i] + w.w_half[i].cross(-arm * n) - v_wall
         v_end = (2.0 * w.v_half[i] - s.v[i] + (2.0 * w.w_half[i] - s.w[i]).cross(-arm * n)
                  - v_wall_end)
         ma, mb = m.material[i], material
-        f, tr, xi, mr, st, work = hertz_mindlin(
+        f, ft, tr, xi, mr, st, work = hertz_mindlin(
             n, delta, v_rel, v_end, w.w_half[i] - w_wall, m.radius[i], m.mass[i], m.e_star[ma, mb],
-            m.g_star[ma, mb], m.beta[ma, mb], m.friction[ma, mb],
+            m.g_star[ma, mb], m.damp_n[ma, mb], m.damp_t[ma, mb], m.friction[ma, mb],
             m.rolling_friction[ma, mb], m.rolling_model[ma, mb], s.wall_xi[i, slot],
             s.wall_mr[i, slot], s.wall_st[i, slot], dt)
         s.wall_xi[i, slot] = xi
         s.wall_mr[i, slot] = mr
         s.wall_st[i, slot] = st
-        ft = f - f.dot(n) * n
         force += f
         torque += (-arm * n).cross(ft) + tr
         works += work
@@ -414,10 +413,11 @@ def _follow(m: ti.template(), s: ti.template(), w: ti.template(), i, x):
 
 
 @ti.func
-def _check_overlap(m: ti.template(), w: ti.template(), i, fraction):
-    """Flag a contact of particle i whose overlap is ``fraction`` of the smaller radius, if
-    that is beyond the model's limit (Hertz holds for small overlaps only)."""
-    if fraction > m.max_overlap[None]:
+def _check_overlap(m: ti.template(), w: ti.template(), i, delta, r_min):
+    """Flag a contact of particle i whose overlap ``delta`` is beyond the model's limit
+    fraction of the smaller radius ``r_min`` (Hertz holds for small overlaps only)."""
+    if delta > m.max_overlap[None] * r_min:  # (a division only for a flagged one)
+        fraction = delta / r_min
         ti.atomic_or(w.flags[None], FLAG_OVERLAP)
         ti.atomic_max(w.overlap[None], fraction)
         ti.atomic_min(w.overlap_culprit[None], i)

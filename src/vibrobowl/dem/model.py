@@ -18,6 +18,7 @@ import taichi as ti
 from ..config import Simulation
 from ..geometry.footprint import Footprint
 from .materials import PairTables
+from ..kernels.contact import damping_factors
 
 
 SERIAL_BELOW = 256
@@ -180,7 +181,9 @@ class Model:
         self.inv_inertia = ti.field(fp, n)
         self.material = ti.field(ti.i32, n)
         mm = (n_materials, n_materials)
-        self.e_star, self.g_star, self.beta = (ti.field(fp, mm) for _ in range(3))
+        self.e_star, self.g_star = ti.field(fp, mm), ti.field(fp, mm)
+        # the damping β as the contact law's factors (vibrobowl.kernels.contact.damping_factors)
+        self.damp_n, self.damp_t = ti.field(fp, mm), ti.field(fp, mm)
         self.friction, self.rolling_friction = ti.field(fp, mm), ti.field(fp, mm)
         self.rolling_model = ti.field(ti.i32, mm)
         planes = max(n_planes, 1)
@@ -351,8 +354,11 @@ class Model:
         model.inv_mass.from_numpy((1.0 / mass).astype(model._np))
         model.inv_inertia.from_numpy((1.0 / inertia).astype(model._np))
         model.material.from_numpy(mat)
-        for name in ("e_star", "g_star", "beta", "friction", "rolling_friction"):
+        for name in ("e_star", "g_star", "friction", "rolling_friction"):
             getattr(model, name).from_numpy(getattr(tables, name).astype(model._np))
+        for field, values in zip((model.damp_n, model.damp_t),
+                                 damping_factors(tables.beta, tables.e_star, tables.g_star)):
+            field.from_numpy(values.astype(model._np))
         model.rolling_model.from_numpy(tables.rolling_model.astype(np.int32))
         for k, p in enumerate(planes):
             normal = np.asarray(p.normal, float)
