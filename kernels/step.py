@@ -312,7 +312,7 @@ def _walls(m: ti.template(), s: ti.template(), w: ti.template(), i, dt, k, step)
                     nearest = ti.min(nearest, dist)
                     depth = m.radius[i] - ti.cast(dist, float)
                 if depth > 0.0 and dist > 0.0:
-                    n = d / dist
+                    n = d * (1.0 / dist)
                     if region == REGION_FACE:
                         if status == STATUS_IN and d.dot(m.face_normal[face]) < 0.0:
                             _flag_penetration(w, i)  # the centre is behind the wall
