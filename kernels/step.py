@@ -143,7 +143,7 @@ def _pair(m: ti.template(), s: ti.template(), w: ti.template(), a, b, k, dt):
         t_a = (-arm_a * n).cross(ft) + tr
         t_b = (arm_b * n).cross(-ft) - tr
     elif s.hist_st[k] > 0.0:  # the contact just ended
-        r_eff = ra * rb / (ra + rb)
+        r_eff = ra * rb / reach
         works = released_energy(r_eff, s.hist_xi[k], s.hist_mr[k],
                                 s.hist_st[k])
         s.hist_xi[k] = ti.Vector([0.0, 0.0, 0.0])

@@ -17,8 +17,8 @@ import taichi as ti
 
 from ..config import Simulation
 from ..geometry.footprint import Footprint
-from .materials import PairTables
 from ..kernels.contact import damping_factors
+from .materials import PairTables
 
 
 SERIAL_BELOW = 256
