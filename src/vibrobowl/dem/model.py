@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import taichi as ti
 
-from ..config import Simulation
+from ..config import Machine, Simulation
 from ..geometry.footprint import Footprint
 from ..kernels.contact import damping_factors
 from .materials import PairTables
@@ -25,6 +25,8 @@ SERIAL_BELOW = 256
 # The neighbour lists' default skin, a fraction of the smallest radius: the config's
 # (``simulation.skin``, where the choice is explained), one number for both.
 SKIN = Simulation.model_fields["skin"].default
+# Model.build's default gravity, m/s² along −z: the config's (``machine.gravity``), one number.
+GRAVITY = (0.0, 0.0, -Machine.model_fields["gravity"].default)
 # a clump's step walks its members (tens): fewer clumps than this go on one thread
 SERIAL_CLUMPS_BELOW = 32
 
@@ -255,7 +257,7 @@ class Model:
         self.clump_members_np = np.zeros((self.n_clumps, 2), dtype=np.int64)  # first, count
 
     @classmethod
-    def build(cls, radius, density, material, tables: PairTables, planes=(), gravity=(0, 0, -9.81),
+    def build(cls, radius, density, material, tables: PairTables, planes=(), gravity=GRAVITY,
               domain=((-1, -1, -1), (1, 1, 1)), skin: float | None = None, slots: int = 16,
               wall_slots: int = 8, fp=ti.f32, mesh=None, mesh_material: str | None = None,
               clumps=(), max_overlap: float = 0.2) -> "Model":

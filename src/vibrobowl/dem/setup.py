@@ -102,9 +102,9 @@ def media_in_bowl(scenario: Scenario, base: Path | None = None, count: int | Non
     specs = [ClumpSpec(templates[k].centers, templates[k].radii, templates[k].mass,
                        templates[k].inertia, scenario.parts[k].material) for k in group]
     model = Model.build(radius, scenario.materials[media.material].density, media.material,
-                        scenario_tables(scenario), gravity=(0.0, 0.0, -9.81), domain=(lo, hi),
-                        fp=fp, mesh=mesh, mesh_material=bowl.material, clumps=specs,
-                        **model_options(sim, all_r))
+                        scenario_tables(scenario), gravity=(0.0, 0.0, -scenario.machine.gravity),
+                        domain=(lo, hi), fp=fp, mesh=mesh, mesh_material=bowl.material,
+                        clumps=specs, **model_options(sim, all_r))
     model.parts = Parts(templates, np.asarray(group, dtype=int))
     state = State(model)
     zeros = np.zeros((model.n, 3))
