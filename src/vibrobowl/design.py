@@ -13,7 +13,7 @@ from .config import Machine, Scenario, Springs
 
 COORDS = ("x", "y", "z", "phi", "theta", "psi")
 
-# The reading of eqs. (16)–(18) that matches Table 2 (DESIGN.md, "Seed paper"): the bending
+# The reading of eqs. (16)–(18) that matches Table 2 (docs/design.md, "Seed paper"): the bending
 # terms — those with 12·E·J_s — multiplied by 8/π. With it, Table 1 gives Table 2's
 # 47 261 / 680 / 1 384 to 0.1 %; as printed they give 18 555 / 267 / 900.
 BENDING_FACTOR_TABLE2 = 8.0 / math.pi

@@ -1,7 +1,7 @@
 """Circulation of the media about the bowl axis (toroidal) and in the channel's cross-section
 (poloidal), from sampled positions in the bowl's body frame.
 
-Angles (DESIGN.md, physics conventions):
+Angles (docs/design.md, physics conventions):
 
 - toroidal ϑ = atan2(y, x) about the bowl axis; positive rates are counter-clockwise seen
   from above (+z);

@@ -1,7 +1,7 @@
 """Contact-energy maps: per-face energy binned on the torus, and uniformity indices.
 
 A map value is energy per area (J/m²): the energy booked to the faces of a bin divided by
-their area, so that a finer mesh does not change it. Uniformity (DESIGN.md) is the
+their area, so that a finer mesh does not change it. Uniformity (docs/design.md) is the
 area-weighted coefficient of variation of the per-face energy density, with the
 area-weighted 5th and 95th percentiles beside it.
 """

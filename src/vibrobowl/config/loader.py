@@ -1,0 +1,136 @@
+"""Loading a scenario: file → YAML mapping → ``--set a.b.c=value`` overrides (the value
+parsed as YAML) → validation of the whole scenario, before any work starts.
+
+Every problem found is reported as one line naming the key path, the value and what is
+allowed (:mod:`vibrobowl.config.messages`), collected into one
+:class:`~vibrobowl.errors.ConfigError`.
+"""
+
+from __future__ import annotations
+
+import copy
+import re
+import typing
+from pathlib import Path
+from typing import Any
+
+import yaml
+from pydantic import ValidationError
+
+from ..errors import ConfigError
+from .messages import _describe
+from .schema import Scenario
+
+
+class _Loader(yaml.SafeLoader):
+    """PyYAML's safe loader with YAML 1.2 floats: ``5.0e7`` and ``1e-3`` are numbers.
+
+    (YAML 1.1, PyYAML's default, reads an exponent without a sign as a string.)
+    """
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+                    |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+                    |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+                    |[-+]?\.(?:inf|Inf|INF)
+                    |\.(?:nan|NaN|NAN))$""", re.X),
+    list("-+0123456789."),
+)
+
+
+def parse_yaml(text: str):
+    """Parse YAML text as configs are parsed (safe, YAML 1.2 floats)."""
+    return yaml.load(text, Loader=_Loader)
+
+
+def load(path: str | Path, overrides: typing.Sequence[str] = ()) -> Scenario:
+    """Read a YAML config file, apply ``--set`` overrides, validate everything.
+
+    Raises :class:`ConfigError` naming the file for a missing or unparsable file, and one
+    line per bad key or value otherwise.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(f"config file '{path}' not found") from None
+    except IsADirectoryError:
+        raise ConfigError(f"config file '{path}' is a directory, not a YAML file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"config file '{path}' cannot be read: {exc}") from None
+    try:
+        data = parse_yaml(text)
+    except yaml.YAMLError as exc:
+        where = ""
+        mark = getattr(exc, "problem_mark", None)
+        if mark is not None:
+            where = f" at line {mark.line + 1}, column {mark.column + 1}"
+        problem = getattr(exc, "problem", None) or str(exc)
+        raise ConfigError(f"config file '{path}' is not valid YAML{where}: {problem}") from None
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"config file '{path}' must hold a mapping of sections "
+                          f"(machine:, bowl:, ...), not a {type(data).__name__}")
+    return from_mapping(data, overrides, source=str(path))
+
+
+def from_mapping(data: dict[str, Any], overrides: typing.Sequence[str] = (),
+                 source: str = "<config>") -> Scenario:
+    """Validate a config mapping (as parsed from YAML) after applying ``--set`` overrides."""
+    data = copy.deepcopy(data)
+    for name in ("materials", "contacts"):  # so that --set can reach into their defaults
+        if name not in data:
+            data[name] = Scenario.model_fields[name].default_factory()
+            data[name] = {k: v.model_dump() for k, v in data[name].items()}
+    for item in overrides:
+        key, value = parse_override(item)
+        apply_override(data, key, value)
+    try:
+        return Scenario.model_validate(data)
+    except ValidationError as exc:
+        lines = _describe(exc, data)
+        raise ConfigError(f"invalid config '{source}':\n" + "\n".join(f"  {l}" for l in lines)) from None
+
+
+def parse_override(item: str) -> tuple[str, Any]:
+    """Split ``a.b.c=value`` into the key path and the YAML-parsed value."""
+    key, sep, raw = item.partition("=")
+    key = key.strip()
+    if not sep or not key or any(not part for part in key.split(".")):
+        raise ConfigError(f"--set '{item}': expected KEY.PATH=VALUE, e.g. machine.mass=14")
+    try:
+        value = parse_yaml(raw) if raw.strip() else None
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"--set '{item}': the value is not valid YAML: {exc}") from None
+    return key, value
+
+
+def apply_override(data: dict[str, Any], key: str, value: Any) -> None:
+    """Set ``data[a][b][c] = value`` for ``key = 'a.b.c'``, creating mappings on the way.
+
+    List elements are addressed by index (``parts.0.count``).
+    """
+    parts = key.split(".")
+    node: Any = data
+    for depth, part in enumerate(parts):
+        last = depth == len(parts) - 1
+        here = ".".join(parts[: depth + 1])
+        if isinstance(node, list):
+            if not part.isdigit() or int(part) >= len(node):
+                raise ConfigError(f"--set {key}: '{here}' must be an index below {len(node)}")
+            index: Any = int(part)
+        elif isinstance(node, dict):
+            index = part
+        else:
+            raise ConfigError(f"--set {key}: '{'.'.join(parts[:depth])}' is a value "
+                              f"({node!r}), not a section with keys")
+        if last:
+            node[index] = value
+        else:
+            if isinstance(node, dict) and not isinstance(node.get(index), (dict, list)):
+                if node.get(index) is None:
+                    node[index] = {}
+            node = node[index]
