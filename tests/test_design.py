@@ -31,7 +31,8 @@ def test_table2_reading_of_eqs_16_to_18(paper):
 
 def test_printed_eqs_16_to_18(paper):
     k = design.spring_stiffness(*springs_weight(paper), bending_factor=1.0)
-    # DESIGN.md's first reading: the formulas as printed give 18 555, 267 and 900
+    # the seed paper's eqs. (16)–(18) as printed (bending terms not scaled by 8/π) give
+    # 18 555, 267 and 900, not Table 2's values (docs/design.md, "Seed paper")
     assert rel(k["x"], 18555) < 0.005
     assert rel(k["psi"], 267) < 0.005
     assert rel(k["phi"], 900) < 0.005
