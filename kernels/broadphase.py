@@ -10,31 +10,20 @@ id (a merge walk of the old and new sorted rows), so contacts survive it; the so
 makes force sums independent of thread timing.
 
 Fields used: model ``m`` (radius, domain, grid, capacity), state ``s`` (x, lists,
-history), workspace ``w`` (cells, sorted ids, new lists, reference positions, flags).
+history), workspace ``ws`` (cells, sorted ids, new lists, reference positions, flags).
 """
 
 import taichi as ti
 
-FLAG_NEIGHBOUR_OVERFLOW = 1
-FLAG_WALL_OVERFLOW = 2
-FLAG_NOT_FINITE = 4
-FLAG_PENETRATION = 8
-FLAG_OVERLAP = 16  # a contact's overlap beyond the model's max_overlap
-
-# Where a grain is with respect to the wall mesh (``s.status``; vibrobowl.geometry.footprint):
-STATUS_IN = 0  # over the mesh's floor (in the bowl, or flying above it)
-STATUS_ABOVE = 1  # beyond the footprint but above the mesh's top: going over a rim
-STATUS_ESCAPED = 2  # came down outside: lost, frozen, out of every contact
-STATUS_OUTSIDE = 3  # placed outside the footprint (free grains beside a wall)
+from .status import FLAG_NEIGHBOUR_OVERFLOW, STATUS_ESCAPED
 
 
 @ti.func
 def clamped_cell(x, lo, size, dims: ti.template()):
     """Integer coordinates of the cell of a grid (origin ``lo``, cell ``size``, ``dims``
     cells) holding position ``x``, clamped into the grid."""
-    # one division, not one a coordinate (no fast-math: each is a real f64 division, and two
-    # fewer of them in every grain's wall-grid lookup made the 50k step's force kernel 3–7 %
-    # faster in its fastest calls). Within an ulp of a cell's face the product may pick the
+    # one division, not one a coordinate (no fast-math: each is a real f64 division, in
+    # every grain's wall-grid lookup of every step). Within an ulp of a cell's face the product may pick the
     # neighbour cell where numpy's division (the face grid's build) picks this one; that
     # cell lists every face whose box padded by the reach reaches it, so what such a grain
     # can miss is a face an ulp inside its reach (an overlap of ~1e-16 m).
@@ -57,76 +46,76 @@ def cell_index(m: ti.template(), c):
 
 
 @ti.kernel
-def count_neighbours(m: ti.template(), s: ti.template(), w: ti.template()):
+def count_neighbours(m: ti.template(), s: ti.template(), ws: ti.template()):
     """Bin the particles, count every new row and place the rows back to back (flags an
     overflow of the capacity; then :func:`fill_neighbours` must not run)."""
     for c in range(m.n_cells):
-        w.cell_count[c] = 0
+        ws.cell_count[c] = 0
     ti.loop_config(serialize=m.serial)
     for i in range(m.n_grains):  # (clump members are not binned)
         c = cell_index(m, cell_coords(m, s.x[i]))
-        w.particle_cell[i] = c
-        ti.atomic_add(w.cell_count[c], 1)
+        ws.particle_cell[i] = c
+        ti.atomic_add(ws.cell_count[c], 1)
     ti.loop_config(serialize=True)  # prefix sum (ti.algorithms' scans fail on the CPU backend)
     for c in range(m.n_cells):
         start = 0
         if c > 0:
-            start = w.cell_start[c - 1] + w.cell_count[c - 1]
-        w.cell_start[c] = start
-        w.cell_cursor[c] = start
+            start = ws.cell_start[c - 1] + ws.cell_count[c - 1]
+        ws.cell_start[c] = start
+        ws.cell_cursor[c] = start
     ti.loop_config(serialize=m.serial)
     for i in range(m.n_grains):
-        slot = ti.atomic_add(w.cell_cursor[w.particle_cell[i]], 1)
-        w.sorted_ids[slot] = i
-        w.sorted_x[slot] = s.x[i]  # the scans read the cells' positions back to back
-        w.sorted_r[slot] = m.radius[i]
+        slot = ti.atomic_add(ws.cell_cursor[ws.particle_cell[i]], 1)
+        ws.sorted_ids[slot] = i
+        ws.sorted_x[slot] = s.x[i]  # the scans read the cells' positions back to back
+        ws.sorted_r[slot] = m.radius[i]
     ti.loop_config(serialize=m.serial)
-    for i in range(m.n):  # row lengths; rows of up to m.slots kept, sorted, in w.cand
-        w.new_count[i] = _scan_neighbours(m, s, w, i, i * m.slots, w.cand, m.slots)
+    for i in range(m.n):  # row lengths; rows of up to m.slots kept, sorted, in ws.cand
+        ws.new_count[i] = _scan_neighbours(m, s, ws, i, i * m.slots, ws.cand, m.slots)
     ti.loop_config(serialize=True)  # row starts
     for i in range(m.n):
         start = 0
         if i > 0:
-            start = w.new_start[i - 1] + w.new_count[i - 1]
-        w.new_start[i] = start
-        if i == m.n - 1 and start + w.new_count[i] > m.capacity:
-            ti.atomic_or(w.flags[None], FLAG_NEIGHBOUR_OVERFLOW)
-            w.worst_count[None] = start + w.new_count[i]
+            start = ws.new_start[i - 1] + ws.new_count[i - 1]
+        ws.new_start[i] = start
+        if i == m.n - 1 and start + ws.new_count[i] > m.capacity:
+            ti.atomic_or(ws.flags[None], FLAG_NEIGHBOUR_OVERFLOW)
+            ws.worst_count[None] = start + ws.new_count[i]
 
 
 @ti.kernel
-def fill_neighbours(m: ti.template(), s: ti.template(), w: ti.template(), forget: ti.i32):
+def fill_neighbours(m: ti.template(), s: ti.template(), ws: ti.template(), forget: ti.i32):
     """Write the new rows counted by :func:`count_neighbours`, carrying the histories; with
     ``forget`` (the state was set from outside) also drop every grain's wall-scan memory and
     read its wall slots in use from ``s.wall_id`` (here, not in kernels of their own: each
     kernel compiles once per engine)."""
     ti.loop_config(serialize=m.serial)
     for i in range(m.n):  # the new rows, with the history carried from the old ones
-        start, count = w.new_start[i], w.new_count[i]
+        start, count = ws.new_start[i], ws.new_count[i]
         if count <= m.slots:  # found by the count pass already
             for e in range(count):
-                w.nbr_new[start + e] = w.cand[i * m.slots + e]
+                ws.nbr_new[start + e] = ws.cand[i * m.slots + e]
         else:  # a long row: found again
-            _scan_neighbours(m, s, w, i, start, w.nbr_new, count)
-        _carry_history(s, w, i)
+            _scan_neighbours(m, s, ws, i, start, ws.nbr_new, count)
+        _carry_history(s, ws, i)
     ti.loop_config(serialize=m.serial)
     for i in range(m.n):  # the old rows are read; now the new ones replace them
-        start, count = w.new_start[i], w.new_count[i]
+        start, count = ws.new_start[i], ws.new_count[i]
         for e in range(start, start + count):
-            s.nbr[e] = w.nbr_new[e]
-            s.hist_xi[e] = w.xi_new[e]
-            s.hist_mr[e] = w.mr_new[e]
-            s.hist_st[e] = w.st_new[e]
+            s.nbr[e] = ws.nbr_new[e]
+            s.hist_xi[e] = ws.xi_new[e]
+            s.hist_mr[e] = ws.mr_new[e]
+            s.hist_st[e] = ws.st_new[e]
         s.nbr_start[i] = start
         s.nbr_count[i] = count
-        w.x_ref[i] = s.x[i]
+        ws.x_ref[i] = s.x[i]
         if forget != 0:
-            w.wall_cell[i] = -1
+            ws.wall_cell[i] = -1
             bits = 0
             for q in range(m.wall_slots):
                 if s.wall_id[i, q] >= 0:
                     bits |= 1 << q
-            w.wall_open[i] = bits
+            ws.wall_open[i] = bits
     ti.loop_config(serialize=m.serial)
     for i in range(m.n):  # each pair with a lower partner j: its entry in j's row (rows are
         # sorted), where the step computes it and from where it parks the results in i's
@@ -146,18 +135,18 @@ def fill_neighbours(m: ti.template(), s: ti.template(), w: ti.template(), forget
                     lo = mid + 1
                 else:
                     hi = mid
-            w.mirror[lo] = start + k
+            ws.mirror[lo] = start + k
             on = 0
             if s.hist_st[lo] > 0.0:
                 on = 1
-            w.low_on[start + k] = ti.cast(on, ti.i8)
+            ws.low_on[start + k] = ti.cast(on, ti.i8)
             touching += on
-        w.first_upper[i] = upper
-        w.low_count[i] = touching
+        ws.first_upper[i] = upper
+        ws.low_count[i] = touching
 
 
 @ti.func
-def _scan_neighbours(m: ti.template(), s: ti.template(), w: ti.template(), i, start,
+def _scan_neighbours(m: ti.template(), s: ti.template(), ws: ti.template(), i, start,
                      row: ti.template(), limit):
     """Count i's partners within reach, and write them, sorted by id, to
     ``row[start:start + limit]`` while they fit (a row that does not fit is not sorted).
@@ -189,9 +178,9 @@ def _scan_neighbours(m: ti.template(), s: ti.template(), w: ti.template(), i, st
         if 0 <= cy < m.grid_dims[1] and 0 <= cz < m.grid_dims[2]:
             row_cell = (cz * m.grid_dims[1] + cy) * m.grid_dims[0]
             first, last = row_cell + x_lo, row_cell + x_hi
-            for idx in range(w.cell_start[first], w.cell_start[last] + w.cell_count[last]):
-                count = _consider(s, i, xi, ri, skin, w.sorted_ids[idx], w.sorted_x[idx],
-                                  w.sorted_r[idx], start, count, row, limit)
+            for idx in range(ws.cell_start[first], ws.cell_start[last] + ws.cell_count[last]):
+                count = _consider(s, i, xi, ri, skin, ws.sorted_ids[idx], ws.sorted_x[idx],
+                                  ws.sorted_r[idx], start, count, row, limit)
     if ti.static(m.n_clumps > 0):
         if s.status[i] != STATUS_ESCAPED:
             for c in range(m.n_clumps):
@@ -230,19 +219,19 @@ def _consider(s: ti.template(), i, xi, ri, skin, j, xj, rj, start, count, row: t
 
 
 @ti.func
-def _carry_history(s: ti.template(), w: ti.template(), i):
+def _carry_history(s: ti.template(), ws: ti.template(), i):
     """Pair the new row of i with its old one (both sorted) and move each history over."""
     old, old_end = s.nbr_start[i], s.nbr_start[i] + s.nbr_count[i]
-    start = w.new_start[i]
-    for e in range(start, start + w.new_count[i]):
-        j = w.nbr_new[e]
+    start = ws.new_start[i]
+    for e in range(start, start + ws.new_count[i]):
+        j = ws.nbr_new[e]
         while old < old_end and s.nbr[old] < j:
             old += 1
         if old < old_end and s.nbr[old] == j:
-            w.xi_new[e] = s.hist_xi[old]
-            w.mr_new[e] = s.hist_mr[old]
-            w.st_new[e] = s.hist_st[old]
+            ws.xi_new[e] = s.hist_xi[old]
+            ws.mr_new[e] = s.hist_mr[old]
+            ws.st_new[e] = s.hist_st[old]
         else:
-            w.xi_new[e] = ti.Vector([0.0, 0.0, 0.0])
-            w.mr_new[e] = ti.Vector([0.0, 0.0, 0.0])
-            w.st_new[e] = 0.0
+            ws.xi_new[e] = ti.Vector([0.0, 0.0, 0.0])
+            ws.mr_new[e] = ti.Vector([0.0, 0.0, 0.0])
+            ws.st_new[e] = 0.0

@@ -25,7 +25,8 @@ booked as escaped, all members out of every contact).
 
 import taichi as ti
 
-from .broadphase import FLAG_NOT_FINITE, STATUS_ESCAPED
+from .ledger import ENERGY_KINETIC, ENERGY_POTENTIAL, EXCHANGE_ESCAPED
+from .status import STATUS_ESCAPED, check_finite
 
 
 @ti.func
@@ -79,39 +80,39 @@ def angular_velocity(rot, big_l, inertia):
 
 
 @ti.func
-def _place(m: ti.template(), s: ti.template(), w: ti.template(), c, rot, v, om):
+def _place(m: ti.template(), s: ti.template(), ws: ti.template(), c, rot, v, om):
     """Members of clump c where its pose puts them, with mid-step velocities from (v, om);
     returns the largest squared displacement since the last neighbour-list build."""
     moved = ti.cast(0.0, ti.f64)
     for i in range(m.clump_first[c], m.clump_first[c] + m.clump_count[c]):
         arm = rot @ m.member_offset[i]
         s.x[i] = s.clump_x[c] + arm
-        w.v_half[i] = v + om.cross(ti.cast(arm, float))
-        w.w_half[i] = om
-        moved = ti.max(moved, (s.x[i] - w.x_ref[i]).norm_sqr())
+        ws.v_half[i] = v + om.cross(ti.cast(arm, float))
+        ws.w_half[i] = om
+        moved = ti.max(moved, (s.x[i] - ws.x_ref[i]).norm_sqr())
     return moved
 
 
 @ti.func
-def kick_drift(m: ti.template(), s: ti.template(), w: ti.template(), c, dt):
+def kick_drift(m: ti.template(), s: ti.template(), ws: ti.template(), c, dt):
     """The first half of the step of clump c (members moved with it); returns the largest
     squared member displacement since the last neighbour-list build."""
     moved = ti.cast(0.0, ti.f64)
     if s.status[m.clump_first[c]] != STATUS_ESCAPED:
         v = s.clump_v[c] + 0.5 * dt * (s.clump_f[c] * m.clump_inv_mass[c] + m.gravity[None])
         big_l = s.clump_l[c] + 0.5 * dt * ti.cast(s.clump_t[c], ti.f64)
-        w.clump_v_half[c] = v
-        w.clump_l_half[c] = big_l
+        ws.clump_v_half[c] = v
+        ws.clump_l_half[c] = big_l
         s.clump_x[c] += ti.cast(dt * v, ti.f64)
         s.clump_q[c] = free_rotation(s.clump_q[c], big_l, m.clump_inertia[c], dt)
         rot = rotation(s.clump_q[c])
         om = ti.cast(angular_velocity(rot, big_l, m.clump_inertia[c]), float)
-        moved = _place(m, s, w, c, rot, v, om)
+        moved = _place(m, s, ws, c, rot, v, om)
     return moved
 
 
 @ti.func
-def finish(m: ti.template(), s: ti.template(), w: ti.template(), c, dt, drift):
+def finish(m: ti.template(), s: ti.template(), ws: ti.template(), c, dt, drift):
     """After its members' forces: clump c's force and torque, the end of its step, its
     members' end-of-step velocities; with ``drift`` the next step's first half. Returns the
     largest squared member displacement since the last build, 1e30 if the clump froze."""
@@ -129,30 +130,29 @@ def finish(m: ti.template(), s: ti.template(), w: ti.template(), c, dt, drift):
                 gone = True
         s.clump_f[c] = force
         s.clump_t[c] = torque
-        v = w.clump_v_half[c] + 0.5 * dt * (force * m.clump_inv_mass[c] + m.gravity[None])
-        big_l = w.clump_l_half[c] + 0.5 * dt * ti.cast(torque, ti.f64)
+        v = ws.clump_v_half[c] + 0.5 * dt * (force * m.clump_inv_mass[c] + m.gravity[None])
+        big_l = ws.clump_l_half[c] + 0.5 * dt * ti.cast(torque, ti.f64)
         rot = rotation(s.clump_q[c])
         om = ti.cast(angular_velocity(rot, big_l, m.clump_inertia[c]), float)
         s.clump_v[c] = v
         s.clump_l[c] = big_l
         s.clump_w[c] = om
-        if not (ti.abs(force.norm_sqr()) < 1e30 and ti.abs(v.norm_sqr()) < 1e30):
-            ti.atomic_or(w.flags[None], FLAG_NOT_FINITE)
+        check_finite(ws, force, v)
         if gone:  # over the rim and down outside: the whole part is lost, frozen
-            s.exchange[first][1] += kinetic(m, s, c)
+            s.exchange[first][EXCHANGE_ESCAPED] += kinetic(m, s, c)
             zero = ti.Vector([0.0, 0.0, 0.0])
             s.clump_v[c], s.clump_w[c] = zero, zero
             s.clump_l[c] = ti.Vector([0.0, 0.0, 0.0], ti.f64)
             for i in range(first, first + count):
                 s.status[i] = STATUS_ESCAPED
-                s.v[i], s.w[i], w.v_half[i], w.w_half[i] = zero, zero, zero, zero
+                s.v[i], s.w[i], ws.v_half[i], ws.w_half[i] = zero, zero, zero, zero
             worst = 1e30
         else:
             for i in range(first, first + count):
                 s.v[i] = v + om.cross(ti.cast(rot @ m.member_offset[i], float))
                 s.w[i] = om
             if drift != 0:
-                worst = kick_drift(m, s, w, c, dt)
+                worst = kick_drift(m, s, ws, c, dt)
     return worst
 
 
@@ -181,8 +181,9 @@ def place(m: ti.template(), s: ti.template()):
 
 @ti.kernel
 def energies(m: ti.template(), s: ti.template(), out: ti.template()):
-    """Adds the clumps' kinetic and gravitational potential energy to out[0], out[1]."""
+    """Adds the clumps' kinetic and gravitational potential energy to the ledger's totals
+    ``out`` (kernels/ledger.py)."""
     for c in range(m.n_clumps):
-        out[0] += kinetic(m, s, c)
-        out[1] += -s.clump_x[c].dot(ti.cast(m.gravity[None], ti.f64)) / ti.cast(
+        out[ENERGY_KINETIC] += kinetic(m, s, c)
+        out[ENERGY_POTENTIAL] += -s.clump_x[c].dot(ti.cast(m.gravity[None], ti.f64)) / ti.cast(
             m.clump_inv_mass[c], ti.f64)

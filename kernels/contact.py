@@ -20,6 +20,10 @@ Forms (as EDEM and LIGGGHTS ``model hertz tangential history``):
 Conventions: ``n`` is the unit normal pointing *towards* the body the force acts on ("a");
 ``v_rel`` is the velocity of a's surface at the contact relative to the partner's;
 ``w_rel`` = ω_a − ω_b. Returned force and torque act on a; the partner gets the opposite.
+
+The law's inputs come in three structs: :class:`Law` (a material pair's parameters, from the
+model's tables), :class:`Contact` (this step's geometry and relative motion) and
+:class:`History` (what the contact carries from step to step).
 """
 
 
@@ -35,6 +39,56 @@ ROLLING_CDT = 2
 # 2·√(5/6): the Hertz damping prefactor of Tsuji et al. (1992) as written by EDEM/LIGGGHTS
 DAMPING_PREFACTOR = 2.0 * math.sqrt(5.0 / 6.0)
 
+# The dissipated-work vector a contact returns: one slot a mechanism, J.
+WORK_NORMAL, WORK_TANGENTIAL, WORK_ROLLING = 0, 1, 2
+
+# ``float`` is the run's precision (Taichi's default_fp, set by kernels/runtime.py).
+vec3 = ti.types.vector(3, float)
+
+
+@ti.dataclass
+class Law:
+    """A material pair's contact-law parameters: effective moduli ``e_star``, ``g_star``
+    (Pa); the damping factors ``damp_n`` = −2·√(5/6)·β·√(2·E*) and ``damp_t`` =
+    −2·√(5/6)·β·√(8·G*) (:func:`damping_factors`: γ = damp·(√(R*·δ)·m*)^½, so one root gives
+    both); Coulomb ``friction`` μ; ``rolling_friction`` μ_r; ``rolling_model`` (ROLLING_*)."""
+
+    e_star: float
+    g_star: float
+    damp_n: float
+    damp_t: float
+    friction: float
+    rolling_friction: float
+    rolling_model: ti.i32
+
+
+@ti.dataclass
+class Contact:
+    """One contact in one step: unit normal ``n`` (towards a), overlap ``delta`` > 0 (m),
+    relative velocity ``v_rel`` at mid-step (m/s; what the force sees), the relative
+    velocity ``v_end`` predicted for the end of the step (for the damping's work), relative
+    angular velocity ``w_rel`` (rad/s), effective radius ``r_eff`` (m) and mass ``m_eff``
+    (kg)."""
+
+    n: vec3
+    delta: float
+    v_rel: vec3
+    v_end: vec3
+    w_rel: vec3
+    r_eff: float
+    m_eff: float
+
+
+@ti.dataclass
+class History:
+    """What a contact carries between steps: tangential spring ``xi`` (m), rolling spring
+    torque ``m_roll`` (N·m), tangential stiffness of the last step ``s_t`` (N/m; 0 for a new
+    contact, and > 0 marks a contact open)."""
+
+    xi: vec3
+    m_roll: vec3
+    s_t: float
+
 
 @ti.func
 def _tangent_part(vec, n):
@@ -48,23 +102,12 @@ def _tangent_part(vec, n):
 
 
 @ti.func
-def hertz_mindlin(n, delta, v_rel, v_end, w_rel, r_eff, m_eff, e_star, g_star, damp_n, damp_t,
-                  mu, mu_r, rolling_model: ti.i32, xi, m_roll, s_t_old, dt):
-    """One contact for one step.
+def hertz_mindlin(c: Contact, law: Law, hist: History, dt):
+    """One contact ``c`` with parameters ``law`` and history ``hist`` for one step of
+    ``dt`` (s).
 
-    Inputs: unit normal ``n`` (towards a), overlap ``delta`` > 0 (m), relative velocity
-    ``v_rel`` at mid-step (m/s; what the force sees), the relative velocity ``v_end``
-    predicted for the end of the step (for the damping's work, below), relative angular
-    velocity ``w_rel`` (rad/s), effective radius ``r_eff`` (m)
-    and mass ``m_eff`` (kg), effective moduli ``e_star`` and ``g_star`` (Pa), the damping
-    factors ``damp_n`` = −2·√(5/6)·β·√(2·E*) and ``damp_t`` = −2·√(5/6)·β·√(8·G*)
-    (:func:`damping_factors`: γ = damp·(√(R*·δ)·m*)^½, one root for both), friction ``mu``,
-    rolling friction ``mu_r``, the history: tangential spring ``xi`` (m), rolling spring
-    torque ``m_roll`` (N·m) and the tangential stiffness of the last step ``s_t_old`` (N/m,
-    0 for a new contact), time step ``dt`` (s).
-
-    Returns (force on a, its tangential part, rolling torque on a, new xi, new m_roll, new
-    s_t, dissipated work [normal, tangential, rolling] in J). The work is booked by
+    Returns (force on a, its tangential part, rolling torque on a, the new history,
+    dissipated work [normal, tangential, rolling] in J). The work is booked by
     mechanism — damping γ·v²·dt, the limit force (torque) times the distance (angle) slipped,
     and the energy a history spring loses or gains when its stiffness changes with the
     overlap — so that kinetic + stored + dissipated energy is conserved up to the
@@ -72,9 +115,13 @@ def hertz_mindlin(n, delta, v_rel, v_end, w_rel, r_eff, m_eff, e_star, g_star, d
 
     The kernels run without fast math, so every square root and division is a real one:
     the slip tests compare squares, and a root or a division is taken only where its result
-    is used (a sticking EPSD2 pair contact, with its caller: 5 roots and 6 divisions, not 10
-    and 10; measured at 50k grains, the forces pass ran 0.1–2.4 % faster in its fastest calls).
+    is used.
     """
+    n, delta, v_rel, v_end, w_rel = c.n, c.delta, c.v_rel, c.v_end, c.w_rel
+    r_eff, m_eff = c.r_eff, c.m_eff
+    e_star, g_star, damp_n, damp_t = law.e_star, law.g_star, law.damp_n, law.damp_t
+    mu, mu_r, rolling_model = law.friction, law.rolling_friction, law.rolling_model
+    xi, m_roll, s_t_old = hist.xi, hist.m_roll, hist.s_t
     sqrt_rd = ti.sqrt(r_eff * delta)
     s_n = 2.0 * e_star * sqrt_rd
     s_t = 8.0 * g_star * sqrt_rd
@@ -140,7 +187,8 @@ def hertz_mindlin(n, delta, v_rel, v_end, w_rel, r_eff, m_eff, e_star, g_star, d
             limit = mu_r * r_eff * fn_elastic
             torque = -(limit / wt_mag) * wt
             work_r = limit * wt_mag * dt
-    return fn * n + ft, ft, torque, xi_new, m_new, s_t, ti.Vector([work_n, work_t, work_r])
+    return (fn * n + ft, ft, torque, History(xi=xi_new, m_roll=m_new, s_t=s_t),
+            ti.Vector([work_n, work_t, work_r]))
 
 
 def damping_factors(beta, e_star, g_star):
@@ -151,22 +199,23 @@ def damping_factors(beta, e_star, g_star):
 
 
 @ti.func
-def released_energy(r_eff, xi, m_roll, s_t_old):
+def released_energy(r_eff, hist: History):
     """[0, tangential, rolling] energy (J) a contact's springs still hold when it ends —
-    lost with the history."""
-    out = ti.Vector([0.0, 0.5 * s_t_old * xi.norm_sqr(), 0.0])
-    if s_t_old > 0.0:
-        out[2] = 0.5 * m_roll.norm_sqr() / (s_t_old * r_eff * r_eff)
+    lost with the history ``hist`` (effective radius ``r_eff``, m)."""
+    out = ti.Vector([0.0, 0.5 * hist.s_t * hist.xi.norm_sqr(), 0.0])
+    if hist.s_t > 0.0:
+        out[2] = 0.5 * hist.m_roll.norm_sqr() / (hist.s_t * r_eff * r_eff)
     return out
 
 
 @ti.func
-def stored_energy(delta, r_eff, e_star, g_star, xi, m_roll):
-    """Elastic energy held by a contact (J): normal Hertz, tangential and rolling springs."""
+def stored_energy(delta, r_eff, law: Law, hist: History):
+    """Elastic energy held by a contact (J) of overlap ``delta`` (m) and effective radius
+    ``r_eff`` (m): normal Hertz, tangential and rolling springs."""
     sqrt_rd = ti.sqrt(r_eff * delta)
-    s_t = 8.0 * g_star * sqrt_rd
-    energy = (8.0 / 15.0) * e_star * sqrt_rd * delta * delta + 0.5 * s_t * xi.norm_sqr()
+    s_t = 8.0 * law.g_star * sqrt_rd
+    energy = (8.0 / 15.0) * law.e_star * sqrt_rd * delta * delta + 0.5 * s_t * hist.xi.norm_sqr()
     k_r = s_t * r_eff * r_eff
     if k_r > 0.0:
-        energy += 0.5 * m_roll.norm_sqr() / k_r
+        energy += 0.5 * hist.m_roll.norm_sqr() / k_r
     return energy

@@ -60,7 +60,7 @@ def body_frame(motion, t: float, x: np.ndarray) -> np.ndarray:
 
 def run_vibrobowl(motion, model, eng, dt: float, steps: int, every: int, mean_radius: float,
                   center_height: float, timed_from: int):
-    from vibrobowl.kernels.broadphase import STATUS_ESCAPED
+    from vibrobowl.kernels.status import STATUS_ESCAPED
     from vibrobowl.metrics.circulation import Circulation
 
     n = model.n_grains

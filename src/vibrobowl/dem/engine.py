@@ -12,8 +12,8 @@ import taichi as ti
 
 from ..dynamics.motion import BowlMotion, HeldMotion
 from ..errors import ModelError
-from ..kernels import awake, broadphase, clump, step
-from ..kernels.broadphase import STATUS_ESCAPED
+from ..kernels import awake, broadphase, clump, ledger, status, step, walls
+from ..kernels.status import STATUS_ESCAPED
 from .model import Model
 from .state import State
 
@@ -69,7 +69,7 @@ class Workspace:
         self.overlap = ti.field(fp, ())  # the largest overlap beyond the limit, in radii
         self.overlap_culprit = ti.field(ti.i32, ())  # lowest id with such a contact
         self.overlap_culprit[None] = n
-        self.energy = ti.field(ti.f64, 8)
+        self.energy = ti.field(ti.f64, ledger.N_ENERGY)  # the totals, ledger.ENERGY_*
         # clumps: mid-step velocity and angular momentum; each pair's dissipated work, for
         # the higher id's member ledger (``s.surface``)
         clumps = max(model.n_clumps, 1)
@@ -108,7 +108,7 @@ class Engine:
         self._t_origin = float(t0)  # the motion's time at step 0
         self.set_motion(HeldMotion() if motion is None else motion)
         if self.steps == 0:
-            step.classify(model, state, self.work, 0)
+            status.classify(model, state, self.work, 0)
         self.rebuild()
         if self.steps == 0:
             # forces of the initial configuration, for the first half kick (dt = 0: no
@@ -169,7 +169,7 @@ class Engine:
         not all scan again after every rebuild (at 50k grains 650–870 of the 1 060–2 280
         face scans a step were those)."""
         broadphase.count_neighbours(self.model, self.state, self.work)
-        if self.work.flags[None] & broadphase.FLAG_NEIGHBOUR_OVERFLOW:
+        if self.work.flags[None] & status.FLAG_NEIGHBOUR_OVERFLOW:
             m = self.model
             raise ModelError(
                 f"the neighbour lists need {self.work.worst_count[None]} entries, more than "
@@ -209,13 +209,13 @@ class Engine:
 
     def _check(self) -> None:
         flags = self.work.flags[None]
-        if flags & broadphase.FLAG_WALL_OVERFLOW:
+        if flags & status.FLAG_WALL_OVERFLOW:
             raise ModelError(f"a particle touches more than {self.model.wall_slots} wall "
                              "elements at once: raise simulation.wall_slots")
-        if flags & broadphase.FLAG_NOT_FINITE:
+        if flags & status.FLAG_NOT_FINITE:
             raise ModelError(f"the simulation blew up at step {self.steps} (a force or velocity "
                              "is not finite): lower simulation.time_step")
-        if flags & broadphase.FLAG_OVERLAP:
+        if flags & status.FLAG_OVERLAP:
             i = self.work.overlap_culprit[None]
             kind = "grain" if i < self.model.n_grains else "part sphere"
             raise ModelError(
@@ -224,7 +224,7 @@ class Engine:
                 f"(t = {self.time:.6g} s), more than simulation.max_overlap = "
                 f"{self.model.max_overlap[None]:g}; the contact law holds for small overlaps "
                 "only: lower simulation.time_step (or raise the Young's moduli)")
-        if flags & broadphase.FLAG_PENETRATION:
+        if flags & status.FLAG_PENETRATION:
             i = self.work.culprit[None]
             x = self.state.x[i].to_numpy()
             raise ModelError(
@@ -255,7 +255,7 @@ class Engine:
     def wall_energy(self):
         """Dissipated work per wall element, J, shape (elements, 3): normal, tangential,
         rolling (open contacts included)."""
-        step.flush_wall_energy(self.model, self.state)
+        walls.flush_wall_energy(self.model, self.state)
         return self.state.wall_energy.to_numpy()
 
     def energies(self) -> dict[str, float]:
@@ -264,11 +264,12 @@ class Engine:
         moving wall did on the grains (``wall_work``), the kinetic energy escaped grains
         took away (``escaped``); and the ``total`` that stays constant:
         kinetic + potential + elastic + dissipated + escaped − wall_work."""
-        step.energies(self.model, self.state, self.work, self.work.energy, self._frame)
+        ledger.energies(self.model, self.state, self.work, self.work.energy, self._frame)
         if self.model.n_clumps:
             clump.energies(self.model, self.state, self.work.energy)
         e = self.work.energy.to_numpy()
-        out = dict(kinetic=e[0], potential=e[1], elastic=e[2], normal=e[3], tangential=e[4],
-                   rolling=e[5], wall_work=e[6], escaped=e[7])
-        out["total"] = float(e[:6].sum() + e[7] - e[6])
-        return {k: float(v) for k, v in out.items()}
+        out = {name: float(e[k]) for k, name in enumerate(ledger.ENERGY_NAMES)}
+        # (summed in slot order, kinetic … rolling, as the totals were always summed)
+        out["total"] = float(e[:ledger.ENERGY_WALL_WORK].sum() + e[ledger.ENERGY_ESCAPED]
+                             - e[ledger.ENERGY_WALL_WORK])
+        return out

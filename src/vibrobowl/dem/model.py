@@ -31,7 +31,7 @@ GRAVITY = (0.0, 0.0, -Machine.model_fields["gravity"].default)
 SERIAL_CLUMPS_BELOW = 32
 
 
-# the footprint raster's value of a cell with no floor (kernels/step.py _over_floor)
+# the footprint raster's value of a cell with no floor (kernels/status.py over_floor)
 FOOT_NONE = 3.0e38
 
 

@@ -1,0 +1,62 @@
+"""One contact assembled for the law, the same for a pair of particles and for a wall.
+
+A contact has two sides, a (the body the force acts on) and b (a particle, or a wall).
+Each side brings its :class:`Side` — velocity and angular velocity at mid-step (what the
+force sees) and predicted for the end of the step (what the damping's work uses) — and
+its arm: the distance from its centre to the contact point along the normal. The relative
+motion at the contact point, the material pair's :class:`~.contact.Law` and the law itself
+are then one code path for sphere–sphere, sphere–plane and sphere–triangle contacts (a
+wall's arm is 0: its velocity is already that of the contact point).
+
+Fields used: model ``m`` (the material-pair tables).
+"""
+
+import taichi as ti
+
+from .contact import Contact, Law, hertz_mindlin, vec3
+
+
+@ti.dataclass
+class Side:
+    """One side's motion: ``v``, ``w`` at mid-step, ``v_end``, ``w_end`` predicted for the
+    end of the step (m/s, rad/s, lab frame)."""
+
+    v: vec3
+    w: vec3
+    v_end: vec3
+    w_end: vec3
+
+
+@ti.func
+def particle_side(s: ti.template(), ws: ti.template(), i):
+    """Particle i's side: mid-step velocities from the workspace; the end of the step
+    predicted as v_k+1 ≈ v_k+½ + (v_k+½ − v_k)."""
+    return Side(v=ws.v_half[i], w=ws.w_half[i], v_end=2.0 * ws.v_half[i] - s.v[i],
+                w_end=2.0 * ws.w_half[i] - s.w[i])
+
+
+@ti.func
+def law_of(m: ti.template(), ma, mb):
+    """The contact law's parameters of materials ``ma`` and ``mb``."""
+    return Law(e_star=m.e_star[ma, mb], g_star=m.g_star[ma, mb], damp_n=m.damp_n[ma, mb],
+               damp_t=m.damp_t[ma, mb], friction=m.friction[ma, mb],
+               rolling_friction=m.rolling_friction[ma, mb],
+               rolling_model=m.rolling_model[ma, mb])
+
+
+@ti.func
+def touch(m: ti.template(), n, delta, a: Side, arm_a, b: Side, arm_b, r_eff, m_eff, ma, mb,
+          hist, dt):
+    """The law for a contact of normal ``n`` (towards a) and overlap ``delta`` between side
+    ``a`` (arm ``arm_a``, material ``ma``) and side ``b`` (arm ``arm_b``, material ``mb``),
+    effective radius ``r_eff`` and mass ``m_eff``, history ``hist``.
+
+    Returns (force on a, its tangential part, rolling torque on a, torque on a about its
+    centre, new history, dissipated works (3,))."""
+    v_rel = (a.v + a.w.cross(-arm_a * n)) - (b.v + b.w.cross(arm_b * n))
+    v_end = (a.v_end + a.w_end.cross(-arm_a * n)) - (b.v_end + b.w_end.cross(arm_b * n))
+    c = Contact(n=n, delta=delta, v_rel=v_rel, v_end=v_end, w_rel=a.w - b.w, r_eff=r_eff,
+                m_eff=m_eff)
+    f, ft, tr, new, works = hertz_mindlin(c, law_of(m, ma, mb), hist, dt)
+    t_a = (-arm_a * n).cross(ft) + tr
+    return f, ft, tr, t_a, new, works

@@ -1,0 +1,70 @@
+"""Sphere–sphere contacts: one pair evaluated from its entry in the lower id's row.
+
+The pair's history lives in that entry of the neighbour lists (``s.hist_*``; see
+:mod:`.broadphase`). The step (:mod:`.step`) evaluates each pair once, in its lower id's
+row, and parks the partner's share in the higher id's row.
+
+Fields used: model ``m`` (radii, masses, materials, the law's tables), state ``s``
+(positions, velocities, the lists' histories), workspace ``ws`` (mid-step velocities,
+flags).
+"""
+
+import taichi as ti
+
+from .assembly import particle_side, touch
+from .contact import History, released_energy
+from .status import check_overlap
+
+
+@ti.func
+def history(s: ti.template(), k):
+    """The history of neighbour-list entry k."""
+    return History(xi=s.hist_xi[k], m_roll=s.hist_mr[k], s_t=s.hist_st[k])
+
+
+@ti.func
+def set_history(s: ti.template(), k, hist):
+    s.hist_xi[k] = hist.xi
+    s.hist_mr[k] = hist.m_roll
+    s.hist_st[k] = hist.s_t
+
+
+@ti.func
+def pair(m: ti.template(), s: ti.template(), ws: ti.template(), a, b, k, dt):
+    """Contact of particles a < b whose history is entry k of the lists (in a's row).
+
+    Returns (force on a, torque on a, torque on b, dissipated works (3,)); writes the
+    entry's history (a contact that just ended releases its springs' energy into the works
+    and forgets it).
+    """
+    d = ti.cast(s.x[a] - s.x[b], float)
+    ra, rb = m.radius[a], m.radius[b]
+    reach = ra + rb
+    dist = 0.0
+    delta = -1.0  # most entries are not touching: no square root for them (the margin
+    # leaves the decision to the exact test below)
+    d_sqr = d.norm_sqr()
+    if d_sqr < reach * reach * 1.0001:
+        dist = ti.sqrt(d_sqr)
+        delta = reach - dist
+    f_a = ti.Vector([0.0, 0.0, 0.0])
+    t_a = ti.Vector([0.0, 0.0, 0.0])
+    t_b = ti.Vector([0.0, 0.0, 0.0])
+    works = ti.Vector([0.0, 0.0, 0.0])
+    if delta > 0.0 and dist > 0.0:
+        check_overlap(m, ws, a, delta, ti.min(ra, rb))
+        n = d * (1.0 / dist)
+        arm_a, arm_b = ra - 0.5 * delta, rb - 0.5 * delta
+        r_eff = ra * rb / reach
+        m_eff = m.mass[a] * m.mass[b] / (m.mass[a] + m.mass[b])
+        f, ft, tr, t, new, wk = touch(m, n, delta, particle_side(s, ws, a), arm_a,
+                                      particle_side(s, ws, b), arm_b, r_eff, m_eff,
+                                      m.material[a], m.material[b], history(s, k), dt)
+        set_history(s, k, new)
+        f_a, t_a, works = f, t, wk
+        t_b = (arm_b * n).cross(-ft) - tr
+    elif s.hist_st[k] > 0.0:  # the contact just ended
+        works = released_energy(ra * rb / reach, history(s, k))
+        set_history(s, k, History(xi=ti.Vector([0.0, 0.0, 0.0]),
+                                  m_roll=ti.Vector([0.0, 0.0, 0.0]), s_t=0.0))
+    return f_a, t_a, t_b, works
