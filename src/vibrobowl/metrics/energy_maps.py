@@ -62,3 +62,9 @@ def uniformity(energy: np.ndarray, areas: np.ndarray) -> dict[str, float]:
     cov = math.sqrt(var) / mean if mean > 0 else math.nan
     return {"mean": mean, "cov": cov, "p5": weighted_percentile(density, a, 5.0),
             "p95": weighted_percentile(density, a, 95.0)}
+
+
+def face_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Area of each triangle (m²)."""
+    tri = np.asarray(vertices)[np.asarray(faces)]
+    return 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)

@@ -15,7 +15,7 @@ import numpy as np
 import yaml
 
 from ..errors import UserError
-from ..results import face_areas
+from ..metrics.energy_maps import face_areas
 from .common import plt, save_png
 
 

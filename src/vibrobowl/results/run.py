@@ -1,0 +1,137 @@
+"""The run's HDF5 file (``vibrobowl run --out FILE.h5``): what the run measured, written as
+it is — the metrics are computed by the run (:mod:`vibrobowl.stages`), not here.
+
+Schema of the file ``vibrobowl run --out FILE.h5`` writes (SI units; body frame for
+the bowl; more datasets join as the run grows — parts, snapshots, XDMF):
+
+=================================  =========  ==============================================
+path                               shape      meaning
+=================================  =========  ==============================================
+``/`` attribute ``config``         str        the resolved scenario as YAML
+``/`` attribute ``version``        str        vibrobowl version
+``/`` attribute ``summary``        str        the run's JSON summary
+``/metrics/time``                  (k,)       s since the vibration started
+``/metrics/circulation_rate``      ()         rad/s, + = counter-clockwise seen from above
+``/metrics/poloidal_rate``         ()         rad/s, + = up the outer wall
+``/metrics/laps_per_minute``       ()         the circulation as laps around the bowl
+``/metrics/spiral_pitch``          ()         m along R_t per poloidal turn (inf: none)
+``/metrics/part_circulation_rate`` ()         rad/s, the parts' (only with parts)
+``/metrics/part_laps_per_minute``  ()         (only with parts)
+``/metrics/dissipated``            (k, 3)     J since the vibration started: normal,
+                                              tangential, rolling (all contacts)
+``/metrics/wall_work``             (k,)       J the moving wall did since then
+``/metrics/dissipation_rate``      (k, 3)     W, d/dt of ``dissipated``
+``/metrics/wall_power``            (k,)       W, d/dt of ``wall_work``
+``/metrics/toroidal_angle``        (k,)       rad, mean unwrapped toroidal angle
+``/metrics/poloidal_angle``        (k,)       rad, mean unwrapped poloidal angle
+``/maps/wall_energy``              (F, 3)     J per bowl face over the window: normal,
+                                              tangential, rolling
+``/maps/torus_energy``             (T, P)     J/m², toroidal × poloidal bins (NaN: no face)
+``/maps/wall_energy_density``      (F,)       J/m² per bowl face over the window (all
+                                              components; the XDMF colours the bowl by it)
+``/bowl/vertices``                 (V, 3)     m
+``/bowl/faces``                    (F, 3)     vertex indices
+``/media/position``                (n, 3)     m, lab frame, at the end
+``/media/velocity``                (n, 3)     m/s
+``/media/radius``                  (n,)       m
+``/snapshots/time``                (k,)       s since the vibration started, every
+                                              ``output.snapshot_interval``
+``/snapshots/position``            (k, n, 3)  m, lab frame (f32)
+``/snapshots/velocity``            (k, n, 3)  m/s (f32)
+``/parts/<k>/vertices``            (V, 3)     m, part k's mesh in its body frame (centre
+                                              of mass, principal axes)
+``/parts/<k>/faces``               (F, 3)     vertex indices
+``/parts/<k>/energy``              (F, 3)     J per face over the window: normal,
+                                              tangential, rolling (its members' contacts,
+                                              spread by the face map)
+``/parts/<k>/energy_density``      (F,)       J/m² per face over the window
+``/parts/<k>/time``                (k,)       s since the vibration started
+``/parts/<k>/trajectory``          (k, 7)     centre of mass (m, lab) and orientation
+                                              quaternion (w, x, y, z; body → lab)
+``/parts/<k>/members``             (s, 4)     member spheres: centre (body frame), radius
+=================================  =========  ==============================================
+
+Each ``/parts/<k>`` also has the attributes ``name`` (shape or mesh file stem), ``group``
+(index in the config's ``parts``), ``mass`` (kg), ``inertia`` (principal, kg·m²),
+``deviation_mm`` and ``volume_ratio`` of its sphere fill, ``energy_cov`` (area-weighted
+coefficient of variation of its energy density).
+
+Beside it, ``FILE.xdmf`` (XDMF 3) lets ParaView open the run: the grid ``media`` (points at
+``/media/position`` with ``velocity`` and ``radius``), the grid ``bowl`` (triangles of
+``/bowl/faces`` on ``/bowl/vertices``, cells coloured by ``wall_energy_density``) and a grid
+``part_<k>`` per part (its mesh in its body frame, cells coloured by ``energy_density``: a
+map of where the part was worked, not its place in the bowl). The bowl is drawn in its
+body frame, the grains in the lab frame: the two differ by the bowl's displacement,
+millimetres.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from .. import __version__
+from ..config import Scenario
+from .files import atomic_path
+
+RUN_SCHEMA = __doc__[__doc__.index("Schema of"):]
+
+
+def write_run(path: str | Path, scenario: Scenario, result) -> None:
+    """Write a :class:`vibrobowl.simulate.RunResult` to HDF5 (:data:`RUN_SCHEMA`),
+    atomically."""
+    summary = result.summary.to_dict()
+    with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
+        f.attrs["config"] = scenario.to_yaml()
+        f.attrs["version"] = __version__
+        f.attrs["summary"] = json.dumps(summary)
+        m = f.create_group("metrics")
+        m["time"] = result.time
+        m["toroidal_angle"] = result.toroidal
+        m["poloidal_angle"] = result.poloidal
+        m["circulation_rate"] = summary["circulation_rate_rad_s"]
+        m["poloidal_rate"] = summary["poloidal_rate_rad_s"]
+        extra = result.extra
+        if "dissipated" in extra:
+            for name in ("dissipated", "wall_work", "dissipation_rate", "wall_power",
+                         "spiral_pitch", "laps_per_minute"):
+                m[name] = extra[name]
+        if result.parts:
+            m["part_circulation_rate"] = summary["part_circulation_rate_rad_s"]
+            m["part_laps_per_minute"] = extra["part_laps_per_minute"]
+        f.create_dataset("maps/wall_energy", data=result.wall_energy, compression="gzip")
+        f["maps/torus_energy"] = result.torus_energy
+        f.create_dataset("maps/wall_energy_density", data=result.wall_energy_density,
+                         compression="gzip")
+        f.create_dataset("bowl/vertices", data=result.vertices, compression="gzip")
+        f.create_dataset("bowl/faces", data=result.faces, compression="gzip")
+        for name, data in (("position", result.positions), ("velocity", result.velocities),
+                           ("radius", result.radii)):
+            f.create_dataset(f"media/{name}", data=data, compression="gzip")
+        f["snapshots/time"] = result.snapshot_time
+        for name in ("position", "velocity"):
+            f.create_dataset(f"snapshots/{name}", data=getattr(result, f"snapshot_{name}"),
+                             compression="gzip")
+        for k, part in enumerate(result.parts):
+            _write_part(f.create_group(f"parts/{k}"), part)
+
+
+def _write_part(g, part: dict) -> None:
+    mesh = part["mesh"]
+    g.create_dataset("vertices", data=np.asarray(mesh.vertices), compression="gzip")
+    g.create_dataset("faces", data=np.asarray(mesh.faces), compression="gzip")
+    g.create_dataset("energy", data=part["energy"], compression="gzip")
+    g.create_dataset("energy_density", data=part["energy_density"], compression="gzip")
+    g["time"] = part["time"]
+    g["trajectory"] = part["trajectory"]
+    g["members"] = np.column_stack([part["member_centers"], part["member_radii"]])
+    g.attrs["name"] = part["name"]
+    g.attrs["group"] = part["group"]
+    g.attrs["mass"] = part["mass"]
+    g.attrs["inertia"] = part["inertia"]
+    g.attrs["deviation_mm"] = 1e3 * part["deviation"]
+    g.attrs["volume_ratio"] = part["volume_ratio"]
+    g.attrs["energy_cov"] = part["energy_cov"]
