@@ -213,11 +213,11 @@ def _run(args, scenario) -> dict:
     finally:
         for bar in bars.values():
             bar.close()
-    result.summary["output"] = str(out)
+    result.summary = result.summary.with_output(out)
     write_run(out, scenario, result)
     xdmf = write_run_xdmf(out)
     saved.unlink(missing_ok=True)  # the result is whole: nothing left to resume
-    s = result.summary
+    s = result.summary.to_dict()
     if not args.json:
         print(f"media {s['media_count']} grains, {s['lost_particles']} lost; "
               f"{s['steps']} steps of {s['time_step_s']:.3g} s "

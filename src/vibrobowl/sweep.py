@@ -49,12 +49,9 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from . import config
 from .errors import ConfigError, UserError
+from .summary import RunSummary
 
-SUMMARY_KEYS = ("circulation_rate_rad_s", "circulation_speed_mm_s", "poloidal_rate_rad_s",
-                "part_circulation_rate_rad_s", "media_count", "part_count", "lost_particles",
-                "simulated_time_s", "steps", "time_step_s", "wall_time_s",
-                "particle_steps_per_s", "wall_energy_J", "part_energy_J", "wall_energy_cov",
-                "part_energy_cov", "energy_balance_error", "output")
+SUMMARY_KEYS = RunSummary.keys()  # summary.csv's columns after the case's own
 
 
 class SweepSpec(BaseModel):

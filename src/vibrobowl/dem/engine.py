@@ -90,23 +90,21 @@ class Engine:
     """Steps a :class:`Model` and :class:`State` with time step ``dt`` (s).
 
     ``motion`` (a :class:`~vibrobowl.dynamics.motion.BowlMotion`; default: held at rest)
-    moves the model's wall mesh; ``t0`` is the motion's time (s) of the given state.
+    moves the model's wall mesh. The clock is the state's (``State.steps``,
+    ``State.time_origin``): a state that has taken steps (a checkpoint) goes on from where it
+    is — its forces, statuses and histories are used as they are, so the run goes on bit for
+    bit. ``t0`` (s), if given, sets the motion's time of the present state.
     """
 
     def __init__(self, model: Model, state: State, dt: float, motion: BowlMotion | None = None,
-                 t0: float = 0.0, steps: int = 0):
-        """``steps`` > 0: ``state`` is a checkpoint taken after that many steps (its forces,
-        statuses and histories are used as they are, so the run goes on bit for bit);
-        ``t0`` is then still the motion's time at step 0."""
+                 t0: float | None = None):
         self.model, self.state, self.dt = model, state, float(dt)
         self.work = Workspace(model)
         self._forces = step.bind_forces(model, state, self.work)
-        self.steps = int(steps)
         self.rebuilds = 0
         self._half_skin2 = (0.5 * float(model.skin[None])) ** 2
         self._frame = 0  # the frame-table slot of the state's time
-        self._t_origin = float(t0)  # the motion's time at step 0
-        self.set_motion(HeldMotion() if motion is None else motion)
+        self.set_motion(HeldMotion() if motion is None else motion, t0)
         if self.steps == 0:
             status.classify(model, state, self.work, 0)
         self.rebuild()
@@ -121,21 +119,26 @@ class Engine:
         self._check()
 
     @property
+    def steps(self) -> int:
+        """Steps the state has taken."""
+        return self.state.steps
+
+    @property
     def time(self) -> float:
         """The motion's time of the state, s."""
-        return self._t_origin + self.steps * self.dt
+        return self.state.time(self.dt)
 
     @property
     def time_origin(self) -> float:
-        """The motion's time at step 0, s (with ``steps``, what a checkpoint needs)."""
-        return self._t_origin
+        """The motion's time at step 0, s."""
+        return self.state.time_origin
 
     def set_motion(self, motion: BowlMotion, t: float | None = None) -> None:
         """Move the wall with ``motion`` from now on; ``t`` (s, default: the current time)
         is the motion's time of the present state."""
         self.motion = motion
         if t is not None:
-            self._t_origin = float(t) - self.steps * self.dt
+            self.state.time_origin = float(t) - self.steps * self.dt
         self._load_frames(np.array([self.time]))
         self._frame = 0
 
@@ -193,15 +196,15 @@ class Engine:
         while done < n_steps:
             block = min(FRAMES, n_steps - done)
             # the forces of step j act at the end of the step, t = (steps + j + 1)·dt
-            self._load_frames(self._t_origin + (self.steps + 1 + np.arange(block)) * dt,
+            self._load_frames(s.time_origin + (s.steps + 1 + np.arange(block)) * dt,
                               lag=0.5 * dt)
             for k in range(block):
                 if worst > self._half_skin2:
                     self._rebuild()
                 # all but the last step also begin the next one: the state is whole between
                 # runs
-                worst = self._forces(dt, int(done + k < n_steps - 1), k, self.steps)
-                self.steps += 1
+                worst = self._forces(dt, int(done + k < n_steps - 1), k, s.steps)
+                s.steps += 1
                 self._frame = k
                 if k % 200 == 199:
                     self._check()
@@ -246,6 +249,28 @@ class Engine:
             return 0
         first = self.model.clump_members_np[:, 0]
         return int(np.count_nonzero(self.state.status.to_numpy()[first] == STATUS_ESCAPED))
+
+    def escaped(self) -> np.ndarray:
+        """(particles,) bool: escaped over the rim (frozen, out of every contact)."""
+        return self.state.status.to_numpy() == STATUS_ESCAPED
+
+    def clump_positions(self) -> np.ndarray:
+        """(clumps, 3) m: the clumps' centres of mass, lab frame."""
+        return self.state.clump_x.to_numpy()
+
+    def clump_orientations(self) -> np.ndarray:
+        """(clumps, 4): the clumps' orientation quaternions (w, x, y, z; body → lab)."""
+        return self.state.clump_q.to_numpy()
+
+    def translational_kinetic(self) -> float:
+        """Σ ½·m·v² of the free grains and the clumps, J (what settling waits on)."""
+        m = self.model
+        v = self.state.v.to_numpy()[:m.n_grains]
+        kinetic = 0.5 * np.sum(m.mass_np[:m.n_grains] * np.sum(v * v, axis=1))
+        if m.n_clumps:
+            vp = self.state.clump_v.to_numpy()
+            kinetic += 0.5 * np.sum(m.clump_mass_np * np.sum(vp * vp, axis=1))
+        return kinetic
 
     def member_energy(self) -> np.ndarray:
         """Work dissipated in the contacts of each clump member (members × 3: normal,

@@ -164,7 +164,15 @@ class Plane:
 
 @ti.data_oriented
 class Model:
-    """Static fields of a run; build it with :meth:`build`."""
+    """Static fields of a run; build it with :meth:`build`, after which it is frozen (its
+    attributes cannot be rebound; the fields are filled once, by ``build``)."""
+
+    _frozen = False
+
+    def __setattr__(self, name, value):
+        if self._frozen:
+            raise AttributeError(f"the DEM model is frozen once built: cannot set '{name}'")
+        super().__setattr__(name, value)
 
     def __init__(self, n: int, n_materials: int, n_planes: int, slots: int, wall_slots: int,
                  grid_dims: tuple[int, int, int], fp, mesh: "MeshWall | None" = None,
@@ -260,14 +268,16 @@ class Model:
     def build(cls, radius, density, material, tables: PairTables, planes=(), gravity=GRAVITY,
               domain=((-1, -1, -1), (1, 1, 1)), skin: float | None = None, slots: int = 16,
               wall_slots: int = 8, fp=ti.f32, mesh=None, mesh_material: str | None = None,
-              clumps=(), max_overlap: float = 0.2) -> "Model":
+              clumps=(), max_overlap: float = 0.2, parts=None) -> "Model":
         """A model of spheres and rigid clumps of spheres.
 
         ``radius`` (m), ``density`` (kg/m³) and ``material`` (names in ``tables``) per
         free grain; ``clumps`` a sequence of :class:`ClumpSpec` (their members follow the
         grains); ``domain`` = (lo, hi) box of the broad-phase grid, m (particles outside
         still interact, in the edge cells); ``skin`` (m, default SKIN·r_min); ``max_overlap``:
-        a contact overlapping more than this fraction of its smaller radius stops the run.
+        a contact overlapping more than this fraction of its smaller radius stops the run;
+        ``parts``: what the clumps are, when they are a run's parts (kept as ``model.parts``,
+        a :class:`vibrobowl.dem.setup.Parts`).
         """
         radius = np.asarray(radius, dtype=float).ravel()
         n_grains = radius.size
@@ -373,6 +383,8 @@ class Model:
         model.skin[None] = skin
         model.max_overlap[None] = max_overlap
         model.mass_np = mass
+        model.parts = parts
+        model._frozen = True
         return model
 
     @property

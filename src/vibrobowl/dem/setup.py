@@ -104,8 +104,8 @@ def media_in_bowl(scenario: Scenario, base: Path | None = None, count: int | Non
     model = Model.build(radius, scenario.materials[media.material].density, media.material,
                         scenario_tables(scenario), gravity=(0.0, 0.0, -scenario.machine.gravity),
                         domain=(lo, hi), fp=fp, mesh=mesh, mesh_material=bowl.material,
-                        clumps=specs, **model_options(sim, all_r))
-    model.parts = Parts(templates, np.asarray(group, dtype=int))
+                        clumps=specs, parts=Parts(templates, np.asarray(group, dtype=int)),
+                        **model_options(sim, all_r))
     state = State(model)
     zeros = np.zeros((model.n, 3))
     state.set(np.concatenate([x, zeros[n:]]), zeros, zeros)

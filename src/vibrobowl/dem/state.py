@@ -4,7 +4,8 @@ Positions are f64 whatever the run's precision: at 0.1 m from the origin f32 res
 7.5e-9 m, so a grain creeping at 1 mm/s with dt = 2e-5 s (2e-8 m a step) would move in
 steps of whole ulps. Velocities, forces and histories use the run's precision.
 
-A checkpoint is this state plus the step counter (:meth:`State.to_numpy`).
+The state also holds the step counter and the motion's time at step 0, so a checkpoint is
+the state and nothing else (:meth:`State.to_numpy`).
 """
 
 from __future__ import annotations
@@ -23,7 +24,12 @@ _FIELDS = ("x", "v", "w", "f", "tau", "nbr_start", "nbr_count", "nbr", "hist_xi"
 
 @ti.data_oriented
 class State:
+    """The dynamic fields of a run over ``model`` (see the module docstring), and where it is
+    in time: ``steps`` taken, ``time_origin`` (s, the bowl motion's time at step 0)."""
+
     def __init__(self, model: Model):
+        self.steps = 0
+        self.time_origin = 0.0
         n, q, fp = model.n, model.wall_slots, model.fp
         self.x = ti.Vector.field(3, ti.f64, n)  # m, lab frame
         self.v = ti.Vector.field(3, fp, n)  # m/s
@@ -100,12 +106,25 @@ class State:
         self.clump_l.from_numpy(big_l)
         clump.place(m, self)
 
+    def time(self, dt: float) -> float:
+        """The motion's time of the state with time step ``dt``, s."""
+        return self.time_origin + self.steps * dt
+
     def to_numpy(self) -> dict[str, np.ndarray]:
-        return {name: getattr(self, name).to_numpy() for name in _FIELDS}
+        """Every field and the clock, as arrays (a checkpoint)."""
+        out = {name: getattr(self, name).to_numpy() for name in _FIELDS}
+        out["steps"] = np.array(self.steps, dtype=np.int64)
+        out["time_origin"] = np.array(self.time_origin, dtype=np.float64)
+        return out
 
     def from_numpy(self, data: dict[str, np.ndarray]) -> None:
+        """Restore what :meth:`to_numpy` gave (from arrays without the clock, the clock
+        stays as it is)."""
         for name in _FIELDS:
             getattr(self, name).from_numpy(data[name])
+        if "steps" in data:
+            self.steps = int(data["steps"])
+            self.time_origin = float(data["time_origin"])
 
 
 def quaternion_matrix(q: np.ndarray) -> np.ndarray:

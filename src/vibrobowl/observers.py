@@ -1,0 +1,211 @@
+"""What a run records while the bowl vibrates: observers of the engine.
+
+The vibrate stage (:mod:`vibrobowl.stages`) takes a :class:`Sample` every quarter shaft
+revolution and hands it to each observer. An observer keeps what it records, gives it to a
+checkpoint (:meth:`Observer.save`) and takes it back on ``--resume``
+(:meth:`Observer.restore`), so a resumed run records what an uninterrupted one would have.
+
+- :class:`CirculationObserver` — the media's (and the parts') toroidal and poloidal angles,
+  for the circulation rates (:mod:`vibrobowl.metrics.circulation`);
+- :class:`EnergyObserver` — the energy ledger at every sample, and each bowl face's and
+  part member's dissipated work at the start of the measuring window, for the energy maps;
+- :class:`SnapshotObserver` — the media's positions and velocities every
+  ``output.snapshot_interval`` s;
+- :class:`TrajectoryObserver` — every part's pose at every sample.
+"""
+
+from __future__ import annotations
+
+from functools import cached_property
+
+import numpy as np
+
+from .metrics.circulation import Circulation
+
+
+class Sample:
+    """The engine's state at one sample, read from the fields once, when first asked for."""
+
+    def __init__(self, engine, motion):
+        self.engine, self.motion = engine, motion
+        self.time = engine.time  # s, the motion's time (0 when the vibration started)
+
+    @cached_property
+    def frame(self):
+        """(centre of mass (3,), rotation body → lab (3, 3)) of the bowl."""
+        c, rot, _, _ = self.motion.frames(self.time)
+        return c, rot
+
+    @cached_property
+    def grains(self) -> np.ndarray:
+        """(grains, 3) m, lab frame."""
+        return self.engine.state.x.to_numpy()[:self.engine.model.n_grains]
+
+    @cached_property
+    def grain_velocities(self) -> np.ndarray:
+        """(grains, 3) m/s."""
+        return self.engine.state.v.to_numpy()[:self.engine.model.n_grains]
+
+    @cached_property
+    def in_play(self) -> np.ndarray:
+        """(particles,) bool: not escaped over the rim."""
+        return ~self.engine.escaped()
+
+    @cached_property
+    def energies(self) -> dict[str, float]:
+        """The engine's energy ledger (:meth:`vibrobowl.dem.engine.Engine.energies`), J."""
+        return self.engine.energies()
+
+    def to_body(self, x: np.ndarray) -> np.ndarray:
+        """Lab positions (n, 3) in the bowl's body frame."""
+        c, rot = self.frame
+        return (x - c) @ rot
+
+
+class Observer:
+    """Records something at every sample; ``save``/``restore`` carry it through a
+    checkpoint as (JSON-able dict, arrays by name)."""
+
+    name = "observer"
+
+    def sample(self, s: Sample) -> None:
+        raise NotImplementedError
+
+    def save(self) -> tuple[dict, dict[str, np.ndarray]]:
+        return {}, {}
+
+    def restore(self, meta: dict, arrays: dict[str, np.ndarray]) -> None:
+        pass
+
+
+class CirculationObserver(Observer):
+    """Mean unwrapped toroidal and poloidal angles of the media and of the parts' centres of
+    mass, in the bowl's body frame (only those not escaped)."""
+
+    name = "circulation"
+
+    def __init__(self, model, mean_radius: float, center_height: float):
+        self.model = model
+        self.media = Circulation(mean_radius, center_height)
+        self.parts = Circulation(mean_radius, center_height)
+
+    def sample(self, s: Sample) -> None:
+        grains = self.model.n_grains
+        self.media.sample(s.time, s.to_body(s.grains), keep=s.in_play[:grains])
+        if self.model.n_clumps:
+            first = self.model.clump_members_np[:, 0]
+            self.parts.sample(s.time, s.to_body(s.engine.clump_positions()),
+                              keep=s.in_play[first])
+
+    def save(self):
+        return {"media": self.media.to_dict(), "parts": self.parts.to_dict()}, {}
+
+    def restore(self, meta, arrays):
+        self.media.from_dict(meta["media"])
+        self.parts.from_dict(meta["parts"])
+
+
+class TrajectoryObserver(Observer):
+    """Every part's centre of mass (m, lab) and orientation quaternion at every sample."""
+
+    name = "trajectory"
+
+    def __init__(self):
+        self.times: list[float] = []
+        self.positions: list[np.ndarray] = []  # (parts, 3) a sample
+        self.quaternions: list[np.ndarray] = []  # (parts, 4) a sample
+
+    def sample(self, s: Sample) -> None:
+        if s.engine.model.n_clumps:
+            self.times.append(s.time)
+            self.positions.append(s.engine.clump_positions())
+            self.quaternions.append(s.engine.clump_orientations())
+
+    def poses(self, parts: int) -> np.ndarray:
+        """(samples, parts, 7): centre of mass and quaternion of every part at every
+        sample."""
+        poses = np.array([np.concatenate([x, q], axis=1)
+                          for x, q in zip(self.positions, self.quaternions)])
+        return poses.reshape(len(self.times), parts, 7)
+
+    def save(self):
+        arrays = {}
+        for k, (x, q) in enumerate(zip(self.positions, self.quaternions)):
+            arrays[f"x{k}"], arrays[f"q{k}"] = x, q
+        return {"times": self.times}, arrays
+
+    def restore(self, meta, arrays):
+        self.times = list(meta["times"])
+        self.positions = [arrays[f"x{k}"] for k in range(len(self.times))]
+        self.quaternions = [arrays[f"q{k}"] for k in range(len(self.times))]
+
+
+class SnapshotObserver(Observer):
+    """The media's positions and velocities (f32) at the first sample at or after each
+    multiple of ``interval`` (s) since the vibration started."""
+
+    name = "snapshots"
+
+    def __init__(self, interval: float, dt: float):
+        self.interval, self.dt = interval, dt
+        self.times: list[float] = []
+        self.positions: list[np.ndarray] = []
+        self.velocities: list[np.ndarray] = []
+
+    def sample(self, s: Sample) -> None:
+        if s.time >= len(self.times) * self.interval - 0.5 * self.dt:
+            self.times.append(s.time)
+            self.positions.append(s.grains.astype(np.float32))
+            self.velocities.append(s.grain_velocities.astype(np.float32))
+
+    def save(self):
+        arrays = {}
+        for k, (x, v) in enumerate(zip(self.positions, self.velocities)):
+            arrays[f"x{k}"], arrays[f"v{k}"] = x, v
+        return {"times": self.times}, arrays
+
+    def restore(self, meta, arrays):
+        self.times = list(meta["times"])
+        self.positions = [arrays[f"x{k}"] for k in range(len(self.times))]
+        self.velocities = [arrays[f"v{k}"] for k in range(len(self.times))]
+
+
+class EnergyObserver(Observer):
+    """The ledger at every sample (dissipated by mechanism, the wall's work), the whole
+    ledger at the first sample, and the per-element dissipated work when the measuring
+    window opens (:meth:`open_window`)."""
+
+    name = "energy"
+
+    def __init__(self):
+        self.start: dict | None = None  # the ledger when the vibration started
+        self.series: list[list[float]] = []  # per sample: normal, tangential, rolling, wall work
+        self.wall_before: np.ndarray | None = None  # (elements, 3) J at the window's start
+        self.member_before: np.ndarray | None = None  # (members, 3) J at the window's start
+
+    def sample(self, s: Sample) -> None:
+        e = s.energies
+        if self.start is None:
+            self.start = e
+        self.series.append([e["normal"], e["tangential"], e["rolling"], e["wall_work"]])
+
+    @property
+    def window_open(self) -> bool:
+        return self.wall_before is not None
+
+    def open_window(self, engine) -> None:
+        """The measuring window starts now: the energy maps count from here."""
+        self.wall_before = engine.wall_energy()
+        self.member_before = engine.member_energy()
+
+    def save(self):
+        arrays = {}
+        if self.wall_before is not None:
+            arrays["wall_before"] = self.wall_before
+            arrays["member_before"] = self.member_before
+        return {"start": self.start, "series": self.series}, arrays
+
+    def restore(self, meta, arrays):
+        self.start, self.series = meta["start"], meta["series"]
+        self.wall_before = arrays.get("wall_before")
+        self.member_before = arrays.get("member_before")

@@ -1,0 +1,236 @@
+"""The stages of a run: fill → settle → vibrate → measure (:func:`vibrobowl.simulate.run`
+chains them).
+
+1. :func:`fill` — the bowl motion solved; ``media.count`` grains (or ``media.fill_level``
+   of the channel) and the parts placed in the bowl where the motion has it at t = 0
+   (:func:`vibrobowl.dem.setup.media_in_bowl`);
+2. :func:`settle` — the bowl held in that pose, for at most ``simulation.settle_time``,
+   ending early once the translational kinetic energy is below ``SETTLED`` of Σ m·g·r;
+3. :func:`vibrate` — ``simulation.duration`` of the bowl motion (``motion.mode``), the
+   observers (:mod:`vibrobowl.observers`) sampled every ``1/SAMPLES_PER_CYCLE`` of a shaft
+   revolution, the measuring window opened at ``simulation.measure_from``;
+4. :func:`measure` — the metrics of the window: circulation rates, the energy on each bowl
+   and part face with its maps and uniformity, the energy balance; the
+   :class:`~vibrobowl.summary.RunResult`.
+
+Between chunks of steps a stage reports progress and lets the checkpointer save.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .checkpoint import Checkpointer, Progress
+from .config import Scenario
+from .summary import RunResult, RunSummary
+
+# Circulation samples per shaft revolution: well below the half-turn a grain may move between
+# two samples, and enough for a least-squares rate over a window of tenths of a second.
+SAMPLES_PER_CYCLE = 4
+# Settled: translational kinetic energy below this fraction of Σ m·g·r.
+SETTLED = 1e-6
+# Settling runs in chunks of this many seconds between checks.
+SETTLE_CHUNK = 0.01
+
+
+@dataclass(frozen=True)
+class Setup:
+    """What :func:`fill` built, fixed for the run: the scenario, the bowl motion, the DEM
+    model, the time step (s) and the bowl mesh (body frame)."""
+
+    scenario: Scenario
+    motion: object  # vibrobowl.dynamics.motion.BowlMotion
+    model: object  # vibrobowl.dem.model.Model
+    dt: float
+    mesh: object  # trimesh.Trimesh
+
+
+def fill(scenario: Scenario, base: Path | None = None, count: int | None = None):
+    """Solve the motion and place the charge: (:class:`Setup`, the initial State)."""
+    from .dem.setup import media_in_bowl
+    from .dynamics import solve
+
+    sim = scenario.simulation
+    # (the last step may end up to half a time step past the duration: a millisecond spare)
+    motion = solve(scenario, t_end=sim.duration * (1 + 1e-9) + 1e-3)
+    model, state, dt, mesh = media_in_bowl(scenario, base, count, motion=motion)
+    return Setup(scenario, motion, model, dt, mesh), state
+
+
+def _weight(setup: Setup) -> float:
+    """Σ m·g·r of the grains and parts (r: a part's largest member sphere), J: the scale of
+    'at rest'."""
+    model, g = setup.model, setup.scenario.machine.gravity
+    grains, parts = model.n_grains, model.parts
+    radius = model.radius.to_numpy()
+    part_size = np.array([t.radii.max() for t in parts.templates])[parts.group] if (
+        parts.count) else np.zeros(0)
+    return float(np.sum(model.mass_np[:grains] * g * radius[:grains])
+                 + np.sum(model.clump_mass_np * g * part_size))
+
+
+def settle(setup: Setup, eng, progress: Progress, checkpoints: Checkpointer, observers,
+           report=None) -> None:
+    """Let the charge settle in the held bowl, from ``progress.settled``; then switch the
+    engine to the vibrating motion at its t = 0."""
+    sim, dt = setup.scenario.simulation, setup.dt
+    weight = _weight(setup)
+    chunk = max(int(round(SETTLE_CHUNK / dt)), 1)
+    while progress.settled < sim.settle_time - 0.5 * dt:
+        steps = min(chunk, max(int(round((sim.settle_time - progress.settled) / dt)), 1))
+        eng.run(steps)
+        progress.settled += steps * dt
+        if report:
+            report("settle", progress.settled, sim.settle_time, None)
+        if eng.translational_kinetic() < SETTLED * weight:
+            break
+        checkpoints.maybe_save(eng.state, progress, observers)
+    progress.stage = "vibrate"
+    eng.set_motion(setup.motion, 0.0)
+
+
+def vibrate(setup: Setup, eng, progress: Progress, checkpoints: Checkpointer, observers,
+            energy, report=None) -> None:
+    """Vibrate the bowl from ``progress.done`` steps to ``simulation.duration``, sampling
+    ``observers`` after each chunk (and once at the start); ``energy`` (the
+    :class:`~vibrobowl.observers.EnergyObserver` among them) opens the measuring window at
+    ``simulation.measure_from``."""
+    from .observers import Sample
+
+    sim, dt, motion = setup.scenario.simulation, setup.dt, setup.motion
+    period = 2.0 * math.pi / motion.shaft_speed if motion.shaft_speed > 0 else 0.05
+    every = max(int(round(period / SAMPLES_PER_CYCLE / dt)), 1)
+    total = int(round(sim.duration / dt))
+    window = int(round(sim.measure_from / dt))
+
+    def sample():
+        s = Sample(eng, motion)
+        for obs in observers:
+            obs.sample(s)
+
+    if energy.start is None:  # (a resumed run has sampled the start already)
+        sample()
+    while progress.done < total:
+        steps = min(every, total - progress.done)
+        if not energy.window_open and progress.done + steps > window:
+            steps = max(window - progress.done, 0) or steps  # a chunk ends at the window
+        if not energy.window_open and progress.done >= window:
+            energy.open_window(eng)
+        t0 = time.perf_counter()
+        eng.run(steps)
+        progress.vib_time += time.perf_counter() - t0
+        progress.done += steps
+        sample()
+        if report:
+            report("vibrate", progress.done * dt, total * dt,
+                   setup.model.n * progress.done / max(progress.vib_time, 1e-12))
+        checkpoints.maybe_save(eng.state, progress, observers)
+    if not energy.window_open:  # (a window that opens at the very end)
+        energy.open_window(eng)
+
+
+def measure(setup: Setup, eng, progress: Progress, circulation, energy, snapshots,
+            trajectory, started: float) -> RunResult:
+    """The run's metrics over the measuring window, and what the results file holds
+    (``started``: the run's ``time.perf_counter()`` at its start, for its wall time)."""
+    from .metrics.circulation import laps_per_minute, spiral_pitch
+    from .metrics.energy_maps import face_areas, torus_map, uniformity
+
+    scenario, model, mesh, dt = setup.scenario, setup.model, setup.mesh, setup.dt
+    sim, bowl = scenario.simulation, scenario.bowl
+    grains, parts = model.n_grains, model.parts
+    e_start, e_end = energy.start, eng.energies()
+    planes = model.n_planes
+    wall = (eng.wall_energy() - energy.wall_before)[planes:planes + model.n_faces]
+
+    tor, pol = circulation.media.rates(since=sim.measure_from)
+    series = np.asarray(energy.series, dtype=float).reshape(-1, 4)
+    series = series - series[:1]  # since the vibration started
+    times = np.asarray(circulation.media.times)
+    rates = (np.gradient(series, times, axis=0) if len(times) > 1
+             else np.zeros_like(series))
+    per_face = wall.sum(axis=1)
+    cfg = scenario.output.energy_map
+    density, _ = torus_map(mesh.triangles_center, mesh.area_faces, per_face, bowl.mean_radius,
+                           bowl.center_height, cfg.toroidal_bins, cfg.poloidal_bins)
+    stats = uniformity(per_face, mesh.area_faces) if per_face.sum() > 0 else {"cov": math.nan}
+    part_results = _part_results(model, eng.member_energy() - energy.member_before, trajectory)
+    part_faces = np.concatenate([p["energy"].sum(axis=1) for p in part_results]) if (
+        part_results) else np.zeros(0)
+    part_areas = np.concatenate([p["mesh"].area_faces for p in part_results]) if (
+        part_results) else np.zeros(0)
+    part_stats = (uniformity(part_faces, part_areas) if part_faces.sum() > 0
+                  else {"cov": math.nan})
+    part_rate = circulation.parts.rates(since=sim.measure_from)[0] if parts.count else None
+    work = e_end["wall_work"] - e_start["wall_work"]
+    imbalance = e_end["total"] - e_start["total"]
+    total = int(round(sim.duration / dt))
+    vib_time = progress.vib_time
+    summary = RunSummary(
+        circulation_rate_rad_s=tor,
+        circulation_speed_mm_s=1e3 * tor * bowl.mean_radius,
+        poloidal_rate_rad_s=pol,
+        part_circulation_rate_rad_s=part_rate,
+        media_count=grains,
+        part_count=parts.count,
+        lost_particles=eng.lost + eng.lost_clumps,
+        simulated_time_s=eng.steps * dt,
+        steps=eng.steps,
+        time_step_s=dt,
+        wall_time_s=time.perf_counter() - started,
+        particle_steps_per_s=model.n * total / vib_time if vib_time > 0 else None,
+        wall_energy_J=float(per_face.sum()),
+        part_energy_J=float(part_faces.sum()),
+        wall_energy_cov=None if math.isnan(stats["cov"]) else stats["cov"],
+        part_energy_cov=None if math.isnan(part_stats["cov"]) else part_stats["cov"],
+        energy_balance_error=abs(imbalance) / work if work > 0 else None,
+    )
+    vertices, faces = np.asarray(mesh.vertices), np.asarray(mesh.faces)
+    return RunResult(
+        summary=summary, time=times, toroidal=np.asarray(circulation.media.toroidal),
+        poloidal=np.asarray(circulation.media.poloidal), vertices=vertices, faces=faces,
+        wall_energy=wall, wall_energy_density=wall.sum(axis=1) / face_areas(vertices, faces),
+        torus_energy=density, positions=eng.state.x.to_numpy()[:grains],
+        velocities=eng.state.v.to_numpy()[:grains],
+        radii=model.radius.to_numpy()[:grains], snapshot_time=np.array(snapshots.times),
+        snapshot_position=np.stack(snapshots.positions),
+        snapshot_velocity=np.stack(snapshots.velocities), parts=part_results,
+        extra={"settle_time_s": progress.settled,
+               "dissipated": series[:, :3], "wall_work": series[:, 3],
+               "dissipation_rate": rates[:, :3], "wall_power": rates[:, 3],
+               "spiral_pitch": spiral_pitch(tor, pol, bowl.mean_radius),
+               "laps_per_minute": laps_per_minute(tor),
+               "part_laps_per_minute": (None if part_rate is None
+                                        else laps_per_minute(part_rate))})
+
+
+def _part_results(model, member_energy: np.ndarray, trajectory) -> list[dict]:
+    """Per part: its group's template data, the energy its faces took over the window
+    (J, faces × 3, through the template's face map), its energy density (J/m²) and
+    uniformity, and its trajectory."""
+    from .metrics.energy_maps import uniformity
+
+    parts = model.parts
+    out = []
+    times = np.array(trajectory.times)
+    poses = trajectory.poses(parts.count)
+    for c, k in enumerate(parts.group):
+        t = parts.templates[k]
+        first, count = model.clump_members_np[c]
+        first -= model.n_grains
+        energy = t.faces.faces_energy(member_energy[first:first + count])
+        area = np.asarray(t.mesh.area_faces)
+        total = energy.sum(axis=1)
+        out.append({"name": t.name, "group": int(k), "mesh": t.mesh, "energy": energy,
+                    "energy_density": total / area,
+                    "energy_cov": uniformity(total, area)["cov"] if total.sum() > 0 else np.nan,
+                    "time": times, "trajectory": poses[:, c], "mass": t.mass,
+                    "inertia": t.inertia, "spheres": len(t.radii),
+                    "deviation": t.deviation, "volume_ratio": t.volume_ratio,
+                    "member_centers": t.centers, "member_radii": t.radii})
+    return out

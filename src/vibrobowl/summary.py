@@ -1,0 +1,110 @@
+"""What a run reports: :class:`RunSummary`, the one source of the summary's keys, for the JSON of ``vibrobowl run --json``, the
+``summary`` attribute of the results file, the columns of a sweep's ``summary.csv`` and the
+key table of docs/run.md (``python -m vibrobowl.summary`` prints that table).
+
+Each field says its unit and meaning; a value that cannot be measured in a run (no parts,
+no energy on the wall) is ``None`` (JSON null). :class:`RunResult` is everything the run
+measured, the summary with it, as the results file stores it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+def _key(unit: str, meaning: str, default=dataclasses.MISSING):
+    return field(default=default, metadata={"unit": unit, "meaning": meaning})
+
+
+@dataclass(frozen=True)
+class RunSummary:
+    """What ``vibrobowl run`` reports, SI units unless a key's name says otherwise."""
+
+    circulation_rate_rad_s: float = _key(
+        "rad/s", "the media's toroidal circulation rate over the window, + = counter-clockwise "
+        "seen from above")
+    circulation_speed_mm_s: float = _key("mm/s", "that rate × R_t (`bowl.mean_radius`)")
+    poloidal_rate_rad_s: float = _key(
+        "rad/s", "the media's poloidal rate about the channel's centre circle, + = up the "
+        "outer wall")
+    part_circulation_rate_rad_s: float | None = _key(
+        "rad/s", "the parts' centres of mass, as the media's toroidal rate; null without parts")
+    media_count: int = _key("count", "grains in the run")
+    part_count: int = _key("count", "parts in the run")
+    lost_particles: int = _key(
+        "count", "grains and parts thrown over the rim that came down outside the bowl")
+    simulated_time_s: float = _key("s", "simulated time of settling and vibration together")
+    steps: int = _key("count", "time steps of settling and vibration together")
+    time_step_s: float = _key("s", "the time step")
+    wall_time_s: float = _key(
+        "s", "wall-clock time of the run in this process, from solving the motion to the end "
+        "of the measurement (the files not included; after `--resume`, the resumed part)")
+    particle_steps_per_s: float | None = _key(
+        "1/s", "particles (grains and the parts' member spheres) × vibration steps ÷ wall "
+        "time of the vibration")
+    wall_energy_J: float = _key(
+        "J", "energy dissipated in contacts with the bowl's faces over the window (normal, "
+        "tangential and rolling)")
+    part_energy_J: float = _key(
+        "J", "energy dissipated in the parts' contacts over the window, summed over their "
+        "faces")
+    wall_energy_cov: float | None = _key(
+        "1", "area-weighted coefficient of variation of the energy density over the bowl's "
+        "faces (0 = even); null when no energy was dissipated there")
+    part_energy_cov: float | None = _key(
+        "1", "the same over all the parts' faces; null without parts")
+    energy_balance_error: float | None = _key(
+        "1", "the absolute change of kinetic + potential + elastic + dissipated + escaped − "
+        "wall work over the vibration, ÷ the wall's work; null when the wall did no work")
+    output: str | None = _key("path", "the results file written", default=None)
+
+    @classmethod
+    def keys(cls) -> tuple[str, ...]:
+        """The summary's keys, in order."""
+        return tuple(f.name for f in dataclasses.fields(cls))
+
+    def to_dict(self) -> dict:
+        """The summary as a JSON-able dict, keys in order."""
+        return {k: getattr(self, k) for k in self.keys()}
+
+    def with_output(self, path) -> RunSummary:
+        """The same summary with ``output`` set to ``path``."""
+        return dataclasses.replace(self, output=str(path))
+
+    @classmethod
+    def markdown_table(cls) -> str:
+        """The key table of docs/run.md (``key | unit | meaning``)."""
+        rows = ["| key | unit | meaning |", "|---|---|---|"]
+        rows += [f"| `{f.name}` | {f.metadata['unit']} | {f.metadata['meaning']} |"
+                 for f in dataclasses.fields(cls)]
+        return "\n".join(rows)
+
+
+@dataclass
+class RunResult:
+    """What a run measured (SI units), as ``vibrobowl.results.run.write_run`` stores it."""
+
+    summary: RunSummary
+    time: np.ndarray  # (k,) s since the vibration started, circulation samples
+    toroidal: np.ndarray  # (k,) rad, media's mean unwrapped toroidal angle
+    poloidal: np.ndarray  # (k,) rad, mean unwrapped poloidal angle
+    vertices: np.ndarray  # (V, 3) m, bowl mesh, body frame
+    faces: np.ndarray  # (F, 3)
+    wall_energy: np.ndarray  # (F, 3) J over the window: normal, tangential, rolling
+    wall_energy_density: np.ndarray  # (F,) J/m² over the window, all three
+    torus_energy: np.ndarray  # (toroidal_bins, poloidal_bins) J/m² (NaN: no face)
+    positions: np.ndarray  # (n, 3) m, lab frame, at the end
+    velocities: np.ndarray  # (n, 3) m/s
+    radii: np.ndarray  # (n,) m
+    snapshot_time: np.ndarray  # (k,) s since the vibration started
+    snapshot_position: np.ndarray  # (k, n, 3) m, lab frame, f32
+    snapshot_velocity: np.ndarray  # (k, n, 3) m/s, f32
+    parts: list = field(default_factory=list)  # one dict a part (vibrobowl.stages)
+    extra: dict = field(default_factory=dict)  # the metrics' series and derived figures
+
+
+if __name__ == "__main__":
+    print(RunSummary.markdown_table())
