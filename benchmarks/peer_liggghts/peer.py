@@ -158,14 +158,15 @@ def mesh_error(workdir: Path, motion, mesh, dt: float) -> float:
     return worst
 
 
-def restart(model, eng, settled: dict, settled_steps: int, motion):
-    """A fresh engine on the settled bed (``settled``: its state, after ``settled_steps``
-    steps with the bowl held at the vibration's starting pose): the same vibration again."""
+def restart(model, eng, settled: dict, motion):
+    """A fresh engine on the settled bed (``settled``: its state, with its clock, after
+    settling with the bowl held at the vibration's starting pose): the same vibration
+    again."""
     from vibrobowl.dem.engine import Engine
     from vibrobowl.dynamics import HeldMotion
 
     eng.state.from_numpy(settled)
-    return Engine(model, eng.state, eng.dt, HeldMotion.at(motion, 0.0), steps=settled_steps)
+    return Engine(model, eng.state, eng.dt, HeldMotion.at(motion, 0.0))
 
 
 def one_round(a, case: Path, scenario, motion, model, eng, dt: float, mesh, steps: int,
@@ -259,11 +260,11 @@ def main() -> None:
                       "resolution": f"{scenario.bowl.resolution.toroidal}x"
                                     f"{scenario.bowl.resolution.poloidal}"}
             case = a.out / f"n{n}_g{gamma:g}"
-            settled, settled_steps = eng.state.to_numpy(), eng.steps
+            settled = eng.state.to_numpy()
             for round_ in range(a.repeat):
                 if round_ > 0:  # the settled bed again on a fresh engine: bit for bit the
                     # same vibration (tests/validation/test_dem_bowl.py, the checkpoint test)
-                    eng = restart(model, eng, settled, settled_steps, motion)
+                    eng = restart(model, eng, settled, motion)
                 common["round"] = round_ + 1
                 rows += one_round(a, case, scenario, motion, model, eng, dt, mesh, steps, every,
                                   timed, common, setup)
