@@ -61,6 +61,12 @@ class RunSummary:
         "wall work over the vibration, ÷ the wall's work; null when the wall did no work")
     output: str | None = _key("path", "the results file written", default=None)
 
+    def __getitem__(self, key: str):
+        """``summary["key"]``, as in the JSON (an unknown key is a KeyError)."""
+        if key not in self.keys():
+            raise KeyError(key)
+        return getattr(self, key)
+
     @classmethod
     def keys(cls) -> tuple[str, ...]:
         """The summary's keys, in order."""
