@@ -2,10 +2,9 @@
 
 Taichi's thread pool puts its workers to sleep on a condition variable at the end of every
 parallel loop, and a DEM step is two such loops of 1–2 ms. A core left with nothing to run
-halts, and on a virtual machine waking a halted core goes through the hypervisor: on the
-2-core development VM a 50 000-element loop of ~1.3 ms ran 2011 µs a launch on 2 threads
-against 1321 µs with both cores kept busy, and the 50k-grain bowl 11.3 against 14.3 M
-particle-steps/s (benchmarks/README.md, fifth round). OpenMP runtimes spin before they sleep
+halts, and on a virtual machine waking a halted core goes through the hypervisor, which
+can cost a loop of a millisecond a large fraction of its length (measured in
+benchmarks/HISTORY.md). OpenMP runtimes spin before they sleep
 for the same reason (``KMP_BLOCKTIME``, ``GOMP_SPINCOUNT``); MPI ranks poll. Taichi's pool
 cannot be told to, so while :meth:`~vibrobowl.dem.engine.Engine.run` runs, one small
 process per Taichi thread spins — at ``SCHED_IDLE``, Linux's lowest class, which any other

@@ -36,9 +36,9 @@ def init(arch: str = "cpu", threads: int = 0, precision: str = "f32", seed: int 
     # fast_math off: with it an engine started from a checkpoint, which rebuilds its
     # neighbour lists at other steps than the run that wrote it, drifted from that run (most
     # likely the reassociated sums' round-off followed the lists' composition: entries not
-    # touching add zeros) (10 000 grains in the vibrating bowl: 2.5 µm after 300 steps);
-    # off, the two are bitwise the same, at no speed cost measured (50k bed, 3 000 steps,
-    # two alternations: 9.53 and 10.15 against 9.95 and 9.85 M particle-steps/s)
+    # touching add zeros); off, the two are bitwise the same
+    # (tests/validation/test_dem_bowl.py), and no speed cost was measured
+    # (benchmarks/HISTORY.md)
     kwargs = dict(arch=getattr(ti, _ARCHS[arch]), default_fp=fp, random_seed=seed,
                   log_level=ti.WARN, offline_cache=True, fast_math=False)
     if arch == "cpu":

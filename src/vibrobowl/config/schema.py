@@ -311,13 +311,9 @@ class Simulation(_Section):
     # time_step: auto = this fraction of the smallest Rayleigh time (0.1–0.4 is usual)
     rayleigh_fraction: Annotated[float, Field(gt=0, le=1)] = 0.2
     # neighbour-list skin, a fraction of the smallest grain radius (also Model.build's default,
-    # vibrobowl.dem.model.SKIN). Between 0.3 and 0.7, timed in one process on two engines from
-    # the same checkpoint (the same trajectory bit for bit, only the lists differ; 50k grains
-    # in the vibrating bowl, 20 alternated windows of 200 steps): 0.5 and 0.6 ran 7–15 %
-    # faster than 0.3, 0.4 and 0.7 1–8 %; fewer rebuilds (57 instead of 96 in 2 020 steps at
-    # 0.5) outweigh the longer rows. 0.5 was then checked at other sizes (0.6 was not): 10k
-    # +4–7 %, 2 000 grains with three parts (configs/quick.yaml) +5–6 %, 200k no difference
-    # shown (benchmarks/README.md, sixth round).
+    # vibrobowl.dem.model.SKIN): a wider skin means fewer rebuilds but longer rows; of the
+    # skins timed from 0.3 to 0.7 (benchmarks/HISTORY.md), 0.5 was the fastest one checked
+    # at every size. It changes the speed only, not the results.
     skin: Positive = 0.5
     # neighbour-list entries (each with its contact history) reserved per grain on average;
     # rows are stored back to back, so a grain may have more as long as the total fits

@@ -169,8 +169,8 @@ class Engine:
         """New neighbour lists from the steps' own positions: the wall scans' memory
         (``Workspace.wall_cell``) stays valid — a grain's body-frame position moved less
         than its gap to the faces still cannot touch them — so the grains near a wall do
-        not all scan again after every rebuild (at 50k grains 650–870 of the 1 060–2 280
-        face scans a step were those)."""
+        not all scan again after every rebuild (otherwise the rescans after a rebuild would
+        be most of a step's face scans)."""
         broadphase.count_neighbours(self.model, self.state, self.work)
         if self.work.flags[None] & status.FLAG_NEIGHBOUR_OVERFLOW:
             m = self.model

@@ -182,8 +182,8 @@ class Model:
         self.grid_dims = tuple(int(g) for g in grid_dims)
         self.n_cells = int(np.prod(self.grid_dims))
         self.fp = fp
-        # A parallel loop costs ~0.1 ms to dispatch on the CPU backend (measured on the 2-core
-        # development VM); below this many particles one thread is faster.
+        # A parallel loop costs of the order of 0.1 ms to dispatch on the CPU backend; below
+        # this many particles one thread is faster.
         self.serial = n < SERIAL_BELOW
         self.radius = ti.field(fp, n)
         self.mass = ti.field(fp, n)
