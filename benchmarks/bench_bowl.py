@@ -36,16 +36,38 @@ import numpy as np
 from common import PAPER, bowl_scenario, emit, settled_bed
 
 
-def scenario_for(n: int, resolution: str, gamma: float, threads: int, bed_of: int | None,
-                 sets: tuple[str, ...] = ()):
+def scenario_for(
+    n: int,
+    resolution: str,
+    gamma: float,
+    threads: int,
+    bed_of: int | None,
+    sets: tuple[str, ...] = (),
+):
     """configs/paper.yaml's bowl scenario (common.bowl_scenario) at ``resolution``."""
     tor, pol = (int(v) for v in resolution.split("x"))
-    return bowl_scenario(PAPER, n, gamma, threads, bed_of,
-                         (f"bowl.resolution={{toroidal: {tor}, poloidal: {pol}}}", *sets))
+    return bowl_scenario(
+        PAPER,
+        n,
+        gamma,
+        threads,
+        bed_of,
+        (f"bowl.resolution={{toroidal: {tor}, poloidal: {pol}}}", *sets),
+    )
 
 
-def measure(n: int, resolution: str, gamma: float, threads: int, settle: float, warm: float,
-            steps: int, repeat: int, sets: tuple[str, ...] = (), bed_of: int | None = None) -> dict:
+def measure(
+    n: int,
+    resolution: str,
+    gamma: float,
+    threads: int,
+    settle: float,
+    warm: float,
+    steps: int,
+    repeat: int,
+    sets: tuple[str, ...] = (),
+    bed_of: int | None = None,
+) -> dict:
     import resource
 
     from bench_dem_bed import field_bytes
@@ -63,53 +85,83 @@ def measure(n: int, resolution: str, gamma: float, threads: int, settle: float, 
     rates = [n * steps / w for w, _ in windows]
     best = int(np.argmax(rates))
     cells = np.diff(model.face_cell_start.to_numpy())
-    return {"n": n, "resolution": resolution, "faces": len(mesh.faces), "gamma_deg": gamma,
-            "threads": threads, "dt_s": dt, "steps": steps,
-            "particle_steps_per_s": rates[best], "median_particle_steps_per_s":
-            float(np.median(rates)), "us_per_step": 1e6 * windows[best][0] / steps,
-            "rebuilds_per_window": windows[best][1], "lost": eng.lost,
-            "faces_per_occupied_cell": float(cells[cells > 0].mean()),
-            "radius_mm": float(model.radius.to_numpy()[0]) * 1e3,
-            "us_per_particle_step": 1e6 * windows[best][0] / (steps * n),
-            "field_bytes_per_grain": field_bytes(model, eng.state, eng.work) / n,
-            "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-            "setup_and_settle_s": setup}
+    return {
+        "n": n,
+        "resolution": resolution,
+        "faces": len(mesh.faces),
+        "gamma_deg": gamma,
+        "threads": threads,
+        "dt_s": dt,
+        "steps": steps,
+        "particle_steps_per_s": rates[best],
+        "median_particle_steps_per_s": float(np.median(rates)),
+        "us_per_step": 1e6 * windows[best][0] / steps,
+        "rebuilds_per_window": windows[best][1],
+        "lost": eng.lost,
+        "faces_per_occupied_cell": float(cells[cells > 0].mean()),
+        "radius_mm": float(model.radius.to_numpy()[0]) * 1e3,
+        "us_per_particle_step": 1e6 * windows[best][0] / (steps * n),
+        "field_bytes_per_grain": field_bytes(model, eng.state, eng.work) / n,
+        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+        "setup_and_settle_s": setup,
+    }
 
 
-def startup(n: int, resolution: str, gamma: float, threads: int, bed_of: int | None,
-            cache: str) -> float:
+def startup(
+    n: int, resolution: str, gamma: float, threads: int, bed_of: int | None, cache: str
+) -> float:
     """Seconds from a fresh interpreter to the end of the first vibrating step."""
-    code = ("import time; t = time.perf_counter(); import sys; sys.path.insert(0, %r)\n"
-            "from bench_bowl import scenario_for, settled_bed\n"
-            "motion, _, eng, _, _, _ = settled_bed(scenario_for(%d, %r, %r, %d, %r), %d, 0.0)\n"
-            "eng.set_motion(motion, 0.0)\n"
-            "eng.run(1)\n"
-            "print(time.perf_counter() - t)\n"
-            % (str(Path(__file__).resolve().parent), n, resolution, gamma, threads, bed_of, n))
+    code = (
+        "import time; t = time.perf_counter(); import sys; sys.path.insert(0, %r)\n"
+        "from bench_bowl import scenario_for, settled_bed\n"
+        "motion, _, eng, _, _, _ = settled_bed(scenario_for(%d, %r, %r, %d, %r), %d, 0.0)\n"
+        "eng.set_motion(motion, 0.0)\n"
+        "eng.run(1)\n"
+        "print(time.perf_counter() - t)\n"
+        % (str(Path(__file__).resolve().parent), n, resolution, gamma, threads, bed_of, n)
+    )
     env = dict(os.environ, TI_OFFLINE_CACHE_FILE_PATH=cache)
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
-                         check=True)
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True
+    )
     return float(out.stdout.strip().splitlines()[-1])
 
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("--n", type=int, nargs="+", default=[10000])
-    p.add_argument("--bed-of", type=int, default=None, metavar="N0",
-                   help="scale the radius so that N grains make the bed of N0 (see above)")
-    p.add_argument("--resolution", nargs="+", default=["96x24"],
-                   help="toroidal x poloidal sections (96x24, the paper config's: 7 296 "
-                        "faces; 256x64: 50 176)")
-    p.add_argument("--startup", action="store_true",
-                   help="also time a cold and a warm start-up (fresh interpreters)")
+    p.add_argument(
+        "--bed-of",
+        type=int,
+        default=None,
+        metavar="N0",
+        help="scale the radius so that N grains make the bed of N0 (see above)",
+    )
+    p.add_argument(
+        "--resolution",
+        nargs="+",
+        default=["96x24"],
+        help="toroidal x poloidal sections (96x24, the paper config's: 7 296 "
+        "faces; 256x64: 50 176)",
+    )
+    p.add_argument(
+        "--startup",
+        action="store_true",
+        help="also time a cold and a warm start-up (fresh interpreters)",
+    )
     p.add_argument("--gamma", type=float, default=90.0)
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--settle", type=float, default=0.3, help="s of settling")
     p.add_argument("--warm", type=float, default=0.1, help="s of vibration before timing")
     p.add_argument("--steps", type=int, default=500)
     p.add_argument("--repeat", type=int, default=3)
-    p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
-                   help="config overrides, e.g. simulation.skin=0.6")
+    p.add_argument(
+        "--set",
+        nargs="*",
+        default=[],
+        metavar="KEY=VALUE",
+        help="config overrides, e.g. simulation.skin=0.6",
+    )
     p.add_argument("--json", action="store_true", help="one JSON object per line")
     a = p.parse_args()
     rows = []
@@ -117,28 +169,50 @@ def main() -> None:
         for r in a.resolution:
             # each case in a fresh process: its own Taichi, its own peak RSS
             with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
-                rows.append(pool.submit(measure, n, r, a.gamma, a.threads, a.settle, a.warm,
-                                        a.steps, a.repeat, tuple(a.set), a.bed_of).result())
+                rows.append(
+                    pool.submit(
+                        measure,
+                        n,
+                        r,
+                        a.gamma,
+                        a.threads,
+                        a.settle,
+                        a.warm,
+                        a.steps,
+                        a.repeat,
+                        tuple(a.set),
+                        a.bed_of,
+                    ).result()
+                )
             print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
     start = None
     if a.startup:
         with tempfile.TemporaryDirectory() as cache:
             args = (a.n[0], a.resolution[0], a.gamma, a.threads, a.bed_of, cache)
             start = {"n": a.n[0], "cold_cache_s": startup(*args), "warm_cache_s": startup(*args)}
-    emit(rows + ([{"startup": start}] if start and a.json else []), a.json, [
-        ("N", 7, lambda r: r["n"]), ("r mm", 5, lambda r: f"{r['radius_mm']:.2f}"),
-        ("faces", 6, lambda r: r["faces"]),
-        ("M p-steps/s", 12, lambda r: f"{r['particle_steps_per_s'] / 1e6:.2f}"),
-        ("median", 7, lambda r: f"{r['median_particle_steps_per_s'] / 1e6:.2f}"),
-        ("µs/p-step", 9, lambda r: f"{r['us_per_particle_step']:.4f}"),
-        ("rebuilds", 8, lambda r: r["rebuilds_per_window"]),
-        ("B/grain", 8, lambda r: f"{r['field_bytes_per_grain']:.0f}"),
-        ("RSS MB", 7, lambda r: f"{r['peak_rss_mb']:.0f}"), ("lost", 5, lambda r: r["lost"])])
+    emit(
+        rows + ([{"startup": start}] if start and a.json else []),
+        a.json,
+        [
+            ("N", 7, lambda r: r["n"]),
+            ("r mm", 5, lambda r: f"{r['radius_mm']:.2f}"),
+            ("faces", 6, lambda r: r["faces"]),
+            ("M p-steps/s", 12, lambda r: f"{r['particle_steps_per_s'] / 1e6:.2f}"),
+            ("median", 7, lambda r: f"{r['median_particle_steps_per_s'] / 1e6:.2f}"),
+            ("µs/p-step", 9, lambda r: f"{r['us_per_particle_step']:.4f}"),
+            ("rebuilds", 8, lambda r: r["rebuilds_per_window"]),
+            ("B/grain", 8, lambda r: f"{r['field_bytes_per_grain']:.0f}"),
+            ("RSS MB", 7, lambda r: f"{r['peak_rss_mb']:.0f}"),
+            ("lost", 5, lambda r: r["lost"]),
+        ],
+    )
     if a.json:
         return
     if start:
-        print(f"start-up to the first vibrating step, N = {start['n']}: cold cache "
-              f"{start['cold_cache_s']:.1f} s, warm {start['warm_cache_s']:.1f} s")
+        print(
+            f"start-up to the first vibrating step, N = {start['n']}: cold cache "
+            f"{start['cold_cache_s']:.1f} s, warm {start['warm_cache_s']:.1f} s"
+        )
 
 
 if __name__ == "__main__":

@@ -5,9 +5,10 @@
 
 The bed: 3 mm ceramic grains (the default media) stacked on a simple cubic lattice of
 pitch 2r — six contacts a grain, like a random dense bed — in a box with a floor and four
-walls, under gravity; it relaxes for ``--relax`` steps before ``--repeat`` timed windows of ``--steps``.
-Particle-steps/s count only the timed steps: the best window, the median beside it. Compile time is measured cold (an empty
-Taichi offline cache) and warm (the same cache again) in child processes.
+walls, under gravity; it relaxes for ``--relax`` steps before ``--repeat`` timed windows of
+``--steps``. Particle-steps/s count only the timed steps: the best window, the median
+beside it. Compile time is measured cold (an empty Taichi offline cache) and warm (the
+same cache again) in child processes.
 """
 
 from __future__ import annotations
@@ -37,15 +38,31 @@ def build(n: int, precision: str, threads: int):
     per_row = max(int(round((n / 4) ** (1 / 3) * 1.6)), 2)  # a bed about 2.5× wider than deep
     k = np.arange(n)
     pitch = 2.0 * r
-    x = np.stack([(k % per_row + 0.5) * pitch, (k // per_row % per_row + 0.5) * pitch,
-                  (k // per_row**2 + 0.5) * pitch], axis=1)
+    x = np.stack(
+        [
+            (k % per_row + 0.5) * pitch,
+            (k // per_row % per_row + 0.5) * pitch,
+            (k // per_row**2 + 0.5) * pitch,
+        ],
+        axis=1,
+    )
     side = per_row * pitch
-    planes = [Plane((0, 0, 0), (0, 0, 1), "steel"), Plane((0, 0, 0), (1, 0, 0), "steel"),
-              Plane((side, 0, 0), (-1, 0, 0), "steel"), Plane((0, 0, 0), (0, 1, 0), "steel"),
-              Plane((0, side, 0), (0, -1, 0), "steel")]
-    model = Model.build(np.full(n, r), scenario.materials["ceramic"].density, "ceramic",
-                        scenario_tables(scenario), planes=planes,
-                        domain=((0, 0, 0), (side, side, x[:, 2].max() + 2 * r)), fp=fp)
+    planes = [
+        Plane((0, 0, 0), (0, 0, 1), "steel"),
+        Plane((0, 0, 0), (1, 0, 0), "steel"),
+        Plane((side, 0, 0), (-1, 0, 0), "steel"),
+        Plane((0, 0, 0), (0, 1, 0), "steel"),
+        Plane((0, side, 0), (0, -1, 0), "steel"),
+    ]
+    model = Model.build(
+        np.full(n, r),
+        scenario.materials["ceramic"].density,
+        "ceramic",
+        scenario_tables(scenario),
+        planes=planes,
+        domain=((0, 0, 0), (side, side, x[:, 2].max() + 2 * r)),
+        fp=fp,
+    )
     state = State(model)
     state.set(x)
     dt = auto_time_step([r], ["ceramic"], scenario.materials, scenario.simulation.rayleigh_fraction)
@@ -60,8 +77,11 @@ def field_bytes(*holders) -> int:
         for f in vars(h).values():
             if isinstance(f, (ti.Field, ti.MatrixField)):
                 per = np.dtype(ti.lang.util.to_numpy_type(f.dtype)).itemsize
-                per *= int(np.prod(getattr(f, "n", 1))) * int(np.prod(getattr(f, "m", 1))) \
-                    if isinstance(f, ti.MatrixField) else 1
+                per *= (
+                    int(np.prod(getattr(f, "n", 1))) * int(np.prod(getattr(f, "m", 1)))
+                    if isinstance(f, ti.MatrixField)
+                    else 1
+                )
                 total += per * int(np.prod(f.shape))
     return total
 
@@ -78,22 +98,32 @@ def measure(n, precision, threads, steps, relax, repeat=3) -> dict:
         eng.run(steps)
         walls.append(time.perf_counter() - t0)
     wall = min(walls)
-    return {"n": n, "precision": precision, "threads": threads, "steps": steps,
-            "particle_steps_per_s": n * steps / wall, "us_per_particle_step": wall / (n * steps) * 1e6,
-            "median_particle_steps_per_s": n * steps / float(np.median(walls)),
-            "rebuilds_per_100_steps": 100 * eng.rebuilds / (repeat * steps + relax + 1),
-            "bytes_per_grain": field_bytes(eng.model, eng.state, eng.work) / n,
-            "build_and_first_step_s": first, "dt": eng.dt}
+    return {
+        "n": n,
+        "precision": precision,
+        "threads": threads,
+        "steps": steps,
+        "particle_steps_per_s": n * steps / wall,
+        "us_per_particle_step": wall / (n * steps) * 1e6,
+        "median_particle_steps_per_s": n * steps / float(np.median(walls)),
+        "rebuilds_per_100_steps": 100 * eng.rebuilds / (repeat * steps + relax + 1),
+        "bytes_per_grain": field_bytes(eng.model, eng.state, eng.work) / n,
+        "build_and_first_step_s": first,
+        "dt": eng.dt,
+    }
 
 
 def startup(cache: str) -> float:
     """Seconds from a fresh interpreter to the end of the first step of a 2 000-grain bed."""
-    code = ("import time; t=time.perf_counter(); import sys; sys.path.insert(0, %r); "
-            "from bench_dem_bed import build; e=build(2000,'f32',2); e.run(1); "
-            "print(time.perf_counter()-t)" % os.path.dirname(os.path.abspath(__file__)))
+    code = (
+        "import time; t=time.perf_counter(); import sys; sys.path.insert(0, %r); "
+        "from bench_dem_bed import build; e=build(2000,'f32',2); e.run(1); "
+        "print(time.perf_counter()-t)" % os.path.dirname(os.path.abspath(__file__))
+    )
     env = dict(os.environ, TI_OFFLINE_CACHE_FILE_PATH=cache)
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
-                         check=True)
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True
+    )
     return float(out.stdout.strip().splitlines()[-1])
 
 
@@ -118,12 +148,17 @@ def main() -> None:
             cold, warm = startup(cache), startup(cache)
         print(json.dumps({"startup_2000_grains_s": {"cold_cache": cold, "warm_cache": warm}}))
     print()
-    print(f"{'N':>8} {'prec':>5} {'thr':>4} {'M p-steps/s':>12} {'median':>7} {'µs/p-step':>10} "
-          f"{'B/grain':>8}")
+    print(
+        f"{'N':>8} {'prec':>5} {'thr':>4} {'M p-steps/s':>12} {'median':>7} {'µs/p-step':>10} "
+        f"{'B/grain':>8}"
+    )
     for r in rows:
-        print(f"{r['n']:>8} {r['precision']:>5} {r['threads']:>4} {r['particle_steps_per_s'] / 1e6:>12.2f} "
-              f"{r['median_particle_steps_per_s'] / 1e6:>7.2f} {r['us_per_particle_step']:>10.3f} "
-              f"{r['bytes_per_grain']:>8.0f}")
+        print(
+            f"{r['n']:>8} {r['precision']:>5} {r['threads']:>4} "
+            f"{r['particle_steps_per_s'] / 1e6:>12.2f} "
+            f"{r['median_particle_steps_per_s'] / 1e6:>7.2f} {r['us_per_particle_step']:>10.3f} "
+            f"{r['bytes_per_grain']:>8.0f}"
+        )
 
 
 if __name__ == "__main__":

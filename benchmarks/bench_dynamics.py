@@ -1,6 +1,6 @@
 """Time the machine-dynamics solvers on this machine (not a test: prints figures only).
 
-    python benchmarks/bench_dynamics.py [CONFIG]
+python benchmarks/bench_dynamics.py [CONFIG]
 """
 
 from __future__ import annotations
@@ -23,14 +23,21 @@ def best_of(fn, repeat=3):
 
 
 def main() -> None:
-    path = Path(sys.argv[1]) if len(sys.argv) > 1 else Path(__file__).parents[1] / "configs/paper.yaml"
+    path = (
+        Path(sys.argv[1]) if len(sys.argv) > 1 else Path(__file__).parents[1] / "configs/paper.yaml"
+    )
     scenario = config.load(path)
     model = MachineModel.from_config(scenario.machine)
     t_end = scenario.motion.startup_time
     print(f"config {path}, γ = {scenario.machine.unbalance.separation_deg:g}°")
-    print(f"steady state (torque balance + response): {best_of(lambda: steady_state(model)) * 1e3:8.2f} ms")
-    print(f"run-up from rest, {t_end:g} s simulated:       "
-          f"{best_of(lambda: solve_startup(model, t_end)):8.2f} s")
+    print(
+        "steady state (torque balance + response): "
+        f"{best_of(lambda: steady_state(model)) * 1e3:8.2f} ms"
+    )
+    print(
+        f"run-up from rest, {t_end:g} s simulated:       "
+        f"{best_of(lambda: solve_startup(model, t_end)):8.2f} s"
+    )
 
 
 if __name__ == "__main__":

@@ -9,15 +9,25 @@ from pathlib import Path
 PAPER = Path(__file__).resolve().parents[1] / "configs" / "paper.yaml"
 
 
-def bowl_scenario(config: Path, n: int, gamma: float, threads: int, bed_of: int | None = None,
-                  sets: tuple[str, ...] = ()):
+def bowl_scenario(
+    config: Path,
+    n: int,
+    gamma: float,
+    threads: int,
+    bed_of: int | None = None,
+    sets: tuple[str, ...] = (),
+):
     """``config`` without its parts at separation angle ``gamma`` on ``threads`` threads, in
     the steady state; ``bed_of`` N0 scales the grain radius to r0·(N0/n)^⅓ so that n grains
     make the bed of N0 grains of the config's r0; ``sets`` are further ``--set`` overrides."""
     from vibrobowl import config as cfg
 
-    over = ["parts=[]", f"machine.unbalance.separation_deg={gamma}",
-            f"simulation.threads={threads}", "motion.mode=steady"]
+    over = [
+        "parts=[]",
+        f"machine.unbalance.separation_deg={gamma}",
+        f"simulation.threads={threads}",
+        "motion.mode=steady",
+    ]
     if bed_of:
         r0 = cfg.load(config, ["parts=[]"]).media.radius
         if not isinstance(r0, float):

@@ -31,22 +31,32 @@ class Side:
 def particle_side(s: ti.template(), ws: ti.template(), i):
     """Particle i's side: mid-step velocities from the workspace; the end of the step
     predicted as v_k+1 ≈ v_k+½ + (v_k+½ − v_k)."""
-    return Side(v=ws.v_half[i], w=ws.w_half[i], v_end=2.0 * ws.v_half[i] - s.v[i],
-                w_end=2.0 * ws.w_half[i] - s.w[i])
+    return Side(
+        v=ws.v_half[i],
+        w=ws.w_half[i],
+        v_end=2.0 * ws.v_half[i] - s.v[i],
+        w_end=2.0 * ws.w_half[i] - s.w[i],
+    )
 
 
 @ti.func
 def law_of(m: ti.template(), ma, mb):
     """The contact law's parameters of materials ``ma`` and ``mb``."""
-    return Law(e_star=m.e_star[ma, mb], g_star=m.g_star[ma, mb], damp_n=m.damp_n[ma, mb],
-               damp_t=m.damp_t[ma, mb], friction=m.friction[ma, mb],
-               rolling_friction=m.rolling_friction[ma, mb],
-               rolling_model=m.rolling_model[ma, mb])
+    return Law(
+        e_star=m.e_star[ma, mb],
+        g_star=m.g_star[ma, mb],
+        damp_n=m.damp_n[ma, mb],
+        damp_t=m.damp_t[ma, mb],
+        friction=m.friction[ma, mb],
+        rolling_friction=m.rolling_friction[ma, mb],
+        rolling_model=m.rolling_model[ma, mb],
+    )
 
 
 @ti.func
-def touch(m: ti.template(), n, delta, a: Side, arm_a, b: Side, arm_b, r_eff, m_eff, ma, mb,
-          hist, dt):
+def touch(
+    m: ti.template(), n, delta, a: Side, arm_a, b: Side, arm_b, r_eff, m_eff, ma, mb, hist, dt
+):
     """The law for a contact of normal ``n`` (towards a) and overlap ``delta`` between side
     ``a`` (arm ``arm_a``, material ``ma``) and side ``b`` (arm ``arm_b``, material ``mb``),
     effective radius ``r_eff`` and mass ``m_eff``, history ``hist``.
@@ -55,8 +65,9 @@ def touch(m: ti.template(), n, delta, a: Side, arm_a, b: Side, arm_b, r_eff, m_e
     centre, new history, dissipated works (3,))."""
     v_rel = (a.v + a.w.cross(-arm_a * n)) - (b.v + b.w.cross(arm_b * n))
     v_end = (a.v_end + a.w_end.cross(-arm_a * n)) - (b.v_end + b.w_end.cross(arm_b * n))
-    c = Contact(n=n, delta=delta, v_rel=v_rel, v_end=v_end, w_rel=a.w - b.w, r_eff=r_eff,
-                m_eff=m_eff)
+    c = Contact(
+        n=n, delta=delta, v_rel=v_rel, v_end=v_end, w_rel=a.w - b.w, r_eff=r_eff, m_eff=m_eff
+    )
     f, ft, tr, new, works = hertz_mindlin(c, law_of(m, ma, mb), hist, dt)
     t_a = (-arm_a * n).cross(ft) + tr
     return f, ft, tr, t_a, new, works

@@ -56,8 +56,11 @@ _spinners: "_Spinners | None" = None
 
 def supported() -> bool:
     """Whether this platform can keep cores awake (Linux: ``SCHED_IDLE``, ``memfd_create``)."""
-    return sys.platform.startswith("linux") and hasattr(os, "SCHED_IDLE") and hasattr(
-        os, "memfd_create")
+    return (
+        sys.platform.startswith("linux")
+        and hasattr(os, "SCHED_IDLE")
+        and hasattr(os, "memfd_create")
+    )
 
 
 def configure(count: int) -> None:
@@ -88,10 +91,15 @@ class _Spinners:
             self.procs = []
             try:
                 for _ in range(count):
-                    self.procs.append(subprocess.Popen(
-                        [sys.executable, "-S", "-c", _SPINNER, str(fd), str(os.getpid())],
-                        pass_fds=(fd,), stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                        stderr=subprocess.DEVNULL))
+                    self.procs.append(
+                        subprocess.Popen(
+                            [sys.executable, "-S", "-c", _SPINNER, str(fd), str(os.getpid())],
+                            pass_fds=(fd,),
+                            stdin=subprocess.DEVNULL,
+                            stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL,
+                        )
+                    )
             except BaseException:
                 self.close()
                 raise
@@ -124,8 +132,12 @@ def _current() -> "_Spinners | None":
         try:
             _spinners = _Spinners(_config["count"])
         except OSError as err:  # run on, only slower: say so once
-            warnings.warn(f"could not start the processes that keep the cores awake ({err}); "
-                          "running without them", RuntimeWarning, stacklevel=3)
+            warnings.warn(
+                f"could not start the processes that keep the cores awake ({err}); "
+                "running without them",
+                RuntimeWarning,
+                stacklevel=3,
+            )
             _config["count"] = 0
             return None
     return _spinners

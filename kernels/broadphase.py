@@ -23,10 +23,10 @@ def clamped_cell(x, lo, size, dims: ti.template()):
     """Integer coordinates of the cell of a grid (origin ``lo``, cell ``size``, ``dims``
     cells) holding position ``x``, clamped into the grid."""
     # one division, not one a coordinate (no fast-math: each is a real f64 division, in
-    # every grain's wall-grid lookup of every step). Within an ulp of a cell's face the product may pick the
-    # neighbour cell where numpy's division (the face grid's build) picks this one; that
-    # cell lists every face whose box padded by the reach reaches it, so what such a grain
-    # can miss is a face an ulp inside its reach (an overlap of ~1e-16 m).
+    # every grain's wall-grid lookup of every step). Within an ulp of a cell's face the
+    # product may pick the neighbour cell where numpy's division (the face grid's build)
+    # picks this one; that cell lists every face whose box padded by the reach reaches it,
+    # so what such a grain can miss is a face an ulp inside its reach (an overlap of ~1e-16 m).
     rel = (x - lo) * (1.0 / size)
     c = ti.Vector([0, 0, 0])
     for d in ti.static(range(3)):
@@ -146,8 +146,9 @@ def fill_neighbours(m: ti.template(), s: ti.template(), ws: ti.template(), forge
 
 
 @ti.func
-def _scan_neighbours(m: ti.template(), s: ti.template(), ws: ti.template(), i, start,
-                     row: ti.template(), limit):
+def _scan_neighbours(
+    m: ti.template(), s: ti.template(), ws: ti.template(), i, start, row: ti.template(), limit
+):
     """Count i's partners within reach, and write them, sorted by id, to
     ``row[start:start + limit]`` while they fit (a row that does not fit is not sorted).
 
@@ -163,8 +164,9 @@ def _scan_neighbours(m: ti.template(), s: ti.template(), ws: ti.template(), i, s
     half = 1  # stencil half-width, cells
     if ti.static(m.n_clumps > 0):
         if m.owner[i] >= 0:
-            half = ti.max(ti.cast(ti.ceil((ri + m.grain_reach[None]) / m.cell_size[None]),
-                                  ti.i32), 1)
+            half = ti.max(
+                ti.cast(ti.ceil((ri + m.grain_reach[None]) / m.cell_size[None]), ti.i32), 1
+            )
     side = 2 * half + 1
     n_rows = side * side
     if s.status[i] == STATUS_ESCAPED:  # lost grains touch nothing
@@ -179,22 +181,36 @@ def _scan_neighbours(m: ti.template(), s: ti.template(), ws: ti.template(), i, s
             row_cell = (cz * m.grid_dims[1] + cy) * m.grid_dims[0]
             first, last = row_cell + x_lo, row_cell + x_hi
             for idx in range(ws.cell_start[first], ws.cell_start[last] + ws.cell_count[last]):
-                count = _consider(s, i, xi, ri, skin, ws.sorted_ids[idx], ws.sorted_x[idx],
-                                  ws.sorted_r[idx], start, count, row, limit)
+                count = _consider(
+                    s,
+                    i,
+                    xi,
+                    ri,
+                    skin,
+                    ws.sorted_ids[idx],
+                    ws.sorted_x[idx],
+                    ws.sorted_r[idx],
+                    start,
+                    count,
+                    row,
+                    limit,
+                )
     if ti.static(m.n_clumps > 0):
         if s.status[i] != STATUS_ESCAPED:
             for c in range(m.n_clumps):
                 reach = ri + m.clump_extent[c] + m.skin[None]
                 if c != m.owner[i] and (xi - s.clump_x[c]).norm_sqr() < reach * reach:
                     for j in range(m.clump_first[c], m.clump_first[c] + m.clump_count[c]):
-                        count = _consider(s, i, xi, ri, skin, j, s.x[j], m.radius[j], start,
-                                          count, row, limit)
+                        count = _consider(
+                            s, i, xi, ri, skin, j, s.x[j], m.radius[j], start, count, row, limit
+                        )
     return count
 
 
 @ti.func
-def _consider(s: ti.template(), i, xi, ri, skin, j, xj, rj, start, count, row: ti.template(),
-              limit):
+def _consider(
+    s: ti.template(), i, xi, ri, skin, j, xj, rj, start, count, row: ti.template(), limit
+):
     """Add j (at ``xj``, radius ``rj``) to the new row of i (at ``xi``, radius ``ri``) —
     kept sorted in ``row[start:start + limit]`` while it fits — if it is within
     r_i + r_j + ``skin`` and not lost; returns the row's new length. (Candidates' positions

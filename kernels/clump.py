@@ -33,10 +33,14 @@ from .status import STATUS_ESCAPED, check_finite
 def rotation(q):
     """Rotation matrix of the unit quaternion q = (w, x, y, z)."""
     w, x, y, z = q[0], q[1], q[2], q[3]
-    return ti.Matrix([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]], ti.f64)
+    return ti.Matrix(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ],
+        ti.f64,
+    )
 
 
 @ti.func
@@ -47,10 +51,15 @@ def _turn(q, p, axis: ti.template(), angle):
     e = ti.Vector([0.0, 0.0, 0.0], ti.f64)
     e[axis] = 1.0
     half = ti.Vector([c, s * e[0], s * e[1], s * e[2]], ti.f64)
-    out = ti.Vector([q[0] * half[0] - q[1] * half[1] - q[2] * half[2] - q[3] * half[3],
-                   q[0] * half[1] + q[1] * half[0] + q[2] * half[3] - q[3] * half[2],
-                   q[0] * half[2] - q[1] * half[3] + q[2] * half[0] + q[3] * half[1],
-                   q[0] * half[3] + q[1] * half[2] - q[2] * half[1] + q[3] * half[0]], ti.f64)
+    out = ti.Vector(
+        [
+            q[0] * half[0] - q[1] * half[1] - q[2] * half[2] - q[3] * half[3],
+            q[0] * half[1] + q[1] * half[0] + q[2] * half[3] - q[3] * half[2],
+            q[0] * half[2] - q[1] * half[3] + q[2] * half[0] + q[3] * half[1],
+            q[0] * half[3] + q[1] * half[2] - q[2] * half[1] + q[3] * half[0],
+        ],
+        ti.f64,
+    )
     q_turned = out
     ca, sa = ti.cos(angle), ti.sin(angle)
     turned = ti.Vector([p[0], p[1], p[2]], ti.f64)
@@ -161,7 +170,8 @@ def kinetic(m: ti.template(), s: ti.template(), c):
     """Kinetic energy of clump c, J (f64): ½ M V² + ½ L·ω."""
     v = ti.cast(s.clump_v[c], ti.f64)
     return 0.5 * v.dot(v) / ti.cast(m.clump_inv_mass[c], ti.f64) + 0.5 * s.clump_l[c].dot(
-        ti.cast(s.clump_w[c], ti.f64))
+        ti.cast(s.clump_w[c], ti.f64)
+    )
 
 
 @ti.kernel
@@ -186,4 +196,5 @@ def energies(m: ti.template(), s: ti.template(), out: ti.template()):
     for c in range(m.n_clumps):
         out[ENERGY_KINETIC] += kinetic(m, s, c)
         out[ENERGY_POTENTIAL] += -s.clump_x[c].dot(ti.cast(m.gravity[None], ti.f64)) / ti.cast(
-            m.clump_inv_mass[c], ti.f64)
+            m.clump_inv_mass[c], ti.f64
+        )

@@ -26,7 +26,6 @@ model's tables), :class:`Contact` (this step's geometry and relative motion) and
 :class:`History` (what the contact carries from step to step).
 """
 
-
 import math
 
 import numpy as np
@@ -187,15 +186,22 @@ def hertz_mindlin(c: Contact, law: Law, hist: History, dt):
             limit = mu_r * r_eff * fn_elastic
             torque = -(limit / wt_mag) * wt
             work_r = limit * wt_mag * dt
-    return (fn * n + ft, ft, torque, History(xi=xi_new, m_roll=m_new, s_t=s_t),
-            ti.Vector([work_n, work_t, work_r]))
+    return (
+        fn * n + ft,
+        ft,
+        torque,
+        History(xi=xi_new, m_roll=m_new, s_t=s_t),
+        ti.Vector([work_n, work_t, work_r]),
+    )
 
 
 def damping_factors(beta, e_star, g_star):
     """(damp_n, damp_t) of :func:`hertz_mindlin` from the damping β (≤ 0) and the effective
     moduli (Pa); numpy arrays or floats."""
-    return (-DAMPING_PREFACTOR * beta * np.sqrt(2.0 * e_star),
-            -DAMPING_PREFACTOR * beta * np.sqrt(8.0 * g_star))
+    return (
+        -DAMPING_PREFACTOR * beta * np.sqrt(2.0 * e_star),
+        -DAMPING_PREFACTOR * beta * np.sqrt(8.0 * g_star),
+    )
 
 
 @ti.func

@@ -2,8 +2,9 @@
 kick that ends it.
 
 v½ = v + ½·dt·a, ω½ = ω + ½·dt·α, x += dt·v½; after the forces at x: v = v½ + ½·dt·a,
-ω = ω½ + ½·dt·α. Clump members move with their clump (:mod:`.clump`; :mod:`.step` runs both). Each drift reports
-the squared displacement since the last neighbour-list build (the engine rebuilds once one
+ω = ω½ + ½·dt·α. Clump members move with their clump (:mod:`.clump`; :mod:`.step` runs
+both). Each drift reports the squared displacement since the last neighbour-list build (the
+engine rebuilds once one
 exceeds (skin/2)²).
 
 Fields used: model ``m`` (inverse masses and inertias, gravity, skin, owners), state ``s``

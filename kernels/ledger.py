@@ -32,8 +32,16 @@ ENERGY_TANGENTIAL = 4  # dissipated: tangential damping and sliding
 ENERGY_ROLLING = 5  # dissipated: rolling resistance
 ENERGY_WALL_WORK = 6  # done on the particles by the moving wall
 ENERGY_ESCAPED = 7  # kinetic energy carried off by escaped particles
-ENERGY_NAMES = ("kinetic", "potential", "elastic", "normal", "tangential", "rolling",
-                "wall_work", "escaped")
+ENERGY_NAMES = (
+    "kinetic",
+    "potential",
+    "elastic",
+    "normal",
+    "tangential",
+    "rolling",
+    "wall_work",
+    "escaped",
+)
 N_ENERGY = len(ENERGY_NAMES)
 
 
@@ -50,8 +58,7 @@ def kinetic(m: ti.template(), s: ti.template(), i):
 
 
 @ti.kernel
-def energies(m: ti.template(), s: ti.template(), ws: ti.template(), out: ti.template(),
-             k: ti.i32):
+def energies(m: ti.template(), s: ti.template(), ws: ti.template(), out: ti.template(), k: ti.i32):
     """The totals into ``out`` (``N_ENERGY`` f64 slots, ``ENERGY_*``), J; the mesh in frame k.
     The clumps' own kinetic and potential energy is added by ``clump.energies``."""
     for c in range(N_ENERGY):
@@ -61,7 +68,8 @@ def energies(m: ti.template(), s: ti.template(), ws: ti.template(), out: ti.temp
         if is_free(m, i):  # (a clump's energy is its own: kernels/clump.py)
             out[ENERGY_KINETIC] += ti.cast(kinetic(m, s, i), ti.f64)
             out[ENERGY_POTENTIAL] += -ti.cast(m.mass[i], ti.f64) * s.x[i].dot(
-                ti.cast(m.gravity[None], ti.f64))
+                ti.cast(m.gravity[None], ti.f64)
+            )
         stored = 0.0
         start = s.nbr_start[i]
         for e in range(start + ws.first_upper[i], start + s.nbr_count[i]):  # pairs once
@@ -70,15 +78,17 @@ def energies(m: ti.template(), s: ti.template(), ws: ti.template(), out: ti.temp
             delta = m.radius[i] + m.radius[j] - dist
             if delta > 0.0:
                 r_eff = m.radius[i] * m.radius[j] / (m.radius[i] + m.radius[j])
-                stored += stored_energy(delta, r_eff, law_of(m, m.material[i], m.material[j]),
-                                        history(s, e))
+                stored += stored_energy(
+                    delta, r_eff, law_of(m, m.material[i], m.material[j]), history(s, e)
+                )
         for q in range(m.wall_slots):
             p = s.wall_id[i, q]
             if p >= 0:
                 delta, mb = wall_overlap(m, s, ws, i, p, k)
                 if delta > 0.0:
-                    stored += stored_energy(delta, m.radius[i], law_of(m, m.material[i], mb),
-                                            wall_history(s, i, q))
+                    stored += stored_energy(
+                        delta, m.radius[i], law_of(m, m.material[i], mb), wall_history(s, i, q)
+                    )
         out[ENERGY_ELASTIC] += ti.cast(stored, ti.f64)
         for c in ti.static(range(3)):
             out[ENERGY_NORMAL + c] += s.dissipated[i][c]

@@ -57,14 +57,27 @@ def pair(m: ti.template(), s: ti.template(), ws: ti.template(), a, b, k, dt):
         arm_a, arm_b = ra - 0.5 * delta, rb - 0.5 * delta
         r_eff = ra * rb / reach
         m_eff = m.mass[a] * m.mass[b] / (m.mass[a] + m.mass[b])
-        f, ft, tr, t, new, wk = touch(m, n, delta, particle_side(s, ws, a), arm_a,
-                                      particle_side(s, ws, b), arm_b, r_eff, m_eff,
-                                      m.material[a], m.material[b], history(s, k), dt)
+        f, ft, tr, t, new, wk = touch(
+            m,
+            n,
+            delta,
+            particle_side(s, ws, a),
+            arm_a,
+            particle_side(s, ws, b),
+            arm_b,
+            r_eff,
+            m_eff,
+            m.material[a],
+            m.material[b],
+            history(s, k),
+            dt,
+        )
         set_history(s, k, new)
         f_a, t_a, works = f, t, wk
         t_b = (arm_b * n).cross(-ft) - tr
     elif s.hist_st[k] > 0.0:  # the contact just ended
         works = released_energy(ra * rb / reach, history(s, k))
-        set_history(s, k, History(xi=ti.Vector([0.0, 0.0, 0.0]),
-                                  m_roll=ti.Vector([0.0, 0.0, 0.0]), s_t=0.0))
+        set_history(
+            s, k, History(xi=ti.Vector([0.0, 0.0, 0.0]), m_roll=ti.Vector([0.0, 0.0, 0.0]), s_t=0.0)
+        )
     return f_a, t_a, t_b, works

@@ -18,8 +18,13 @@ _ARCHS = {"cpu": "cpu", "cuda": "cuda", "vulkan": "vulkan", "metal": "metal", "g
 _state: dict = {}
 
 
-def init(arch: str = "cpu", threads: int = 0, precision: str = "f32", seed: int = 1,
-         keep_awake: bool = True):
+def init(
+    arch: str = "cpu",
+    threads: int = 0,
+    precision: str = "f32",
+    seed: int = 1,
+    keep_awake: bool = True,
+):
     """(Re)start Taichi; returns the real type of the run (``ti.f32`` or ``ti.f64``).
 
     ``threads`` = 0 uses every core. Positions are kept in f64 whatever ``precision`` says
@@ -39,12 +44,17 @@ def init(arch: str = "cpu", threads: int = 0, precision: str = "f32", seed: int 
     # touching add zeros); off, the two are bitwise the same
     # (tests/validation/test_dem_bowl.py), and no speed cost was measured
     # (benchmarks/HISTORY.md)
-    kwargs = dict(arch=getattr(ti, _ARCHS[arch]), default_fp=fp, random_seed=seed,
-                  log_level=ti.WARN, offline_cache=True, fast_math=False)
+    kwargs = dict(
+        arch=getattr(ti, _ARCHS[arch]),
+        default_fp=fp,
+        random_seed=seed,
+        log_level=ti.WARN,
+        offline_cache=True,
+        fast_math=False,
+    )
     if arch == "cpu":
         kwargs["cpu_max_num_threads"] = n_threads
     with contextlib.redirect_stdout(sys.stderr):
         ti.init(**kwargs)
     _state["key"] = key
     return fp
-

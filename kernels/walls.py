@@ -24,14 +24,37 @@ import taichi as ti
 from .assembly import Side, particle_side, touch
 from .broadphase import clamped_cell
 from .contact import History, released_energy
-from .status import (FLAG_WALL_OVERFLOW, FOLLOW_EVERY, STATUS_ESCAPED, STATUS_IN,
-                     check_overlap, flag_penetration, follow, to_body)
+from .status import (
+    FLAG_WALL_OVERFLOW,
+    FOLLOW_EVERY,
+    STATUS_ESCAPED,
+    STATUS_IN,
+    check_overlap,
+    flag_penetration,
+    follow,
+    to_body,
+)
 from .triangle import REGION_FACE, closest_point
 
 
 @ti.func
-def wall_contact(m: ti.template(), s: ti.template(), ws: ti.template(), i, element, n, delta,
-                 material, wall: Side, dt, force, torque, works, touched, power):
+def wall_contact(
+    m: ti.template(),
+    s: ti.template(),
+    ws: ti.template(),
+    i,
+    element,
+    n,
+    delta,
+    material,
+    wall: Side,
+    dt,
+    force,
+    torque,
+    works,
+    touched,
+    power,
+):
     """One contact of particle i with wall element ``element`` (unit normal ``n`` towards
     the grain, overlap ``delta``, the wall's motion at the contact point ``wall``, lab
     frame): the slot keyed by the element holds its history.
@@ -58,9 +81,21 @@ def wall_contact(m: ti.template(), s: ti.template(), ws: ti.template(), i, eleme
     else:
         check_overlap(m, ws, i, delta, m.radius[i])
         arm = m.radius[i] - delta
-        f, _, tr, t, new, work = touch(m, n, delta, particle_side(s, ws, i), arm, wall, 0.0,
-                                       m.radius[i], m.mass[i], m.material[i], material,
-                                       wall_history(s, i, slot), dt)
+        f, _, tr, t, new, work = touch(
+            m,
+            n,
+            delta,
+            particle_side(s, ws, i),
+            arm,
+            wall,
+            0.0,
+            m.radius[i],
+            m.mass[i],
+            m.material[i],
+            material,
+            wall_history(s, i, slot),
+            dt,
+        )
         s.wall_xi[i, slot] = new.xi
         s.wall_mr[i, slot] = new.m_roll
         s.wall_st[i, slot] = new.s_t
@@ -121,16 +156,23 @@ def walls(m: ti.template(), s: ti.template(), ws: ti.template(), i, dt, k, step)
         c = _mesh_cell(m, x)
         if ti.static(m.n_clumps > 0):
             if m.owner[i] >= 0:  # a member: the grid of the members' reach
-                cb = clamped_cell(x, m.member_mesh_lo[None], m.member_mesh_cell[None],
-                                  m.member_mesh_dims)
-                c = m.member_mesh_base + (cb[2] * m.member_mesh_dims[1] + cb[1]) * (
-                    m.member_mesh_dims[0]) + cb[0]
+                cb = clamped_cell(
+                    x, m.member_mesh_lo[None], m.member_mesh_cell[None], m.member_mesh_dims
+                )
+                c = (
+                    m.member_mesh_base
+                    + (cb[2] * m.member_mesh_dims[1] + cb[1]) * (m.member_mesh_dims[0])
+                    + cb[0]
+                )
         # a grain in the bowl below the mesh's top stays in it unless it goes through a
         # wall: that check (the footprint raster) runs on every FOLLOW_EVERY-th step of
         # it, staggered, and not at all in a cell inside the bowl away from the faces
         # (m.mesh_inside); grains above the top or out of the bowl are followed every step
-        if status != STATUS_IN or x[2] > m.mesh_top[None] or (
-                (step + i) % FOLLOW_EVERY == 0 and m.mesh_inside[c] == 0):
+        if (
+            status != STATUS_IN
+            or x[2] > m.mesh_top[None]
+            or ((step + i) % FOLLOW_EVERY == 0 and m.mesh_inside[c] == 0)
+        ):
             status = follow(m, s, ws, i, x)
         escaped = status == STATUS_ESCAPED
         first = m.face_cell_start[c]
@@ -180,8 +222,9 @@ def walls(m: ti.template(), s: ti.template(), ws: ti.template(), i, dt, k, step)
                 elif height >= m.radius[i]:
                     nearest = ti.min(nearest, height)
                 else:  # (only here a distance: no square root for the rejected faces)
-                    q, region = closest_point(x, m.face_vertex[face, 0], m.face_vertex[face, 1],
-                                              m.face_vertex[face, 2])
+                    q, region = closest_point(
+                        x, m.face_vertex[face, 0], m.face_vertex[face, 1], m.face_vertex[face, 2]
+                    )
                     d = x - q
                     dist = d.norm()
                     nearest = ti.min(nearest, dist)
@@ -210,8 +253,22 @@ def walls(m: ti.template(), s: ti.template(), ws: ti.template(), i, dt, k, step)
             if element >= m.n_planes:
                 normal, wall = wall_point(ws, rot, n_body, q_body, k)
             force, torque, works, touched, power = wall_contact(
-                m, s, ws, i, element, normal, delta, material, wall, dt, force, torque, works,
-                touched, power)
+                m,
+                s,
+                ws,
+                i,
+                element,
+                normal,
+                delta,
+                material,
+                wall,
+                dt,
+                force,
+                torque,
+                works,
+                touched,
+                power,
+            )
     if ti.static(m.n_faces > 0):
         if feature == 1:  # scanned: remember where, and how far the faces were
             ws.wall_cell[i] = c
@@ -241,10 +298,12 @@ def wall_point(ws: ti.template(), rot, n, q, k):
     ``q`` with body-frame normal ``n``: v_cm + ω × r at mid-step and at the end of the
     step."""
     arm = ti.cast(rot @ q, float)
-    return ti.cast(rot @ n, float), Side(v=ws.frame_v[k] + ws.frame_w[k].cross(arm),
-                                         w=ws.frame_w[k],
-                                         v_end=ws.frame_v_end[k] + ws.frame_w_end[k].cross(arm),
-                                         w_end=ws.frame_w_end[k])
+    return ti.cast(rot @ n, float), Side(
+        v=ws.frame_v[k] + ws.frame_w[k].cross(arm),
+        w=ws.frame_w[k],
+        v_end=ws.frame_v_end[k] + ws.frame_w_end[k].cross(arm),
+        w_end=ws.frame_w_end[k],
+    )
 
 
 @ti.func
@@ -257,8 +316,9 @@ def wall_overlap(m: ti.template(), s: ti.template(), ws: ti.template(), i, eleme
     elif ti.static(m.n_faces > 0):
         face = element - m.n_planes
         x = to_body(ws, s.x[i], k)
-        q, _ = closest_point(x, m.face_vertex[face, 0], m.face_vertex[face, 1],
-                             m.face_vertex[face, 2])
+        q, _ = closest_point(
+            x, m.face_vertex[face, 0], m.face_vertex[face, 1], m.face_vertex[face, 2]
+        )
         delta = m.radius[i] - ti.cast((x - q).norm(), float)
     return delta, material
 

@@ -28,11 +28,23 @@ def write_data(path: Path, x, v, radius, density: float, box) -> None:
     """A ``read_data`` file: grains (type 1) at x (m) with velocity v (m/s)."""
     lo, hi = box
     n = len(x)
-    lines = ["vibrobowl grains", "", f"{n} atoms", "2 atom types", "",
-             f"{lo[0]:.9g} {hi[0]:.9g} xlo xhi", f"{lo[1]:.9g} {hi[1]:.9g} ylo yhi",
-             f"{lo[2]:.9g} {hi[2]:.9g} zlo zhi", "", "Atoms", ""]
-    lines += [f"{i + 1} 1 {2 * r:.9g} {density:.9g} {p[0]:.12g} {p[1]:.12g} {p[2]:.12g}"
-              for i, (r, p) in enumerate(zip(radius, x))]
+    lines = [
+        "vibrobowl grains",
+        "",
+        f"{n} atoms",
+        "2 atom types",
+        "",
+        f"{lo[0]:.9g} {hi[0]:.9g} xlo xhi",
+        f"{lo[1]:.9g} {hi[1]:.9g} ylo yhi",
+        f"{lo[2]:.9g} {hi[2]:.9g} zlo zhi",
+        "",
+        "Atoms",
+        "",
+    ]
+    lines += [
+        f"{i + 1} 1 {2 * r:.9g} {density:.9g} {p[0]:.12g} {p[1]:.12g} {p[2]:.12g}"
+        for i, (r, p) in enumerate(zip(radius, x))
+    ]
     lines += ["", "Velocities", ""]
     lines += [f"{i + 1} {u[0]:.9g} {u[1]:.9g} {u[2]:.9g} 0 0 0" for i, u in enumerate(v)]
     path.write_text("\n".join(lines) + "\n")
@@ -62,31 +74,51 @@ def motion_commands(motion, centre0, lag: float = 0.0) -> list[str]:
     for j in range(3):
         a, p = motion.amplitude[j], motion.phase[j]
         if a != 0.0:
-            out.append(f"fix mv{j} all move/mesh mesh bowl viblin axis {AXES[j]} order 1 "
-                       f"amplitude {a:.12g} phase {p:.12g} period {period:.12g}")
+            out.append(
+                f"fix mv{j} all move/mesh mesh bowl viblin axis {AXES[j]} order 1 "
+                f"amplitude {a:.12g} phase {p:.12g} period {period:.12g}"
+            )
     arg = f"({w:.12g}*(time+{lag:.12g}))"
     ang, rate = [], []
     for j in range(3, 6):
         a, p = motion.amplitude[j], motion.phase[j]
         ang.append(f"({a:.12g}*cos({arg}+{p:.12g}))")
         rate.append(f"({-w * a:.12g}*sin({arg}+{p:.12g}))")
-    (f, t, s_), (fd, td, sd) = ang, rate
-    omega = (f"{fd}*cos({s_})*cos({t})-{td}*sin({s_})",
-             f"{fd}*sin({s_})*cos({t})+{td}*cos({s_})",
-             f"{sd}-{fd}*sin({t})")
+    (_, t, s_), (fd, td, sd) = ang, rate
+    omega = (
+        f"{fd}*cos({s_})*cos({t})-{td}*sin({s_})",
+        f"{fd}*sin({s_})*cos({t})+{td}*cos({s_})",
+        f"{sd}-{fd}*sin({t})",
+    )
     origin = " ".join(f"{v:.12g}" for v in centre0)
     for k, expr in enumerate(omega):
         out.append(f"variable wbowl{k} equal {expr}")
-        out.append(f"fix mr{k} all move/mesh mesh bowl rotate/variable origin {origin} "
-                   f"axis {AXES[k]} omega v_wbowl{k}")
+        out.append(
+            f"fix mr{k} all move/mesh mesh bowl rotate/variable origin {origin} "
+            f"axis {AXES[k]} omega v_wbowl{k}"
+        )
     return out
 
 
-def write_input(path: Path, *, materials, contact, grain_material: str, wall_material: str,
-                dt: float, skin: float, steps: int, dump_every: int, motion, centre0,
-                timed_from: int = 0,
-                mesh_file: str = "bowl.stl", data_file: str = "grains.data",
-                dump_file: str = "dump.grains", mesh_dump_step: int | None = None) -> None:
+def write_input(
+    path: Path,
+    *,
+    materials,
+    contact,
+    grain_material: str,
+    wall_material: str,
+    dt: float,
+    skin: float,
+    steps: int,
+    dump_every: int,
+    motion,
+    centre0,
+    timed_from: int = 0,
+    mesh_file: str = "bowl.stl",
+    data_file: str = "grains.data",
+    dump_file: str = "dump.grains",
+    mesh_dump_step: int | None = None,
+) -> None:
     """The input deck: Hertz + tangential history + EPSD2 rolling, the moving bowl, NVE;
     ``steps`` in two runs split at ``timed_from`` (the last run's "Loop time" is the timed
     window).
@@ -99,38 +131,49 @@ def write_input(path: Path, *, materials, contact, grain_material: str, wall_mat
     for a in names:
         for b in names:
             if contact(a, b).rolling_model != "epsd2":
-                raise ValueError(f"contacts {a}-{b}: the peer deck models rolling_model "
-                                 f"epsd2 only, not {contact(a, b).rolling_model}")
+                raise ValueError(
+                    f"contacts {a}-{b}: the peer deck models rolling_model "
+                    f"epsd2 only, not {contact(a, b).rolling_model}"
+                )
 
     def pair(key: str) -> str:
         return " ".join(f"{getattr(contact(a, b), key):.9g}" for a in names for b in names)
+
     lines = [
         "# written by vibrobowl benchmarks/peer_liggghts/peer.py",
-        "atom_style granular", "atom_modify map array", "boundary f f f", "newton off",
-        "communicate single vel yes", "units si", f"read_data {data_file}",
-        f"neighbor {skin:.9g} bin", "neigh_modify delay 0",
+        "atom_style granular",
+        "atom_modify map array",
+        "boundary f f f",
+        "newton off",
+        "communicate single vel yes",
+        "units si",
+        f"read_data {data_file}",
+        f"neighbor {skin:.9g} bin",
+        "neigh_modify delay 0",
         "fix m1 all property/global youngsModulus peratomtype "
         + " ".join(f"{m.youngs_modulus:.9g}" for m in mat),
         "fix m2 all property/global poissonsRatio peratomtype "
         + " ".join(f"{m.poisson_ratio:.9g}" for m in mat),
-        f"fix m3 all property/global coefficientRestitution peratomtypepair 2 {pair('restitution')}",
+        "fix m3 all property/global coefficientRestitution peratomtypepair 2 "
+        f"{pair('restitution')}",
         f"fix m4 all property/global coefficientFriction peratomtypepair 2 {pair('friction')}",
         "fix m5 all property/global coefficientRollingFriction peratomtypepair 2 "
         + pair("rolling_friction"),
         "pair_style gran model hertz tangential history rolling_friction epsd2",
-        "pair_coeff * *", f"timestep {dt:.12g}",
+        "pair_coeff * *",
+        f"timestep {dt:.12g}",
         "fix grav all gravity 9.81 vector 0.0 0.0 -1.0",
         f"fix bowl all mesh/surface file {mesh_file} type 2",
         "fix wall all wall/gran model hertz tangential history rolling_friction epsd2 "
         "mesh n_meshes 1 meshes bowl",
         *motion_commands(motion, centre0, lag=-0.5 * dt),
         "fix integr all nve/sphere",
-        "thermo_style custom step atoms ke", f"thermo {max(steps // 10, 1)}",
+        "thermo_style custom step atoms ke",
+        f"thermo {max(steps // 10, 1)}",
         "thermo_modify lost ignore norm no",
     ]
     if dump_every:
-        lines += [f"dump d all custom {dump_every} {dump_file} id x y z",
-                  "dump_modify d sort id"]
+        lines += [f"dump d all custom {dump_every} {dump_file} id x y z", "dump_modify d sort id"]
     if mesh_dump_step is not None:
         lines += [f"dump dm all mesh/stl {mesh_dump_step} mesh*.stl bowl"]
     if 0 < timed_from < steps:

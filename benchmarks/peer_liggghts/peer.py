@@ -17,9 +17,9 @@ samples into toroidal rates, measured from ``--measure-from`` s on.
 
 Particle-steps/s: grains × steps / wall time, over the vibration from ``--timed-from`` s
 (default ``--measure-from``: the flow is established) to the end — for LIGGGHTS the "Loop
-time" of the deck's second ``run``; both include their sampling. Each LIGGGHTS run also dumps the moving mesh a
-few times and the script checks its vertices against vibrobowl's pose of the bowl
-(``mesh_error_mm``: the largest vertex distance; the steady displacement is ~3 mm).
+time" of the deck's second ``run``; both include their sampling. Each LIGGGHTS run also
+dumps the moving mesh a few times and the script checks its vertices against vibrobowl's
+pose of the bowl (``mesh_error_mm``: the largest vertex distance; the steady displacement is ~3 mm).
 
 ``--repeat K`` runs K rounds of every code from the same settled bed (vibrobowl on a fresh
 engine after the first round: bit for bit the same vibration) and prints vibrobowl's rate
@@ -49,8 +49,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import liggghts  # noqa: E402
 from common import PAPER, bowl_scenario, emit, settled_bed  # noqa: E402
-from vibrobowl.simulate import _SAMPLES_PER_CYCLE  # noqa: E402 (as a run samples)
 
+from vibrobowl.simulate import _SAMPLES_PER_CYCLE  # noqa: E402 (as a run samples)
 
 
 def body_frame(motion, t: float, x: np.ndarray) -> np.ndarray:
@@ -58,8 +58,17 @@ def body_frame(motion, t: float, x: np.ndarray) -> np.ndarray:
     return (x - c) @ rot
 
 
-def run_vibrobowl(motion, model, eng, dt: float, steps: int, every: int, mean_radius: float,
-                  center_height: float, timed_from: int):
+def run_vibrobowl(
+    motion,
+    model,
+    eng,
+    dt: float,
+    steps: int,
+    every: int,
+    mean_radius: float,
+    center_height: float,
+    timed_from: int,
+):
     from vibrobowl.kernels.status import STATUS_ESCAPED
     from vibrobowl.metrics.circulation import Circulation
 
@@ -88,8 +97,19 @@ def run_vibrobowl(motion, model, eng, dt: float, steps: int, every: int, mean_ra
     return circ, wall, eng.lost
 
 
-def run_liggghts(workdir: Path, ranks: int, scenario, motion, model, eng, dt: float, mesh,
-                 steps: int, every: int, timed_from: int):
+def run_liggghts(
+    workdir: Path,
+    ranks: int,
+    scenario,
+    motion,
+    model,
+    eng,
+    dt: float,
+    mesh,
+    steps: int,
+    every: int,
+    timed_from: int,
+):
     """Write the deck for the engine's present (settled) grains, run it, read it back."""
     import trimesh
 
@@ -105,20 +125,37 @@ def run_liggghts(workdir: Path, ranks: int, scenario, motion, model, eng, dt: fl
     placed.vertices = centre0 + mesh.vertices @ rot0.T
     # LIGGGHTS reads ASCII STL only
     (workdir / "bowl.stl").write_text(trimesh.exchange.stl.export_stl_ascii(placed))
-    reach = float(np.abs(motion.amplitude[:3]).max() + np.abs(motion.amplitude[3:]).max()
-                  * np.linalg.norm(mesh.bounds, axis=1).max())
+    reach = float(
+        np.abs(motion.amplitude[:3]).max()
+        + np.abs(motion.amplitude[3:]).max() * np.linalg.norm(mesh.bounds, axis=1).max()
+    )
     lo = mesh.bounds[0] - reach - 0.01
     hi = mesh.bounds[1] + reach + 0.01
     hi[2] += scenario.bowl.tube_radius
-    liggghts.write_data(workdir / "grains.data", x, v, radius,
-                        scenario.materials[scenario.media.material].density, (lo, hi))
+    liggghts.write_data(
+        workdir / "grains.data",
+        x,
+        v,
+        radius,
+        scenario.materials[scenario.media.material].density,
+        (lo, hi),
+    )
     mesh_every = max(steps // 3 + 7, 1)
-    liggghts.write_input(workdir / "in.bowl", materials=scenario.materials,
-                         contact=scenario.contact, grain_material=scenario.media.material,
-                         wall_material=scenario.bowl.material, dt=dt,
-                         skin=float(model.skin[None]), steps=steps, dump_every=every,
-                         motion=motion, centre0=centre0, mesh_dump_step=mesh_every,
-                         timed_from=timed_from)
+    liggghts.write_input(
+        workdir / "in.bowl",
+        materials=scenario.materials,
+        contact=scenario.contact,
+        grain_material=scenario.media.material,
+        wall_material=scenario.bowl.material,
+        dt=dt,
+        skin=float(model.skin[None]),
+        steps=steps,
+        dump_every=every,
+        motion=motion,
+        centre0=centre0,
+        mesh_dump_step=mesh_every,
+        timed_from=timed_from,
+    )
     for old in workdir.glob("mesh*.stl"):
         old.unlink()
     cmd = ["liggghts", "-in", "in.bowl", "-log", "log.liggghts"]  # (-screen none crashes it)
@@ -137,8 +174,13 @@ def run_liggghts(workdir: Path, ranks: int, scenario, motion, model, eng, dt: fl
         xs[~keep] = 0.0
         circ.sample(step * dt, body_frame(motion, step * dt, xs), keep=keep)
     error = mesh_error(workdir, motion, mesh, dt)
-    return {"circ": circ, "loop_s": loop, "steps": run_steps, "atoms_end": atoms,
-            "mesh_error_m": error}
+    return {
+        "circ": circ,
+        "loop_s": loop,
+        "steps": run_steps,
+        "atoms_end": atoms,
+        "mesh_error_m": error,
+    }
 
 
 def mesh_error(workdir: Path, motion, mesh, dt: float) -> float:
@@ -169,29 +211,77 @@ def restart(model, eng, settled: dict, motion):
     return Engine(model, eng.state, eng.dt, HeldMotion.at(motion, 0.0))
 
 
-def one_round(a, case: Path, scenario, motion, model, eng, dt: float, mesh, steps: int,
-              every: int, timed: int, common: dict, setup: float) -> list[dict]:
+def one_round(
+    a,
+    case: Path,
+    scenario,
+    motion,
+    model,
+    eng,
+    dt: float,
+    mesh,
+    steps: int,
+    every: int,
+    timed: int,
+    common: dict,
+    setup: float,
+) -> list[dict]:
     """Every LIGGGHTS run (``a.ranks``) and then vibrobowl's, from the engine's settled bed:
     their rows."""
     n = common["n"]
     rows = []
     for ranks in a.ranks if "liggghts" in a.codes else ():
-        res = run_liggghts(case / f"liggghts_np{ranks}", ranks, scenario, motion, model, eng,
-                           dt, mesh, steps, every, timed)
-        rows.append({**common, "code": "LIGGGHTS 3.8", "parallel": f"{ranks} MPI",
-                     "particle_steps_per_s": n * res["steps"] / res["loop_s"],
-                     "timed_steps": res["steps"], "wall_s": res["loop_s"],
-                     "toroidal_rad_s": res["circ"].rates(since=a.measure_from)[0],
-                     "lost": n - res["atoms_end"], "mesh_error_mm": res["mesh_error_m"] * 1e3})
+        res = run_liggghts(
+            case / f"liggghts_np{ranks}",
+            ranks,
+            scenario,
+            motion,
+            model,
+            eng,
+            dt,
+            mesh,
+            steps,
+            every,
+            timed,
+        )
+        rows.append(
+            {
+                **common,
+                "code": "LIGGGHTS 3.8",
+                "parallel": f"{ranks} MPI",
+                "particle_steps_per_s": n * res["steps"] / res["loop_s"],
+                "timed_steps": res["steps"],
+                "wall_s": res["loop_s"],
+                "toroidal_rad_s": res["circ"].rates(since=a.measure_from)[0],
+                "lost": n - res["atoms_end"],
+                "mesh_error_mm": res["mesh_error_m"] * 1e3,
+            }
+        )
         print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
     if "vibrobowl" in a.codes:
-        circ, wall, lost = run_vibrobowl(motion, model, eng, dt, steps, every,
-                                         scenario.bowl.mean_radius,
-                                         scenario.bowl.center_height, timed)
-        rows.append({**common, "code": "vibrobowl", "parallel": f"{a.threads} threads",
-                     "particle_steps_per_s": n * (steps - timed) / wall, "wall_s": wall,
-                     "toroidal_rad_s": circ.rates(since=a.measure_from)[0], "lost": lost,
-                     "setup_and_settle_s": setup})
+        circ, wall, lost = run_vibrobowl(
+            motion,
+            model,
+            eng,
+            dt,
+            steps,
+            every,
+            scenario.bowl.mean_radius,
+            scenario.bowl.center_height,
+            timed,
+        )
+        rows.append(
+            {
+                **common,
+                "code": "vibrobowl",
+                "parallel": f"{a.threads} threads",
+                "particle_steps_per_s": n * (steps - timed) / wall,
+                "wall_s": wall,
+                "toroidal_rad_s": circ.rates(since=a.measure_from)[0],
+                "lost": lost,
+                "setup_and_settle_s": setup,
+            }
+        )
         print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
     return rows
 
@@ -207,10 +297,12 @@ def ratios(rows: list[dict]) -> list[str]:
     per: dict[tuple, list[float]] = {}
     for key in sorted(ours.keys() & theirs.keys()):
         per.setdefault(key[:2], []).append(ours[key] / theirs[key])
-    return [f"N = {n}, γ = {gamma:g}°: vibrobowl / better LIGGGHTS = "
-            + ", ".join(f"{x:.2f}" for x in v)
-            + (f" (median {float(np.median(v)):.2f}, {len(v)} rounds)" if len(v) > 1 else "")
-            for (n, gamma), v in per.items()]
+    return [
+        f"N = {n}, γ = {gamma:g}°: vibrobowl / better LIGGGHTS = "
+        + ", ".join(f"{x:.2f}" for x in v)
+        + (f" (median {float(np.median(v)):.2f}, {len(v)} rounds)" if len(v) > 1 else "")
+        for (n, gamma), v in per.items()
+    ]
 
 
 def main() -> None:
@@ -219,21 +311,38 @@ def main() -> None:
     p.add_argument("--n", type=int, nargs="+", default=[10000])
     p.add_argument("--gamma", type=float, nargs="+", default=[90.0, 270.0])
     p.add_argument("--duration", type=float, default=0.6, help="s of vibration")
-    p.add_argument("--measure-from", type=float, default=0.2,
-                   help="s into the vibration the circulation rate is fitted from")
-    p.add_argument("--timed-from", type=float, default=None,
-                   help="s into the vibration the speed is timed from (default: --measure-from)")
+    p.add_argument(
+        "--measure-from",
+        type=float,
+        default=0.2,
+        help="s into the vibration the circulation rate is fitted from",
+    )
+    p.add_argument(
+        "--timed-from",
+        type=float,
+        default=None,
+        help="s into the vibration the speed is timed from (default: --measure-from)",
+    )
     p.add_argument("--settle", type=float, default=0.2, help="s of settling (vibrobowl)")
     p.add_argument("--ranks", type=int, nargs="+", default=[1, 2])
     p.add_argument("--threads", type=int, default=2)
-    p.add_argument("--codes", nargs="+", choices=["liggghts", "vibrobowl"],
-                   default=["liggghts", "vibrobowl"], help="which codes vibrate the bed")
+    p.add_argument(
+        "--codes",
+        nargs="+",
+        choices=["liggghts", "vibrobowl"],
+        default=["liggghts", "vibrobowl"],
+        help="which codes vibrate the bed",
+    )
     p.add_argument("--bed-of", type=int, default=None, metavar="N0")
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE")
     p.add_argument("--out", type=Path, default=Path("peer_runs"))
-    p.add_argument("--repeat", type=int, default=1,
-                   help="rounds per N and γ, each every LIGGGHTS run then vibrobowl from the "
-                        "same settled bed (the ratio of a round compares runs minutes apart)")
+    p.add_argument(
+        "--repeat",
+        type=int,
+        default=1,
+        help="rounds per N and γ, each every LIGGGHTS run then vibrobowl from the "
+        "same settled bed (the ratio of a round compares runs minutes apart)",
+    )
     p.add_argument("--json", action="store_true", help="one JSON object per row")
     a = p.parse_args()
     if a.repeat < 1:
@@ -251,14 +360,23 @@ def main() -> None:
             timed = int(round((a.measure_from if a.timed_from is None else a.timed_from) / dt))
             timed = min(timed, steps - 1)
             if steps - int(round(a.measure_from / dt)) < 2 * every:
-                raise SystemExit(f"peer.py: --duration {a.duration} s leaves fewer than two "
-                                 f"circulation samples (one every {every * dt:.4g} s) after "
-                                 f"--measure-from {a.measure_from} s")
+                raise SystemExit(
+                    f"peer.py: --duration {a.duration} s leaves fewer than two "
+                    f"circulation samples (one every {every * dt:.4g} s) after "
+                    f"--measure-from {a.measure_from} s"
+                )
             radius = float(model.radius.to_numpy()[0])
-            common = {"n": n, "gamma_deg": gamma, "radius_mm": radius * 1e3, "dt_s": dt,
-                      "steps": steps, "timed_steps": steps - timed, "faces": len(mesh.faces),
-                      "resolution": f"{scenario.bowl.resolution.toroidal}x"
-                                    f"{scenario.bowl.resolution.poloidal}"}
+            common = {
+                "n": n,
+                "gamma_deg": gamma,
+                "radius_mm": radius * 1e3,
+                "dt_s": dt,
+                "steps": steps,
+                "timed_steps": steps - timed,
+                "faces": len(mesh.faces),
+                "resolution": f"{scenario.bowl.resolution.toroidal}x"
+                f"{scenario.bowl.resolution.poloidal}",
+            }
             case = a.out / f"n{n}_g{gamma:g}"
             settled = eng.state.to_numpy()
             for round_ in range(a.repeat):
@@ -266,15 +384,36 @@ def main() -> None:
                     # same vibration (tests/validation/test_dem_bowl.py, the checkpoint test)
                     eng = restart(model, eng, settled, motion)
                 common["round"] = round_ + 1
-                rows += one_round(a, case, scenario, motion, model, eng, dt, mesh, steps, every,
-                                  timed, common, setup)
-    emit(rows, a.json, [
-        ("N", 7, lambda r: r["n"]), ("γ", 5, lambda r: f"{r['gamma_deg']:g}"),
-        ("round", 5, lambda r: r["round"]),
-        ("code", 13, lambda r: r["code"]), ("parallel", 10, lambda r: r["parallel"]),
-        ("M p-steps/s", 12, lambda r: f"{r['particle_steps_per_s'] / 1e6:.3f}"),
-        ("wall s", 8, lambda r: f"{r['wall_s']:.1f}"),
-        ("rad/s", 8, lambda r: f"{r['toroidal_rad_s']:.3f}"), ("lost", 5, lambda r: r["lost"])])
+                rows += one_round(
+                    a,
+                    case,
+                    scenario,
+                    motion,
+                    model,
+                    eng,
+                    dt,
+                    mesh,
+                    steps,
+                    every,
+                    timed,
+                    common,
+                    setup,
+                )
+    emit(
+        rows,
+        a.json,
+        [
+            ("N", 7, lambda r: r["n"]),
+            ("γ", 5, lambda r: f"{r['gamma_deg']:g}"),
+            ("round", 5, lambda r: r["round"]),
+            ("code", 13, lambda r: r["code"]),
+            ("parallel", 10, lambda r: r["parallel"]),
+            ("M p-steps/s", 12, lambda r: f"{r['particle_steps_per_s'] / 1e6:.3f}"),
+            ("wall s", 8, lambda r: f"{r['wall_s']:.1f}"),
+            ("rad/s", 8, lambda r: f"{r['toroidal_rad_s']:.3f}"),
+            ("lost", 5, lambda r: r["lost"]),
+        ],
+    )
     if not a.json:
         for line in ratios(rows):
             print(line)

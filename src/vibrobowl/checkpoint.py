@@ -65,14 +65,17 @@ def load(path: Path, scenario: Scenario, observers) -> tuple[dict, Progress]:
         with np.load(path) as data:
             meta = json.loads(str(data["meta"]))
             if meta["scenario"] != _identity(scenario):
-                raise UserError(f"--resume: the checkpoint '{path}' was written by a different "
-                                f"scenario (config or --set values); resume with the same ones")
+                raise UserError(
+                    f"--resume: the checkpoint '{path}' was written by a different "
+                    f"scenario (config or --set values); resume with the same ones"
+                )
             state = {k[6:]: data[k] for k in data.files if k.startswith("state/")}
             for obs in observers:
                 prefix = f"{obs.name}/"
-                obs.restore(meta["observers"][obs.name],
-                            {k[len(prefix):]: data[k] for k in data.files
-                             if k.startswith(prefix)})
+                obs.restore(
+                    meta["observers"][obs.name],
+                    {k[len(prefix) :]: data[k] for k in data.files if k.startswith(prefix)},
+                )
             progress = Progress(**meta["progress"])
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise UserError(f"cannot resume from '{path}': {exc}") from None

@@ -20,85 +20,160 @@ from .errors import ConfigError, UserError
 def _parser() -> argparse.ArgumentParser:
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("config", metavar="CONFIG", help="scenario YAML file")
-    common.add_argument("--set", dest="overrides", action="append", default=[],
-                        metavar="KEY=VALUE",
-                        help="override a config key, e.g. --set machine.mass=14 "
-                             "(value parsed as YAML; repeatable)")
-    common.add_argument("--json", action="store_true",
-                        help="print exactly one JSON object on stdout")
+    common.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a config key, e.g. --set machine.mass=14 (value parsed as YAML; repeatable)",
+    )
+    common.add_argument(
+        "--json", action="store_true", help="print exactly one JSON object on stdout"
+    )
 
-    p = argparse.ArgumentParser(prog="vibrobowl", description=(
-        "Vibratory finishing in a toroidal bowl: machine dynamics and a DEM of the media."))
+    p = argparse.ArgumentParser(
+        prog="vibrobowl",
+        description=(
+            "Vibratory finishing in a toroidal bowl: machine dynamics and a DEM of the media."
+        ),
+    )
     p.add_argument("--version", action="version", version=f"vibrobowl {__version__}")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    m = sub.add_parser("motion", parents=[common], help="steady motion and run-up of the bowl",
-                       description="Solve the 6-DOF + drive model (seed paper eqs. 2–9) and "
-                                   "report the bowl's steady motion per separation angle.")
-    m.add_argument("--gamma", type=float, nargs="+", metavar="DEG",
-                   help="separation angles γ in deg, [0, 360) (default: the config's)")
-    m.add_argument("--out", type=Path, metavar="FILE.h5",
-                   help="write the steady state and the run-up per γ to HDF5")
-    m.add_argument("--plots", type=Path, metavar="DIR",
-                   help="write the paper's Figs. 4–6, a resonance curve and Table 3 here")
+    m = sub.add_parser(
+        "motion",
+        parents=[common],
+        help="steady motion and run-up of the bowl",
+        description="Solve the 6-DOF + drive model (seed paper eqs. 2–9) and "
+        "report the bowl's steady motion per separation angle.",
+    )
+    m.add_argument(
+        "--gamma",
+        type=float,
+        nargs="+",
+        metavar="DEG",
+        help="separation angles γ in deg, [0, 360) (default: the config's)",
+    )
+    m.add_argument(
+        "--out",
+        type=Path,
+        metavar="FILE.h5",
+        help="write the steady state and the run-up per γ to HDF5",
+    )
+    m.add_argument(
+        "--plots",
+        type=Path,
+        metavar="DIR",
+        help="write the paper's Figs. 4–6, a resonance curve and Table 3 here",
+    )
     m.set_defaults(run=_motion)
 
-    d = sub.add_parser("design", parents=[common], help="design calculation, eqs. 10–20",
-                       description="Unbalance drive, motor power, spring stiffness, damping "
-                                   "and natural frequencies (seed paper eqs. 10–20).")
+    d = sub.add_parser(
+        "design",
+        parents=[common],
+        help="design calculation, eqs. 10–20",
+        description="Unbalance drive, motor power, spring stiffness, damping "
+        "and natural frequencies (seed paper eqs. 10–20).",
+    )
     d.set_defaults(run=_design)
 
-    r = sub.add_parser("run", parents=[common], help="DEM run: fill, settle, vibrate, measure",
-                       description="Fill the bowl with the media, settle them, vibrate the "
-                                   "bowl with its motion and measure circulation and wall "
-                                   "energy; results to HDF5.")
-    r.add_argument("--out", type=Path, metavar="FILE.h5",
-                   help="results file (default: the config's output.path)")
-    r.add_argument("--resume", action="store_true",
-                   help="continue an interrupted run from FILE.checkpoint.npz (written every "
-                        "output.checkpoint_interval wall seconds)")
+    r = sub.add_parser(
+        "run",
+        parents=[common],
+        help="DEM run: fill, settle, vibrate, measure",
+        description="Fill the bowl with the media, settle them, vibrate the "
+        "bowl with its motion and measure circulation and wall "
+        "energy; results to HDF5.",
+    )
+    r.add_argument(
+        "--out",
+        type=Path,
+        metavar="FILE.h5",
+        help="results file (default: the config's output.path)",
+    )
+    r.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue an interrupted run from FILE.checkpoint.npz (written every "
+        "output.checkpoint_interval wall seconds)",
+    )
     r.set_defaults(run=_run)
 
-    pp = sub.add_parser("parts", parents=[common], help="the parts' sphere clumps and masses",
-                        description="Build each parts[] group's mesh, its mass properties "
-                                    "and its sphere fill; report the fill's surface deviation "
-                                    "and volume ratio (tune parts[].fill with them).")
-    pp.add_argument("--out", type=Path, metavar="DIR",
-                    help="write parts.png (each part's mesh outline and its spheres) here")
+    pp = sub.add_parser(
+        "parts",
+        parents=[common],
+        help="the parts' sphere clumps and masses",
+        description="Build each parts[] group's mesh, its mass properties "
+        "and its sphere fill; report the fill's surface deviation "
+        "and volume ratio (tune parts[].fill with them).",
+    )
+    pp.add_argument(
+        "--out",
+        type=Path,
+        metavar="DIR",
+        help="write parts.png (each part's mesh outline and its spheres) here",
+    )
     pp.set_defaults(run=_parts)
 
-    sw = sub.add_parser("sweep", help="many runs from a sweep file, parallel and resumable",
-                        description="Run every case of a sweep file (a base config, common "
-                                    "overrides, axes of values, repeats over seeds) as "
-                                    "`vibrobowl run` does, on a local process pool or a Dask "
-                                    "cluster; results per case and DIR/summary.csv.")
+    sw = sub.add_parser(
+        "sweep",
+        help="many runs from a sweep file, parallel and resumable",
+        description="Run every case of a sweep file (a base config, common "
+        "overrides, axes of values, repeats over seeds) as "
+        "`vibrobowl run` does, on a local process pool or a Dask "
+        "cluster; results per case and DIR/summary.csv.",
+    )
     sw.add_argument("sweep", metavar="SWEEP.yaml", type=Path, help="the sweep file")
-    sw.add_argument("--out", type=Path, metavar="DIR",
-                    help="output folder (default: the sweep file's name without .yaml)")
-    sw.add_argument("--workers", type=int, metavar="N", default=1,
-                    help="cases at once (local pool; each gets cores // N threads); with "
-                         "--dask local, the LocalCluster's workers (default 1)")
-    sw.add_argument("--dask", metavar="ADDRESS|local",
-                    help="run on the Dask scheduler at ADDRESS, or on a LocalCluster")
-    sw.add_argument("--resume", action="store_true",
-                    help="run only the cases without a summary.json")
-    sw.add_argument("--json", action="store_true",
-                    help="print exactly one JSON object on stdout")
+    sw.add_argument(
+        "--out",
+        type=Path,
+        metavar="DIR",
+        help="output folder (default: the sweep file's name without .yaml)",
+    )
+    sw.add_argument(
+        "--workers",
+        type=int,
+        metavar="N",
+        default=1,
+        help="cases at once (local pool; each gets cores // N threads); with "
+        "--dask local, the LocalCluster's workers (default 1)",
+    )
+    sw.add_argument(
+        "--dask",
+        metavar="ADDRESS|local",
+        help="run on the Dask scheduler at ADDRESS, or on a LocalCluster",
+    )
+    sw.add_argument(
+        "--resume", action="store_true", help="run only the cases without a summary.json"
+    )
+    sw.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
     sw.set_defaults(run=_sweep, needs_config=False)
 
-    rep = sub.add_parser("report", help="figures of a run's results file or a sweep folder",
-                         description="PNGs of a `vibrobowl run` results file (circulation "
-                                     "against time, the unrolled torus energy map, the parts' "
-                                     "maps, the media seen from above and in the "
-                                     "cross-section) or of a `vibrobowl sweep` folder "
-                                     "(circulation and uniformity against the first axis, "
-                                     "throughput).")
-    rep.add_argument("results", metavar="FILE.h5|DIR", type=Path,
-                     help="written by vibrobowl run, or a vibrobowl sweep folder")
-    rep.add_argument("--out", type=Path, metavar="DIR", default=Path("report"),
-                     help="folder for the PNGs (default: report)")
-    rep.add_argument("--json", action="store_true",
-                     help="print exactly one JSON object on stdout")
+    rep = sub.add_parser(
+        "report",
+        help="figures of a run's results file or a sweep folder",
+        description="PNGs of a `vibrobowl run` results file (circulation "
+        "against time, the unrolled torus energy map, the parts' "
+        "maps, the media seen from above and in the "
+        "cross-section) or of a `vibrobowl sweep` folder "
+        "(circulation and uniformity against the first axis, "
+        "throughput).",
+    )
+    rep.add_argument(
+        "results",
+        metavar="FILE.h5|DIR",
+        type=Path,
+        help="written by vibrobowl run, or a vibrobowl sweep folder",
+    )
+    rep.add_argument(
+        "--out",
+        type=Path,
+        metavar="DIR",
+        default=Path("report"),
+        help="folder for the PNGs (default: report)",
+    )
+    rep.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
     rep.set_defaults(run=_report, needs_config=False)
     return p
 
@@ -106,8 +181,11 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
-        scenario = (config.load(args.config, args.overrides)
-                    if getattr(args, "needs_config", True) else None)
+        scenario = (
+            config.load(args.config, args.overrides)
+            if getattr(args, "needs_config", True)
+            else None
+        )
         result = args.run(args, scenario)
     except UserError as exc:
         print(f"vibrobowl {args.command}: error: {exc}", file=sys.stderr)
@@ -158,24 +236,32 @@ def _motion_plots(folder: Path, scenario, results) -> list[Path]:
         figs.fig4_displacements(first, folder),
         figs.fig5_drive(first, model, design.natural_frequencies(scenario.machine), folder),
         figs.fig6_trajectories(results, bowl.mean_radius, bowl.center_height, folder),
-        figs.fig_frequency_response(model, bowl.mean_radius, bowl.center_height, folder,
-                                    first.gamma_deg),
+        figs.fig_frequency_response(
+            model, bowl.mean_radius, bowl.center_height, folder, first.gamma_deg
+        ),
         *figs.table3(results, folder),
     ]
 
 
 def _print_motion(out: dict) -> None:
     print("Steady motion (half peak-to-peak amplitudes)")
-    head = (f"{'γ deg':>6} {'Ω rad/s':>9} | {'A_x1':>6} {'A_y1':>6} {'A_z1':>6} mm | "
-            f"{'x_cm':>6} {'y_cm':>6} {'z_cm':>6} mm | {'φ':>7} {'θ':>7} {'ψ':>7} mrad")
+    head = (
+        f"{'γ deg':>6} {'Ω rad/s':>9} | {'A_x1':>6} {'A_y1':>6} {'A_z1':>6} mm | "
+        f"{'x_cm':>6} {'y_cm':>6} {'z_cm':>6} mm | {'φ':>7} {'θ':>7} {'ψ':>7} mrad"
+    )
     print(head)
     print("-" * len(head))
     for i, g in enumerate(out["gamma_deg"]):
         a, c, t = out["amplitude_mm"][i], out["cm_amplitude_mm"][i], out["tilt_amplitude_rad"][i]
-        print(f"{g:6g} {out['shaft_speed_rad_s'][i]:9.3f} | "
-              + " ".join(f"{v:6.3f}" for v in a) + " mm | "
-              + " ".join(f"{v:6.3f}" for v in c) + " mm | "
-              + " ".join(f"{v * 1e3:7.3f}" for v in t) + " mrad")
+        print(
+            f"{g:6g} {out['shaft_speed_rad_s'][i]:9.3f} | "
+            + " ".join(f"{v:6.3f}" for v in a)
+            + " mm | "
+            + " ".join(f"{v:6.3f}" for v in c)
+            + " mm | "
+            + " ".join(f"{v * 1e3:7.3f}" for v in t)
+            + " mrad"
+        )
     nf = out["natural_frequencies_hz"]
     print("Natural frequencies (Hz): " + ", ".join(f"{k} {v:.3f}" for k, v in nf.items()))
 
@@ -199,17 +285,27 @@ def _run(args, scenario) -> dict:
             for other in bars.values():
                 other.close()
             bar = bars[stage] = tqdm(
-                total=total, desc=stage, file=sys.stderr, dynamic_ncols=True, mininterval=0.5,
+                total=total,
+                desc=stage,
+                file=sys.stderr,
+                dynamic_ncols=True,
+                mininterval=0.5,
                 bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.3f}/{total:.3f} s simulated "
-                           "[{elapsed}<{remaining}{postfix}]")
+                "[{elapsed}<{remaining}{postfix}]",
+            )
         if rate:
             bar.set_postfix_str(f"{rate / 1e6:.2f} M particle-steps/s", refresh=False)
         bar.update(min(done, total) - bar.n)
 
     saved = simulate.checkpoint_path(out)
     try:
-        result = simulate.run(scenario, base=Path(args.config).resolve().parent,
-                              progress=progress, checkpoint=saved, resume=args.resume)
+        result = simulate.run(
+            scenario,
+            base=Path(args.config).resolve().parent,
+            progress=progress,
+            checkpoint=saved,
+            resume=args.resume,
+        )
     finally:
         for bar in bars.values():
             bar.close()
@@ -219,12 +315,16 @@ def _run(args, scenario) -> dict:
     saved.unlink(missing_ok=True)  # the result is whole: nothing left to resume
     s = result.summary.to_dict()
     if not args.json:
-        print(f"media {s['media_count']} grains, {s['lost_particles']} lost; "
-              f"{s['steps']} steps of {s['time_step_s']:.3g} s "
-              f"({s['particle_steps_per_s'] / 1e6:.2f} M particle-steps/s vibrating)")
-        print(f"circulation {s['circulation_rate_rad_s']:+.4f} rad/s "
-              f"({s['circulation_speed_mm_s']:+.2f} mm/s at R_t; + = counter-clockwise "
-              f"from above), poloidal {s['poloidal_rate_rad_s']:+.3f} rad/s")
+        print(
+            f"media {s['media_count']} grains, {s['lost_particles']} lost; "
+            f"{s['steps']} steps of {s['time_step_s']:.3g} s "
+            f"({s['particle_steps_per_s'] / 1e6:.2f} M particle-steps/s vibrating)"
+        )
+        print(
+            f"circulation {s['circulation_rate_rad_s']:+.4f} rad/s "
+            f"({s['circulation_speed_mm_s']:+.2f} mm/s at R_t; + = counter-clockwise "
+            f"from above), poloidal {s['poloidal_rate_rad_s']:+.3f} rad/s"
+        )
         line = f"wall energy {s['wall_energy_J']:.4g} J over the window"
         if s["wall_energy_cov"] is not None:
             line += f", CoV {s['wall_energy_cov']:.3f}"
@@ -244,14 +344,25 @@ def _parts(args, scenario) -> dict:
         raise UserError(f"--out '{args.out}' is a file; give a directory")
     base = Path(args.config).resolve().parent
     templates = part_templates(scenario, base)
-    out = {"parts": [{
-        "group": k, "name": t.name, "count": scenario.parts[k].count,
-        "material": scenario.parts[k].material, "spheres": len(t.radii),
-        "deviation_mm": 1e3 * t.deviation, "volume_ratio": t.volume_ratio,
-        "mass_g": 1e3 * t.mass, "inertia_kg_m2": [float(v) for v in t.inertia],
-        "length_mm": float(1e3 * np.ptp(t.mesh.vertices[:, 0])),
-        "sphere_radius_mm": [float(1e3 * t.radii.min()), float(1e3 * t.radii.max())],
-        "faces": len(t.mesh.faces)} for k, t in enumerate(templates)]}
+    out = {
+        "parts": [
+            {
+                "group": k,
+                "name": t.name,
+                "count": scenario.parts[k].count,
+                "material": scenario.parts[k].material,
+                "spheres": len(t.radii),
+                "deviation_mm": 1e3 * t.deviation,
+                "volume_ratio": t.volume_ratio,
+                "mass_g": 1e3 * t.mass,
+                "inertia_kg_m2": [float(v) for v in t.inertia],
+                "length_mm": float(1e3 * np.ptp(t.mesh.vertices[:, 0])),
+                "sphere_radius_mm": [float(1e3 * t.radii.min()), float(1e3 * t.radii.max())],
+                "faces": len(t.mesh.faces),
+            }
+            for k, t in enumerate(templates)
+        ]
+    }
     if args.out is not None:
         from .report.parts import fill_views
 
@@ -260,11 +371,13 @@ def _parts(args, scenario) -> dict:
         if not templates:
             print("no parts in this config")
         for p in out["parts"]:
-            print(f"parts.{p['group']}: {p['name']} ×{p['count']} ({p['material']}), "
-                  f"{p['length_mm']:.1f} mm long, {p['mass_g']:.2f} g; {p['spheres']} spheres "
-                  f"of {p['sphere_radius_mm'][0]:.2f}–{p['sphere_radius_mm'][1]:.2f} mm, "
-                  f"surface deviation {p['deviation_mm']:.3f} mm, volume ratio "
-                  f"{p['volume_ratio']:.3f}")
+            print(
+                f"parts.{p['group']}: {p['name']} ×{p['count']} ({p['material']}), "
+                f"{p['length_mm']:.1f} mm long, {p['mass_g']:.2f} g; {p['spheres']} spheres "
+                f"of {p['sphere_radius_mm'][0]:.2f}–{p['sphere_radius_mm'][1]:.2f} mm, "
+                f"surface deviation {p['deviation_mm']:.3f} mm, volume ratio "
+                f"{p['volume_ratio']:.3f}"
+            )
         for path in out.get("figures", []):
             print(f"wrote {path}")
     return out
@@ -280,18 +393,29 @@ def _sweep(args, _scenario) -> dict:
 
     def progress(done, total, rec):
         s = rec["summary"]
-        what = (f"{s['circulation_rate_rad_s']:+.3f} rad/s, {s['wall_time_s']:.0f} s"
-                if s else f"failed: {rec['error']}")
+        what = (
+            f"{s['circulation_rate_rad_s']:+.3f} rad/s, {s['wall_time_s']:.0f} s"
+            if s
+            else f"failed: {rec['error']}"
+        )
         print(f"case {done}/{total} {rec['id']}: {what}", file=sys.stderr, flush=True)
 
-    rows = sweeps.run(spec, out, workers=args.workers, dask=args.dask, resume=args.resume,
-                      progress=progress)
+    rows = sweeps.run(
+        spec, out, workers=args.workers, dask=args.dask, resume=args.resume, progress=progress
+    )
     counts = {k: sum(r["status"] == k for r in rows) for k in ("done", "failed", "pending")}
-    result = {"cases": len(rows), **counts, "summary_csv": str(out / "summary.csv"),
-              "out": str(out), "_exit": 1 if counts["failed"] else 0}
+    result = {
+        "cases": len(rows),
+        **counts,
+        "summary_csv": str(out / "summary.csv"),
+        "out": str(out),
+        "_exit": 1 if counts["failed"] else 0,
+    }
     if not args.json:
-        print(f"{counts['done']} of {len(rows)} cases done, {counts['failed']} failed; "
-              f"wrote {out / 'summary.csv'}")
+        print(
+            f"{counts['done']} of {len(rows)} cases done, {counts['failed']} failed; "
+            f"wrote {out / 'summary.csv'}"
+        )
     return result
 
 
@@ -310,22 +434,35 @@ def _design(args, scenario) -> dict:
     out = design.design_report(scenario)
     if not args.json:
         ub, tg = out["unbalance"], out["targets"]
-        print(f"Design targets: X = {tg['linear_amplitude_mm']:g} mm, "
-              f"Φ = {tg['angular_amplitude_rad']:g} rad at ω = {tg['speed_rad_s']:g} rad/s")
+        print(
+            f"Design targets: X = {tg['linear_amplitude_mm']:g} mm, "
+            f"Φ = {tg['angular_amplitude_rad']:g} rad at ω = {tg['speed_rad_s']:g} rad/s"
+        )
         print(f"  required force F0 (10)          {ub['required_force_N']:10.2f} N")
         print(f"  required moment M0 (10)         {ub['required_moment_Nm']:10.3f} N·m")
         print(f"  force per unbalance F_in (11)   {ub['force_per_unbalance_N']:10.2f} N")
         print(f"  separation angle γ (12)         {ub['separation_deg']:10.2f} deg")
         print(f"  static moment m_d·r_d (13)      {ub['static_moment_kg_m'] * 1e3:10.3f} g·m")
-        print(f"  motor power P (14), η = {out['efficiency']:g}     "
-              f"{out['required_power_W']:10.1f} W")
-        units = {"x": "N/m", "y": "N/m", "z": "N/m", "phi": "N·m/rad", "theta": "N·m/rad",
-                 "psi": "N·m/rad"}
-        print(f"{'':8}{'stiffness (Table-2 reading)':>28}{'as printed (15–18)':>20}"
-              f"{'damping ξ=' + format(tg['damping_ratio'], 'g') + ' (19–20)':>24}"
-              f"{'f0, Hz':>9}")
+        print(
+            f"  motor power P (14), η = {out['efficiency']:g}     {out['required_power_W']:10.1f} W"
+        )
+        units = {
+            "x": "N/m",
+            "y": "N/m",
+            "z": "N/m",
+            "phi": "N·m/rad",
+            "theta": "N·m/rad",
+            "psi": "N·m/rad",
+        }
+        print(
+            f"{'':8}{'stiffness (Table-2 reading)':>28}{'as printed (15–18)':>20}"
+            f"{'damping ξ=' + format(tg['damping_ratio'], 'g') + ' (19–20)':>24}"
+            f"{'f0, Hz':>9}"
+        )
         for c in design.COORDS:
-            print(f"  {c:<6}{out['spring_stiffness'][c]:>20.1f} {units[c]:<7}"
-                  f"{out['spring_stiffness_printed'][c]:>20.1f}"
-                  f"{out['damping'][c]:>24.2f}{out['natural_frequencies_hz'][c]:>9.3f}")
+            print(
+                f"  {c:<6}{out['spring_stiffness'][c]:>20.1f} {units[c]:<7}"
+                f"{out['spring_stiffness_printed'][c]:>20.1f}"
+                f"{out['damping'][c]:>24.2f}{out['natural_frequencies_hz'][c]:>9.3f}"
+            )
     return out

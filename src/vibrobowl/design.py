@@ -30,8 +30,9 @@ class UnbalanceDesign:
     static_moment_kg_m: float  # m_d·r_d = F_in / ω², eq. (13)
 
 
-def unbalance_design(machine: Machine, linear_amplitude: float, angular_amplitude: float,
-                     speed: float | None = None) -> UnbalanceDesign:
+def unbalance_design(
+    machine: Machine, linear_amplitude: float, angular_amplitude: float, speed: float | None = None
+) -> UnbalanceDesign:
     """Eqs. (10)–(13) for the target amplitudes X (m) and Φ (rad) at ``speed`` (rad/s).
 
     ``speed`` defaults to the synchronous speed ω of the drive.
@@ -46,16 +47,26 @@ def unbalance_design(machine: Machine, linear_amplitude: float, angular_amplitud
     return UnbalanceDesign(f0, m0, f_in, gamma, f_in / w**2)  # eq. (13)
 
 
-def required_power(machine: Machine, linear_amplitude: float, angular_amplitude: float,
-                   efficiency: float, speed: float | None = None) -> float:
+def required_power(
+    machine: Machine,
+    linear_amplitude: float,
+    angular_amplitude: float,
+    efficiency: float,
+    speed: float | None = None,
+) -> float:
     """Eq. (14): P = √6·ω³/(2η)·(m·X² + J_ψ·Φ²), W."""
     w = machine.drive.synchronous_speed if speed is None else speed
-    return (math.sqrt(6.0) * w**3 / (2.0 * efficiency)
-            * (machine.mass * linear_amplitude**2 + machine.inertia.psi * angular_amplitude**2))
+    return (
+        math.sqrt(6.0)
+        * w**3
+        / (2.0 * efficiency)
+        * (machine.mass * linear_amplitude**2 + machine.inertia.psi * angular_amplitude**2)
+    )
 
 
-def spring_stiffness(springs: Springs, weight: float,
-                     bending_factor: float = BENDING_FACTOR_TABLE2) -> dict[str, float]:
+def spring_stiffness(
+    springs: Springs, weight: float, bending_factor: float = BENDING_FACTOR_TABLE2
+) -> dict[str, float]:
     """Suspension stiffness from the spring data, eqs. (15)–(18).
 
     ``weight`` is Q = m·g in N. ``bending_factor`` multiplies the bending terms (12·E·J_s):
@@ -70,8 +81,14 @@ def spring_stiffness(springs: Springs, weight: float,
     loaded_pitch = s.pitch - 8.0 * weight * s.coil_diameter**3 / (s.count * s.shear_modulus * d4)
     tau = math.radians(s.helix_deg)
     shape = (2.0 + s.poisson_ratio * math.cos(tau)) / (2.0 * math.sin(tau))
-    lateral = (bending_factor * 12.0 * s.youngs_modulus * s.second_moment_area * s.count
-               / ((s.active_coils * loaded_pitch) ** 3 * shape))
+    lateral = (
+        bending_factor
+        * 12.0
+        * s.youngs_modulus
+        * s.second_moment_area
+        * s.count
+        / ((s.active_coils * loaded_pitch) ** 3 * shape)
+    )
     k_x = lateral  # eq. (16)
     k_psi = lateral * s.mount_radius**2  # eq. (17)
     k_theta = lateral * s.mount_height**2 + axial * s.mount_radius  # eq. (18), last term as printed
@@ -88,8 +105,14 @@ def stiffness(machine: Machine) -> dict[str, float]:
 def modal_masses(machine: Machine) -> dict[str, float]:
     """Mass (kg) or moment of inertia (kg·m²) per coordinate."""
     i = machine.inertia
-    return {"x": machine.mass, "y": machine.mass, "z": machine.mass,
-            "phi": i.phi, "theta": i.theta, "psi": i.psi}
+    return {
+        "x": machine.mass,
+        "y": machine.mass,
+        "z": machine.mass,
+        "phi": i.phi,
+        "theta": i.theta,
+        "psi": i.psi,
+    }
 
 
 def damping_from_ratio(machine: Machine, ratio: float) -> dict[str, float]:
@@ -131,8 +154,10 @@ def design_report(scenario: Scenario) -> dict:
         "spring_stiffness_printed": spring_stiffness(mach.springs, weight, bending_factor=1.0),
         "damping": damping_from_ratio(mach, mach.damping_ratio or des.damping_ratio),
         "natural_frequencies_hz": natural_frequencies(mach),
-        "targets": {"linear_amplitude_mm": des.linear_amplitude_mm,
-                    "angular_amplitude_rad": des.angular_amplitude_rad,
-                    "damping_ratio": des.damping_ratio,
-                    "speed_rad_s": mach.drive.synchronous_speed},
+        "targets": {
+            "linear_amplitude_mm": des.linear_amplitude_mm,
+            "angular_amplitude_rad": des.angular_amplitude_rad,
+            "damping_ratio": des.damping_ratio,
+            "speed_rad_s": mach.drive.synchronous_speed,
+        },
     }

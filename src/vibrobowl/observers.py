@@ -39,12 +39,12 @@ class Sample:
     @cached_property
     def grains(self) -> np.ndarray:
         """(grains, 3) m, lab frame."""
-        return self.engine.state.x.to_numpy()[:self.engine.model.n_grains]
+        return self.engine.state.x.to_numpy()[: self.engine.model.n_grains]
 
     @cached_property
     def grain_velocities(self) -> np.ndarray:
         """(grains, 3) m/s."""
-        return self.engine.state.v.to_numpy()[:self.engine.model.n_grains]
+        return self.engine.state.v.to_numpy()[: self.engine.model.n_grains]
 
     @cached_property
     def in_play(self) -> np.ndarray:
@@ -94,8 +94,7 @@ class CirculationObserver(Observer):
         self.media.sample(s.time, s.to_body(s.grains), keep=s.in_play[:grains])
         if self.model.n_clumps:
             first = self.model.clump_members_np[:, 0]
-            self.parts.sample(s.time, s.to_body(s.engine.clump_positions()),
-                              keep=s.in_play[first])
+            self.parts.sample(s.time, s.to_body(s.engine.clump_positions()), keep=s.in_play[first])
 
     def save(self):
         return {"media": self.media.to_dict(), "parts": self.parts.to_dict()}, {}
@@ -124,8 +123,9 @@ class TrajectoryObserver(Observer):
     def poses(self, parts: int) -> np.ndarray:
         """(samples, parts, 7): centre of mass and quaternion of every part at every
         sample."""
-        poses = np.array([np.concatenate([x, q], axis=1)
-                          for x, q in zip(self.positions, self.quaternions)])
+        poses = np.array(
+            [np.concatenate([x, q], axis=1) for x, q in zip(self.positions, self.quaternions)]
+        )
         return poses.reshape(len(self.times), parts, 7)
 
     def save(self):

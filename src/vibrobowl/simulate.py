@@ -15,8 +15,14 @@ from .summary import RunResult
 checkpoint_path = path_for  # (FILE.h5 → FILE.checkpoint.npz)
 
 
-def run(scenario: Scenario, base: Path | None = None, count: int | None = None,
-        progress=None, checkpoint: Path | None = None, resume: bool = False) -> RunResult:
+def run(
+    scenario: Scenario,
+    base: Path | None = None,
+    count: int | None = None,
+    progress=None,
+    checkpoint: Path | None = None,
+    resume: bool = False,
+) -> RunResult:
     """Run ``scenario`` (``bowl.mesh`` relative to ``base``; ``count`` overrides the media
     amount). ``progress(stage, simulated_s, total_s, particle_steps_per_s)`` is called
     between chunks, if given. With ``checkpoint`` (a path) the run saves its place there
@@ -26,8 +32,7 @@ def run(scenario: Scenario, base: Path | None = None, count: int | None = None,
     from . import checkpoint as saved
     from .dem.engine import Engine
     from .dynamics import HeldMotion
-    from .observers import (CirculationObserver, EnergyObserver, SnapshotObserver,
-                            TrajectoryObserver)
+    from .observers import CirculationObserver, EnergyObserver, SnapshotObserver, TrajectoryObserver
 
     started = time.perf_counter()
     setup, state = stages.fill(scenario, base, count)
@@ -46,5 +51,4 @@ def run(scenario: Scenario, base: Path | None = None, count: int | None = None,
     if place.stage == "settle":
         stages.settle(setup, eng, place, checkpoints, observers, progress)
     stages.vibrate(setup, eng, place, checkpoints, observers, energy, progress)
-    return stages.measure(setup, eng, place, circulation, energy, snapshots, trajectory,
-                          started)
+    return stages.measure(setup, eng, place, circulation, energy, snapshots, trajectory, started)

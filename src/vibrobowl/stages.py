@@ -68,14 +68,20 @@ def _weight(setup: Setup) -> float:
     model, g = setup.model, setup.scenario.machine.gravity
     grains, parts = model.n_grains, model.parts
     radius = model.radius.to_numpy()
-    part_size = np.array([t.radii.max() for t in parts.templates])[parts.group] if (
-        parts.count) else np.zeros(0)
-    return float(np.sum(model.mass_np[:grains] * g * radius[:grains])
-                 + np.sum(model.clump_mass_np * g * part_size))
+    part_size = (
+        np.array([t.radii.max() for t in parts.templates])[parts.group]
+        if (parts.count)
+        else np.zeros(0)
+    )
+    return float(
+        np.sum(model.mass_np[:grains] * g * radius[:grains])
+        + np.sum(model.clump_mass_np * g * part_size)
+    )
 
 
-def settle(setup: Setup, eng, progress: Progress, checkpoints: Checkpointer, observers,
-           report=None) -> None:
+def settle(
+    setup: Setup, eng, progress: Progress, checkpoints: Checkpointer, observers, report=None
+) -> None:
     """Let the charge settle in the held bowl, from ``progress.settled``; then switch the
     engine to the vibrating motion at its t = 0."""
     sim, dt = setup.scenario.simulation, setup.dt
@@ -94,8 +100,9 @@ def settle(setup: Setup, eng, progress: Progress, checkpoints: Checkpointer, obs
     eng.set_motion(setup.motion, 0.0)
 
 
-def vibrate(setup: Setup, eng, progress: Progress, checkpoints: Checkpointer, observers,
-            energy, report=None) -> None:
+def vibrate(
+    setup: Setup, eng, progress: Progress, checkpoints: Checkpointer, observers, energy, report=None
+) -> None:
     """Vibrate the bowl from ``progress.done`` steps to ``simulation.duration``, sampling
     ``observers`` after each chunk (and once at the start); ``energy`` (the
     :class:`~vibrobowl.observers.EnergyObserver` among them) opens the measuring window at
@@ -127,15 +134,27 @@ def vibrate(setup: Setup, eng, progress: Progress, checkpoints: Checkpointer, ob
         progress.done += steps
         sample()
         if report:
-            report("vibrate", progress.done * dt, total * dt,
-                   setup.model.n * progress.done / max(progress.vib_time, 1e-12))
+            report(
+                "vibrate",
+                progress.done * dt,
+                total * dt,
+                setup.model.n * progress.done / max(progress.vib_time, 1e-12),
+            )
         checkpoints.maybe_save(eng.state, progress, observers)
     if not energy.window_open:  # (a window that opens at the very end)
         energy.open_window(eng)
 
 
-def measure(setup: Setup, eng, progress: Progress, circulation, energy, snapshots,
-            trajectory, started: float) -> RunResult:
+def measure(
+    setup: Setup,
+    eng,
+    progress: Progress,
+    circulation,
+    energy,
+    snapshots,
+    trajectory,
+    started: float,
+) -> RunResult:
     """The run's metrics over the measuring window, and what the results file holds
     (``started``: the run's ``time.perf_counter()`` at its start, for its wall time)."""
     from .metrics.circulation import laps_per_minute, spiral_pitch
@@ -146,26 +165,37 @@ def measure(setup: Setup, eng, progress: Progress, circulation, energy, snapshot
     grains, parts = model.n_grains, model.parts
     e_start, e_end = energy.start, eng.energies()
     planes = model.n_planes
-    wall = (eng.wall_energy() - energy.wall_before)[planes:planes + model.n_faces]
+    wall = (eng.wall_energy() - energy.wall_before)[planes : planes + model.n_faces]
 
     tor, pol = circulation.media.rates(since=sim.measure_from)
     series = np.asarray(energy.series, dtype=float).reshape(-1, 4)
     series = series - series[:1]  # since the vibration started
     times = np.asarray(circulation.media.times)
-    rates = (np.gradient(series, times, axis=0) if len(times) > 1
-             else np.zeros_like(series))
+    rates = np.gradient(series, times, axis=0) if len(times) > 1 else np.zeros_like(series)
     per_face = wall.sum(axis=1)
     cfg = scenario.output.energy_map
-    density, _ = torus_map(mesh.triangles_center, mesh.area_faces, per_face, bowl.mean_radius,
-                           bowl.center_height, cfg.toroidal_bins, cfg.poloidal_bins)
+    density, _ = torus_map(
+        mesh.triangles_center,
+        mesh.area_faces,
+        per_face,
+        bowl.mean_radius,
+        bowl.center_height,
+        cfg.toroidal_bins,
+        cfg.poloidal_bins,
+    )
     stats = uniformity(per_face, mesh.area_faces) if per_face.sum() > 0 else {"cov": math.nan}
     part_results = _part_results(model, eng.member_energy() - energy.member_before, trajectory)
-    part_faces = np.concatenate([p["energy"].sum(axis=1) for p in part_results]) if (
-        part_results) else np.zeros(0)
-    part_areas = np.concatenate([p["mesh"].area_faces for p in part_results]) if (
-        part_results) else np.zeros(0)
-    part_stats = (uniformity(part_faces, part_areas) if part_faces.sum() > 0
-                  else {"cov": math.nan})
+    part_faces = (
+        np.concatenate([p["energy"].sum(axis=1) for p in part_results])
+        if (part_results)
+        else np.zeros(0)
+    )
+    part_areas = (
+        np.concatenate([p["mesh"].area_faces for p in part_results])
+        if (part_results)
+        else np.zeros(0)
+    )
+    part_stats = uniformity(part_faces, part_areas) if part_faces.sum() > 0 else {"cov": math.nan}
     part_rate = circulation.parts.rates(since=sim.measure_from)[0] if parts.count else None
     work = e_end["wall_work"] - e_start["wall_work"]
     imbalance = e_end["total"] - e_start["total"]
@@ -192,21 +222,33 @@ def measure(setup: Setup, eng, progress: Progress, circulation, energy, snapshot
     )
     vertices, faces = np.asarray(mesh.vertices), np.asarray(mesh.faces)
     return RunResult(
-        summary=summary, time=times, toroidal=np.asarray(circulation.media.toroidal),
-        poloidal=np.asarray(circulation.media.poloidal), vertices=vertices, faces=faces,
-        wall_energy=wall, wall_energy_density=wall.sum(axis=1) / face_areas(vertices, faces),
-        torus_energy=density, positions=eng.state.x.to_numpy()[:grains],
+        summary=summary,
+        time=times,
+        toroidal=np.asarray(circulation.media.toroidal),
+        poloidal=np.asarray(circulation.media.poloidal),
+        vertices=vertices,
+        faces=faces,
+        wall_energy=wall,
+        wall_energy_density=wall.sum(axis=1) / face_areas(vertices, faces),
+        torus_energy=density,
+        positions=eng.state.x.to_numpy()[:grains],
         velocities=eng.state.v.to_numpy()[:grains],
-        radii=model.radius.to_numpy()[:grains], snapshot_time=np.array(snapshots.times),
+        radii=model.radius.to_numpy()[:grains],
+        snapshot_time=np.array(snapshots.times),
         snapshot_position=np.stack(snapshots.positions),
-        snapshot_velocity=np.stack(snapshots.velocities), parts=part_results,
-        extra={"settle_time_s": progress.settled,
-               "dissipated": series[:, :3], "wall_work": series[:, 3],
-               "dissipation_rate": rates[:, :3], "wall_power": rates[:, 3],
-               "spiral_pitch": spiral_pitch(tor, pol, bowl.mean_radius),
-               "laps_per_minute": laps_per_minute(tor),
-               "part_laps_per_minute": (None if part_rate is None
-                                        else laps_per_minute(part_rate))})
+        snapshot_velocity=np.stack(snapshots.velocities),
+        parts=part_results,
+        extra={
+            "settle_time_s": progress.settled,
+            "dissipated": series[:, :3],
+            "wall_work": series[:, 3],
+            "dissipation_rate": rates[:, :3],
+            "wall_power": rates[:, 3],
+            "spiral_pitch": spiral_pitch(tor, pol, bowl.mean_radius),
+            "laps_per_minute": laps_per_minute(tor),
+            "part_laps_per_minute": (None if part_rate is None else laps_per_minute(part_rate)),
+        },
+    )
 
 
 def _part_results(model, member_energy: np.ndarray, trajectory) -> list[dict]:
@@ -223,14 +265,26 @@ def _part_results(model, member_energy: np.ndarray, trajectory) -> list[dict]:
         t = parts.templates[k]
         first, count = model.clump_members_np[c]
         first -= model.n_grains
-        energy = t.faces.faces_energy(member_energy[first:first + count])
+        energy = t.faces.faces_energy(member_energy[first : first + count])
         area = np.asarray(t.mesh.area_faces)
         total = energy.sum(axis=1)
-        out.append({"name": t.name, "group": int(k), "mesh": t.mesh, "energy": energy,
-                    "energy_density": total / area,
-                    "energy_cov": uniformity(total, area)["cov"] if total.sum() > 0 else np.nan,
-                    "time": times, "trajectory": poses[:, c], "mass": t.mass,
-                    "inertia": t.inertia, "spheres": len(t.radii),
-                    "deviation": t.deviation, "volume_ratio": t.volume_ratio,
-                    "member_centers": t.centers, "member_radii": t.radii})
+        out.append(
+            {
+                "name": t.name,
+                "group": int(k),
+                "mesh": t.mesh,
+                "energy": energy,
+                "energy_density": total / area,
+                "energy_cov": uniformity(total, area)["cov"] if total.sum() > 0 else np.nan,
+                "time": times,
+                "trajectory": poses[:, c],
+                "mass": t.mass,
+                "inertia": t.inertia,
+                "spheres": len(t.radii),
+                "deviation": t.deviation,
+                "volume_ratio": t.volume_ratio,
+                "member_centers": t.centers,
+                "member_radii": t.radii,
+            }
+        )
     return out

@@ -1,6 +1,7 @@
-"""What a run reports: :class:`RunSummary`, the one source of the summary's keys, for the JSON of ``vibrobowl run --json``, the
-``summary`` attribute of the results file, the columns of a sweep's ``summary.csv`` and the
-key table of docs/run.md (``python -m vibrobowl.summary`` prints that table).
+"""What a run reports: :class:`RunSummary`, the one source of the summary's keys, for the
+JSON of ``vibrobowl run --json``, the ``summary`` attribute of the results file, the
+columns of a sweep's ``summary.csv`` and the key table of docs/run.md
+(``python -m vibrobowl.summary`` prints that table).
 
 Each field says its unit and meaning; a value that cannot be measured in a run (no parts,
 no energy on the wall) is ``None`` (JSON null). :class:`RunResult` is everything the run
@@ -24,41 +25,57 @@ class RunSummary:
     """What ``vibrobowl run`` reports, SI units unless a key's name says otherwise."""
 
     circulation_rate_rad_s: float = _key(
-        "rad/s", "the media's toroidal circulation rate over the window, + = counter-clockwise "
-        "seen from above")
+        "rad/s",
+        "the media's toroidal circulation rate over the window, + = counter-clockwise "
+        "seen from above",
+    )
     circulation_speed_mm_s: float = _key("mm/s", "that rate × R_t (`bowl.mean_radius`)")
     poloidal_rate_rad_s: float = _key(
-        "rad/s", "the media's poloidal rate about the channel's centre circle, + = up the "
-        "outer wall")
+        "rad/s",
+        "the media's poloidal rate about the channel's centre circle, + = up the outer wall",
+    )
     part_circulation_rate_rad_s: float | None = _key(
-        "rad/s", "the parts' centres of mass, as the media's toroidal rate; null without parts")
+        "rad/s", "the parts' centres of mass, as the media's toroidal rate; null without parts"
+    )
     media_count: int = _key("count", "grains in the run")
     part_count: int = _key("count", "parts in the run")
     lost_particles: int = _key(
-        "count", "grains and parts thrown over the rim that came down outside the bowl")
+        "count", "grains and parts thrown over the rim that came down outside the bowl"
+    )
     simulated_time_s: float = _key("s", "simulated time of settling and vibration together")
     steps: int = _key("count", "time steps of settling and vibration together")
     time_step_s: float = _key("s", "the time step")
     wall_time_s: float = _key(
-        "s", "wall-clock time of the run in this process, from solving the motion to the end "
-        "of the measurement (the files not included; after `--resume`, the resumed part)")
+        "s",
+        "wall-clock time of the run in this process, from solving the motion to the end "
+        "of the measurement (the files not included; after `--resume`, the resumed part)",
+    )
     particle_steps_per_s: float | None = _key(
-        "1/s", "particles (grains and the parts' member spheres) × vibration steps ÷ wall "
-        "time of the vibration")
+        "1/s",
+        "particles (grains and the parts' member spheres) × vibration steps ÷ wall "
+        "time of the vibration",
+    )
     wall_energy_J: float = _key(
-        "J", "energy dissipated in contacts with the bowl's faces over the window (normal, "
-        "tangential and rolling)")
+        "J",
+        "energy dissipated in contacts with the bowl's faces over the window (normal, "
+        "tangential and rolling)",
+    )
     part_energy_J: float = _key(
-        "J", "energy dissipated in the parts' contacts over the window, summed over their "
-        "faces")
+        "J", "energy dissipated in the parts' contacts over the window, summed over their faces"
+    )
     wall_energy_cov: float | None = _key(
-        "1", "area-weighted coefficient of variation of the energy density over the bowl's "
-        "faces (0 = even); null when no energy was dissipated there")
+        "1",
+        "area-weighted coefficient of variation of the energy density over the bowl's "
+        "faces (0 = even); null when no energy was dissipated there",
+    )
     part_energy_cov: float | None = _key(
-        "1", "the same over all the parts' faces; null without parts")
+        "1", "the same over all the parts' faces; null without parts"
+    )
     energy_balance_error: float | None = _key(
-        "1", "the absolute change of kinetic + potential + elastic + dissipated + escaped − "
-        "wall work over the vibration, ÷ the wall's work; null when the wall did no work")
+        "1",
+        "the absolute change of kinetic + potential + elastic + dissipated + escaped − "
+        "wall work over the vibration, ÷ the wall's work; null when the wall did no work",
+    )
     output: str | None = _key("path", "the results file written", default=None)
 
     def __getitem__(self, key: str):
@@ -84,8 +101,10 @@ class RunSummary:
     def markdown_table(cls) -> str:
         """The key table of docs/run.md (``key | unit | meaning``)."""
         rows = ["| key | unit | meaning |", "|---|---|---|"]
-        rows += [f"| `{f.name}` | {f.metadata['unit']} | {f.metadata['meaning']} |"
-                 for f in dataclasses.fields(cls)]
+        rows += [
+            f"| `{f.name}` | {f.metadata['unit']} | {f.metadata['meaning']} |"
+            for f in dataclasses.fields(cls)
+        ]
         return "\n".join(rows)
 
 

@@ -26,8 +26,9 @@ output folder ``DIR``::
 ``--resume`` runs only the cases without a summary.json (an interrupted case goes on from
 its run's checkpoint when it has one). Cases run on a local pool of ``--workers``
 processes, each given ``simulation.threads`` = cores // workers (so workers × threads ≤
-cores; a ``simulation.threads`` in the sweep's ``set`` or axes wins), or on a Dask cluster (``--dask ADDRESS``, or ``local`` for a LocalCluster on this
-machine; the workers must see the same files).
+cores; a ``simulation.threads`` in the sweep's ``set`` or axes wins), or on a Dask cluster
+(``--dask ADDRESS``, or ``local`` for a LocalCluster on this machine; the workers must see
+the same files).
 """
 
 from __future__ import annotations
@@ -57,8 +58,7 @@ SUMMARY_KEYS = RunSummary.keys()  # summary.csv's columns after the case's own
 class SweepSpec(BaseModel):
     """The sweep file's schema."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True, strict=True,
-                              populate_by_name=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True, populate_by_name=True)
 
     base: str
     set_: dict[str, Any] = Field(default_factory=dict, alias="set")
@@ -84,11 +84,14 @@ class Sweep:
 
     def resolved(self) -> dict:
         """What DIR/sweep.yaml holds: the spec with the base made absolute, and the cases."""
-        return {"base": str(self.base), "set": dict(self.spec.set_),
-                "axes": {k: list(v) for k, v in self.spec.axes.items()},
-                "combine": self.spec.combine, "repeats": self.spec.repeats,
-                "cases": [{"id": c.id, "values": c.values, "seed": c.seed}
-                          for c in self.cases]}
+        return {
+            "base": str(self.base),
+            "set": dict(self.spec.set_),
+            "axes": {k: list(v) for k, v in self.spec.axes.items()},
+            "combine": self.spec.combine,
+            "repeats": self.spec.repeats,
+            "cases": [{"id": c.id, "values": c.values, "seed": c.seed} for c in self.cases],
+        }
 
 
 def _item(key: str, value: Any) -> str:
@@ -114,8 +117,9 @@ def load(path: str | Path) -> Sweep:
         for e in exc.errors():
             where = ".".join(str(p) for p in e["loc"]) or "(top level)"
             if e["type"] == "extra_forbidden":
-                problems.append(f"{where}: unknown key (allowed: base, set, axes, combine, "
-                                f"repeats)")
+                problems.append(
+                    f"{where}: unknown key (allowed: base, set, axes, combine, repeats)"
+                )
             else:
                 problems.append(f"{where}: {e['msg']}")
         raise ConfigError(f"invalid sweep file '{path}':\n  " + "\n  ".join(problems)) from None
@@ -125,18 +129,24 @@ def load(path: str | Path) -> Sweep:
     if not base.is_file():
         raise ConfigError(f"sweep file '{path}': base '{spec.base}' is no file ({base})")
     if not spec.axes:
-        raise ConfigError(f"sweep file '{path}': axes is empty; give at least one key path "
-                          f"with its values")
+        raise ConfigError(
+            f"sweep file '{path}': axes is empty; give at least one key path with its values"
+        )
     for key, values in spec.axes.items():
         if not values:
             raise ConfigError(f"sweep file '{path}': axes.{key} is empty; give it values")
     lengths = {k: len(v) for k, v in spec.axes.items()}
     if spec.combine == "zip" and len(set(lengths.values())) > 1:
-        raise ConfigError(f"sweep file '{path}': combine: zip needs axes of equal length, "
-                          f"got " + ", ".join(f"{k}: {n}" for k, n in lengths.items()))
+        raise ConfigError(
+            f"sweep file '{path}': combine: zip needs axes of equal length, "
+            f"got " + ", ".join(f"{k}: {n}" for k, n in lengths.items())
+        )
     keys = list(spec.axes)
-    combos = (list(zip(*spec.axes.values())) if spec.combine == "zip"
-              else list(itertools.product(*spec.axes.values())))
+    combos = (
+        list(zip(*spec.axes.values()))
+        if spec.combine == "zip"
+        else list(itertools.product(*spec.axes.values()))
+    )
     common = [_item(k, v) for k, v in spec.set_.items()]
     sweep = Sweep(spec, base)
     for i, combo in enumerate(combos):
@@ -196,8 +206,13 @@ def run_case(base: str, out: str, case: Case, threads: int) -> dict:
     env = dict(os.environ, PYTHONUNBUFFERED="1")
 
     def launch():
-        return subprocess.run(cmd, capture_output=True, text=True, env=env,
-                              preexec_fn=_die_with_parent if sys.platform == "linux" else None)
+        return subprocess.run(
+            cmd,
+            capture_output=True,
+            text=True,
+            env=env,
+            preexec_fn=_die_with_parent if sys.platform == "linux" else None,
+        )
 
     proc = launch()
     if proc.returncode != 0 and "--resume" in cmd and "different scenario" in proc.stderr:
@@ -205,14 +220,19 @@ def run_case(base: str, out: str, case: Case, threads: int) -> dict:
         cmd.remove("--resume")
         proc = launch()
     if proc.returncode != 0:
-        lines = [l for l in proc.stderr.strip().splitlines() if l.strip()]
+        lines = [line for line in proc.stderr.strip().splitlines() if line.strip()]
         error = lines[-1] if lines else f"exit status {proc.returncode}"
         with atomic_path(folder / "error.txt") as tmp:
             tmp.write_text(proc.stderr)
         return {"id": case.id, "status": "failed", "error": error, "summary": None}
     summary = json.loads(proc.stdout)
-    record = {"case": case.id, "values": case.values, "repeat": case.repeat,
-              "seed": case.seed, **summary}
+    record = {
+        "case": case.id,
+        "values": case.values,
+        "repeat": case.repeat,
+        "seed": case.seed,
+        **summary,
+    }
     (folder / "error.txt").unlink(missing_ok=True)
     with atomic_path(folder / "summary.json") as tmp:
         tmp.write_text(json.dumps(record, indent=1))
@@ -226,8 +246,14 @@ def _cores() -> int:
         return os.cpu_count() or 1
 
 
-def run(sweep: Sweep, out: Path, workers: int | None = None, dask: str | None = None,
-        resume: bool = False, progress=None) -> list[dict]:
+def run(
+    sweep: Sweep,
+    out: Path,
+    workers: int | None = None,
+    dask: str | None = None,
+    resume: bool = False,
+    progress=None,
+) -> list[dict]:
     """Run the sweep's cases into folder ``out``; returns one record per case (in order)."""
     out = Path(out)
     _prepare(sweep, out, resume)
@@ -252,11 +278,12 @@ def _prepare(sweep: Sweep, out: Path, resume: bool) -> None:
         raise UserError(f"--out '{out}' is a file; give a directory")
     if saved.is_file():
         if not resume:
-            raise UserError(f"'{out}' already holds a sweep; --resume it, or choose another "
-                            f"--out")
+            raise UserError(f"'{out}' already holds a sweep; --resume it, or choose another --out")
         if saved.read_text() != resolved:
-            raise UserError(f"--resume: '{saved}' was written by a different sweep (base, "
-                            f"set, axes or repeats changed); resume with the same sweep file")
+            raise UserError(
+                f"--resume: '{saved}' was written by a different sweep (base, "
+                f"set, axes or repeats changed); resume with the same sweep file"
+            )
     elif resume and (out / "cases").exists():
         raise UserError(f"--resume: '{out}' has no sweep.yaml; it is not a sweep's folder")
     out.mkdir(parents=True, exist_ok=True)
@@ -269,8 +296,7 @@ def _run_local(sweep, out, todo, workers, threads, records, progress):
 
     # threads only wait on the cases' processes: the processes are the pool
     with ThreadPoolExecutor(max_workers=workers) as pool:
-        futures = {pool.submit(run_case, str(sweep.base), str(out), c, threads): c
-                   for c in todo}
+        futures = {pool.submit(run_case, str(sweep.base), str(out), c, threads): c for c in todo}
         for f in as_completed(futures):
             rec = f.result()
             records[rec["id"]] = rec
@@ -282,14 +308,17 @@ def _run_dask(sweep, out, todo, address, workers, records, progress):
     try:
         from dask.distributed import Client, LocalCluster, as_completed
     except ImportError:
-        raise UserError("--dask needs Dask's distributed scheduler: pip install "
-                        "'dask[distributed]' (or the vibrobowl[dask] extra)") from None
+        raise UserError(
+            "--dask needs Dask's distributed scheduler: pip install "
+            "'dask[distributed]' (or the vibrobowl[dask] extra)"
+        ) from None
     cluster = None
     try:
         if address == "local":
             n = max(1, workers or _cores())
-            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                   dashboard_address=None)
+            cluster = LocalCluster(
+                n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None
+            )
             client = Client(cluster)
         else:
             try:
@@ -301,9 +330,18 @@ def _run_dask(sweep, out, todo, address, workers, records, progress):
             # thread (run one Dask worker per core there)
             n_workers = max(1, len(client.scheduler_info().get("workers", {})))
             threads = max(1, _cores() // n_workers) if address == "local" else 1
-            futures = [client.submit(run_case, str(sweep.base), str(out), c, threads,
-                                     key=f"vibrobowl-{out.resolve()}-{c.id}", pure=False)
-                       for c in todo]
+            futures = [
+                client.submit(
+                    run_case,
+                    str(sweep.base),
+                    str(out),
+                    c,
+                    threads,
+                    key=f"vibrobowl-{out.resolve()}-{c.id}",
+                    pure=False,
+                )
+                for c in todo
+            ]
             for f in as_completed(futures):
                 rec = f.result()
                 records[rec["id"]] = rec
@@ -321,8 +359,12 @@ def write_table(sweep: Sweep, out: Path, records: dict | None = None) -> list[di
     rows = []
     for c in sweep.cases:
         folder = case_dir(out, c)
-        row = {"case": c.id, **{k: c.values[k] for k in sweep.spec.axes}, "repeat": c.repeat,
-               "seed": c.seed}
+        row = {
+            "case": c.id,
+            **{k: c.values[k] for k in sweep.spec.axes},
+            "repeat": c.repeat,
+            "seed": c.seed,
+        }
         if (folder / "summary.json").is_file():
             summary = json.loads((folder / "summary.json").read_text())
             row.update(status="done", error="", **{k: summary.get(k) for k in SUMMARY_KEYS})
@@ -332,8 +374,11 @@ def write_table(sweep: Sweep, out: Path, records: dict | None = None) -> list[di
             if not error and (folder / "error.txt").is_file():
                 lines = (folder / "error.txt").read_text().strip().splitlines()
                 error = lines[-1] if lines else "failed"
-            row.update(status="failed" if error else "pending", error=error,
-                       **{k: None for k in SUMMARY_KEYS})
+            row.update(
+                status="failed" if error else "pending",
+                error=error,
+                **{k: None for k in SUMMARY_KEYS},
+            )
         rows.append(row)
     buf = io.StringIO()
     writer = csv.DictWriter(buf, fieldnames=list(rows[0]))

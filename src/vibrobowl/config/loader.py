@@ -31,11 +31,14 @@ class _Loader(yaml.SafeLoader):
 
 _Loader.add_implicit_resolver(
     "tag:yaml.org,2002:float",
-    re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+    re.compile(
+        r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
                     |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
                     |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
                     |[-+]?\.(?:inf|Inf|INF)
-                    |\.(?:nan|NaN|NAN))$""", re.X),
+                    |\.(?:nan|NaN|NAN))$""",
+        re.X,
+    ),
     list("-+0123456789."),
 )
 
@@ -72,13 +75,16 @@ def load(path: str | Path, overrides: typing.Sequence[str] = ()) -> Scenario:
     if data is None:
         data = {}
     if not isinstance(data, dict):
-        raise ConfigError(f"config file '{path}' must hold a mapping of sections "
-                          f"(machine:, bowl:, ...), not a {type(data).__name__}")
+        raise ConfigError(
+            f"config file '{path}' must hold a mapping of sections "
+            f"(machine:, bowl:, ...), not a {type(data).__name__}"
+        )
     return from_mapping(data, overrides, source=str(path))
 
 
-def from_mapping(data: dict[str, Any], overrides: typing.Sequence[str] = (),
-                 source: str = "<config>") -> Scenario:
+def from_mapping(
+    data: dict[str, Any], overrides: typing.Sequence[str] = (), source: str = "<config>"
+) -> Scenario:
     """Validate a config mapping (as parsed from YAML) after applying ``--set`` overrides."""
     data = copy.deepcopy(data)
     for name in ("materials", "contacts"):  # so that --set can reach into their defaults
@@ -92,7 +98,9 @@ def from_mapping(data: dict[str, Any], overrides: typing.Sequence[str] = (),
         return Scenario.model_validate(data)
     except ValidationError as exc:
         lines = _describe(exc, data)
-        raise ConfigError(f"invalid config '{source}':\n" + "\n".join(f"  {l}" for l in lines)) from None
+        raise ConfigError(
+            f"invalid config '{source}':\n" + "\n".join(f"  {line}" for line in lines)
+        ) from None
 
 
 def parse_override(item: str) -> tuple[str, Any]:
@@ -125,8 +133,10 @@ def apply_override(data: dict[str, Any], key: str, value: Any) -> None:
         elif isinstance(node, dict):
             index = part
         else:
-            raise ConfigError(f"--set {key}: '{'.'.join(parts[:depth])}' is a value "
-                              f"({node!r}), not a section with keys")
+            raise ConfigError(
+                f"--set {key}: '{'.'.join(parts[:depth])}' is a value "
+                f"({node!r}), not a section with keys"
+            )
         if last:
             node[index] = value
         else:

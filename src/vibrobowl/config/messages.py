@@ -13,7 +13,6 @@ from pydantic import BaseModel, ValidationError
 
 from .schema import Scenario, _CrossCheck
 
-
 _PHRASES = {
     "greater_than": "must be greater than {gt}",
     "greater_than_equal": "must be at least {ge}",
@@ -30,8 +29,9 @@ _PHRASES = {
 }
 
 
-_TYPE_PHRASES = {_PHRASES[k] for k in ("float_type", "int_type", "string_type", "model_type",
-                                         "dict_type")}
+_TYPE_PHRASES = {
+    _PHRASES[k] for k in ("float_type", "int_type", "string_type", "model_type", "dict_type")
+}
 
 
 def _describe(exc: ValidationError, data: Any) -> list[str]:

@@ -15,7 +15,6 @@ from typing import Annotated, Any, Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-
 # --------------------------------------------------------------------------------------
 # Value types. ``strict`` keeps YAML strings and booleans from passing as numbers.
 # --------------------------------------------------------------------------------------
@@ -33,7 +32,6 @@ class _CrossCheck(ValueError):
     def __init__(self, path: str, value: Any, allowed: str):
         super().__init__(allowed)
         self.path, self.value, self.allowed = path, value, allowed
-
 
 
 class _Section(BaseModel):
@@ -151,12 +149,16 @@ class Machine(_Section):
     @model_validator(mode="after")
     def _one_damping_source(self) -> "Machine":
         if self.damping is not None and self.damping_ratio is not None:
-            raise _CrossCheck("damping_ratio", self.damping_ratio,
-                         "give either machine.damping or machine.damping_ratio, not both "
-                         "(set machine.damping=null to use the ratio)")
+            raise _CrossCheck(
+                "damping_ratio",
+                self.damping_ratio,
+                "give either machine.damping or machine.damping_ratio, not both "
+                "(set machine.damping=null to use the ratio)",
+            )
         if self.damping is None and self.damping_ratio is None:
-            raise _CrossCheck("damping", None,
-                         "give machine.damping (a table) or machine.damping_ratio")
+            raise _CrossCheck(
+                "damping", None, "give machine.damping (a table) or machine.damping_ratio"
+            )
         return self
 
 
@@ -205,8 +207,11 @@ class Bowl(_Section):
     @model_validator(mode="after")
     def _tube_inside(self) -> "Bowl":
         if self.tube_radius >= self.mean_radius:
-            raise _CrossCheck("tube_radius", self.tube_radius,
-                         f"must be smaller than bowl.mean_radius ({self.mean_radius})")
+            raise _CrossCheck(
+                "tube_radius",
+                self.tube_radius,
+                f"must be smaller than bowl.mean_radius ({self.mean_radius})",
+            )
         return self
 
 
@@ -230,9 +235,11 @@ class Media(_Section):
     @model_validator(mode="after")
     def _one_amount(self) -> "Media":
         if (self.count is None) == (self.fill_level is None):
-            raise _CrossCheck("count", self.count,
-                         "give exactly one of media.count and media.fill_level "
-                         "(set the other to null)")
+            raise _CrossCheck(
+                "count",
+                self.count,
+                "give exactly one of media.count and media.fill_level (set the other to null)",
+            )
         return self
 
 
@@ -267,8 +274,9 @@ class PartGroup(_Section):
         if self.mesh is not None:
             for key in ("length_mm", "diameter_mm", "joint_diameter_mm", "tip_diameter_mm"):
                 if getattr(self, key) is not None:
-                    raise _CrossCheck(key, getattr(self, key),
-                                      "applies to a built-in shape, not to a mesh part")
+                    raise _CrossCheck(
+                        key, getattr(self, key), "applies to a built-in shape, not to a mesh part"
+                    )
         return self
 
 
@@ -326,8 +334,11 @@ class Simulation(_Section):
     @model_validator(mode="after")
     def _window(self) -> "Simulation":
         if self.measure_from >= self.duration:
-            raise _CrossCheck("measure_from", self.measure_from,
-                         f"must be smaller than simulation.duration ({self.duration})")
+            raise _CrossCheck(
+                "measure_from",
+                self.measure_from,
+                f"must be smaller than simulation.duration ({self.duration})",
+            )
         return self
 
 
@@ -383,13 +394,20 @@ class Scenario(_Section):
                 continue
             pair = key.split("-")
             if len(pair) != 2 or any(p not in self.materials for p in pair):
-                raise _CrossCheck(f"contacts.{key}", key,
-                             f"must be 'default' or 'a-b' with a and b in materials: {known}")
+                raise _CrossCheck(
+                    f"contacts.{key}",
+                    key,
+                    f"must be 'default' or 'a-b' with a and b in materials: {known}",
+                )
         return self
 
     def contact(self, a: str, b: str) -> ContactProps:
         """Contact properties of the material pair (a, b), falling back to ``default``."""
-        return self.contacts.get(f"{a}-{b}") or self.contacts.get(f"{b}-{a}") or self.contacts["default"]
+        return (
+            self.contacts.get(f"{a}-{b}")
+            or self.contacts.get(f"{b}-{a}")
+            or self.contacts["default"]
+        )
 
     def to_dict(self) -> dict[str, Any]:
         """The resolved scenario as plain data (every default filled in)."""

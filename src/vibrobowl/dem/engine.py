@@ -96,8 +96,14 @@ class Engine:
     bit. ``t0`` (s), if given, sets the motion's time of the present state.
     """
 
-    def __init__(self, model: Model, state: State, dt: float, motion: BowlMotion | None = None,
-                 t0: float | None = None):
+    def __init__(
+        self,
+        model: Model,
+        state: State,
+        dt: float,
+        motion: BowlMotion | None = None,
+        t0: float | None = None,
+    ):
         self.model, self.state, self.dt = model, state, float(dt)
         self.work = Workspace(model)
         self._forces = step.bind_forces(model, state, self.work)
@@ -156,8 +162,12 @@ class Engine:
 
         w.frame_c.from_numpy(padded(c))
         w.frame_R.from_numpy(padded(rot))
-        for field, value in ((w.frame_v, v), (w.frame_w, om), (w.frame_v_end, v_end),
-                             (w.frame_w_end, om_end)):
+        for field, value in (
+            (w.frame_v, v),
+            (w.frame_w, om),
+            (w.frame_v_end, v_end),
+            (w.frame_w_end, om_end),
+        ):
             field.from_numpy(padded(value).astype(cast))
 
     def rebuild(self) -> None:
@@ -177,7 +187,8 @@ class Engine:
             raise ModelError(
                 f"the neighbour lists need {self.work.worst_count[None]} entries, more than "
                 f"the {m.capacity} of simulation.neighbor_slots = {m.slots} a grain × {m.n} "
-                f"grains: raise simulation.neighbor_slots (or lower simulation.skin)")
+                f"grains: raise simulation.neighbor_slots (or lower simulation.skin)"
+            )
         broadphase.fill_neighbours(self.model, self.state, self.work, int(forget))
         self.rebuilds += 1
 
@@ -196,8 +207,7 @@ class Engine:
         while done < n_steps:
             block = min(FRAMES, n_steps - done)
             # the forces of step j act at the end of the step, t = (steps + j + 1)·dt
-            self._load_frames(s.time_origin + (s.steps + 1 + np.arange(block)) * dt,
-                              lag=0.5 * dt)
+            self._load_frames(s.time_origin + (s.steps + 1 + np.arange(block)) * dt, lag=0.5 * dt)
             for k in range(block):
                 if worst > self._half_skin2:
                     self._rebuild()
@@ -213,11 +223,15 @@ class Engine:
     def _check(self) -> None:
         flags = self.work.flags[None]
         if flags & status.FLAG_WALL_OVERFLOW:
-            raise ModelError(f"a particle touches more than {self.model.wall_slots} wall "
-                             "elements at once: raise simulation.wall_slots")
+            raise ModelError(
+                f"a particle touches more than {self.model.wall_slots} wall "
+                "elements at once: raise simulation.wall_slots"
+            )
         if flags & status.FLAG_NOT_FINITE:
-            raise ModelError(f"the simulation blew up at step {self.steps} (a force or velocity "
-                             "is not finite): lower simulation.time_step")
+            raise ModelError(
+                f"the simulation blew up at step {self.steps} (a force or velocity "
+                "is not finite): lower simulation.time_step"
+            )
         if flags & status.FLAG_OVERLAP:
             i = self.work.overlap_culprit[None]
             kind = "grain" if i < self.model.n_grains else "part sphere"
@@ -226,7 +240,8 @@ class Engine:
                 f"{self.work.overlap[None]:.0%} of the smaller radius by step {self.steps} "
                 f"(t = {self.time:.6g} s), more than simulation.max_overlap = "
                 f"{self.model.max_overlap[None]:g}; the contact law holds for small overlaps "
-                "only: lower simulation.time_step (or raise the Young's moduli)")
+                "only: lower simulation.time_step (or raise the Young's moduli)"
+            )
         if flags & status.FLAG_PENETRATION:
             i = self.work.culprit[None]
             x = self.state.x[i].to_numpy()
@@ -234,7 +249,8 @@ class Engine:
                 f"grain {i} went through the bowl wall by step {self.steps} (t = "
                 f"{self.time:.6g} s; lab position {np.array2string(x, precision=4)} m): lower "
                 "simulation.time_step, or check that the wall mesh has no holes and its "
-                "normals face the media")
+                "normals face the media"
+            )
 
     @property
     def lost(self) -> int:
@@ -265,8 +281,8 @@ class Engine:
     def translational_kinetic(self) -> float:
         """Σ ½·m·v² of the free grains and the clumps, J (what settling waits on)."""
         m = self.model
-        v = self.state.v.to_numpy()[:m.n_grains]
-        kinetic = 0.5 * np.sum(m.mass_np[:m.n_grains] * np.sum(v * v, axis=1))
+        v = self.state.v.to_numpy()[: m.n_grains]
+        kinetic = 0.5 * np.sum(m.mass_np[: m.n_grains] * np.sum(v * v, axis=1))
         if m.n_clumps:
             vp = self.state.clump_v.to_numpy()
             kinetic += 0.5 * np.sum(m.clump_mass_np * np.sum(vp * vp, axis=1))
@@ -275,7 +291,7 @@ class Engine:
     def member_energy(self) -> np.ndarray:
         """Work dissipated in the contacts of each clump member (members × 3: normal,
         tangential, rolling), J, in member order (clump by clump)."""
-        return self.state.surface.to_numpy()[self.model.n_grains:]
+        return self.state.surface.to_numpy()[self.model.n_grains :]
 
     def wall_energy(self):
         """Dissipated work per wall element, J, shape (elements, 3): normal, tangential,
@@ -295,6 +311,9 @@ class Engine:
         e = self.work.energy.to_numpy()
         out = {name: float(e[k]) for k, name in enumerate(ledger.ENERGY_NAMES)}
         # (summed in slot order, kinetic … rolling, as the totals were always summed)
-        out["total"] = float(e[:ledger.ENERGY_WALL_WORK].sum() + e[ledger.ENERGY_ESCAPED]
-                             - e[ledger.ENERGY_WALL_WORK])
+        out["total"] = float(
+            e[: ledger.ENERGY_WALL_WORK].sum()
+            + e[ledger.ENERGY_ESCAPED]
+            - e[ledger.ENERGY_WALL_WORK]
+        )
         return out

@@ -42,9 +42,13 @@ def damping_beta(restitution: float) -> float:
 
 def effective_moduli(a: Material, b: Material) -> tuple[float, float]:
     """(E*, G*) of a contact between materials a and b, Pa."""
-    e = 1.0 / ((1 - a.poisson_ratio**2) / a.youngs_modulus + (1 - b.poisson_ratio**2) / b.youngs_modulus)
-    g = 1.0 / (2 * (2 - a.poisson_ratio) * (1 + a.poisson_ratio) / a.youngs_modulus
-               + 2 * (2 - b.poisson_ratio) * (1 + b.poisson_ratio) / b.youngs_modulus)
+    e = 1.0 / (
+        (1 - a.poisson_ratio**2) / a.youngs_modulus + (1 - b.poisson_ratio**2) / b.youngs_modulus
+    )
+    g = 1.0 / (
+        2 * (2 - a.poisson_ratio) * (1 + a.poisson_ratio) / a.youngs_modulus
+        + 2 * (2 - b.poisson_ratio) * (1 + b.poisson_ratio) / b.youngs_modulus
+    )
     return e, g
 
 
@@ -76,12 +80,17 @@ def rayleigh_time(radius: float, material: Material) -> float:
     The coefficients are the usual fit of the Rayleigh-wave speed (Li et al. 2005).
     """
     g = material.youngs_modulus / (2.0 * (1.0 + material.poisson_ratio))
-    return (math.pi * radius * math.sqrt(material.density / g)
-            / (0.1631 * material.poisson_ratio + 0.8766))
+    return (
+        math.pi
+        * radius
+        * math.sqrt(material.density / g)
+        / (0.1631 * material.poisson_ratio + 0.8766)
+    )
 
 
-def auto_time_step(radius: np.ndarray, material: list[str], materials: dict[str, Material],
-                   fraction: float) -> float:
+def auto_time_step(
+    radius: np.ndarray, material: list[str], materials: dict[str, Material], fraction: float
+) -> float:
     """``fraction`` × the smallest Rayleigh time over the particles, s.
 
     ``simulation.rayleigh_fraction`` = 0.2 by default: a 1 m/s head-on impact of the

@@ -20,7 +20,6 @@ from ..geometry.footprint import Footprint
 from ..kernels.contact import damping_factors
 from .materials import PairTables
 
-
 SERIAL_BELOW = 256
 # The neighbour lists' default skin, a fraction of the smallest radius: the config's
 # (``simulation.skin``, where the choice is explained), one number for both.
@@ -44,8 +43,9 @@ def _floor_raster(mask: np.ndarray, floor: np.ndarray) -> np.ndarray:
     return np.where(mask, f32, np.float32(FOOT_NONE)).astype(np.float32)
 
 
-def _interior_cells(lo, cell: float, dims, start: np.ndarray, foot, floor: np.ndarray,
-                    samples: int = 3) -> np.ndarray:
+def _interior_cells(
+    lo, cell: float, dims, start: np.ndarray, foot, floor: np.ndarray, samples: int = 3
+) -> np.ndarray:
     """Per cell of a face grid (origin ``lo``, size ``cell``, ``dims``, CSR ``start``):
     whether it lists no face and lies inside the bowl — ``samples``³ points spread over it,
     corners included, all over the footprint raster ``floor`` (``_floor_raster`` of
@@ -92,8 +92,14 @@ class MeshWall:
     member_grid: tuple | None = None  # (lo, cell, dims, cell_start, cell_ids) for members
 
     @classmethod
-    def build(cls, mesh, reach: float, material_index: int, resolution: float,
-              member_reach: float | None = None) -> "MeshWall":
+    def build(
+        cls,
+        mesh,
+        reach: float,
+        material_index: int,
+        resolution: float,
+        member_reach: float | None = None,
+    ) -> "MeshWall":
         """From a trimesh with normals towards the media; ``reach`` (m) is the largest grain
         radius: a grain can touch a face only if its centre is within that distance;
         ``resolution`` (m) the footprint raster's cell (a quarter of the smallest grain).
@@ -109,9 +115,20 @@ class MeshWall:
         edge = float(np.median(mesh.edges_unique_length))
         lo, cell, dims, start, ids = _face_grid(tri, reach, edge)
         members = None if member_reach is None else _face_grid(tri, member_reach, edge)
-        return cls(np.asarray(mesh.faces), tri, np.asarray(mesh.face_normals, dtype=np.float64),
-                   flags.astype(np.int32), lo, cell, dims, start, ids, material_index,
-                   footprint(mesh, resolution), members)
+        return cls(
+            np.asarray(mesh.faces),
+            tri,
+            np.asarray(mesh.face_normals, dtype=np.float64),
+            flags.astype(np.int32),
+            lo,
+            cell,
+            dims,
+            start,
+            ids,
+            material_index,
+            footprint(mesh, resolution),
+            members,
+        )
 
 
 def _face_grid(tri: np.ndarray, reach: float, edge: float):
@@ -129,8 +146,9 @@ def _face_grid(tri: np.ndarray, reach: float, edge: float):
     cells, ids = [], []
     for f in range(len(tri)):  # each face into the cells its reach-padded box overlaps
         gx, gy, gz = (np.arange(tlo[f, d], thi[f, d] + 1) for d in range(3))
-        idx = ((gz[:, None, None] * dims[1] + gy[None, :, None]) * dims[0]
-               + gx[None, None, :]).ravel()
+        idx = (
+            (gz[:, None, None] * dims[1] + gy[None, :, None]) * dims[0] + gx[None, None, :]
+        ).ravel()
         cells.append(idx)
         ids.append(np.full(idx.size, f))
     cells, ids = np.concatenate(cells), np.concatenate(ids)
@@ -174,9 +192,18 @@ class Model:
             raise AttributeError(f"the DEM model is frozen once built: cannot set '{name}'")
         super().__setattr__(name, value)
 
-    def __init__(self, n: int, n_materials: int, n_planes: int, slots: int, wall_slots: int,
-                 grid_dims: tuple[int, int, int], fp, mesh: "MeshWall | None" = None,
-                 n_clumps: int = 0):
+    def __init__(
+        self,
+        n: int,
+        n_materials: int,
+        n_planes: int,
+        slots: int,
+        wall_slots: int,
+        grid_dims: tuple[int, int, int],
+        fp,
+        mesh: "MeshWall | None" = None,
+        n_clumps: int = 0,
+    ):
         self.n, self.n_planes, self.slots, self.wall_slots = n, n_planes, slots, wall_slots
         self.capacity = n * slots  # neighbour-list entries, shared by all rows
         self.grid_dims = tuple(int(g) for g in grid_dims)
@@ -220,8 +247,9 @@ class Model:
         self.member_mesh_dims = (1, 1, 1) if grid_b is None else grid_b[2]
         self.member_mesh_base = int(np.prod(self.mesh_dims)) + 1  # its first start entry
         starts = self.member_mesh_base + (0 if grid_b is None else len(grid_b[3]))
-        entries = 0 if mesh is None else len(mesh.cell_ids) + (
-            0 if grid_b is None else len(grid_b[4]))
+        entries = (
+            0 if mesh is None else len(mesh.cell_ids) + (0 if grid_b is None else len(grid_b[4]))
+        )
         self.face_cell_start = ti.field(ti.i32, starts)
         # 1 where a cell lists no face and lies inside the bowl, over the floor and below
         # the top: a grain there cannot be out of the footprint (no footprint check)
@@ -230,8 +258,9 @@ class Model:
         self.member_mesh_lo = ti.Vector.field(3, ti.f64, ())
         self.member_mesh_cell = ti.field(ti.f64, ())
         # the mesh's footprint (vibrobowl.geometry.footprint) and top, body frame
-        self.foot_dims = ((1, 1) if mesh is None
-                          else tuple(int(d) for d in mesh.footprint.mask.shape))
+        self.foot_dims = (
+            (1, 1) if mesh is None else tuple(int(d) for d in mesh.footprint.mask.shape)
+        )
         # one f32 per cell (every grain reads it every step; two arrays, a mask and an f64
         # floor, cost two cache lines a grain and 6 MB at 50k grains of 1.75 mm): the floor's
         # lowest z rounded down, or FOOT_NONE where the mesh has no floor
@@ -265,10 +294,25 @@ class Model:
         self.clump_members_np = np.zeros((self.n_clumps, 2), dtype=np.int64)  # first, count
 
     @classmethod
-    def build(cls, radius, density, material, tables: PairTables, planes=(), gravity=GRAVITY,
-              domain=((-1, -1, -1), (1, 1, 1)), skin: float | None = None, slots: int = 16,
-              wall_slots: int = 8, fp=ti.f32, mesh=None, mesh_material: str | None = None,
-              clumps=(), max_overlap: float = 0.2, parts=None) -> "Model":
+    def build(
+        cls,
+        radius,
+        density,
+        material,
+        tables: PairTables,
+        planes=(),
+        gravity=GRAVITY,
+        domain=((-1, -1, -1), (1, 1, 1)),
+        skin: float | None = None,
+        slots: int = 16,
+        wall_slots: int = 8,
+        fp=ti.f32,
+        mesh=None,
+        mesh_material: str | None = None,
+        clumps=(),
+        max_overlap: float = 0.2,
+        parts=None,
+    ) -> "Model":
         """A model of spheres and rigid clumps of spheres.
 
         ``radius`` (m), ``density`` (kg/m³) and ``material`` (names in ``tables``) per
@@ -309,19 +353,32 @@ class Model:
         dims = np.maximum(np.ceil((hi - lo) / cell).astype(int), 1)
         wall = None
         if mesh is not None:
-            wall = MeshWall.build(mesh, reach=r_grid, material_index=tables.index(mesh_material),
-                                  resolution=0.25 * float(radius.min()),
-                                  member_reach=float(radius[n_grains:].max()) if clumps
-                                  else None)
-        model = cls(n, len(tables.names), len(planes), slots, wall_slots, tuple(dims), fp, wall,
-                    n_clumps=len(clumps))
+            wall = MeshWall.build(
+                mesh,
+                reach=r_grid,
+                material_index=tables.index(mesh_material),
+                resolution=0.25 * float(radius.min()),
+                member_reach=float(radius[n_grains:].max()) if clumps else None,
+            )
+        model = cls(
+            n,
+            len(tables.names),
+            len(planes),
+            slots,
+            wall_slots,
+            tuple(dims),
+            fp,
+            wall,
+            n_clumps=len(clumps),
+        )
         if wall is not None:
             model.face_vertex.from_numpy(wall.triangles)
             model.face_normal.from_numpy(wall.normals)
             centre = wall.triangles.mean(axis=1)
             model.face_centre.from_numpy(centre)
             model.face_bound.from_numpy(
-                np.linalg.norm(wall.triangles - centre[:, None], axis=2).max(axis=1) * (1 + 1e-9))
+                np.linalg.norm(wall.triangles - centre[:, None], axis=2).max(axis=1) * (1 + 1e-9)
+            )
             model.face_flags.from_numpy(wall.flags)
             floor = _floor_raster(wall.footprint.mask, wall.footprint.floor)
             model.foot_floor.from_numpy(floor)
@@ -338,11 +395,19 @@ class Model:
                 start = np.concatenate([start, start_b + len(ids)]).astype(np.int32)
                 ids = np.concatenate([ids, ids_b]).astype(np.int32)
             model.face_cell_start.from_numpy(start)
-            inside = [_interior_cells(wall.lo, wall.cell, wall.dims, wall.cell_start,
-                                      wall.footprint, floor), [False]]
+            inside = [
+                _interior_cells(
+                    wall.lo, wall.cell, wall.dims, wall.cell_start, wall.footprint, floor
+                ),
+                [False],
+            ]
             if wall.member_grid is not None:
-                inside += [_interior_cells(lo_b, cell_b, wall.member_grid[2], start_b,
-                                           wall.footprint, floor), [False]]
+                inside += [
+                    _interior_cells(
+                        lo_b, cell_b, wall.member_grid[2], start_b, wall.footprint, floor
+                    ),
+                    [False],
+                ]
             model.mesh_inside.from_numpy(np.concatenate(inside).astype(np.int8))
             if len(ids):
                 model.face_cell_ids.from_numpy(ids)
@@ -358,8 +423,9 @@ class Model:
             model.clump_inv_mass.from_numpy((1.0 / model.clump_mass_np).astype(model._np))
             model.clump_inertia.from_numpy(np.array([p.inertia for p in clumps], dtype=float))
             model.clump_members_np = np.column_stack([first, counts])
-            model.clump_extent.from_numpy(np.array(
-                [np.max(np.linalg.norm(p.offsets, axis=1) + p.radii) for p in clumps]))
+            model.clump_extent.from_numpy(
+                np.array([np.max(np.linalg.norm(p.offsets, axis=1) + p.radii) for p in clumps])
+            )
         model.grain_reach[None] = (float(radius[:n_grains].max()) if n_grains else 0.0) + skin
         model.radius.from_numpy(radius.astype(np.float64 if fp == ti.f64 else np.float32))
         model.mass.from_numpy(mass.astype(model._np))
@@ -368,8 +434,9 @@ class Model:
         model.material.from_numpy(mat)
         for name in ("e_star", "g_star", "friction", "rolling_friction"):
             getattr(model, name).from_numpy(getattr(tables, name).astype(model._np))
-        for field, values in zip((model.damp_n, model.damp_t),
-                                 damping_factors(tables.beta, tables.e_star, tables.g_star)):
+        for field, values in zip(
+            (model.damp_n, model.damp_t), damping_factors(tables.beta, tables.e_star, tables.g_star)
+        ):
             field.from_numpy(values.astype(model._np))
         model.rolling_model.from_numpy(tables.rolling_model.astype(np.int32))
         for k, p in enumerate(planes):

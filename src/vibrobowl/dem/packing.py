@@ -29,8 +29,12 @@ def media_radii(media: Media, count: int, rng: np.random.Generator) -> np.ndarra
     return rng.uniform(media.radius.min, media.radius.max, count)
 
 
-def fill_channel(bowl: Bowl, radius: np.ndarray, rng: np.random.Generator,
-                 exclude: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+def fill_channel(
+    bowl: Bowl,
+    radius: np.ndarray,
+    rng: np.random.Generator,
+    exclude: tuple[np.ndarray, np.ndarray] | None = None,
+) -> np.ndarray:
     """Centres (len(radius), 3) of grains with the given radii, inside the channel of the
     parametric bowl ``bowl`` (for a mesh bowl, the channel its parameters describe), clear
     of the spheres ``exclude`` = (centres, radii) (the parts' members)."""
@@ -56,9 +60,11 @@ def fill_channel(bowl: Bowl, radius: np.ndarray, rng: np.random.Generator,
             clear &= np.linalg.norm(sites - c, axis=1) >= r + gap
         sites = sites[clear]
     if len(sites) < n:
-        raise ConfigError(f"media: {n} grains of radius up to {r_max:g} m do not fit the "
-                          f"channel's {len(sites)} lattice sites below the rim; lower "
-                          f"media.count or raise bowl.rim_height")
+        raise ConfigError(
+            f"media: {n} grains of radius up to {r_max:g} m do not fit the "
+            f"channel's {len(sites)} lattice sites below the rim; lower "
+            f"media.count or raise bowl.rim_height"
+        )
     # lowest first; ties broken at random so the top layer is not a sector of the bowl
     order = np.lexsort((rng.random(len(sites)), np.round(sites[:, 2] / pitch)))
     chosen = sites[order[:n]]
@@ -89,8 +95,11 @@ def fill_count(bowl: Bowl, media: Media) -> int:
 
     if media.count is not None:
         return int(media.count)
-    r = media.radius if isinstance(media.radius, float) else 0.5 * (media.radius.min
-                                                                     + media.radius.max)
+    r = (
+        media.radius
+        if isinstance(media.radius, float)
+        else 0.5 * (media.radius.min + media.radius.max)
+    )
     grain = 4.0 / 3.0 * math.pi * r**3
     return int(media.fill_level * channel_volume(bowl) * _PACKING_FRACTION / grain)
 
@@ -143,15 +152,19 @@ def place_parts(bowl: Bowl, templates, counts, rng: np.random.Generator):
             found = z
             break
         if found is None:
-            raise ConfigError(f"parts: no room in the channel for part {slot + 1} of {total} "
-                              f"({t.name}, {2e3 * t.extent:.0f} mm long); use fewer or "
-                              f"smaller parts, or a larger bowl")
+            raise ConfigError(
+                f"parts: no room in the channel for part {slot + 1} of {total} "
+                f"({t.name}, {2e3 * t.extent:.0f} mm long); use fewer or "
+                f"smaller parts, or a larger bowl"
+            )
         centre = np.array([rt * np.cos(phi), rt * np.sin(phi), found])
         placed_c = np.concatenate([placed_c, members + centre])
         placed_r = np.concatenate([placed_r, t.radii])
         kinds.append(k)
         centres.append(centre)
         quats.append(matrix_quaternion(rot))
-    return np.array(kinds, dtype=int), np.array(centres).reshape(-1, 3), np.array(
-        quats).reshape(-1, 4)
-
+    return (
+        np.array(kinds, dtype=int),
+        np.array(centres).reshape(-1, 3),
+        np.array(quats).reshape(-1, 4),
+    )

@@ -15,23 +15,32 @@ from .materials import auto_time_step
 def start(simulation: Simulation):
     """Start Taichi as ``simulation`` says (arch, threads — 0 = all cores —, precision,
     seed, keep_awake); returns the real type. The seed also seeds :func:`rng`."""
-    return runtime.init(arch=simulation.arch, threads=simulation.threads,
-                        precision=simulation.precision, seed=simulation.seed,
-                        keep_awake=simulation.keep_awake)
+    return runtime.init(
+        arch=simulation.arch,
+        threads=simulation.threads,
+        precision=simulation.precision,
+        seed=simulation.seed,
+        keep_awake=simulation.keep_awake,
+    )
 
 
 def time_step(simulation: Simulation, radius, material, materials: dict[str, Material]) -> float:
     """``simulation.time_step`` in s, or ``rayleigh_fraction`` × the smallest Rayleigh time."""
     if simulation.time_step != "auto":
         return float(simulation.time_step)
-    return auto_time_step(np.asarray(radius), list(material), materials,
-                          simulation.rayleigh_fraction)
+    return auto_time_step(
+        np.asarray(radius), list(material), materials, simulation.rayleigh_fraction
+    )
 
 
 def model_options(simulation: Simulation, radius) -> dict:
     """Keyword arguments of :meth:`vibrobowl.dem.model.Model.build` from ``simulation``."""
-    return {"skin": simulation.skin * float(np.min(radius)), "slots": simulation.neighbor_slots,
-            "wall_slots": simulation.wall_slots, "max_overlap": simulation.max_overlap}
+    return {
+        "skin": simulation.skin * float(np.min(radius)),
+        "slots": simulation.neighbor_slots,
+        "wall_slots": simulation.wall_slots,
+        "max_overlap": simulation.max_overlap,
+    }
 
 
 @dataclass(frozen=True)
@@ -51,12 +60,19 @@ def part_templates(scenario: Scenario, base: Path | None = None) -> tuple:
     """A :class:`~vibrobowl.geometry.parts.PartTemplate` per ``parts[]`` group."""
     from ..geometry.parts import group_template
 
-    return tuple(group_template(g, scenario.materials[g.material].density, base, f"parts.{k}")
-                 for k, g in enumerate(scenario.parts))
+    return tuple(
+        group_template(g, scenario.materials[g.material].density, base, f"parts.{k}")
+        for k, g in enumerate(scenario.parts)
+    )
 
 
-def media_in_bowl(scenario: Scenario, base: Path | None = None, count: int | None = None,
-                  motion=None, t: float = 0.0):
+def media_in_bowl(
+    scenario: Scenario,
+    base: Path | None = None,
+    count: int | None = None,
+    motion=None,
+    t: float = 0.0,
+):
     """The media and parts of ``scenario`` placed in its bowl, ready to settle.
 
     Starts Taichi; builds the bowl mesh (``bowl.mesh`` relative to ``base``) and checks
@@ -99,20 +115,37 @@ def media_in_bowl(scenario: Scenario, base: Path | None = None, count: int | Non
     r_max = float(all_r.max())
     lo, hi = mesh.bounds[0] - r_max, mesh.bounds[1] + r_max
     hi[2] += bowl.tube_radius  # head room for grains thrown above the rims
-    specs = [ClumpSpec(templates[k].centers, templates[k].radii, templates[k].mass,
-                       templates[k].inertia, scenario.parts[k].material) for k in group]
-    model = Model.build(radius, scenario.materials[media.material].density, media.material,
-                        scenario_tables(scenario), gravity=(0.0, 0.0, -scenario.machine.gravity),
-                        domain=(lo, hi), fp=fp, mesh=mesh, mesh_material=bowl.material,
-                        clumps=specs, parts=Parts(templates, np.asarray(group, dtype=int)),
-                        **model_options(sim, all_r))
+    specs = [
+        ClumpSpec(
+            templates[k].centers,
+            templates[k].radii,
+            templates[k].mass,
+            templates[k].inertia,
+            scenario.parts[k].material,
+        )
+        for k in group
+    ]
+    model = Model.build(
+        radius,
+        scenario.materials[media.material].density,
+        media.material,
+        scenario_tables(scenario),
+        gravity=(0.0, 0.0, -scenario.machine.gravity),
+        domain=(lo, hi),
+        fp=fp,
+        mesh=mesh,
+        mesh_material=bowl.material,
+        clumps=specs,
+        parts=Parts(templates, np.asarray(group, dtype=int)),
+        **model_options(sim, all_r),
+    )
     state = State(model)
     zeros = np.zeros((model.n, 3))
     state.set(np.concatenate([x, zeros[n:]]), zeros, zeros)
     if len(group):
         state.set_clumps(centres, quats)
-    materials = [media.material] * n + [scenario.parts[k].material for k in group
-                                        for _ in templates[k].radii]
+    materials = [media.material] * n + [
+        scenario.parts[k].material for k in group for _ in templates[k].radii
+    ]
     dt = time_step(sim, all_r, materials, scenario.materials)
     return model, state, dt, mesh
-

@@ -15,11 +15,36 @@ import taichi as ti
 
 from .model import Model
 
-_FIELDS = ("x", "v", "w", "f", "tau", "nbr_start", "nbr_count", "nbr", "hist_xi", "hist_mr",
-           "hist_st",
-           "wall_id", "wall_xi", "wall_mr", "wall_st", "wall_work", "dissipated", "wall_energy",
-           "status", "exchange", "surface", "clump_x", "clump_q", "clump_v", "clump_l",
-           "clump_w", "clump_f", "clump_t")
+_FIELDS = (
+    "x",
+    "v",
+    "w",
+    "f",
+    "tau",
+    "nbr_start",
+    "nbr_count",
+    "nbr",
+    "hist_xi",
+    "hist_mr",
+    "hist_st",
+    "wall_id",
+    "wall_xi",
+    "wall_mr",
+    "wall_st",
+    "wall_work",
+    "dissipated",
+    "wall_energy",
+    "status",
+    "exchange",
+    "surface",
+    "clump_x",
+    "clump_q",
+    "clump_v",
+    "clump_l",
+    "clump_w",
+    "clump_f",
+    "clump_t",
+)
 
 
 @ti.data_oriented
@@ -130,11 +155,14 @@ class State:
 def quaternion_matrix(q: np.ndarray) -> np.ndarray:
     """Rotation matrices (…, 3, 3) of unit quaternions (…, 4) = (w, x, y, z)."""
     w, x, y, z = np.moveaxis(np.asarray(q, dtype=float), -1, 0)
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1)],
-        -2)
+    return np.stack(
+        [
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+        ],
+        -2,
+    )
 
 
 def matrix_quaternion(rot: np.ndarray) -> np.ndarray:

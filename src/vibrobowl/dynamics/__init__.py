@@ -12,13 +12,24 @@ from .startup import StartupHistory, solve_startup
 from .steady import steady_state
 from .trajectory import mean_radius_point, point_amplitude
 
-__all__ = ["BowlMotion", "HarmonicMotion", "HeldMotion", "StartupMotion", "StartupHistory",
-           "MachineModel", "solve", "solve_startup", "steady_state", "mean_radius_point",
-           "point_amplitude"]
+__all__ = [
+    "BowlMotion",
+    "HarmonicMotion",
+    "HeldMotion",
+    "StartupMotion",
+    "StartupHistory",
+    "MachineModel",
+    "solve",
+    "solve_startup",
+    "steady_state",
+    "mean_radius_point",
+    "point_amplitude",
+]
 
 
-def solve(scenario: Scenario, gamma_deg: float | None = None,
-          t_end: float | None = None) -> BowlMotion:
+def solve(
+    scenario: Scenario, gamma_deg: float | None = None, t_end: float | None = None
+) -> BowlMotion:
     """The bowl motion of ``scenario`` (``motion.mode``: steady or startup).
 
     ``gamma_deg`` overrides the separation angle; ``t_end`` (s) is how far a start-up is

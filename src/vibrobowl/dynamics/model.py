@@ -70,8 +70,14 @@ class MachineModel:
 
     def bearing_torque(self, speed):
         """Eq. (7): M_b = f·m_d·r_d·α̇²·d/2, N·m, opposing the rotation."""
-        return (self.bearing_friction * self.static_moment * speed * np.abs(speed)
-                * self.bearing_diameter / 2.0)
+        return (
+            self.bearing_friction
+            * self.static_moment
+            * speed
+            * np.abs(speed)
+            * self.bearing_diameter
+            / 2.0
+        )
 
     def vibratory_torque(self, alpha, acc):
         """Eq. (6): the torque on the shaft from the bowl's acceleration ``acc`` = q̈, N·m.
@@ -91,8 +97,12 @@ class MachineModel:
         rx, ry = self.tilt_reaction * acc[..., 4], -self.tilt_reaction * acc[..., 3]
         a1, a2 = alpha, alpha + self.gamma
         z = self.moment_arm
-        return self.static_moment * ((ay + z * ry) * np.cos(a1) - (ax + z * rx) * np.sin(a1)
-                                     + (ay - z * ry) * np.cos(a2) - (ax - z * rx) * np.sin(a2))
+        return self.static_moment * (
+            (ay + z * ry) * np.cos(a1)
+            - (ax + z * rx) * np.sin(a1)
+            + (ay - z * ry) * np.cos(a2)
+            - (ax - z * rx) * np.sin(a2)
+        )
 
     # ---- excitation, eqs. (8)–(9) ------------------------------------------------------
     def excitation(self, alpha, speed) -> np.ndarray:
@@ -112,8 +122,12 @@ class MachineModel:
 
     def shaft_acceleration(self, speed, vibratory):
         """α̈ from eq. (4): J·α̈ + c_α·α̇ + M_b + V = M_d."""
-        return (self.motor_torque(speed) - self.shaft_damping * speed
-                - self.bearing_torque(speed) - vibratory) / self.shaft_inertia
+        return (
+            self.motor_torque(speed)
+            - self.shaft_damping * speed
+            - self.bearing_torque(speed)
+            - vibratory
+        ) / self.shaft_inertia
 
     def rhs(self, t: float, y: np.ndarray) -> np.ndarray:
         """The first-order system of eqs. (2)–(4): y = [q (6), q̇ (6), α, α̇]."""
@@ -126,4 +140,3 @@ class MachineModel:
         out[12] = speed
         out[13] = self.shaft_acceleration(speed, vib)
         return out
-

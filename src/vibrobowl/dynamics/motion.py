@@ -49,8 +49,12 @@ class BowlMotion:
         the centre of mass (..., 3) m, rotation (..., 3, 3), velocity of the centre of mass
         (..., 3) m/s, angular velocity (..., 3) rad/s), lab frame."""
         q, qd = self.coordinates(t)
-        return (q[..., :3], rotation_matrix(q[..., 3:]), qd[..., :3],
-                angular_velocity(q[..., 3:], qd[..., 3:]))
+        return (
+            q[..., :3],
+            rotation_matrix(q[..., 3:]),
+            qd[..., :3],
+            angular_velocity(q[..., 3:], qd[..., 3:]),
+        )
 
     def point(self, t, r_body) -> np.ndarray:
         """Lab position of a body-fixed point (eq. 21): r_p = r_CM + R·r_body; (..., 3)."""
@@ -83,8 +87,7 @@ class HarmonicMotion(BowlMotion):
 
     def coordinates(self, t):
         arg = self.shaft_speed * np.asarray(t, dtype=float)[..., None] + self.phase
-        return (self.amplitude * np.cos(arg),
-                -self.shaft_speed * self.amplitude * np.sin(arg))
+        return (self.amplitude * np.cos(arg), -self.shaft_speed * self.amplitude * np.sin(arg))
 
     def complex_amplitude(self) -> np.ndarray:
         """Q_j with q_j(t) = Re(Q_j·e^{iΩt}), shape (6,)."""
@@ -103,8 +106,9 @@ class StartupMotion(BowlMotion):
         """The full state y(t), shape (..., 14)."""
         t = np.asarray(t, dtype=float)
         if np.any(t < 0) or np.any(t > self.t_end * (1 + 1e-12)):
-            raise ValueError(f"t outside the solved start-up [0, {self.t_end}] s "
-                             "(raise motion.startup_time)")
+            raise ValueError(
+                f"t outside the solved start-up [0, {self.t_end}] s (raise motion.startup_time)"
+            )
         return np.moveaxis(self._dense(t.ravel()), 0, -1).reshape(t.shape + (14,))
 
     def coordinates(self, t):

@@ -40,6 +40,4 @@ def angular_velocity(angles: np.ndarray, rates: np.ndarray) -> np.ndarray:
     ct, st = np.cos(a[..., 1]), np.sin(a[..., 1])
     cp, sp = np.cos(a[..., 2]), np.sin(a[..., 2])
     fd, td, pd = d[..., 0], d[..., 1], d[..., 2]
-    return np.stack([fd * cp * ct - td * sp,
-                     fd * sp * ct + td * cp,
-                     pd - fd * st], axis=-1)
+    return np.stack([fd * cp * ct - td * sp, fd * sp * ct + td * cp, pd - fd * st], axis=-1)

@@ -29,8 +29,9 @@ class StartupHistory:
     motion: StartupMotion
 
 
-def solve_startup(model: MachineModel, t_end: float, rtol: float = 1e-8,
-                  samples_per_revolution: int = 32) -> StartupHistory:
+def solve_startup(
+    model: MachineModel, t_end: float, rtol: float = 1e-8, samples_per_revolution: int = 32
+) -> StartupHistory:
     """Integrate from rest (all coordinates, velocities and the shaft at zero) to ``t_end``.
 
     Uses an explicit 8th-order Runge–Kutta (DOP853): the system is not stiff (its fastest
@@ -38,14 +39,28 @@ def solve_startup(model: MachineModel, t_end: float, rtol: float = 1e-8,
     """
     revolution = 2.0 * np.pi / model.synchronous_speed
     atol = np.concatenate([np.full(6, 1e-10), np.full(6, 1e-8), [1e-8, 1e-8]])
-    sol = solve_ivp(model.rhs, (0.0, t_end), np.zeros(14), method="DOP853", rtol=rtol,
-                    atol=atol, dense_output=True, max_step=revolution / _STEPS_PER_REVOLUTION)
+    sol = solve_ivp(
+        model.rhs,
+        (0.0, t_end),
+        np.zeros(14),
+        method="DOP853",
+        rtol=rtol,
+        atol=atol,
+        dense_output=True,
+        max_step=revolution / _STEPS_PER_REVOLUTION,
+    )
     if not sol.success:
         raise ModelError(f"the start-up integration failed: {sol.message}")
     n = int(np.ceil(t_end / revolution * samples_per_revolution)) + 1
     time = np.linspace(0.0, t_end, n)
     y = sol.sol(time).T
     steady_speed = float(y[-1, 13])
-    return StartupHistory(time=time, q=y[:, :6], qd=y[:, 6:12], shaft_angle=y[:, 12],
-                          shaft_speed=y[:, 13], motor_torque=model.motor_torque(y[:, 13]),
-                          motion=StartupMotion(sol.sol, t_end, steady_speed))
+    return StartupHistory(
+        time=time,
+        q=y[:, :6],
+        qd=y[:, 6:12],
+        shaft_angle=y[:, 12],
+        shaft_speed=y[:, 13],
+        motor_torque=model.motor_torque(y[:, 13]),
+        motion=StartupMotion(sol.sol, t_end, steady_speed),
+    )

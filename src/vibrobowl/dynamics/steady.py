@@ -56,6 +56,7 @@ def steady_state(model: MachineModel) -> HarmonicMotion:
             f"the drive cannot reach a steady speed: the load torque at the breakdown slip "
             f"({mean_load_torque(model, low):.3g} N·m) exceeds the motor's maximum torque "
             f"({model.max_torque:.3g} N·m); raise machine.drive.rated_power or lower the "
-            f"unbalance")
+            f"unbalance"
+        )
     speed = brentq(residual, low, w, xtol=1e-12 * w, rtol=1e-14)
     return response_at(model, speed)

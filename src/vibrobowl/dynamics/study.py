@@ -47,10 +47,16 @@ def run_study(scenario: Scenario, gammas_deg, with_startup: bool = False) -> lis
         model = MachineModel.from_config(scenario.machine, gamma)
         steady = steady_state(model)
         amp = coordinate_amplitude(steady)
-        startup = (solve_startup(model, scenario.motion.startup_time, rtol=scenario.motion.rtol)
-                   if with_startup else None)
-        out.append(GammaResult(float(gamma), steady, point_amplitude(steady, point),
-                               amp[:3], amp[3:], startup))
+        startup = (
+            solve_startup(model, scenario.motion.startup_time, rtol=scenario.motion.rtol)
+            if with_startup
+            else None
+        )
+        out.append(
+            GammaResult(
+                float(gamma), steady, point_amplitude(steady, point), amp[:3], amp[3:], startup
+            )
+        )
     return out
 
 

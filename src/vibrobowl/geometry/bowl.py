@@ -64,8 +64,14 @@ def parametric_mesh(bowl: Bowl) -> trimesh.Trimesh:
 def _normals_into_channel(mesh: trimesh.Trimesh, bowl: Bowl) -> trimesh.Trimesh:
     c = mesh.triangles_center
     phi = np.arctan2(c[:, 1], c[:, 0])
-    inside = np.stack([bowl.mean_radius * np.cos(phi), bowl.mean_radius * np.sin(phi),
-                       np.full_like(phi, bowl.center_height + 0.5 * bowl.rim_height)], axis=1)
+    inside = np.stack(
+        [
+            bowl.mean_radius * np.cos(phi),
+            bowl.mean_radius * np.sin(phi),
+            np.full_like(phi, bowl.center_height + 0.5 * bowl.rim_height),
+        ],
+        axis=1,
+    )
     facing = np.einsum("ij,ij->i", mesh.face_normals, inside - c)
     if np.median(facing) < 0:
         # reversed winding (trimesh's invert() leaves revolve()'s cached normals as they were)
@@ -92,7 +98,11 @@ def channel_volume(bowl: Bowl) -> float:
 
 def media_volume(media: Media) -> float:
     """Solid volume of ``media.count`` grains (of the mean radius for a range), m³."""
-    r = media.radius if isinstance(media.radius, float) else 0.5 * (media.radius.min + media.radius.max)
+    r = (
+        media.radius
+        if isinstance(media.radius, float)
+        else 0.5 * (media.radius.min + media.radius.max)
+    )
     return media.count * 4.0 / 3.0 * math.pi * r**3
 
 
@@ -100,8 +110,10 @@ def check_capacity(bowl: Bowl, media: Media) -> None:
     """The channel must hold the media at loose packing, and a grain must fit the channel."""
     r_max = media.radius if isinstance(media.radius, float) else media.radius.max
     if 2.0 * r_max >= bowl.tube_radius:
-        raise ConfigError(f"media.radius = {r_max:g} m: a grain must be smaller than half the "
-                          f"channel (bowl.tube_radius = {bowl.tube_radius:g} m)")
+        raise ConfigError(
+            f"media.radius = {r_max:g} m: a grain must be smaller than half the "
+            f"channel (bowl.tube_radius = {bowl.tube_radius:g} m)"
+        )
     if media.count is None:
         return  # a fill level is a fraction of the channel by definition
     need = media_volume(media) / _PACKING_FRACTION
@@ -110,4 +122,5 @@ def check_capacity(bowl: Bowl, media: Media) -> None:
         raise ConfigError(
             f"media.count = {media.count}: {media.count} grains take {need * 1e3:.3g} L at "
             f"loose packing, more than the bowl's channel holds up to the rim "
-            f"({room * 1e3:.3g} L); lower media.count or raise bowl.rim_height")
+            f"({room * 1e3:.3g} L); lower media.count or raise bowl.rim_height"
+        )

@@ -12,8 +12,9 @@ import trimesh
 from ..errors import ConfigError
 
 
-def read_mesh(name: str, key: str, base: Path | None, units: str,
-              plausible: tuple[float, float]) -> trimesh.Trimesh:
+def read_mesh(
+    name: str, key: str, base: Path | None, units: str, plausible: tuple[float, float]
+) -> trimesh.Trimesh:
     """The mesh in file ``name`` (relative to ``base``), scaled to metres from ``units``
     (m | mm); ``key`` is the config key that named it (for the messages); ``plausible``
     the (smallest, largest) span in m that is not a units mistake."""
@@ -33,15 +34,21 @@ def read_mesh(name: str, key: str, base: Path | None, units: str,
     span = float(np.max(mesh.extents))
     units_key = key.rsplit(".", 1)[0] + ".mesh_units"
     if span > plausible[1]:
-        raise ConfigError(f"{key} = '{name}' spans {span:g} m with {units_key}: {units}; if "
-                          f"the file is in millimetres set {units_key}: mm")
+        raise ConfigError(
+            f"{key} = '{name}' spans {span:g} m with {units_key}: {units}; if "
+            f"the file is in millimetres set {units_key}: mm"
+        )
     if span < plausible[0]:
-        raise ConfigError(f"{key} = '{name}' spans {span:g} m with {units_key}: {units}; if "
-                          f"the file is in metres set {units_key}: m")
+        raise ConfigError(
+            f"{key} = '{name}' spans {span:g} m with {units_key}: {units}; if "
+            f"the file is in metres set {units_key}: m"
+        )
     areas = mesh.area_faces
     degenerate = int(np.sum(areas <= 1e-12 * span**2))
     if degenerate:
-        raise ConfigError(f"{key} = '{name}' has {degenerate} degenerate (zero-area) faces of "
-                          f"{len(areas)}; repair the mesh (e.g. merge duplicate vertices) and "
-                          f"try again")
+        raise ConfigError(
+            f"{key} = '{name}' has {degenerate} degenerate (zero-area) faces of "
+            f"{len(areas)}; repair the mesh (e.g. merge duplicate vertices) and "
+            f"try again"
+        )
     return mesh

@@ -45,12 +45,15 @@ from .meshfile import read_mesh
 # tendon channels); lengths follow an adult index finger (proximal ~45, middle ~28,
 # distal ~22 mm).
 PHALANX_DEFAULTS = {
-    "proximal_phalanx": dict(length_mm=45.0, diameter_mm=14.0, joint_diameter_mm=17.0,
-                             tip_diameter_mm=None),
-    "middle_phalanx": dict(length_mm=28.0, diameter_mm=13.0, joint_diameter_mm=15.0,
-                           tip_diameter_mm=None),
-    "distal_phalanx": dict(length_mm=22.0, diameter_mm=12.0, joint_diameter_mm=14.0,
-                           tip_diameter_mm=8.0),
+    "proximal_phalanx": dict(
+        length_mm=45.0, diameter_mm=14.0, joint_diameter_mm=17.0, tip_diameter_mm=None
+    ),
+    "middle_phalanx": dict(
+        length_mm=28.0, diameter_mm=13.0, joint_diameter_mm=15.0, tip_diameter_mm=None
+    ),
+    "distal_phalanx": dict(
+        length_mm=22.0, diameter_mm=12.0, joint_diameter_mm=14.0, tip_diameter_mm=8.0
+    ),
 }
 # A part outside 2 mm – 0.5 m across is almost certainly in the wrong units.
 _PLAUSIBLE_SPAN_M = (0.002, 0.5)
@@ -63,23 +66,34 @@ _SURFACE_SPACING = 0.5  # surface samples' spacing, in deviations
 # --------------------------------------------------------------------------------------
 # shapes
 # --------------------------------------------------------------------------------------
-def phalanx_mesh(shape: str, length_mm: float | None = None, diameter_mm: float | None = None,
-                 joint_diameter_mm: float | None = None,
-                 tip_diameter_mm: float | None = None, key: str = "parts") -> trimesh.Trimesh:
+def phalanx_mesh(
+    shape: str,
+    length_mm: float | None = None,
+    diameter_mm: float | None = None,
+    joint_diameter_mm: float | None = None,
+    tip_diameter_mm: float | None = None,
+    key: str = "parts",
+) -> trimesh.Trimesh:
     """The built-in ``shape`` (a key of :data:`PHALANX_DEFAULTS`; None = its default),
     along +z from z = 0, in m; ``key`` names the config group in messages."""
     dims = dict(PHALANX_DEFAULTS[shape])
-    given = dict(length_mm=length_mm, diameter_mm=diameter_mm,
-                 joint_diameter_mm=joint_diameter_mm, tip_diameter_mm=tip_diameter_mm)
+    given = dict(
+        length_mm=length_mm,
+        diameter_mm=diameter_mm,
+        joint_diameter_mm=joint_diameter_mm,
+        tip_diameter_mm=tip_diameter_mm,
+    )
     dims.update({k: v for k, v in given.items() if v is not None})
     length, rs = dims["length_mm"] * 1e-3, 0.5e-3 * dims["diameter_mm"]
     rj = 0.5e-3 * dims["joint_diameter_mm"]
     distal = shape == "distal_phalanx"
     rt = 0.5e-3 * (dims["tip_diameter_mm"] or dims["diameter_mm"])
     if 2 * rj > length or 2 * max(rs, rt) > length:
-        raise ConfigError(f"{key}.length_mm = {dims['length_mm']:g}: a {shape} that short "
-                          f"cannot have heads of {2e3 * max(rj, rs, rt):g} mm diameter; lower "
-                          f"{key}.joint_diameter_mm/diameter_mm or raise {key}.length_mm")
+        raise ConfigError(
+            f"{key}.length_mm = {dims['length_mm']:g}: a {shape} that short "
+            f"cannot have heads of {2e3 * max(rj, rs, rt):g} mm diameter; lower "
+            f"{key}.joint_diameter_mm/diameter_mm or raise {key}.length_mm"
+        )
     z = np.linspace(0.0, length, _PROFILE_POINTS)
 
     def ball(centre, radius):
@@ -106,8 +120,14 @@ def phalanx_mesh(shape: str, length_mm: float | None = None, diameter_mm: float 
 def part_mesh(group: PartGroup, base: Path | None = None, key: str = "parts") -> trimesh.Trimesh:
     """The closed mesh of a part group (m): its built-in shape or its file, checked."""
     if group.shape is not None:
-        mesh = phalanx_mesh(group.shape, group.length_mm, group.diameter_mm,
-                            group.joint_diameter_mm, group.tip_diameter_mm, key)
+        mesh = phalanx_mesh(
+            group.shape,
+            group.length_mm,
+            group.diameter_mm,
+            group.joint_diameter_mm,
+            group.tip_diameter_mm,
+            key,
+        )
         return check_closed(mesh, f"{key}.shape = {group.shape}")
     mesh = read_mesh(group.mesh, f"{key}.mesh", base, group.mesh_units, _PLAUSIBLE_SPAN_M)
     return check_closed(mesh, f"{key}.mesh = '{group.mesh}'")
@@ -117,13 +137,16 @@ def check_closed(mesh: trimesh.Trimesh, what: str) -> trimesh.Trimesh:
     """``mesh`` if it is closed with an interior (outward normals made so), else a
     ConfigError naming ``what``."""
     if not mesh.is_watertight:
-        raise ConfigError(f"{what}: the mesh is not closed (it has holes or open edges); a "
-                          f"part needs a closed surface to have an inside and a mass")
+        raise ConfigError(
+            f"{what}: the mesh is not closed (it has holes or open edges); a "
+            f"part needs a closed surface to have an inside and a mass"
+        )
     mesh = mesh.copy()
     mesh.fix_normals()
     if not mesh.is_winding_consistent or mesh.volume <= 1e-15:
-        raise ConfigError(f"{what}: the mesh encloses no volume (inconsistent faces or a flat "
-                          f"surface)")
+        raise ConfigError(
+            f"{what}: the mesh encloses no volume (inconsistent faces or a flat surface)"
+        )
     return mesh
 
 
@@ -176,13 +199,17 @@ def winding_numbers(points: np.ndarray, triangles: np.ndarray, chunk: int = 128)
     0 outside (the solid angles of the faces, Van Oosterom & Strackee 1983)."""
     out = np.empty(len(points))
     for lo in range(0, len(points), chunk):
-        p = points[lo:lo + chunk, None, :]
+        p = points[lo : lo + chunk, None, :]
         a, b, c = (triangles[None, :, k, :] - p for k in range(3))
         la, lb, lc = (np.linalg.norm(v, axis=2) for v in (a, b, c))
         num = np.einsum("pfi,pfi->pf", a, np.cross(b, c))
-        den = (la * lb * lc + np.einsum("pfi,pfi->pf", a, b) * lc
-               + np.einsum("pfi,pfi->pf", a, c) * lb + np.einsum("pfi,pfi->pf", b, c) * la)
-        out[lo:lo + chunk] = np.arctan2(num, den).sum(axis=1) / (2.0 * np.pi)
+        den = (
+            la * lb * lc
+            + np.einsum("pfi,pfi->pf", a, b) * lc
+            + np.einsum("pfi,pfi->pf", a, c) * lb
+            + np.einsum("pfi,pfi->pf", b, c) * la
+        )
+        out[lo : lo + chunk] = np.arctan2(num, den).sum(axis=1) / (2.0 * np.pi)
     return out
 
 
@@ -198,11 +225,15 @@ def _inside_grid(tri: np.ndarray, xs, ys, zs, chunk: int = 64) -> np.ndarray:
     a, b, c, det = a[ok], b[ok], c[ok], det[ok]
     out = []
     for lo in range(0, len(cols), chunk):
-        p = cols[lo:lo + chunk, None, :]
-        u = ((b[:, 0] - p[..., 0]) * (c[:, 1] - p[..., 1])
-             - (c[:, 0] - p[..., 0]) * (b[:, 1] - p[..., 1])) / det
-        v = ((c[:, 0] - p[..., 0]) * (a[:, 1] - p[..., 1])
-             - (a[:, 0] - p[..., 0]) * (c[:, 1] - p[..., 1])) / det
+        p = cols[lo : lo + chunk, None, :]
+        u = (
+            (b[:, 0] - p[..., 0]) * (c[:, 1] - p[..., 1])
+            - (c[:, 0] - p[..., 0]) * (b[:, 1] - p[..., 1])
+        ) / det
+        v = (
+            (c[:, 0] - p[..., 0]) * (a[:, 1] - p[..., 1])
+            - (a[:, 0] - p[..., 0]) * (c[:, 1] - p[..., 1])
+        ) / det
         wgt = 1.0 - u - v
         hit = (u >= 0) & (v >= 0) & (wgt >= 0)
         zhit = u * a[:, 2] + v * b[:, 2] + wgt * c[:, 2]
@@ -226,16 +257,14 @@ def _surface_samples(mesh: trimesh.Trimesh, spacing: float) -> np.ndarray:
     return np.concatenate([np.asarray(mesh.vertices), points])
 
 
-def sphere_fill(mesh: trimesh.Trimesh, max_spheres: int, max_deviation: float
-                ) -> SphereFillResult:
+def sphere_fill(mesh: trimesh.Trimesh, max_spheres: int, max_deviation: float) -> SphereFillResult:
     """A clump of at most ``max_spheres`` spheres inside the closed ``mesh`` (m), stopping
     early once the surface lies within ``max_deviation`` (m) of their union."""
     tri = np.asarray(mesh.triangles, dtype=np.float64)
     lo, hi = mesh.bounds
     h = float(np.prod(hi - lo) / _GRID_POINTS) ** (1.0 / 3.0)
     # an irrational offset keeps the grid's columns off the mesh's edges and vertices
-    axes = [np.arange(lo[d] + 0.5 * h + 0.0123 * math.sqrt(2.0) * h, hi[d], h)
-            for d in range(3)]
+    axes = [np.arange(lo[d] + 0.5 * h + 0.0123 * math.sqrt(2.0) * h, hi[d], h) for d in range(3)]
     inside = _inside_grid(tri, *axes)
     if len(inside) == 0:
         raise ConfigError("a part is too thin for its sphere fill's grid (no interior point)")
@@ -294,8 +323,7 @@ class FaceMap:
         """Per-face energy (faces, …) from per-member energy (members, …), J."""
         e = np.asarray(member_energy, dtype=float)
         out = np.zeros((self.n_faces,) + e.shape[1:])
-        np.add.at(out, self.face, self.weight.reshape((-1,) + (1,) * (e.ndim - 1))
-                  * e[self.member])
+        np.add.at(out, self.face, self.weight.reshape((-1,) + (1,) * (e.ndim - 1)) * e[self.member])
         return out
 
 
@@ -339,8 +367,13 @@ class PartTemplate:
         return float(np.linalg.norm(self.mesh.vertices, axis=1).max())
 
 
-def template(mesh: trimesh.Trimesh, density: float, max_spheres: int, max_deviation: float,
-             name: str = "part") -> PartTemplate:
+def template(
+    mesh: trimesh.Trimesh,
+    density: float,
+    max_spheres: int,
+    max_deviation: float,
+    name: str = "part",
+) -> PartTemplate:
     """A closed ``mesh`` (m) at ``density`` (kg/m³) moved to its principal frame and filled
     with spheres (``max_spheres``, ``max_deviation`` in m)."""
     props = mass_properties(mesh, density)
@@ -350,14 +383,28 @@ def template(mesh: trimesh.Trimesh, density: float, max_spheres: int, max_deviat
     body = mesh.copy()
     body.vertices = (np.asarray(mesh.vertices) - props.center) @ axes
     fill = sphere_fill(body, max_spheres, max_deviation)
-    return PartTemplate(name, body, props.mass, moments, fill.centers, fill.radii,
-                        fill.deviation, fill.volume_ratio,
-                        face_map(body, fill.centers, fill.radii))
+    return PartTemplate(
+        name,
+        body,
+        props.mass,
+        moments,
+        fill.centers,
+        fill.radii,
+        fill.deviation,
+        fill.volume_ratio,
+        face_map(body, fill.centers, fill.radii),
+    )
 
 
-def group_template(group: PartGroup, density: float, base: Path | None = None,
-                   key: str = "parts") -> PartTemplate:
+def group_template(
+    group: PartGroup, density: float, base: Path | None = None, key: str = "parts"
+) -> PartTemplate:
     """The template of a config's part group."""
     name = group.shape or Path(group.mesh).stem
-    return template(part_mesh(group, base, key), density, group.fill.max_spheres,
-                    1e-3 * group.fill.max_deviation_mm, name)
+    return template(
+        part_mesh(group, base, key),
+        density,
+        group.fill.max_spheres,
+        1e-3 * group.fill.max_deviation_mm,
+        name,
+    )

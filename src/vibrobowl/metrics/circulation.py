@@ -38,14 +38,19 @@ class Circulation:
 
     def to_dict(self) -> dict:
         """Everything the sampler holds, as JSON-able lists (for checkpoints)."""
-        return {"times": self.times, "toroidal": self.toroidal, "poloidal": self.poloidal,
-                "last": None if self._last is None else self._last.tolist(),
-                "turns": None if self._turns is None else self._turns.tolist()}
+        return {
+            "times": self.times,
+            "toroidal": self.toroidal,
+            "poloidal": self.poloidal,
+            "last": None if self._last is None else self._last.tolist(),
+            "turns": None if self._turns is None else self._turns.tolist(),
+        }
 
     def from_dict(self, data: dict) -> None:
         """Restore what :meth:`to_dict` gave (floats survive JSON exactly)."""
-        self.times, self.toroidal, self.poloidal = (list(data[k]) for k in
-                                                    ("times", "toroidal", "poloidal"))
+        self.times, self.toroidal, self.poloidal = (
+            list(data[k]) for k in ("times", "toroidal", "poloidal")
+        )
         self._last = None if data["last"] is None else np.array(data["last"])
         self._turns = None if data["turns"] is None else np.array(data["turns"])
 
@@ -53,9 +58,13 @@ class Circulation:
         """(n, 2) wrapped (ϑ, β) of body-frame positions x (n, 3)."""
         x = np.asarray(x, dtype=float)
         rho = np.hypot(x[:, 0], x[:, 1])
-        return np.stack([np.arctan2(x[:, 1], x[:, 0]),
-                         np.arctan2(x[:, 2] - self.center_height, rho - self.mean_radius)],
-                        axis=1)
+        return np.stack(
+            [
+                np.arctan2(x[:, 1], x[:, 0]),
+                np.arctan2(x[:, 2] - self.center_height, rho - self.mean_radius),
+            ],
+            axis=1,
+        )
 
     def sample(self, t: float, x: np.ndarray, keep=None) -> None:
         """Record positions x (n, 3, body frame, m) at time t (s); ``keep`` (n,) bool:
@@ -78,8 +87,10 @@ class Circulation:
         pick = t >= since
         if pick.sum() < 2:
             raise ValueError("fewer than two samples in the window")
-        return (float(np.polyfit(t[pick], np.asarray(self.toroidal)[pick], 1)[0]),
-                float(np.polyfit(t[pick], np.asarray(self.poloidal)[pick], 1)[0]))
+        return (
+            float(np.polyfit(t[pick], np.asarray(self.toroidal)[pick], 1)[0]),
+            float(np.polyfit(t[pick], np.asarray(self.poloidal)[pick], 1)[0]),
+        )
 
     def speed(self, since: float = -math.inf) -> float:
         """Circulation speed at R_t, m/s (signed as the toroidal rate)."""

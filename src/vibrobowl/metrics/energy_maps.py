@@ -13,8 +13,13 @@ import math
 import numpy as np
 
 
-def torus_bins(points: np.ndarray, mean_radius: float, center_height: float,
-               toroidal_bins: int, poloidal_bins: int) -> tuple[np.ndarray, np.ndarray]:
+def torus_bins(
+    points: np.ndarray,
+    mean_radius: float,
+    center_height: float,
+    toroidal_bins: int,
+    poloidal_bins: int,
+) -> tuple[np.ndarray, np.ndarray]:
     """(toroidal, poloidal) bin indices of body-frame points (n, 3): ϑ = atan2(y, x) over
     [−π, π) in ``toroidal_bins``, β = atan2(z − z_c, ρ − R_t) over [−π, π) in
     ``poloidal_bins`` (β = −π/2 is the channel's bottom, 0 the outer wall at mid-height)."""
@@ -28,8 +33,15 @@ def torus_bins(points: np.ndarray, mean_radius: float, center_height: float,
     return index(theta, toroidal_bins), index(beta, poloidal_bins)
 
 
-def torus_map(centroids: np.ndarray, areas: np.ndarray, energy: np.ndarray, mean_radius: float,
-              center_height: float, toroidal_bins: int, poloidal_bins: int):
+def torus_map(
+    centroids: np.ndarray,
+    areas: np.ndarray,
+    energy: np.ndarray,
+    mean_radius: float,
+    center_height: float,
+    toroidal_bins: int,
+    poloidal_bins: int,
+):
     """(energy density per bin (toroidal_bins, poloidal_bins) in J/m², NaN where no face
     falls; the bins' face area in m²) from per-face ``energy`` (J) at face ``centroids``."""
     it, ip = torus_bins(centroids, mean_radius, center_height, toroidal_bins, poloidal_bins)
@@ -60,8 +72,12 @@ def uniformity(energy: np.ndarray, areas: np.ndarray) -> dict[str, float]:
     mean = float(np.sum(a * density) / a.sum())
     var = float(np.sum(a * (density - mean) ** 2) / a.sum())
     cov = math.sqrt(var) / mean if mean > 0 else math.nan
-    return {"mean": mean, "cov": cov, "p5": weighted_percentile(density, a, 5.0),
-            "p95": weighted_percentile(density, a, 95.0)}
+    return {
+        "mean": mean,
+        "cov": cov,
+        "p5": weighted_percentile(density, a, 5.0),
+        "p95": weighted_percentile(density, a, 95.0),
+    }
 
 
 def face_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:

@@ -9,7 +9,6 @@ from __future__ import annotations
 import csv
 from pathlib import Path
 
-from .common import plt, save_png as _save  # noqa: I001 (sets the backend first)
 import numpy as np
 
 from ..dynamics.model import MachineModel
@@ -17,6 +16,8 @@ from ..dynamics.steady import response_at
 from ..dynamics.study import GammaResult, table3_rows
 from ..dynamics.trajectory import mean_radius_point, point_amplitude, steady_window
 from ..results import atomic_path
+from .common import plt  # noqa: I001 (sets the backend first)
+from .common import save_png as _save
 
 
 def fig4_displacements(result: GammaResult, out: Path) -> Path:
@@ -34,8 +35,9 @@ def fig4_displacements(result: GammaResult, out: Path) -> Path:
     return _save(fig, out / "fig4_displacement.png")
 
 
-def fig5_drive(result: GammaResult, model: MachineModel, frequencies: dict[str, float],
-               out: Path) -> Path:
+def fig5_drive(
+    result: GammaResult, model: MachineModel, frequencies: dict[str, float], out: Path
+) -> Path:
     """Fig. 5: motor torque and shaft speed during the start-up; ``frequencies`` (Hz, as
     ``vibrobowl.design.natural_frequencies``) are marked on the speed axis."""
     h = result.startup
@@ -45,10 +47,19 @@ def fig5_drive(result: GammaResult, model: MachineModel, frequencies: dict[str, 
     a.set_ylabel("motor torque M_d, N·m")
     a.legend(loc="upper right")
     b.plot(h.time, h.shaft_speed, lw=0.9, label="α̇")
-    b.axhline(model.synchronous_speed, ls=":", c="gray",
-              label=f"synchronous ω = {model.synchronous_speed:g} rad/s")
-    b.axhline(result.steady.shaft_speed, ls="--", c="C1", lw=0.8,
-              label=f"steady Ω = {result.steady.shaft_speed:.2f} rad/s")
+    b.axhline(
+        model.synchronous_speed,
+        ls=":",
+        c="gray",
+        label=f"synchronous ω = {model.synchronous_speed:g} rad/s",
+    )
+    b.axhline(
+        result.steady.shaft_speed,
+        ls="--",
+        c="C1",
+        lw=0.8,
+        label=f"steady Ω = {result.steady.shaft_speed:.2f} rad/s",
+    )
     for f_hz, name in _resonances(frequencies):
         b.axhline(2 * np.pi * f_hz, c="C3", lw=0.5, alpha=0.5)
         b.text(h.time[-1], 2 * np.pi * f_hz, f" f0{name}", va="center", fontsize=7, color="C3")
@@ -71,8 +82,9 @@ def _resonances(frequencies: dict[str, float]):
     return sorted(seen.items())
 
 
-def fig6_trajectories(results: list[GammaResult], mean_radius: float, center_height: float,
-                      out: Path) -> Path:
+def fig6_trajectories(
+    results: list[GammaResult], mean_radius: float, center_height: float, out: Path
+) -> Path:
     """Fig. 6: 3-D steady trajectories of the point on the mean radius, one panel per γ."""
     point = mean_radius_point(mean_radius, center_height)
     n = len(results)
@@ -91,15 +103,17 @@ def fig6_trajectories(results: list[GammaResult], mean_radius: float, center_hei
         ax.set_ylabel("y, mm")
         ax.set_zlabel("z, mm")
         a = r.point_amplitude * 1e3
-        ax.set_title(f"γ = {r.gamma_deg:g}°\nA = ({a[0]:.2f}, {a[1]:.2f}, {a[2]:.2f}) mm",
-                     fontsize=9)
+        ax.set_title(
+            f"γ = {r.gamma_deg:g}°\nA = ({a[0]:.2f}, {a[1]:.2f}, {a[2]:.2f}) mm", fontsize=9
+        )
     fig.suptitle("Steady trajectory of the point on the mean radius R_t")
     fig.tight_layout()
     return _save(fig, out / "fig6_trajectories.png")
 
 
-def fig_frequency_response(model: MachineModel, mean_radius: float, center_height: float,
-                           out: Path, gamma_deg: float) -> Path:
+def fig_frequency_response(
+    model: MachineModel, mean_radius: float, center_height: float, out: Path, gamma_deg: float
+) -> Path:
     """Steady amplitude of the mean-radius point against shaft speed (resonance curve)."""
     point = mean_radius_point(mean_radius, center_height)
     speeds = np.linspace(5.0, 1.2 * model.synchronous_speed, 600)
@@ -129,11 +143,19 @@ def table3(results: list[GammaResult], out: Path) -> list[Path]:
     def cell(v):
         return "–" if v is None else f"{v:.3f}"
 
-    lines = ["| γ (deg) | A_x1 model | A_x1 paper | A_y1 model | A_y1 paper | A_z1 model | "
-             "A_z1 paper |", "|---:|---:|---:|---:|---:|---:|---:|"]
+    lines = [
+        "| γ (deg) | A_x1 model | A_x1 paper | A_y1 model | A_y1 paper | A_z1 model | A_z1 paper |",
+        "|---:|---:|---:|---:|---:|---:|---:|",
+    ]
     for r in rows:
-        lines.append("| " + " | ".join([f"{r['gamma_deg']:g}"] + [
-            cell(r[f"A_{a}1_{src}_mm"]) for a in "xyz" for src in ("model", "paper")]) + " |")
+        lines.append(
+            "| "
+            + " | ".join(
+                [f"{r['gamma_deg']:g}"]
+                + [cell(r[f"A_{a}1_{src}_mm"]) for a in "xyz" for src in ("model", "paper")]
+            )
+            + " |"
+        )
     lines.append("")
     lines.append("Amplitudes in mm (half peak-to-peak) of the point on the mean radius.")
     with atomic_path(md_path) as tmp:

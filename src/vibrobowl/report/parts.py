@@ -20,18 +20,18 @@ def fill_views(templates, out: Path) -> Path:
     fig, axes = plt.subplots(rows, 2, figsize=(10, 1.0 + 2.4 * rows), squeeze=False)
     for row, t in zip(axes, templates):
         tri = np.asarray(t.mesh.triangles) * 1e3
-        for ax, (u, v), view in ((row[0], (0, 2), "side (x–z)"), (row[1], (0, 1),
-                                                                  "top (x–y)")):
-            ax.add_collection(PolyCollection(tri[:, :, [u, v]], facecolor="0.85",
-                                             edgecolor="none"))
+        for ax, (u, v), view in ((row[0], (0, 2), "side (x–z)"), (row[1], (0, 1), "top (x–y)")):
+            ax.add_collection(PolyCollection(tri[:, :, [u, v]], facecolor="0.85", edgecolor="none"))
             for c, r in zip(t.centers * 1e3, t.radii * 1e3):
                 ax.add_patch(Circle((c[u], c[v]), r, fill=False, lw=0.7, color="tab:blue"))
             ax.autoscale_view()
             ax.set_aspect("equal")
             ax.set_xlabel("x (long axis), mm")
             ax.set_ylabel("mm")
-            ax.set_title(f"{t.name}, {view}: {len(t.radii)} spheres, deviation "
-                         f"{t.deviation * 1e3:.2f} mm, volume ratio {t.volume_ratio:.3f}",
-                         fontsize=8)
+            ax.set_title(
+                f"{t.name}, {view}: {len(t.radii)} spheres, deviation "
+                f"{t.deviation * 1e3:.2f} mm, volume ratio {t.volume_ratio:.3f}",
+                fontsize=8,
+            )
     fig.tight_layout()
     return save_png(fig, Path(out) / "parts.png")

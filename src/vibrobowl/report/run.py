@@ -33,17 +33,21 @@ def report(path: Path, out: Path) -> list[Path]:
     except OSError as exc:
         raise UserError(f"'{path}': not an HDF5 file ({exc})") from None
     with f:
-        missing = [k for k in ("metrics/time", "maps/torus_energy", "media/position")
-                   if k not in f]
+        missing = [k for k in ("metrics/time", "maps/torus_energy", "media/position") if k not in f]
         if missing or "summary" not in f.attrs:
-            raise UserError(f"'{path}' is not a vibrobowl run results file (no "
-                            f"{', '.join(missing) or 'summary'}); `vibrobowl run` writes one")
+            raise UserError(
+                f"'{path}' is not a vibrobowl run results file (no "
+                f"{', '.join(missing) or 'summary'}); `vibrobowl run` writes one"
+            )
         if out.exists() and not out.is_dir():
             raise UserError(f"--out '{out}' is a file; give a directory")
         scenario = yaml.safe_load(f.attrs["config"])
         summary = json.loads(f.attrs["summary"])
-        figures = [circulation(f, summary, scenario, out), torus_energy(f, scenario, out),
-                   media_views(f, scenario, out)]
+        figures = [
+            circulation(f, summary, scenario, out),
+            torus_energy(f, scenario, out),
+            media_views(f, scenario, out),
+        ]
         if "metrics/dissipation_rate" in f:
             figures.append(energy_rate(f, scenario, out))
         if "parts" in f and len(f["parts"]):
@@ -56,10 +60,10 @@ def circulation(f, summary: dict, scenario: dict, out: Path) -> Path:
     t = f["metrics/time"][()]
     start = scenario["simulation"]["measure_from"]
     fig, axes = plt.subplots(2, 1, figsize=(7.5, 5.5), sharex=True)
-    for ax, name, key, label in ((axes[0], "toroidal_angle", "circulation_rate_rad_s",
-                                  "toroidal ϑ, rad"),
-                                 (axes[1], "poloidal_angle", "poloidal_rate_rad_s",
-                                  "poloidal β, rad")):
+    for ax, name, key, label in (
+        (axes[0], "toroidal_angle", "circulation_rate_rad_s", "toroidal ϑ, rad"),
+        (axes[1], "poloidal_angle", "poloidal_rate_rad_s", "poloidal β, rad"),
+    ):
         angle = f[f"metrics/{name}"][()]
         ax.plot(t, angle - angle[0], lw=1.0, label="media, mean")
         if name == "toroidal_angle" and "parts" in f:
@@ -68,22 +72,34 @@ def circulation(f, summary: dict, scenario: dict, out: Path) -> Path:
                 traj = g["trajectory"][()]
                 if len(traj):
                     phi = np.unwrap(np.arctan2(traj[:, 1], traj[:, 0]))
-                    ax.plot(g["time"][()], phi - phi[0], lw=0.8, alpha=0.7,
-                            label=f"part {k} ({g.attrs['name']})")
+                    ax.plot(
+                        g["time"][()],
+                        phi - phi[0],
+                        lw=0.8,
+                        alpha=0.7,
+                        label=f"part {k} ({g.attrs['name']})",
+                    )
         rate = summary[key]
         pick = t >= start
         if pick.any():
             mid = np.mean(angle[pick] - angle[0]) - rate * np.mean(t[pick])
-            ax.plot(t[pick], mid + rate * t[pick], "--", lw=1.0,
-                    label=f"fit from {start:g} s: {rate:+.3f} rad/s")
+            ax.plot(
+                t[pick],
+                mid + rate * t[pick],
+                "--",
+                lw=1.0,
+                label=f"fit from {start:g} s: {rate:+.3f} rad/s",
+            )
         ax.axvline(start, color="0.6", lw=0.8)
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     axes[1].set_xlabel("time since the vibration started, s")
     gamma = scenario["machine"]["unbalance"]["separation_deg"]
-    title = (f"Circulation, γ = {gamma:g}° (+ = counter-clockwise from above): "
-             f"{summary['circulation_speed_mm_s']:+.1f} mm/s at R_t")
+    title = (
+        f"Circulation, γ = {gamma:g}° (+ = counter-clockwise from above): "
+        f"{summary['circulation_speed_mm_s']:+.1f} mm/s at R_t"
+    )
     if "metrics/laps_per_minute" in f:
         title += f", {float(f['metrics/laps_per_minute'][()]):+.2f} laps/min"
     if "metrics/part_laps_per_minute" in f:
@@ -119,8 +135,9 @@ def torus_energy(f, scenario: dict, out: Path) -> Path:
     density = f["maps/torus_energy"][()]
     fig, ax = plt.subplots(figsize=(9, 3.8))
     shown = np.ma.masked_invalid(density.T)
-    image = ax.imshow(shown, origin="lower", aspect="auto", cmap="magma",
-                      extent=(-180, 180, -180, 180))
+    image = ax.imshow(
+        shown, origin="lower", aspect="auto", cmap="magma", extent=(-180, 180, -180, 180)
+    )
     ax.set_xlabel("toroidal angle ϑ, deg")
     ax.set_ylabel("poloidal angle β, deg\n(−90 = bottom, 0 = outer wall)")
     fig.colorbar(image, ax=ax, label="dissipated energy, J/m²")
@@ -133,8 +150,11 @@ def _part_positions(f) -> np.ndarray:
     """The parts' last centres of mass (k, 3), m."""
     if "parts" not in f:
         return np.zeros((0, 3))
-    last = [f[f"parts/{k}/trajectory"][-1, :3] for k in sorted(f["parts"], key=int)
-            if len(f[f"parts/{k}/trajectory"])]
+    last = [
+        f[f"parts/{k}/trajectory"][-1, :3]
+        for k in sorted(f["parts"], key=int)
+        if len(f[f"parts/{k}/trajectory"])
+    ]
     return np.array(last).reshape(-1, 3)
 
 
@@ -143,16 +163,21 @@ def media_views(f, scenario: dict, out: Path) -> Path:
     x = f["media/position"][()]
     v = f["media/velocity"][()]
     bowl = scenario["bowl"]
-    rt, a, zc, h = (bowl[k] for k in ("mean_radius", "tube_radius", "center_height",
-                                      "rim_height"))
+    rt, a, zc, h = (bowl[k] for k in ("mean_radius", "tube_radius", "center_height", "rim_height"))
     speed = np.linalg.norm(v, axis=1) * 1e3
-    fig, (top, side) = plt.subplots(1, 2, figsize=(11, 5),
-                                    gridspec_kw={"width_ratios": [1.2, 1]})
+    fig, (top, side) = plt.subplots(1, 2, figsize=(11, 5), gridspec_kw={"width_ratios": [1.2, 1]})
     sc = top.scatter(x[:, 0] * 1e3, x[:, 1] * 1e3, s=2, c=speed, cmap="viridis")
     parts = _part_positions(f)
     if len(parts):
-        top.scatter(parts[:, 0] * 1e3, parts[:, 1] * 1e3, s=40, marker="D", color="tab:red",
-                    edgecolor="k", label="parts (centre of mass)")
+        top.scatter(
+            parts[:, 0] * 1e3,
+            parts[:, 1] * 1e3,
+            s=40,
+            marker="D",
+            color="tab:red",
+            edgecolor="k",
+            label="parts (centre of mass)",
+        )
         top.legend(fontsize=8, loc="upper right")
     ring = np.linspace(0, 2 * math.pi, 200)
     for r in (rt - a, rt + a):
@@ -164,11 +189,19 @@ def media_views(f, scenario: dict, out: Path) -> Path:
     rho = np.hypot(x[:, 0], x[:, 1])
     side.scatter((rho - rt) * 1e3, (x[:, 2] - zc) * 1e3, s=2, c=speed, cmap="viridis")
     if len(parts):
-        side.scatter((np.hypot(parts[:, 0], parts[:, 1]) - rt) * 1e3, (parts[:, 2] - zc) * 1e3,
-                     s=40, marker="D", color="tab:red", edgecolor="k")
+        side.scatter(
+            (np.hypot(parts[:, 0], parts[:, 1]) - rt) * 1e3,
+            (parts[:, 2] - zc) * 1e3,
+            s=40,
+            marker="D",
+            color="tab:red",
+            edgecolor="k",
+        )
     beta = np.linspace(math.pi, 2 * math.pi, 100)
-    outline = np.concatenate([[[-a, h]], np.stack([a * np.cos(beta), a * np.sin(beta)], 1),
-                              [[a, h]]]) * 1e3
+    outline = (
+        np.concatenate([[[-a, h]], np.stack([a * np.cos(beta), a * np.sin(beta)], 1), [[a, h]]])
+        * 1e3
+    )
     side.plot(outline[:, 0], outline[:, 1], color="0.4", lw=1.0)
     side.set_aspect("equal")
     side.set_xlabel("ρ − R_t, mm")
@@ -202,11 +235,17 @@ def part_energy(f, out: Path) -> Path:
         a_sum, _, _ = np.histogram2d(along, around, bins, weights=area)
         with np.errstate(invalid="ignore", divide="ignore"):
             density = np.where(a_sum > 0, e_sum / a_sum, np.nan)
-        image = ax.imshow(np.ma.masked_invalid(density.T), origin="lower", aspect="auto",
-                          cmap="magma", extent=(*span, -180, 180))
+        image = ax.imshow(
+            np.ma.masked_invalid(density.T),
+            origin="lower",
+            aspect="auto",
+            cmap="magma",
+            extent=(*span, -180, 180),
+        )
         cov = g.attrs["energy_cov"]
-        ax.set_title(f"part {k}: {g.attrs['name']} — {energy.sum() * 1e3:.3g} mJ, "
-                     f"CoV {cov:.2f}", fontsize=9)
+        ax.set_title(
+            f"part {k}: {g.attrs['name']} — {energy.sum() * 1e3:.3g} mJ, CoV {cov:.2f}", fontsize=9
+        )
         ax.set_ylabel("around, deg")
         fig.colorbar(image, ax=ax, label="J/m²")
     axes[-1, 0].set_xlabel("along the part's long axis, mm")

@@ -21,8 +21,10 @@ def load_rows(folder: Path) -> tuple[dict, list[dict]]:
     """(the resolved sweep, the summary.csv rows with numbers parsed)."""
     spec_file, table = folder / "sweep.yaml", folder / "summary.csv"
     if not spec_file.is_file() or not table.is_file():
-        raise UserError(f"'{folder}' is not a vibrobowl sweep folder (no sweep.yaml and "
-                        f"summary.csv); `vibrobowl sweep` writes one")
+        raise UserError(
+            f"'{folder}' is not a vibrobowl sweep folder (no sweep.yaml and "
+            f"summary.csv); `vibrobowl sweep` writes one"
+        )
     spec = yaml.safe_load(spec_file.read_text())
     rows = []
     with open(table, newline="") as fh:
@@ -49,9 +51,11 @@ def report(folder: Path, out: Path) -> list[Path]:
     done = [r for r in rows if r["status"] == "done"]
     if not done:
         raise UserError(f"'{folder}': no case is done yet; nothing to draw")
-    return [circulation(spec, done, len(rows), axes, out),
-            uniformity(spec, done, len(rows), axes, out),
-            throughput(done, len(rows), out)]
+    return [
+        circulation(spec, done, len(rows), axes, out),
+        uniformity(spec, done, len(rows), axes, out),
+        throughput(done, len(rows), out),
+    ]
 
 
 def _series(rows, axes, key):
@@ -61,8 +65,12 @@ def _series(rows, axes, key):
     for r in rows:
         if r.get(key) is None or not isinstance(r[first], float):
             continue
-        label = ", ".join(f"{k.split('.')[-1]} = {r[k]:g}" if isinstance(r[k], float)
-                          else f"{k.split('.')[-1]} = {r[k]}" for k in others)
+        label = ", ".join(
+            f"{k.split('.')[-1]} = {r[k]:g}"
+            if isinstance(r[k], float)
+            else f"{k.split('.')[-1]} = {r[k]}"
+            for k in others
+        )
         groups.setdefault(label, {}).setdefault(r[first], []).append(r[key])
     out = []
     for label, by_x in groups.items():
@@ -90,7 +98,7 @@ def _draw(ax, series, marker="o"):
         means = np.array([np.mean(v) for v in values])
         lo = np.array([np.min(v) for v in values])
         hi = np.array([np.max(v) for v in values])
-        line, = ax.plot(xs, means, marker=marker, lw=1.2, label=label or None)
+        (line,) = ax.plot(xs, means, marker=marker, lw=1.2, label=label or None)
         if any(len(v) > 1 for v in values):
             ax.fill_between(xs, lo, hi, color=line.get_color(), alpha=0.2)
             for x, v in zip(xs, values):
@@ -103,12 +111,24 @@ def circulation(spec, rows, total, axes, out) -> Path:
     for line, xs, means in _draw(ax, _series(rows, axes, "circulation_rate_rad_s")):
         for z in sign_changes(xs, means):
             ax.axvline(z, color=line.get_color(), ls=":", lw=1.0)
-            ax.annotate(f"sign change ≈ {z:.0f}", (z, 0), textcoords="offset points",
-                        xytext=(4, 8), fontsize=8, color=line.get_color())
+            ax.annotate(
+                f"sign change ≈ {z:.0f}",
+                (z, 0),
+                textcoords="offset points",
+                xytext=(4, 8),
+                fontsize=8,
+                color=line.get_color(),
+            )
     parts = _series(rows, axes, "part_circulation_rate_rad_s")
     for label, xs, values in parts:
-        ax.plot(xs, [np.mean(v) for v in values], "s--", lw=0.9, ms=4,
-                label=f"parts{', ' + label if label else ''}")
+        ax.plot(
+            xs,
+            [np.mean(v) for v in values],
+            "s--",
+            lw=0.9,
+            ms=4,
+            label=f"parts{', ' + label if label else ''}",
+        )
     ax.axhline(0.0, color="0.5", lw=0.8)
     ax.set_xlabel(axes[0])
     ax.set_ylabel("circulation rate, rad/s\n(+ = counter-clockwise from above)")
@@ -116,9 +136,12 @@ def circulation(spec, rows, total, axes, out) -> Path:
     if ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize=8)
     repeats = spec.get("repeats", 1)
-    ax.set_title(f"Media circulation against {axes[0]} ({len(rows)} of {total} cases"
-                 + (f"; band: min–max over {repeats} seeds" if repeats > 1 else "") + ")",
-                 fontsize=10)
+    ax.set_title(
+        f"Media circulation against {axes[0]} ({len(rows)} of {total} cases"
+        + (f"; band: min–max over {repeats} seeds" if repeats > 1 else "")
+        + ")",
+        fontsize=10,
+    )
     fig.tight_layout()
     return save_png(fig, Path(out) / "sweep_circulation.png")
 
@@ -126,16 +149,19 @@ def circulation(spec, rows, total, axes, out) -> Path:
 def uniformity(spec, rows, total, axes, out) -> Path:
     fig, ax = plt.subplots(figsize=(8, 4.5))
     for key, name in (("wall_energy_cov", "bowl wall"), ("part_energy_cov", "parts")):
-        series = [(f"{name}{', ' + label if label else ''}", xs, v)
-                  for label, xs, v in _series(rows, axes, key)]
+        series = [
+            (f"{name}{', ' + label if label else ''}", xs, v)
+            for label, xs, v in _series(rows, axes, key)
+        ]
         list(_draw(ax, series, marker="o" if key.startswith("wall") else "s"))
     ax.set_xlabel(axes[0])
     ax.set_ylabel("energy CoV (area-weighted)\nlower = more uniform")
     ax.grid(alpha=0.3)
     if ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize=8)
-    ax.set_title(f"Finishing uniformity against {axes[0]} ({len(rows)} of {total} cases)",
-                 fontsize=10)
+    ax.set_title(
+        f"Finishing uniformity against {axes[0]} ({len(rows)} of {total} cases)", fontsize=10
+    )
     fig.tight_layout()
     return save_png(fig, Path(out) / "sweep_uniformity.png")
 
@@ -148,8 +174,9 @@ def throughput(rows, total, out) -> Path:
     ax.set_xticks(range(len(rows)), ids, rotation=60, fontsize=7, ha="right")
     ax.set_ylabel("M particle-steps/s\n(vibration phase)")
     wall = sum(r["wall_time_s"] or 0.0 for r in rows)
-    ax.set_title(f"Throughput per case ({len(rows)} of {total} cases, {wall:.0f} s of runs)",
-                 fontsize=10)
+    ax.set_title(
+        f"Throughput per case ({len(rows)} of {total} cases, {wall:.0f} s of runs)", fontsize=10
+    )
     ax.grid(alpha=0.3, axis="y")
     fig.tight_layout()
     return save_png(fig, Path(out) / "sweep_throughput.png")

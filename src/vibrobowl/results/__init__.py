@@ -6,5 +6,12 @@ from .motion import gamma_label, write_motion
 from .run import RUN_SCHEMA, write_run
 from .xdmf import write_run_xdmf, xdmf_path
 
-__all__ = ["RUN_SCHEMA", "atomic_path", "gamma_label", "write_motion", "write_run",
-           "write_run_xdmf", "xdmf_path"]
+__all__ = [
+    "RUN_SCHEMA",
+    "atomic_path",
+    "gamma_label",
+    "write_motion",
+    "write_run",
+    "write_run_xdmf",
+    "xdmf_path",
+]

@@ -41,15 +41,20 @@ def gamma_label(gamma_deg: float) -> str:
     return f"gamma_{gamma_deg:g}"
 
 
-def write_motion(path: str | Path, scenario: Scenario, results: list[GammaResult],
-                 natural_frequencies: dict[str, float]) -> None:
+def write_motion(
+    path: str | Path,
+    scenario: Scenario,
+    results: list[GammaResult],
+    natural_frequencies: dict[str, float],
+) -> None:
     """Write the motion study to HDF5 (schema in this module's docstring), atomically."""
     with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
         f.attrs["config"] = scenario.to_yaml()
         f.attrs["version"] = __version__
         f["gamma_deg"] = np.array([r.gamma_deg for r in results])
-        nf = f.create_dataset("natural_frequencies_hz",
-                              data=np.array([natural_frequencies[c] for c in COORDS]))
+        nf = f.create_dataset(
+            "natural_frequencies_hz", data=np.array([natural_frequencies[c] for c in COORDS])
+        )
         nf.attrs["coords"] = " ".join(COORDS)
         steady = f.create_group("steady")
         steady["shaft_speed"] = np.array([r.steady.shaft_speed for r in results])

@@ -77,7 +77,7 @@ from .. import __version__
 from ..config import Scenario
 from .files import atomic_path
 
-RUN_SCHEMA = __doc__[__doc__.index("Schema of"):]
+RUN_SCHEMA = __doc__[__doc__.index("Schema of") :]
 
 
 def write_run(path: str | Path, scenario: Scenario, result) -> None:
@@ -96,25 +96,36 @@ def write_run(path: str | Path, scenario: Scenario, result) -> None:
         m["poloidal_rate"] = summary["poloidal_rate_rad_s"]
         extra = result.extra
         if "dissipated" in extra:
-            for name in ("dissipated", "wall_work", "dissipation_rate", "wall_power",
-                         "spiral_pitch", "laps_per_minute"):
+            for name in (
+                "dissipated",
+                "wall_work",
+                "dissipation_rate",
+                "wall_power",
+                "spiral_pitch",
+                "laps_per_minute",
+            ):
                 m[name] = extra[name]
         if result.parts:
             m["part_circulation_rate"] = summary["part_circulation_rate_rad_s"]
             m["part_laps_per_minute"] = extra["part_laps_per_minute"]
         f.create_dataset("maps/wall_energy", data=result.wall_energy, compression="gzip")
         f["maps/torus_energy"] = result.torus_energy
-        f.create_dataset("maps/wall_energy_density", data=result.wall_energy_density,
-                         compression="gzip")
+        f.create_dataset(
+            "maps/wall_energy_density", data=result.wall_energy_density, compression="gzip"
+        )
         f.create_dataset("bowl/vertices", data=result.vertices, compression="gzip")
         f.create_dataset("bowl/faces", data=result.faces, compression="gzip")
-        for name, data in (("position", result.positions), ("velocity", result.velocities),
-                           ("radius", result.radii)):
+        for name, data in (
+            ("position", result.positions),
+            ("velocity", result.velocities),
+            ("radius", result.radii),
+        ):
             f.create_dataset(f"media/{name}", data=data, compression="gzip")
         f["snapshots/time"] = result.snapshot_time
         for name in ("position", "velocity"):
-            f.create_dataset(f"snapshots/{name}", data=getattr(result, f"snapshot_{name}"),
-                             compression="gzip")
+            f.create_dataset(
+                f"snapshots/{name}", data=getattr(result, f"snapshot_{name}"), compression="gzip"
+            )
         for k, part in enumerate(result.parts):
             _write_part(f.create_group(f"parts/{k}"), part)
 

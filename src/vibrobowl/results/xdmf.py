@@ -40,8 +40,10 @@ def write_run_xdmf(h5_path: str | Path) -> Path:
 
     def item(f, dataset, kind="Float", precision=8):
         shape = " ".join(str(d) for d in f[dataset].shape)
-        return (f'<DataItem Dimensions="{shape}" NumberType="{kind}" Precision="{precision}" '
-                f'Format="HDF">{name}:/{dataset}</DataItem>')
+        return (
+            f'<DataItem Dimensions="{shape}" NumberType="{kind}" Precision="{precision}" '
+            f'Format="HDF">{name}:/{dataset}</DataItem>'
+        )
 
     with h5py.File(h5_path, "r") as f:
         n = f["media/position"].shape[0]
