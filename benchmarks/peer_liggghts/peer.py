@@ -47,10 +47,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-import liggghts  # noqa: E402
-from common import PAPER, bowl_scenario, emit, settled_bed  # noqa: E402
+import liggghts
+from common import PAPER, bowl_scenario, emit, settled_bed
 
-from vibrobowl.simulate import _SAMPLES_PER_CYCLE  # noqa: E402 (as a run samples)
+from vibrobowl.stages import SAMPLES_PER_CYCLE
 
 
 def body_frame(motion, t: float, x: np.ndarray) -> np.ndarray:
@@ -355,7 +355,7 @@ def main() -> None:
             scenario = bowl_scenario(a.config, n, gamma, a.threads, a.bed_of, tuple(a.set))
             motion, model, eng, dt, mesh, setup = settled_bed(scenario, n, a.settle)
             period = 2.0 * math.pi / motion.shaft_speed
-            every = max(int(round(period / _SAMPLES_PER_CYCLE / dt)), 1)
+            every = max(int(round(period / SAMPLES_PER_CYCLE / dt)), 1)
             steps = int(round(a.duration / dt))
             timed = int(round((a.measure_from if a.timed_from is None else a.timed_from) / dt))
             timed = min(timed, steps - 1)

@@ -7,9 +7,9 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")  # files only: CI and servers have no display
-import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.pyplot as plt
 
-from ..results import atomic_path  # noqa: E402
+from ..results import atomic_path
 
 
 def save_png(fig, path: Path) -> Path:

@@ -16,7 +16,7 @@ from ..dynamics.steady import response_at
 from ..dynamics.study import GammaResult, table3_rows
 from ..dynamics.trajectory import mean_radius_point, point_amplitude, steady_window
 from ..results import atomic_path
-from .common import plt  # noqa: I001 (sets the backend first)
+from .common import plt
 from .common import save_png as _save
 
 
