@@ -39,12 +39,12 @@ class Sample:
     @cached_property
     def grains(self) -> np.ndarray:
         """(grains, 3) m, lab frame."""
-        return self.engine.state.x.to_numpy()[: self.engine.model.n_grains]
+        return self.engine.grain_positions()
 
     @cached_property
     def grain_velocities(self) -> np.ndarray:
         """(grains, 3) m/s."""
-        return self.engine.state.v.to_numpy()[: self.engine.model.n_grains]
+        return self.engine.grain_velocities()
 
     @cached_property
     def in_play(self) -> np.ndarray:

@@ -266,6 +266,14 @@ class Engine:
         first = self.model.clump_members_np[:, 0]
         return int(np.count_nonzero(self.state.status.to_numpy()[first] == STATUS_ESCAPED))
 
+    def grain_positions(self) -> np.ndarray:
+        """(grains, 3) m: the free grains' positions, lab frame."""
+        return self.state.x.to_numpy()[: self.model.n_grains]
+
+    def grain_velocities(self) -> np.ndarray:
+        """(grains, 3) m/s: the free grains' velocities."""
+        return self.state.v.to_numpy()[: self.model.n_grains]
+
     def escaped(self) -> np.ndarray:
         """(particles,) bool: escaped over the rim (frozen, out of every contact)."""
         return self.state.status.to_numpy() == STATUS_ESCAPED
