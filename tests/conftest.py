@@ -2,8 +2,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
-PAPER = ROOT / "configs" / "paper.yaml"
+from helpers import PAPER
 
 
 @pytest.fixture(scope="session")

@@ -1,11 +1,9 @@
 """Config loading: the paper's tables, overrides, and a clean error for every bad input."""
 
-import subprocess
-import sys
-
 import pydantic
 import pytest
 
+from helpers import run_cli
 from vibrobowl import cli, config
 from vibrobowl.errors import ConfigError
 
@@ -155,8 +153,7 @@ def test_console_script_bad_config(tmp_path):
     """The installed entry point itself: exit status 2, the message, no traceback."""
     bad = tmp_path / "bad.yaml"
     bad.write_text("machine: {mass: -3}\n")
-    proc = subprocess.run([sys.executable, "-m", "vibrobowl", "motion", str(bad), "--json"],
-                          capture_output=True, text=True, timeout=120)
+    proc = run_cli("motion", str(bad), "--json", timeout=120)
     assert proc.returncode == 2
     assert proc.stdout == ""
     assert "machine.mass = -3: must be greater than 0" in proc.stderr

@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from helpers import fd
 from vibrobowl import config
 from vibrobowl.dynamics import MachineModel, solve_startup, steady_state
 from vibrobowl.dynamics.rotation import angular_velocity, rotation_matrix
@@ -147,24 +148,20 @@ def test_motor_torque_peaks_at_breakdown_slip(paper):
     assert model.motor_torque(0.0) == pytest.approx(2 * m_max * 0.15 / (0.15**2 + 1), rel=1e-12)
 
 
-def _fd(f, t, h=1e-6):
-    return (f(t + h) - f(t - h)) / (2 * h)
-
-
 @pytest.mark.parametrize("kind", ["steady", "startup"])
 def test_velocities_are_time_derivatives_of_the_pose(startup90, kind):
     model, h = startup90
     motion = steady_state(model) if kind == "steady" else h.motion
     t = np.array([0.0137, 0.2, 0.731, 1.5]) if kind == "steady" else np.array([0.12, 0.25, 1.3])
     rb = np.array([0.135, 0.02, -0.03])
-    np.testing.assert_allclose(motion.velocity(t), _fd(lambda s: motion.pose(s)[0], t),
+    np.testing.assert_allclose(motion.velocity(t), fd(lambda s: motion.pose(s)[0], t),
                                rtol=1e-5, atol=1e-9)
     rot = motion.pose(t)[1]
-    rdot = _fd(lambda s: motion.pose(s)[1], t)
+    rdot = fd(lambda s: motion.pose(s)[1], t)
     skew = rdot @ np.swapaxes(rot, -1, -2)
     w_fd = np.stack([skew[:, 2, 1], skew[:, 0, 2], skew[:, 1, 0]], axis=-1)
     np.testing.assert_allclose(motion.angular_velocity(t), w_fd, rtol=1e-5, atol=1e-8)
-    np.testing.assert_allclose(motion.point_velocity(t, rb), _fd(lambda s: motion.point(s, rb), t),
+    np.testing.assert_allclose(motion.point_velocity(t, rb), fd(lambda s: motion.point(s, rb), t),
                                rtol=1e-5, atol=1e-9)
 
 

@@ -3,7 +3,7 @@
 import numpy as np
 import trimesh
 
-from validation.dem_setup import floor_mesh
+from helpers.dem import floor_mesh
 from vibrobowl.config import from_mapping
 from vibrobowl.geometry.bowl import parametric_mesh
 from vibrobowl.geometry.features import active_features

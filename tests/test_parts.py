@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 import trimesh
 
+from helpers import QUICK, run_cli
 from vibrobowl.config import PartGroup
 from vibrobowl.errors import ConfigError
 from vibrobowl.geometry import parts
@@ -175,14 +176,10 @@ def test_part_config_errors_name_the_key():
 
 def test_parts_command_reports_the_fills(tmp_path):
     import json
-    import subprocess
-    import sys
     from pathlib import Path
 
-    quick = Path(__file__).resolve().parents[1] / "configs" / "quick.yaml"
-    p = subprocess.run([sys.executable, "-m", "vibrobowl", "parts", str(quick), "--json",
-                        "--set", "parts.2.fill.max_spheres=5", "--out", str(tmp_path)],
-                       capture_output=True, text=True, timeout=300)
+    p = run_cli("parts", str(QUICK), "--json", "--set", "parts.2.fill.max_spheres=5", "--out",
+            str(tmp_path), timeout=300)
     assert p.returncode == 0, p.stderr
     out = json.loads(p.stdout)
     names = [g["name"] for g in out["parts"]]
@@ -190,7 +187,6 @@ def test_parts_command_reports_the_fills(tmp_path):
     assert out["parts"][2]["spheres"] == 5 and out["parts"][2]["deviation_mm"] > 0.4
     assert all(g["deviation_mm"] <= 0.4 + 1e-9 for g in out["parts"][:2])
     assert Path(out["figures"][0]).read_bytes()[:4] == b"\x89PNG"
-    bad = subprocess.run([sys.executable, "-m", "vibrobowl", "parts", str(quick), "--set",
-                          "parts.0.length_mm=5"], capture_output=True, text=True, timeout=300)
+    bad = run_cli("parts", str(QUICK), "--set", "parts.0.length_mm=5", timeout=300)
     assert bad.returncode == 2 and "parts.0.length_mm" in bad.stderr
     assert "Traceback" not in bad.stderr

@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 import yaml
 
+from helpers import QUICK, run_cli
 from vibrobowl import config
 from vibrobowl.simulate import run
 
-QUICK = Path(__file__).resolve().parents[1] / "configs" / "quick.yaml"
 KEYS = {"circulation_rate_rad_s", "circulation_speed_mm_s", "poloidal_rate_rad_s",
         "part_circulation_rate_rad_s", "media_count", "part_count", "lost_particles",
         "simulated_time_s", "steps", "time_step_s", "wall_time_s", "particle_steps_per_s",
@@ -25,16 +25,11 @@ SMALL = ["media.count=300", "simulation.settle_time=0.1", "simulation.duration=0
          "simulation.measure_from=0.05", "simulation.threads=1"]
 
 
-def _cli(*args):
-    return subprocess.run([sys.executable, "-m", "vibrobowl", *args], capture_output=True,
-                          text=True, timeout=600)
-
-
 @pytest.fixture(scope="module")
 def small_run(tmp_path_factory):
     """An uninterrupted small run through the CLI: (its JSON summary, the results file)."""
     out = tmp_path_factory.mktemp("small") / "r.h5"
-    p = _cli("run", str(QUICK), *_sets(SMALL), "--out", str(out), "--json")
+    p = run_cli("run", str(QUICK), *_sets(SMALL), "--out", str(out), "--json")
     assert p.returncode == 0, p.stderr
     return json.loads(p.stdout), out
 
@@ -97,7 +92,7 @@ def test_run_prints_one_json_object_and_writes_the_file(small_run):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["r.h5", "r.xdmf"]  # no temporary
     _check_xdmf(tmp_path / "r.xdmf", out)
     # and its report
-    p = _cli("report", str(out), "--out", str(tmp_path / "rep"), "--json")
+    p = run_cli("report", str(out), "--out", str(tmp_path / "rep"), "--json")
     assert p.returncode == 0, p.stderr
     figures = [Path(f) for f in json.loads(p.stdout)["figures"]]
     assert sorted(f.name for f in figures) == ["circulation.png", "energy_rate.png",
@@ -132,7 +127,7 @@ def test_report_of_a_file_that_is_not_a_run_result(tmp_path):
         f["x"] = 1.0
     for target, message in ((other, "not a vibrobowl run results file"),
                             (tmp_path / "none.h5", "no such results file")):
-        p = _cli("report", str(target), "--out", str(tmp_path / "rep"))
+        p = run_cli("report", str(target), "--out", str(tmp_path / "rep"))
         assert p.returncode == 2 and message in p.stderr and "Traceback" not in p.stderr
     assert not (tmp_path / "rep").exists()
 
@@ -164,10 +159,10 @@ def test_kill_and_resume_gives_the_uninterrupted_result(small_run, tmp_path):
     proc.wait()
     assert stage is not None, "the run ended before a checkpoint in the vibration"
     assert not out.exists()  # killed: no result file, half-written or not
-    other = _cli(*args, "--set", "simulation.seed=2", "--resume")
+    other = run_cli(*args, "--set", "simulation.seed=2", "--resume")
     assert other.returncode == 2 and "different scenario" in other.stderr
     assert saved.exists()
-    p = _cli(*args, "--resume")
+    p = run_cli(*args, "--resume")
     assert p.returncode == 0, p.stderr
     resumed = json.loads(p.stdout)
     for key in set(reference) - {"wall_time_s", "particle_steps_per_s", "output"}:
@@ -180,13 +175,13 @@ def test_kill_and_resume_gives_the_uninterrupted_result(small_run, tmp_path):
 
 
 def test_resume_without_a_checkpoint_is_a_clear_error(tmp_path):
-    p = _cli("run", str(QUICK), "--out", str(tmp_path / "x.h5"), "--resume")
+    p = run_cli("run", str(QUICK), "--out", str(tmp_path / "x.h5"), "--resume")
     assert p.returncode == 2
     assert "no checkpoint" in p.stderr and "Traceback" not in p.stderr
 
 
 def test_run_to_a_directory_is_a_clear_error(tmp_path):
-    p = _cli("run", str(QUICK), "--out", str(tmp_path))
+    p = run_cli("run", str(QUICK), "--out", str(tmp_path))
     assert p.returncode == 2
     assert "is a directory" in p.stderr and "Traceback" not in p.stderr
 

@@ -11,10 +11,10 @@ from pathlib import Path
 import pytest
 import yaml
 
+from helpers import QUICK, run_cli
 from vibrobowl import sweep
 from vibrobowl.errors import ConfigError
 
-QUICK = Path(__file__).resolve().parents[1] / "configs" / "quick.yaml"
 # a tiny case: 300 grains (the kernels test_run's media-only runs compile), no parts, 0.05 s
 # of vibration (seconds a case)
 TINY = {"media.count": 300, "parts": [], "simulation.settle_time": 0.02,
@@ -27,11 +27,6 @@ def _write(tmp_path, **spec):
     path = tmp_path / "s.yaml"
     path.write_text(yaml.safe_dump(data))
     return path
-
-
-def _cli(*args, timeout=600):
-    return subprocess.run([sys.executable, "-m", "vibrobowl", *args], capture_output=True,
-                          text=True, timeout=timeout)
 
 
 def _table(path):
@@ -74,9 +69,9 @@ def test_kill_after_the_first_case_and_resume(tmp_path):
     stamp = (first.stat().st_mtime_ns, (first.parent / "results.h5").stat().st_mtime_ns)
     time.sleep(0.5)  # the killed case's process dies with the sweep: nothing writes now
     assert sorted(out.glob("cases/*/summary.json")) == done
-    again = _cli("sweep", str(spec), "--out", str(out), "--json")
+    again = run_cli("sweep", str(spec), "--out", str(out), "--json")
     assert again.returncode == 2 and "--resume" in again.stderr  # not silently redone
-    p = _cli("sweep", str(spec), "--out", str(out), "--resume", "--json")
+    p = run_cli("sweep", str(spec), "--out", str(out), "--resume", "--json")
     assert p.returncode == 0, p.stderr
     assert json.loads(p.stdout)["done"] == 3
     log = p.stderr
@@ -91,7 +86,7 @@ def test_kill_after_the_first_case_and_resume(tmp_path):
         assert set(sweep.SUMMARY_KEYS) <= set(summary)
         assert "machine.unbalance.separation_deg" in summary["values"]
     changed = _write(tmp_path, axes={"machine.unbalance.separation_deg": [90, 180]})
-    p = _cli("sweep", str(changed), "--out", str(out), "--resume")
+    p = run_cli("sweep", str(changed), "--out", str(out), "--resume")
     assert p.returncode == 2 and "different sweep" in p.stderr
 
 
@@ -99,16 +94,16 @@ def test_dask_local_cluster_gives_the_local_pool_values(tmp_path):
     pytest.importorskip("dask.distributed")
     spec = _write(tmp_path, axes={"machine.unbalance.separation_deg": [90, 270]})
     local, dask = tmp_path / "local", tmp_path / "dask"
-    p = _cli("sweep", str(spec), "--out", str(local), "--workers", "2")
+    p = run_cli("sweep", str(spec), "--out", str(local), "--workers", "2")
     assert p.returncode == 0, p.stderr
-    p = _cli("sweep", str(spec), "--out", str(dask), "--dask", "local", "--workers", "2")
+    p = run_cli("sweep", str(spec), "--out", str(dask), "--dask", "local", "--workers", "2")
     assert p.returncode == 0, p.stderr
     a, b = _table(local / "summary.csv"), _table(dask / "summary.csv")
     assert len(a) == len(b) == 2
     for ra, rb in zip(a, b):
         for key in set(ra) - {"wall_time_s", "particle_steps_per_s", "output"}:
             assert ra[key] == rb[key], key
-    rep = _cli("report", str(dask), "--out", str(tmp_path / "rep"), "--json")
+    rep = run_cli("report", str(dask), "--out", str(tmp_path / "rep"), "--json")
     assert rep.returncode == 0, rep.stderr
     figures = sorted(Path(f).name for f in json.loads(rep.stdout)["figures"])
     assert figures == ["sweep_circulation.png", "sweep_throughput.png",
@@ -119,7 +114,7 @@ def test_a_failing_case_is_recorded_and_the_sweep_goes_on(tmp_path):
     # a grain radius the channel accepts but a fill the channel cannot hold fails that case
     spec = _write(tmp_path, axes={"media.count": [300, 400000]})
     out = tmp_path / "out"
-    p = _cli("sweep", str(spec), "--out", str(out), "--json")
+    p = run_cli("sweep", str(spec), "--out", str(out), "--json")
     assert p.returncode == 1
     rows = _table(out / "summary.csv")
     assert [r["status"] for r in rows] == ["done", "failed"]
@@ -142,7 +137,7 @@ def test_bad_sweep_files_are_clear_errors(tmp_path, spec, message):
     path = _write(tmp_path, **spec)
     with pytest.raises(ConfigError, match=message.replace(".", r"\.")):
         sweep.load(path)
-    p = _cli("sweep", str(path), "--out", str(tmp_path / "o"))
+    p = run_cli("sweep", str(path), "--out", str(tmp_path / "o"))
     assert p.returncode == 2 and "Traceback" not in p.stderr
     assert not (tmp_path / "o").exists()
 

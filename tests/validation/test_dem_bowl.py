@@ -2,24 +2,18 @@
 escapes over the rim and penetrations of the wall."""
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-from dem_setup import R, engine, floor_mesh
+from helpers import PAPER, fd
+from helpers.dem import R, engine, floor_mesh
 from vibrobowl import config
 from vibrobowl.dem.engine import Engine
 from vibrobowl.dem.setup import media_in_bowl
 from vibrobowl.dynamics import HarmonicMotion, HeldMotion, solve
 from vibrobowl.errors import ModelError
 from vibrobowl.kernels.broadphase import STATUS_ESCAPED, STATUS_IN
-
-PAPER = Path(__file__).resolve().parents[2] / "configs" / "paper.yaml"
-
-
-def _fd(f, t, h=1e-6):
-    return (f(t + h) - f(t - h)) / (2 * h)
 
 
 def test_wall_velocity_seen_by_a_grain_is_the_pose_derivative():
@@ -46,7 +40,7 @@ def test_wall_velocity_seen_by_a_grain_is_the_pose_derivative():
         foot = rot.T @ (x - c) - [0.0, 0.0, R]  # the contact point in the body frame
         n = rot @ [0.0, 0.0, 1.0]
         grain.append(v + np.cross(w, -R * n))
-        wall.append(_fd(lambda s: motion.point(s, foot), eng.time))
+        wall.append(fd(lambda s: motion.point(s, foot), eng.time))
     grain, wall = np.array(grain), np.array(wall)
     scale = np.abs(wall).max()
     assert scale > 1e-2  # the floor really moves (m/s)

@@ -8,7 +8,7 @@ import pytest
 import trimesh
 from scipy.integrate import solve_ivp
 
-from dem_setup import FLOOR, tables
+from helpers.dem import FLOOR, tables
 from vibrobowl.dem.engine import Engine
 from vibrobowl.dem.model import ClumpSpec, Model
 from vibrobowl.dem.state import State, quaternion_matrix

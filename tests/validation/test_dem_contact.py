@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from dem_setup import FLOOR, R, e_star_same, engine, hertz_impact, sphere_mass
+from helpers.dem import FLOOR, R, e_star_same, engine, hertz_impact, sphere_mass
 
 V0 = 0.5  # m/s
 

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from dem_setup import FLOOR, R, box_planes, engine, lattice
+from helpers.dem import FLOOR, R, box_planes, engine, lattice
 from vibrobowl.dem.model import SKIN
 from vibrobowl.errors import ModelError
 

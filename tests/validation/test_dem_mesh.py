@@ -5,7 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from dem_setup import FLOOR, R, e_star_same, engine, floor_mesh, hertz_impact, single_triangle_floor, sphere_mass
+from helpers.dem import (FLOOR, R, e_star_same, engine, floor_mesh, hertz_impact,
+                         single_triangle_floor, sphere_mass)
 
 
 @pytest.mark.parametrize("e", [0.3, 0.8])

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from dem_setup import box_planes, lattice
+from helpers.dem import box_planes, lattice
 from vibrobowl.config import from_mapping
 from vibrobowl.dem import setup
 from vibrobowl.dem.engine import Engine

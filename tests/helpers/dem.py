@@ -1,4 +1,4 @@
-"""Small DEM set-ups for the validation tests."""
+"""Small DEM set-ups: a few grains, planes, a flat mesh, and Hertz theory to compare with."""
 
 import math
 
