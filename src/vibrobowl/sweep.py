@@ -37,6 +37,7 @@ import csv
 import io
 import itertools
 import json
+import math
 import os
 import signal
 import subprocess
@@ -45,7 +46,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from . import config
@@ -95,19 +95,27 @@ class Sweep:
 
 
 def _item(key: str, value: Any) -> str:
-    return f"{key}={json.dumps(value)}"  # JSON is YAML: the value comes back as it was
+    """``key=value`` for ``--set``, the value written so that it reads back as it was."""
+    return f"{key}={_flow(value)}"
 
 
-def load(path: str | Path) -> Sweep:
-    """Read and validate a sweep file; every case's config is validated too (so a wrong key
-    path or value fails here, naming it, before anything runs)."""
+def _flow(value: Any) -> str:
+    # JSON is YAML, but for the non-finite floats: JSON's NaN and Infinity read back as
+    # strings, YAML's .nan and .inf as the numbers (which the config then names as such)
+    if isinstance(value, float) and not math.isfinite(value):
+        return ".nan" if math.isnan(value) else (".inf" if value > 0 else "-.inf")
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{json.dumps(str(k))}: {_flow(v)}" for k, v in value.items()) + "}"
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_flow(v) for v in value) + "]"
+    return json.dumps(value, default=str)  # (a YAML date, say: the config names it)
+
+
+def read_spec(path: str | Path) -> SweepSpec:
+    """The sweep file's keys, read as configs and ``--set`` values are
+    (:func:`vibrobowl.config.read_yaml`) and checked against :class:`SweepSpec` alone."""
     path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"sweep file '{path}': no such file")
-    try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"sweep file '{path}' is not valid YAML: {exc}") from None
+    data = config.read_yaml(path, "sweep file")
     if not isinstance(data, dict):
         raise ConfigError(f"sweep file '{path}' must hold a mapping (base:, axes:, ...)")
     try:
@@ -123,6 +131,14 @@ def load(path: str | Path) -> Sweep:
             else:
                 problems.append(f"{where}: {e['msg']}")
         raise ConfigError(f"invalid sweep file '{path}':\n  " + "\n  ".join(problems)) from None
+    return spec
+
+
+def load(path: str | Path) -> Sweep:
+    """Read and validate a sweep file; every case's config is validated too (so a wrong key
+    path or value fails here, naming it, before anything runs)."""
+    path = Path(path)
+    spec = read_spec(path)
     base = Path(spec.base)
     if not base.is_absolute():
         base = (path.parent / base).resolve()
@@ -272,7 +288,7 @@ def run(
 def _prepare(sweep: Sweep, out: Path, resume: bool) -> None:
     from .results import atomic_path
 
-    resolved = yaml.safe_dump(sweep.resolved(), sort_keys=False)
+    resolved = config.dump_yaml(sweep.resolved())  # (read back alike by vibrobowl report)
     saved = out / "sweep.yaml"
     if out.exists() and not out.is_dir():
         raise UserError(f"--out '{out}' is a file; give a directory")

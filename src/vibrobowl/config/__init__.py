@@ -17,7 +17,17 @@ was one module.
 """
 
 from ..errors import ConfigError
-from .loader import _Loader, apply_override, from_mapping, load, parse_override, parse_yaml
+from .loader import (
+    _Dumper,
+    _Loader,
+    apply_override,
+    dump_yaml,
+    from_mapping,
+    load,
+    parse_override,
+    parse_yaml,
+    read_yaml,
+)
 from .messages import (
     _PHRASES,
     _TYPE_PHRASES,
@@ -90,8 +100,10 @@ __all__ = [
     "Stiffness",
     "Unbalance",
     "apply_override",
+    "dump_yaml",
     "from_mapping",
     "load",
     "parse_override",
     "parse_yaml",
+    "read_yaml",
 ]

@@ -29,23 +29,59 @@ class _Loader(yaml.SafeLoader):
     """
 
 
-_Loader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(
-        r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+class _Dumper(yaml.SafeDumper):
+    """PyYAML's safe dumper that knows :class:`_Loader`'s floats: a string such as ``'5.0e7'``
+    is written quoted, so that it reads back as a string, not as a number."""
+
+
+_FLOAT_12 = re.compile(
+    r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
                     |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
-                    |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+                    |[-+]?\.[0-9_]+(?:[eE][-+]?[0-9]+)?
                     |[-+]?\.(?:inf|Inf|INF)
                     |\.(?:nan|NaN|NAN))$""",
-        re.X,
-    ),
-    list("-+0123456789."),
+    re.X,
 )
+for _cls in (_Loader, _Dumper):
+    _cls.add_implicit_resolver("tag:yaml.org,2002:float", _FLOAT_12, list("-+0123456789."))
 
 
 def parse_yaml(text: str):
     """Parse YAML text as configs are parsed (safe, YAML 1.2 floats)."""
     return yaml.load(text, Loader=_Loader)
+
+
+def dump_yaml(data: Any) -> str:
+    """``data`` as YAML that :func:`parse_yaml` reads back as it was (block style, keys in
+    their order)."""
+    return yaml.dump(data, Dumper=_Dumper, sort_keys=False)
+
+
+def read_yaml(path: str | Path, what: str = "config file") -> Any:
+    """The YAML document in file ``path``, parsed by :func:`parse_yaml` (every file the tool
+    reads goes through here, so that a value reads the same in a config, a sweep file or a
+    saved sweep). ``what`` names the file in the messages ("config file", "sweep file").
+
+    Raises :class:`ConfigError` naming the file for a missing, unreadable or unparsable one.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(f"{what} '{path}' not found") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{what} '{path}' is a directory, not a YAML file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{what} '{path}' cannot be read: {exc}") from None
+    try:
+        return parse_yaml(text)
+    except yaml.YAMLError as exc:
+        where = ""
+        mark = getattr(exc, "problem_mark", None)
+        if mark is not None:
+            where = f" at line {mark.line + 1}, column {mark.column + 1}"
+        problem = getattr(exc, "problem", None) or str(exc)
+        raise ConfigError(f"{what} '{path}' is not valid YAML{where}: {problem}") from None
 
 
 def load(path: str | Path, overrides: typing.Sequence[str] = ()) -> Scenario:
@@ -55,23 +91,7 @@ def load(path: str | Path, overrides: typing.Sequence[str] = ()) -> Scenario:
     line per bad key or value otherwise.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigError(f"config file '{path}' not found") from None
-    except IsADirectoryError:
-        raise ConfigError(f"config file '{path}' is a directory, not a YAML file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"config file '{path}' cannot be read: {exc}") from None
-    try:
-        data = parse_yaml(text)
-    except yaml.YAMLError as exc:
-        where = ""
-        mark = getattr(exc, "problem_mark", None)
-        if mark is not None:
-            where = f" at line {mark.line + 1}, column {mark.column + 1}"
-        problem = getattr(exc, "problem", None) or str(exc)
-        raise ConfigError(f"config file '{path}' is not valid YAML{where}: {problem}") from None
+    data = read_yaml(path, "config file")
     if data is None:
         data = {}
     if not isinstance(data, dict):

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 # --------------------------------------------------------------------------------------
@@ -415,4 +414,6 @@ class Scenario(_Section):
 
     def to_yaml(self) -> str:
         """The resolved scenario as YAML; loading it gives an equal scenario."""
-        return yaml.safe_dump(self.to_dict(), sort_keys=False)
+        from .loader import dump_yaml  # (the loader imports this module)
+
+        return dump_yaml(self.to_dict())

@@ -12,8 +12,8 @@ from pathlib import Path
 
 import h5py
 import numpy as np
-import yaml
 
+from ..config import parse_yaml
 from ..errors import UserError
 from ..metrics.energy_maps import face_areas
 from .common import plt, save_png
@@ -41,7 +41,7 @@ def report(path: Path, out: Path) -> list[Path]:
             )
         if out.exists() and not out.is_dir():
             raise UserError(f"--out '{out}' is a file; give a directory")
-        scenario = yaml.safe_load(f.attrs["config"])
+        scenario = parse_yaml(f.attrs["config"])  # (written by Scenario.to_yaml)
         summary = json.loads(f.attrs["summary"])
         figures = [
             circulation(f, summary, scenario, out),

@@ -11,8 +11,8 @@ import math
 from pathlib import Path
 
 import numpy as np
-import yaml
 
+from ..config import read_yaml
 from ..errors import UserError
 from .common import plt, save_png
 
@@ -25,7 +25,11 @@ def load_rows(folder: Path) -> tuple[dict, list[dict]]:
             f"'{folder}' is not a vibrobowl sweep folder (no sweep.yaml and "
             f"summary.csv); `vibrobowl sweep` writes one"
         )
-    spec = yaml.safe_load(spec_file.read_text())
+    spec = read_yaml(spec_file, "sweep's saved file")  # as the sweep file was read
+    if not isinstance(spec, dict) or not isinstance(spec.get("axes"), dict):
+        raise UserError(
+            f"'{spec_file}' is not a resolved sweep (no axes); `vibrobowl sweep` writes one"
+        )
     rows = []
     with open(table, newline="") as fh:
         for row in csv.DictReader(fh):
