@@ -13,7 +13,7 @@ from vibrobowl.dem.engine import Engine
 from vibrobowl.dem.setup import media_in_bowl
 from vibrobowl.dynamics import HarmonicMotion, HeldMotion, solve
 from vibrobowl.errors import ModelError
-from vibrobowl.kernels.broadphase import STATUS_ESCAPED, STATUS_IN
+from vibrobowl.kernels.status import STATUS_ESCAPED, STATUS_IN
 
 
 def test_wall_velocity_seen_by_a_grain_is_the_pose_derivative():
@@ -98,12 +98,12 @@ def test_an_engine_started_from_a_checkpoint_goes_on_bit_for_bit():
     model, state, dt, _ = media_in_bowl(scenario, count=10000, motion=motion)
     eng = Engine(model, state, dt, HeldMotion.at(motion, 0.0))
     eng.run(int(0.05 / dt))
-    saved, settled = state.to_numpy(), eng.steps
+    saved = state.to_numpy()  # (with its clock: the steps taken)
     eng.set_motion(motion, 0.0)
     eng.run(300)
     going_on = state.x.to_numpy()
     state.from_numpy(saved)
-    fresh = Engine(model, state, dt, HeldMotion.at(motion, 0.0), steps=settled)
+    fresh = Engine(model, state, dt, HeldMotion.at(motion, 0.0))
     fresh.set_motion(motion, 0.0)
     fresh.run(300)
     np.testing.assert_array_equal(state.x.to_numpy(), going_on)
