@@ -19,6 +19,7 @@ _PHRASES = {
     "less_than": "must be less than {lt}",
     "less_than_equal": "must be at most {le}",
     "float_type": "must be a number",
+    "finite_number": "must be a finite number (not .inf or .nan)",
     "int_type": "must be a whole number",
     "string_type": "must be a string",
     "bool_type": "must be true or false",
@@ -75,8 +76,10 @@ def _describe(exc: ValidationError, data: Any) -> list[str]:
 def _show(value: Any) -> str:
     if isinstance(value, dict):
         return "{...}"
-    if isinstance(value, float) and math.isfinite(value):
-        return repr(value)
+    if isinstance(value, float):  # as YAML writes it: .inf, -.inf, .nan
+        if math.isfinite(value):
+            return repr(value)
+        return ".nan" if math.isnan(value) else (".inf" if value > 0 else "-.inf")
     return repr(value) if isinstance(value, str) else str(value)
 
 

@@ -34,9 +34,10 @@ class _CrossCheck(ValueError):
 
 
 class _Section(BaseModel):
-    """Base of every config section: unknown keys are errors, values are immutable."""
+    """Base of every config section: unknown keys are errors, values are immutable, and no
+    float key takes .inf or .nan (a duration or a modulus of infinity is no scenario)."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
 
 
 # --------------------------------------------------------------------------------------
