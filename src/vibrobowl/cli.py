@@ -268,12 +268,22 @@ def _print_motion(out: dict) -> None:
 
 # ---------------------------------------------------------------------------------------
 def _run(args, scenario) -> dict:
-    from . import simulate
+    from . import budget, simulate
     from .results import write_run, write_run_xdmf
 
     out = args.out if args.out is not None else Path(scenario.output.path)
     if out.is_dir():
         raise UserError(f"--out '{out}' is a directory; give a file name (FILE.h5)")
+    size = budget.check(budget.estimate(scenario))  # (an absurd run refused with its figures)
+    if size.wall_time > budget.LONG:
+        print(
+            f"vibrobowl run: at least {size.steps:,} steps of {size.grains + size.members:,} "
+            f"particles, about {budget.size_words(size.bytes)} of memory: roughly "
+            f"{budget.duration_words(size.wall_time)} at {budget.RATE / 1e6:g} M "
+            f"particle-steps/s (more cores run faster)",
+            file=sys.stderr,
+            flush=True,
+        )
 
     from tqdm import tqdm
 

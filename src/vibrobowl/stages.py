@@ -52,9 +52,11 @@ class Setup:
 
 def fill(scenario: Scenario, base: Path | None = None, count: int | None = None):
     """Solve the motion and place the charge: (:class:`Setup`, the initial State)."""
+    from . import budget
     from .dem.setup import media_in_bowl
     from .dynamics import solve
 
+    budget.check(budget.estimate(scenario, count))  # steps and memory, before any is spent
     sim = scenario.simulation
     # (the last step may end up to half a time step past the duration: a millisecond spare)
     motion = solve(scenario, t_end=sim.duration * (1 + 1e-9) + 1e-3)

@@ -85,6 +85,7 @@ def media_in_bowl(
 
     Returns (model, state, time step in s, bowl mesh); ``model.parts`` is a :class:`Parts`.
     """
+    from .. import budget
     from ..geometry.bowl import bowl_mesh, check_capacity
     from .materials import scenario_tables
     from .model import ClumpSpec, Model
@@ -96,6 +97,7 @@ def media_in_bowl(
     check_capacity(bowl, media.model_copy(update={"count": n, "fill_level": None}))
     mesh = bowl_mesh(bowl, base)
     templates = part_templates(scenario, base)
+    budget.check(budget.estimate(scenario, n, mesh, templates))  # as built, before Taichi
     fp = start(sim)
     rng = np.random.default_rng(sim.seed)
     group, centres, quats = place_parts(bowl, templates, [g.count for g in scenario.parts], rng)

@@ -1,0 +1,210 @@
+"""What a run will take, from the scenario alone, before anything is allocated: the grains,
+faces, grid cells and snapshots it will hold (their memory against this machine's), the
+time step and the steps, and a rough wall time.
+
+:func:`check` refuses a run that cannot fit in memory or that asks for an absurd number of
+steps, with the figures, as a :class:`~vibrobowl.errors.ModelError` (exit status 2). A run
+checks twice: from the scenario before the bowl motion is solved
+(:func:`vibrobowl.stages.fill`), and with the bowl mesh and the parts' spheres as built,
+before Taichi starts and the grains are placed (:func:`vibrobowl.dem.setup.media_in_bowl`).
+
+The bytes a particle takes are the Taichi fields' sizes as built (measured with
+``benchmarks/bench_dem_bed.py``'s ``field_bytes`` on this code, 2 000 and 20 000 grains,
+the default bowl and at 112 128 faces): a base, plus each neighbour slot and each wall
+slot; a face 242 bytes in either precision; a broad-phase grid cell three int32. On top,
+the snapshots the results keep (position and velocity in f32 per grain) and Taichi's
+runtime with the program's own (~0.3–0.5 GB resident at 2 000 grains).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+
+from .config import Scenario
+from .errors import ModelError
+
+# bytes per particle: base + per neighbour slot · slots + per wall slot · wall slots
+_PARTICLE_BYTES = {"f32": (360, 97, 56), "f64": (476, 177, 84)}
+FACE_BYTES = 242
+CELL_BYTES = 12  # count, start and cursor per broad-phase cell (int32 each)
+RASTER_BYTES = 4  # the footprint raster's floor, f32 a cell (geometry.footprint)
+SNAPSHOT_BYTES = 24  # position and velocity in f32, per grain and snapshot
+RUNTIME_BYTES = 500 * 2**20  # Taichi's runtime and the program's own, resident
+# More steps than this is no run of this tool (10⁹ steps are 10⁴ s of simulated time at
+# the default grains' 10 µs): a duration or a time step mistyped by orders of magnitude.
+MAX_STEPS = 10**9
+# For the printed wall time only: quick.yaml (2 000 grains, three parts) ran 3.9 M
+# particle-steps/s on 2 cores (docs/run.md), the bare bed 7–15 M (benchmarks/HISTORY.md)
+RATE = 4e6  # particle-steps/s
+LONG = 600.0  # s: a run estimated longer than this says so before it starts
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """A run's size: ``members`` the parts' spheres (an upper bound before the parts are
+    built), ``steps`` those of settling (at most ``settle_time``) and vibrating."""
+
+    grains: int
+    members: int
+    faces: int
+    cells: int  # of the broad-phase grid
+    raster: int  # cells of the footprint raster
+    snapshots: int
+    time_step: float  # s
+    steps: int
+    bytes: int
+    particle_bytes: int  # per particle (grain or member sphere)
+
+    @property
+    def particle_steps(self) -> int:
+        return (self.grains + self.members) * self.steps
+
+    @property
+    def wall_time(self) -> float:
+        """Rough wall time, s, at :data:`RATE`."""
+        return self.particle_steps / RATE
+
+    def figures(self) -> str:
+        """The estimate in words (for the messages)."""
+        return (
+            f"{self.grains + self.members:,} particles × {self.particle_bytes:,} B, "
+            f"{self.faces:,} faces × {FACE_BYTES} B, {self.cells:,} grid cells × "
+            f"{CELL_BYTES} B, {self.raster:,} raster cells × {RASTER_BYTES} B, "
+            f"{self.snapshots:,} snapshots of {self.grains:,} grains × "
+            f"{SNAPSHOT_BYTES} B, and the runtime's {size_words(RUNTIME_BYTES)}"
+        )
+
+
+def size_words(n: float) -> str:
+    """``n`` bytes in the largest unit that makes sense (KB, MB, GB, TB)."""
+    for unit, scale in (("TB", 2**40), ("GB", 2**30), ("MB", 2**20)):
+        if n >= scale:
+            return f"{n / scale:.3g} {unit}"
+    return f"{n / 2**10:.3g} KB"
+
+
+def duration_words(seconds: float) -> str:
+    """``seconds`` as the largest unit that makes sense (s, min, h, days, years)."""
+    for unit, scale in (("years", 365.25 * 86400), ("days", 86400), ("h", 3600), ("min", 60)):
+        if seconds >= 2 * scale:
+            return f"{seconds / scale:.3g} {unit}"
+    return f"{seconds:.3g} s"
+
+
+def machine_memory() -> int | None:
+    """This machine's physical memory in bytes (the smaller of it and a cgroup's limit, where
+    one is set), or None where the system does not say."""
+    try:
+        total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):
+        total = None
+    try:
+        with open("/sys/fs/cgroup/memory.max") as fh:
+            limit = fh.read().strip()
+        if limit.isdigit() and (total is None or int(limit) < total):
+            total = int(limit)
+    except OSError:
+        pass
+    return total if total and total > 0 else None
+
+
+def _parametric_faces(scenario: Scenario) -> int:
+    """Faces of the parametric bowl (an upper bound: the column top's fan loses a ring)."""
+    bowl = scenario.bowl
+    a, h, n = bowl.tube_radius, bowl.rim_height, bowl.resolution.poloidal
+    seg = math.pi * a / n  # as geometry.bowl.profile
+    points = n + 1 + (2 * max(math.ceil(h / seg), 1) if h > 0 else 0)
+    if bowl.central_column:
+        top = bowl.column_height
+        above = top - bowl.center_height - h
+        points += 1 + (max(math.ceil(above / seg), 1) if above > 0 else 0)
+    return 2 * (points - 1) * bowl.resolution.toroidal
+
+
+def _parametric_bounds(scenario: Scenario):
+    bowl = scenario.bowl
+    outer = bowl.mean_radius + bowl.tube_radius
+    top = bowl.center_height + bowl.rim_height
+    if bowl.central_column:
+        top = max(top, bowl.column_height)
+    return (-outer, -outer, bowl.center_height - bowl.tube_radius), (outer, outer, top)
+
+
+def estimate(scenario: Scenario, count: int | None = None, mesh=None, templates=None):
+    """The :class:`Estimate` of a run of ``scenario`` (``count``: the media amount, as
+    :func:`vibrobowl.simulate.run` takes it). ``mesh`` (the bowl's trimesh) and
+    ``templates`` (the parts', :func:`vibrobowl.dem.setup.part_templates`) once built; before,
+    the parametric bowl's faces and bounds (none for a ``bowl.mesh`` file) and at most
+    ``parts[].fill.max_spheres`` spheres a part, the time step from the grains alone."""
+    from .dem.materials import rayleigh_time
+    from .dem.packing import fill_count
+    from .geometry.footprint import _MAX_CELLS
+
+    sim, media, bowl = scenario.simulation, scenario.media, scenario.bowl
+    grains = fill_count(bowl, media) if count is None else int(count)
+    radius = media.radius
+    r_min, r_max = (radius, radius) if isinstance(radius, float) else (radius.min, radius.max)
+    pairs = {(float(r_min), media.material)}
+    if templates is None:
+        members = sum(g.count * g.fill.max_spheres for g in scenario.parts)
+    else:
+        members = sum(g.count * len(t.radii) for g, t in zip(scenario.parts, templates))
+        pairs |= {(float(t.radii.min()), g.material) for g, t in zip(scenario.parts, templates)}
+    if sim.time_step == "auto":
+        times = [rayleigh_time(r, scenario.materials[m]) for r, m in pairs]
+        dt = sim.rayleigh_fraction * min(times)
+    else:
+        dt = float(sim.time_step)
+    steps = math.ceil((sim.settle_time + sim.duration) / dt)
+    if mesh is not None:
+        faces, (lo, hi) = len(mesh.faces), mesh.bounds
+    elif bowl.mesh is None:
+        faces, (lo, hi) = _parametric_faces(scenario), _parametric_bounds(scenario)
+    else:
+        faces, (lo, hi) = 0, _parametric_bounds(scenario)  # (the channel the grains fill)
+    # the broad-phase grid of dem.model.Model.build over the domain of dem.setup.media_in_bowl
+    r_small = min([r_min] + ([] if templates is None else [r for r, _ in pairs]))
+    cell = 2.0 * r_max + sim.skin * r_small
+    cells = 1
+    for d in range(3):
+        span = float(hi[d]) - float(lo[d]) + 2.0 * r_max + (bowl.tube_radius if d == 2 else 0)
+        cells *= max(math.ceil(span / cell), 1)
+    # the footprint raster at a quarter of the smallest radius, at most _MAX_CELLS a side
+    span = max(float(hi[0]) - float(lo[0]), float(hi[1]) - float(lo[1]))
+    pixel = max(0.25 * r_small, span / (_MAX_CELLS - 4))
+    raster = (math.ceil(span / pixel + 4.0) + 1) ** 2
+    snapshots = math.floor(sim.duration / scenario.output.snapshot_interval) + 1
+    base, per_slot, per_wall = _PARTICLE_BYTES[sim.precision]
+    particle = base + per_slot * sim.neighbor_slots + per_wall * sim.wall_slots
+    total = (
+        (grains + members) * particle
+        + faces * FACE_BYTES
+        + cells * CELL_BYTES
+        + raster * RASTER_BYTES
+        + snapshots * grains * SNAPSHOT_BYTES
+        + RUNTIME_BYTES
+    )
+    return Estimate(grains, members, faces, cells, raster, snapshots, dt, steps, total, particle)
+
+
+def check(est: Estimate, memory: int | None = None) -> Estimate:
+    """``est`` if the run fits: at most :data:`MAX_STEPS` steps, and its bytes within
+    ``memory`` (default: :func:`machine_memory`); else a :class:`ModelError` with the
+    figures and what to change."""
+    if est.steps > MAX_STEPS:
+        raise ModelError(
+            f"the run would take {est.steps:.3g} steps of {est.time_step:.3g} s "
+            f"(simulation.settle_time + simulation.duration over the time step), more than "
+            f"{MAX_STEPS:.0e}; about {duration_words(est.wall_time)} of computing. Lower "
+            f"simulation.duration, or raise simulation.time_step or the grains' radius"
+        )
+    memory = machine_memory() if memory is None else memory
+    if memory is not None and est.bytes > memory:
+        raise ModelError(
+            f"the run needs about {size_words(est.bytes)} of memory, more than this machine's "
+            f"{size_words(memory)}: {est.figures()}. Lower media.count (or media.fill_level), "
+            f"raise media.radius, or coarsen bowl.resolution"
+        )
+    return est

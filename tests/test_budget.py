@@ -1,0 +1,141 @@
+"""Absurd sizes (issue 24, item 2): a run that cannot fit in memory or asks for absurdly many
+steps is refused, with the figures, before anything is allocated; a long run says roughly how
+long before it starts."""
+
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from helpers import QUICK
+from vibrobowl import budget, config
+from vibrobowl.errors import ModelError
+
+VIBROBOWL = shutil.which("vibrobowl") or str(Path(sys.executable).parent / "vibrobowl")
+
+
+def _cli(*args, timeout=120):
+    """The installed console script, as a user runs it."""
+    return subprocess.run(
+        [VIBROBOWL, *args], capture_output=True, text=True, timeout=timeout, cwd=QUICK.parent
+    )
+
+
+def test_the_parametric_faces_are_counted_before_the_mesh_is_built():
+    from vibrobowl.geometry.bowl import parametric_mesh
+
+    for sets in (
+        [],
+        ["bowl.rim_height=0"],
+        ["bowl.central_column=true"],
+        ["bowl.resolution.toroidal=200", "bowl.resolution.poloidal=7"],
+        ["bowl.center_height=0.1", "bowl.central_column=true", "bowl.column_height=0.15"],
+    ):
+        scenario = config.load(QUICK, sets)
+        built = len(parametric_mesh(scenario.bowl).faces)
+        counted = budget.estimate(scenario).faces
+        assert built <= counted <= 1.02 * built, sets
+
+
+def _field_bytes(*holders) -> int:
+    """The Taichi fields' bytes (as benchmarks/bench_dem_bed.py counts them)."""
+    import taichi as ti
+
+    total = 0
+    for h in holders:
+        for f in vars(h).values():
+            if isinstance(f, (ti.Field, ti.MatrixField)):
+                per = np.dtype(ti.lang.util.to_numpy_type(f.dtype)).itemsize
+                if isinstance(f, ti.MatrixField):
+                    per *= int(np.prod(getattr(f, "n", 1))) * int(np.prod(getattr(f, "m", 1)))
+                total += per * int(np.prod(f.shape))
+    return total
+
+
+def test_the_estimate_is_the_model_as_built():
+    """The time step and steps exactly, the fields' bytes within 15 %, of a model built."""
+    from vibrobowl.dem.engine import Engine
+    from vibrobowl.dem.setup import media_in_bowl
+
+    scenario = config.load(
+        QUICK, ["media.count=3000", "parts=[]", "simulation.threads=1", "media.radius=0.002"]
+    )
+    model, state, dt, mesh = media_in_bowl(scenario)
+    eng = Engine(model, state, dt)
+    est = budget.estimate(scenario, mesh=mesh, templates=())
+    assert est.time_step == dt
+    sim = scenario.simulation
+    assert est.steps == int(np.ceil((sim.settle_time + sim.duration) / dt))
+    assert est.faces == len(mesh.faces) and est.grains == model.n
+    assert est.cells == model.n_cells
+    fields = est.bytes - budget.RUNTIME_BYTES - est.snapshots * est.grains * 24
+    assert abs(fields / _field_bytes(model, state, eng.work) - 1) < 0.15
+
+
+def test_check_refuses_what_does_not_fit_with_the_figures():
+    est = budget.estimate(config.load(QUICK))
+    assert budget.check(est, memory=64 * 2**30) is est
+    with pytest.raises(ModelError) as err:
+        budget.check(est, memory=est.bytes - 1)
+    assert "needs about" in str(err.value) and "2,192 particles × 2,360 B" in str(err.value)
+    many = budget.estimate(config.load(QUICK, ["simulation.duration=1e5"]))
+    assert many.steps > budget.MAX_STEPS
+    with pytest.raises(ModelError, match="steps of"):
+        budget.check(many)
+    physical = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    assert 0 < budget.machine_memory() <= physical
+
+
+@pytest.mark.parametrize(
+    "sets,message",
+    [
+        (["simulation.duration=1e12"], "the run would take 4.35e+16 steps"),
+        (["media.count=100000000"], "GB of memory, more than this machine"),
+        (["media.count=null", "media.fill_level=0.5", "media.radius=1e-5"], "TB of memory"),
+        (["media.radius=1e-5"], "1,227,008,835,201 grid cells"),
+    ],
+)
+def test_an_absurd_run_is_refused_before_anything_is_allocated(tmp_path, sets, message):
+    """At once (no Taichi, no motion solved), exit 2, one line, nothing written."""
+    if "GB" in message and budget.machine_memory() > 300 * 2**30:
+        pytest.skip("this machine has the memory")
+    out = tmp_path / "r.h5"
+    started = time.monotonic()
+    p = _cli("run", str(QUICK), *[a for s in sets for a in ("--set", s)], "--out", str(out))
+    assert p.returncode == 2, p.stderr
+    assert time.monotonic() - started < 30
+    assert message in p.stderr
+    assert p.stderr.count("\n") == 1 and "Traceback" not in p.stderr
+    assert "[Taichi]" not in p.stderr + p.stdout
+    assert not any(tmp_path.iterdir())
+
+
+def test_a_long_run_says_how_long_before_it_starts(tmp_path):
+    proc = subprocess.Popen(
+        [
+            VIBROBOWL,
+            "run",
+            str(QUICK),
+            "--set",
+            "simulation.duration=200",
+            "--set",
+            "simulation.threads=1",
+            "--out",
+            str(tmp_path / "r.h5"),
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        first = proc.stderr.readline()
+    finally:
+        proc.kill()
+        proc.wait()
+    assert first.startswith("vibrobowl run: at least 8,719,102 steps of 2,192 particles")
+    assert "roughly 79.6 min" in first
