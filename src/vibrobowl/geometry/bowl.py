@@ -21,7 +21,7 @@ import trimesh
 
 from ..config import Bowl, Media
 from ..errors import ConfigError
-from .meshfile import read_mesh
+from .meshfile import open_edges, read_mesh
 
 # A bowl outside 1 cm – 10 m across is almost certainly in the wrong units.
 _PLAUSIBLE_SPAN_M = (0.01, 10.0)
@@ -80,9 +80,35 @@ def _normals_into_channel(mesh: trimesh.Trimesh, bowl: Bowl) -> trimesh.Trimesh:
 
 
 def load_mesh(bowl: Bowl, base: Path | None = None) -> trimesh.Trimesh:
-    """``bowl.mesh`` read and checked (file, faces, units); normals into the channel."""
+    """``bowl.mesh`` read and checked (file, faces, units, holes); normals into the channel."""
     mesh = read_mesh(bowl.mesh, "bowl.mesh", base, bowl.mesh_units, _PLAUSIBLE_SPAN_M)
+    check_no_holes(mesh, f"bowl.mesh = '{bowl.mesh}'")
     return _normals_into_channel(mesh, bowl)
+
+
+def check_no_holes(mesh: trimesh.Trimesh, what: str) -> None:
+    """A bowl may be open only along its top edges (the rims', a lip's at the top): an open
+    edge whose face goes on *up* from it (its third vertex above the edge), or level with it
+    below the mesh's top, borders a hole that grains would reach and fall through. A
+    ConfigError naming ``what`` if there is one."""
+    rows = open_edges(mesh)
+    if not len(rows):
+        return
+    faces, z = np.asarray(mesh.faces), np.asarray(mesh.vertices)[:, 2]
+    edges = np.asarray(mesh.edges)[rows]
+    third = faces[rows // 3].sum(axis=1) - edges.sum(axis=1)  # the face's other vertex
+    tol = 1e-6 * float(np.max(mesh.extents))
+    mean = z[edges].mean(axis=1)
+    rises = z[third] > mean + tol
+    level = (np.abs(z[third] - mean) <= tol) & (mean < z.max() - tol)
+    hole = rises | level
+    if hole.any():
+        low = float(z[edges[hole]].min())
+        raise ConfigError(
+            f"{what} has a hole: {int(hole.sum())} open edges below its top with the wall "
+            f"going on beside or above them (the lowest at z = {low:.4g} m); grains would "
+            f"fall through. Close the mesh there: only its top edges (the rims') may be open"
+        )
 
 
 def bowl_mesh(bowl: Bowl, base: Path | None = None) -> trimesh.Trimesh:
