@@ -8,7 +8,9 @@ Written atomically; checked on load against the scenario that resumes it (all bu
 
 from __future__ import annotations
 
+import contextlib
 import json
+import zipfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -54,32 +56,101 @@ def save(path: Path, scenario: Scenario, state, progress: Progress, observers) -
             np.savez(fh, meta=json.dumps(meta), **arrays)
 
 
-def load(path: Path, scenario: Scenario, observers) -> tuple[dict, Progress]:
-    """Read the checkpoint at ``path`` for ``scenario``: restores ``observers`` and returns
-    (the state's arrays, the progress). A missing, damaged or foreign checkpoint is a
-    :class:`UserError` naming it."""
+_AFRESH = "remove it, or run without --resume to start afresh"
+
+
+class _Foreign(Exception):
+    """An archive without a vibrobowl checkpoint's record."""
+
+
+@contextlib.contextmanager
+def _reading(path):
+    """Open checkpoint ``path`` as an archive of arrays, without pickled objects; every
+    failure on the way a :class:`UserError` that says what is wrong with the file."""
     if path is None or not Path(path).is_file():
         raise UserError(f"--resume: no checkpoint '{path}' to resume from")
     path = Path(path)
+    if not zipfile.is_zipfile(path):
+        with open(path, "rb") as fh:
+            begun = fh.read(4) == b"PK\x03\x04"  # an archive's start without its end
+        if begun:
+            raise UserError(
+                f"--resume: the checkpoint '{path}' is truncated (an .npz archive without "
+                f"its end); " + _AFRESH
+            )
+        raise UserError(
+            f"--resume: '{path}' is not a vibrobowl checkpoint (not an .npz archive); " + _AFRESH
+        )
     try:
-        with np.load(path) as data:
-            meta = json.loads(str(data["meta"]))
-            if meta["scenario"] != _identity(scenario):
-                raise UserError(
-                    f"--resume: the checkpoint '{path}' was written by a different "
-                    f"scenario (config or --set values); resume with the same ones"
-                )
-            state = {k[6:]: data[k] for k in data.files if k.startswith("state/")}
-            for obs in observers:
-                prefix = f"{obs.name}/"
-                obs.restore(
-                    meta["observers"][obs.name],
-                    {k[len(prefix) :]: data[k] for k in data.files if k.startswith(prefix)},
-                )
-            progress = Progress(**meta["progress"])
-    except (OSError, ValueError, KeyError, TypeError) as exc:
-        raise UserError(f"cannot resume from '{path}': {exc}") from None
+        with np.load(path, allow_pickle=False) as data:
+            yield data
+    except _Foreign:
+        raise UserError(
+            f"--resume: '{path}' is not a vibrobowl checkpoint (no run record in it); " + _AFRESH
+        ) from None
+    except UserError:
+        raise
+    except Exception:  # a damaged archive, or records that do not fit: numpy's and
+        # zipfile's words (pickle advice among them) would not help
+        raise UserError(
+            f"--resume: the checkpoint '{path}' is damaged or truncated; " + _AFRESH
+        ) from None
+
+
+def _record(path, data, scenario: Scenario) -> dict:
+    """The checkpoint's record (its ``meta``), checked to be one and to be ``scenario``'s."""
+    if "meta" not in data.files:
+        raise _Foreign
+    try:
+        meta = json.loads(str(data["meta"][()]))
+        identity = meta["scenario"]
+        if not isinstance(meta["progress"], dict) or not isinstance(meta["observers"], dict):
+            raise TypeError
+    except (ValueError, KeyError, TypeError, IndexError):
+        raise _Foreign from None
+    if identity != _identity(scenario):
+        raise UserError(
+            f"--resume: the checkpoint '{path}' was written by a different "
+            f"scenario (config or --set values); resume with the same ones"
+        )
+    return meta
+
+
+def check(path: Path, scenario: Scenario) -> None:
+    """That ``path`` is a checkpoint of ``scenario`` (its record only, quickly, before a run
+    spends its set-up on it); a :class:`UserError` as :func:`load` gives it otherwise."""
+    with _reading(path) as data:
+        _record(path, data, scenario)
+
+
+def load(path: Path, scenario: Scenario, observers) -> tuple[dict, Progress]:
+    """Read the checkpoint at ``path`` for ``scenario``: restores ``observers`` and returns
+    (the state's arrays, the progress). A missing, damaged, truncated or foreign checkpoint,
+    or one another scenario wrote, is a :class:`UserError` that says which. Read without
+    allowing pickled objects (a checkpoint holds arrays and JSON only)."""
+    with _reading(path) as data:
+        meta = _record(path, data, scenario)
+        state = {k[6:]: data[k] for k in data.files if k.startswith("state/")}
+        for obs in observers:
+            prefix = f"{obs.name}/"
+            obs.restore(
+                meta["observers"][obs.name],
+                {k[len(prefix) :]: data[k] for k in data.files if k.startswith(prefix)},
+            )
+        progress = Progress(**meta["progress"])
     return state, progress
+
+
+def restore_state(path: Path, state, arrays: dict) -> None:
+    """``state.from_numpy(arrays)`` (the arrays :func:`load` gave), a :class:`UserError`
+    where they do not fit the state."""
+    try:
+        state.from_numpy(arrays)
+    except Exception:  # a missing field or one of another shape
+        raise UserError(
+            f"--resume: the checkpoint '{path}' is damaged (its state does not fit the "
+            f"run); " + _AFRESH
+        ) from None
 
 
 class Checkpointer:

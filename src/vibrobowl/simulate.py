@@ -35,6 +35,8 @@ def run(
     from .observers import CirculationObserver, EnergyObserver, SnapshotObserver, TrajectoryObserver
 
     started = time.perf_counter()
+    if resume:
+        saved.check(checkpoint, scenario)  # (a wrong checkpoint refused before the set-up)
     setup, state = stages.fill(scenario, base, count)
     bowl = scenario.bowl
     circulation = CirculationObserver(setup.model, bowl.mean_radius, bowl.center_height)
@@ -44,7 +46,7 @@ def run(
     place = Progress()
     if resume:
         arrays, place = saved.load(checkpoint, scenario, observers)
-        state.from_numpy(arrays)
+        saved.restore_state(checkpoint, state, arrays)
     held = HeldMotion.at(setup.motion, 0.0)
     eng = Engine(setup.model, state, setup.dt, held if place.stage == "settle" else setup.motion)
     checkpoints = Checkpointer(checkpoint, scenario.output.checkpoint_interval, scenario)

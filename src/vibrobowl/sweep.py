@@ -231,8 +231,9 @@ def run_case(base: str, out: str, case: Case, threads: int) -> dict:
         )
 
     proc = launch()
-    if proc.returncode != 0 and "--resume" in cmd and "different scenario" in proc.stderr:
-        checkpoint.unlink(missing_ok=True)  # a stale checkpoint: start the case afresh
+    stale = ("different scenario", "start afresh")  # (checkpoint.load's words)
+    if proc.returncode != 0 and "--resume" in cmd and any(w in proc.stderr for w in stale):
+        checkpoint.unlink(missing_ok=True)  # a stale or damaged checkpoint: start afresh
         cmd.remove("--resume")
         proc = launch()
     if proc.returncode != 0:
