@@ -53,6 +53,9 @@ from .errors import ConfigError, UserError
 from .summary import RunSummary
 
 SUMMARY_KEYS = RunSummary.keys()  # summary.csv's columns after the case's own
+# More cases than this is a slip (repeats: 1e9, or an axis too many), not a sweep: refused
+# before the cases are built (each is a config validated, then a process)
+MAX_CASES = 10_000
 
 
 class SweepSpec(BaseModel):
@@ -124,12 +127,13 @@ def read_spec(path: str | Path) -> SweepSpec:
         problems = []
         for e in exc.errors():
             where = ".".join(str(p) for p in e["loc"]) or "(top level)"
+            where = where if where.isprintable() else repr(where)  # (one line a problem)
             if e["type"] == "extra_forbidden":
                 problems.append(
                     f"{where}: unknown key (allowed: base, set, axes, combine, repeats)"
                 )
             else:
-                problems.append(f"{where}: {e['msg']}")
+                problems.append(f"{where}: {' '.join(e['msg'].split())}")
         raise ConfigError(f"invalid sweep file '{path}':\n  " + "\n  ".join(problems)) from None
     return spec
 
@@ -157,6 +161,17 @@ def load(path: str | Path) -> Sweep:
             f"sweep file '{path}': combine: zip needs axes of equal length, "
             f"got " + ", ".join(f"{k}: {n}" for k, n in lengths.items())
         )
+    combinations = (
+        math.prod(lengths.values())
+        if spec.combine == "product"
+        else len(next(iter(spec.axes.values())))
+    )
+    if combinations * spec.repeats > MAX_CASES:
+        raise ConfigError(
+            f"sweep file '{path}': {combinations:,} combinations of the axes × "
+            f"{spec.repeats:,} repeats = {combinations * spec.repeats:,} cases, more than "
+            f"{MAX_CASES:,}; split the sweep, or lower repeats"
+        )
     keys = list(spec.axes)
     combos = (
         list(zip(*spec.axes.values()))
@@ -172,6 +187,12 @@ def load(path: str | Path) -> Sweep:
             scenario = config.load(base, items)
         except ConfigError as exc:
             raise ConfigError(f"sweep file '{path}', case {values}: {exc}") from None
+        if scenario.simulation.seed + spec.repeats - 1 > config.MAX_SEED:
+            raise ConfigError(
+                f"sweep file '{path}', case {values}: repeats = {spec.repeats} take seeds "
+                f"up to {scenario.simulation.seed + spec.repeats - 1}, more than "
+                f"simulation.seed's most, {config.MAX_SEED}"
+            )
         for r in range(spec.repeats):
             seed = scenario.simulation.seed + r
             case_id = f"case_{i:04d}" + (f"_r{r}" if spec.repeats > 1 else "")

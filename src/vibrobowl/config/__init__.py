@@ -38,6 +38,8 @@ from .messages import (
     _show,
 )
 from .schema import (
+    MAX_SEED,
+    MAX_THREADS,
     Bowl,
     ContactProps,
     Damping,
@@ -71,6 +73,8 @@ from .schema import (
 )
 
 __all__ = [
+    "MAX_SEED",
+    "MAX_THREADS",
     "Bowl",
     "ConfigError",
     "ContactProps",

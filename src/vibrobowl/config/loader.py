@@ -47,8 +47,27 @@ for _cls in (_Loader, _Dumper):
 
 
 def parse_yaml(text: str):
-    """Parse YAML text as configs are parsed (safe, YAML 1.2 floats)."""
-    return yaml.load(text, Loader=_Loader)
+    """Parse YAML text as configs are parsed (safe, YAML 1.2 floats). Every failure is a
+    :class:`yaml.YAMLError` (a value its tag cannot make, a number too long, nesting too
+    deep included)."""
+    try:
+        return yaml.load(text, Loader=_Loader)
+    except RecursionError:
+        raise yaml.YAMLError("nested too deeply") from None
+    except (ValueError, TypeError, OverflowError) as exc:  # a constructor's: !!int 0x, say
+        if "digits" in str(exc):  # (Python reads integers of at most 4300 digits)
+            raise yaml.YAMLError("an integer of more than 4300 digits") from None
+        raise yaml.YAMLError(f"a value cannot be read ({exc})") from None
+
+
+def _yaml_problem(exc: yaml.YAMLError) -> str:
+    """' at line L, column C: what' of a YAML error, on one line."""
+    where = ""
+    mark = getattr(exc, "problem_mark", None)
+    if mark is not None:
+        where = f" at line {mark.line + 1}, column {mark.column + 1}"
+    problem = getattr(exc, "problem", None) or str(exc)
+    return where + ": " + " ".join(str(problem).split())
 
 
 def dump_yaml(data: Any) -> str:
@@ -76,12 +95,7 @@ def read_yaml(path: str | Path, what: str = "config file") -> Any:
     try:
         return parse_yaml(text)
     except yaml.YAMLError as exc:
-        where = ""
-        mark = getattr(exc, "problem_mark", None)
-        if mark is not None:
-            where = f" at line {mark.line + 1}, column {mark.column + 1}"
-        problem = getattr(exc, "problem", None) or str(exc)
-        raise ConfigError(f"{what} '{path}' is not valid YAML{where}: {problem}") from None
+        raise ConfigError(f"{what} '{path}' is not valid YAML{_yaml_problem(exc)}") from None
 
 
 def load(path: str | Path, overrides: typing.Sequence[str] = ()) -> Scenario:
@@ -127,13 +141,24 @@ def parse_override(item: str) -> tuple[str, Any]:
     """Split ``a.b.c=value`` into the key path and the YAML-parsed value."""
     key, sep, raw = item.partition("=")
     key = key.strip()
+    shown = _quoted(item)
     if not sep or not key or any(not part for part in key.split(".")):
-        raise ConfigError(f"--set '{item}': expected KEY.PATH=VALUE, e.g. machine.mass=14")
+        raise ConfigError(f"--set {shown}: expected KEY.PATH=VALUE, e.g. machine.mass=14")
     try:
         value = parse_yaml(raw) if raw.strip() else None
     except yaml.YAMLError as exc:
-        raise ConfigError(f"--set '{item}': the value is not valid YAML: {exc}") from None
+        raise ConfigError(
+            f"--set {shown}: the value is not valid YAML{_yaml_problem(exc)}"
+        ) from None
     return key, value
+
+
+def _quoted(text: str, most: int = 200) -> str:
+    """``'text'`` on one line: a newline or another control character escaped, and the
+    text cut short after ``most`` characters."""
+    if len(text) > most:
+        text = text[:most] + f"… ({len(text):,} characters)"
+    return f"'{text}'" if text.isprintable() else repr(text)
 
 
 def apply_override(data: dict[str, Any], key: str, value: Any) -> None:
@@ -143,18 +168,20 @@ def apply_override(data: dict[str, Any], key: str, value: Any) -> None:
     """
     parts = key.split(".")
     node: Any = data
+    shown = key if key.isprintable() else repr(key)
     for depth, part in enumerate(parts):
         last = depth == len(parts) - 1
-        here = ".".join(parts[: depth + 1])
+        here = _quoted(".".join(parts[: depth + 1]))
         if isinstance(node, list):
-            if not part.isdigit() or int(part) >= len(node):
-                raise ConfigError(f"--set {key}: '{here}' must be an index below {len(node)}")
+            number = part.isascii() and part.isdigit() and len(part) < 10
+            if not number or int(part) >= len(node):
+                raise ConfigError(f"--set {shown}: {here} must be an index below {len(node)}")
             index: Any = int(part)
         elif isinstance(node, dict):
             index = part
         else:
             raise ConfigError(
-                f"--set {key}: '{'.'.join(parts[:depth])}' is a value "
+                f"--set {shown}: {_quoted('.'.join(parts[:depth]))} is a value "
                 f"({node!r}), not a section with keys"
             )
         if last:

@@ -69,7 +69,8 @@ def _describe(exc: ValidationError, data: Any) -> list[str]:
     lines = []
     for path, (value, allowed) in merged.items():
         shown = "(missing)" if "is required" in allowed else _show(value)
-        lines.append(f"{path} = {shown}: {', or '.join(allowed)}")
+        path = path if path.isprintable() else repr(path)  # (a key with a newline in it)
+        lines.append(f"{path} = {shown}: {' '.join(', or '.join(allowed).split())}")
     return lines
 
 

@@ -23,6 +23,9 @@ Fraction = Annotated[float, Field(gt=0, lt=1)]
 PoissonRatio = Annotated[float, Field(gt=-1, lt=0.5)]
 PositiveInt = Annotated[int, Field(ge=1)]
 NonNegativeInt = Annotated[int, Field(ge=0)]
+# Taichi takes its seed and thread count as C int32: a larger one ended in a TypeError
+MAX_SEED = 2**31 - 1
+MAX_THREADS = 4096
 
 
 class _CrossCheck(ValueError):
@@ -310,12 +313,12 @@ class Simulation(_Section):
     duration: Positive = 1.0  # s of vibration
     measure_from: NonNegative = 0.5  # s after the vibration starts
     precision: Literal["f32", "f64"] = "f32"
-    threads: NonNegativeInt = 0  # 0 = all cores
+    threads: Annotated[int, Field(ge=0, le=MAX_THREADS)] = 0  # 0 = all cores
     # keep the threads' cores busy at the lowest priority while the engine steps, so that
     # Taichi's workers start each parallel loop at once (vibrobowl.kernels.awake; Linux)
     keep_awake: bool = True
     arch: Literal["cpu", "cuda", "vulkan", "metal", "gpu"] = "cpu"
-    seed: NonNegativeInt = 1
+    seed: Annotated[int, Field(ge=0, le=MAX_SEED)] = 1
     # time_step: auto = this fraction of the smallest Rayleigh time (0.1–0.4 is usual)
     rayleigh_fraction: Annotated[float, Field(gt=0, le=1)] = 0.2
     # neighbour-list skin, a fraction of the smallest grain radius (also Model.build's default,
