@@ -153,9 +153,45 @@ def restore_state(path: Path, state, arrays: dict) -> None:
         ) from None
 
 
+# A signal's request to stop (its number; 0: none), set by the command line's handler
+# (vibrobowl.cli) and acted on by the Checkpointer at the next chunk's end.
+_stop = {"signal": 0}
+
+
+def request_stop(signum: int) -> None:
+    """Ask the running pipeline to save its checkpoint and stop after the current chunk."""
+    _stop["signal"] = int(signum)
+
+
+def stop_requested() -> int:
+    """The signal that asked for a stop, or 0."""
+    return _stop["signal"]
+
+
+def clear_stop() -> None:
+    _stop["signal"] = 0
+
+
+class Interrupted(UserError):
+    """A run stopped by a signal (SIGINT, SIGTERM) at a chunk's end, its checkpoint saved
+    to ``path`` (None: not saved). Exits with 128 + the signal's number (130, 143)."""
+
+    label = ""  # (the command line prints no "error:" before it)
+
+    def __init__(self, signum: int, path: Path | None, simulated: str):
+        import signal
+
+        self.signum, self.path, self.simulated = signum, path, simulated
+        self.exit_code = 128 + signum
+        name = signal.Signals(signum).name
+        saved = f"its checkpoint '{path}' holds {simulated}" if path else "no checkpoint saved"
+        super().__init__(f"interrupted by {name}; {saved}")
+
+
 class Checkpointer:
     """Saves the run's checkpoint to ``path`` every ``interval`` wall seconds
-    (:meth:`maybe_save`, between chunks of steps); with ``path`` None, never."""
+    (:meth:`maybe_save`, between chunks of steps); with ``path`` None, never. When a stop
+    was requested (:func:`request_stop`) it saves at once and raises :class:`Interrupted`."""
 
     def __init__(self, path: Path | None, interval: float, scenario: Scenario):
         import time
@@ -165,6 +201,14 @@ class Checkpointer:
         self._last = self._clock()
 
     def maybe_save(self, state, progress: Progress, observers) -> None:
-        if self.path is not None and self._clock() - self._last >= self.interval:
+        stop = stop_requested()
+        if self.path is not None and (stop or self._clock() - self._last >= self.interval):
             save(Path(self.path), self.scenario, state, progress, observers)
             self._last = self._clock()
+        if stop:
+            where = (
+                f"{progress.settled:.3g} s of settling"
+                if progress.stage == "settle"
+                else f"{progress.done:,} steps of the vibration"
+            )
+            raise Interrupted(stop, self.path, where)

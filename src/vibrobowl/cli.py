@@ -8,6 +8,7 @@ stderr and exits with status 2, never with a traceback.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import sys
@@ -188,8 +189,12 @@ def main(argv: list[str] | None = None) -> int:
         )
         result = args.run(args, scenario)
     except UserError as exc:
-        print(f"vibrobowl {args.command}: error: {exc}", file=sys.stderr)
+        label = getattr(exc, "label", "error: ")  # ("" for an interrupted run)
+        print(f"vibrobowl {args.command}: {label}{exc}", file=sys.stderr)
         return exc.exit_code
+    except _StopNow as exc:
+        print(f"vibrobowl {args.command}: stopped at once, nothing saved", file=sys.stderr)
+        return 128 + exc.signum
     code = result.pop("_exit", 0) if isinstance(result, dict) else 0
     if args.json:
         print(json.dumps(result, allow_nan=False))
@@ -307,22 +312,31 @@ def _run(args, scenario) -> dict:
             bar.set_postfix_str(f"{rate / 1e6:.2f} M particle-steps/s", refresh=False)
         bar.update(min(done, total) - bar.n)
 
+    from . import lock
+    from .checkpoint import Interrupted
+
     saved = simulate.checkpoint_path(out)
-    try:
-        result = simulate.run(
-            scenario,
-            base=Path(args.config).resolve().parent,
-            progress=progress,
-            checkpoint=saved,
-            resume=args.resume,
-        )
-    finally:
-        for bar in bars.values():
-            bar.close()
-    result.summary = result.summary.with_output(out)
-    write_run(out, scenario, result)
-    xdmf = write_run_xdmf(out)
-    saved.unlink(missing_ok=True)  # the result is whole: nothing left to resume
+    # one run at a time writes this output; SIGINT and SIGTERM save a checkpoint and stop
+    with lock.holding(lock.for_results(out), str(out)), _stopping_on_signals("run"):
+        try:
+            result = simulate.run(
+                scenario,
+                base=Path(args.config).resolve().parent,
+                progress=progress,
+                checkpoint=saved,
+                resume=args.resume,
+            )
+        except Interrupted as exc:
+            if exc.path is not None:
+                exc.args = (f"{exc}; resume with: {_resume_command(args, out)}",)
+            raise
+        finally:
+            for bar in bars.values():
+                bar.close()
+        result.summary = result.summary.with_output(out)
+        write_run(out, scenario, result)
+        xdmf = write_run_xdmf(out)
+        saved.unlink(missing_ok=True)  # the result is whole: nothing left to resume
     s = result.summary.to_dict()
     if not args.json:
         print(
@@ -343,6 +357,60 @@ def _run(args, scenario) -> dict:
         print(line)
         print(f"wrote {out} and {xdmf}")
     return s
+
+
+def _resume_command(args, out: Path) -> str:
+    """The command line that resumes this run."""
+    import shlex
+
+    words = ["vibrobowl", "run", args.config]
+    for item in args.overrides:
+        words += ["--set", item]
+    words += ["--out", str(out)] + (["--json"] if args.json else []) + ["--resume"]
+    return shlex.join(words)
+
+
+class _StopNow(BaseException):
+    """A second SIGINT or SIGTERM: stop at once, without a checkpoint."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
+@contextlib.contextmanager
+def _stopping_on_signals(command: str):
+    """SIGINT and SIGTERM ask the run to save its checkpoint and stop at the end of the
+    current chunk of steps (:func:`vibrobowl.checkpoint.request_stop`); a second one stops
+    it at once. The handlers before are restored after."""
+    import signal
+
+    from . import checkpoint
+
+    def handler(signum, _frame):
+        if checkpoint.stop_requested():
+            raise _StopNow(signum)
+        checkpoint.request_stop(signum)
+        print(
+            f"\nvibrobowl {command}: {signal.Signals(signum).name}: saving a checkpoint at the "
+            f"end of this chunk of steps, then stopping (once more: stop at once, unsaved)",
+            file=sys.stderr,
+            flush=True,
+        )
+
+    checkpoint.clear_stop()
+    previous = {}
+    try:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            previous[sig] = signal.signal(sig, handler)
+    except ValueError:  # not the main thread: signals stay as they are
+        pass
+    try:
+        yield
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)
+        checkpoint.clear_stop()
 
 
 def _parts(args, scenario) -> dict:

@@ -1,0 +1,129 @@
+"""Signals and one writer per output (issue 24, item 5): SIGTERM or SIGINT during a run
+saves a checkpoint, says how to resume and exits 143 or 130; the resumed run gives the
+uninterrupted run's result, bit for bit (one thread); a second run given the same output
+is refused while the first holds it. Through the installed console script."""
+
+import json
+import shlex
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from helpers import QUICK
+from vibrobowl import checkpoint, lock
+
+VIBROBOWL = shutil.which("vibrobowl") or str(Path(sys.executable).parent / "vibrobowl")
+SMALL = [
+    "media.count=300",
+    "parts=[]",
+    "simulation.threads=1",
+    "simulation.settle_time=0.05",
+    "simulation.duration=0.4",
+    "simulation.measure_from=0.1",
+]
+TIMED = {"wall_time_s", "particle_steps_per_s", "output"}
+
+
+def _args(out, *extra):
+    sets = [a for s in [*SMALL, *extra] for a in ("--set", s)]
+    return [VIBROBOWL, "run", str(QUICK), *sets, "--out", str(out), "--json"]
+
+
+class _Run:
+    """A run in the background whose stderr is read as it comes (tqdm writes no newlines)."""
+
+    def __init__(self, args):
+        self.proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        self.err = b""
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self):
+        while chunk := self.proc.stderr.read1(4096):
+            self.err += chunk
+
+    def wait_for(self, text: str, timeout=300):
+        deadline = time.monotonic() + timeout
+        while text.encode() not in self.err:
+            assert self.proc.poll() is None, self.err.decode(errors="replace")
+            assert time.monotonic() < deadline, f"no {text!r} in time"
+            time.sleep(0.05)
+
+    def finish(self, timeout=300):
+        out = self.proc.stdout.read()
+        self.proc.wait(timeout)
+        self._reader.join(10)
+        return self.proc.returncode, out.decode(), self.err.decode(errors="replace")
+
+
+@pytest.mark.slow
+def test_sigterm_saves_and_resume_gives_the_uninterrupted_result(tmp_path):
+    reference = subprocess.run(
+        _args(tmp_path / "ref.h5"), capture_output=True, text=True, timeout=600
+    )
+    assert reference.returncode == 0, reference.stderr
+    expected = json.loads(reference.stdout)
+
+    out = tmp_path / "r.h5"
+    run = _Run(_args(out))
+    run.wait_for("vibrate:")
+    second = subprocess.run(_args(out), capture_output=True, text=True, timeout=120)
+    assert second.returncode == 2
+    assert "is being written by another run (process" in second.stderr
+    assert "Traceback" not in second.stderr
+    run.proc.send_signal(signal.SIGTERM)
+    code, stdout, stderr = run.finish()
+    assert code == 143, stderr
+    assert stdout == ""  # (no JSON: the run has no result)
+    last = stderr.strip().splitlines()[-1]
+    assert last.startswith("vibrobowl run: interrupted by SIGTERM; its checkpoint")
+    assert "of the vibration; resume with: vibrobowl run " in last
+    assert "Traceback" not in stderr
+    saved = checkpoint.path_for(out)
+    assert saved.is_file() and not out.exists() and not lock.for_results(out).exists()
+    with np.load(saved, allow_pickle=False) as data:
+        assert json.loads(str(data["meta"][()]))["progress"]["stage"] == "vibrate"
+
+    # a lock file left by a killed run (its flock gone with it) holds nothing up
+    lock.for_results(out).write_text("99999\n")
+    command = shlex.split(last.split("resume with: ", 1)[1])
+    assert command[0] == "vibrobowl" and command[-1] == "--resume"
+    resumed = subprocess.run([VIBROBOWL, *command[1:]], capture_output=True, text=True, timeout=600)
+    assert resumed.returncode == 0, resumed.stderr
+    got = json.loads(resumed.stdout)
+    for key in set(expected) - TIMED:
+        assert got[key] == expected[key], key
+    assert not saved.exists() and not lock.for_results(out).exists()
+
+
+@pytest.mark.slow
+def test_sigint_in_the_settling_saves_and_exits_130(tmp_path):
+    out = tmp_path / "r.h5"
+    run = _Run(_args(out, "simulation.settle_time=0.3"))
+    run.wait_for("settle:")
+    run.proc.send_signal(signal.SIGINT)
+    code, stdout, stderr = run.finish()
+    assert code == 130, stderr
+    assert "interrupted by SIGINT; its checkpoint" in stderr and "of settling" in stderr
+    assert "Traceback" not in stderr and "KeyboardInterrupt" not in stderr
+    with np.load(checkpoint.path_for(out), allow_pickle=False) as data:
+        assert json.loads(str(data["meta"][()]))["progress"]["stage"] == "settle"
+
+
+def test_the_lock_refuses_a_second_holder(tmp_path):
+    path = tmp_path / "r.h5.lock"
+    with lock.holding(path, "r.h5"):
+        assert path.read_text().strip().isdigit()
+        code = f"from vibrobowl import lock\nwith lock.holding({str(path)!r}, 'r.h5'): pass\n"
+        p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+        assert p.returncode != 0 and "is being written by another run" in p.stderr
+    assert not path.exists()
+    with lock.holding(path, "r.h5"):  # free again
+        pass
