@@ -20,8 +20,9 @@ QUICK = CONFIGS / "quick.yaml"
 
 def run_cli(*args, timeout=600):
     """``python -m vibrobowl ARGS`` in a subprocess: the completed process, output as text."""
-    return subprocess.run([sys.executable, "-m", "vibrobowl", *args], capture_output=True,
-                          text=True, timeout=timeout)
+    return subprocess.run(
+        [sys.executable, "-m", "vibrobowl", *args], capture_output=True, text=True, timeout=timeout
+    )
 
 
 def fd(f, t, h=1e-6):

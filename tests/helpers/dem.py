@@ -17,23 +17,59 @@ E = 5.0e7  # Pa
 NU = 0.25
 
 
+def taichi_program():
+    """The running Taichi program. ``runtime.init`` with other settings starts a new one and
+    frees every field of the old: a model kept across tests is only good while this stays
+    the same object."""
+    from taichi.lang import impl
+
+    return impl.get_runtime().prog
+
+
 def tables(restitution=0.5, friction=0.5, rolling=0.0, model="none", **materials):
-    sets = [f"contacts.default.restitution={restitution}", f"contacts.default.friction={friction}",
-            f"contacts.default.rolling_friction={rolling}", f"contacts.default.rolling_model={model}",
-            f"materials.ceramic={{density: {RHO}, youngs_modulus: {E}, poisson_ratio: {NU}}}",
-            f"materials.steel={{density: 7800, youngs_modulus: {E}, poisson_ratio: {NU}}}"]
+    sets = [
+        f"contacts.default.restitution={restitution}",
+        f"contacts.default.friction={friction}",
+        f"contacts.default.rolling_friction={rolling}",
+        f"contacts.default.rolling_model={model}",
+        f"materials.ceramic={{density: {RHO}, youngs_modulus: {E}, poisson_ratio: {NU}}}",
+        f"materials.steel={{density: 7800, youngs_modulus: {E}, poisson_ratio: {NU}}}",
+    ]
     return scenario_tables(from_mapping({}, sets))
 
 
-def engine(x, v=None, w=None, radius=R, planes=(), gravity=(0, 0, 0), dt=1e-6,
-           precision="f64", threads=1, box=0.05, slots=16, mesh=None, **law):
+def engine(
+    x,
+    v=None,
+    w=None,
+    radius=R,
+    planes=(),
+    gravity=(0, 0, 0),
+    dt=1e-6,
+    precision="f64",
+    threads=1,
+    box=0.05,
+    slots=16,
+    mesh=None,
+    **law,
+):
     fp = runtime.init(precision=precision, threads=threads)
     x = np.atleast_2d(np.asarray(x, dtype=float))
     n = len(x)
     radius = np.broadcast_to(np.asarray(radius, dtype=float), (n,))
-    model = Model.build(radius, RHO, "ceramic", tables(**law), planes=planes, gravity=gravity,
-                        domain=((-box, -box, -box), (box, box, box)), slots=slots, fp=fp,
-                        mesh=mesh, mesh_material="ceramic")
+    model = Model.build(
+        radius,
+        RHO,
+        "ceramic",
+        tables(**law),
+        planes=planes,
+        gravity=gravity,
+        domain=((-box, -box, -box), (box, box, box)),
+        slots=slots,
+        fp=fp,
+        mesh=mesh,
+        mesh_material="ceramic",
+    )
     state = State(model)
     state.set(x, v if v is not None else np.zeros((n, 3)), w if w is not None else np.zeros((n, 3)))
     return Engine(model, state, dt)
@@ -44,9 +80,13 @@ FLOOR = Plane((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), "ceramic")
 
 def box_planes(side, material="ceramic"):
     """Floor and four side walls of a box [0, side]² (open at the top)."""
-    return [Plane((0, 0, 0), (0, 0, 1), material), Plane((0, 0, 0), (1, 0, 0), material),
-            Plane((side, 0, 0), (-1, 0, 0), material), Plane((0, 0, 0), (0, 1, 0), material),
-            Plane((0, side, 0), (0, -1, 0), material)]
+    return [
+        Plane((0, 0, 0), (0, 0, 1), material),
+        Plane((0, 0, 0), (1, 0, 0), material),
+        Plane((side, 0, 0), (-1, 0, 0), material),
+        Plane((0, 0, 0), (0, 1, 0), material),
+        Plane((0, side, 0), (0, -1, 0), material),
+    ]
 
 
 def lattice(n, side, radius=R, seed=1, jitter=0.05, z0=None):
@@ -54,8 +94,14 @@ def lattice(n, side, radius=R, seed=1, jitter=0.05, z0=None):
     pitch = 2.2 * radius
     per_row = int(side // pitch)
     k = np.arange(n)
-    x = np.stack([(k % per_row + 0.5) * pitch, (k // per_row % per_row + 0.5) * pitch,
-                  (k // per_row**2 + 0.5) * pitch + (z0 or 0.0)], axis=1)
+    x = np.stack(
+        [
+            (k % per_row + 0.5) * pitch,
+            (k // per_row % per_row + 0.5) * pitch,
+            (k // per_row**2 + 0.5) * pitch + (z0 or 0.0),
+        ],
+        axis=1,
+    )
     rng = np.random.default_rng(seed)
     return x + rng.uniform(-jitter * radius, jitter * radius, x.shape)
 
@@ -96,5 +142,6 @@ def single_triangle_floor(half=0.05):
     import trimesh
 
     big = 4 * half
-    return trimesh.Trimesh([[-big, -big, 0], [big * 2, -big, 0], [-big, big * 2, 0]],
-                           [[0, 1, 2]], process=False)
+    return trimesh.Trimesh(
+        [[-big, -big, 0], [big * 2, -big, 0], [-big, big * 2, 0]], [[0, 1, 2]], process=False
+    )

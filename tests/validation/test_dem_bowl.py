@@ -7,10 +7,11 @@ import numpy as np
 import pytest
 
 from helpers import PAPER, fd
-from helpers.dem import R, engine, floor_mesh
+from helpers.dem import R, engine, floor_mesh, taichi_program
 from vibrobowl import config
 from vibrobowl.dem.engine import Engine
 from vibrobowl.dem.setup import media_in_bowl
+from vibrobowl.dem.state import State
 from vibrobowl.dynamics import HarmonicMotion, HeldMotion, solve
 from vibrobowl.errors import ModelError
 from vibrobowl.kernels.status import STATUS_ESCAPED, STATUS_IN
@@ -138,11 +139,34 @@ def test_paper_vibration_at_90_degrees_loses_no_grain():
     assert abs(e1["total"] - e0["total"]) < 0.05 * work
 
 
-def _bowl_engine(x, v, scenario=None):
-    scenario = scenario or _scenario("simulation.threads=1")
-    model, state, dt, _ = media_in_bowl(scenario, count=len(x))
+def _bowl_engine(x, v, built=None):
+    """Grains at ``x`` with velocities ``v`` in the paper's bowl, one thread. ``built``: a
+    (model, time step) of as many grains to use instead of building one; the grains get a
+    fresh State, so the engine starts exactly as on a model of its own."""
+    if built is None:
+        model, state, dt, _ = media_in_bowl(_scenario("simulation.threads=1"), count=len(x))
+    else:
+        model, dt = built
+        state = State(model)
     state.set(np.asarray(x, float), np.asarray(v, float), np.zeros((len(x), 3)))
     return Engine(model, state, dt)
+
+
+@pytest.fixture(scope="module")
+def one_grain_bowl():
+    """``get()`` → (model, time step) of one grain in the paper's bowl, one thread, built once
+    for the tests below. A Model holds nothing a run changes (that is all in the State and
+    the engine's Workspace, both new for each test), so sharing it changes no result; it is
+    built again if Taichi was restarted since, which frees every field."""
+    built = {}
+
+    def get():
+        if "model" not in built or built["program"] is not taichi_program():
+            model, _, dt, _ = media_in_bowl(_scenario("simulation.threads=1"), count=1)
+            built.update(model=model, dt=dt, program=taichi_program())
+        return built["model"], built["dt"]
+
+    return get
 
 
 def test_a_grain_thrown_over_the_rim_escapes_and_one_falling_back_does_not():
@@ -168,13 +192,14 @@ def test_a_grain_thrown_over_the_rim_escapes_and_one_falling_back_does_not():
     assert abs(e1["total"] - e0["total"]) < 0.01 * e0["kinetic"]
 
 
-def test_the_wall_slot_mask_follows_the_contacts_as_they_open_and_close():
+def test_the_wall_slot_mask_follows_the_contacts_as_they_open_and_close(one_grain_bowl):
     """The step releases ended wall contacts by the workspace's bit mask of slots in use
     (Workspace.wall_open), not by reading every slot's id: the mask must equal the slots
     whose wall_id is set after every stretch of steps, through a bounce on the floor (a
     contact opens, then closes) and through a rebuild from a state set from outside."""
     rt = 0.135
-    eng = _bowl_engine([[rt, 0.02, 0.0]], [[0.0, 0.0, 1.0]])  # thrown up, bounces back
+    # thrown up, bounces back
+    eng = _bowl_engine([[rt, 0.02, 0.0]], [[0.0, 0.0, 1.0]], one_grain_bowl())
     q = eng.model.wall_slots
 
     def mask_from_ids():
@@ -194,13 +219,13 @@ def test_the_wall_slot_mask_follows_the_contacts_as_they_open_and_close():
 
 
 @pytest.mark.parametrize("where", ["floor", "rim"])
-def test_a_grain_through_the_wall_stops_the_run(where):
+def test_a_grain_through_the_wall_stops_the_run(where, one_grain_bowl):
     rt, a = 0.135, 0.05
     if where == "floor":  # straight down through the bottom of the channel, 400 m/s
         x, v = [[rt, 0.0, -a + 0.004]], [[0.0, 0.0, -400.0]]
     else:  # sideways through the outer rim below its top
         x, v = [[rt + a - 0.004, 0.0, 0.02]], [[400.0, 0.0, 0.0]]
-    eng = _bowl_engine(x, v)
+    eng = _bowl_engine(x, v, one_grain_bowl())
     with pytest.raises(ModelError, match="grain 0 went through the bowl wall"):
         eng.run(200)
 
