@@ -174,6 +174,7 @@ def test_part_config_errors_name_the_key():
         from_mapping({"parts": [{"shape": "distal_phalanx", "fill": {"max_deviation_mm": 0}}]})
 
 
+@pytest.mark.slow
 def test_parts_command_reports_the_fills(tmp_path):
     import json
     from pathlib import Path

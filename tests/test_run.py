@@ -38,6 +38,7 @@ def _sets(sets):
     return [a for s in sets for a in ("--set", s)]
 
 
+@pytest.mark.slow
 def test_run_prints_one_json_object_and_writes_the_file(small_run):
     summary, out = small_run
     tmp_path = out.parent
@@ -132,6 +133,7 @@ def test_report_of_a_file_that_is_not_a_run_result(tmp_path):
     assert not (tmp_path / "rep").exists()
 
 
+@pytest.mark.slow
 def test_kill_and_resume_gives_the_uninterrupted_result(small_run, tmp_path):
     """SIGKILL in the vibration (a checkpoint after every chunk), then --resume: the same
     summary and maps, bit for bit (one thread), and the checkpoint gone at the end."""
@@ -174,6 +176,7 @@ def test_kill_and_resume_gives_the_uninterrupted_result(small_run, tmp_path):
     assert not saved.exists()
 
 
+@pytest.mark.slow
 def test_resume_without_a_checkpoint_is_a_clear_error(tmp_path):
     p = run_cli("run", str(QUICK), "--out", str(tmp_path / "x.h5"), "--resume")
     assert p.returncode == 2
@@ -198,6 +201,7 @@ def gamma_runs():
             for g in (90, 270)}
 
 
+@pytest.mark.slow
 def test_90_and_270_degrees_circulate_in_opposite_directions(gamma_runs):
     """The paper's claim: mirroring the unbalances' separation reverses the media's drift.
     (0.2 s of 0.3 s of vibration measured: −0.48 and +0.78 rad/s when written; the parts at
@@ -211,6 +215,7 @@ def test_90_and_270_degrees_circulate_in_opposite_directions(gamma_runs):
         assert np.isfinite(gamma_runs[g].torus_energy).any()
 
 
+@pytest.mark.slow
 def test_energy_ledger_closes_to_one_percent(gamma_runs):
     """At 0.1 of the Rayleigh time (simulation.rayleigh_fraction) the ledger of the vibration
     — kinetic + potential + elastic + dissipated + escaped − the wall's work — closes to 1 %
@@ -223,6 +228,7 @@ def test_energy_ledger_closes_to_one_percent(gamma_runs):
     assert gamma_runs[270].summary["energy_balance_error"] < 0.05
 
 
+@pytest.mark.slow
 def test_startup_mode_runs_the_run_up_from_rest():
     """motion.mode: startup — the bowl starts at rest and passes its resonances (0.10–0.19 s)
     inside the 0.3 s of vibration: the frames stay within the solved run-up, no grain is

@@ -47,6 +47,7 @@ def test_cases_of_product_zip_and_repeats(tmp_path):
         {"machine.unbalance.separation_deg": 270, "media.radius": 0.003}]
 
 
+@pytest.mark.slow
 def test_kill_after_the_first_case_and_resume(tmp_path):
     """SIGKILL the sweep once its first case is complete: --resume runs the other two, leaves
     the finished one alone, and every case ends complete."""
@@ -90,6 +91,7 @@ def test_kill_after_the_first_case_and_resume(tmp_path):
     assert p.returncode == 2 and "different sweep" in p.stderr
 
 
+@pytest.mark.slow
 def test_dask_local_cluster_gives_the_local_pool_values(tmp_path):
     pytest.importorskip("dask.distributed")
     spec = _write(tmp_path, axes={"machine.unbalance.separation_deg": [90, 270]})
@@ -110,6 +112,7 @@ def test_dask_local_cluster_gives_the_local_pool_values(tmp_path):
                        "sweep_uniformity.png"]
 
 
+@pytest.mark.slow
 def test_a_failing_case_is_recorded_and_the_sweep_goes_on(tmp_path):
     # a grain radius the channel accepts but a fill the channel cannot hold fails that case
     spec = _write(tmp_path, axes={"media.count": [300, 400000]})

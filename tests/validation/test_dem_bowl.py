@@ -17,6 +17,7 @@ from vibrobowl.errors import ModelError
 from vibrobowl.kernels.status import STATUS_ESCAPED, STATUS_IN
 
 
+@pytest.mark.slow
 def test_wall_velocity_seen_by_a_grain_is_the_pose_derivative():
     """A grain rolling without slip on a floor that translates and turns: its contact point
     moves with the wall, whose velocity there is d/dt of the pose (finite differences of
@@ -72,6 +73,7 @@ def _settle(eng, below=1e-6, limit=2.0, chunk=0.05):
     raise AssertionError(f"the bed did not settle in {limit} s")
 
 
+@pytest.mark.slow
 def test_bed_in_a_bowl_at_rest_stays_at_rest():
     scenario = _scenario()
     model, state, dt, _ = media_in_bowl(scenario, count=400)
@@ -88,6 +90,7 @@ def test_bed_in_a_bowl_at_rest_stays_at_rest():
     assert eng.lost == 0
 
 
+@pytest.mark.slow
 def test_an_engine_started_from_a_checkpoint_goes_on_bit_for_bit():
     """10 000 grains settled in the bowl, then 300 steps of the paper's vibration twice: by
     the engine that settled them and by a fresh one started from its state (which rebuilds
@@ -110,6 +113,7 @@ def test_an_engine_started_from_a_checkpoint_goes_on_bit_for_bit():
     np.testing.assert_array_equal(state.x.to_numpy(), going_on)
 
 
+@pytest.mark.slow
 def test_paper_vibration_at_90_degrees_loses_no_grain():
     """1 000 grains, 0.5 s of the paper's steady motion at γ = 90° (3.4 mm vertical,
     1.1 mm horizontal at 23.7 Hz: the bed is thrown up every cycle). No penetration
@@ -192,6 +196,7 @@ def test_a_grain_thrown_over_the_rim_escapes_and_one_falling_back_does_not():
     assert abs(e1["total"] - e0["total"]) < 0.01 * e0["kinetic"]
 
 
+@pytest.mark.slow
 def test_the_wall_slot_mask_follows_the_contacts_as_they_open_and_close(one_grain_bowl):
     """The step releases ended wall contacts by the workspace's bit mask of slots in use
     (Workspace.wall_open), not by reading every slot's id: the mask must equal the slots

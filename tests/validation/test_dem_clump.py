@@ -55,6 +55,7 @@ def _brick():
                      "ceramic")
 
 
+@pytest.mark.slow
 def test_free_tumbling_conserves_momentum_and_energy_and_flips_about_the_middle_axis():
     """Three bricks spun about their minor, intermediate and major axes, each with a 0.1 %
     perturbation, 1e5 steps: energy and angular momentum kept to 1e-4; the spins about the
@@ -142,6 +143,7 @@ def _spec(part):
     return ClumpSpec(part.centers, part.radii, part.mass, part.inertia, "ceramic")
 
 
+@pytest.mark.slow
 def test_capsule_rebounds_on_end_with_the_pair_restitution(capsule):
     """A capsule falling on its end, axis vertical, onto a plane: one member hits, right
     below the centre of mass; it leaves at e times its impact speed (e = 0.5, as a sphere
@@ -164,6 +166,7 @@ def test_capsule_rebounds_on_end_with_the_pair_restitution(capsule):
     assert spin * 0.015 < 0.02 * 0.5 * v0  # the ends move < 2 % of the rebound speed
 
 
+@pytest.mark.slow
 def test_capsule_settles_lying_on_a_plane(capsule):
     """Dropped tilted 30° from the vertical onto a rough plane under gravity, a capsule tips
     over and comes to rest lying: axis horizontal, centre of mass one radius up, and it stays

@@ -30,6 +30,7 @@ def _collide(kind, restitution, dt):
             return eng, np.array(overlaps)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", ["pair", "plane"])
 def test_elastic_impact_duration_and_overlap_match_hertz(kind):
     m = sphere_mass()
@@ -70,6 +71,7 @@ def test_sliding_sphere_ends_rolling_at_five_sevenths():
     assert abs(w[1] * R - v[0]) / v[0] < 0.01  # rolling: contact point at rest, v = ω_y·R
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("model", ["cdt", "epsd2"])
 def test_rolling_resistance_decelerates_as_predicted(model):
     """Rolling at v0 on a plane with rolling friction μ_r: a resisting torque μ_r·R·F_n

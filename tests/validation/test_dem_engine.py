@@ -28,6 +28,7 @@ def test_elastic_frictionless_gas_conserves_energy():
     assert e1["normal"] == 0.0 and e1["tangential"] == 0.0
 
 
+@pytest.mark.slow
 def test_energy_ledger_closes_with_damping_friction_and_rolling():
     eng = _gas(restitution=0.5, friction=0.5, rolling=0.05, model="epsd2")
     e0 = eng.energies()
@@ -47,6 +48,7 @@ def _settled_pile(precision="f64", threads=1, n=120, side=0.03, settle=0.4):
     return eng
 
 
+@pytest.mark.slow
 def test_settled_pile_stays_at_rest():
     """No creep, no jitter growing. (A grain may keep spinning about its contact normal:
     the model, like LIGGGHTS's, has no torsional friction; that spin's energy stays
@@ -73,6 +75,7 @@ def test_settled_pile_stays_at_rest():
     assert kes[-1] <= kes[0] * (1 + 1e-3)  # jitter does not grow
 
 
+@pytest.mark.slow
 def test_one_thread_runs_are_bitwise_identical():
     a = _settled_pile(n=60).state.to_numpy()
     b = _settled_pile(n=60).state.to_numpy()

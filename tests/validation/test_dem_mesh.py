@@ -27,6 +27,7 @@ def test_restitution_on_a_mesh_equals_the_plane(e):
     np.testing.assert_allclose(mesh, plane, rtol=0.01)
 
 
+@pytest.mark.slow
 def test_rolling_across_a_tessellated_plane_matches_one_triangle():
     """Same normal force and path within 0.5 %, across edges and past vertices."""
     g = 9.81

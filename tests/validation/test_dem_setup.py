@@ -39,6 +39,7 @@ def _run(threads, n=400, side=0.04):
     return state.to_numpy()
 
 
+@pytest.mark.slow
 def test_results_do_not_depend_on_the_thread_count():
     """Each grain gathers its own contacts in slot order: 1 and 2 threads agree bit for bit."""
     one, two = _run(1), _run(2)
