@@ -114,8 +114,7 @@ def test_spinners_die_with_a_killed_parent(tmp_path):
             print(*awake.pids(), flush=True)
             time.sleep(60)
     """)
-    parent = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE,
-                              text=True)
+    parent = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
     pids = [int(p) for p in parent.stdout.readline().split()]
     assert len(pids) == 2 and all(_alive(p) for p in pids)
     assert _spinning(pids)  # killed while they spin

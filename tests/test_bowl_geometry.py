@@ -55,8 +55,9 @@ def test_central_column_closes_the_middle():
     assert mesh.area_faces[top].sum() == pytest.approx(math.pi * (RT - A) ** 2, rel=2e-3)
 
 
-@pytest.mark.parametrize("suffix,units,scale", [("stl", "m", 1.0), ("obj", "mm", 1e3),
-                                                 ("ply", "m", 1.0)])
+@pytest.mark.parametrize(
+    "suffix,units,scale", [("stl", "m", 1.0), ("obj", "mm", 1e3), ("ply", "m", 1.0)]
+)
 def test_mesh_file_in_either_unit_gives_the_same_bowl(tmp_path, suffix, units, scale):
     ref = geo.parametric_mesh(bowl())
     path = tmp_path / f"bowl.{suffix}"
@@ -106,7 +107,8 @@ def test_a_bowl_that_cannot_hold_the_media():
     fits = from_mapping({})
     geo.check_capacity(fits.bowl, fits.media)  # 5 000 grains of 3 mm: 0.94 L in 6.7 L
     assert geo.channel_volume(fits.bowl) == pytest.approx(
-        2 * math.pi * RT * (math.pi * A**2 / 2 + 2 * A * H), rel=1e-12)
+        2 * math.pi * RT * (math.pi * A**2 / 2 + 2 * A * H), rel=1e-12
+    )
     with pytest.raises(ConfigError, match="smaller than half the channel"):
         geo.check_capacity(fits.bowl, from_mapping({}, ["media.radius=0.03"]).media)
 
@@ -129,8 +131,9 @@ def test_footprint_is_the_annulus_between_the_rims():
 def test_the_column_top_is_floor_too():
     from vibrobowl.geometry.footprint import footprint
 
-    fp = footprint(geo.parametric_mesh(bowl("bowl.central_column=true", "bowl.column_height=0.06")),
-                   0.001)
+    fp = footprint(
+        geo.parametric_mesh(bowl("bowl.central_column=true", "bowl.column_height=0.06")), 0.001
+    )
     assert fp.over(np.array([[0.0, 0.0], [0.05, 0.02], [RT, 0.0]])).all()
     assert fp.top == pytest.approx(0.06)
 

@@ -33,8 +33,9 @@ def test_motion_json_contract(capsys, paper_path):
 
 
 def test_motion_default_gamma_is_the_configs(capsys, paper_path):
-    code, out, _ = run(capsys, "motion", paper_path, "--json",
-                       "--set", "machine.unbalance.separation_deg=120")
+    code, out, _ = run(
+        capsys, "motion", paper_path, "--json", "--set", "machine.unbalance.separation_deg=120"
+    )
     assert code == 0 and json.loads(out)["gamma_deg"] == [120.0]
 
 
@@ -48,9 +49,18 @@ def test_design_json_contract(capsys, paper_path):
     code, out, _ = run(capsys, "design", paper_path, "--json")
     assert code == 0
     data = json.loads(out)
-    assert set(data["unbalance"]) >= {"force_per_unbalance_N", "separation_deg", "static_moment_kg_m"}
+    assert set(data["unbalance"]) >= {
+        "force_per_unbalance_N",
+        "separation_deg",
+        "static_moment_kg_m",
+    }
     assert isinstance(data["required_power_W"], float) and data["efficiency"] == 0.6
-    for key in ("spring_stiffness", "spring_stiffness_printed", "damping", "natural_frequencies_hz"):
+    for key in (
+        "spring_stiffness",
+        "spring_stiffness_printed",
+        "damping",
+        "natural_frequencies_hz",
+    ):
         assert list(data[key]) == COORDS
     assert data["spring_stiffness"]["z"] == pytest.approx(29296, rel=0.005)
 
@@ -63,8 +73,20 @@ def test_set_works_on_design(capsys, paper_path):
 def test_motion_writes_hdf5_plots_and_table3(capsys, paper_path, tmp_path):
     h5 = tmp_path / "out" / "motion.h5"
     plots = tmp_path / "figs"
-    code, out, _ = run(capsys, "motion", paper_path, "--gamma", 90, 270, "--out", h5,
-                       "--plots", plots, "--set", "motion.startup_time=1.0")
+    code, out, _ = run(
+        capsys,
+        "motion",
+        paper_path,
+        "--gamma",
+        90,
+        270,
+        "--out",
+        h5,
+        "--plots",
+        plots,
+        "--set",
+        "motion.startup_time=1.0",
+    )
     assert code == 0
     with h5py.File(h5) as f:
         assert "machine:" in f.attrs["config"]
@@ -76,8 +98,14 @@ def test_motion_writes_hdf5_plots_and_table3(capsys, paper_path, tmp_path):
         assert g["q"].shape == (len(g["time"]), 6)
         assert g["shaft_speed"][0] == 0.0 and g["shaft_speed"][-1] > 140
     names = {p.name for p in plots.iterdir()}
-    assert names == {"fig4_displacement.png", "fig5_drive.png", "fig6_trajectories.png",
-                     "frequency_response.png", "table3.csv", "table3.md"}
+    assert names == {
+        "fig4_displacement.png",
+        "fig5_drive.png",
+        "fig6_trajectories.png",
+        "frequency_response.png",
+        "table3.csv",
+        "table3.md",
+    }
     for p in plots.glob("*.png"):
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     table = (plots / "table3.md").read_text()
@@ -98,8 +126,9 @@ def test_out_that_is_a_directory(capsys, paper_path, tmp_path):
 
 
 def test_weak_motor_exits_2(capsys, paper_path):
-    code, out, err = run(capsys, "motion", paper_path, "--json",
-                         "--set", "machine.drive.rated_power=0.5")
+    code, out, err = run(
+        capsys, "motion", paper_path, "--json", "--set", "machine.drive.rated_power=0.5"
+    )
     assert code == 2 and out == "" and "raise machine.drive.rated_power" in err
 
 
@@ -113,7 +142,9 @@ def test_output_files_get_the_usual_permissions(capsys, paper_path, tmp_path):
     import os
 
     h5 = tmp_path / "m.h5"
-    assert run(capsys, "motion", paper_path, "--out", h5, "--set", "motion.startup_time=0.2")[0] == 0
+    assert (
+        run(capsys, "motion", paper_path, "--out", h5, "--set", "motion.startup_time=0.2")[0] == 0
+    )
     mask = os.umask(0)
     os.umask(mask)
     assert h5.stat().st_mode & 0o777 == 0o666 & ~mask

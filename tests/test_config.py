@@ -13,21 +13,41 @@ def test_paper_yaml_carries_tables_1_and_2(paper):
     # Table 2
     assert m.mass == 13.55
     assert (m.inertia.phi, m.inertia.theta, m.inertia.psi) == (0.14678, 0.14678, 0.24755)
-    assert m.stiffness.model_dump() == {"x": 47261, "y": 47261, "z": 29296,
-                                        "phi": 1384, "theta": 1384, "psi": 680}
-    assert m.damping.model_dump() == {"x": 325, "y": 325, "z": 256,
-                                      "phi": 5, "theta": 5, "psi": 5}
+    assert m.stiffness.model_dump() == {
+        "x": 47261,
+        "y": 47261,
+        "z": 29296,
+        "phi": 1384,
+        "theta": 1384,
+        "psi": 680,
+    }
+    assert m.damping.model_dump() == {"x": 325, "y": 325, "z": 256, "phi": 5, "theta": 5, "psi": 5}
     assert (m.unbalance.mass, m.unbalance.eccentricity, m.unbalance.spacing) == (0.3, 0.03, 0.18)
     assert paper.bowl.mean_radius == 0.135
     d = m.drive
-    assert (d.synchronous_speed, d.rated_power, d.bearing_diameter, d.bearing_friction,
-            d.damping, d.breakdown_slip) == (150, 180, 0.02, 0.004, 0.001, 0.15)
+    assert (
+        d.synchronous_speed,
+        d.rated_power,
+        d.bearing_diameter,
+        d.bearing_friction,
+        d.damping,
+        d.breakdown_slip,
+    ) == (150, 180, 0.02, 0.004, 0.001, 0.15)
     # Table 1
     s = m.springs
     assert (s.wire_diameter, s.coil_diameter, s.active_coils, s.pitch, s.helix_deg) == (
-        1.25e-3, 10e-3, 5, 5.45e-3, 10)
+        1.25e-3,
+        10e-3,
+        5,
+        5.45e-3,
+        10,
+    )
     assert (s.second_moment_area, s.count, s.mount_radius, s.mount_height) == (
-        9.6e-14, 6, 0.120, 0.130)
+        9.6e-14,
+        6,
+        0.120,
+        0.130,
+    )
     assert (s.youngs_modulus, s.shear_modulus, s.poisson_ratio) == (207e9, 80e9, 0.29)
 
 
@@ -46,9 +66,17 @@ def test_yaml_exponent_without_sign_is_a_number():
 
 
 def test_overrides_apply_and_parse_yaml(paper_path):
-    s = config.load(paper_path, ["machine.mass=14", "machine.unbalance.separation_deg=270",
-                                 "parts.0.count=5", "machine.damping=null",
-                                 "machine.damping_ratio=0.2", "media.radius={min: 2e-3, max: 3e-3}"])
+    s = config.load(
+        paper_path,
+        [
+            "machine.mass=14",
+            "machine.unbalance.separation_deg=270",
+            "parts.0.count=5",
+            "machine.damping=null",
+            "machine.damping_ratio=0.2",
+            "media.radius={min: 2e-3, max: 3e-3}",
+        ],
+    )
     assert s.machine.mass == 14.0
     assert s.machine.unbalance.separation_deg == 270
     assert s.parts[0].count == 5
@@ -72,21 +100,39 @@ BAD = [
     (["machine.inertia.psi=-0.2"], "machine.inertia.psi = -0.2", "greater than 0"),
     (["machine.springs.count=0"], "machine.springs.count = 0", "at least 1"),
     (["machine.springs.count=2.5"], "machine.springs.count = 2.5", "whole number"),
-    (["machine.unbalance.separation_deg=360"], "machine.unbalance.separation_deg = 360",
-     "less than 360"),
-    (["machine.unbalance.separation_deg=-5"], "machine.unbalance.separation_deg = -5",
-     "at least 0"),
+    (
+        ["machine.unbalance.separation_deg=360"],
+        "machine.unbalance.separation_deg = 360",
+        "less than 360",
+    ),
+    (
+        ["machine.unbalance.separation_deg=-5"],
+        "machine.unbalance.separation_deg = -5",
+        "at least 0",
+    ),
     (["bowl.tube_radius=0.135"], "bowl.tube_radius = 0.135", "smaller than bowl.mean_radius"),
     (["contacts.default.restitution=0"], "contacts.default.restitution = 0", "greater than 0"),
     (["contacts.default.restitution=1.2"], "contacts.default.restitution = 1.2", "at most 1"),
     (["machine.massa=3"], "machine.massa = 3", "unknown key; allowed here: damping"),
-    (["bowl.resolution.radial=3"], "bowl.resolution.radial = 3", "allowed here: poloidal, toroidal"),
+    (
+        ["bowl.resolution.radial=3"],
+        "bowl.resolution.radial = 3",
+        "allowed here: poloidal, toroidal",
+    ),
     (["simulation.precision=f16"], "simulation.precision = 'f16'", "'f32' or 'f64'"),
     (["simulation.time_step=-1e-5"], "simulation.time_step = -1e-05", "greater than 0"),
-    (["simulation.measure_from=2"], "simulation.measure_from = 2", "smaller than simulation.duration"),
+    (
+        ["simulation.measure_from=2"],
+        "simulation.measure_from = 2",
+        "smaller than simulation.duration",
+    ),
     (["media.material=wood"], "media.material = 'wood'", "must name a material"),
     (["media.radius={min: 3e-3, max: 2e-3}"], "media.radius.min = 0.003", "must not exceed max"),
-    (["media.fill_level=0.5"], "media.count = 5000", "exactly one of media.count and media.fill_level"),
+    (
+        ["media.fill_level=0.5"],
+        "media.count = 5000",
+        "exactly one of media.count and media.fill_level",
+    ),
     (["machine.damping_ratio=0.2"], "machine.damping_ratio = 0.2", "not both"),
     (["contacts.steel-wood={}"], "contacts.steel-wood", "'a-b' with a and b in materials"),
     (["parts.0.shape=null"], "parts.0.shape = None", "exactly one of shape and mesh"),

@@ -44,8 +44,10 @@ def test_stiffness_from_springs_feeds_the_model(paper_path):
     assert rel(design.stiffness(s.machine)["x"], 47261) < 1e-3
 
 
-@pytest.mark.parametrize("coord,paper_hz", [("x", 9.40), ("y", 9.40), ("z", 7.40),
-                                            ("phi", 15.5), ("theta", 15.5), ("psi", 8.34)])
+@pytest.mark.parametrize(
+    "coord,paper_hz",
+    [("x", 9.40), ("y", 9.40), ("z", 7.40), ("phi", 15.5), ("theta", 15.5), ("psi", 8.34)],
+)
 def test_natural_frequencies(paper, coord, paper_hz):
     assert rel(design.natural_frequencies(paper.machine)[coord], paper_hz) < 0.005
 
@@ -65,8 +67,12 @@ def test_design_separation_angle_eq12(paper):
     ub = design.unbalance_design(paper.machine, 1e-3, 0.007)
     h = paper.machine.unbalance.spacing
     g = math.radians(ub.separation_deg)
-    assert 2 * ub.force_per_unbalance_N * math.cos(g / 2) == pytest.approx(ub.required_force_N, rel=1e-10)
-    assert ub.force_per_unbalance_N * h * math.sin(g / 2) == pytest.approx(ub.required_moment_Nm, rel=1e-10)
+    assert 2 * ub.force_per_unbalance_N * math.cos(g / 2) == pytest.approx(
+        ub.required_force_N, rel=1e-10
+    )
+    assert ub.force_per_unbalance_N * h * math.sin(g / 2) == pytest.approx(
+        ub.required_moment_Nm, rel=1e-10
+    )
     assert ub.separation_deg == pytest.approx(80.23, abs=0.01)
     # eq. (13): the static moment 8.86e-3 kg·m, covered by the built 0.3 kg × 0.03 m = 9e-3
     assert ub.static_moment_kg_m == pytest.approx(ub.force_per_unbalance_N / 150**2, rel=1e-12)

@@ -14,8 +14,14 @@ from vibrobowl.dynamics.trajectory import mean_radius_point, point_amplitude
 from vibrobowl.errors import ModelError
 
 # Table 3 of the seed paper, mm: γ → (A_x1, A_y1, A_z1)
-TABLE3 = {0: (1.5, 1.5, 0.0), 20: (1.47, 1.47, 0.81), 90: (1.06, 1.06, 3.41),
-          120: (0.75, 1.75, 4.18), 180: (0.04, 0.0, 4.82), 270: (1.06, 1.06, 3.41)}
+TABLE3 = {
+    0: (1.5, 1.5, 0.0),
+    20: (1.47, 1.47, 0.81),
+    90: (1.06, 1.06, 3.41),
+    120: (0.75, 1.75, 4.18),
+    180: (0.04, 0.0, 4.82),
+    270: (1.06, 1.06, 3.41),
+}
 
 
 @pytest.fixture(scope="module")
@@ -136,8 +142,9 @@ def test_startup_passes_resonances_and_settles(startup90, paper):
     assert np.abs(h.q[late, 0]).max() == pytest.approx(steady_x, rel=2e-3)
     pt = mean_radius_point(paper.bowl.mean_radius)
     t = h.time[-1] - steady.period + np.linspace(0, steady.period, 512, endpoint=False)
-    np.testing.assert_allclose(point_amplitude(h.motion, pt, t), point_amplitude(steady, pt),
-                               rtol=2e-3)
+    np.testing.assert_allclose(
+        point_amplitude(h.motion, pt, t), point_amplitude(steady, pt), rtol=2e-3
+    )
 
 
 def test_motor_torque_peaks_at_breakdown_slip(paper):
@@ -154,15 +161,17 @@ def test_velocities_are_time_derivatives_of_the_pose(startup90, kind):
     motion = steady_state(model) if kind == "steady" else h.motion
     t = np.array([0.0137, 0.2, 0.731, 1.5]) if kind == "steady" else np.array([0.12, 0.25, 1.3])
     rb = np.array([0.135, 0.02, -0.03])
-    np.testing.assert_allclose(motion.velocity(t), fd(lambda s: motion.pose(s)[0], t),
-                               rtol=1e-5, atol=1e-9)
+    np.testing.assert_allclose(
+        motion.velocity(t), fd(lambda s: motion.pose(s)[0], t), rtol=1e-5, atol=1e-9
+    )
     rot = motion.pose(t)[1]
     rdot = fd(lambda s: motion.pose(s)[1], t)
     skew = rdot @ np.swapaxes(rot, -1, -2)
     w_fd = np.stack([skew[:, 2, 1], skew[:, 0, 2], skew[:, 1, 0]], axis=-1)
     np.testing.assert_allclose(motion.angular_velocity(t), w_fd, rtol=1e-5, atol=1e-8)
-    np.testing.assert_allclose(motion.point_velocity(t, rb), fd(lambda s: motion.point(s, rb), t),
-                               rtol=1e-5, atol=1e-9)
+    np.testing.assert_allclose(
+        motion.point_velocity(t, rb), fd(lambda s: motion.point(s, rb), t), rtol=1e-5, atol=1e-9
+    )
 
 
 def test_rotation_order_is_rz_ry_rx():
@@ -172,8 +181,9 @@ def test_rotation_order_is_rz_ry_rx():
     rz = np.array([[math.cos(p), -math.sin(p), 0], [math.sin(p), math.cos(p), 0], [0, 0, 1]])
     np.testing.assert_allclose(rotation_matrix(np.array([f, t, p])), rz @ ry @ rx, atol=1e-15)
     # and the angular velocity of a pure ψ rotation is ψ̇ about z
-    np.testing.assert_allclose(angular_velocity(np.array([0, 0, p]), np.array([0, 0, 2.0])),
-                               [0, 0, 2.0])
+    np.testing.assert_allclose(
+        angular_velocity(np.array([0, 0, p]), np.array([0, 0, 2.0])), [0, 0, 2.0]
+    )
 
 
 def test_physical_moment_convention_halves_the_rocking(paper_path):

@@ -19,8 +19,9 @@ def bowl():
 def test_even_energy_gives_an_even_map_at_any_resolution(bowl):
     b, mesh = bowl
     energy = 3.0 * mesh.area_faces  # 3 J/m² everywhere
-    density, area = torus_map(mesh.triangles_center, mesh.area_faces, energy, b.mean_radius,
-                              b.center_height, 72, 24)
+    density, area = torus_map(
+        mesh.triangles_center, mesh.area_faces, energy, b.mean_radius, b.center_height, 72, 24
+    )
     filled = ~np.isnan(density)
     np.testing.assert_allclose(density[filled], 3.0, rtol=1e-12)
     assert area.sum() == pytest.approx(mesh.area)
@@ -50,4 +51,6 @@ def test_weighted_percentile():
     v = np.array([1.0, 2.0, 3.0, 4.0])
     assert weighted_percentile(v, np.ones(4), 50.0) == pytest.approx(2.5)
     # almost all the weight on 4: every percentile above a few per cent is 4
-    assert weighted_percentile(v, np.array([0.01, 0.01, 0.01, 100.0]), 50.0) == pytest.approx(4.0, rel=1e-3)
+    assert weighted_percentile(v, np.array([0.01, 0.01, 0.01, 100.0]), 50.0) == pytest.approx(
+        4.0, rel=1e-3
+    )

@@ -11,8 +11,12 @@ from vibrobowl.geometry.features import active_features
 
 def _edge_midpoints(mesh, edge_active):
     tri = mesh.triangles
-    mids = np.stack([(tri[:, 0] + tri[:, 1]), (tri[:, 1] + tri[:, 2]), (tri[:, 2] + tri[:, 0])],
-                    axis=1) / 2
+    mids = (
+        np.stack(
+            [(tri[:, 0] + tri[:, 1]), (tri[:, 1] + tri[:, 2]), (tri[:, 2] + tri[:, 0])], axis=1
+        )
+        / 2
+    )
     return mids[edge_active]
 
 

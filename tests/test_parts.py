@@ -28,7 +28,8 @@ def test_phalanx_is_closed_and_has_its_dimensions(shape):
     assert ext[0] == pytest.approx(d["joint_diameter_mm"], rel=5e-3)
     custom = parts.phalanx_mesh(shape, length_mm=50.0, joint_diameter_mm=20.0)
     assert custom.extents[2] == pytest.approx(0.05) and custom.extents[0] == pytest.approx(
-        0.02, rel=5e-3)
+        0.02, rel=5e-3
+    )
 
 
 def _rotated_box():
@@ -39,8 +40,9 @@ def _rotated_box():
     return box
 
 
-@pytest.mark.parametrize("mesh", [parts.phalanx_mesh(s) for s in SHAPES] + [_rotated_box()],
-                         ids=SHAPES + ["box"])
+@pytest.mark.parametrize(
+    "mesh", [parts.phalanx_mesh(s) for s in SHAPES] + [_rotated_box()], ids=SHAPES + ["box"]
+)
 def test_mass_properties_match_trimesh(mesh):
     density = 1010.0
     props = parts.mass_properties(mesh, density)
@@ -57,8 +59,11 @@ def test_box_inertia_is_the_textbook_one():
     props = parts.mass_properties(trimesh.creation.box(extents=[a, b, c]), 1000.0)
     m = 1000.0 * a * b * c
     assert props.mass == pytest.approx(m, rel=1e-12)
-    assert np.allclose(np.diag(props.inertia), m / 12 * np.array([b*b + c*c, a*a + c*c,
-                                                                 a*a + b*b]), rtol=1e-12)
+    assert np.allclose(
+        np.diag(props.inertia),
+        m / 12 * np.array([b * b + c * c, a * a + c * c, a * a + b * b]),
+        rtol=1e-12,
+    )
 
 
 @pytest.mark.parametrize("shape", SHAPES)
@@ -118,8 +123,10 @@ def test_open_or_flat_meshes_are_refused(tmp_path):
     box.export(tmp_path / "box.stl")
     with pytest.raises(ConfigError, match="mesh_units"):  # 0.02 mm across: not in mm
         parts.part_mesh(PartGroup(mesh=str(tmp_path / "box.stl"), mesh_units="mm"))
-    flat = trimesh.Trimesh([[0, 0, 0], [0.01, 0, 0], [0, 0.01, 0], [0.01, 0.01, 0]],
-                           [[0, 1, 2], [1, 3, 2], [0, 2, 1], [1, 2, 3]])
+    flat = trimesh.Trimesh(
+        [[0, 0, 0], [0.01, 0, 0], [0, 0.01, 0], [0.01, 0.01, 0]],
+        [[0, 1, 2], [1, 3, 2], [0, 2, 1], [1, 2, 3]],
+    )
     flat.export(tmp_path / "flat.stl")
     with pytest.raises(ConfigError):  # two sheets back to back: no inside
         parts.part_mesh(PartGroup(mesh=str(tmp_path / "flat.stl"), mesh_units="m"))
@@ -140,8 +147,9 @@ def test_parts_are_placed_inside_the_channel_clear_of_each_other_and_of_the_medi
     r = np.concatenate([temps[k].radii for k in group])
     owner = np.concatenate([np.full(len(temps[k].radii), c) for c, k in enumerate(group)])
     rho = np.hypot(x[:, 0], x[:, 1])
-    wall = np.where(x[:, 2] <= 0, np.hypot(rho - bowl.mean_radius, x[:, 2]),
-                    np.abs(rho - bowl.mean_radius))
+    wall = np.where(
+        x[:, 2] <= 0, np.hypot(rho - bowl.mean_radius, x[:, 2]), np.abs(rho - bowl.mean_radius)
+    )
     assert np.all(wall + r <= bowl.tube_radius)  # inside the channel
     d = np.linalg.norm(x[:, None] - x[None], axis=2)
     other = owner[:, None] != owner[None]
@@ -150,8 +158,14 @@ def test_parts_are_placed_inside_the_channel_clear_of_each_other_and_of_the_medi
     gap = np.linalg.norm(grains[:, None] - x[None], axis=2) - r[None] - 0.003
     assert gap.min() > 0  # nor do the grains overlap them
     # the long axes lie along the channel
-    tangent = np.stack([-np.sin(np.arctan2(centres[:, 1], centres[:, 0])),
-                        np.cos(np.arctan2(centres[:, 1], centres[:, 0])), 0 * centres[:, 0]], 1)
+    tangent = np.stack(
+        [
+            -np.sin(np.arctan2(centres[:, 1], centres[:, 0])),
+            np.cos(np.arctan2(centres[:, 1], centres[:, 0])),
+            0 * centres[:, 0],
+        ],
+        1,
+    )
     assert np.all(np.abs(np.einsum("ki,ki->k", rot[:, :, 0], tangent)) > 0.999)
 
 
@@ -179,8 +193,16 @@ def test_parts_command_reports_the_fills(tmp_path):
     import json
     from pathlib import Path
 
-    p = run_cli("parts", str(QUICK), "--json", "--set", "parts.2.fill.max_spheres=5", "--out",
-            str(tmp_path), timeout=300)
+    p = run_cli(
+        "parts",
+        str(QUICK),
+        "--json",
+        "--set",
+        "parts.2.fill.max_spheres=5",
+        "--out",
+        str(tmp_path),
+        timeout=300,
+    )
     assert p.returncode == 0, p.stderr
     out = json.loads(p.stdout)
     names = [g["name"] for g in out["parts"]]

@@ -16,13 +16,33 @@ from helpers import QUICK, run_cli
 from vibrobowl import config
 from vibrobowl.simulate import run
 
-KEYS = {"circulation_rate_rad_s", "circulation_speed_mm_s", "poloidal_rate_rad_s",
-        "part_circulation_rate_rad_s", "media_count", "part_count", "lost_particles",
-        "simulated_time_s", "steps", "time_step_s", "wall_time_s", "particle_steps_per_s",
-        "wall_energy_J", "part_energy_J", "wall_energy_cov", "part_energy_cov",
-        "energy_balance_error", "output"}
-SMALL = ["media.count=300", "simulation.settle_time=0.1", "simulation.duration=0.2",
-         "simulation.measure_from=0.05", "simulation.threads=1"]
+KEYS = {
+    "circulation_rate_rad_s",
+    "circulation_speed_mm_s",
+    "poloidal_rate_rad_s",
+    "part_circulation_rate_rad_s",
+    "media_count",
+    "part_count",
+    "lost_particles",
+    "simulated_time_s",
+    "steps",
+    "time_step_s",
+    "wall_time_s",
+    "particle_steps_per_s",
+    "wall_energy_J",
+    "part_energy_J",
+    "wall_energy_cov",
+    "part_energy_cov",
+    "energy_balance_error",
+    "output",
+}
+SMALL = [
+    "media.count=300",
+    "simulation.settle_time=0.1",
+    "simulation.duration=0.2",
+    "simulation.measure_from=0.05",
+    "simulation.threads=1",
+]
 
 
 @pytest.fixture(scope="module")
@@ -52,8 +72,15 @@ def test_run_prints_one_json_object_and_writes_the_file(small_run):
     assert summary["steps"] * dt == pytest.approx(summary["simulated_time_s"])
     assert summary["simulated_time_s"] <= 0.3 + 2 * dt
     with h5py.File(out) as f:
-        for name in ("metrics/time", "metrics/circulation_rate", "metrics/poloidal_rate",
-                     "maps/wall_energy", "maps/torus_energy", "bowl/vertices", "bowl/faces"):
+        for name in (
+            "metrics/time",
+            "metrics/circulation_rate",
+            "metrics/poloidal_rate",
+            "maps/wall_energy",
+            "maps/torus_energy",
+            "bowl/vertices",
+            "bowl/faces",
+        ):
             assert name in f
         assert f["maps/wall_energy"].shape == (len(f["bowl/faces"]), 3)
         assert float(f["metrics/circulation_rate"][()]) == summary["circulation_rate_rad_s"]
@@ -64,9 +91,11 @@ def test_run_prints_one_json_object_and_writes_the_file(small_run):
         assert np.all(f["metrics/dissipated"][0] == 0) and f["metrics/wall_work"][-1] > 0
         assert np.all(np.diff(f["metrics/dissipated"][()], axis=0) >= -1e-12)
         assert float(f["metrics/laps_per_minute"][()]) == pytest.approx(
-            summary["circulation_rate_rad_s"] * 60 / (2 * math.pi))
-        assert float(f["metrics/part_circulation_rate"][()]) == summary[
-            "part_circulation_rate_rad_s"]
+            summary["circulation_rate_rad_s"] * 60 / (2 * math.pi)
+        )
+        assert (
+            float(f["metrics/part_circulation_rate"][()]) == summary["part_circulation_rate_rad_s"]
+        )
         # the wall energy of the window is what the summary says
         assert f["maps/wall_energy"][()].sum() == pytest.approx(summary["wall_energy_J"])
         # snapshots every output.snapshot_interval (0.05 s) of the 0.2 s, the last one the end
@@ -74,8 +103,9 @@ def test_run_prints_one_json_object_and_writes_the_file(small_run):
         assert len(times) == 5 and times[0] == 0.0
         np.testing.assert_allclose(np.diff(times), 0.05, atol=0.011)  # within a sample
         assert f["snapshots/position"].shape == (5, 300, 3)
-        np.testing.assert_allclose(f["snapshots/position"][-1], f["media/position"][()],
-                                   atol=1e-6 * 0.2)
+        np.testing.assert_allclose(
+            f["snapshots/position"][-1], f["media/position"][()], atol=1e-6 * 0.2
+        )
         # the parts: meshes, per-face energy summing to the summary's, trajectories
         assert sorted(f["parts"], key=int) == ["0", "1", "2"]
         total = 0.0
@@ -96,9 +126,13 @@ def test_run_prints_one_json_object_and_writes_the_file(small_run):
     p = run_cli("report", str(out), "--out", str(tmp_path / "rep"), "--json")
     assert p.returncode == 0, p.stderr
     figures = [Path(f) for f in json.loads(p.stdout)["figures"]]
-    assert sorted(f.name for f in figures) == ["circulation.png", "energy_rate.png",
-                                               "media_views.png", "part_energy.png",
-                                               "torus_energy.png"]
+    assert sorted(f.name for f in figures) == [
+        "circulation.png",
+        "energy_rate.png",
+        "media_views.png",
+        "part_energy.png",
+        "torus_energy.png",
+    ]
     for f in figures:
         assert f.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and f.stat().st_size > 10_000
 
@@ -126,8 +160,10 @@ def test_report_of_a_file_that_is_not_a_run_result(tmp_path):
     other = tmp_path / "other.h5"
     with h5py.File(other, "w") as f:
         f["x"] = 1.0
-    for target, message in ((other, "not a vibrobowl run results file"),
-                            (tmp_path / "none.h5", "no such results file")):
+    for target, message in (
+        (other, "not a vibrobowl run results file"),
+        (tmp_path / "none.h5", "no such results file"),
+    ):
         p = run_cli("report", str(target), "--out", str(tmp_path / "rep"))
         assert p.returncode == 2 and message in p.stderr and "Traceback" not in p.stderr
     assert not (tmp_path / "rep").exists()
@@ -140,10 +176,19 @@ def test_kill_and_resume_gives_the_uninterrupted_result(small_run, tmp_path):
     reference, ref_file = small_run
     out = tmp_path / "k.h5"
     saved = out.with_suffix(".checkpoint.npz")
-    args = ["run", str(QUICK), *_sets(SMALL + ["output.checkpoint_interval=1e-9"]),
-            "--out", str(out), "--json"]
-    proc = subprocess.Popen([sys.executable, "-m", "vibrobowl", *args],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    args = [
+        "run",
+        str(QUICK),
+        *_sets(SMALL + ["output.checkpoint_interval=1e-9"]),
+        "--out",
+        str(out),
+        "--json",
+    ]
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "vibrobowl", *args],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     stage = None
     deadline = time.monotonic() + 300
     while proc.poll() is None and time.monotonic() < deadline:
@@ -170,8 +215,15 @@ def test_kill_and_resume_gives_the_uninterrupted_result(small_run, tmp_path):
     for key in set(reference) - {"wall_time_s", "particle_steps_per_s", "output"}:
         assert resumed[key] == reference[key], key
     with h5py.File(ref_file) as a, h5py.File(out) as b:
-        for name in ("maps/wall_energy", "maps/torus_energy", "media/position", "metrics/time",
-                     "snapshots/position", "parts/0/energy", "parts/2/trajectory"):
+        for name in (
+            "maps/wall_energy",
+            "maps/torus_energy",
+            "media/position",
+            "metrics/time",
+            "snapshots/position",
+            "parts/0/energy",
+            "parts/2/trajectory",
+        ):
             np.testing.assert_array_equal(a[name][()], b[name][()])
     assert not saved.exists()
 
@@ -193,12 +245,17 @@ def test_run_to_a_directory_is_a_clear_error(tmp_path):
 def gamma_runs():
     """400 grains at γ = 90° (with quick.yaml's three parts, at half the default time step:
     the ledger's resolution) and at 270° (media only, default time step)."""
-    sets = ["media.count=400", "simulation.settle_time=0.2", "simulation.duration=0.3",
-            "simulation.measure_from=0.1"]
+    sets = [
+        "media.count=400",
+        "simulation.settle_time=0.2",
+        "simulation.duration=0.3",
+        "simulation.measure_from=0.1",
+    ]
     extra = {90: ["simulation.rayleigh_fraction=0.1"], 270: ["parts=[]"]}
-    return {g: run(config.load(QUICK, [*sets, *extra[g],
-                                       f"machine.unbalance.separation_deg={g}"]))
-            for g in (90, 270)}
+    return {
+        g: run(config.load(QUICK, [*sets, *extra[g], f"machine.unbalance.separation_deg={g}"]))
+        for g in (90, 270)
+    }
 
 
 @pytest.mark.slow
@@ -233,8 +290,9 @@ def test_startup_mode_runs_the_run_up_from_rest():
     """motion.mode: startup — the bowl starts at rest and passes its resonances (0.10–0.19 s)
     inside the 0.3 s of vibration: the frames stay within the solved run-up, no grain is
     lost, and the wall works the bed."""
-    scenario = config.load(QUICK, [*SMALL, "parts=[]", "motion.mode=startup",
-                                   "simulation.duration=0.3"])
+    scenario = config.load(
+        QUICK, [*SMALL, "parts=[]", "motion.mode=startup", "simulation.duration=0.3"]
+    )
     result = run(scenario)
     s = result.summary
     assert s["lost_particles"] == 0

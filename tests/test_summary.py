@@ -5,9 +5,9 @@ import re
 
 import numpy as np
 import pytest
+
 from helpers import ROOT
 from helpers.dem import engine
-
 from vibrobowl import sweep
 from vibrobowl.summary import RunSummary
 
@@ -20,8 +20,7 @@ def _summary(**over):
 
 def test_the_docs_key_table_is_the_summarys():
     text = (ROOT / "docs" / "run.md").read_text()
-    table = re.search(r"<!-- summary-keys:begin -->\n(.*?)\n<!-- summary-keys:end -->", text,
-                      re.S)
+    table = re.search(r"<!-- summary-keys:begin -->\n(.*?)\n<!-- summary-keys:end -->", text, re.S)
     assert table is not None, "docs/run.md has no summary-keys table"
     assert table.group(1) == RunSummary.markdown_table()
 

@@ -17,9 +17,14 @@ from vibrobowl.errors import ConfigError
 
 # a tiny case: 300 grains (the kernels test_run's media-only runs compile), no parts, 0.05 s
 # of vibration (seconds a case)
-TINY = {"media.count": 300, "parts": [], "simulation.settle_time": 0.02,
-        "simulation.duration": 0.05, "simulation.measure_from": 0.01,
-        "simulation.threads": 1}
+TINY = {
+    "media.count": 300,
+    "parts": [],
+    "simulation.settle_time": 0.02,
+    "simulation.duration": 0.05,
+    "simulation.measure_from": 0.01,
+    "simulation.threads": 1,
+}
 
 
 def _write(tmp_path, **spec):
@@ -35,16 +40,27 @@ def _table(path):
 
 
 def test_cases_of_product_zip_and_repeats(tmp_path):
-    s = sweep.load(_write(tmp_path, axes={"machine.unbalance.separation_deg": [90, 270],
-                                          "media.radius": [0.002, 0.003]}, repeats=2))
+    s = sweep.load(
+        _write(
+            tmp_path,
+            axes={"machine.unbalance.separation_deg": [90, 270], "media.radius": [0.002, 0.003]},
+            repeats=2,
+        )
+    )
     assert len(s.cases) == 8
     assert {c.seed for c in s.cases} == {1, 2}
     assert s.cases[1].overrides[-1] == "simulation.seed=2"
-    z = sweep.load(_write(tmp_path, axes={"machine.unbalance.separation_deg": [90, 270],
-                                          "media.radius": [0.002, 0.003]}, combine="zip"))
+    z = sweep.load(
+        _write(
+            tmp_path,
+            axes={"machine.unbalance.separation_deg": [90, 270], "media.radius": [0.002, 0.003]},
+            combine="zip",
+        )
+    )
     assert [c.values for c in z.cases] == [
         {"machine.unbalance.separation_deg": 90, "media.radius": 0.002},
-        {"machine.unbalance.separation_deg": 270, "media.radius": 0.003}]
+        {"machine.unbalance.separation_deg": 270, "media.radius": 0.003},
+    ]
 
 
 @pytest.mark.slow
@@ -53,9 +69,21 @@ def test_kill_after_the_first_case_and_resume(tmp_path):
     the finished one alone, and every case ends complete."""
     spec = _write(tmp_path, axes={"machine.unbalance.separation_deg": [90, 180, 270]})
     out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "vibrobowl", "sweep", str(spec), "--out",
-                             str(out), "--workers", "1"], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "vibrobowl",
+            "sweep",
+            str(spec),
+            "--out",
+            str(out),
+            "--workers",
+            "1",
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     deadline = time.monotonic() + 300
     done = []
     while proc.poll() is None and time.monotonic() < deadline:
@@ -108,8 +136,7 @@ def test_dask_local_cluster_gives_the_local_pool_values(tmp_path):
     rep = run_cli("report", str(dask), "--out", str(tmp_path / "rep"), "--json")
     assert rep.returncode == 0, rep.stderr
     figures = sorted(Path(f).name for f in json.loads(rep.stdout)["figures"])
-    assert figures == ["sweep_circulation.png", "sweep_throughput.png",
-                       "sweep_uniformity.png"]
+    assert figures == ["sweep_circulation.png", "sweep_throughput.png", "sweep_uniformity.png"]
 
 
 @pytest.mark.slow
@@ -125,17 +152,27 @@ def test_a_failing_case_is_recorded_and_the_sweep_goes_on(tmp_path):
     assert not (out / "cases" / rows[1]["case"] / "summary.json").exists()
 
 
-@pytest.mark.parametrize("spec, message", [
-    ({"axes": {"machine.unbalance.sepration_deg": [90]}}, "sepration_deg"),
-    ({"axes": {"machine.unbalance.separation_deg": []}}, "axes.machine.unbalance"
-                                                         ".separation_deg is empty"),
-    ({"axes": {"machine.unbalance.separation_deg": [90, 270], "media.radius": [0.002]},
-      "combine": "zip"}, "equal length"),
-    ({"axes": {}}, "axes is empty"),
-    ({"axes": {"media.count": [100]}, "repeat": 2}, "repeat: unknown key"),
-    ({"axes": {"media.count": [100]}, "repeats": 0}, "repeats"),
-    ({"axes": {"media.count": [-5]}}, "media.count"),
-])
+@pytest.mark.parametrize(
+    "spec, message",
+    [
+        ({"axes": {"machine.unbalance.sepration_deg": [90]}}, "sepration_deg"),
+        (
+            {"axes": {"machine.unbalance.separation_deg": []}},
+            "axes.machine.unbalance.separation_deg is empty",
+        ),
+        (
+            {
+                "axes": {"machine.unbalance.separation_deg": [90, 270], "media.radius": [0.002]},
+                "combine": "zip",
+            },
+            "equal length",
+        ),
+        ({"axes": {}}, "axes is empty"),
+        ({"axes": {"media.count": [100]}, "repeat": 2}, "repeat: unknown key"),
+        ({"axes": {"media.count": [100]}, "repeats": 0}, "repeats"),
+        ({"axes": {"media.count": [-5]}}, "media.count"),
+    ],
+)
 def test_bad_sweep_files_are_clear_errors(tmp_path, spec, message):
     path = _write(tmp_path, **spec)
     with pytest.raises(ConfigError, match=message.replace(".", r"\.")):

@@ -27,8 +27,15 @@ def test_wall_velocity_seen_by_a_grain_is_the_pose_derivative():
     motion = HarmonicMotion(amp, np.array([0.0, 1.0, 0, 0, 0, 0.4]), omega)
     body = np.array([0.01, 0.004, R])  # the grain's centre on the floor, body frame
     c0, rot0 = motion.pose(0.0)
-    eng = engine([c0 + rot0 @ body], mesh=floor_mesh(10), gravity=(0, 0, -9.81), dt=1e-5,
-                 restitution=0.5, friction=0.8, box=0.06)
+    eng = engine(
+        [c0 + rot0 @ body],
+        mesh=floor_mesh(10),
+        gravity=(0, 0, -9.81),
+        dt=1e-5,
+        restitution=0.5,
+        friction=0.8,
+        box=0.06,
+    )
     eng.set_motion(HeldMotion.at(motion, 0.0), 0.0)
     eng.run(5000)  # the contact settles
     eng.set_motion(motion, 0.0)
@@ -36,8 +43,7 @@ def test_wall_velocity_seen_by_a_grain_is_the_pose_derivative():
     grain, wall = [], []
     for _ in range(100):
         eng.run(40)
-        x, v, w = (eng.state.x.to_numpy()[0], eng.state.v.to_numpy()[0],
-                   eng.state.w.to_numpy()[0])
+        x, v, w = (eng.state.x.to_numpy()[0], eng.state.v.to_numpy()[0], eng.state.w.to_numpy()[0])
         c, rot = motion.pose(eng.time)
         foot = rot.T @ (x - c) - [0.0, 0.0, R]  # the contact point in the body frame
         n = rot @ [0.0, 0.0, 1.0]
@@ -53,8 +59,9 @@ def test_wall_velocity_seen_by_a_grain_is_the_pose_derivative():
     np.testing.assert_allclose(work.frame_c[k].to_numpy(), c, atol=1e-15)
     np.testing.assert_allclose(work.frame_R[k].to_numpy(), rot, atol=1e-15)
     np.testing.assert_allclose(work.frame_v_end[k].to_numpy(), v, atol=1e-12)
-    np.testing.assert_allclose(work.frame_w[k].to_numpy(),
-                               motion.angular_velocity(eng.time - 0.5 * eng.dt), atol=1e-12)
+    np.testing.assert_allclose(
+        work.frame_w[k].to_numpy(), motion.angular_velocity(eng.time - 0.5 * eng.dt), atol=1e-12
+    )
 
 
 def _scenario(*sets):
@@ -294,14 +301,28 @@ def test_cells_marked_inside_the_bowl_are_inside_it_away_from_the_wall():
     top = model.mesh_top[None]
     radius = model.radius.to_numpy()
     cells = int(np.prod(model.mesh_dims))
-    marked = _cells_marked_inside(inside[:cells], model.mesh_lo.to_numpy(),
-                                  model.mesh_cell[None], model.mesh_dims, mesh,
-                                  radius[:model.n_grains].max(), top, rng)
+    marked = _cells_marked_inside(
+        inside[:cells],
+        model.mesh_lo.to_numpy(),
+        model.mesh_cell[None],
+        model.mesh_dims,
+        mesh,
+        radius[: model.n_grains].max(),
+        top,
+        rng,
+    )
     # not a vacuous mark: the channel's bulk, 9 042 of the 26 509 cells at 1.75 mm grains
     assert marked > 0.1 * cells
     base = model.member_mesh_base
-    members = inside[base:base + int(np.prod(model.member_mesh_dims))]
-    marked_b = _cells_marked_inside(members, model.member_mesh_lo.to_numpy(),
-                                    model.member_mesh_cell[None], model.member_mesh_dims,
-                                    mesh, radius[model.n_grains:].max(), top, rng)
+    members = inside[base : base + int(np.prod(model.member_mesh_dims))]
+    marked_b = _cells_marked_inside(
+        members,
+        model.member_mesh_lo.to_numpy(),
+        model.member_mesh_cell[None],
+        model.member_mesh_dims,
+        mesh,
+        radius[model.n_grains :].max(),
+        top,
+        rng,
+    )
     assert marked_b > 0

@@ -20,9 +20,17 @@ BOX = 0.2  # m, half side of the broad-phase domain
 
 def clump_engine(specs, x, q, v=None, w=None, dt=1e-5, planes=(), gravity=(0, 0, 0), **law):
     fp = runtime.init(precision="f64", threads=1)
-    model = Model.build(np.zeros(0), 2500.0, "ceramic", tables(**law), planes=planes,
-                        gravity=gravity, domain=((-BOX,) * 3, (BOX,) * 3), fp=fp,
-                        clumps=specs)
+    model = Model.build(
+        np.zeros(0),
+        2500.0,
+        "ceramic",
+        tables(**law),
+        planes=planes,
+        gravity=gravity,
+        domain=((-BOX,) * 3, (BOX,) * 3),
+        fp=fp,
+        clumps=specs,
+    )
     state = State(model)
     zeros = np.zeros((model.n, 3))
     state.set(zeros, zeros, zeros)
@@ -51,8 +59,9 @@ def _brick():
     """Five overlapping members (they must not push each other apart) and distinct
     principal moments I1 < I2 < I3."""
     offsets = np.array([[0.008, 0, 0], [-0.008, 0, 0], [0, 0.004, 0], [0, -0.004, 0], [0, 0, 0]])
-    return ClumpSpec(offsets, np.full(5, 0.004), 0.02, np.array([1.0e-7, 2.0e-7, 3.0e-7]),
-                     "ceramic")
+    return ClumpSpec(
+        offsets, np.full(5, 0.004), 0.02, np.array([1.0e-7, 2.0e-7, 3.0e-7]), "ceramic"
+    )
 
 
 @pytest.mark.slow
@@ -91,8 +100,11 @@ def test_free_tumbling_conserves_momentum_and_energy_and_flips_about_the_middle_
 
     def euler(_, om):
         i1, i2, i3 = inertia
-        return [(i2 - i3) / i1 * om[1] * om[2], (i3 - i1) / i2 * om[2] * om[0],
-                (i1 - i2) / i3 * om[0] * om[1]]
+        return [
+            (i2 - i3) / i1 * om[1] * om[2],
+            (i3 - i1) / i2 * om[2] * om[0],
+            (i1 - i2) / i3 * om[0] * om[1],
+        ]
 
     t = dt * block * np.arange(1, blocks + 1)
     ref = solve_ivp(euler, (0, t[-1]), spins[1], t_eval=t, rtol=1e-10, atol=1e-12).y[1]
@@ -156,8 +168,16 @@ def test_capsule_rebounds_on_end_with_the_pair_restitution(capsule):
     lowest = np.min((capsule.centers @ rot.T)[:, 2] - capsule.radii)
     assert abs(rot[:, long_axis] @ [0, 0, 1]) > 0.999
     v0 = 0.5
-    eng = clump_engine([_spec(capsule)], [[0, 0, -lowest + 1e-6]], [q], [[0, 0, -v0]],
-                       planes=[FLOOR], dt=2e-6, restitution=0.5, friction=0.3)
+    eng = clump_engine(
+        [_spec(capsule)],
+        [[0, 0, -lowest + 1e-6]],
+        [q],
+        [[0, 0, -v0]],
+        planes=[FLOOR],
+        dt=2e-6,
+        restitution=0.5,
+        friction=0.3,
+    )
     eng.run(5000)
     v = eng.state.clump_v.to_numpy()[0]
     assert eng.energies()["elastic"] == 0.0  # left the floor
@@ -173,9 +193,18 @@ def test_capsule_settles_lying_on_a_plane(capsule):
     there."""
     tilt = math.radians(60.0)  # body axis 0 (the long one) 30° from the vertical
     q = [math.cos(tilt / 2), 0.0, math.sin(tilt / 2), 0.0]
-    eng = clump_engine([_spec(capsule)], [[0, 0, 0.02]], [q], planes=[FLOOR],
-                       gravity=(0, 0, -9.81), dt=2e-5, restitution=0.3, friction=0.5,
-                       rolling=0.05, model="epsd2")
+    eng = clump_engine(
+        [_spec(capsule)],
+        [[0, 0, 0.02]],
+        [q],
+        planes=[FLOOR],
+        gravity=(0, 0, -9.81),
+        dt=2e-5,
+        restitution=0.3,
+        friction=0.5,
+        rolling=0.05,
+        model="epsd2",
+    )
     eng.run(40_000)  # 0.8 s
     x0 = eng.state.clump_x.to_numpy()[0].copy()
     eng.run(10_000)

@@ -18,8 +18,14 @@ def _collide(kind, restitution, dt):
         v = [[V0 / 2, 0, 0], [-V0 / 2, 0, 0]]
         eng = engine(x, v, dt=dt, restitution=restitution, friction=0.0)
     else:
-        eng = engine([[0, 0, R + gap]], [[0, 0, -V0]], planes=[FLOOR], dt=dt,
-                     restitution=restitution, friction=0.0)
+        eng = engine(
+            [[0, 0, R + gap]],
+            [[0, 0, -V0]],
+            planes=[FLOOR],
+            dt=dt,
+            restitution=restitution,
+            friction=0.0,
+        )
     overlaps = []
     while True:
         eng.run(1)
@@ -48,8 +54,9 @@ def test_elastic_impact_duration_and_overlap_match_hertz(kind):
 @pytest.mark.parametrize("e", [0.2, 0.5, 0.9])
 def test_restitution(kind, e):
     m = sphere_mass()
-    _, t_c = hertz_impact(V0, m / 2 if kind == "pair" else m, R / 2 if kind == "pair" else R,
-                          e_star_same())
+    _, t_c = hertz_impact(
+        V0, m / 2 if kind == "pair" else m, R / 2 if kind == "pair" else R, e_star_same()
+    )
     eng, _ = _collide(kind, e, t_c / 400)
     v = eng.state.v.to_numpy()
     rebound = (v[1, 0] - v[0, 0]) if kind == "pair" else v[0, 2]
@@ -62,8 +69,15 @@ def test_sliding_sphere_ends_rolling_at_five_sevenths():
     g = 9.81
     m = sphere_mass()
     delta_static = (3 * m * g / (4 * e_star_same() * math.sqrt(R))) ** (2 / 3)
-    eng = engine([[0, 0, R - delta_static]], [[1.0, 0, 0]], planes=[FLOOR], gravity=(0, 0, -g),
-                 dt=1e-5, restitution=0.5, friction=0.3)
+    eng = engine(
+        [[0, 0, R - delta_static]],
+        [[1.0, 0, 0]],
+        planes=[FLOOR],
+        gravity=(0, 0, -g),
+        dt=1e-5,
+        restitution=0.5,
+        friction=0.3,
+    )
     eng.run(int(0.2 / 1e-5))  # slip ends after 2·v0/(7·μ·g) ≈ 0.1 s
     v = eng.state.v.to_numpy()[0]
     w = eng.state.w.to_numpy()[0]
@@ -80,9 +94,18 @@ def test_rolling_resistance_decelerates_as_predicted(model):
     g, mu_r, v0 = 9.81, 0.05, 0.2
     m = sphere_mass()
     delta_static = (3 * m * g / (4 * e_star_same() * math.sqrt(R))) ** (2 / 3)
-    eng = engine([[0, 0, R - delta_static]], [[v0, 0, 0]], [[0, v0 / (R - delta_static), 0]],
-                 planes=[FLOOR], gravity=(0, 0, -g), dt=2e-6, restitution=0.5, friction=0.5,
-                 rolling=mu_r, model=model)
+    eng = engine(
+        [[0, 0, R - delta_static]],
+        [[v0, 0, 0]],
+        [[0, v0 / (R - delta_static), 0]],
+        planes=[FLOOR],
+        gravity=(0, 0, -g),
+        dt=2e-6,
+        restitution=0.5,
+        friction=0.5,
+        rolling=mu_r,
+        model=model,
+    )
     eng.run(5000)  # 10 ms: contact settled, EPSD2 spring saturated
     v1 = eng.state.v.to_numpy()[0, 0]
     span = 0.1

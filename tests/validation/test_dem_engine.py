@@ -41,9 +41,19 @@ def test_energy_ledger_closes_with_damping_friction_and_rolling():
 
 
 def _settled_pile(precision="f64", threads=1, n=120, side=0.03, settle=0.4):
-    eng = engine(lattice(n, side), planes=box_planes(side), gravity=(0, 0, -9.81), dt=2e-5,
-                 precision=precision, threads=threads, box=side, restitution=0.3,
-                 friction=0.5, rolling=0.05, model="epsd2")
+    eng = engine(
+        lattice(n, side),
+        planes=box_planes(side),
+        gravity=(0, 0, -9.81),
+        dt=2e-5,
+        precision=precision,
+        threads=threads,
+        box=side,
+        restitution=0.3,
+        friction=0.5,
+        rolling=0.05,
+        model="epsd2",
+    )
     eng.run(int(settle / 2e-5))
     return eng
 
@@ -103,9 +113,17 @@ def test_wall_elements_get_all_the_work_done_against_them():
     """Grains on a floor only: what the floor's ledger holds is what the grains dissipated
     at walls (the grains' ledgers hold pair and wall work alike, and there are no pairs)."""
     x = np.array([[0.01, 0.01, 0.004], [0.03, 0.01, 0.006], [0.01, 0.03, 0.005]])
-    eng = engine(x, [[0.2, 0, -0.3], [0, 0.1, -0.2], [0.1, 0.1, 0.0]], planes=[FLOOR],
-                 gravity=(0, 0, -9.81), dt=2e-6, restitution=0.5, friction=0.5, rolling=0.05,
-                 model="epsd2")
+    eng = engine(
+        x,
+        [[0.2, 0, -0.3], [0, 0.1, -0.2], [0.1, 0.1, 0.0]],
+        planes=[FLOOR],
+        gravity=(0, 0, -9.81),
+        dt=2e-6,
+        restitution=0.5,
+        friction=0.5,
+        rolling=0.05,
+        model="epsd2",
+    )
     for _ in range(3):  # the floor's ledger is read with contacts open and after they end
         eng.run(10000)
         floor = eng.wall_energy()[0]
@@ -131,9 +149,10 @@ def test_an_excessive_overlap_stops_the_run_with_a_message():
 def test_neighbour_lists_are_symmetric_at_the_edge_of_reach():
     """j is in i's list exactly when i is in j's: the step parks a pair's results in the
     higher id's row at the entry the lower id's row points to (Workspace.mirror), so a pair
-    listed on one side only would hand a grain another pair's force. Pairs of unequal f32 radii placed at the edge of the
-    reach r_i + r_j + skin — within the rounding of that sum, where (r_i + skin) + r_j and
-    (r_j + skin) + r_i can differ — must be listed on both sides or on neither."""
+    listed on one side only would hand a grain another pair's force. Pairs of unequal f32
+    radii placed at the edge of the reach r_i + r_j + skin — within the rounding of that
+    sum, where (r_i + skin) + r_j and (r_j + skin) + r_i can differ — must be listed on both
+    sides or on neither."""
     rng = np.random.default_rng(7)
     k = 1500
     radius = rng.uniform(0.5e-3, 1.0e-3, 2 * k).astype(np.float32).astype(float)
@@ -153,7 +172,7 @@ def test_neighbour_lists_are_symmetric_at_the_edge_of_reach():
     assert np.float32(eng.model.skin[None]) == skin
     start, count = eng.state.nbr_start.to_numpy(), eng.state.nbr_count.to_numpy()
     nbr = eng.state.nbr.to_numpy()
-    pairs = {(i, int(j)) for i in range(2 * k) for j in nbr[start[i]:start[i] + count[i]]}
+    pairs = {(i, int(j)) for i in range(2 * k) for j in nbr[start[i] : start[i] + count[i]]}
     assert np.count_nonzero(one != other) > 100  # (a band to fall in)
     assert pairs == {(j, i) for i, j in pairs}
     assert pairs <= {(i, i ^ 1) for i in range(2 * k)}  # (only the pairs placed)
@@ -177,7 +196,7 @@ def test_parked_pair_marks_follow_the_contacts_as_they_open_and_close():
             lower = range(start[i], start[i] + upper[i])
             for e in lower:
                 j = nbr[e]
-                k = start[j] + int(np.searchsorted(nbr[start[j]:start[j] + count[j]], i))
+                k = start[j] + int(np.searchsorted(nbr[start[j] : start[j] + count[j]], i))
                 assert nbr[k] == i and mirror[k] == e
                 assert on[e] == (hist[k] > 0)
             assert touching[i] == sum(int(on[e]) for e in lower)

@@ -28,9 +28,16 @@ def _run(threads, n=400, side=0.04):
     s = from_mapping({}, [f"simulation.threads={threads}", "simulation.precision=f32"])
     fp = setup.start(s.simulation)
     x = lattice(n, side)
-    model = Model.build(np.full(n, 0.003), 2500, "ceramic", scenario_tables(s),
-                        planes=box_planes(side), domain=((0, 0, 0), (side, side, side)), fp=fp,
-                        **setup.model_options(s.simulation, [0.003]))
+    model = Model.build(
+        np.full(n, 0.003),
+        2500,
+        "ceramic",
+        scenario_tables(s),
+        planes=box_planes(side),
+        domain=((0, 0, 0), (side, side, side)),
+        fp=fp,
+        **setup.model_options(s.simulation, [0.003]),
+    )
     assert not model.serial
     state = State(model)
     state.set(x)

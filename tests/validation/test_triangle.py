@@ -17,8 +17,9 @@ def _reference(p, a, b, c):
     n = np.cross(b - a, c - a)
     n /= np.linalg.norm(n)
     proj = p - np.dot(p - a, n) * n
-    inside = all(np.dot(np.cross(v1 - v0, proj - v0), n) >= 0
-                 for v0, v1 in ((a, b), (b, c), (c, a)))
+    inside = all(
+        np.dot(np.cross(v1 - v0, proj - v0), n) >= 0 for v0, v1 in ((a, b), (b, c), (c, a))
+    )
     if inside:
         return proj, triangle.REGION_FACE
     best = None
@@ -26,9 +27,13 @@ def _reference(p, a, b, c):
         q, t = _segment(p, v0, v1)
         d = np.linalg.norm(p - q)
         if best is None or d < best[0] - 1e-12:
-            region = (triangle.REGION_EDGE_AB + k if 0 < t < 1
-                      else [triangle.REGION_VERTEX_A, triangle.REGION_VERTEX_B,
-                            triangle.REGION_VERTEX_C][(k + (t >= 1)) % 3])
+            region = (
+                triangle.REGION_EDGE_AB + k
+                if 0 < t < 1
+                else [triangle.REGION_VERTEX_A, triangle.REGION_VERTEX_B, triangle.REGION_VERTEX_C][
+                    (k + (t >= 1)) % 3
+                ]
+            )
             best = (d, q, region)
     return best[1], best[2]
 
