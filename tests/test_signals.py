@@ -127,3 +127,53 @@ def test_the_lock_refuses_a_second_holder(tmp_path):
     assert not path.exists()
     with lock.holding(path, "r.h5"):  # free again
         pass
+
+
+@pytest.mark.slow
+def test_sigterm_to_a_sweep_stops_its_cases_with_their_checkpoints(tmp_path):
+    """The sweep passes the signal on: the running case saves its checkpoint, no new case
+    starts, the sweep exits 143 saying how to resume, and --resume completes every case.
+    A second sweep in the same folder meanwhile is refused."""
+    spec = tmp_path / "s.yaml"
+    sets = {k: v for k, v in (s.split("=") for s in SMALL)}
+    spec.write_text(
+        "base: "
+        + str(QUICK)
+        + "\nset: {"
+        + ", ".join(f"{k}: {v}" for k, v in sets.items())
+        + "}\naxes: {machine.unbalance.separation_deg: [90, 270]}\n"
+    )
+    out = tmp_path / "out"
+    run = _Run([VIBROBOWL, "sweep", str(spec), "--out", str(out)])
+    deadline = time.monotonic() + 300
+    first = out / "cases" / "case_0000" / "results.h5.lock"
+    while not first.exists():
+        assert run.proc.poll() is None and time.monotonic() < deadline, run.err
+        time.sleep(0.05)
+    again = subprocess.run(
+        [VIBROBOWL, "sweep", str(spec), "--out", str(out), "--resume"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert again.returncode == 2 and "is being written by another run" in again.stderr
+    time.sleep(1.0)
+    run.proc.send_signal(signal.SIGTERM)
+    code, _, stderr = run.finish()
+    assert code == 143, stderr
+    last = stderr.strip().splitlines()[-1]
+    assert last.startswith("vibrobowl sweep: interrupted by SIGTERM; 0 of 2 cases done")
+    assert last.endswith(f"resume with: vibrobowl sweep {spec} --out {out} --resume")
+    assert "Traceback" not in stderr
+    assert checkpoint.path_for(out / "cases" / "case_0000" / "results.h5").is_file()
+    assert not (out / "cases" / "case_0001").exists()  # not started
+    assert "pending,," in (out / "summary.csv").read_text()
+    done = subprocess.run(
+        [VIBROBOWL, "sweep", str(spec), "--out", str(out), "--resume", "--json"],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert done.returncode == 0, done.stderr
+    assert json.loads(done.stdout)["done"] == 2
+    assert not (out / ".lock").exists()

@@ -379,10 +379,11 @@ class _StopNow(BaseException):
 
 
 @contextlib.contextmanager
-def _stopping_on_signals(command: str):
+def _stopping_on_signals(command: str, forward=None):
     """SIGINT and SIGTERM ask the run to save its checkpoint and stop at the end of the
-    current chunk of steps (:func:`vibrobowl.checkpoint.request_stop`); a second one stops
-    it at once. The handlers before are restored after."""
+    current chunk of steps (:func:`vibrobowl.checkpoint.request_stop`; ``forward(signum)``
+    passes it on, to a sweep's cases); a second one stops it at once. The handlers before
+    are restored after."""
     import signal
 
     from . import checkpoint
@@ -391,6 +392,8 @@ def _stopping_on_signals(command: str):
         if checkpoint.stop_requested():
             raise _StopNow(signum)
         checkpoint.request_stop(signum)
+        if forward is not None:
+            forward(signum)
         print(
             f"\nvibrobowl {command}: {signal.Signals(signum).name}: saving a checkpoint at the "
             f"end of this chunk of steps, then stopping (once more: stop at once, unsaved)",
@@ -471,17 +474,37 @@ def _sweep(args, _scenario) -> dict:
 
     def progress(done, total, rec):
         s = rec["summary"]
-        what = (
-            f"{s['circulation_rate_rad_s']:+.3f} rad/s, {s['wall_time_s']:.0f} s"
-            if s
-            else f"failed: {rec['error']}"
-        )
+        if s:
+            what = f"{s['circulation_rate_rad_s']:+.3f} rad/s, {s['wall_time_s']:.0f} s"
+        elif rec["status"] == "pending":
+            what = "stopped (its checkpoint kept)"
+        else:
+            what = f"failed: {rec['error']}"
         print(f"case {done}/{total} {rec['id']}: {what}", file=sys.stderr, flush=True)
 
-    rows = sweeps.run(
-        spec, out, workers=args.workers, dask=args.dask, resume=args.resume, progress=progress
-    )
+    from . import checkpoint
+
+    # SIGINT and SIGTERM go on to the running cases (each saves its checkpoint); no new one
+    with _stopping_on_signals("sweep", forward=sweeps.forward_signal):
+        rows = sweeps.run(
+            spec, out, workers=args.workers, dask=args.dask, resume=args.resume, progress=progress
+        )
+        stopped = checkpoint.stop_requested()
     counts = {k: sum(r["status"] == k for r in rows) for k in ("done", "failed", "pending")}
+    if stopped:
+        import shlex
+        import signal
+
+        words = ["vibrobowl", "sweep", str(args.sweep), "--out", str(out)]
+        words += ["--workers", str(args.workers)] if args.workers != 1 else []
+        words += ["--dask", args.dask] if args.dask else []
+        exc = checkpoint.Interrupted(stopped, None, "")
+        exc.args = (
+            f"interrupted by {signal.Signals(stopped).name}; {counts['done']} of {len(rows)} "
+            f"cases done, the others kept as far as they got; resume with: "
+            + shlex.join(words + ["--resume"]),
+        )
+        raise exc
     result = {
         "cases": len(rows),
         **counts,

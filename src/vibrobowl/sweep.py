@@ -33,6 +33,7 @@ the same files).
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import itertools
@@ -42,6 +43,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -223,11 +225,31 @@ def _die_with_parent():  # pragma: no cover - runs in the child
         pass
 
 
+# The cases' processes running now (local pool), for forward_signal
+_live: set = set()
+_live_guard = threading.Lock()
+
+
+def forward_signal(signum: int) -> None:
+    """Pass ``signum`` (SIGINT, SIGTERM) on to the cases running now: each saves its
+    checkpoint and stops (``vibrobowl run``'s handling), to be resumed with the sweep."""
+    with _live_guard:
+        running = list(_live)
+    for proc in running:
+        with contextlib.suppress(OSError):
+            proc.send_signal(signum)
+
+
 def run_case(base: str, out: str, case: Case, threads: int) -> dict:
     """Run one case as ``vibrobowl run`` in a process of its own; write its summary.json
-    (atomically, last) or error.txt. Returns {"id", "status", "error", "summary"}."""
+    (atomically, last) or error.txt. Returns {"id", "status", "error", "summary"}; status
+    "pending" for a case a signal stopped (or kept from starting), its checkpoint kept."""
+    from .checkpoint import stop_requested
     from .results import atomic_path
 
+    pending = {"id": case.id, "status": "pending", "error": None, "summary": None}
+    if stop_requested():  # the sweep is stopping: start nothing new
+        return pending
     folder = case_dir(Path(out), case)
     folder.mkdir(parents=True, exist_ok=True)
     result = folder / "results.h5"
@@ -243,13 +265,24 @@ def run_case(base: str, out: str, case: Case, threads: int) -> dict:
     env = dict(os.environ, PYTHONUNBUFFERED="1")
 
     def launch():
-        return subprocess.run(
+        proc = subprocess.Popen(
             cmd,
-            capture_output=True,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
             text=True,
             env=env,
             preexec_fn=_die_with_parent if sys.platform == "linux" else None,
         )
+        with _live_guard:
+            _live.add(proc)
+        try:
+            if stop_requested():  # (the signal came as it started)
+                proc.send_signal(stop_requested())
+            stdout, stderr = proc.communicate()
+        finally:
+            with _live_guard:
+                _live.discard(proc)
+        return subprocess.CompletedProcess(cmd, proc.returncode, stdout, stderr)
 
     proc = launch()
     stale = ("different scenario", "start afresh")  # (checkpoint.load's words)
@@ -257,6 +290,8 @@ def run_case(base: str, out: str, case: Case, threads: int) -> dict:
         checkpoint.unlink(missing_ok=True)  # a stale or damaged checkpoint: start afresh
         cmd.remove("--resume")
         proc = launch()
+    if stop_requested() and proc.returncode == 128 + stop_requested():
+        return pending  # stopped by the sweep's signal, its checkpoint saved
     if proc.returncode != 0:
         lines = [line for line in proc.stderr.strip().splitlines() if line.strip()]
         error = lines[-1] if lines else f"exit status {proc.returncode}"
@@ -293,17 +328,20 @@ def run(
     progress=None,
 ) -> list[dict]:
     """Run the sweep's cases into folder ``out``; returns one record per case (in order)."""
+    from . import lock
+
     out = Path(out)
     _prepare(sweep, out, resume)
-    todo = [c for c in sweep.cases if not is_complete(out, c)]
-    records: dict[str, dict] = {}
-    if dask is None:
-        workers = max(1, min(workers or 1, len(todo) or 1))
-        threads = max(1, _cores() // workers)
-        _run_local(sweep, out, todo, workers, threads, records, progress)
-    else:
-        _run_dask(sweep, out, todo, dask, workers, records, progress)
-    rows = write_table(sweep, out, records)
+    with lock.holding(out / ".lock", str(out)):  # one sweep at a time in this folder
+        todo = [c for c in sweep.cases if not is_complete(out, c)]
+        records: dict[str, dict] = {}
+        if dask is None:
+            workers = max(1, min(workers or 1, len(todo) or 1))
+            threads = max(1, _cores() // workers)
+            _run_local(sweep, out, todo, workers, threads, records, progress)
+        else:
+            _run_dask(sweep, out, todo, dask, workers, records, progress)
+        rows = write_table(sweep, out, records)
     return rows
 
 
