@@ -14,7 +14,9 @@ from ..errors import UserError
 
 @contextlib.contextmanager
 def atomic_path(path: str | Path) -> Iterator[Path]:
-    """Yield a temporary path beside ``path``; rename it onto ``path`` only on success."""
+    """Yield a temporary path beside ``path``; rename it onto ``path`` only on success. A
+    write that fails with an OS error (ENOSPC, EDQUOT, EIO …) leaves no partial file and the
+    previous ``path`` untouched, and is reported as a :class:`UserError` naming the file."""
     path = Path(path)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -27,6 +29,9 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
         yield tmp
         os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the usual permissions
         os.replace(tmp, path)
+    except OSError as exc:  # a full disk, a quota, a lost mount: the old file stays as it was
+        kept = " (the file there before is unchanged)" if path.exists() else ""
+        raise UserError(f"cannot write '{path}': {exc.strerror or exc}{kept}") from None
     finally:
         tmp.unlink(missing_ok=True)
 
