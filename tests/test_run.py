@@ -199,7 +199,7 @@ def test_kill_and_resume_gives_the_uninterrupted_result(small_run, tmp_path):
                     meta = json.loads(str(data["meta"]))
             except (OSError, ValueError, KeyError):
                 continue  # caught between writes: look again
-            if meta["stage"] == "vibrate" and meta["done"] > 0:
+            if meta["progress"]["stage"] == "vibrate" and meta["progress"]["done"] > 0:
                 stage = meta
                 proc.kill()
                 break
