@@ -3,20 +3,15 @@ steps is refused, with the figures, before anything is allocated; a long run say
 long before it starts."""
 
 import os
-import shutil
 import subprocess
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-from helpers import QUICK
+from helpers import QUICK, VIBROBOWL
 from vibrobowl import budget, config
 from vibrobowl.errors import ModelError
-
-VIBROBOWL = shutil.which("vibrobowl") or str(Path(sys.executable).parent / "vibrobowl")
 
 
 def _cli(*args, timeout=120):

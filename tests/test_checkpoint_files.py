@@ -4,19 +4,16 @@
 that says which, no traceback and no pickle advice; pickled objects are never loaded."""
 
 import json
-import shutil
 import subprocess
-import sys
 import zipfile
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from helpers import QUICK
+from helpers import QUICK, VIBROBOWL
 from vibrobowl import checkpoint, config
 
-VIBROBOWL = shutil.which("vibrobowl") or str(Path(sys.executable).parent / "vibrobowl")
 SMALL = [
     "media.count=300",
     "parts=[]",

@@ -2,7 +2,6 @@
 message about the file — not a mesh, empty, truncated, non-finite vertices, a bowl with a
 hole, an open part — and never a Python module's name; good files read as before."""
 
-import shutil
 import subprocess
 import sys
 import textwrap
@@ -12,14 +11,12 @@ import numpy as np
 import pytest
 import trimesh
 
-from helpers import QUICK
+from helpers import QUICK, VIBROBOWL
 from vibrobowl import config
 from vibrobowl.config import PartGroup
 from vibrobowl.errors import ConfigError
 from vibrobowl.geometry import bowl as geo
 from vibrobowl.geometry import parts
-
-VIBROBOWL = shutil.which("vibrobowl") or str(Path(sys.executable).parent / "vibrobowl")
 
 
 def _bowl(path, *sets):

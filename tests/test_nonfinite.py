@@ -1,21 +1,16 @@
 """Non-finite numbers (issue 24, item 2): no float key of the schema takes .inf, -.inf or
 .nan; the error names the key, and the command line exits 2 without a traceback."""
 
-import shutil
 import subprocess
-import sys
 import types
 import typing
-from pathlib import Path
 
 import pytest
 from pydantic import BaseModel
 
-from helpers import QUICK
+from helpers import QUICK, VIBROBOWL
 from vibrobowl import config
 from vibrobowl.errors import ConfigError
-
-VIBROBOWL = shutil.which("vibrobowl") or str(Path(sys.executable).parent / "vibrobowl")
 
 
 def _cli(*args, timeout=120):

@@ -7,9 +7,7 @@ Deterministic (``derandomize``, no example database) and quick: a few hundred ex
 all, well under 30 s."""
 
 import re
-import shutil
 import subprocess
-import sys
 import tempfile
 import time
 import typing
@@ -21,11 +19,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pydantic import BaseModel
 
-from helpers import PAPER
+from helpers import PAPER, VIBROBOWL
 from vibrobowl import config, sweep
 from vibrobowl.errors import UserError
 
-VIBROBOWL = shutil.which("vibrobowl") or str(Path(sys.executable).parent / "vibrobowl")
 SETTINGS = dict(
     deadline=None,
     derandomize=True,

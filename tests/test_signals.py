@@ -5,21 +5,18 @@ is refused while the first holds it. Through the installed console script."""
 
 import json
 import shlex
-import shutil
 import signal
 import subprocess
 import sys
 import threading
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-from helpers import QUICK
+from helpers import QUICK, VIBROBOWL
 from vibrobowl import checkpoint, lock
 
-VIBROBOWL = shutil.which("vibrobowl") or str(Path(sys.executable).parent / "vibrobowl")
 SMALL = [
     "media.count=300",
     "parts=[]",

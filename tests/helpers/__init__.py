@@ -5,6 +5,7 @@ pyproject.toml puts tests/ on sys.path (``pythonpath``), so this package is impo
 ``helpers`` from every test module, at any depth, and only under that name.
 """
 
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -18,11 +19,17 @@ PAPER = CONFIGS / "paper.yaml"
 QUICK = CONFIGS / "quick.yaml"
 
 
+# The installed console script (the environment's own, beside this interpreter, or the one
+# on PATH): the command-line tests run what a user runs.
+VIBROBOWL = str(Path(sys.executable).parent / "vibrobowl")
+if not Path(VIBROBOWL).is_file():
+    VIBROBOWL = shutil.which("vibrobowl") or VIBROBOWL
+
+
 def run_cli(*args, timeout=600):
-    """``python -m vibrobowl ARGS`` in a subprocess: the completed process, output as text."""
-    return subprocess.run(
-        [sys.executable, "-m", "vibrobowl", *args], capture_output=True, text=True, timeout=timeout
-    )
+    """``vibrobowl ARGS`` (the console script) in a subprocess: the completed process,
+    output as text."""
+    return subprocess.run([VIBROBOWL, *args], capture_output=True, text=True, timeout=timeout)
 
 
 def fd(f, t, h=1e-6):
