@@ -6,7 +6,7 @@ force sees) and predicted for the end of the step (what the damping's work uses)
 its arm: the distance from its centre to the contact point along the normal. The relative
 motion at the contact point, the material pair's :class:`~.contact.Law` and the law itself
 are then one code path for sphere–sphere, sphere–plane and sphere–triangle contacts (a
-wall's arm is 0: its velocity is already that of the contact point).
+wall's side is given at the contact point already).
 
 Fields used: model ``m`` (the material-pair tables).
 """
@@ -54,19 +54,35 @@ def law_of(m: ti.template(), ma, mb):
 
 
 @ti.func
-def touch(
-    m: ti.template(), n, delta, a: Side, arm_a, b: Side, arm_b, r_eff, m_eff, ma, mb, hist, dt
-):
+def at_point(side: Side, arm):
+    """``side``'s motion at the point ``arm`` (a vector, m) from its centre: v + ω × arm at
+    mid-step and at the end of the step."""
+    return Side(
+        v=side.v + side.w.cross(arm),
+        w=side.w,
+        v_end=side.v_end + side.w_end.cross(arm),
+        w_end=side.w_end,
+    )
+
+
+@ti.func
+def touch(m: ti.template(), n, delta, a: Side, arm_a, b: Side, r_eff, m_eff, ma, mb, hist, dt):
     """The law for a contact of normal ``n`` (towards a) and overlap ``delta`` between side
-    ``a`` (arm ``arm_a``, material ``ma``) and side ``b`` (arm ``arm_b``, material ``mb``),
-    effective radius ``r_eff`` and mass ``m_eff``, history ``hist``.
+    ``a`` (its centre, arm ``arm_a`` from the contact point, material ``ma``) and side ``b``
+    at the contact point (a particle's through :func:`at_point`; a wall's as it is;
+    material ``mb``), effective radius ``r_eff`` and mass ``m_eff``, history ``hist``.
 
     Returns (force on a, its tangential part, rolling torque on a, torque on a about its
     centre, new history, dissipated works (3,))."""
-    v_rel = (a.v + a.w.cross(-arm_a * n)) - (b.v + b.w.cross(arm_b * n))
-    v_end = (a.v_end + a.w_end.cross(-arm_a * n)) - (b.v_end + b.w_end.cross(arm_b * n))
+    p = at_point(a, -arm_a * n)
     c = Contact(
-        n=n, delta=delta, v_rel=v_rel, v_end=v_end, w_rel=a.w - b.w, r_eff=r_eff, m_eff=m_eff
+        n=n,
+        delta=delta,
+        v_rel=p.v - b.v,
+        v_end=p.v_end - b.v_end,
+        w_rel=a.w - b.w,
+        r_eff=r_eff,
+        m_eff=m_eff,
     )
     f, ft, tr, new, works = hertz_mindlin(c, law_of(m, ma, mb), hist, dt)
     t_a = (-arm_a * n).cross(ft) + tr

@@ -11,7 +11,7 @@ flags).
 
 import taichi as ti
 
-from .assembly import particle_side, touch
+from .assembly import at_point, particle_side, touch
 from .contact import History, released_energy
 from .status import check_overlap
 
@@ -63,8 +63,7 @@ def pair(m: ti.template(), s: ti.template(), ws: ti.template(), a, b, k, dt):
             delta,
             particle_side(s, ws, a),
             arm_a,
-            particle_side(s, ws, b),
-            arm_b,
+            at_point(particle_side(s, ws, b), arm_b * n),
             r_eff,
             m_eff,
             m.material[a],

@@ -23,7 +23,7 @@ import taichi as ti
 
 from .assembly import Side, particle_side, touch
 from .broadphase import clamped_cell
-from .contact import History, released_energy
+from .contact import History, released_energy, vec3
 from .status import (
     FLAG_WALL_OVERFLOW,
     FOLLOW_EVERY,
@@ -35,6 +35,19 @@ from .status import (
     to_body,
 )
 from .triangle import REGION_FACE, closest_point
+
+
+@ti.dataclass
+class Totals:
+    """A particle's wall contacts of one step, summed: force (N) and torque (N·m) on it,
+    dissipated works (J, ``contact.WORK_*``), the power the moving wall puts in (W), and
+    ``touched``, bit q set for each wall slot q in contact."""
+
+    force: vec3
+    torque: vec3
+    works: vec3
+    power: float
+    touched: ti.i32
 
 
 @ti.func
@@ -49,18 +62,14 @@ def wall_contact(
     material,
     wall: Side,
     dt,
-    force,
-    torque,
-    works,
-    touched,
-    power,
+    tot: Totals,
 ):
     """One contact of particle i with wall element ``element`` (unit normal ``n`` towards
     the grain, overlap ``delta``, the wall's motion at the contact point ``wall``, lab
     frame): the slot keyed by the element holds its history.
 
-    Adds the contact to the running (force, torque, works, touched-slot bits, power the
-    wall puts in) and returns them; full slots are flagged and the contact skipped.
+    Returns the running totals ``tot`` with the contact added; full slots are flagged and
+    the contact skipped.
     """
     slot = -1
     free = -1
@@ -88,7 +97,6 @@ def wall_contact(
             particle_side(s, ws, i),
             arm,
             wall,
-            0.0,
             m.radius[i],
             m.mass[i],
             m.material[i],
@@ -99,14 +107,14 @@ def wall_contact(
         s.wall_xi[i, slot] = new.xi
         s.wall_mr[i, slot] = new.m_roll
         s.wall_st[i, slot] = new.s_t
-        force += f
-        torque += t
-        works += work
-        touched |= 1 << slot
+        tot.force += f
+        tot.torque += t
+        tot.works += work
+        tot.touched |= 1 << slot
         # the wall's reaction −f, −tr moves with it (end of step, as the damping's work)
-        power += f.dot(wall.v_end) + tr.dot(wall.w_end)
+        tot.power += f.dot(wall.v_end) + tr.dot(wall.w_end)
         s.wall_work[i, slot] += ti.cast(work, ti.f64)
-    return force, torque, works, touched, power
+    return tot
 
 
 @ti.func
@@ -136,13 +144,9 @@ def walls(m: ti.template(), s: ti.template(), ws: ti.template(), i, dt, k, step)
     Returns (force, torque, dissipated works, power the moving wall puts in, escaped now);
     updates the grain's status and flags a penetration.
     """
-    force = ti.Vector([0.0, 0.0, 0.0])
-    torque = ti.Vector([0.0, 0.0, 0.0])
-    works = ti.Vector([0.0, 0.0, 0.0])
     still = ti.Vector([0.0, 0.0, 0.0])
-    power = 0.0
+    tot = Totals(force=still, torque=still, works=still, power=0.0, touched=0)
     escaped = False
-    touched = 0  # bit q set: wall slot q in contact this step
     rot = ti.Matrix.identity(ti.f64, 3)
     x = s.x[i]
     status = STATUS_IN
@@ -252,23 +256,7 @@ def walls(m: ti.template(), s: ti.template(), ws: ti.template(), i, dt, k, step)
             wall = Side(v=still, w=still, v_end=still, w_end=still)  # a plane stands still
             if element >= m.n_planes:
                 normal, wall = wall_point(ws, rot, n_body, q_body, k)
-            force, torque, works, touched, power = wall_contact(
-                m,
-                s,
-                ws,
-                i,
-                element,
-                normal,
-                delta,
-                material,
-                wall,
-                dt,
-                force,
-                torque,
-                works,
-                touched,
-                power,
-            )
+            tot = wall_contact(m, s, ws, i, element, normal, delta, material, wall, dt, tot)
     if ti.static(m.n_faces > 0):
         if feature == 1:  # scanned: remember where, and how far the faces were
             ws.wall_cell[i] = c
@@ -278,18 +266,19 @@ def walls(m: ti.template(), s: ti.template(), ws: ti.template(), i, dt, k, step)
     # of ws.wall_open, set from the ids by the rebuild that follows a state set from outside:
     # a grain in flight reads one word, not its wall_slots ids)
     opened = ws.wall_open[i]
+    touched = tot.touched
     ended = opened & ~touched
     if ended != 0:
         for q in range(m.wall_slots):
             if (ended >> q) & 1 == 1:
                 work = released_energy(m.radius[i], wall_history(s, i, q))
-                works += work
+                tot.works += work
                 s.wall_work[i, q] += ti.cast(work, ti.f64)
                 book_wall(s, i, q)
                 s.wall_id[i, q] = -1
     if touched != opened:  # (every open slot not touched was just closed)
         ws.wall_open[i] = touched
-    return force, torque, works, power, escaped
+    return tot.force, tot.torque, tot.works, tot.power, escaped
 
 
 @ti.func
