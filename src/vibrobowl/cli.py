@@ -279,16 +279,18 @@ def _run(args, scenario) -> dict:
     out = args.out if args.out is not None else Path(scenario.output.path)
     if out.is_dir():
         raise UserError(f"--out '{out}' is a directory; give a file name (FILE.h5)")
-    size = budget.check(budget.estimate(scenario))  # (an absurd run refused with its figures)
-    if size.wall_time > budget.LONG:
-        print(
-            f"vibrobowl run: at least {size.steps:,} steps of {size.grains + size.members:,} "
-            f"particles, about {budget.size_words(size.bytes)} of memory: roughly "
-            f"{budget.duration_words(size.wall_time)} at {budget.RATE / 1e6:g} M "
-            f"particle-steps/s (more cores run faster)",
-            file=sys.stderr,
-            flush=True,
-        )
+
+    def sized(size):  # (the run checks its size itself, an absurd one refused with figures)
+        if size.wall_time > budget.LONG:
+            print(
+                f"vibrobowl run: at least {size.steps:,} steps of "
+                f"{size.grains + size.members:,} particles, about "
+                f"{budget.size_words(size.bytes)} of memory: roughly "
+                f"{budget.duration_words(size.wall_time)} at {budget.RATE / 1e6:g} M "
+                f"particle-steps/s (more cores run faster)",
+                file=sys.stderr,
+                flush=True,
+            )
 
     from tqdm import tqdm
 
@@ -313,9 +315,9 @@ def _run(args, scenario) -> dict:
         bar.update(min(done, total) - bar.n)
 
     from . import lock
-    from .checkpoint import Interrupted
+    from .checkpoint import Interrupted, path_for
 
-    saved = simulate.checkpoint_path(out)
+    saved = path_for(out)
     # one run at a time writes this output; SIGINT and SIGTERM save a checkpoint and stop
     with lock.holding(lock.for_results(out), str(out)), _stopping_on_signals("run"):
         try:
@@ -325,6 +327,7 @@ def _run(args, scenario) -> dict:
                 progress=progress,
                 checkpoint=saved,
                 resume=args.resume,
+                sized=sized,
             )
         except Interrupted as exc:
             if exc.path is not None:

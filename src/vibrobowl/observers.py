@@ -104,10 +104,29 @@ class CirculationObserver(Observer):
         self.parts.from_dict(meta["parts"])
 
 
-class TrajectoryObserver(Observer):
+class _Series(Observer):
+    """Records ``times`` and, per sample, one array in each of the lists ``_lists`` names
+    (attribute, checkpoint key prefix); saves and restores them all alike."""
+
+    _lists: tuple[tuple[str, str], ...] = ()
+
+    def save(self):
+        arrays = {}
+        for attr, key in self._lists:
+            arrays.update({f"{key}{k}": a for k, a in enumerate(getattr(self, attr))})
+        return {"times": self.times}, arrays
+
+    def restore(self, meta, arrays):
+        self.times = list(meta["times"])
+        for attr, key in self._lists:
+            setattr(self, attr, [arrays[f"{key}{k}"] for k in range(len(self.times))])
+
+
+class TrajectoryObserver(_Series):
     """Every part's centre of mass (m, lab) and orientation quaternion at every sample."""
 
     name = "trajectory"
+    _lists = (("positions", "x"), ("quaternions", "q"))
 
     def __init__(self):
         self.times: list[float] = []
@@ -128,23 +147,13 @@ class TrajectoryObserver(Observer):
         )
         return poses.reshape(len(self.times), parts, 7)
 
-    def save(self):
-        arrays = {}
-        for k, (x, q) in enumerate(zip(self.positions, self.quaternions)):
-            arrays[f"x{k}"], arrays[f"q{k}"] = x, q
-        return {"times": self.times}, arrays
 
-    def restore(self, meta, arrays):
-        self.times = list(meta["times"])
-        self.positions = [arrays[f"x{k}"] for k in range(len(self.times))]
-        self.quaternions = [arrays[f"q{k}"] for k in range(len(self.times))]
-
-
-class SnapshotObserver(Observer):
+class SnapshotObserver(_Series):
     """The media's positions and velocities (f32) at the first sample at or after each
     multiple of ``interval`` (s) since the vibration started."""
 
     name = "snapshots"
+    _lists = (("positions", "x"), ("velocities", "v"))
 
     def __init__(self, interval: float, dt: float):
         self.interval, self.dt = interval, dt
@@ -157,17 +166,6 @@ class SnapshotObserver(Observer):
             self.times.append(s.time)
             self.positions.append(s.grains.astype(np.float32))
             self.velocities.append(s.grain_velocities.astype(np.float32))
-
-    def save(self):
-        arrays = {}
-        for k, (x, v) in enumerate(zip(self.positions, self.velocities)):
-            arrays[f"x{k}"], arrays[f"v{k}"] = x, v
-        return {"times": self.times}, arrays
-
-    def restore(self, meta, arrays):
-        self.times = list(meta["times"])
-        self.positions = [arrays[f"x{k}"] for k in range(len(self.times))]
-        self.velocities = [arrays[f"v{k}"] for k in range(len(self.times))]
 
 
 class EnergyObserver(Observer):

@@ -8,11 +8,9 @@ import time
 from pathlib import Path
 
 from . import stages
-from .checkpoint import Checkpointer, Progress, path_for
+from .checkpoint import Checkpointer, Progress
 from .config import Scenario
 from .summary import RunResult
-
-checkpoint_path = path_for  # (FILE.h5 → FILE.checkpoint.npz)
 
 
 def run(
@@ -22,13 +20,15 @@ def run(
     progress=None,
     checkpoint: Path | None = None,
     resume: bool = False,
+    sized=None,
 ) -> RunResult:
     """Run ``scenario`` (``bowl.mesh`` relative to ``base``; ``count`` overrides the media
     amount). ``progress(stage, simulated_s, total_s, particle_steps_per_s)`` is called
     between chunks, if given. With ``checkpoint`` (a path) the run saves its place there
     every ``output.checkpoint_interval`` wall seconds; ``resume`` starts from it (the same
     scenario is checked) and gives the result of an uninterrupted run — bit for bit with
-    one thread."""
+    one thread. ``sized(estimate)`` is given the run's :class:`vibrobowl.budget.Estimate`
+    before anything is allocated, if given."""
     from . import checkpoint as saved
     from .dem.engine import Engine
     from .dynamics import HeldMotion
@@ -37,7 +37,7 @@ def run(
     started = time.perf_counter()
     if resume:
         saved.check(checkpoint, scenario)  # (a wrong checkpoint refused before the set-up)
-    setup, state = stages.fill(scenario, base, count)
+    setup, state = stages.fill(scenario, base, count, sized)
     bowl = scenario.bowl
     circulation = CirculationObserver(setup.model, bowl.mean_radius, bowl.center_height)
     energy, trajectory = EnergyObserver(), TrajectoryObserver()

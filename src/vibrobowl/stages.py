@@ -50,13 +50,17 @@ class Setup:
     mesh: object  # trimesh.Trimesh
 
 
-def fill(scenario: Scenario, base: Path | None = None, count: int | None = None):
-    """Solve the motion and place the charge: (:class:`Setup`, the initial State)."""
+def fill(scenario: Scenario, base: Path | None = None, count: int | None = None, sized=None):
+    """Solve the motion and place the charge: (:class:`Setup`, the initial State). First the
+    run's size is checked (:mod:`vibrobowl.budget`) and handed to ``sized(estimate)``, if
+    given."""
     from . import budget
     from .dem.setup import media_in_bowl
     from .dynamics import solve
 
-    budget.check(budget.estimate(scenario, count))  # steps and memory, before any is spent
+    size = budget.check(budget.estimate(scenario, count))  # steps and memory, before any is spent
+    if sized is not None:
+        sized(size)
     sim = scenario.simulation
     # (the last step may end up to half a time step past the duration: a millisecond spare)
     motion = solve(scenario, t_end=sim.duration * (1 + 1e-9) + 1e-3)
@@ -201,7 +205,6 @@ def measure(
     part_rate = circulation.parts.rates(since=sim.measure_from)[0] if parts.count else None
     work = e_end["wall_work"] - e_start["wall_work"]
     imbalance = e_end["total"] - e_start["total"]
-    total = int(round(sim.duration / dt))
     vib_time = progress.vib_time
     summary = RunSummary(
         circulation_rate_rad_s=tor,
@@ -215,7 +218,7 @@ def measure(
         steps=eng.steps,
         time_step_s=dt,
         wall_time_s=time.perf_counter() - started,
-        particle_steps_per_s=model.n * total / vib_time if vib_time > 0 else None,
+        particle_steps_per_s=model.n * progress.done / vib_time if vib_time > 0 else None,
         wall_energy_J=float(per_face.sum()),
         part_energy_J=float(part_faces.sum()),
         wall_energy_cov=None if math.isnan(stats["cov"]) else stats["cov"],

@@ -244,7 +244,7 @@ def run_case(base: str, out: str, case: Case, threads: int) -> dict:
     """Run one case as ``vibrobowl run`` in a process of its own; write its summary.json
     (atomically, last) or error.txt. Returns {"id", "status", "error", "summary"}; status
     "pending" for a case a signal stopped (or kept from starting), its checkpoint kept."""
-    from .checkpoint import stop_requested
+    from .checkpoint import path_for, stop_requested
     from .results import atomic_path
 
     pending = {"id": case.id, "status": "pending", "error": None, "summary": None}
@@ -253,7 +253,7 @@ def run_case(base: str, out: str, case: Case, threads: int) -> dict:
     folder = case_dir(Path(out), case)
     folder.mkdir(parents=True, exist_ok=True)
     result = folder / "results.h5"
-    checkpoint = result.with_suffix(".checkpoint.npz")
+    checkpoint = path_for(result)
     items = list(case.overrides)
     if not any(i.startswith("simulation.threads=") for i in items):  # the sweep's own wins
         items.append(_item("simulation.threads", threads))
