@@ -16,16 +16,21 @@ Its passes are the kernel's top-level loops (each runs in parallel):
    contacts (:mod:`.walls`, which also follow its status), and finishes its step
    (:mod:`.integrate`); a grain that escaped over the rim is frozen.
 3. **clumps** — each clump sums its members and ends its step (:mod:`.clump`).
+4. **the bowl** — blocks of particles sum their reactions on the wall, then one thread
+   sums the blocks in order (the charge's force and moment on the bowl, ``s.bowl_wall``)
+   and, in coupled mode, ends the bowl's step and begins its next (:mod:`.machine`).
 
 No atomics on forces: sums run in slot order (rows are sorted by partner id), so results do
 not depend on the thread count, and momentum is exactly conserved.
 
-Fields used: model ``m``, state ``s``, workspace ``ws`` (the engine's ``Workspace``).
+Fields used: model ``m``, state ``s``, workspace ``ws`` (the engine's ``Workspace``), the
+machine ``mc`` (``vibrobowl.dem.machine``: its parameters ``mc.p``; ``mc.coupled`` whether
+the bowl's motion is advanced here, else the frame table holds a prescribed motion).
 """
 
 import taichi as ti
 
-from . import clump
+from . import clump, machine
 from .integrate import finish_one, freeze, is_free, kick_drift_one, rebuild_gate
 from .ledger import EXCHANGE_ESCAPED, EXCHANGE_WALL_WORK, kinetic, nonzero
 from .pairs import pair
@@ -34,11 +39,18 @@ from .walls import walls
 
 
 @ti.kernel
-def kick_drift(m: ti.template(), s: ti.template(), ws: ti.template(), dt: float) -> ti.f64:
-    """The first half of a step of every particle (clumps with their members); returns the
-    largest squared displacement since the last build that could make the engine rebuild."""
+def kick_drift(
+    m: ti.template(), s: ti.template(), ws: ti.template(), mc: ti.template(), dt: float
+) -> ti.f64:
+    """The first half of a step of every particle (clumps with their members) and, coupled,
+    of the bowl; returns the largest squared displacement since the last build that could
+    make the engine rebuild."""
     worst = ti.cast(0.0, ti.f64)
     gate = rebuild_gate(m)
+    if ti.static(mc.coupled):
+        ti.loop_config(serialize=True)
+        for _ in range(1):
+            machine.begin(mc.p, s, ws, dt)
     ti.loop_config(serialize=m.serial)
     for i in range(m.n):
         moved = kick_drift_one(m, s, ws, i, dt)
@@ -51,26 +63,32 @@ def kick_drift(m: ti.template(), s: ti.template(), ws: ti.template(), dt: float)
     return worst
 
 
-def bind_forces(m, s, ws):
-    """The step's kernel for model ``m``, state ``s`` and workspace ``ws``:
+def bind_forces(m, s, ws, mc):
+    """The step's kernel for model ``m``, state ``s``, workspace ``ws`` and machine ``mc``:
     ``forces(dt, drift, k, step) -> worst``, see :func:`_forces`. Bound once per engine: a
-    launch with three template arguments costs tens of µs more in Python than one with none,
+    launch with four template arguments costs tens of µs more in Python than one with none,
     a visible share of a small model's step."""
 
     @ti.kernel
     def forces(dt: float, drift: ti.i32, k: ti.i32, step: ti.i32) -> ti.f64:
-        return _forces(m, s, ws, dt, drift, k, step)
+        return _forces(m, s, ws, mc, dt, drift, k, step)
 
     return forces
 
 
 @ti.func
-def _forces(m: ti.template(), s: ti.template(), ws: ti.template(), dt, drift, k, step):
-    """Contacts (the mesh in frame ``k``) and the end of step number ``step``; with
-    ``drift`` also the half kick and drift that begin the next step (returning the largest
-    squared displacement since the last build, as ``kick_drift`` does, or 1e30 when a grain
-    escaped: the lists must drop it)."""
+def _forces(
+    m: ti.template(), s: ti.template(), ws: ti.template(), mc: ti.template(), dt, drift, k, step
+):
+    """Contacts (the mesh in frame ``k``; coupled, always frame 0, which the bowl's own
+    step writes) and the end of step number ``step``; with ``drift`` also the half kick and
+    drift that begin the next step (returning the largest squared displacement since the
+    last build, as ``kick_drift`` does, or 1e30 when a grain escaped: the lists must drop
+    it)."""
     worst = ti.cast(0.0, ti.f64)
+    frame = k
+    if ti.static(mc.coupled):
+        frame = 0
     gate = rebuild_gate(m)
     # pass 1: every pair once, by its lower id; results parked in the pair's slot
     ti.loop_config(serialize=m.serial)
@@ -128,12 +146,13 @@ def _forces(m: ti.template(), s: ti.template(), ws: ti.template(), dt, drift, k,
                     torque += ws.pair_tb[e]
                 if ti.static(m.n_clumps > 0):
                     gathered += ws.pair_work[e]
-            fw, tw, ww, pw, gone = walls(m, s, ws, i, dt, k, step)
-            force += fw
-            torque += tw
-            if nonzero(ww) or pw != 0.0:  # (in flight: no ledger traffic)
+            tot, gone = walls(m, s, ws, i, dt, frame, step)
+            force += tot.force
+            torque += tot.torque
+            ww = tot.works
+            if nonzero(ww) or tot.power != 0.0:  # (in flight: no ledger traffic)
                 s.dissipated[i] += ti.cast(ww, ti.f64)
-                s.exchange[i][EXCHANGE_WALL_WORK] += ti.cast(dt * pw, ti.f64)
+                s.exchange[i][EXCHANGE_WALL_WORK] += ti.cast(dt * tot.power, ti.f64)
             s.f[i] = force
             s.tau[i] = torque
             if not free:  # a member: its clump ends the step (pass 3)
@@ -142,7 +161,9 @@ def _forces(m: ti.template(), s: ti.template(), ws: ti.template(), dt, drift, k,
             finish_one(m, s, ws, i, force, torque, dt)
             if gone:  # over the rim and down outside: frozen, its kinetic energy booked
                 s.exchange[i][EXCHANGE_ESCAPED] += ti.cast(kinetic(m, s, i), ti.f64)
-                freeze(s, ws, i)
+                freeze(s, ws, i)  # (and nothing more on the bowl)
+                ws.bowl_f[i] = ti.Vector([0.0, 0.0, 0.0])
+                ws.bowl_m[i] = ti.Vector([0.0, 0.0, 0.0])
                 ti.atomic_max(worst, 1e30)
             elif drift != 0:  # no other particle reads i's x or v½ in this pass
                 moved = kick_drift_one(m, s, ws, i, dt)
@@ -152,4 +173,17 @@ def _forces(m: ti.template(), s: ti.template(), ws: ti.template(), dt, drift, k,
         ti.loop_config(serialize=m.serial_clumps)
         for c in range(m.n_clumps):
             ti.atomic_max(worst, clump.finish(m, s, ws, c, dt, drift))
+    # pass 4: the charge's force and moment on the bowl, in an order fixed by the ids
+    ti.loop_config(serialize=m.serial)
+    for b in range(ws.block_wall.shape[0]):
+        machine.block_sum(m, ws, b)
+    ti.loop_config(serialize=True)
+    for _ in range(1):
+        s.bowl_wall[None] = machine.total(ws)
+        if ti.static(mc.coupled):
+            machine.end(mc.p, s, dt)
+        machine.trace(s, ws, k)  # (the step's end: the bowl's state at t_{n+1})
+        if ti.static(mc.coupled):
+            if drift != 0:
+                machine.begin(mc.p, s, ws, dt)
     return worst

@@ -55,6 +55,7 @@ def _record(path: Path, sets=()):
     from vibrobowl.observers import (
         CirculationObserver,
         EnergyObserver,
+        MachineObserver,
         SnapshotObserver,
         TrajectoryObserver,
     )
@@ -65,6 +66,7 @@ def _record(path: Path, sets=()):
         EnergyObserver(),
         SnapshotObserver(0.05, 1e-5),
         TrajectoryObserver(),
+        MachineObserver(),
     )
     checkpoint.save(path, scenario, _Fake(), checkpoint.Progress(), observers)
     return path

@@ -14,6 +14,7 @@ import yaml
 
 from helpers import QUICK, run_cli
 from vibrobowl import config
+from vibrobowl.dynamics import MachineModel, steady_state
 from vibrobowl.simulate import run
 
 KEYS = {
@@ -34,6 +35,11 @@ KEYS = {
     "wall_energy_cov",
     "part_energy_cov",
     "energy_balance_error",
+    "charge_mass_kg",
+    "bowl_amplitude_mm",
+    "tilt_amplitude_rad",
+    "shaft_speed_rad_s",
+    "drive_power_W",
     "output",
 }
 SMALL = [
@@ -120,6 +126,30 @@ def test_run_prints_one_json_object_and_writes_the_file(small_run):
             assert g.attrs["deviation_mm"] <= 0.4 + 1e-9  # the default fill meets its target
             total += g["energy"][()].sum()
         assert total == pytest.approx(summary["part_energy_J"], rel=1e-9)
+        # the machine (one-way: the steady state's), 16 samples a revolution, its summary
+        scenario = config.load(QUICK, SMALL)
+        steady = steady_state(MachineModel.from_config(scenario.machine))
+        g = f["machine"]
+        t = g["time"][()]
+        assert g["pose"].shape == g["velocity"].shape == g["wall_force"].shape == (len(t), 6)
+        np.testing.assert_allclose(np.diff(t), 2 * math.pi / steady.shaft_speed / 16, rtol=0.05)
+        np.testing.assert_allclose(g["pose"][()], steady.coordinates(t)[0], atol=1e-12)
+        np.testing.assert_allclose(g["unloaded_pose"][()], g["pose"][()], atol=0)
+        window = t >= 0.05  # (SMALL's measure_from)
+        # the charge rests on the bowl: its weight, on average (within the bed's bouncing)
+        weight = -summary["charge_mass_kg"] * 9.81
+        assert g["wall_force"][window, 2].mean() == pytest.approx(weight, rel=0.2)
+    mass = 300 * 2500 * 4 / 3 * math.pi * 0.003**3  # (plus the parts: 3 PA12 phalanges)
+    assert mass < summary["charge_mass_kg"] < mass + 0.05
+    amp = dict(zip("x y z phi theta psi".split(), steady.amplitude))
+    for c in "xyz":
+        assert summary["bowl_amplitude_mm"][c] == pytest.approx(1e3 * amp[c], rel=1e-9, abs=1e-12)
+    for c in ("phi", "theta", "psi"):
+        assert summary["tilt_amplitude_rad"][c] == pytest.approx(amp[c], rel=1e-9, abs=1e-12)
+    w = steady.shaft_speed
+    assert summary["shaft_speed_rad_s"] == pytest.approx(w, rel=1e-12)
+    power = MachineModel.from_config(scenario.machine).motor_torque(w) * w
+    assert summary["drive_power_W"] == pytest.approx(power, rel=1e-9)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["r.h5", "r.xdmf"]  # no temporary
     _check_xdmf(tmp_path / "r.xdmf", out)
     # and its report
@@ -131,6 +161,7 @@ def test_run_prints_one_json_object_and_writes_the_file(small_run):
         "energy_rate.png",
         "media_views.png",
         "part_energy.png",
+        "run_machine.png",
         "torus_energy.png",
     ]
     for f in figures:

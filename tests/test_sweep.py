@@ -136,7 +136,12 @@ def test_dask_local_cluster_gives_the_local_pool_values(tmp_path):
     rep = run_cli("report", str(dask), "--out", str(tmp_path / "rep"), "--json")
     assert rep.returncode == 0, rep.stderr
     figures = sorted(Path(f).name for f in json.loads(rep.stdout)["figures"])
-    assert figures == ["sweep_circulation.png", "sweep_throughput.png", "sweep_uniformity.png"]
+    assert figures == [
+        "sweep_circulation.png",
+        "sweep_machine.png",
+        "sweep_throughput.png",
+        "sweep_uniformity.png",
+    ]
 
 
 @pytest.mark.slow

@@ -11,7 +11,9 @@ checkpoint (:meth:`Observer.save`) and takes it back on ``--resume``
   part member's dissipated work at the start of the measuring window, for the energy maps;
 - :class:`SnapshotObserver` — the media's positions and velocities every
   ``output.snapshot_interval`` s;
-- :class:`TrajectoryObserver` — every part's pose at every sample.
+- :class:`TrajectoryObserver` — every part's pose at every sample;
+- :class:`MachineObserver` — the machine's state, ``MACHINE_SAMPLES_PER_CYCLE`` times a
+  shaft revolution (the engine keeps it, :meth:`~vibrobowl.dem.engine.Engine.record`).
 """
 
 from __future__ import annotations
@@ -33,8 +35,7 @@ class Sample:
     @cached_property
     def frame(self):
         """(centre of mass (3,), rotation body → lab (3, 3)) of the bowl."""
-        c, rot, _, _ = self.motion.frames(self.time)
-        return c, rot
+        return self.engine.bowl_pose()
 
     @cached_property
     def grains(self) -> np.ndarray:
@@ -207,3 +208,32 @@ class EnergyObserver(Observer):
         self.start, self.series = meta["start"], meta["series"]
         self.wall_before = arrays.get("wall_before")
         self.member_before = arrays.get("member_before")
+
+
+class MachineObserver(Observer):
+    """The machine's state the engine kept since the vibration started: rows of t (s),
+    q (6), q̇ (6), α, α̇, the charge's force and moment on the bowl (6)
+    (:meth:`vibrobowl.dem.engine.Engine.history`)."""
+
+    name = "machine"
+
+    def __init__(self):
+        self.rows: list[np.ndarray] = []
+
+    def sample(self, s: Sample) -> None:
+        rows = s.engine.history()
+        rows = rows[rows[:, 0] > -0.5 * s.engine.dt]  # (not the settling's)
+        if len(rows):
+            self.rows.append(rows)
+
+    @property
+    def table(self) -> np.ndarray:
+        """(k, 21): every row kept."""
+        return np.concatenate(self.rows) if self.rows else np.zeros((0, 21))
+
+    def save(self):
+        return {}, {"rows": self.table}
+
+    def restore(self, meta, arrays):
+        rows = arrays.get("rows")
+        self.rows = [] if rows is None or not len(rows) else [rows]

@@ -32,7 +32,13 @@ def run(
     from . import checkpoint as saved
     from .dem.engine import Engine
     from .dynamics import HeldMotion
-    from .observers import CirculationObserver, EnergyObserver, SnapshotObserver, TrajectoryObserver
+    from .observers import (
+        CirculationObserver,
+        EnergyObserver,
+        MachineObserver,
+        SnapshotObserver,
+        TrajectoryObserver,
+    )
 
     started = time.perf_counter()
     if resume:
@@ -42,15 +48,22 @@ def run(
     circulation = CirculationObserver(setup.model, bowl.mean_radius, bowl.center_height)
     energy, trajectory = EnergyObserver(), TrajectoryObserver()
     snapshots = SnapshotObserver(scenario.output.snapshot_interval, setup.dt)
-    observers = (circulation, energy, snapshots, trajectory)
+    machine = MachineObserver()
+    observers = (circulation, energy, snapshots, trajectory, machine)
     place = Progress()
     if resume:
         arrays, place = saved.load(checkpoint, scenario, observers)
         saved.restore_state(checkpoint, state, arrays)
-    held = HeldMotion.at(setup.motion, 0.0)
-    eng = Engine(setup.model, state, setup.dt, held if place.stage == "settle" else setup.motion)
+    if setup.coupled:  # (the state carries the machine: held, free or driven)
+        eng = Engine(setup.model, state, setup.dt, machine=setup.machine)
+    else:
+        held = HeldMotion.at(setup.motion, 0.0)
+        motion = held if place.stage == "settle" else setup.motion
+        eng = Engine(setup.model, state, setup.dt, motion)
     checkpoints = Checkpointer(checkpoint, scenario.output.checkpoint_interval, scenario)
     if place.stage == "settle":
         stages.settle(setup, eng, place, checkpoints, observers, progress)
     stages.vibrate(setup, eng, place, checkpoints, observers, energy, progress)
-    return stages.measure(setup, eng, place, circulation, energy, snapshots, trajectory, started)
+    return stages.measure(
+        setup, eng, place, circulation, energy, snapshots, trajectory, machine, started
+    )

@@ -38,16 +38,34 @@ SETTLED = 1e-6
 SETTLE_CHUNK = 0.01
 
 
+# The machine's state is kept this many times a shaft revolution (/machine/*): enough for
+# a plot of the motion and its first harmonic.
+MACHINE_SAMPLES_PER_CYCLE = 16
+
+
 @dataclass(frozen=True)
 class Setup:
-    """What :func:`fill` built, fixed for the run: the scenario, the bowl motion, the DEM
-    model, the time step (s) and the bowl mesh (body frame)."""
+    """What :func:`fill` built, fixed for the run: the scenario, the bowl motion (the
+    unloaded one in coupled mode: where the drive starts from, what the loaded motion is
+    compared with), the DEM model, the time step (s), the bowl mesh (body frame) and the
+    machine (:class:`vibrobowl.dem.machine.Machine`: coupled or not)."""
 
     scenario: Scenario
     motion: object  # vibrobowl.dynamics.motion.BowlMotion
     model: object  # vibrobowl.dem.model.Model
     dt: float
     mesh: object  # trimesh.Trimesh
+    machine: object  # vibrobowl.dem.machine.Machine
+
+    @property
+    def coupled(self) -> bool:
+        return self.machine.coupled
+
+    @property
+    def charge_mass(self) -> float:
+        """The media's and the parts' mass, kg."""
+        model = self.model
+        return float(model.mass_np[: model.n_grains].sum() + np.sum(model.clump_mass_np))
 
 
 def fill(scenario: Scenario, base: Path | None = None, count: int | None = None, sized=None):
@@ -55,8 +73,9 @@ def fill(scenario: Scenario, base: Path | None = None, count: int | None = None,
     run's size is checked (:mod:`vibrobowl.budget`) and handed to ``sized(estimate)``, if
     given."""
     from . import budget
+    from .dem.machine import MODE_FREE, Machine
     from .dem.setup import media_in_bowl
-    from .dynamics import solve
+    from .dynamics import MachineModel, solve
 
     size = budget.check(budget.estimate(scenario, count))  # steps and memory, before any is spent
     if sized is not None:
@@ -64,8 +83,48 @@ def fill(scenario: Scenario, base: Path | None = None, count: int | None = None,
     sim = scenario.simulation
     # (the last step may end up to half a time step past the duration: a millisecond spare)
     motion = solve(scenario, t_end=sim.duration * (1 + 1e-9) + 1e-3)
-    model, state, dt, mesh = media_in_bowl(scenario, base, count, motion=motion)
-    return Setup(scenario, motion, model, dt, mesh), state
+    if scenario.motion.mode != "coupled":
+        model, state, dt, mesh = media_in_bowl(scenario, base, count, motion=motion)
+        return Setup(scenario, motion, model, dt, mesh, Machine.prescribed()), state
+    # coupled: the charge is placed in the bowl sagged under its weight, where the drive
+    # starts (the unloaded steady state's pose at t = 0, or at rest); the bowl is held there
+    # while the charge settles (start: steady) or free on its springs (start: rest)
+    machine = MachineModel.from_config(scenario.machine)
+    k_z = float(machine.stiffness[2])
+    model, state, dt, mesh = media_in_bowl(scenario, base, count, motion=motion, sag=k_z)
+    setup = Setup(scenario, motion, model, dt, mesh, Machine(machine))
+    q = motion.coordinates(0.0)[0].copy()
+    q[2] -= setup.charge_mass * scenario.machine.gravity / k_z
+    free = scenario.motion.start == "rest"
+    Machine.set_state(state, q, np.zeros(6), (0.0, 0.0), MODE_FREE if free else 0)
+    return setup, state
+
+
+def start_drive(setup: Setup, eng) -> None:
+    """The vibration starts now (its t = 0): a prescribed motion takes the wall from here;
+    a coupled machine's drive is switched on, from the unloaded steady state's velocities
+    and shaft speed (start: steady) or from rest."""
+    from .dem.machine import MODE_DRIVE, MODE_FREE
+
+    if not setup.coupled:
+        eng.set_motion(setup.motion, 0.0)
+        return
+    eng.set_time(0.0)
+    if setup.scenario.motion.start == "steady":
+        _, qd = setup.motion.coordinates(0.0)
+        shaft = setup.motion.shaft(0.0)
+        eng.set_machine(
+            qd=qd, shaft=(float(shaft[0]), float(shaft[1])), mode=MODE_FREE | MODE_DRIVE
+        )
+    else:
+        eng.set_machine(mode=MODE_FREE | MODE_DRIVE)
+
+
+def machine_every(setup: Setup) -> int:
+    """Steps between two kept states of the machine (``MACHINE_SAMPLES_PER_CYCLE``)."""
+    speed = setup.motion.shaft_speed
+    period = 2.0 * math.pi / speed if speed > 0 else 0.05
+    return max(int(round(period / MACHINE_SAMPLES_PER_CYCLE / setup.dt)), 1)
 
 
 def _weight(setup: Setup) -> float:
@@ -88,8 +147,9 @@ def _weight(setup: Setup) -> float:
 def settle(
     setup: Setup, eng, progress: Progress, checkpoints: Checkpointer, observers, report=None
 ) -> None:
-    """Let the charge settle in the held bowl, from ``progress.settled``; then switch the
-    engine to the vibrating motion at its t = 0."""
+    """Let the charge settle in the held bowl (coupled with ``motion.start: rest``: on the
+    bowl free on its springs), from ``progress.settled``; then start the vibration, its
+    t = 0 (:func:`start_drive`)."""
     sim, dt = setup.scenario.simulation, setup.dt
     weight = _weight(setup)
     chunk = max(int(round(SETTLE_CHUNK / dt)), 1)
@@ -99,11 +159,14 @@ def settle(
         progress.settled += steps * dt
         if report:
             report("settle", progress.settled, sim.settle_time, None)
-        if eng.translational_kinetic() < SETTLED * weight:
+        kinetic = eng.translational_kinetic()
+        if setup.coupled:  # (a bowl free on its springs settles too)
+            kinetic += setup.machine.energy(eng.state)["bowl_kinetic"]
+        if kinetic < SETTLED * weight:
             break
         checkpoints.maybe_save(eng.state, progress, observers)
     progress.stage = "vibrate"
-    eng.set_motion(setup.motion, 0.0)
+    start_drive(setup, eng)
 
 
 def vibrate(
@@ -126,6 +189,7 @@ def vibrate(
         for obs in observers:
             obs.sample(s)
 
+    eng.record(machine_every(setup))  # (the machine's state, for /machine)
     if energy.start is None:  # (a resumed run has sampled the start already)
         sample()
     while progress.done < total:
@@ -159,10 +223,13 @@ def measure(
     energy,
     snapshots,
     trajectory,
+    machine,
     started: float,
 ) -> RunResult:
     """The run's metrics over the measuring window, and what the results file holds
     (``started``: the run's ``time.perf_counter()`` at its start, for its wall time)."""
+    from .dynamics import MachineModel
+    from .metrics import machine as machine_metrics
     from .metrics.circulation import laps_per_minute, spiral_pitch
     from .metrics.energy_maps import face_areas, torus_map, uniformity
 
@@ -206,6 +273,9 @@ def measure(
     work = e_end["wall_work"] - e_start["wall_work"]
     imbalance = e_end["total"] - e_start["total"]
     vib_time = progress.vib_time
+    rows = machine.table
+    machine_model = MachineModel.from_config(scenario.machine)
+    loaded = machine_metrics.window_metrics(rows, sim.measure_from, machine_model)
     summary = RunSummary(
         circulation_rate_rad_s=tor,
         circulation_speed_mm_s=1e3 * tor * bowl.mean_radius,
@@ -224,6 +294,8 @@ def measure(
         wall_energy_cov=None if math.isnan(stats["cov"]) else stats["cov"],
         part_energy_cov=None if math.isnan(part_stats["cov"]) else part_stats["cov"],
         energy_balance_error=abs(imbalance) / work if work > 0 else None,
+        charge_mass_kg=setup.charge_mass,
+        **loaded,
     )
     vertices, faces = np.asarray(mesh.vertices), np.asarray(mesh.faces)
     return RunResult(
@@ -243,6 +315,7 @@ def measure(
         snapshot_position=np.stack(snapshots.positions),
         snapshot_velocity=np.stack(snapshots.velocities),
         parts=part_results,
+        machine=_machine_record(setup, rows, machine_model),
         extra={
             "settle_time_s": progress.settled,
             "dissipated": series[:, :3],
@@ -254,6 +327,24 @@ def measure(
             "part_laps_per_minute": (None if part_rate is None else laps_per_minute(part_rate)),
         },
     )
+
+
+def _machine_record(setup: Setup, rows: np.ndarray, machine_model) -> dict:
+    """The machine's kept rows as the results file's ``/machine`` holds them."""
+    from .metrics import machine as mm
+
+    t = rows[:, mm.T]
+    return {
+        "mode": setup.scenario.motion.mode,
+        "time": t,
+        "pose": rows[:, mm.Q],
+        "velocity": rows[:, mm.QD],
+        "shaft_angle": rows[:, mm.ALPHA],
+        "shaft_speed": rows[:, mm.SPEED],
+        "wall_force": rows[:, mm.WALL],
+        "drive_power": mm.drive_power(machine_model, rows[:, mm.SPEED]),
+        "unloaded_pose": setup.motion.coordinates(t)[0] if len(t) else np.zeros((0, 6)),
+    }
 
 
 def _part_results(model, member_energy: np.ndarray, trajectory) -> list[dict]:

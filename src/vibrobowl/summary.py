@@ -20,6 +20,13 @@ def _key(unit: str, meaning: str, default=dataclasses.MISSING):
     return field(default=default, metadata={"unit": unit, "meaning": meaning})
 
 
+# the members of the summary's mapping-valued keys
+SUBKEYS = {
+    "bowl_amplitude_mm": ("x", "y", "z"),
+    "tilt_amplitude_rad": ("phi", "theta", "psi"),
+}
+
+
 @dataclass(frozen=True)
 class RunSummary:
     """What ``vibrobowl run`` reports, SI units unless a key's name says otherwise."""
@@ -76,6 +83,25 @@ class RunSummary:
         "the absolute change of kinetic + potential + elastic + dissipated + escaped − "
         "wall work over the vibration, ÷ the wall's work; null when the wall did no work",
     )
+    charge_mass_kg: float | None = _key(
+        "kg", "the media's and the parts' mass (in coupled mode the bowl carries it)", default=None
+    )
+    bowl_amplitude_mm: dict | None = _key(
+        "mm",
+        '{"x", "y", "z"}: first-harmonic amplitude of the bowl\'s centre of mass over the '
+        "window (phase-locked to the shaft angle); loaded in coupled mode, the prescribed "
+        "motion's otherwise",
+        default=None,
+    )
+    tilt_amplitude_rad: dict | None = _key(
+        "rad", '{"phi", "theta", "psi"}: the same for the bowl\'s angles', default=None
+    )
+    shaft_speed_rad_s: float | None = _key(
+        "rad/s", "the shaft's mean speed over the window", default=None
+    )
+    drive_power_W: float | None = _key(
+        "W", "the mean mechanical power the motor delivers over the window, M_d·ω", default=None
+    )
     output: str | None = _key("path", "the results file written", default=None)
 
     def __getitem__(self, key: str):
@@ -96,6 +122,29 @@ class RunSummary:
     def with_output(self, path) -> RunSummary:
         """The same summary with ``output`` set to ``path``."""
         return dataclasses.replace(self, output=str(path))
+
+    @classmethod
+    def columns(cls) -> tuple[str, ...]:
+        """The keys as a table's columns: a key whose value is a mapping gives one column
+        a member, ``key.member`` (``bowl_amplitude_mm.x`` …)."""
+        out = []
+        for k in cls.keys():
+            members = SUBKEYS.get(k)
+            out += [f"{k}.{m}" for m in members] if members else [k]
+        return tuple(out)
+
+    @staticmethod
+    def flat(summary: dict) -> dict:
+        """A summary's mapping as :meth:`columns` name them (a missing value: None)."""
+        out = {}
+        for k in RunSummary.keys():
+            value = summary.get(k)
+            members = SUBKEYS.get(k)
+            if members:
+                out.update({f"{k}.{m}": (value or {}).get(m) for m in members})
+            else:
+                out[k] = value
+        return out
 
     @classmethod
     def markdown_table(cls) -> str:
@@ -128,6 +177,10 @@ class RunResult:
     snapshot_position: np.ndarray  # (k, n, 3) m, lab frame, f32
     snapshot_velocity: np.ndarray  # (k, n, 3) m/s, f32
     parts: list = field(default_factory=list)  # one dict a part (vibrobowl.stages)
+    # the machine as the run kept it (vibrobowl.stages.measure): "time" (k,) s, "pose",
+    # "velocity" (k, 6), "shaft_angle", "shaft_speed" (k,), "wall_force" (k, 6), "drive_power"
+    # (k,) W, "unloaded_pose" (k, 6) — the unloaded motion at the same times — and "mode"
+    machine: dict = field(default_factory=dict)
     extra: dict = field(default_factory=dict)  # the metrics' series and derived figures
 
 

@@ -21,7 +21,9 @@ output folder ``DIR``::
                                         exactly when it has one
     DIR/cases/<case-id>/error.txt       why a case failed (the sweep goes on)
     DIR/summary.csv                     one row per case: id, axis values, seed, status,
-                                        error, the summary keys
+                                        error, the summary keys (a key holding a
+                                        mapping as a column a member:
+                                        bowl_amplitude_mm.x …)
 
 ``--resume`` runs only the cases without a summary.json (an interrupted case goes on from
 its run's checkpoint when it has one). Cases run on a local pool of ``--workers``
@@ -443,7 +445,7 @@ def write_table(sweep: Sweep, out: Path, records: dict | None = None) -> list[di
         }
         if (folder / "summary.json").is_file():
             summary = json.loads((folder / "summary.json").read_text())
-            row.update(status="done", error="", **{k: summary.get(k) for k in SUMMARY_KEYS})
+            row.update(status="done", error="", **RunSummary.flat(summary))
         else:
             rec = (records or {}).get(c.id)
             error = rec["error"] if rec else ""
@@ -453,7 +455,7 @@ def write_table(sweep: Sweep, out: Path, records: dict | None = None) -> list[di
             row.update(
                 status="failed" if error else "pending",
                 error=error,
-                **{k: None for k in SUMMARY_KEYS},
+                **RunSummary.flat({}),
             )
         rows.append(row)
     buf = io.StringIO()

@@ -171,7 +171,14 @@ class Machine(_Section):
 class Motion(_Section):
     """How the bowl moves in the DEM, and the start-up time history."""
 
-    mode: Literal["steady", "startup"] = "steady"
+    # steady: the unloaded harmonic steady state; startup: the unloaded run-up from rest;
+    # coupled: the machine's equations advanced with the DEM, the charge's contacts acting
+    # on the bowl (vibrobowl.kernels.machine)
+    mode: Literal["steady", "startup", "coupled"] = "steady"
+    # coupled only: the drive starts from the unloaded steady state (the bowl held in its
+    # pose at t = 0 while the charge settles) or from rest (the bowl free on its springs,
+    # sagging under the charge, while it settles; then the run-up through resonance)
+    start: Literal["steady", "rest"] = "steady"
     startup_time: Positive = 3.0  # s of run-up from rest to simulate (time history, figures)
     rtol: Annotated[float, Field(gt=0, lt=1e-2)] = 1e-8  # ODE solver relative tolerance
 

@@ -11,15 +11,19 @@ import numpy as np
 import taichi as ti
 
 from ..dynamics.motion import BowlMotion, HeldMotion
+from ..dynamics.rotation import rotation_matrix
 from ..errors import ModelError
-from ..kernels import awake, broadphase, clump, ledger, status, step, walls
+from ..kernels import awake, broadphase, clump, ledger, machine, status, step, walls
 from ..kernels.status import STATUS_ESCAPED
+from .machine import Machine
 from .model import Model
 from .state import State
 
 # Steps whose bowl poses are computed and uploaded at once (one numpy evaluation and one
 # copy per block instead of a field write per step).
 FRAMES = 256
+# A row of the machine's trace: q (6), q̇ (6), α, α̇, the charge's force and moment (6).
+TRACE = 20
 
 
 @ti.data_oriented
@@ -84,16 +88,26 @@ class Workspace:
         self.frame_w = ti.Vector.field(3, fp, FRAMES)
         self.frame_v_end = ti.Vector.field(3, fp, FRAMES)  # at the end (the work's)
         self.frame_w_end = ti.Vector.field(3, fp, FRAMES)
+        # each particle's reaction on the bowl's wall this step (force N, moment N·m about
+        # the centre of mass, lab), the blocks' sums (kernels/machine.py), and per step of
+        # a block the machine's q, q̇, α, α̇ and the charge's force and moment
+        self.bowl_f = ti.Vector.field(3, fp, n)
+        self.bowl_m = ti.Vector.field(3, fp, n)
+        self.block_wall = ti.Vector.field(6, ti.f64, -(-n // machine.BLOCK))
+        self.trace = ti.Vector.field(TRACE, ti.f64, FRAMES)
 
 
 class Engine:
     """Steps a :class:`Model` and :class:`State` with time step ``dt`` (s).
 
     ``motion`` (a :class:`~vibrobowl.dynamics.motion.BowlMotion`; default: held at rest)
-    moves the model's wall mesh. The clock is the state's (``State.steps``,
-    ``State.time_origin``): a state that has taken steps (a checkpoint) goes on from where it
-    is — its forces, statuses and histories are used as they are, so the run goes on bit for
-    bit. ``t0`` (s), if given, sets the motion's time of the present state.
+    moves the model's wall mesh — unless ``machine`` is a coupled
+    :class:`~vibrobowl.dem.machine.Machine`: then the bowl moves as the machine's equations,
+    advanced with the DEM, and its state (``State.bowl_q`` …) take it, the charge's contacts
+    acting on it. The clock is the state's (``State.steps``, ``State.time_origin``): a state
+    that has taken steps (a checkpoint) goes on from where it is — its forces, statuses and
+    histories are used as they are, so the run goes on bit for bit. ``t0`` (s), if given,
+    sets the motion's time of the present state.
     """
 
     def __init__(
@@ -103,14 +117,25 @@ class Engine:
         dt: float,
         motion: BowlMotion | None = None,
         t0: float | None = None,
+        machine: Machine | None = None,
     ):
         self.model, self.state, self.dt = model, state, float(dt)
+        self.machine = Machine.prescribed() if machine is None else machine
+        self.coupled = self.machine.coupled
         self.work = Workspace(model)
-        self._forces = step.bind_forces(model, state, self.work)
+        self._forces = step.bind_forces(model, state, self.work, self.machine)
         self.rebuilds = 0
         self._half_skin2 = (0.5 * float(model.skin[None])) ** 2
         self._frame = 0  # the frame-table slot of the state's time
-        self.set_motion(HeldMotion() if motion is None else motion, t0)
+        self._record: int | None = None  # keep the machine's state every so many steps
+        self._history: list[np.ndarray] = []
+        if self.coupled:
+            self.motion = None
+            if t0 is not None:
+                self.set_time(t0)
+            self.machine.frame_now(state, self.work)
+        else:
+            self.set_motion(HeldMotion() if motion is None else motion, t0)
         if self.steps == 0:
             status.classify(model, state, self.work, 0)
         self.rebuild()
@@ -139,14 +164,75 @@ class Engine:
         """The motion's time at step 0, s."""
         return self.state.time_origin
 
+    def set_time(self, t: float) -> None:
+        """The present state is at the motion's time ``t`` (s)."""
+        self.state.time_origin = float(t) - self.steps * self.dt
+
     def set_motion(self, motion: BowlMotion, t: float | None = None) -> None:
         """Move the wall with ``motion`` from now on; ``t`` (s, default: the current time)
         is the motion's time of the present state."""
+        if self.coupled:
+            raise ValueError("a coupled engine's bowl moves by its machine, not a motion")
         self.motion = motion
         if t is not None:
-            self.state.time_origin = float(t) - self.steps * self.dt
+            self.set_time(t)
         self._load_frames(np.array([self.time]))
         self._frame = 0
+
+    def set_machine(self, q=None, qd=None, shaft=None, mode: int | None = None) -> None:
+        """Set the coupled machine's state (:meth:`Machine.set_state`); a new pose makes
+        every grain scan its wall faces afresh."""
+        self.machine.set_state(self.state, q, qd, shaft, mode)
+        self.machine.frame_now(self.state, self.work)
+        if q is not None:
+            self.rebuild()
+
+    def coordinates(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The bowl's (q (6), q̇ (6), (α, α̇)) now: m, rad, m/s, rad/s."""
+        if self.coupled:
+            m = self.machine.read(self.state)
+            return m["q"], m["qd"], m["shaft"]
+        q, qd = self.motion.coordinates(self.time)
+        return q, qd, np.asarray(self.motion.shaft(self.time), dtype=float)
+
+    def bowl_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """(the bowl's centre of mass (3,) m, rotation body → lab (3, 3)) now."""
+        if self.coupled:
+            q = self.machine.read(self.state)["q"]
+            return q[:3].copy(), rotation_matrix(q[3:])
+        c, rot, _, _ = self.motion.frames(self.time)
+        return c, rot
+
+    def wall_force(self) -> np.ndarray:
+        """The charge's force (N) and moment (N·m, about the bowl's centre of mass) on the
+        bowl at the last step, lab frame, (6,)."""
+        return self.state.bowl_wall.to_numpy()
+
+    def record(self, every: int | None) -> None:
+        """Keep the machine's state every ``every`` steps (None: stop); :meth:`history`
+        hands over what was kept."""
+        self._record = None if every is None else max(int(every), 1)
+
+    def history(self) -> np.ndarray:
+        """The machine's state kept since the last call, rows of t (s), q (6), q̇ (6),
+        α, α̇, the charge's force and moment on the bowl (6): (k, 21)."""
+        rows = np.concatenate(self._history) if self._history else np.zeros((0, 1 + TRACE))
+        self._history = []
+        return rows
+
+    def _collect(self, first: int, block: int) -> None:
+        """Keep the trace rows of steps first+1 … first+block that fall on the record."""
+        steps = first + 1 + np.arange(block)
+        keep = steps % self._record == 0
+        if not keep.any():
+            return
+        rows = self.work.trace.to_numpy()[:block][keep]
+        t = self.state.time_origin + steps[keep] * self.dt
+        if not self.coupled:
+            q, qd = self.motion.coordinates(t)
+            rows[:, :6], rows[:, 6:12] = q, qd
+            rows[:, 12:14] = np.stack(self.motion.shaft(t), axis=-1)
+        self._history.append(np.column_stack([t, rows]))
 
     def _load_frames(self, times: np.ndarray, lag: float = 0.0) -> None:
         """Poses and end velocities at ``times``; the forces' velocities ``lag`` s earlier
@@ -202,12 +288,15 @@ class Engine:
 
     def _steps(self, n_steps: int) -> None:
         m, s, w, dt = self.model, self.state, self.work, self.dt
-        worst = step.kick_drift(m, s, w, dt)
+        worst = step.kick_drift(m, s, w, self.machine, dt)
         done = 0
         while done < n_steps:
             block = min(FRAMES, n_steps - done)
-            # the forces of step j act at the end of the step, t = (steps + j + 1)·dt
-            self._load_frames(s.time_origin + (s.steps + 1 + np.arange(block)) * dt, lag=0.5 * dt)
+            first = s.steps
+            if not self.coupled:
+                # the forces of step j act at the end of the step, t = (steps + j + 1)·dt
+                times = s.time_origin + (s.steps + 1 + np.arange(block)) * dt
+                self._load_frames(times, lag=0.5 * dt)
             for k in range(block):
                 if worst > self._half_skin2:
                     self._rebuild()
@@ -215,9 +304,11 @@ class Engine:
                 # runs
                 worst = self._forces(dt, int(done + k < n_steps - 1), k, s.steps)
                 s.steps += 1
-                self._frame = k
+                self._frame = 0 if self.coupled else k
                 if k % 200 == 199:
                     self._check()
+            if self._record is not None:
+                self._collect(first, block)
             done += block
 
     def _check(self) -> None:

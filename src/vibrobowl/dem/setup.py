@@ -72,6 +72,7 @@ def media_in_bowl(
     count: int | None = None,
     motion=None,
     t: float = 0.0,
+    sag: float | None = None,
 ):
     """The media and parts of ``scenario`` placed in its bowl, ready to settle.
 
@@ -81,7 +82,9 @@ def media_in_bowl(
     and lattice places from ``simulation.seed``. ``count`` overrides
     ``media.count``/``fill_level``. Everything is placed in the bowl where ``motion`` (a
     BowlMotion; default: at rest) has it at time ``t`` (s) — the lattice leaves a gap of
-    0.08 radii to the wall, less than the bowl's steady displacement.
+    0.08 radii to the wall, less than the bowl's steady displacement. With ``sag`` (a
+    vertical stiffness, N/m) the bowl is lowered by the charge's weight ÷ ``sag`` besides
+    (where a suspension carrying the charge settles).
 
     Returns (model, state, time step in s, bowl mesh); ``model.parts`` is a :class:`Parts`.
     """
@@ -107,6 +110,14 @@ def media_in_bowl(
     exclude = (np.concatenate(member_x), np.concatenate(member_r)) if len(group) else None
     radius = media_radii(media, n, rng)
     x = fill_channel(bowl, radius, rng, exclude)
+    if sag is not None:
+        from ..dynamics.motion import HeldMotion
+
+        held = np.zeros(6) if motion is None else motion.coordinates(float(t))[0]
+        charge = np.sum(scenario.materials[media.material].density * 4 / 3 * np.pi * radius**3)
+        charge += sum(templates[k].mass for k in group)
+        held[2] -= charge * scenario.machine.gravity / sag
+        motion, t = HeldMotion(held), 0.0
     if motion is not None:
         centre, rot = motion.pose(float(t))
         x = centre + x @ rot.T

@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 import taichi as ti
 
+from ..kernels import machine
 from .model import Model
 
 _FIELDS = (
@@ -44,6 +45,12 @@ _FIELDS = (
     "clump_w",
     "clump_f",
     "clump_t",
+    "bowl_q",
+    "bowl_qd",
+    "shaft",
+    "bowl_wall",
+    "bowl_mode",
+    "bowl_ledger",
 )
 
 
@@ -95,6 +102,16 @@ class State:
         self.clump_f = ti.Vector.field(3, fp, c)
         self.clump_t = ti.Vector.field(3, fp, c)
         self.clump_q.fill(0.0)
+        # the machine (kernels/machine.py): the bowl's coordinates q = [x, y, z, φ, θ, ψ]
+        # (m, rad) and rates, the shaft's angle and speed (rad, rad/s), the charge's force
+        # (N) and moment (N·m, about the bowl's centre of mass) on the bowl at the last
+        # step, lab frame; the mode bits; the works and impulses summed
+        self.bowl_q = ti.Vector.field(6, ti.f64, ())
+        self.bowl_qd = ti.Vector.field(6, ti.f64, ())
+        self.shaft = ti.Vector.field(2, ti.f64, ())
+        self.bowl_wall = ti.Vector.field(6, ti.f64, ())
+        self.bowl_mode = ti.field(ti.i32, ())
+        self.bowl_ledger = ti.Vector.field(machine.N_LEDGER, ti.f64, ())
         self._model = model
         self.wall_id.fill(-1)
 

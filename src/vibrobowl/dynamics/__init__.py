@@ -30,13 +30,16 @@ __all__ = [
 def solve(
     scenario: Scenario, gamma_deg: float | None = None, t_end: float | None = None
 ) -> BowlMotion:
-    """The bowl motion of ``scenario`` (``motion.mode``: steady or startup).
+    """The bowl motion of ``scenario`` (``motion.mode``: steady or startup); for
+    ``coupled``, the unloaded motion the coupled run starts from and is compared with (the
+    steady state for ``motion.start: steady``, the run-up from rest for ``rest``).
 
     ``gamma_deg`` overrides the separation angle; ``t_end`` (s) is how far a start-up is
     solved (default ``motion.startup_time``).
     """
     model = MachineModel.from_config(scenario.machine, gamma_deg)
-    if scenario.motion.mode == "steady":
+    motion = scenario.motion
+    if motion.mode == "steady" or (motion.mode == "coupled" and motion.start == "steady"):
         return steady_state(model)
     horizon = scenario.motion.startup_time if t_end is None else t_end
     return solve_startup(model, horizon, rtol=scenario.motion.rtol).motion

@@ -30,6 +30,11 @@ class BowlMotion:
         """(q, q̇) at time(s) t: shapes (..., 6), q = [x, y, z, φ, θ, ψ] in m and rad."""
         raise NotImplementedError
 
+    def shaft(self, t) -> tuple[np.ndarray, np.ndarray]:
+        """(shaft angle α rad, speed α̇ rad/s) at time(s) t."""
+        t = np.asarray(t, dtype=float)
+        return np.zeros_like(t), np.zeros_like(t)
+
     def pose(self, t) -> tuple[np.ndarray, np.ndarray]:
         """(position of the centre of mass (..., 3) in m, rotation matrix (..., 3, 3))."""
         q, _ = self.coordinates(t)
@@ -89,6 +94,10 @@ class HarmonicMotion(BowlMotion):
         arg = self.shaft_speed * np.asarray(t, dtype=float)[..., None] + self.phase
         return (self.amplitude * np.cos(arg), -self.shaft_speed * self.amplitude * np.sin(arg))
 
+    def shaft(self, t):
+        t = np.asarray(t, dtype=float)
+        return self.shaft_speed * t, np.full_like(t, self.shaft_speed)
+
     def complex_amplitude(self) -> np.ndarray:
         """Q_j with q_j(t) = Re(Q_j·e^{iΩt}), shape (6,)."""
         return self.amplitude * np.exp(1j * self.phase)
@@ -114,6 +123,10 @@ class StartupMotion(BowlMotion):
     def coordinates(self, t):
         y = self.state(t)
         return y[..., :6], y[..., 6:12]
+
+    def shaft(self, t):
+        y = self.state(t)
+        return y[..., 12], y[..., 13]
 
 
 class HeldMotion(BowlMotion):

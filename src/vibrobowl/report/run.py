@@ -1,5 +1,6 @@
 """Figures of a ``vibrobowl run`` results file: circulation, the unrolled torus energy map,
-the parts' energy maps, top and side views of the media (and parts) at the end.
+the parts' energy maps, top and side views of the media (and parts) at the end, the bowl's
+motion (loaded beside unloaded).
 
 Every writer takes the open HDF5 file and an output folder and returns the path it wrote.
 """
@@ -52,7 +53,49 @@ def report(path: Path, out: Path) -> list[Path]:
             figures.append(energy_rate(f, scenario, out))
         if "parts" in f and len(f["parts"]):
             figures.append(part_energy(f, out))
+        if "machine/time" in f and len(f["machine/time"]) > 1:
+            figures.append(machine_motion(f, summary, scenario, out))
         return figures
+
+
+def machine_motion(f, summary: dict, scenario: dict, out: Path) -> Path:
+    """The bowl's motion as the run had it (loaded, in coupled mode) beside the unloaded
+    one, the shaft's speed and the charge's force on the bowl, against time."""
+    g = f["machine"]
+    t = g["time"][()]
+    pose, unloaded = g["pose"][()], g["unloaded_pose"][()]
+    coupled = g.attrs.get("mode") == "coupled"
+    start = scenario["simulation"]["measure_from"]
+    fig, axes = plt.subplots(5, 1, figsize=(8, 10), sharex=True)
+    for ax, j, label, scale in (
+        (axes[0], 0, "x, mm", 1e3),
+        (axes[1], 2, "z, mm", 1e3),
+        (axes[2], 3, "φ, mrad", 1e3),
+    ):
+        ax.plot(t, scale * unloaded[:, j], lw=0.8, color="0.55", label="unloaded")
+        if coupled:
+            ax.plot(t, scale * pose[:, j], lw=0.9, color="tab:red", label="loaded (coupled)")
+        ax.set_ylabel(label)
+    axes[3].plot(t, g["shaft_speed"][()], lw=0.9, color="tab:purple")
+    axes[3].set_ylabel("shaft, rad/s")
+    axes[4].plot(t, g["wall_force"][()][:, 2], lw=0.7, color="tab:brown", label="F_z")
+    axes[4].axhline(-summary["charge_mass_kg"] * 9.81, color="0.4", ls=":", lw=1.0)
+    axes[4].set_ylabel("charge on bowl\nF_z, N")
+    axes[4].set_xlabel("t since the vibration started, s")
+    for ax in axes:
+        ax.axvspan(start, t[-1], color="0.9", zorder=0)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8, loc="upper right")
+    amp = summary.get("bowl_amplitude_mm") or {}
+    title = (
+        f"Bowl motion, {'coupled' if coupled else g.attrs.get('mode', '')} — charge "
+        f"{summary['charge_mass_kg']:.2f} kg"
+    )
+    if amp:
+        title += f"; first harmonic over the window: x {amp['x']:.3f}, z {amp['z']:.3f} mm"
+    axes[0].set_title(title, fontsize=10)
+    fig.tight_layout()
+    return save_png(fig, Path(out) / "run_machine.png")
 
 
 def circulation(f, summary: dict, scenario: dict, out: Path) -> Path:

@@ -55,11 +55,14 @@ def report(folder: Path, out: Path) -> list[Path]:
     done = [r for r in rows if r["status"] == "done"]
     if not done:
         raise UserError(f"'{folder}': no case is done yet; nothing to draw")
-    return [
+    figures = [
         circulation(spec, done, len(rows), axes, out),
         uniformity(spec, done, len(rows), axes, out),
         throughput(done, len(rows), out),
     ]
+    if any(r.get("bowl_amplitude_mm.x") is not None for r in done):
+        figures.append(machine(done, len(rows), axes, out))
+    return figures
 
 
 def _series(rows, axes, key):
@@ -184,3 +187,28 @@ def throughput(rows, total, out) -> Path:
     ax.grid(alpha=0.3, axis="y")
     fig.tight_layout()
     return save_png(fig, Path(out) / "sweep_throughput.png")
+
+
+def machine(rows, total, axes, out) -> Path:
+    """The machine under load against the first axis (a fill level, say): the bowl's
+    amplitude, its tilt, the circulation rate and the drive's power, one line a
+    combination of the other axes (γ, the motion's mode …)."""
+    panels = (
+        ("bowl_amplitude_mm.x", "bowl x amplitude, mm"),
+        ("bowl_amplitude_mm.z", "bowl z amplitude, mm"),
+        ("tilt_amplitude_rad.phi", "tilt φ amplitude, rad"),
+        ("circulation_rate_rad_s", "circulation, rad/s"),
+        ("drive_power_W", "drive power, W"),
+    )
+    fig, grid = plt.subplots(len(panels), 1, figsize=(8, 2.3 * len(panels)), sharex=True)
+    for ax, (key, label) in zip(grid, panels):
+        list(_draw(ax, _series(rows, axes, key)))
+        ax.set_ylabel(label, fontsize=9)
+        ax.grid(alpha=0.3)
+    grid[3].axhline(0.0, color="0.5", lw=0.8)
+    grid[-1].set_xlabel(axes[0])
+    if grid[0].get_legend_handles_labels()[0]:
+        grid[0].legend(fontsize=7, ncol=2)
+    grid[0].set_title(f"The machine against {axes[0]} ({len(rows)} of {total} cases)", fontsize=10)
+    fig.tight_layout()
+    return save_png(fig, Path(out) / "sweep_machine.png")

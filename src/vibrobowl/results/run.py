@@ -49,8 +49,22 @@ path                               shape      meaning
 ``/parts/<k>/trajectory``          (k, 7)     centre of mass (m, lab) and orientation
                                               quaternion (w, x, y, z; body → lab)
 ``/parts/<k>/members``             (s, 4)     member spheres: centre (body frame), radius
+``/machine/time``                  (k,)       s since the vibration started, 16 samples
+                                              a shaft revolution
+``/machine/pose``                  (k, 6)     the bowl's x, y, z (m), φ, θ, ψ (rad): loaded
+                                              in coupled mode, else the prescribed motion
+``/machine/velocity``              (k, 6)     their rates, m/s and rad/s
+``/machine/shaft_angle``           (k,)       rad
+``/machine/shaft_speed``           (k,)       rad/s
+``/machine/wall_force``            (k, 6)     the charge's force (N) and moment (N·m,
+                                              about the bowl's centre of mass) on the bowl,
+                                              lab frame
+``/machine/drive_power``           (k,)       W, the motor's M_d·α̇
+``/machine/unloaded_pose``         (k, 6)     the unloaded motion at the same times (the
+                                              one a coupled run starts from)
 =================================  =========  ==============================================
 
+``/machine`` has the attributes ``mode`` (``motion.mode``) and ``charge_mass`` (kg).
 Each ``/parts/<k>`` also has the attributes ``name`` (shape or mesh file stem), ``group``
 (index in the config's ``parts``), ``mass`` (kg), ``inertia`` (principal, kg·m²),
 ``deviation_mm`` and ``volume_ratio`` of its sphere fill, ``energy_cov`` (area-weighted
@@ -128,6 +142,24 @@ def write_run(path: str | Path, scenario: Scenario, result) -> None:
             )
         for k, part in enumerate(result.parts):
             _write_part(f.create_group(f"parts/{k}"), part)
+        if result.machine:
+            g = f.create_group("machine")
+            g.attrs["mode"] = result.machine["mode"]
+            g.attrs["charge_mass"] = summary["charge_mass_kg"]
+            for name in _MACHINE:
+                g[name] = result.machine[name]
+
+
+_MACHINE = (
+    "time",
+    "pose",
+    "velocity",
+    "shaft_angle",
+    "shaft_speed",
+    "wall_force",
+    "drive_power",
+    "unloaded_pose",
+)
 
 
 def _write_part(g, part: dict) -> None:

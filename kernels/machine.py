@@ -1,0 +1,310 @@
+"""The machine's equations of motion advanced with the DEM (``motion.mode: coupled``), and
+the charge's force on the bowl (every mode).
+
+The bowl is the seed paper's oscillating body: generalized coordinates q = [x, y, z, φ, θ, ψ]
+of its centre of mass (eq. 1), m_j·q̈_j + c_j·q̇_j + k_j·q_j = F_j + Q_j (eqs. 2–3) with the
+unbalances' excitation F (eqs. 8–9), and the shaft J·α̈ + c_α·α̇ + M_b + V = M_d (eqs. 4–7) —
+the equations of ``vibrobowl.dynamics.model.MachineModel``, term for term — plus Q, the
+generalized force of the charge's contacts on the wall: Q_xyz = F_w, Q_φθψ = Eᵀ·M_w, where
+F_w and M_w are the resultant force and moment (about the centre of mass, lab frame) and
+E maps the angle rates to the angular velocity (ω = E·[φ̇, θ̇, ψ̇], ``dynamics.rotation``), so
+Q·q̇ = F_w·v + M_w·ω is the power the charge puts into the bowl.
+
+Scheme, per DEM step of dt (a Strang splitting of the charge's force from the rest):
+
+1. ``begin`` — half kick by the charge, q̇ += ½·dt·Q/m with the last step's Q; then the
+   machine's own equations (suspension, excitation, drive; Q held in V only) over dt by
+   the classical Runge–Kutta method; the wall's frame for the step's contacts;
+2. the DEM's contacts with the wall where (1) put it give the new F_w, M_w (:func:`total`);
+3. ``end`` — half kick by the new Q.
+
+The charge's grains get ½·dt·(f_n + f_{n+1}) a step from velocity Verlet, the bowl the same
+two halves: the contact impulses cancel exactly, and momentum changes only by the springs,
+dampers, unbalances and gravity. The machine's own equations are integrated to fourth
+order, so an empty bowl follows the ODE of ``vibrobowl motion`` (DOP853) closely.
+
+The state (``s.bowl_q``, ``s.bowl_qd``, ``s.shaft`` = (α, α̇), ``s.bowl_wall`` = (F_w, M_w),
+``s.bowl_mode``, ``s.bowl_ledger``) is part of the DEM state, so a checkpoint carries it.
+
+Fields used: machine parameters ``p`` (:class:`Params`, a 0-d struct field), state ``s``,
+workspace ``ws`` (each particle's reaction on the wall, the block sums, the frame table).
+"""
+
+import taichi as ti
+
+vec6 = ti.types.vector(6, ti.f64)
+state14 = ti.types.vector(14, ti.f64)
+
+#: the machine's numbers, as ``MachineModel`` holds them (SI)
+Params = ti.types.struct(
+    mass=vec6,  # m, m, m, J_φ, J_θ, J_ψ — kg, kg·m²
+    stiffness=vec6,
+    damping=vec6,
+    static_moment=ti.f64,  # m_d·r_d of one unbalance, kg·m
+    arm=ti.f64,  # m, the moment arm of eq. (9)
+    gamma=ti.f64,  # rad, separation angle
+    synchronous_speed=ti.f64,  # rad/s
+    max_torque=ti.f64,  # N·m, M_max of eq. (5)
+    breakdown_slip=ti.f64,
+    bearing_diameter=ti.f64,  # m
+    bearing_friction=ti.f64,
+    shaft_damping=ti.f64,  # N·m·s/rad
+    shaft_inertia=ti.f64,  # kg·m²
+    tilt_reaction=ti.f64,  # 1.0 or 0.0 (MachineModel.vibratory_torque)
+)
+
+# s.bowl_mode bits
+MODE_FREE = 1  # the bowl moves (else held where it is, at rest)
+MODE_DRIVE = 2  # the motor drives the shaft (else the shaft keeps its speed)
+
+# s.bowl_ledger slots (J, N·s), summed from the start
+LEDGER_EXCITATION = 0  # work of the unbalances' forces and moments on the bowl, ∫F·q̇ dt
+LEDGER_SUSPENSION = 1  # dissipated by the suspension's dampers, ∫q̇·c·q̇ dt
+LEDGER_MOTOR = 2  # work the motor delivered to the shaft, ∫M_d·α̇ dt
+LEDGER_CHARGE = 3  # work the charge's contacts did on the bowl (the kicks' kinetic energy)
+LEDGER_IMPULSE = 4  # 4, 5, 6: impulse of the springs, dampers and unbalances on the bowl
+N_LEDGER = 7
+LEDGER_NAMES = (
+    "excitation",
+    "suspension",
+    "motor",
+    "charge",
+    "impulse_x",
+    "impulse_y",
+    "impulse_z",
+)
+
+# Particles a block of the force sum: each block sums in id order, then the blocks in
+# order, so the sum does not depend on the thread count.
+BLOCK = 512
+
+
+@ti.func
+def rates_matrix(q):
+    """E with ω = E·[φ̇, θ̇, ψ̇] for R = Rz(ψ)·Ry(θ)·Rx(φ) (``dynamics.rotation``)."""
+    ct, st = ti.cos(q[4]), ti.sin(q[4])
+    cp, sp = ti.cos(q[5]), ti.sin(q[5])
+    return ti.Matrix([[cp * ct, -sp, 0.0], [sp * ct, cp, 0.0], [-st, 0.0, 1.0]], ti.f64)
+
+
+@ti.func
+def rotation(q):
+    """R = Rz(ψ)·Ry(θ)·Rx(φ) of the angles q[3:6], body → lab."""
+    cf, sf = ti.cos(q[3]), ti.sin(q[3])
+    ct, st = ti.cos(q[4]), ti.sin(q[4])
+    cp, sp = ti.cos(q[5]), ti.sin(q[5])
+    return ti.Matrix(
+        [
+            [cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf],
+            [sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf],
+            [-st, ct * sf, ct * cf],
+        ],
+        ti.f64,
+    )
+
+
+@ti.func
+def generalized(q, wall):
+    """Q of the charge's force and moment ``wall`` = (F_w, M_w) at the pose q."""
+    e = rates_matrix(q)
+    m = ti.Vector([wall[3], wall[4], wall[5]], ti.f64)
+    r = e.transpose() @ m
+    return vec6(wall[0], wall[1], wall[2], r[0], r[1], r[2])
+
+
+@ti.func
+def excitation(p: ti.template(), alpha, speed):
+    """Eqs. (8)–(9): [F_x, F_y, 0, M_x, M_y, 0] of the two unbalances, N and N·m."""
+    pp = p[None]
+    half = 0.5 * pp.gamma
+    centrifugal = 2.0 * pp.static_moment * speed * speed
+    f = centrifugal * ti.cos(half)
+    mm = centrifugal * pp.arm * ti.sin(half)
+    c, s = ti.cos(alpha + half), ti.sin(alpha + half)
+    return vec6(f * c, f * s, 0.0, mm * c, mm * s, 0.0)
+
+
+@ti.func
+def motor_torque(p: ti.template(), speed):
+    """Eq. (5), the motor's slip law, N·m."""
+    pp = p[None]
+    s = (pp.synchronous_speed - speed) / pp.synchronous_speed
+    sm = pp.breakdown_slip
+    return 2.0 * pp.max_torque * sm * s / (sm * sm + s * s)
+
+
+@ti.func
+def shaft_load(p: ti.template(), alpha, speed, acc):
+    """c_α·α̇ + M_b + V of eq. (4) (eqs. 6–7), N·m, with the bowl's acceleration ``acc``."""
+    pp = p[None]
+    bearing = pp.bearing_friction * pp.static_moment * speed * ti.abs(speed)
+    bearing *= 0.5 * pp.bearing_diameter
+    rx, ry = pp.tilt_reaction * acc[4], -pp.tilt_reaction * acc[3]
+    a1, a2 = alpha, alpha + pp.gamma
+    z = pp.arm
+    vib = pp.static_moment * (
+        (acc[1] + z * ry) * ti.cos(a1)
+        - (acc[0] + z * rx) * ti.sin(a1)
+        + (acc[1] - z * ry) * ti.cos(a2)
+        - (acc[0] - z * rx) * ti.sin(a2)
+    )
+    return pp.shaft_damping * speed + bearing + vib
+
+
+@ti.func
+def derivative(p: ti.template(), y, q_wall, drive):
+    """dy/dt of y = [q, q̇, α, α̇] under the machine's own forces, the charge's Q held
+    (it enters the bowl's acceleration that V feels, not q̈ here: the kicks apply it);
+    with ``drive`` off the shaft keeps its speed. Returns (dy/dt, excitation power, damper
+    power, motor power)."""
+    pp = p[None]
+    q = vec6(y[0], y[1], y[2], y[3], y[4], y[5])
+    qd = vec6(y[6], y[7], y[8], y[9], y[10], y[11])
+    alpha, speed = y[12], y[13]
+    f = excitation(p, alpha, speed)
+    damper = pp.damping * qd
+    own = (f - damper - pp.stiffness * q) / pp.mass
+    spin = 0.0
+    motor = 0.0
+    if drive:
+        motor = motor_torque(p, speed)
+        spin = (motor - shaft_load(p, alpha, speed, own + q_wall / pp.mass)) / pp.shaft_inertia
+    out = state14(0.0)
+    for j in ti.static(range(6)):
+        out[j] = qd[j]
+        out[6 + j] = own[j]
+    out[12] = speed
+    out[13] = spin
+    return out, f.dot(qd), damper.dot(qd), motor * speed
+
+
+@ti.func
+def pack(s: ti.template()):
+    """y = [q, q̇, α, α̇] of the state."""
+    y = state14(0.0)
+    for j in ti.static(range(6)):
+        y[j] = s.bowl_q[None][j]
+        y[6 + j] = s.bowl_qd[None][j]
+    y[12] = s.shaft[None][0]
+    y[13] = s.shaft[None][1]
+    return y
+
+
+@ti.func
+def kick(p: ti.template(), s: ti.template(), half_dt):
+    """q̇ += half_dt·Q/m by the charge's last force; its work on the bowl to the ledger."""
+    pp = p[None]
+    qd = s.bowl_qd[None]
+    new = qd + half_dt * generalized(s.bowl_q[None], s.bowl_wall[None]) / pp.mass
+    s.bowl_ledger[None][LEDGER_CHARGE] += 0.5 * (pp.mass * (new * new - qd * qd)).sum()
+    s.bowl_qd[None] = new
+
+
+@ti.func
+def own_step(p: ti.template(), s: ti.template(), dt):
+    """The machine's own equations over dt (classical RK4); the works to the ledger."""
+    pp = p[None]
+    drive = (s.bowl_mode[None] & MODE_DRIVE) != 0
+    q_wall = generalized(s.bowl_q[None], s.bowl_wall[None])
+    y = pack(s)
+    k1, e1, d1, m1 = derivative(p, y, q_wall, drive)
+    k2, e2, d2, m2 = derivative(p, y + 0.5 * dt * k1, q_wall, drive)
+    k3, e3, d3, m3 = derivative(p, y + 0.5 * dt * k2, q_wall, drive)
+    k4, e4, d4, m4 = derivative(p, y + dt * k3, q_wall, drive)
+    y1 = y + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    led = s.bowl_ledger[None]
+    led[LEDGER_EXCITATION] += dt / 6.0 * (e1 + 2.0 * e2 + 2.0 * e3 + e4)
+    led[LEDGER_SUSPENSION] += dt / 6.0 * (d1 + 2.0 * d2 + 2.0 * d3 + d4)
+    led[LEDGER_MOTOR] += dt / 6.0 * (m1 + 2.0 * m2 + 2.0 * m3 + m4)
+    for j in ti.static(range(3)):  # (the exact change of momentum the step made)
+        led[LEDGER_IMPULSE + j] += pp.mass[j] * (y1[6 + j] - y[6 + j])
+    s.bowl_ledger[None] = led
+    s.bowl_q[None] = vec6(y1[0], y1[1], y1[2], y1[3], y1[4], y1[5])
+    s.bowl_qd[None] = vec6(y1[6], y1[7], y1[8], y1[9], y1[10], y1[11])
+    s.shaft[None] = ti.Vector([y1[12], y1[13]], ti.f64)
+
+
+@ti.func
+def write_frame(p: ti.template(), s: ti.template(), ws: ti.template(), k, qd_mid, qd_end):
+    """Frame slot k from the state's pose, the mid-step velocity ``qd_mid`` (the contact
+    forces') and the end-of-step one ``qd_end`` (the wall's work)."""
+    q = s.bowl_q[None]
+    e = rates_matrix(q)
+    ws.frame_c[k] = ti.Vector([q[0], q[1], q[2]], ti.f64)
+    ws.frame_R[k] = rotation(q)
+    ws.frame_v[k] = ti.cast(ti.Vector([qd_mid[0], qd_mid[1], qd_mid[2]]), float)
+    ws.frame_w[k] = ti.cast(e @ ti.Vector([qd_mid[3], qd_mid[4], qd_mid[5]]), float)
+    ws.frame_v_end[k] = ti.cast(ti.Vector([qd_end[0], qd_end[1], qd_end[2]]), float)
+    ws.frame_w_end[k] = ti.cast(e @ ti.Vector([qd_end[3], qd_end[4], qd_end[5]]), float)
+
+
+@ti.func
+def begin(p: ti.template(), s: ti.template(), ws: ti.template(), dt):
+    """Step (1): the half kick, the machine's own step, the frame (slot 0) the step's
+    contacts see. A held bowl stays where it is, at rest."""
+    if (s.bowl_mode[None] & MODE_FREE) != 0:
+        kick(p, s, 0.5 * dt)
+        qd_kicked = s.bowl_qd[None]
+        own_step(p, s, dt)
+        qd = s.bowl_qd[None]
+        # the end velocity as the second half kick will make it with the last force
+        predicted = qd + 0.5 * dt * generalized(s.bowl_q[None], s.bowl_wall[None]) / p[None].mass
+        write_frame(p, s, ws, 0, 0.5 * (qd_kicked + qd), predicted)
+    else:
+        write_frame(p, s, ws, 0, s.bowl_qd[None], s.bowl_qd[None])
+
+
+@ti.func
+def end(p: ti.template(), s: ti.template(), dt):
+    """Step (3): the half kick by the step's new force (a held bowl does not move)."""
+    if (s.bowl_mode[None] & MODE_FREE) != 0:
+        kick(p, s, 0.5 * dt)
+
+
+@ti.func
+def reaction(f, tr, arm):
+    """(force, moment about the bowl's centre of mass) on the wall of a contact that puts
+    force f and couple tr on the grain at the wall point ``arm`` (from the centre of mass,
+    lab): −f at the point and −tr."""
+    return -f, arm.cross(-f) - tr
+
+
+@ti.func
+def block_sum(m: ti.template(), ws: ti.template(), b):
+    """Block b of ``BLOCK`` particles sums its reactions on the wall, in id order."""
+    total = vec6(0.0)
+    for i in range(b * BLOCK, ti.min((b + 1) * BLOCK, m.n)):
+        f, t = ws.bowl_f[i], ws.bowl_m[i]
+        total += vec6(f[0], f[1], f[2], t[0], t[1], t[2])
+    ws.block_wall[b] = total
+
+
+@ti.func
+def total(ws: ti.template()):
+    """The blocks' sums, in order: (F_w, M_w) of the whole charge on the wall."""
+    out = vec6(0.0)
+    for b in range(ws.block_wall.shape[0]):
+        out += ws.block_wall[b]
+    return out
+
+
+@ti.func
+def trace(s: ti.template(), ws: ti.template(), k):
+    """Row k of the trace: q, q̇, α, α̇, F_w, M_w of the state."""
+    q, qd, sh, w = s.bowl_q[None], s.bowl_qd[None], s.shaft[None], s.bowl_wall[None]
+    row = ti.Vector([0.0] * 20, ti.f64)
+    for j in ti.static(range(6)):
+        row[j] = q[j]
+        row[6 + j] = qd[j]
+        row[14 + j] = w[j]
+    row[12] = sh[0]
+    row[13] = sh[1]
+    ws.trace[k] = row
+
+
+@ti.kernel
+def frame_now(p: ti.template(), s: ti.template(), ws: ti.template()):
+    """Frame slot 0 at the state's pose and velocity (a run set up or restored)."""
+    ti.loop_config(serialize=True)
+    for _ in range(1):
+        write_frame(p, s, ws, 0, s.bowl_qd[None], s.bowl_qd[None])

@@ -1,0 +1,97 @@
+"""The machine on the DEM's side: its parameters as Taichi fields, and what the host sets and
+reads of its state (``vibrobowl.kernels.machine`` advances it).
+
+:class:`Machine` is what an :class:`~vibrobowl.dem.engine.Engine` is given: coupled (the
+seed paper's equations advanced with the DEM, the charge's contacts acting on the bowl) or
+not (the bowl follows a prescribed :class:`~vibrobowl.dynamics.motion.BowlMotion`; the
+charge's force on the bowl is still summed, for the record). SI units.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import taichi as ti
+
+from ..dynamics.model import MachineModel
+from ..kernels import machine as kernel
+from ..kernels.machine import LEDGER_NAMES, MODE_DRIVE, MODE_FREE, Params
+
+__all__ = ["Machine", "MODE_DRIVE", "MODE_FREE", "LEDGER_NAMES"]
+
+
+@ti.data_oriented
+class Machine:
+    """The machine's numbers for the kernels; ``coupled``: advanced with the DEM."""
+
+    def __init__(self, model: MachineModel | None = None, coupled: bool = True):
+        if coupled and model is None:
+            raise ValueError("a coupled machine needs its MachineModel")
+        self.model = model
+        self.coupled = bool(coupled)
+        self.p = Params.field(shape=())
+        if model is not None:
+            self.p[None] = {
+                "mass": model.mass,
+                "stiffness": model.stiffness,
+                "damping": model.damping,
+                "static_moment": model.static_moment,
+                "arm": model.moment_arm,
+                "gamma": model.gamma,
+                "synchronous_speed": model.synchronous_speed,
+                "max_torque": model.max_torque,
+                "breakdown_slip": model.breakdown_slip,
+                "bearing_diameter": model.bearing_diameter,
+                "bearing_friction": model.bearing_friction,
+                "shaft_damping": model.shaft_damping,
+                "shaft_inertia": model.shaft_inertia,
+                "tilt_reaction": model.tilt_reaction,
+            }
+
+    @classmethod
+    def prescribed(cls) -> "Machine":
+        """Not coupled: the wall follows the engine's motion."""
+        return cls(None, coupled=False)
+
+    # ---- the state's machine part ------------------------------------------------------
+    @staticmethod
+    def set_state(state, q=None, qd=None, shaft=None, mode: int | None = None) -> None:
+        """Set the bowl's coordinates q (6: m, rad), their rates qd (6), the shaft's
+        (angle rad, speed rad/s) and the mode bits (``MODE_FREE``, ``MODE_DRIVE``) of
+        ``state``; what is None stays."""
+        if q is not None:
+            state.bowl_q[None] = np.asarray(q, dtype=float).reshape(6).tolist()
+        if qd is not None:
+            state.bowl_qd[None] = np.asarray(qd, dtype=float).reshape(6).tolist()
+        if shaft is not None:
+            state.shaft[None] = [float(shaft[0]), float(shaft[1])]
+        if mode is not None:
+            state.bowl_mode[None] = int(mode)
+
+    @staticmethod
+    def read(state) -> dict[str, np.ndarray]:
+        """The state's machine part: ``q``, ``qd`` (6), ``shaft`` (α, α̇), ``wall`` (the
+        charge's force N and moment N·m on the bowl, lab, 6), ``mode``, ``ledger`` (J and
+        N·s, by ``LEDGER_NAMES``)."""
+        return {
+            "q": state.bowl_q.to_numpy(),
+            "qd": state.bowl_qd.to_numpy(),
+            "shaft": state.shaft.to_numpy(),
+            "wall": state.bowl_wall.to_numpy(),
+            "mode": int(state.bowl_mode[None]),
+            "ledger": state.bowl_ledger.to_numpy(),
+        }
+
+    def frame_now(self, state, work) -> None:
+        """Frame slot 0 of the workspace at the state's pose (coupled)."""
+        kernel.frame_now(self.p, state, work)
+
+    def energy(self, state) -> dict[str, float]:
+        """The bowl's energies, J: kinetic ½·Σ m_j·q̇_j² and spring ½·Σ k_j·q_j² of the
+        model's linear equations, and the ledger's works (``LEDGER_NAMES``)."""
+        m = self.read(state)
+        out = {
+            "bowl_kinetic": float(0.5 * np.sum(self.model.mass * m["qd"] ** 2)),
+            "bowl_spring": float(0.5 * np.sum(self.model.stiffness * m["q"] ** 2)),
+        }
+        out.update({name: float(v) for name, v in zip(LEDGER_NAMES, m["ledger"])})
+        return out
