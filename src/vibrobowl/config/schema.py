@@ -126,6 +126,44 @@ class Springs(_Section):
     poisson_ratio: PoissonRatio = 0.29  # σ
 
 
+class Shaft(_Section):
+    """The drive shaft, for the strength check of Table 4 (:mod:`vibrobowl.shaft`): a beam on
+    two bearings, loaded by the unbalances' centrifugal forces and the drive torque. The paper
+    gives a finite-element result only, no drawing: every key here is a documented choice
+    (docs/dynamics.md, "Drive shaft"). Positions s along the shaft axis, m, from its lower end;
+    the unbalance planes lie at unbalance_center ± machine.unbalance.spacing / 2."""
+
+    length: Positive = 0.24  # m, lower end (s = 0) to the upper end
+    coupling: NonNegative = 0.0  # m, where the motor's torque enters (flexible coupling)
+    # the bearings 51 mm inside the unbalance planes (overhung unbalances): the one
+    # calibrated number, chosen so that γ = 90° gives Table 4's 61.4 MPa to 0.5 %
+    lower_bearing: NonNegative = 0.081  # m
+    upper_bearing: NonNegative = 0.159  # m
+    unbalance_center: NonNegative = 0.12  # m, midway between the two unbalance planes
+    # Ø12 mm: the bore of a bearing whose mean diameter is eq. (7)'s d = 20 mm (60-series,
+    # 12 × 28 mm); one diameter along the whole shaft
+    diameter: Positive = 0.012  # m
+    yield_strength: Positive = 180e6  # Pa, "approximately 180 MPa" (seed paper, Table 4 text)
+    youngs_modulus: Positive = 200e9  # Pa, a plain carbon steel's (not in the paper)
+
+    @model_validator(mode="after")
+    def _on_the_shaft(self) -> "Shaft":
+        for key in ("coupling", "lower_bearing", "upper_bearing", "unbalance_center"):
+            if getattr(self, key) > self.length:
+                raise _CrossCheck(
+                    key,
+                    getattr(self, key),
+                    f"must lie on the shaft: at most length ({self.length})",
+                )
+        if self.lower_bearing >= self.upper_bearing:
+            raise _CrossCheck(
+                "lower_bearing",
+                self.lower_bearing,
+                f"must be below upper_bearing ({self.upper_bearing})",
+            )
+        return self
+
+
 class Machine(_Section):
     """The oscillating system: bowl + load on six springs, driven by the unbalance shaft."""
 
@@ -140,6 +178,7 @@ class Machine(_Section):
     unbalance: Unbalance = Unbalance()
     drive: Drive = Drive()
     springs: Springs = Springs()
+    shaft: Shaft = Shaft()
     gravity: Positive = 9.81  # m/s², for the weight Q in eqs. (16)–(18)
 
     @model_validator(mode="before")
