@@ -5,6 +5,7 @@ import math
 import pytest
 
 from vibrobowl import config, design
+from vibrobowl.errors import ModelError
 
 
 def rel(a, b):
@@ -100,3 +101,99 @@ def test_damping_ratio_config_replaces_the_table(paper_path):
     s = config.load(paper_path, ["machine.damping=null", "machine.damping_ratio=0.1"])
     c = design.damping(s.machine)
     assert c["x"] == pytest.approx(2 * 0.1 * math.sqrt(13.55 * 47261), rel=1e-12)
+
+
+# --------------------------------------------------------------------------------------
+# under load: the charge riding rigidly with the bowl (issue 21, item 6)
+# --------------------------------------------------------------------------------------
+R_T = 0.135  # bowl.mean_radius, m
+
+
+def loaded(paper_path, charge, *more):
+    s = config.load(paper_path, [f"design.charge_mass={charge}", *more])
+    return design.loaded_report(s)
+
+
+@pytest.mark.parametrize("charge", [0.0, 1.4, 5.0, 8.0])
+def test_loaded_natural_frequencies_by_hand(paper_path, charge):
+    """f = √(k/(m + M_c))/2π; the rotations with a ring of M_c at R_t, h = 0:
+    J_ψ + M_c·R_t², J_φ = J_θ + M_c·R_t²/2 (Table 2's stiffness, unchanged by the charge)."""
+    f = loaded(paper_path, charge)["natural_frequencies_hz"]
+
+    def hz(k, m):
+        return math.sqrt(k / m) / (2 * math.pi)
+
+    assert f["x"] == pytest.approx(hz(47261, 13.55 + charge), rel=1e-12) and f["y"] == f["x"]
+    assert f["z"] == pytest.approx(hz(29296, 13.55 + charge), rel=1e-12)
+    assert f["phi"] == pytest.approx(hz(1384, 0.14678 + charge * R_T**2 / 2), rel=1e-12)
+    assert f["theta"] == f["phi"]
+    assert f["psi"] == pytest.approx(hz(680, 0.24755 + charge * R_T**2), rel=1e-12)
+
+
+def test_rigid_8kg_charge_moves_fx_from_9_4_to_7_5_hz(paper_path):
+    """The issue's figure: a rigid 8 kg charge moves f_x from 9.4 Hz to 7.5 Hz."""
+    assert loaded(paper_path, 0)["natural_frequencies_hz"]["x"] == pytest.approx(9.4, abs=0.05)
+    assert loaded(paper_path, 8)["natural_frequencies_hz"]["x"] == pytest.approx(7.5, abs=0.05)
+
+
+def test_no_charge_is_the_empty_machine(paper, paper_path):
+    ld, full = loaded(paper_path, 0), design.design_report(paper)
+    assert ld["natural_frequencies_hz"] == full["natural_frequencies_hz"]
+    assert ld["required_power_W"] == full["required_power_W"]
+    assert ld["unbalance"] == full["unbalance"]
+
+
+def test_ring_off_the_centre_of_mass_adds_h_squared(paper_path):
+    h = 0.02
+    ld = loaded(paper_path, 8, f"bowl.center_height={h}")
+    assert ld["inertia_kg_m2"]["phi"] == pytest.approx(0.14678 + 8 * (R_T**2 / 2 + h**2))
+    assert ld["inertia_kg_m2"]["psi"] == pytest.approx(0.24755 + 8 * R_T**2)
+
+
+def test_loaded_motor_power_eq14_and_unbalance_eq10(paper_path):
+    ld = loaded(paper_path, 5)
+    m, j_psi, j_phi = 18.55, 0.24755 + 5 * R_T**2, 0.14678 + 5 * R_T**2 / 2
+    by_hand = math.sqrt(6) * 150**3 / (2 * 0.6) * (m * 1e-6 + j_psi * 0.007**2)
+    assert ld["required_power_W"] == pytest.approx(by_hand, rel=1e-12)
+    assert ld["unbalance"]["required_force_N"] == pytest.approx(m * 1e-3 * 150**2, rel=1e-12)
+    assert ld["unbalance"]["required_moment_Nm"] == pytest.approx(j_phi * 0.007 * 150**2)
+
+
+def test_loaded_weight_shortens_the_springs_pitch(paper_path):
+    """Eqs. (16)–(18) at the loaded weight: the bending stiffness goes as 1/(loaded pitch)³,
+    the pitch being t_0 − 8·Q·D³/(n·G·d⁴); eq. (15) does not see the weight."""
+
+    def pitch(q):
+        return 5.45e-3 - 8 * q * 0.01**3 / (6 * 80e9 * 1.25e-3**4)
+
+    empty, full = loaded(paper_path, 0), loaded(paper_path, 8)
+    ratio = (pitch(13.55 * 9.81) / pitch(21.55 * 9.81)) ** 3
+    k0, k8 = empty["spring_stiffness"], full["spring_stiffness"]
+    assert k8["x"] / k0["x"] == pytest.approx(ratio, rel=1e-12)
+    assert k8["psi"] / k0["psi"] == pytest.approx(ratio, rel=1e-12)
+    assert k8["z"] == k0["z"]
+
+
+def test_from_springs_stiffness_follows_the_loaded_weight(paper_path):
+    ld = loaded(paper_path, 8, "machine.stiffness=from_springs")
+    assert ld["stiffness"] == ld["spring_stiffness"]
+    f = math.sqrt(ld["stiffness"]["x"] / 21.55) / (2 * math.pi)
+    assert ld["natural_frequencies_hz"]["x"] == pytest.approx(f, rel=1e-12)
+
+
+def test_damping_ratio_of_the_dampers_as_built(paper_path):
+    ld = loaded(paper_path, 8)
+    assert ld["damping_ratio"]["x"] == pytest.approx(325 / (2 * math.sqrt(21.55 * 47261)))
+    # sized by a ratio for the empty bowl, the same dampers give less under load
+    ld = loaded(paper_path, 8, "machine.damping=null", "machine.damping_ratio=0.2")
+    assert ld["damping_ratio"]["z"] == pytest.approx(0.2 * math.sqrt(13.55 / 21.55))
+
+
+def test_a_charge_that_compresses_the_springs_solid_exits_2(paper_path):
+    # coils touch when the loaded pitch is down to the wire: Q = (t_0 − d)·n·G·d⁴/(8·D³)
+    q = (5.45e-3 - 1.25e-3) * 6 * 80e9 * 1.25e-3**4 / (8 * 0.01**3)
+    most = q / 9.81 - 13.55
+    assert loaded(paper_path, 0)["max_charge_mass_kg"] == pytest.approx(most, rel=1e-12)
+    loaded(paper_path, most * 0.99)
+    with pytest.raises(ModelError, match=r"design\.charge_mass \(--charge-mass\) = 50 kg"):
+        loaded(paper_path, 50)

@@ -9,7 +9,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from . import shaft
 from .config import Machine, Scenario, Springs
+from .errors import ModelError
 
 COORDS = ("x", "y", "z", "phi", "theta", "psi")
 
@@ -134,6 +136,121 @@ def natural_frequencies(machine: Machine) -> dict[str, float]:
     return {c: math.sqrt(k[c] / m[c]) / (2.0 * math.pi) for c in COORDS}
 
 
+def charge_inertia(mass: float, radius: float, height: float) -> dict[str, float]:
+    """Moments of inertia the charge adds, kg·m²: a thin ring of ``mass`` (kg) and ``radius``
+    (m, the channel's mean radius R_t) at ``height`` (m) above the centre of mass, about the
+    body axes through the centre of mass — J_ψ += M_c·R_t², J_φ = J_θ += M_c·(R_t²/2 + h²).
+
+    A ring is the least inertia a charge of mean radius R_t can add about the bowl axis; the
+    channel's cross-section filled evenly would add 3a²/4 to R_t² (a the tube radius: +10 %
+    for the seed bowl), docs/dynamics.md, "Under load"."""
+    tilt = mass * (radius**2 / 2.0 + height**2)
+    return {"phi": tilt, "theta": tilt, "psi": mass * radius**2}
+
+
+def loaded_machine(machine: Machine, charge_mass: float, radius: float, height: float) -> Machine:
+    """``machine`` with a charge of ``charge_mass`` (kg) riding rigidly with the bowl: the
+    mass added to ``machine.mass`` and :func:`charge_inertia` to the moments of inertia. The
+    x–θ and y–φ coupling M_c·h of a charge off the centre of mass is left out, as the
+    uncoupled model leaves out every coupling (zero at the default h = 0)."""
+    add, i = charge_inertia(charge_mass, radius, height), machine.inertia
+    inertia = type(i)(phi=i.phi + add["phi"], theta=i.theta + add["theta"], psi=i.psi + add["psi"])
+    return machine.model_copy(update={"mass": machine.mass + charge_mass, "inertia": inertia})
+
+
+def coil_bind_weight(springs: Springs) -> float:
+    """The weight Q (N) under which the loaded pitch of eqs. (16)–(18),
+    t_0 − 8·Q·D_c³/(n_s·G·d_s⁴), is down to the wire diameter d_s: the coils touch, and the
+    lateral-stiffness formulas no longer hold."""
+    s = springs
+    return (
+        (s.pitch - s.wire_diameter)
+        * s.count
+        * s.shear_modulus
+        * s.wire_diameter**4
+        / (8.0 * s.coil_diameter**3)
+    )
+
+
+def loaded_report(scenario: Scenario) -> dict:
+    """The design figures with the charge ``design.charge_mass`` on board (a ring at the
+    channel's mean radius and centre height, :func:`loaded_machine`): stiffness (the model's,
+    and eqs. 15–18 at the loaded weight), natural frequencies, the damping ratio of the
+    dampers as built, the unbalance design (eqs. 10–13) and the motor power (eq. 14).
+
+    Raises :class:`ModelError` if the loaded weight would compress the springs solid."""
+    mach, des, bowl = scenario.machine, scenario.design, scenario.bowl
+    mc = des.charge_mass
+    weight = (mach.mass + mc) * mach.gravity
+    max_weight = coil_bind_weight(mach.springs)
+    if weight >= max_weight:
+        most = max_weight / mach.gravity - mach.mass
+        allowed = (
+            f"at most {most:.3g} kg with machine.springs as they are"
+            if most > 0
+            else "machine.mass alone is too heavy for machine.springs"
+        )
+        raise ModelError(
+            f"design.charge_mass (--charge-mass) = {mc:g} kg: under the weight of "
+            f"{mach.mass + mc:g} kg the springs would be compressed solid (coils touching: the "
+            f"loaded pitch of eqs. 16–18 down to the wire diameter); {allowed}"
+        )
+    x, phi = des.linear_amplitude_mm * 1e-3, des.angular_amplitude_rad
+    loaded = loaded_machine(mach, mc, bowl.mean_radius, bowl.center_height)
+    k, m = stiffness(loaded), modal_masses(loaded)
+    c = damping(mach)  # the dampers as built: the table, or the ratio sized for the empty bowl
+    ub = unbalance_design(loaded, x, phi)
+    return {
+        "charge": {
+            "mass_kg": mc,
+            "model": "rigid ring at the channel's mean radius and centre height",
+            "radius_m": bowl.mean_radius,
+            "height_m": bowl.center_height,
+            "added_inertia_kg_m2": charge_inertia(mc, bowl.mean_radius, bowl.center_height),
+        },
+        "mass_kg": loaded.mass,
+        "inertia_kg_m2": loaded.inertia.model_dump(),
+        "stiffness": k,
+        "spring_stiffness": spring_stiffness(mach.springs, weight),
+        "natural_frequencies_hz": natural_frequencies(loaded),
+        "damping_ratio": {q: c[q] / (2.0 * math.sqrt(m[q] * k[q])) for q in COORDS},
+        "unbalance": {
+            "force_per_unbalance_N": ub.force_per_unbalance_N,
+            "separation_deg": ub.separation_deg,
+            "static_moment_kg_m": ub.static_moment_kg_m,
+            "required_force_N": ub.required_force_N,
+            "required_moment_Nm": ub.required_moment_Nm,
+        },
+        "required_power_W": required_power(loaded, x, phi, des.efficiency),
+        "max_charge_mass_kg": max_weight / mach.gravity - mach.mass,
+    }
+
+
+def shaft_report(scenario: Scenario) -> dict:
+    """The drive shaft's beam check (:func:`vibrobowl.shaft.shaft_check`) at the synchronous
+    speed and the rated torque, at γ = 0, 90, 180° (Table 4's) and the config's γ, each
+    beside the paper's Table 4 value where it has one."""
+    mach = scenario.machine
+    gammas = [0.0, 90.0, 180.0]
+    if mach.unbalance.separation_deg not in gammas:
+        gammas.append(mach.unbalance.separation_deg)
+    checks = []
+    for g in gammas:
+        paper = shaft.TABLE4.get(g, (None, None))
+        row = shaft.shaft_check(mach, g).to_dict()
+        checks.append({**row, "paper_von_mises_MPa": paper[0], "paper_safety_factor": paper[1]})
+    sh = mach.shaft
+    return {
+        "model": "beam on two simple supports (the bearings), vibrobowl.shaft",
+        "diameter_mm": sh.diameter * 1e3,
+        "yield_strength_MPa": sh.yield_strength * 1e-6,
+        "planes_mm": [p * 1e3 for p in shaft.unbalance_planes(mach)],
+        "bearings_mm": [sh.lower_bearing * 1e3, sh.upper_bearing * 1e3],
+        "coupling_mm": sh.coupling * 1e3,
+        "checks": checks,
+    }
+
+
 def design_report(scenario: Scenario) -> dict:
     """Everything ``vibrobowl design`` prints; the keys are the JSON contract of the CLI."""
     mach, des = scenario.machine, scenario.design
@@ -160,4 +277,6 @@ def design_report(scenario: Scenario) -> dict:
             "damping_ratio": des.damping_ratio,
             "speed_rad_s": mach.drive.synchronous_speed,
         },
+        "loaded": loaded_report(scenario),
+        "shaft": shaft_report(scenario),
     }

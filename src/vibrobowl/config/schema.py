@@ -222,6 +222,9 @@ class Design(_Section):
     angular_amplitude_rad: Positive = 0.007  # Φ
     efficiency: Annotated[float, Field(gt=0, le=1)] = 0.6  # η of the motor, eq. (14)
     damping_ratio: Annotated[float, Field(gt=0, lt=1)] = 0.2  # ξ for eqs. (19)–(20)
+    # kg of media and parts riding rigidly with the bowl, added to machine.mass (which holds
+    # the bowl and its attached parts without the charge; docs/dynamics.md, "Under load")
+    charge_mass: NonNegative = 0.0
 
 
 # --------------------------------------------------------------------------------------
