@@ -1,10 +1,12 @@
 """Design calculator against the seed paper's published values and hand arithmetic."""
 
+import json
 import math
 
 import pytest
 
-from vibrobowl import config, design
+from helpers import PAPER, run_cli
+from vibrobowl import cli, config, design
 from vibrobowl.errors import ModelError
 
 
@@ -197,3 +199,56 @@ def test_a_charge_that_compresses_the_springs_solid_exits_2(paper_path):
     loaded(paper_path, most * 0.99)
     with pytest.raises(ModelError, match=r"design\.charge_mass \(--charge-mass\) = 50 kg"):
         loaded(paper_path, 50)
+
+
+# --------------------------------------------------------------------------------------
+# the command line: vibrobowl design --charge-mass, the shaft table
+# --------------------------------------------------------------------------------------
+def design_json(capsys, paper_path, *argv):
+    code = cli.main(["design", str(paper_path), "--json", *argv])
+    cap = capsys.readouterr()
+    assert code == 0, cap.err
+    return json.loads(cap.out)
+
+
+def test_charge_mass_option_keeps_the_empty_keys(capsys, paper_path):
+    empty = design_json(capsys, paper_path)
+    full = design_json(capsys, paper_path, "--charge-mass", "8")
+    for key in empty:
+        if key != "loaded":
+            assert full[key] == empty[key], key  # the existing keys: the empty machine
+    assert full["loaded"]["charge"]["mass_kg"] == 8.0
+    assert full["loaded"]["natural_frequencies_hz"]["x"] == pytest.approx(
+        math.sqrt(47261 / 21.55) / (2 * math.pi), rel=1e-12
+    )
+    # the option and the config key are the same thing; the option wins over --set
+    by_key = design_json(capsys, paper_path, "--set", "design.charge_mass=8")
+    assert by_key["loaded"] == full["loaded"]
+    both = design_json(capsys, paper_path, "--set", "design.charge_mass=3", "--charge-mass", "8")
+    assert both["loaded"] == full["loaded"]
+
+
+def test_design_json_has_the_shaft_beside_table4(capsys, paper_path):
+    sh = design_json(capsys, paper_path, "--set", "machine.unbalance.separation_deg=120")["shaft"]
+    rows = sh["checks"]
+    assert [r["gamma_deg"] for r in rows] == [0.0, 90.0, 180.0, 120.0]
+    assert [r["paper_von_mises_MPa"] for r in rows] == [59.8, 61.4, 62.0, None]
+    assert [r["paper_safety_factor"] for r in rows] == [3.0, 2.9, 2.9, None]
+    for r in rows:
+        assert r["safety_factor"] == pytest.approx(180.0 / r["von_mises_MPa"], rel=1e-12)
+        assert r["speed_rad_s"] == 150.0 and r["torque_Nm"] == pytest.approx(1.2)
+
+
+def test_design_text_shows_the_load_and_the_shaft(capsys, paper_path):
+    assert cli.main(["design", str(paper_path), "--charge-mass", "8"]) == 0
+    out = capsys.readouterr().out
+    assert "Under load: charge M_c = 8 kg" in out and "7.453" in out
+    assert "Table 4" in out and "61.4" in out
+
+
+@pytest.mark.parametrize("value", ["-1", "abc", "nan", "inf", ""])
+def test_bad_charge_mass_exits_2_with_one_line(value):
+    p = run_cli("design", str(PAPER), "--charge-mass", value, "--json", timeout=120)
+    assert p.returncode == 2 and p.stdout == ""
+    assert p.stderr.count("\n") == 1 and "--charge-mass" in p.stderr, p.stderr
+    assert "Traceback" not in p.stderr

@@ -75,7 +75,15 @@ def _parser() -> argparse.ArgumentParser:
         parents=[common],
         help="design calculation, eqs. 10–20",
         description="Unbalance drive, motor power, spring stiffness, damping "
-        "and natural frequencies (seed paper eqs. 10–20).",
+        "and natural frequencies (seed paper eqs. 10–20), empty and with the charge on "
+        "board; the drive shaft's stresses against the paper's Table 4.",
+    )
+    d.add_argument(
+        "--charge-mass",
+        metavar="KG",
+        help="mass of the media and parts riding with the bowl, kg (default: the config's "
+        "design.charge_mass); the loaded figures take it as a rigid ring at the channel's "
+        "mean radius",
     )
     d.set_defaults(run=_design)
 
@@ -534,7 +542,21 @@ def _report(args, _scenario) -> dict:
 
 
 # ---------------------------------------------------------------------------------------
+def _charge_mass(text: str) -> float:
+    """The value of --charge-mass, kg: a finite number ≥ 0, or a ConfigError naming it."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value >= 0.0):
+        raise ConfigError(f"--charge-mass {text!r}: give the charge's mass in kg, a number ≥ 0")
+    return value
+
+
 def _design(args, scenario) -> dict:
+    if args.charge_mass is not None:
+        d = scenario.design.model_copy(update={"charge_mass": _charge_mass(args.charge_mass)})
+        scenario = scenario.model_copy(update={"design": d})
     out = design.design_report(scenario)
     if not args.json:
         ub, tg = out["unbalance"], out["targets"]
@@ -569,4 +591,69 @@ def _design(args, scenario) -> dict:
                 f"{out['spring_stiffness_printed'][c]:>20.1f}"
                 f"{out['damping'][c]:>24.2f}{out['natural_frequencies_hz'][c]:>9.3f}"
             )
+        _print_loaded(out["loaded"], units)
+        _print_shaft(out["shaft"])
     return out
+
+
+def _print_loaded(ld: dict, units: dict) -> None:
+    ch = ld["charge"]
+    if ch["mass_kg"] == 0:
+        print("Under load: no charge (design.charge_mass = 0; give --charge-mass KG)")
+        return
+    i, a = ld["inertia_kg_m2"], ch["added_inertia_kg_m2"]
+    print(
+        f"Under load: charge M_c = {ch['mass_kg']:g} kg as a rigid ring at R_t = "
+        f"{ch['radius_m']:g} m, h = {ch['height_m']:g} m (J_ψ += M_c·R_t², "
+        f"J_φ = J_θ += M_c·(R_t²/2 + h²))"
+    )
+    print(
+        f"  mass {ld['mass_kg']:.3f} kg; J_φ = J_θ = {i['phi']:.5f} (+{a['phi']:.5f}), "
+        f"J_ψ = {i['psi']:.5f} (+{a['psi']:.5f}) kg·m²"
+    )
+    ub = ld["unbalance"]
+    print(
+        f"  F_in (11) {ub['force_per_unbalance_N']:.2f} N, γ (12) {ub['separation_deg']:.2f} deg, "
+        f"m_d·r_d (13) {ub['static_moment_kg_m'] * 1e3:.3f} g·m, "
+        f"motor power P (14) {ld['required_power_W']:.1f} W"
+    )
+    print(
+        f"{'':8}{'stiffness (model)':>20}{'eqs. 15–18 loaded':>20}"
+        f"{'ξ of the dampers':>18}{'f0, Hz':>9}"
+    )
+    for c in design.COORDS:
+        print(
+            f"  {c:<6}{ld['stiffness'][c]:>12.1f} {units[c]:<7}{ld['spring_stiffness'][c]:>20.1f}"
+            f"{ld['damping_ratio'][c]:>18.3f}{ld['natural_frequencies_hz'][c]:>9.3f}"
+        )
+    print(f"  the springs go solid above a charge of {ld['max_charge_mass_kg']:.1f} kg")
+
+
+def _print_shaft(sh: dict) -> None:
+    print(
+        f"Drive shaft (beam on two bearings): Ø{sh['diameter_mm']:g} mm, bearings at "
+        + " and ".join(f"{b:g}" for b in sh["bearings_mm"])
+        + " mm, unbalance planes at "
+        + " and ".join(f"{p:g}" for p in sh["planes_mm"])
+        + f" mm, coupling at {sh['coupling_mm']:g} mm; yield {sh['yield_strength_MPa']:g} MPa"
+    )
+    first = sh["checks"][0]
+    print(
+        f"  at Ω = {first['speed_rad_s']:g} rad/s: {first['load_per_unbalance_N']:.1f} N per "
+        f"unbalance, torque {first['torque_Nm']:.3g} N·m (rated P/ω)"
+    )
+    print(
+        f"  {'γ deg':>6}{'σ_vm MPa':>10}{'safety':>8}{'at mm':>7}{'bearings N':>16}"
+        f"{'Table 4':>10}{'safety':>8}"
+    )
+    for c in sh["checks"]:
+        paper = (
+            f"{c['paper_von_mises_MPa']:>10g}{c['paper_safety_factor']:>8g}"
+            if c["paper_von_mises_MPa"] is not None
+            else f"{'—':>10}{'—':>8}"
+        )
+        bearings = "/".join(f"{r:.0f}" for r in c["bearing_reactions_N"])
+        print(
+            f"  {c['gamma_deg']:>6g}{c['von_mises_MPa']:>10.2f}{c['safety_factor']:>8.2f}"
+            f"{c['peak_at_mm']:>7.0f}{bearings:>16}" + paper
+        )
