@@ -56,7 +56,9 @@ machine:
   gravity: 9.81               # m/s²              weight Q = m·g in eqs. (16)–(18)
 
 motion:
-  mode: steady                # the DEM bowl moves with the harmonic steady state; or startup
+  mode: coupled               # the machine's equations run with the DEM: the charge loads the
+                              # bowl (docs/coupling.md); steady / startup: the unloaded motion
+  start: steady               # the drive starts from the unloaded steady state; or rest
   startup_time: 3.0           # s          run-up from rest simulated for the time history
 
 design:                       # targets of the design calculation, eqs. (10)–(14)
@@ -74,12 +76,14 @@ bowl:
   material: steel
 
 media:
-  count: 5000
+  fill_level: 0.5             # half the channel's 6.7 L at 0.6 packing: 17 835 grains, 5.0 kg
   radius: 0.003               # m
   material: ceramic
 
-parts:
-  - {shape: proximal_phalanx, count: 2, material: pa12}
+parts:                        # PA12 prosthetic finger parts: one of each phalanx
+  - {shape: proximal_phalanx, count: 1, material: pa12}
+  - {shape: middle_phalanx, count: 1, material: pa12}
+  - {shape: distal_phalanx, count: 1, material: pa12}
 
 materials:                    # density kg/m³, Young's modulus Pa (reduced, as usual in DEM)
   ceramic: {density: 2500, youngs_modulus: 5.0e7, poisson_ratio: 0.25}

@@ -164,8 +164,8 @@ def derivative(p: ti.template(), y, q_wall, drive):
     f = excitation(p, alpha, speed)
     damper = pp.damping * qd
     own = (f - damper - pp.stiffness * q) / pp.mass
-    spin = 0.0
-    motor = 0.0
+    spin = ti.cast(0.0, ti.f64)
+    motor = ti.cast(0.0, ti.f64)
     if drive:
         motor = motor_torque(p, speed)
         spin = (motor - shaft_load(p, alpha, speed, own + q_wall / pp.mass)) / pp.shaft_inertia

@@ -5,6 +5,7 @@ import pytest
 
 from helpers import run_cli
 from vibrobowl import cli, config
+from vibrobowl.config import from_mapping
 from vibrobowl.errors import ConfigError
 
 
@@ -84,6 +85,20 @@ def test_overrides_apply_and_parse_yaml(paper_path):
     assert (s.media.radius.min, s.media.radius.max) == (2e-3, 3e-3)
 
 
+def test_an_override_of_one_media_amount_replaces_the_other(paper_path):
+    """paper.yaml gives a fill level; --set media.count=N replaces it (and back), while
+    one file or one override list giving both is still an error (BAD below)."""
+    by_count = config.load(paper_path, ["media.count=300"])
+    assert (by_count.media.count, by_count.media.fill_level) == (300, None)
+    assert config.load(paper_path).media.fill_level == 0.5
+    back = config.load(paper_path, ["media.count=300", "media.fill_level=null"])
+    assert (back.media.count, back.media.fill_level) == (300, None)
+    again = from_mapping({"media": {"count": 100}}, ["media.fill_level=0.2"])
+    assert (again.media.count, again.media.fill_level) == (None, 0.2)
+    # a file with only a fill level does not also take the count's default
+    assert from_mapping({"media": {"fill_level": 0.3}}).media.count is None
+
+
 def test_override_reaches_default_materials():
     s = config.from_mapping({}, ["materials.ceramic.density=2600"])
     assert s.materials["ceramic"].density == 2600
@@ -129,7 +144,7 @@ BAD = [
     (["media.material=wood"], "media.material = 'wood'", "must name a material"),
     (["media.radius={min: 3e-3, max: 2e-3}"], "media.radius.min = 0.003", "must not exceed max"),
     (
-        ["media.fill_level=0.5"],
+        ["media.fill_level=0.5", "media.count=5000"],
         "media.count = 5000",
         "exactly one of media.count and media.fill_level",
     ),

@@ -335,6 +335,7 @@ def _machine_record(setup: Setup, rows: np.ndarray, machine_model) -> dict:
 
     t = rows[:, mm.T]
     return {
+        "shaft": _shaft_under_load(setup, rows, machine_model),
         "mode": setup.scenario.motion.mode,
         "time": t,
         "pose": rows[:, mm.Q],
@@ -345,6 +346,27 @@ def _machine_record(setup: Setup, rows: np.ndarray, machine_model) -> dict:
         "drive_power": mm.drive_power(machine_model, rows[:, mm.SPEED]),
         "unloaded_pose": setup.motion.coordinates(t)[0] if len(t) else np.zeros((0, 6)),
     }
+
+
+def _shaft_under_load(setup: Setup, rows: np.ndarray, machine_model) -> dict | None:
+    """The drive shaft's check (:func:`vibrobowl.shaft.shaft_check`) at the window's mean
+    shaft speed and mean motor torque (the run's, loaded in coupled mode); None without a
+    window."""
+    from .metrics import machine as mm
+    from .shaft import shaft_check
+
+    scenario = setup.scenario
+    win = rows[rows[:, mm.T] >= scenario.simulation.measure_from - 1e-12]
+    if len(win) < 4:
+        return None
+    speed = win[:, mm.SPEED]
+    check = shaft_check(
+        scenario.machine,
+        scenario.machine.unbalance.separation_deg,
+        speed=float(speed.mean()),
+        torque=float(np.mean(machine_model.motor_torque(speed))),
+    )
+    return check.to_dict()
 
 
 def _part_results(model, member_energy: np.ndarray, trajectory) -> list[dict]:

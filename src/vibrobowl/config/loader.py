@@ -125,9 +125,16 @@ def from_mapping(
         if name not in data:
             data[name] = Scenario.model_fields[name].default_factory()
             data[name] = {k: v.model_dump() for k, v in data[name].items()}
+    amounts = set()  # media.count / media.fill_level, as the overrides set them
     for item in overrides:
         key, value = parse_override(item)
         apply_override(data, key, value)
+        if key in _AMOUNTS and value is not None:
+            amounts.add(key)
+    if len(amounts) == 1 and isinstance(data.get("media"), dict):
+        # one of the two ways to say how much media, given last, replaces the other
+        other = (_AMOUNTS - amounts).pop().split(".")[1]
+        data["media"][other] = None
     try:
         return Scenario.model_validate(data)
     except ValidationError as exc:
@@ -135,6 +142,10 @@ def from_mapping(
         raise ConfigError(
             f"invalid config '{source}':\n" + "\n".join(f"  {line}" for line in lines)
         ) from None
+
+
+# The two ways of giving the amount of media (give one; an override of one replaces the other).
+_AMOUNTS = {"media.count", "media.fill_level"}
 
 
 def parse_override(item: str) -> tuple[str, Any]:

@@ -279,10 +279,18 @@ class RadiusRange(_Section):
 
 
 class Media(_Section):
-    count: PositiveInt | None = 5000  # grains; or fill_level
+    count: PositiveInt | None = 5000  # grains; or fill_level (then count defaults to none)
     fill_level: Annotated[float, Field(gt=0, le=1)] | None = None  # of the channel volume
     radius: Positive | RadiusRange = 0.003  # m, or {min, max}
     material: str = "ceramic"
+
+    @model_validator(mode="before")
+    @classmethod
+    def _fill_level_without_count(cls, data):
+        """A fill level given without a count: the count's default does not apply."""
+        if isinstance(data, dict) and data.get("fill_level") is not None and "count" not in data:
+            data = {**data, "count": None}
+        return data
 
     @model_validator(mode="after")
     def _one_amount(self) -> "Media":

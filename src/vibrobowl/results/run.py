@@ -64,7 +64,9 @@ path                               shape      meaning
                                               one a coupled run starts from)
 =================================  =========  ==============================================
 
-``/machine`` has the attributes ``mode`` (``motion.mode``) and ``charge_mass`` (kg).
+``/machine`` has the attributes ``mode`` (``motion.mode``), ``charge_mass`` (kg) and
+``shaft_von_mises_MPa``, ``shaft_safety_factor``: the drive shaft's beam check
+(``vibrobowl.shaft``) at the window's mean shaft speed and motor torque.
 Each ``/parts/<k>`` also has the attributes ``name`` (shape or mesh file stem), ``group``
 (index in the config's ``parts``), ``mass`` (kg), ``inertia`` (principal, kg·m²),
 ``deviation_mm`` and ``volume_ratio`` of its sphere fill, ``energy_cov`` (area-weighted
@@ -146,6 +148,10 @@ def write_run(path: str | Path, scenario: Scenario, result) -> None:
             g = f.create_group("machine")
             g.attrs["mode"] = result.machine["mode"]
             g.attrs["charge_mass"] = summary["charge_mass_kg"]
+            shaft = result.machine.get("shaft")
+            if shaft:  # the drive shaft at the window's mean speed and motor torque
+                g.attrs["shaft_von_mises_MPa"] = shaft["von_mises_MPa"]
+                g.attrs["shaft_safety_factor"] = shaft["safety_factor"]
             for name in _MACHINE:
                 g[name] = result.machine[name]
 
