@@ -27,7 +27,8 @@ The state (``s.bowl_q``, ``s.bowl_qd``, ``s.shaft`` = (α, α̇), ``s.bowl_wall`
 ``s.bowl_mode``, ``s.bowl_ledger``) is part of the DEM state, so a checkpoint carries it.
 
 Fields used: machine parameters ``p`` (:class:`Params`, a 0-d struct field), state ``s``,
-workspace ``ws`` (each particle's reaction on the wall, the block sums, the frame table).
+workspace ``ws`` (the step's fixed-point sums of the reactions on the wall, the frame
+table, the trace).
 """
 
 import taichi as ti
@@ -74,9 +75,21 @@ LEDGER_NAMES = (
     "impulse_z",
 )
 
-# Particles a block of the force sum: each block sums in id order, then the blocks in
-# order, so the sum does not depend on the thread count.
-BLOCK = 512
+# Units of the charge's force (N) and moment (N·m) in their fixed-point sums, 2^32 a unit:
+# a resolution of 2.3e-10 (below f32's at a contact's force of 1e-2 N) and a range of
+# ±2.1e9 (a whole charge weighs 1e2 N).
+WALL_SCALE = 2.0**32
+
+
+@ti.func
+def time_step(mc: ti.template(), dt):
+    """The machine's time step: the engine's dt in f64 (``mc.dt``; the kernels' own ``dt``
+    argument has the run's precision, and an f32 dt would put the shaft off its phase by
+    1e-8 a step), or 0 when the step's dt is 0 (the forces of a state, no step)."""
+    h = mc.dt[None]
+    if dt == 0.0:
+        h = 0.0
+    return h
 
 
 @ti.func
@@ -262,29 +275,37 @@ def end(p: ti.template(), s: ti.template(), dt):
 
 
 @ti.func
-def reaction(f, tr, arm):
-    """(force, moment about the bowl's centre of mass) on the wall of a contact that puts
-    force f and couple tr on the grain at the wall point ``arm`` (from the centre of mass,
-    lab): −f at the point and −tr."""
-    return -f, arm.cross(-f) - tr
+def reaction(f, t):
+    """(force, moment about its centre) on the bowl of a particle's contacts with the
+    bowl's mesh that put force f and torque t (about the particle's centre) on it: each
+    contact puts −f_c at its wall point and the couple −τ_c on the bowl, and its torque on
+    the particle is t_c = (p_c − x) × f_c + τ_c (the wall point p_c is the particle's
+    contact point), so about a point x₀ the bowl feels −((x − x₀) × f + t): one cross
+    product a particle, none a contact. Returns (−f, −t); :func:`book` adds the lever."""
+    return -f, -t
 
 
 @ti.func
-def block_sum(m: ti.template(), ws: ti.template(), b):
-    """Block b of ``BLOCK`` particles sums its reactions on the wall, in id order."""
-    total = vec6(0.0)
-    for i in range(b * BLOCK, ti.min((b + 1) * BLOCK, m.n)):
-        f, t = ws.bowl_f[i], ws.bowl_m[i]
-        total += vec6(f[0], f[1], f[2], t[0], t[1], t[2])
-    ws.block_wall[b] = total
+def book(ws: ti.template(), f, t, lever):
+    """Add one particle's reaction on the wall (force f, moment t about the particle's
+    centre, :func:`reaction`; ``lever`` = the particle's centre − the bowl's centre of
+    mass, lab) to the step's sums of force and moment about the centre of mass, in fixed
+    point (``WALL_SCALE``): integer sums do not depend on the order of the additions, so
+    the total does not depend on the thread count — and Taichi keeps such a sum per thread
+    in the loop, adding each thread's once at the end (no contention)."""
+    moment = ti.cast(lever, ti.f64).cross(ti.cast(f, ti.f64)) + ti.cast(t, ti.f64)
+    for j in ti.static(range(3)):
+        ti.atomic_add(ws.wall_sum[j], ti.cast(ti.round(ti.cast(f[j], ti.f64) * WALL_SCALE), ti.i64))
+        ti.atomic_add(ws.wall_sum[3 + j], ti.cast(ti.round(moment[j] * WALL_SCALE), ti.i64))
 
 
 @ti.func
-def total(ws: ti.template()):
-    """The blocks' sums, in order: (F_w, M_w) of the whole charge on the wall."""
+def take(ws: ti.template()):
+    """The step's sums (F_w, M_w) of the whole charge on the wall; the sums start again."""
     out = vec6(0.0)
-    for b in range(ws.block_wall.shape[0]):
-        out += ws.block_wall[b]
+    for j in ti.static(range(6)):
+        out[j] = ti.cast(ws.wall_sum[j], ti.f64) / WALL_SCALE
+        ws.wall_sum[j] = 0
     return out
 
 

@@ -16,12 +16,13 @@ Its passes are the kernel's top-level loops (each runs in parallel):
    contacts (:mod:`.walls`, which also follow its status), and finishes its step
    (:mod:`.integrate`); a grain that escaped over the rim is frozen.
 3. **clumps** — each clump sums its members and ends its step (:mod:`.clump`).
-4. **the bowl** — blocks of particles sum their reactions on the wall, then one thread
-   sums the blocks in order (the charge's force and moment on the bowl, ``s.bowl_wall``)
-   and, in coupled mode, ends the bowl's step and begins its next (:mod:`.machine`).
+4. **the bowl** — one thread takes the charge's force and moment on the bowl, which
+   pass 2 summed in fixed point (``s.bowl_wall``), and, in coupled mode, ends the bowl's
+   step and begins its next (:mod:`.machine`).
 
-No atomics on forces: sums run in slot order (rows are sorted by partner id), so results do
-not depend on the thread count, and momentum is exactly conserved.
+No float atomics on forces: sums run in slot order (rows are sorted by partner id), and the
+bowl's sums are integers, so results do not depend on the thread count, and momentum is
+exactly conserved.
 
 Fields used: model ``m``, state ``s``, workspace ``ws`` (the engine's ``Workspace``), the
 machine ``mc`` (``vibrobowl.dem.machine``: its parameters ``mc.p``; ``mc.coupled`` whether
@@ -50,7 +51,7 @@ def kick_drift(
     if ti.static(mc.coupled):
         ti.loop_config(serialize=True)
         for _ in range(1):
-            machine.begin(mc.p, s, ws, dt)
+            machine.begin(mc.p, s, ws, machine.time_step(mc, dt))
     ti.loop_config(serialize=m.serial)
     for i in range(m.n):
         moved = kick_drift_one(m, s, ws, i, dt)
@@ -150,6 +151,10 @@ def _forces(
             force += tot.force
             torque += tot.torque
             ww = tot.works
+            if ti.static(m.n_faces > 0):
+                if tot.touched != 0:  # (the charge's force and moment on the bowl)
+                    fm, tm = machine.reaction(tot.force - tot.lab_f, tot.torque - tot.lab_t)
+                    machine.book(ws, fm, tm, s.x[i] - ws.frame_c[frame])
             if nonzero(ww) or tot.power != 0.0:  # (in flight: no ledger traffic)
                 s.dissipated[i] += ti.cast(ww, ti.f64)
                 s.exchange[i][EXCHANGE_WALL_WORK] += ti.cast(dt * tot.power, ti.f64)
@@ -161,9 +166,7 @@ def _forces(
             finish_one(m, s, ws, i, force, torque, dt)
             if gone:  # over the rim and down outside: frozen, its kinetic energy booked
                 s.exchange[i][EXCHANGE_ESCAPED] += ti.cast(kinetic(m, s, i), ti.f64)
-                freeze(s, ws, i)  # (and nothing more on the bowl)
-                ws.bowl_f[i] = ti.Vector([0.0, 0.0, 0.0])
-                ws.bowl_m[i] = ti.Vector([0.0, 0.0, 0.0])
+                freeze(s, ws, i)
                 ti.atomic_max(worst, 1e30)
             elif drift != 0:  # no other particle reads i's x or v½ in this pass
                 moved = kick_drift_one(m, s, ws, i, dt)
@@ -173,17 +176,14 @@ def _forces(
         ti.loop_config(serialize=m.serial_clumps)
         for c in range(m.n_clumps):
             ti.atomic_max(worst, clump.finish(m, s, ws, c, dt, drift))
-    # pass 4: the charge's force and moment on the bowl, in an order fixed by the ids
-    ti.loop_config(serialize=m.serial)
-    for b in range(ws.block_wall.shape[0]):
-        machine.block_sum(m, ws, b)
+    # pass 4: the charge's force and moment on the bowl (summed in pass 2), the bowl's step
     ti.loop_config(serialize=True)
     for _ in range(1):
-        s.bowl_wall[None] = machine.total(ws)
+        s.bowl_wall[None] = machine.take(ws)
         if ti.static(mc.coupled):
-            machine.end(mc.p, s, dt)
+            machine.end(mc.p, s, machine.time_step(mc, dt))
         machine.trace(s, ws, k)  # (the step's end: the bowl's state at t_{n+1})
         if ti.static(mc.coupled):
             if drift != 0:
-                machine.begin(mc.p, s, ws, dt)
+                machine.begin(mc.p, s, ws, machine.time_step(mc, dt))
     return worst

@@ -16,7 +16,7 @@ dissipation. The same pass follows every grain's status (:mod:`.status`).
 Fields used: model ``m`` (radii, masses, materials, planes, the mesh and its grids, the
 footprint), state ``s`` (positions, velocities, wall slots, statuses, the wall elements'
 energy), workspace ``ws`` (mid-step velocities, the frame table, each grain's last face
-scan, flags, each particle's reaction on the bowl).
+scan, flags).
 """
 
 import taichi as ti
@@ -24,7 +24,6 @@ import taichi as ti
 from .assembly import Side, particle_side, touch
 from .broadphase import clamped_cell
 from .contact import History, released_energy, vec3
-from .machine import reaction
 from .status import (
     FLAG_WALL_OVERFLOW,
     FOLLOW_EVERY,
@@ -42,16 +41,17 @@ from .triangle import REGION_FACE, closest_point
 class Totals:
     """A particle's wall contacts of one step, summed: force (N) and torque (N·m) on it,
     dissipated works (J, ``contact.WORK_*``), the power the moving wall puts in (W),
-    ``touched``, bit q set for each wall slot q in contact, and what the particle does to
-    the bowl (lab frame; :func:`.machine.reaction`)."""
+    ``touched``, bit q set for each wall slot q in contact, and of force and torque the
+    share of the lab's planes (summed only in a model with planes): the rest is the
+    bowl's mesh's, whose reaction on the bowl :func:`.machine.reaction` gives."""
 
     force: vec3
     torque: vec3
     works: vec3
     power: float
     touched: ti.i32
-    bowl_f: vec3  # the reaction on the bowl's mesh (not the lab's planes), N
-    bowl_m: vec3  # its moment about the bowl's centre of mass, N·m
+    lab_f: vec3  # the share of force and torque of the planes fixed in the lab (not the bowl)
+    lab_t: vec3
 
 
 @ti.func
@@ -65,14 +65,12 @@ def wall_contact(
     delta,
     material,
     wall: Side,
-    lever,
     dt,
     tot: Totals,
 ):
     """One contact of particle i with wall element ``element`` (unit normal ``n`` towards
-    the grain, overlap ``delta``, the wall's motion at the contact point ``wall``, the
-    contact point from the bowl's centre of mass ``lever``, lab frame): the slot keyed by the
-    element holds its history.
+    the grain, overlap ``delta``, the wall's motion at the contact point ``wall``, lab
+    frame): the slot keyed by the element holds its history.
 
     Returns the running totals ``tot`` with the contact added; full slots are flagged and
     the contact skipped.
@@ -119,10 +117,10 @@ def wall_contact(
         tot.touched |= 1 << slot
         # the wall's reaction −f, −tr moves with it (end of step, as the damping's work)
         tot.power += f.dot(wall.v_end) + tr.dot(wall.w_end)
-        if element >= m.n_planes:  # (a face of the bowl, not a plane fixed in the lab)
-            bf, bm = reaction(f, tr, lever)
-            tot.bowl_f += bf
-            tot.bowl_m += bm
+        if ti.static(m.n_planes > 0):
+            if element < m.n_planes:  # (a plane fixed in the lab, not the bowl)
+                tot.lab_f += f
+                tot.lab_t += t
         s.wall_work[i, slot] += ti.cast(work, ti.f64)
     return tot
 
@@ -156,7 +154,7 @@ def walls(m: ti.template(), s: ti.template(), ws: ti.template(), i, dt, k, step)
     """
     still = ti.Vector([0.0, 0.0, 0.0])
     tot = Totals(
-        force=still, torque=still, works=still, power=0.0, touched=0, bowl_f=still, bowl_m=still
+        force=still, torque=still, works=still, power=0.0, touched=0, lab_f=still, lab_t=still
     )
     escaped = False
     rot = ti.Matrix.identity(ti.f64, 3)
@@ -266,10 +264,9 @@ def walls(m: ti.template(), s: ti.template(), ws: ti.template(), i, dt, k, step)
                     n_body, q_body = n_active, q_active
         if element >= 0:
             wall = Side(v=still, w=still, v_end=still, w_end=still)  # a plane stands still
-            lever = still
             if element >= m.n_planes:
-                normal, wall, lever = wall_point(ws, rot, n_body, q_body, k)
-            tot = wall_contact(m, s, ws, i, element, normal, delta, material, wall, lever, dt, tot)
+                normal, wall = wall_point(ws, rot, n_body, q_body, k)
+            tot = wall_contact(m, s, ws, i, element, normal, delta, material, wall, dt, tot)
     if ti.static(m.n_faces > 0):
         if feature == 1:  # scanned: remember where, and how far the faces were
             ws.wall_cell[i] = c
@@ -291,25 +288,21 @@ def walls(m: ti.template(), s: ti.template(), ws: ti.template(), i, dt, k, step)
                 s.wall_id[i, q] = -1
     if touched != opened:  # (every open slot not touched was just closed)
         ws.wall_open[i] = touched
-    if touched != 0 or opened != 0:  # (else it was and stays zero: a grain in flight)
-        ws.bowl_f[i] = tot.bowl_f
-        ws.bowl_m[i] = tot.bowl_m
     return tot, escaped
 
 
 @ti.func
 def wall_point(ws: ti.template(), rot, n, q, k):
-    """(lab normal, the wall's motion at the contact, the contact point from the centre of
-    mass r) of a contact at body-frame wall point ``q`` with body-frame normal ``n``:
-    v_cm + ω × r at mid-step and at the end of the step."""
+    """(lab normal, the wall's motion at the contact) of a contact at body-frame wall point
+    ``q`` with body-frame normal ``n``: v_cm + ω × r at mid-step and at the end of the
+    step."""
     arm = ti.cast(rot @ q, float)
-    side = Side(
+    return ti.cast(rot @ n, float), Side(
         v=ws.frame_v[k] + ws.frame_w[k].cross(arm),
         w=ws.frame_w[k],
         v_end=ws.frame_v_end[k] + ws.frame_w_end[k].cross(arm),
         w_end=ws.frame_w_end[k],
     )
-    return ti.cast(rot @ n, float), side, arm
 
 
 @ti.func

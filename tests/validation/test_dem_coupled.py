@@ -7,6 +7,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from helpers import PAPER
+from helpers.dem import taichi_program
 from vibrobowl import config, simulate
 from vibrobowl.dem.engine import Engine
 from vibrobowl.dem.machine import MODE_DRIVE, MODE_FREE, Machine
@@ -18,15 +19,31 @@ def _scenario(*sets):
     return config.load(PAPER, ["simulation.threads=0", "parts=[]", *sets])
 
 
-def _empty_engine(scenario, q, qd, shaft, dt=5e-5):
-    """A coupled engine whose one grain is parked far outside the bowl (no contact)."""
+@pytest.fixture(scope="module")
+def empty():
+    """A coupled engine whose one grain is parked far outside the bowl (no contact), dt =
+    5e-5 s, one compile for the module's empty-bowl tests: ``empty(scenario, q, qd,
+    shaft)`` loads the scenario's machine, sets the state and returns (engine, model)."""
+    scenario = _scenario("simulation.threads=1")
     model, state, _, _ = media_in_bowl(scenario, count=1)
-    state.set(np.array([[0.6, 0.0, -0.3]]))
-    mm = MachineModel.from_config(scenario.machine)
-    Machine.set_state(state, q, qd, shaft, MODE_FREE | MODE_DRIVE)
-    eng = Engine(model, state, dt, machine=Machine(mm))
-    eng.record(4)
-    return eng, mm
+    parked = np.array([[0.6, 0.0, -0.3]])
+    state.set(parked)
+    machine = Machine(MachineModel.from_config(scenario.machine))
+    eng = Engine(model, state, 5e-5, machine=machine)
+    program = taichi_program()
+
+    def start(scenario, q, qd, shaft):
+        assert taichi_program() is program  # (the engine's fields are still alive)
+        mm = MachineModel.from_config(scenario.machine)
+        machine.load(mm)
+        state.set(parked, np.zeros((1, 3)), np.zeros((1, 3)))
+        state.steps, state.time_origin = 0, 0.0
+        eng.set_machine(q, qd, shaft, MODE_FREE | MODE_DRIVE)
+        eng.record(4)
+        eng.history()  # (what an earlier test left)
+        return eng, mm
+
+    return start
 
 
 def _relative_error(rows, reference):
@@ -37,15 +54,16 @@ def _relative_error(rows, reference):
 
 
 @pytest.mark.parametrize("gamma", [90, 180])
-def test_an_empty_bowl_follows_the_steady_state(gamma):
+def test_an_empty_bowl_follows_the_steady_state(empty, gamma):
     """From the unloaded steady state at t = 0, with no charge, the coupled machine stays
-    on the machine's ODE (DOP853 from the same state, rtol 1e-11) to 1e-6 of each
-    amplitude over 0.3 s — and at γ = 90° on the harmonic steady state itself."""
-    scenario = _scenario(f"machine.unbalance.separation_deg={gamma}", "simulation.threads=1")
-    mm = MachineModel.from_config(scenario.machine)
-    steady = steady_state(mm)
+    on the machine's ODE (DOP853 from the same state, rtol 1e-11) to 1e-8 of each
+    amplitude over 0.3 s — and at γ = 90° on the harmonic steady state itself. (The issue
+    asks 1e-6; 4e-11 is reached, and an f32 time step in the machine's step, once, gave
+    5e-7: the tighter bound catches that.)"""
+    scenario = _scenario(f"machine.unbalance.separation_deg={gamma}")
+    steady = steady_state(MachineModel.from_config(scenario.machine))
     q0, qd0 = steady.coordinates(0.0)
-    eng, _ = _empty_engine(scenario, q0, qd0, (0.0, steady.shaft_speed))
+    eng, mm = empty(scenario, q0, qd0, (0.0, steady.shaft_speed))
     eng.run(int(round(0.3 / eng.dt)))
     rows = eng.history()
     y0 = np.concatenate([q0, qd0, [0.0, steady.shaft_speed]])
@@ -53,25 +71,25 @@ def test_an_empty_bowl_follows_the_steady_state(gamma):
         mm.rhs, (0, rows[-1, 0]), y0, method="DOP853", rtol=1e-11, atol=1e-14, dense_output=True
     )
     reference = sol.sol(rows[:, 0]).T
-    assert _relative_error(rows, reference).max() < 1e-6
-    assert np.abs(rows[:, 14] - reference[:, 13]).max() < 1e-6 * steady.shaft_speed
+    assert _relative_error(rows, reference).max() < 1e-8
+    assert np.abs(rows[:, 14] - reference[:, 13]).max() < 1e-8 * steady.shaft_speed
     if gamma == 90:  # (a circular orbit: the shaft's load is constant, so is its speed)
         q, _ = steady.coordinates(rows[:, 0])
-        assert _relative_error(rows, q).max() < 1e-6
+        assert _relative_error(rows, q).max() < 1e-8
 
 
-def test_an_empty_bowl_runs_up_as_the_startup():
+def test_an_empty_bowl_runs_up_as_the_startup(empty):
     """From rest, the coupled run-up equals ``motion.mode: startup``'s solution (DOP853,
-    rtol 1e-10) to 1e-6 of each coordinate's largest value over 0.5 s."""
-    scenario = _scenario("simulation.threads=1")
-    eng, mm = _empty_engine(scenario, np.zeros(6), np.zeros(6), (0.0, 0.0))
+    rtol 1e-10) to 1e-8 of each coordinate's largest value over 0.5 s (3e-11 reached)."""
+    scenario = _scenario()
+    eng, mm = empty(scenario, np.zeros(6), np.zeros(6), (0.0, 0.0))
     eng.run(int(round(0.5 / eng.dt)))
     rows = eng.history()
     startup = solve_startup(mm, rows[-1, 0] + 1e-3, rtol=1e-10).motion
     reference = startup.state(rows[:, 0])
     err = _relative_error(rows, reference)
-    assert err[[0, 1, 3, 4]].max() < 1e-6  # (z and ψ are not excited: both stay 0)
-    assert np.abs(rows[:, 14] - reference[:, 13]).max() < 1e-6 * mm.synchronous_speed
+    assert err[[0, 1, 3, 4]].max() < 1e-8  # (z and ψ are not excited: both stay 0)
+    assert np.abs(rows[:, 14] - reference[:, 13]).max() < 1e-8 * mm.synchronous_speed
 
 
 @pytest.mark.slow

@@ -13,7 +13,7 @@ import taichi as ti
 from ..dynamics.motion import BowlMotion, HeldMotion
 from ..dynamics.rotation import rotation_matrix
 from ..errors import ModelError
-from ..kernels import awake, broadphase, clump, ledger, machine, status, step, walls
+from ..kernels import awake, broadphase, clump, ledger, status, step, walls
 from ..kernels.status import STATUS_ESCAPED
 from .machine import Machine
 from .model import Model
@@ -88,12 +88,10 @@ class Workspace:
         self.frame_w = ti.Vector.field(3, fp, FRAMES)
         self.frame_v_end = ti.Vector.field(3, fp, FRAMES)  # at the end (the work's)
         self.frame_w_end = ti.Vector.field(3, fp, FRAMES)
-        # each particle's reaction on the bowl's wall this step (force N, moment N·m about
-        # the centre of mass, lab), the blocks' sums (kernels/machine.py), and per step of
-        # a block the machine's q, q̇, α, α̇ and the charge's force and moment
-        self.bowl_f = ti.Vector.field(3, fp, n)
-        self.bowl_m = ti.Vector.field(3, fp, n)
-        self.block_wall = ti.Vector.field(6, ti.f64, -(-n // machine.BLOCK))
+        # the charge's force (N) and moment (N·m, about the bowl's centre of mass, lab) on
+        # the bowl this step, in fixed point (kernels/machine.py), and per step of a block
+        # the machine's q, q̇, α, α̇ and that force and moment
+        self.wall_sum = ti.field(ti.i64, 6)
         self.trace = ti.Vector.field(TRACE, ti.f64, FRAMES)
 
 
@@ -122,6 +120,7 @@ class Engine:
         self.model, self.state, self.dt = model, state, float(dt)
         self.machine = Machine.prescribed() if machine is None else machine
         self.coupled = self.machine.coupled
+        self.machine.dt[None] = self.dt
         self.work = Workspace(model)
         self._forces = step.bind_forces(model, state, self.work, self.machine)
         self.rebuilds = 0

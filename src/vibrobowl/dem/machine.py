@@ -26,26 +26,33 @@ class Machine:
     def __init__(self, model: MachineModel | None = None, coupled: bool = True):
         if coupled and model is None:
             raise ValueError("a coupled machine needs its MachineModel")
-        self.model = model
         self.coupled = bool(coupled)
         self.p = Params.field(shape=())
+        self.dt = ti.field(ti.f64, ())  # s, the engine's time step (the engine sets it)
+        self.model = None
         if model is not None:
-            self.p[None] = {
-                "mass": model.mass,
-                "stiffness": model.stiffness,
-                "damping": model.damping,
-                "static_moment": model.static_moment,
-                "arm": model.moment_arm,
-                "gamma": model.gamma,
-                "synchronous_speed": model.synchronous_speed,
-                "max_torque": model.max_torque,
-                "breakdown_slip": model.breakdown_slip,
-                "bearing_diameter": model.bearing_diameter,
-                "bearing_friction": model.bearing_friction,
-                "shaft_damping": model.shaft_damping,
-                "shaft_inertia": model.shaft_inertia,
-                "tilt_reaction": model.tilt_reaction,
-            }
+            self.load(model)
+
+    def load(self, model: MachineModel) -> None:
+        """Take the numbers of ``model`` (the kernels read them at every step: an engine
+        goes on with the new ones, no new compile)."""
+        self.model = model
+        self.p[None] = {
+            "mass": model.mass,
+            "stiffness": model.stiffness,
+            "damping": model.damping,
+            "static_moment": model.static_moment,
+            "arm": model.moment_arm,
+            "gamma": model.gamma,
+            "synchronous_speed": model.synchronous_speed,
+            "max_torque": model.max_torque,
+            "breakdown_slip": model.breakdown_slip,
+            "bearing_diameter": model.bearing_diameter,
+            "bearing_friction": model.bearing_friction,
+            "shaft_damping": model.shaft_damping,
+            "shaft_inertia": model.shaft_inertia,
+            "tilt_reaction": model.tilt_reaction,
+        }
 
     @classmethod
     def prescribed(cls) -> "Machine":
