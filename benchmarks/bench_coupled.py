@@ -3,12 +3,14 @@
 
     python benchmarks/bench_coupled.py [--n 5000 ...] [--gamma 90] [--threads 2]
                                        [--steps 1000] [--repeat 3] [--rounds 2]
-                                       [--settle 0.2] [--warm 0.1] [--set K=V ...]
+                                       [--settle 0.2] [--warm 0.5] [--set K=V ...]
 
 configs/paper.yaml's machine and bowl, media only, ``--n`` grains at separation angle
 ``--gamma``: filled, settled ``--settle`` s in the bowl held where the vibration starts,
-vibrated ``--warm`` s, then ``--repeat`` timed windows of ``--steps`` steps. One-way: the
-unloaded steady state prescribed (``motion.mode: steady``); coupled: the machine advanced
+vibrated ``--warm`` s (by default long enough for the loaded machine's start transient to
+die out: timed during it, the coupled bed is more agitated than the one-way one), then
+``--repeat`` timed windows of ``--steps`` steps. One-way: the unloaded steady state
+prescribed (``motion.mode: steady``); coupled: the machine advanced
 with the DEM from the unloaded steady state (``motion.mode: coupled``, ``start: steady``;
 the charge placed sagged by its weight). Each measurement runs in a fresh process, the two
 modes alternating for ``--rounds`` rounds (A B A B …), so that a drift of the machine's
@@ -30,7 +32,7 @@ from common import PAPER, bowl_scenario, emit
 
 def measure(mode: str, n: int, gamma: float, threads: int, settle, warm, steps, repeat, sets):
     from vibrobowl.dem.engine import Engine
-    from vibrobowl.dem.machine import MODE_DRIVE, MODE_FREE, Machine
+    from vibrobowl.dem.machine import MODE_DRIVE, MODE_FREE, Machine, sagged_pose
     from vibrobowl.dem.setup import media_in_bowl
     from vibrobowl.dynamics import HeldMotion, MachineModel, solve
 
@@ -45,9 +47,7 @@ def measure(mode: str, n: int, gamma: float, threads: int, settle, warm, steps, 
         mm = MachineModel.from_config(scenario.machine)
         k_z = float(mm.stiffness[2])
         model, state, dt, _ = media_in_bowl(scenario, count=n, motion=motion, sag=k_z)
-        mass = float(model.mass_np.sum())
-        q = motion.coordinates(0.0)[0].copy()
-        q[2] -= mass * scenario.machine.gravity / k_z
+        q = sagged_pose(motion, float(model.mass_np.sum()), k_z, scenario.machine.gravity)
         Machine.set_state(state, q, np.zeros(6), (0.0, 0.0), 0)  # held while settling
         eng = Engine(model, state, dt, machine=Machine(mm))
         eng.run(int(round(settle / dt)))
@@ -55,11 +55,13 @@ def measure(mode: str, n: int, gamma: float, threads: int, settle, warm, steps, 
         eng.set_time(0.0)
         eng.set_machine(qd=qd, shaft=(0.0, motion.shaft_speed), mode=MODE_FREE | MODE_DRIVE)
     eng.run(int(round(warm / dt)))
-    windows = []
+    windows, rebuilds = [], []
     for _ in range(repeat):
+        before = eng.rebuilds
         t = time.perf_counter()
         eng.run(steps)
         windows.append(time.perf_counter() - t)
+        rebuilds.append(eng.rebuilds - before)
     rates = [model.n * steps / w for w in windows]
     return {
         "mode": mode,
@@ -71,6 +73,7 @@ def measure(mode: str, n: int, gamma: float, threads: int, settle, warm, steps, 
         "particle_steps_per_s": max(rates),
         "median_particle_steps_per_s": float(np.median(rates)),
         "us_per_step": 1e6 * min(windows) / steps,
+        "rebuilds_per_window": rebuilds,
         "lost": eng.lost,
     }
 
@@ -81,7 +84,12 @@ def main() -> None:
     p.add_argument("--gamma", type=float, default=90.0)
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--settle", type=float, default=0.2, help="s of settling")
-    p.add_argument("--warm", type=float, default=0.1, help="s of vibration before timing")
+    p.add_argument(
+        "--warm",
+        type=float,
+        default=0.5,
+        help="s of vibration before timing (the loaded machine settles in about 0.3 s)",
+    )
     p.add_argument("--steps", type=int, default=1000)
     p.add_argument("--repeat", type=int, default=3)
     p.add_argument("--rounds", type=int, default=2, help="alternations of the two modes")

@@ -200,21 +200,9 @@ def test_report_of_a_file_that_is_not_a_run_result(tmp_path):
     assert not (tmp_path / "rep").exists()
 
 
-@pytest.mark.slow
-def test_kill_and_resume_gives_the_uninterrupted_result(small_run, tmp_path):
-    """SIGKILL in the vibration (a checkpoint after every chunk), then --resume: the same
-    summary and maps, bit for bit (one thread), and the checkpoint gone at the end."""
-    reference, ref_file = small_run
-    out = tmp_path / "k.h5"
-    saved = out.with_suffix(".checkpoint.npz")
-    args = [
-        "run",
-        str(QUICK),
-        *_sets(SMALL + ["output.checkpoint_interval=1e-9"]),
-        "--out",
-        str(out),
-        "--json",
-    ]
+def _kill_in_the_vibration(args, saved):
+    """Start ``vibrobowl ARGS`` (a checkpoint after every chunk) and SIGKILL it once a
+    checkpoint in the vibration is on disk."""
     proc = subprocess.Popen(
         [sys.executable, "-m", "vibrobowl", *args],
         stdout=subprocess.DEVNULL,
@@ -236,6 +224,24 @@ def test_kill_and_resume_gives_the_uninterrupted_result(small_run, tmp_path):
                 break
     proc.wait()
     assert stage is not None, "the run ended before a checkpoint in the vibration"
+
+
+@pytest.mark.slow
+def test_kill_and_resume_gives_the_uninterrupted_result(small_run, tmp_path):
+    """SIGKILL in the vibration (a checkpoint after every chunk), then --resume: the same
+    summary and maps, bit for bit (one thread), and the checkpoint gone at the end."""
+    reference, ref_file = small_run
+    out = tmp_path / "k.h5"
+    saved = out.with_suffix(".checkpoint.npz")
+    args = [
+        "run",
+        str(QUICK),
+        *_sets(SMALL + ["output.checkpoint_interval=1e-9"]),
+        "--out",
+        str(out),
+        "--json",
+    ]
+    _kill_in_the_vibration(args, saved)
     assert not out.exists()  # killed: no result file, half-written or not
     other = run_cli(*args, "--set", "simulation.seed=2", "--resume")
     assert other.returncode == 2 and "different scenario" in other.stderr
@@ -254,9 +260,39 @@ def test_kill_and_resume_gives_the_uninterrupted_result(small_run, tmp_path):
             "snapshots/position",
             "parts/0/energy",
             "parts/2/trajectory",
+            "machine/pose",
         ):
             np.testing.assert_array_equal(a[name][()], b[name][()])
     assert not saved.exists()
+
+
+@pytest.mark.slow
+def test_a_coupled_run_killed_and_resumed_gives_the_uninterrupted_result(tmp_path):
+    """The same in coupled mode, from rest (the bowl free while the charge settles): the
+    machine's state rides in the checkpoint, so the bowl's motion, the charge's force on it
+    and the summary come out bit for bit (one thread)."""
+    sets = SMALL + [
+        "media.count=150",
+        "motion.mode=coupled",
+        "motion.start=rest",
+        "output.checkpoint_interval=1e-9",
+    ]
+    whole, cut = tmp_path / "whole.h5", tmp_path / "cut.h5"
+    p = run_cli("run", str(QUICK), *_sets(sets), "--out", str(whole), "--json")
+    assert p.returncode == 0, p.stderr
+    reference = json.loads(p.stdout)
+    args = ["run", str(QUICK), *_sets(sets), "--out", str(cut), "--json"]
+    _kill_in_the_vibration(args, cut.with_suffix(".checkpoint.npz"))
+    p = run_cli(*args, "--resume")
+    assert p.returncode == 0, p.stderr
+    resumed = json.loads(p.stdout)
+    for key in set(reference) - {"wall_time_s", "particle_steps_per_s", "output"}:
+        assert resumed[key] == reference[key], key
+    assert reference["charge_mass_kg"] > 0 and reference["shaft_speed_rad_s"] > 0
+    with h5py.File(whole) as a, h5py.File(cut) as b:
+        assert a["machine"].attrs["mode"] == "coupled"
+        for name in ("machine/pose", "machine/wall_force", "machine/shaft_speed", "media/position"):
+            np.testing.assert_array_equal(a[name][()], b[name][()])
 
 
 @pytest.mark.slow

@@ -137,3 +137,30 @@ def test_saved_sweep_reads_back_as_written(tmp_path):
     assert saved["axes"] == {"bowl.material": ["steel", "1e3"], "machine.mass": [50.0, 10.0]}
     assert [c["values"] for c in saved["cases"]] == [c.values for c in s.cases]
     assert config.load(PAPER, s.cases[1].overrides).bowl.material == "1e3"
+
+
+def test_an_alias_bomb_is_refused(tmp_path):
+    """'A billion laughs' (each level nine aliases of the last, 10^9 values expanded): the
+    config and sweep readers and a --set value refuse it as a YAML problem, without
+    expanding it (a walk of it would take minutes and a copy would not fit in memory); a
+    config that reuses an anchor a few times still reads."""
+    from vibrobowl.errors import ConfigError
+
+    levels = ["a0: &a0 [lol, lol, lol, lol, lol, lol, lol, lol, lol]"]
+    levels += [f"a{k}: &a{k} [{', '.join([f'*a{k - 1}'] * 9)}]" for k in range(1, 10)]
+    bomb = tmp_path / "bomb.yaml"
+    bomb.write_text("\n".join(levels) + "\n")
+    with pytest.raises(ConfigError, match="expands to more than 1,000,000 values"):
+        config.load(bomb)
+    with pytest.raises(ConfigError, match="expands to more than 1,000,000 values"):
+        sweep.load(bomb)
+    with pytest.raises(ConfigError, match="expands to more than 1,000,000 values"):
+        config.load(PAPER, [f"bowl.material={{{', '.join(levels)}}}"])
+    fine = tmp_path / "fine.yaml"
+    fine.write_text(
+        "materials:\n"
+        "  ceramic: &m {density: 2500, youngs_modulus: 5.0e7, poisson_ratio: 0.25}\n"
+        "  pa12: *m\n"
+        "  steel: *m\n"
+    )
+    assert config.load(fine).materials["pa12"].density == 2500

@@ -31,6 +31,16 @@ class UnbalanceDesign:
     separation_deg: float  # γ, eq. (12)
     static_moment_kg_m: float  # m_d·r_d = F_in / ω², eq. (13)
 
+    def to_dict(self) -> dict:
+        """The figures as ``vibrobowl design --json`` gives them."""
+        return {
+            "force_per_unbalance_N": self.force_per_unbalance_N,
+            "separation_deg": self.separation_deg,
+            "static_moment_kg_m": self.static_moment_kg_m,
+            "required_force_N": self.required_force_N,
+            "required_moment_Nm": self.required_moment_Nm,
+        }
+
 
 def unbalance_design(
     machine: Machine, linear_amplitude: float, angular_amplitude: float, speed: float | None = None
@@ -214,13 +224,7 @@ def loaded_report(scenario: Scenario) -> dict:
         "spring_stiffness": spring_stiffness(mach.springs, weight),
         "natural_frequencies_hz": natural_frequencies(loaded),
         "damping_ratio": {q: c[q] / (2.0 * math.sqrt(m[q] * k[q])) for q in COORDS},
-        "unbalance": {
-            "force_per_unbalance_N": ub.force_per_unbalance_N,
-            "separation_deg": ub.separation_deg,
-            "static_moment_kg_m": ub.static_moment_kg_m,
-            "required_force_N": ub.required_force_N,
-            "required_moment_Nm": ub.required_moment_Nm,
-        },
+        "unbalance": ub.to_dict(),
         "required_power_W": required_power(loaded, x, phi, des.efficiency),
         "max_charge_mass_kg": max_weight / mach.gravity - mach.mass,
     }
@@ -258,13 +262,7 @@ def design_report(scenario: Scenario) -> dict:
     ub = unbalance_design(mach, x, phi)
     weight = mach.mass * mach.gravity
     return {
-        "unbalance": {
-            "force_per_unbalance_N": ub.force_per_unbalance_N,
-            "separation_deg": ub.separation_deg,
-            "static_moment_kg_m": ub.static_moment_kg_m,
-            "required_force_N": ub.required_force_N,
-            "required_moment_Nm": ub.required_moment_Nm,
-        },
+        "unbalance": ub.to_dict(),
         "required_power_W": required_power(mach, x, phi, des.efficiency),
         "efficiency": des.efficiency,
         "spring_stiffness": spring_stiffness(mach.springs, weight),

@@ -73,7 +73,7 @@ def fill(scenario: Scenario, base: Path | None = None, count: int | None = None,
     run's size is checked (:mod:`vibrobowl.budget`) and handed to ``sized(estimate)``, if
     given."""
     from . import budget
-    from .dem.machine import MODE_FREE, Machine
+    from .dem.machine import MODE_FREE, Machine, sagged_pose
     from .dem.setup import media_in_bowl
     from .dynamics import MachineModel, solve
 
@@ -93,8 +93,7 @@ def fill(scenario: Scenario, base: Path | None = None, count: int | None = None,
     k_z = float(machine.stiffness[2])
     model, state, dt, mesh = media_in_bowl(scenario, base, count, motion=motion, sag=k_z)
     setup = Setup(scenario, motion, model, dt, mesh, Machine(machine))
-    q = motion.coordinates(0.0)[0].copy()
-    q[2] -= setup.charge_mass * scenario.machine.gravity / k_z
+    q = sagged_pose(motion, setup.charge_mass, k_z, scenario.machine.gravity)
     free = scenario.motion.start == "rest"
     Machine.set_state(state, q, np.zeros(6), (0.0, 0.0), MODE_FREE if free else 0)
     return setup, state

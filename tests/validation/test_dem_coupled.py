@@ -10,7 +10,7 @@ from helpers import PAPER
 from helpers.dem import taichi_program
 from vibrobowl import config, simulate
 from vibrobowl.dem.engine import Engine
-from vibrobowl.dem.machine import MODE_DRIVE, MODE_FREE, Machine
+from vibrobowl.dem.machine import MODE_DRIVE, MODE_FREE, Machine, sagged_pose
 from vibrobowl.dem.setup import media_in_bowl
 from vibrobowl.dynamics import MachineModel, solve_startup, steady_state
 
@@ -146,10 +146,10 @@ def _charge(scenario, count=300):
     mm = MachineModel.from_config(scenario.machine)
     machine = Machine(mm)
     mass = float(model.mass_np.sum() + np.sum(model.clump_mass_np))
-    sag = -mass * scenario.machine.gravity / mm.stiffness[2]
-    Machine.set_state(state, [0, 0, sag, 0, 0, 0], np.zeros(6), (0.0, 0.0), MODE_FREE)
+    q = sagged_pose(None, mass, mm.stiffness[2], scenario.machine.gravity)
+    Machine.set_state(state, q, np.zeros(6), (0.0, 0.0), MODE_FREE)
     # the charge was placed in the bowl at rest: lower it with the bowl
-    state.set(state.x.to_numpy() + [0.0, 0.0, sag])
+    state.set(state.x.to_numpy() + [0.0, 0.0, q[2]])
     return Engine(model, state, dt, machine=machine), mm, mass
 
 

@@ -49,15 +49,42 @@ for _cls in (_Loader, _Dumper):
 def parse_yaml(text: str):
     """Parse YAML text as configs are parsed (safe, YAML 1.2 floats). Every failure is a
     :class:`yaml.YAMLError` (a value its tag cannot make, a number too long, nesting too
-    deep included)."""
+    deep, a document whose aliases expand it past ``MAX_VALUES`` included)."""
     try:
-        return yaml.load(text, Loader=_Loader)
+        data = yaml.load(text, Loader=_Loader)
+        _check_expanded_size(data)
+        return data
     except RecursionError:
         raise yaml.YAMLError("nested too deeply") from None
     except (ValueError, TypeError, OverflowError) as exc:  # a constructor's: !!int 0x, say
         if "digits" in str(exc):  # (Python reads integers of at most 4300 digits)
             raise yaml.YAMLError("an integer of more than 4300 digits") from None
         raise yaml.YAMLError(f"a value cannot be read ({exc})") from None
+
+
+# The most values (mappings, lists and scalars, counted as often as aliases repeat them) a
+# document may expand to: a config has hundreds; "a billion laughs" (nine aliases of nine
+# aliases …) has 10^9 and would stall whatever walks it next.
+MAX_VALUES = 1_000_000
+
+
+def _check_expanded_size(data) -> None:
+    """Raise :class:`yaml.YAMLError` when ``data``, its aliases expanded, holds more than
+    ``MAX_VALUES`` values (the walk stops there)."""
+    count, todo = 0, [data]
+    while todo:
+        node = todo.pop()
+        count += 1
+        if count > MAX_VALUES:
+            raise yaml.YAMLError(
+                f"the document expands to more than {MAX_VALUES:,} values (aliases that "
+                "repeat aliases?)"
+            )
+        if isinstance(node, dict):
+            todo.extend(node.keys())
+            todo.extend(node.values())
+        elif isinstance(node, list):
+            todo.extend(node)
 
 
 def _yaml_problem(exc: yaml.YAMLError) -> str:

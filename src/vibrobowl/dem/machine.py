@@ -16,7 +16,16 @@ from ..dynamics.model import MachineModel
 from ..kernels import machine as kernel
 from ..kernels.machine import LEDGER_NAMES, MODE_DRIVE, MODE_FREE, Params
 
-__all__ = ["Machine", "MODE_DRIVE", "MODE_FREE", "LEDGER_NAMES"]
+__all__ = ["Machine", "MODE_DRIVE", "MODE_FREE", "LEDGER_NAMES", "sagged_pose"]
+
+
+def sagged_pose(motion, charge_mass: float, k_z: float, gravity: float) -> np.ndarray:
+    """Where the coupled run starts: ``motion``'s pose at t = 0 (a BowlMotion; None: at
+    rest), lowered by the static deflection M_c·g/k_z of a suspension carrying the charge
+    (``charge_mass`` kg, ``k_z`` N/m, ``gravity`` m/s²); q (6), m and rad."""
+    q = np.zeros(6) if motion is None else np.array(motion.coordinates(0.0)[0], dtype=float)
+    q[2] -= charge_mass * gravity / k_z
+    return q
 
 
 @ti.data_oriented

@@ -112,12 +112,12 @@ def media_in_bowl(
     x = fill_channel(bowl, radius, rng, exclude)
     if sag is not None:
         from ..dynamics.motion import HeldMotion
+        from .machine import sagged_pose
 
-        held = np.zeros(6) if motion is None else motion.coordinates(float(t))[0]
         charge = np.sum(scenario.materials[media.material].density * 4 / 3 * np.pi * radius**3)
         charge += sum(templates[k].mass for k in group)
-        held[2] -= charge * scenario.machine.gravity / sag
-        motion, t = HeldMotion(held), 0.0
+        held = HeldMotion.at(motion, float(t)) if motion is not None else None
+        motion, t = HeldMotion(sagged_pose(held, charge, sag, scenario.machine.gravity)), 0.0
     if motion is not None:
         centre, rot = motion.pose(float(t))
         x = centre + x @ rot.T
