@@ -179,5 +179,32 @@ def test_too_many_grains_for_the_lattice_is_a_clear_error():
     from vibrobowl.dem.packing import fill_channel
 
     b = bowl("bowl.rim_height=0.0")
-    with pytest.raises(ConfigError, match="do not fit the channel"):
+    with pytest.raises(ConfigError, match="do not fit the 2"):  # (… lattice sites of the channel)
         fill_channel(b, np.full(40000, 0.003), np.random.default_rng(1))
+
+
+def test_a_full_channel_is_filled_above_the_rim_to_fall_in():
+    """Fill level 0.8 of 5 mm grains (6 164) is more than the loose lattice holds in the
+    channel (4 200 sites and more, the rest of the grains): those go above the rim, between
+    the rims' lines, clear of each other — while a fill that fits is placed as it was, the
+    lowest sites first, all in the channel."""
+    from scipy.spatial import cKDTree
+
+    from vibrobowl.dem.packing import fill_channel, fill_count
+
+    b = bowl()
+    scenario = from_mapping({}, ["media.fill_level=0.8", "media.radius=0.005"])
+    n = fill_count(scenario.bowl, scenario.media)
+    r = np.full(n, 0.005)
+    x = fill_channel(b, r, np.random.default_rng(3))
+    rim = b.center_height + b.rim_height
+    high = x[:, 2] > rim - r
+    assert 500 < high.sum() < n // 2  # some above the rim, most in the channel
+    rho = np.hypot(x[:, 0], x[:, 1])
+    assert np.all(np.abs(rho[high] - b.mean_radius) + r[high] < b.tube_radius)  # over it
+    assert np.all(x[:, 2] < rim + b.tube_radius)
+    pairs = cKDTree(x).query_pairs(2.5 * 0.005, output_type="ndarray")
+    gap = np.linalg.norm(x[pairs[:, 0]] - x[pairs[:, 1]], axis=1) - 2 * 0.005
+    assert gap.min() > 0.0
+    fits = fill_channel(b, r[:3000], np.random.default_rng(3))
+    assert np.all(fits[:, 2] + 0.005 < rim)

@@ -3,6 +3,8 @@
 Grains go on a jittered cubic lattice inside the channel (lower half tube plus the part
 between the rims), the lowest lattice sites first, so the bed grows from the bottom of the
 channel with no overlaps; gravity and :func:`vibrobowl.dem.engine.Engine.run` settle it.
+The loose lattice (packing 0.42) holds about half the channel's fill at 0.6 packing: a
+fuller channel's rest goes above the rim, between the rims' lines, and falls in.
 Body frame at rest (= lab frame), m.
 """
 
@@ -52,24 +54,44 @@ def fill_channel(
     in_tube = np.hypot(rho - rt, sites[:, 2] - zc) <= clear
     between_rims = np.abs(rho - rt) <= clear
     sites = sites[np.where(below, in_tube, between_rims)]
-    if exclude is not None and len(exclude[1]):
-        centres, radii = exclude
-        gap = (_PITCH + 2 * _JITTER) * r_max  # a grain's reach from its site, plus the gap
-        clear = np.ones(len(sites), dtype=bool)
-        for c, r in zip(centres, radii):  # (members are few: tens to hundreds)
-            clear &= np.linalg.norm(sites - c, axis=1) >= r + gap
-        sites = sites[clear]
-    if len(sites) < n:
-        raise ConfigError(
-            f"media: {n} grains of radius up to {r_max:g} m do not fit the "
-            f"channel's {len(sites)} lattice sites below the rim; lower "
-            f"media.count or raise bowl.rim_height"
-        )
+    sites = _clear_of(sites, exclude, r_max)
     # lowest first; ties broken at random so the top layer is not a sector of the bowl
     order = np.lexsort((rng.random(len(sites)), np.round(sites[:, 2] / pitch)))
     chosen = sites[order[:n]]
+    if len(sites) < n:
+        # a full channel (a fill level above about half, on this loose lattice): the rest
+        # goes above the rim, between the rims' lines, up to a tube radius higher, and falls
+        # in as the charge settles (the channel holds it once packed: check_capacity)
+        zs = np.arange(zs[-1] + pitch, zc + h + a - r_max, pitch)
+        x, y, z = np.meshgrid(grid, grid, zs, indexing="ij")
+        above = np.stack([x.ravel(), y.ravel(), z.ravel()], axis=1)
+        above = _clear_of(
+            above[np.abs(np.hypot(above[:, 0], above[:, 1]) - rt) <= clear], exclude, r_max
+        )
+        if len(sites) + len(above) < n:
+            raise ConfigError(
+                f"media: {n} grains of radius up to {r_max:g} m do not fit the "
+                f"{len(sites) + len(above)} lattice sites of the channel and the room above "
+                f"it up to a tube radius over the rim; lower media.count (or "
+                f"media.fill_level) or raise bowl.rim_height"
+            )
+        order = np.lexsort((rng.random(len(above)), np.round(above[:, 2] / pitch)))
+        chosen = np.concatenate([chosen, above[order[: n - len(sites)]]])
     chosen = chosen + rng.uniform(-_JITTER * r_max, _JITTER * r_max, chosen.shape)
     return chosen[morton_order(chosen, pitch)]
+
+
+def _clear_of(sites: np.ndarray, exclude, r_max: float) -> np.ndarray:
+    """The lattice ``sites`` a grain of radius up to ``r_max`` placed there (with its jitter
+    and the gap) keeps clear of the spheres ``exclude`` = (centres, radii), or all."""
+    if exclude is None or not len(exclude[1]):
+        return sites
+    centres, radii = exclude
+    gap = (_PITCH + 2 * _JITTER) * r_max  # a grain's reach from its site, plus the gap
+    keep = np.ones(len(sites), dtype=bool)
+    for c, r in zip(centres, radii):  # (members are few: tens to hundreds)
+        keep &= np.linalg.norm(sites - c, axis=1) >= r + gap
+    return sites[keep]
 
 
 def morton_order(x: np.ndarray, cell: float) -> np.ndarray:
