@@ -69,6 +69,7 @@ def test_the_estimate_is_the_model_as_built():
     assert est.faces == len(mesh.faces) and est.grains == model.n
     assert est.cells == model.n_cells
     fields = est.bytes - budget.RUNTIME_BYTES - est.snapshots * est.grains * 24
+    fields -= est.map_bins * budget.MAP_BYTES_PER_BIN + est.ode_bytes
     assert abs(fields / _field_bytes(model, state, eng.work) - 1) < 0.15
 
 
@@ -93,11 +94,19 @@ def test_check_refuses_what_does_not_fit_with_the_figures():
         (["media.count=100000000"], "GB of memory, more than this machine"),
         (["media.count=null", "media.fill_level=0.5", "media.radius=1e-5"], "TB of memory"),
         (["media.radius=1e-5"], "1,227,008,835,201 grid cells"),
+        (
+            ["output.energy_map={toroidal_bins: 1000000, poloidal_bins: 1000000}"],
+            "an energy map of 1,000,000,000,000 bins",
+        ),
+        (  # the run-up from rest solved over 10^6 s before the DEM: 550 GB
+            ["motion.mode=startup", "simulation.duration=1e6", "simulation.time_step=1"],
+            "the run-up's solution over 1e+06 s",
+        ),
     ],
 )
 def test_an_absurd_run_is_refused_before_anything_is_allocated(tmp_path, sets, message):
     """At once (no Taichi, no motion solved), exit 2, one line, nothing written."""
-    if "GB" in message and budget.machine_memory() > 300 * 2**30:
+    if ("GB" in message or "run-up" in message) and budget.machine_memory() > 300 * 2**30:
         pytest.skip("this machine has the memory")
     out = tmp_path / "r.h5"
     started = time.monotonic()

@@ -39,6 +39,16 @@ MAX_STEPS = 10**9
 # particle-steps/s on 2 cores (docs/run.md), the bare bed 7–15 M (benchmarks/HISTORY.md)
 RATE = 4e6  # particle-steps/s
 LONG = 600.0  # s: a run estimated longer than this says so before it starts
+# The run-up from rest (motion.mode: startup, or coupled from rest, whose unloaded
+# reference it is) is solved over the whole vibration before the DEM starts: DOP853's dense
+# output, at least 24 steps a revolution (dynamics.startup) of 7 × 14 f64 coefficients, and
+# the 32 samples a revolution of its history (16 f64 each) — bytes a shaft revolution
+ODE_BYTES_PER_REVOLUTION = 24 * (7 * 14 + 1) * 8 + 32 * 16 * 8
+# and the solve's time a simulated second (benchmarks/bench_dynamics.py: 0.64 s for 3 s)
+ODE_SECONDS_PER_SECOND = 0.21
+# the energy map's arrays of toroidal × poloidal bins, f64 (metrics.energy_maps.torus_map
+# and its results)
+MAP_BYTES_PER_BIN = 4 * 8
 
 
 @dataclass(frozen=True)
@@ -56,6 +66,9 @@ class Estimate:
     steps: int
     bytes: int
     particle_bytes: int  # per particle (grain or member sphere)
+    map_bins: int = 0  # of the energy map (output.energy_map)
+    ode_time: float = 0.0  # s of run-up from rest solved before the DEM starts
+    ode_bytes: int = 0
 
     @property
     def particle_steps(self) -> int:
@@ -63,8 +76,8 @@ class Estimate:
 
     @property
     def wall_time(self) -> float:
-        """Rough wall time, s, at :data:`RATE`."""
-        return self.particle_steps / RATE
+        """Rough wall time, s, at :data:`RATE`, and the run-up's solve."""
+        return self.particle_steps / RATE + self.ode_time * ODE_SECONDS_PER_SECOND
 
     def figures(self) -> str:
         """The estimate in words (for the messages)."""
@@ -73,7 +86,14 @@ class Estimate:
             f"{self.faces:,} faces × {FACE_BYTES} B, {self.cells:,} grid cells × "
             f"{CELL_BYTES} B, {self.raster:,} raster cells × {RASTER_BYTES} B, "
             f"{self.snapshots:,} snapshots of {self.grains:,} grains × "
-            f"{SNAPSHOT_BYTES} B, and the runtime's {size_words(RUNTIME_BYTES)}"
+            f"{SNAPSHOT_BYTES} B, an energy map of {self.map_bins:,} bins × "
+            f"{MAP_BYTES_PER_BIN} B, "
+            + (
+                f"the run-up's solution over {self.ode_time:.3g} s ({size_words(self.ode_bytes)}), "
+                if self.ode_time
+                else ""
+            )
+            + f"and the runtime's {size_words(RUNTIME_BYTES)}"
         )
 
 
@@ -178,15 +198,38 @@ def estimate(scenario: Scenario, count: int | None = None, mesh=None, templates=
     snapshots = math.floor(sim.duration / scenario.output.snapshot_interval) + 1
     base, per_slot, per_wall = _PARTICLE_BYTES[sim.precision]
     particle = base + per_slot * sim.neighbor_slots + per_wall * sim.wall_slots
+    emap = scenario.output.energy_map
+    bins = emap.toroidal_bins * emap.poloidal_bins
+    motion = scenario.motion
+    run_up = motion.mode == "startup" or (motion.mode == "coupled" and motion.start == "rest")
+    ode_time = sim.duration + 1e-3 if run_up else 0.0  # (stages.fill solves that far)
+    revolutions = ode_time * scenario.machine.drive.synchronous_speed / (2.0 * math.pi)
+    ode_bytes = math.ceil(revolutions * ODE_BYTES_PER_REVOLUTION)
     total = (
         (grains + members) * particle
         + faces * FACE_BYTES
         + cells * CELL_BYTES
         + raster * RASTER_BYTES
         + snapshots * grains * SNAPSHOT_BYTES
+        + bins * MAP_BYTES_PER_BIN
+        + ode_bytes
         + RUNTIME_BYTES
     )
-    return Estimate(grains, members, faces, cells, raster, snapshots, dt, steps, total, particle)
+    return Estimate(
+        grains,
+        members,
+        faces,
+        cells,
+        raster,
+        snapshots,
+        dt,
+        steps,
+        total,
+        particle,
+        bins,
+        ode_time,
+        ode_bytes,
+    )
 
 
 def check(est: Estimate, memory: int | None = None) -> Estimate:
@@ -205,6 +248,6 @@ def check(est: Estimate, memory: int | None = None) -> Estimate:
         raise ModelError(
             f"the run needs about {size_words(est.bytes)} of memory, more than this machine's "
             f"{size_words(memory)}: {est.figures()}. Lower media.count (or media.fill_level), "
-            f"raise media.radius, or coarsen bowl.resolution"
+            f"raise media.radius, or coarsen bowl.resolution (or output.energy_map)"
         )
     return est
