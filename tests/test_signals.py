@@ -126,11 +126,8 @@ def test_the_lock_refuses_a_second_holder(tmp_path):
         pass
 
 
-@pytest.mark.slow
-def test_sigterm_to_a_sweep_stops_its_cases_with_their_checkpoints(tmp_path):
-    """The sweep passes the signal on: the running case saves its checkpoint, no new case
-    starts, the sweep exits 143 saying how to resume, and --resume completes every case.
-    A second sweep in the same folder meanwhile is refused."""
+def _sweep_spec(tmp_path):
+    """A sweep file of two SMALL cases (γ = 90° and 270°)."""
     spec = tmp_path / "s.yaml"
     sets = {k: v for k, v in (s.split("=") for s in SMALL)}
     spec.write_text(
@@ -140,6 +137,15 @@ def test_sigterm_to_a_sweep_stops_its_cases_with_their_checkpoints(tmp_path):
         + ", ".join(f"{k}: {v}" for k, v in sets.items())
         + "}\naxes: {machine.unbalance.separation_deg: [90, 270]}\n"
     )
+    return spec
+
+
+@pytest.mark.slow
+def test_sigterm_to_a_sweep_stops_its_cases_with_their_checkpoints(tmp_path):
+    """The sweep passes the signal on: the running case saves its checkpoint, no new case
+    starts, the sweep exits 143 saying how to resume, and --resume completes every case.
+    A second sweep in the same folder meanwhile is refused."""
+    spec = _sweep_spec(tmp_path)
     out = tmp_path / "out"
     run = _Run([VIBROBOWL, "sweep", str(spec), "--out", str(out)])
     deadline = time.monotonic() + 300
@@ -174,3 +180,37 @@ def test_sigterm_to_a_sweep_stops_its_cases_with_their_checkpoints(tmp_path):
     assert done.returncode == 0, done.stderr
     assert json.loads(done.stdout)["done"] == 2
     assert not (out / ".lock").exists()
+
+
+@pytest.mark.slow
+def test_sigterm_to_a_dask_sweep_stops_the_cases_in_its_workers(tmp_path):
+    """On a Dask cluster the cases run in the workers' processes: the sweep passes the
+    signal on to every worker, whose running case saves its checkpoint and stops while no
+    new case starts there; the sweep exits 143, and --resume completes every case."""
+    pytest.importorskip("dask.distributed")
+    spec = _sweep_spec(tmp_path)
+    out = tmp_path / "out"
+    run = _Run(
+        [VIBROBOWL, "sweep", str(spec), "--out", str(out), "--dask", "local", "--workers", "1"]
+    )
+    saved = checkpoint.path_for(out / "cases" / "case_0000" / "results.h5")
+    deadline = time.monotonic() + 300
+    first = out / "cases" / "case_0000" / "results.h5.lock"
+    while not first.exists():
+        assert run.proc.poll() is None and time.monotonic() < deadline, run.err
+        time.sleep(0.05)
+    time.sleep(3.0)  # (into the case's steps: its first chunks)
+    run.proc.send_signal(signal.SIGTERM)
+    code, _, stderr = run.finish()
+    assert code == 143, stderr
+    assert "interrupted by SIGTERM; 0 of 2 cases done" in stderr.strip().splitlines()[-1]
+    assert saved.is_file()  # the case in the worker saved its place
+    assert not (out / "cases" / "case_0001" / "summary.json").exists()
+    done = subprocess.run(
+        [VIBROBOWL, "sweep", str(spec), "--out", str(out), "--resume", "--json"],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert done.returncode == 0, done.stderr
+    assert json.loads(done.stdout)["done"] == 2

@@ -242,6 +242,35 @@ def forward_signal(signum: int) -> None:
             proc.send_signal(signum)
 
 
+def stop_here(signum: int) -> None:
+    """In a Dask worker's process: stop as a signal would stop this process's sweep — no new
+    case starts, the running ones save their checkpoints and stop (``client.run`` calls it
+    on every worker when the sweep is signalled)."""
+    from .checkpoint import request_stop
+
+    request_stop(signum)
+    forward_signal(signum)
+
+
+def _stop_workers_on_signal(client, done: threading.Event) -> threading.Thread:
+    """A thread that waits for this process's stop request (a signal: the command line's
+    handler sets it) and passes it on to every Dask worker (:func:`stop_here`); it ends with
+    ``done``. The cases run in the workers' processes, out of this one's reach."""
+    from .checkpoint import stop_requested
+
+    def watch():
+        while not done.wait(0.2):
+            signum = stop_requested()
+            if signum:
+                with contextlib.suppress(Exception):  # (a cluster going away)
+                    client.run(stop_here, signum)
+                return
+
+    thread = threading.Thread(target=watch, name="vibrobowl-dask-stop", daemon=True)
+    thread.start()
+    return thread
+
+
 def run_case(base: str, out: str, case: Case, threads: int) -> dict:
     """Run one case as ``vibrobowl run`` in a process of its own; write its summary.json
     (atomically, last) or error.txt. Returns {"id", "status", "error", "summary"}; status
@@ -420,11 +449,17 @@ def _run_dask(sweep, out, todo, address, workers, records, progress):
                 )
                 for c in todo
             ]
-            for f in as_completed(futures):
-                rec = f.result()
-                records[rec["id"]] = rec
-                if progress:
-                    progress(len(records), len(todo), rec)
+            done = threading.Event()
+            watcher = _stop_workers_on_signal(client, done)
+            try:
+                for f in as_completed(futures):
+                    rec = f.result()
+                    records[rec["id"]] = rec
+                    if progress:
+                        progress(len(records), len(todo), rec)
+            finally:
+                done.set()
+                watcher.join(5)
     finally:
         if cluster is not None:
             cluster.close()
