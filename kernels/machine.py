@@ -275,27 +275,23 @@ def end(p: ti.template(), s: ti.template(), dt):
 
 
 @ti.func
-def reaction(f, t):
-    """(force, moment about its centre) on the bowl of a particle's contacts with the
-    bowl's mesh that put force f and torque t (about the particle's centre) on it: each
-    contact puts −f_c at its wall point and the couple −τ_c on the bowl, and its torque on
-    the particle is t_c = (p_c − x) × f_c + τ_c (the wall point p_c is the particle's
-    contact point), so about a point x₀ the bowl feels −((x − x₀) × f + t): one cross
-    product a particle, none a contact. Returns (−f, −t); :func:`book` adds the lever."""
-    return -f, -t
-
-
-@ti.func
 def book(ws: ti.template(), f, t, lever):
-    """Add one particle's reaction on the wall (force f, moment t about the particle's
-    centre, :func:`reaction`; ``lever`` = the particle's centre − the bowl's centre of
-    mass, lab) to the step's sums of force and moment about the centre of mass, in fixed
-    point (``WALL_SCALE``): integer sums do not depend on the order of the additions, so
-    the total does not depend on the thread count — and Taichi keeps such a sum per thread
-    in the loop, adding each thread's once at the end (no contention)."""
-    moment = ti.cast(lever, ti.f64).cross(ti.cast(f, ti.f64)) + ti.cast(t, ti.f64)
+    """Add to the step's sums what a particle's contacts with the bowl's mesh, which put
+    force f and torque t (about the particle's centre) on it, put on the bowl: force −f and
+    moment −(lever × f + t) about the bowl's centre of mass (``lever`` = the particle's
+    centre − the centre of mass, lab). Each contact puts −f_c at its wall point p_c and the
+    couple −τ_c on the bowl, and its torque on the particle is t_c = (p_c − x) × f_c + τ_c
+    (the wall point is the particle's contact point): one cross product a particle, none a
+    contact.
+
+    The sums are in fixed point (``WALL_SCALE``): integer sums do not depend on the order
+    of the additions, so the total does not depend on the thread count — and Taichi keeps
+    such a sum per thread in the loop, adding each thread's once at the end (no
+    contention)."""
+    force = -ti.cast(f, ti.f64)
+    moment = ti.cast(lever, ti.f64).cross(force) - ti.cast(t, ti.f64)
     for j in ti.static(range(3)):
-        ti.atomic_add(ws.wall_sum[j], ti.cast(ti.round(ti.cast(f[j], ti.f64) * WALL_SCALE), ti.i64))
+        ti.atomic_add(ws.wall_sum[j], ti.cast(ti.round(force[j] * WALL_SCALE), ti.i64))
         ti.atomic_add(ws.wall_sum[3 + j], ti.cast(ti.round(moment[j] * WALL_SCALE), ti.i64))
 
 

@@ -153,8 +153,8 @@ def _forces(
             ww = tot.works
             if ti.static(m.n_faces > 0):
                 if tot.touched != 0:  # (the charge's force and moment on the bowl)
-                    fm, tm = machine.reaction(tot.force - tot.lab_f, tot.torque - tot.lab_t)
-                    machine.book(ws, fm, tm, s.x[i] - ws.frame_c[frame])
+                    lever = s.x[i] - ws.frame_c[frame]
+                    machine.book(ws, tot.force - tot.lab_f, tot.torque - tot.lab_t, lever)
             if nonzero(ww) or tot.power != 0.0:  # (in flight: no ledger traffic)
                 s.dissipated[i] += ti.cast(ww, ti.f64)
                 s.exchange[i][EXCHANGE_WALL_WORK] += ti.cast(dt * tot.power, ti.f64)

@@ -43,7 +43,7 @@ class Totals:
     dissipated works (J, ``contact.WORK_*``), the power the moving wall puts in (W),
     ``touched``, bit q set for each wall slot q in contact, and of force and torque the
     share of the lab's planes (summed only in a model with planes): the rest is the
-    bowl's mesh's, whose reaction on the bowl :func:`.machine.reaction` gives."""
+    bowl's mesh's, whose reaction on the bowl :func:`.machine.book` sums."""
 
     force: vec3
     torque: vec3

@@ -140,6 +140,27 @@ def _sweep_spec(tmp_path):
     return spec
 
 
+def _wait_for_the_first_case(run, out):
+    """Until the sweep's first case holds its output (it has started)."""
+    deadline = time.monotonic() + 300
+    first = out / "cases" / "case_0000" / "results.h5.lock"
+    while not first.exists():
+        assert run.proc.poll() is None and time.monotonic() < deadline, run.err
+        time.sleep(0.05)
+
+
+def _resume_completes(spec, out):
+    """``vibrobowl sweep SPEC --out OUT --resume`` finishes both cases."""
+    done = subprocess.run(
+        [VIBROBOWL, "sweep", str(spec), "--out", str(out), "--resume", "--json"],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert done.returncode == 0, done.stderr
+    assert json.loads(done.stdout)["done"] == 2
+
+
 @pytest.mark.slow
 def test_sigterm_to_a_sweep_stops_its_cases_with_their_checkpoints(tmp_path):
     """The sweep passes the signal on: the running case saves its checkpoint, no new case
@@ -148,11 +169,7 @@ def test_sigterm_to_a_sweep_stops_its_cases_with_their_checkpoints(tmp_path):
     spec = _sweep_spec(tmp_path)
     out = tmp_path / "out"
     run = _Run([VIBROBOWL, "sweep", str(spec), "--out", str(out)])
-    deadline = time.monotonic() + 300
-    first = out / "cases" / "case_0000" / "results.h5.lock"
-    while not first.exists():
-        assert run.proc.poll() is None and time.monotonic() < deadline, run.err
-        time.sleep(0.05)
+    _wait_for_the_first_case(run, out)
     again = subprocess.run(
         [VIBROBOWL, "sweep", str(spec), "--out", str(out), "--resume"],
         capture_output=True,
@@ -171,14 +188,7 @@ def test_sigterm_to_a_sweep_stops_its_cases_with_their_checkpoints(tmp_path):
     assert checkpoint.path_for(out / "cases" / "case_0000" / "results.h5").is_file()
     assert not (out / "cases" / "case_0001").exists()  # not started
     assert "pending,," in (out / "summary.csv").read_text()
-    done = subprocess.run(
-        [VIBROBOWL, "sweep", str(spec), "--out", str(out), "--resume", "--json"],
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
-    assert done.returncode == 0, done.stderr
-    assert json.loads(done.stdout)["done"] == 2
+    _resume_completes(spec, out)
     assert not (out / ".lock").exists()
 
 
@@ -194,11 +204,7 @@ def test_sigterm_to_a_dask_sweep_stops_the_cases_in_its_workers(tmp_path):
         [VIBROBOWL, "sweep", str(spec), "--out", str(out), "--dask", "local", "--workers", "1"]
     )
     saved = checkpoint.path_for(out / "cases" / "case_0000" / "results.h5")
-    deadline = time.monotonic() + 300
-    first = out / "cases" / "case_0000" / "results.h5.lock"
-    while not first.exists():
-        assert run.proc.poll() is None and time.monotonic() < deadline, run.err
-        time.sleep(0.05)
+    _wait_for_the_first_case(run, out)
     time.sleep(3.0)  # (into the case's steps: its first chunks)
     run.proc.send_signal(signal.SIGTERM)
     code, _, stderr = run.finish()
@@ -206,11 +212,4 @@ def test_sigterm_to_a_dask_sweep_stops_the_cases_in_its_workers(tmp_path):
     assert "interrupted by SIGTERM; 0 of 2 cases done" in stderr.strip().splitlines()[-1]
     assert saved.is_file()  # the case in the worker saved its place
     assert not (out / "cases" / "case_0001" / "summary.json").exists()
-    done = subprocess.run(
-        [VIBROBOWL, "sweep", str(spec), "--out", str(out), "--resume", "--json"],
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
-    assert done.returncode == 0, done.stderr
-    assert json.loads(done.stdout)["done"] == 2
+    _resume_completes(spec, out)
