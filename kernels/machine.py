@@ -204,21 +204,22 @@ def pack(s: ti.template()):
 
 
 @ti.func
-def kick(p: ti.template(), s: ti.template(), half_dt):
-    """q̇ += half_dt·Q/m by the charge's last force; its work on the bowl to the ledger."""
+def kick(p: ti.template(), s: ti.template(), half_dt, q_wall):
+    """q̇ += half_dt·Q/m by the charge's generalized force ``q_wall``; its work on the bowl
+    to the ledger."""
     pp = p[None]
     qd = s.bowl_qd[None]
-    new = qd + half_dt * generalized(s.bowl_q[None], s.bowl_wall[None]) / pp.mass
+    new = qd + half_dt * q_wall / pp.mass
     s.bowl_ledger[None][LEDGER_CHARGE] += 0.5 * (pp.mass * (new * new - qd * qd)).sum()
     s.bowl_qd[None] = new
 
 
 @ti.func
-def own_step(p: ti.template(), s: ti.template(), dt):
-    """The machine's own equations over dt (classical RK4); the works to the ledger."""
+def own_step(p: ti.template(), s: ti.template(), dt, q_wall):
+    """The machine's own equations over dt (classical RK4), the charge's generalized force
+    ``q_wall`` held in V; the works to the ledger."""
     pp = p[None]
     drive = (s.bowl_mode[None] & MODE_DRIVE) != 0
-    q_wall = generalized(s.bowl_q[None], s.bowl_wall[None])
     y = pack(s)
     k1, e1, d1, m1 = derivative(p, y, q_wall, drive)
     k2, e2, d2, m2 = derivative(p, y + 0.5 * dt * k1, q_wall, drive)
@@ -238,7 +239,7 @@ def own_step(p: ti.template(), s: ti.template(), dt):
 
 
 @ti.func
-def write_frame(p: ti.template(), s: ti.template(), ws: ti.template(), k, qd_mid, qd_end):
+def write_frame(s: ti.template(), ws: ti.template(), k, qd_mid, qd_end):
     """Frame slot k from the state's pose, the mid-step velocity ``qd_mid`` (the contact
     forces') and the end-of-step one ``qd_end`` (the wall's work)."""
     q = s.bowl_q[None]
@@ -256,22 +257,23 @@ def begin(p: ti.template(), s: ti.template(), ws: ti.template(), dt):
     """Step (1): the half kick, the machine's own step, the frame (slot 0) the step's
     contacts see. A held bowl stays where it is, at rest."""
     if (s.bowl_mode[None] & MODE_FREE) != 0:
-        kick(p, s, 0.5 * dt)
+        q_wall = generalized(s.bowl_q[None], s.bowl_wall[None])  # (the kick moves no q)
+        kick(p, s, 0.5 * dt, q_wall)
         qd_kicked = s.bowl_qd[None]
-        own_step(p, s, dt)
+        own_step(p, s, dt, q_wall)
         qd = s.bowl_qd[None]
         # the end velocity as the second half kick will make it with the last force
         predicted = qd + 0.5 * dt * generalized(s.bowl_q[None], s.bowl_wall[None]) / p[None].mass
-        write_frame(p, s, ws, 0, 0.5 * (qd_kicked + qd), predicted)
+        write_frame(s, ws, 0, 0.5 * (qd_kicked + qd), predicted)
     else:
-        write_frame(p, s, ws, 0, s.bowl_qd[None], s.bowl_qd[None])
+        write_frame(s, ws, 0, s.bowl_qd[None], s.bowl_qd[None])
 
 
 @ti.func
 def end(p: ti.template(), s: ti.template(), dt):
     """Step (3): the half kick by the step's new force (a held bowl does not move)."""
     if (s.bowl_mode[None] & MODE_FREE) != 0:
-        kick(p, s, 0.5 * dt)
+        kick(p, s, 0.5 * dt, generalized(s.bowl_q[None], s.bowl_wall[None]))
 
 
 @ti.func
@@ -320,8 +322,8 @@ def trace(s: ti.template(), ws: ti.template(), k):
 
 
 @ti.kernel
-def frame_now(p: ti.template(), s: ti.template(), ws: ti.template()):
+def frame_now(s: ti.template(), ws: ti.template()):
     """Frame slot 0 at the state's pose and velocity (a run set up or restored)."""
     ti.loop_config(serialize=True)
     for _ in range(1):
-        write_frame(p, s, ws, 0, s.bowl_qd[None], s.bowl_qd[None])
+        write_frame(s, ws, 0, s.bowl_qd[None], s.bowl_qd[None])

@@ -23,6 +23,7 @@ from functools import cached_property
 import numpy as np
 
 from .metrics.circulation import Circulation
+from .metrics.machine import ROW
 
 
 class Sample:
@@ -229,7 +230,7 @@ class MachineObserver(Observer):
     @property
     def table(self) -> np.ndarray:
         """(k, 21): every row kept."""
-        return np.concatenate(self.rows) if self.rows else np.zeros((0, 21))
+        return np.concatenate(self.rows) if self.rows else np.zeros((0, ROW))
 
     def save(self):
         return {}, {"rows": self.table}

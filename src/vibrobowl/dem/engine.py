@@ -15,6 +15,7 @@ from ..dynamics.rotation import rotation_matrix
 from ..errors import ModelError
 from ..kernels import awake, broadphase, clump, ledger, status, step, walls
 from ..kernels.status import STATUS_ESCAPED
+from ..metrics.machine import ROW
 from .machine import Machine
 from .model import Model
 from .state import State
@@ -22,8 +23,9 @@ from .state import State
 # Steps whose bowl poses are computed and uploaded at once (one numpy evaluation and one
 # copy per block instead of a field write per step).
 FRAMES = 256
-# A row of the machine's trace: q (6), q̇ (6), α, α̇, the charge's force and moment (6).
-TRACE = 20
+# A row of the machine's trace: q (6), q̇ (6), α, α̇, the charge's force and moment (6);
+# with its time in front, a row of the machine's history (metrics.machine's columns).
+TRACE = ROW - 1
 
 
 @ti.data_oriented
@@ -186,18 +188,10 @@ class Engine:
         if q is not None:
             self.rebuild()
 
-    def coordinates(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The bowl's (q (6), q̇ (6), (α, α̇)) now: m, rad, m/s, rad/s."""
-        if self.coupled:
-            m = self.machine.read(self.state)
-            return m["q"], m["qd"], m["shaft"]
-        q, qd = self.motion.coordinates(self.time)
-        return q, qd, np.asarray(self.motion.shaft(self.time), dtype=float)
-
     def bowl_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """(the bowl's centre of mass (3,) m, rotation body → lab (3, 3)) now."""
         if self.coupled:
-            q = self.machine.read(self.state)["q"]
+            q = self.state.bowl_q.to_numpy()
             return q[:3].copy(), rotation_matrix(q[3:])
         c, rot, _, _ = self.motion.frames(self.time)
         return c, rot
@@ -215,7 +209,7 @@ class Engine:
     def history(self) -> np.ndarray:
         """The machine's state kept since the last call, rows of t (s), q (6), q̇ (6),
         α, α̇, the charge's force and moment on the bowl (6): (k, 21)."""
-        rows = np.concatenate(self._history) if self._history else np.zeros((0, 1 + TRACE))
+        rows = np.concatenate(self._history) if self._history else np.zeros((0, ROW))
         self._history = []
         return rows
 

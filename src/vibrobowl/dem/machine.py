@@ -99,7 +99,7 @@ class Machine:
 
     def frame_now(self, state, work) -> None:
         """Frame slot 0 of the workspace at the state's pose (coupled)."""
-        kernel.frame_now(self.p, state, work)
+        kernel.frame_now(state, work)
 
     def energy(self, state) -> dict[str, float]:
         """The bowl's energies, J: kinetic ½·Σ m_j·q̇_j² and spring ½·Σ k_j·q_j² of the

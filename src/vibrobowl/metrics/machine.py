@@ -11,6 +11,7 @@ COORDS = ("x", "y", "z", "phi", "theta", "psi")
 
 # columns of a row: t, q (6), q̇ (6), α, α̇, the charge's force (3) and moment (3) on the bowl
 T, Q, QD, ALPHA, SPEED, WALL = 0, slice(1, 7), slice(7, 13), 13, 14, slice(15, 21)
+ROW = 21
 
 
 def first_harmonic(alpha: np.ndarray, q: np.ndarray) -> np.ndarray:
@@ -36,7 +37,7 @@ def window_metrics(rows: np.ndarray, since: float, machine_model) -> dict:
     """Over the rows with t ≥ ``since`` (s): ``bowl_amplitude_mm`` {x, y, z},
     ``tilt_amplitude_rad`` {phi, theta, psi}, ``shaft_speed_rad_s`` (mean), ``drive_power_W``
     (mean M_d·α̇); each None when the window holds fewer than 4 rows."""
-    rows = np.asarray(rows, dtype=float).reshape(-1, 21)
+    rows = np.asarray(rows, dtype=float).reshape(-1, ROW)
     win = rows[rows[:, T] >= since - 1e-12]
     if len(win) < 4:
         return {
