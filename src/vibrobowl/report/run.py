@@ -258,6 +258,23 @@ def media_views(f, scenario: dict, out: Path) -> Path:
 _PART_BINS = (36, 24)
 
 
+def unrolled_part(vertices: np.ndarray, faces: np.ndarray, amount: np.ndarray):
+    """A part's per-face ``amount`` (F,) unrolled into bins along its long axis (body x, mm)
+    × around it (the angle from body y towards z, deg), each bin's Σ amount / Σ face area
+    (NaN where no face falls): an energy (J) gives J/m², Ra × area gives the bin's
+    area-weighted mean Ra. Returns (the bins (along, around), the span along, mm)."""
+    centre = vertices[faces].mean(axis=1)
+    area = face_areas(vertices, faces)
+    along = centre[:, 0] * 1e3
+    around = np.degrees(np.arctan2(centre[:, 2], centre[:, 1]))
+    span = (along.min(), along.max() + 1e-9)
+    bins = (np.linspace(*span, _PART_BINS[0] + 1), np.linspace(-180, 180, _PART_BINS[1] + 1))
+    e_sum, _, _ = np.histogram2d(along, around, bins, weights=amount)
+    a_sum, _, _ = np.histogram2d(along, around, bins, weights=area)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(a_sum > 0, e_sum / a_sum, np.nan), span
+
+
 def part_energy(f, out: Path) -> Path:
     """Each part's energy density (J/m²) unrolled: along its long axis (the principal axis of the
     smallest moment of inertia, body x) across, the angle around that axis up — where it was worked
@@ -266,18 +283,8 @@ def part_energy(f, out: Path) -> Path:
     fig, axes = plt.subplots(len(keys), 1, figsize=(8, 1.2 + 2.0 * len(keys)), squeeze=False)
     for ax, k in zip(axes[:, 0], keys):
         g = f[f"parts/{k}"]
-        vertices, faces = g["vertices"][()], g["faces"][()]
-        centre = vertices[faces].mean(axis=1)
-        area = face_areas(vertices, faces)
         energy = g["energy"][()].sum(axis=1)
-        along = centre[:, 0] * 1e3
-        around = np.degrees(np.arctan2(centre[:, 2], centre[:, 1]))
-        span = (along.min(), along.max() + 1e-9)
-        bins = (np.linspace(*span, _PART_BINS[0] + 1), np.linspace(-180, 180, _PART_BINS[1] + 1))
-        e_sum, _, _ = np.histogram2d(along, around, bins, weights=energy)
-        a_sum, _, _ = np.histogram2d(along, around, bins, weights=area)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            density = np.where(a_sum > 0, e_sum / a_sum, np.nan)
+        density, span = unrolled_part(g["vertices"][()], g["faces"][()], energy)
         image = ax.imshow(
             np.ma.masked_invalid(density.T),
             origin="lower",
