@@ -415,6 +415,65 @@ class Output(_Section):
 
 
 # --------------------------------------------------------------------------------------
+# finishing: the parts' roughness predicted from their shear power (vibrobowl.metrics
+# .finishing, docs/finishing.md)
+# --------------------------------------------------------------------------------------
+class Coupon(_Section):
+    """The calibration coupon: its Ra measured after ``hours`` of finishing, with the same
+    media and compound, at a known shear power — given as a number (``shear_power_W_m2``)
+    or as "the area-weighted mean shear power of part ``reference_part`` in this run" (an
+    index into the run's parts, counted over the groups in order, as ``/parts/<k>``)."""
+
+    ra_um: Positive  # Ra_T, µm, measured on the coupon after `hours`
+    hours: Positive  # T, h
+    shear_power_W_m2: Positive | None = None  # P_ref, W/m²
+    reference_part: NonNegativeInt | None = None
+
+    @model_validator(mode="after")
+    def _one_reference(self) -> "Coupon":
+        if (self.shear_power_W_m2 is None) == (self.reference_part is None):
+            raise _CrossCheck(
+                "shear_power_W_m2",
+                self.shear_power_W_m2,
+                "give exactly one of finishing.coupon.shear_power_W_m2 and "
+                "finishing.coupon.reference_part (set the other to null)",
+            )
+        return self
+
+
+class Finishing(_Section):
+    """The finishing estimate: Ra(t) = Ra∞ + (Ra0 − Ra∞)·exp(−t·P / (P_ref·τ_ref)) per part
+    face, P the face's shear power in the run and τ_ref the coupon's time constant."""
+
+    initial_ra_um: Positive  # Ra0, µm, as printed
+    plateau_ra_um: NonNegative  # Ra∞, µm, where long finishing levels off
+    coupon: Coupon
+    target_ra_um: Positive  # µm, the finish wanted
+    after_hours: Positive  # h: the per-face map of Ra after this long
+    # the share of a part's area that must reach target_ra_um for it to count as finished
+    area_fraction: Annotated[float, Field(gt=0, le=1)] = 0.9
+
+    @model_validator(mode="after")
+    def _ordered(self) -> "Finishing":
+        ra0, ra_inf = self.initial_ra_um, self.plateau_ra_um
+        if not ra0 > self.coupon.ra_um > ra_inf:
+            raise _CrossCheck(
+                "coupon.ra_um",
+                self.coupon.ra_um,
+                f"must lie strictly between finishing.plateau_ra_um ({ra_inf}) and "
+                f"finishing.initial_ra_um ({ra0})",
+            )
+        if not ra0 > self.target_ra_um > ra_inf:
+            raise _CrossCheck(
+                "target_ra_um",
+                self.target_ra_um,
+                f"must lie strictly between finishing.plateau_ra_um ({ra_inf}) and "
+                f"finishing.initial_ra_um ({ra0})",
+            )
+        return self
+
+
+# --------------------------------------------------------------------------------------
 # the scenario
 # --------------------------------------------------------------------------------------
 class Scenario(_Section):
@@ -430,6 +489,7 @@ class Scenario(_Section):
     contacts: dict[str, ContactProps] = Field(default_factory=lambda: {"default": ContactProps()})
     simulation: Simulation = Simulation()
     output: Output = Output()
+    finishing: Finishing | None = None  # absent: no finishing estimate
 
     @model_validator(mode="before")
     @classmethod
@@ -447,6 +507,23 @@ class Scenario(_Section):
         for path, name in uses:
             if name not in self.materials:
                 raise _CrossCheck(path, name, f"must name a material in materials: {known}")
+        if self.finishing is not None:
+            total = sum(g.count for g in self.parts)
+            if total == 0:
+                raise _CrossCheck(
+                    "finishing",
+                    self.finishing.model_dump(),
+                    "estimates the parts' finish, but the scenario has no parts (add parts "
+                    "or remove finishing)",
+                )
+            k = self.finishing.coupon.reference_part
+            if k is not None and k >= total:
+                raise _CrossCheck(
+                    "finishing.coupon.reference_part",
+                    k,
+                    f"must index one of the run's {total} parts (0 to {total - 1}, counted "
+                    "over the parts groups in order)",
+                )
         if "default" not in self.contacts:
             raise _CrossCheck("contacts", sorted(self.contacts), "must have a 'default' entry")
         for key in self.contacts:
