@@ -1,6 +1,7 @@
 """Figures of a ``vibrobowl run`` results file: circulation, the unrolled torus energy map,
 the parts' energy maps, top and side views of the media (and parts) at the end, the bowl's
-motion (loaded beside unloaded).
+motion (loaded beside unloaded) and, when the run's config has ``finishing``, the parts'
+finishing estimate (:mod:`vibrobowl.report.finishing`).
 
 Every writer takes the open HDF5 file and an output folder and returns the path it wrote.
 """
@@ -55,6 +56,11 @@ def report(path: Path, out: Path) -> list[Path]:
             figures.append(part_energy(f, out))
         if "machine/time" in f and len(f["machine/time"]) > 1:
             figures.append(machine_motion(f, summary, scenario, out))
+        if scenario.get("finishing") is not None:
+            from ..metrics.finishing import estimate
+            from .finishing import finishing_figure
+
+            figures.append(finishing_figure(f, estimate(f), out))
         return figures
 
 
