@@ -229,6 +229,14 @@ def test_a_file_without_the_maps_is_named(tmp_path, mesh):
     assert cli.main(["report", str(path), "--out", str(tmp_path / "rep")]) == 2
 
 
+def test_a_file_without_a_shear_work_map_is_named(tmp_path, mesh):
+    path = _write_run(tmp_path / "r.h5", _scenario(), mesh, [2.0, 2.0])
+    with h5py.File(path, "a") as f:
+        del f["parts/1/maps/shear_work"]
+    with h5py.File(path) as f, pytest.raises(UserError, match="no /parts/1/maps/shear_work"):
+        estimate(f)
+
+
 def test_no_finishing_section_no_estimate(tmp_path, mesh):
     path = _write_run(tmp_path / "r.h5", config.from_mapping({}), mesh, [])
     with h5py.File(path) as f:
