@@ -165,7 +165,8 @@ def _parser() -> argparse.ArgumentParser:
         description="PNGs of a `vibrobowl run` results file (circulation "
         "against time, the unrolled torus energy map, the parts' "
         "maps, the media seen from above and in the "
-        "cross-section) or of a `vibrobowl sweep` folder "
+        "cross-section; with a finishing section in the run's "
+        "config, each part's Ra against finishing time) or of a `vibrobowl sweep` folder "
         "(circulation and uniformity against the first axis, "
         "throughput).",
     )
