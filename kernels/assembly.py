@@ -66,14 +66,19 @@ def at_point(side: Side, arm):
 
 
 @ti.func
-def touch(m: ti.template(), n, delta, a: Side, arm_a, b: Side, r_eff, m_eff, ma, mb, hist, dt):
+def touch(
+    m: ti.template(), n, delta, a: Side, arm_a, b: Side, r_eff, m_eff, ma, mb, hist, dt, fresh
+):
     """The law for a contact of normal ``n`` (towards a) and overlap ``delta`` between side
     ``a`` (its centre, arm ``arm_a`` from the contact point, material ``ma``) and side ``b``
     at the contact point (a particle's through :func:`at_point`; a wall's as it is;
     material ``mb``), effective radius ``r_eff`` and mass ``m_eff``, history ``hist``.
+    A contact with no history is an impact when ``fresh`` (the caller's say: a wall contact
+    that takes over from a neighbouring face's is not).
 
     Returns (force on a, its tangential part, rolling torque on a, torque on a about its
-    centre, new history, dissipated works (3,))."""
+    centre, new history, dissipated works (3,), wear (4,): slip work, Archard's F_n·|v_t|·dt
+    (J), the impact's ½·m*·v_n² (J) and 1 at an impact (``maps.WEAR_*``))."""
     p = at_point(a, -arm_a * n)
     c = Contact(
         n=n,
@@ -84,6 +89,12 @@ def touch(m: ti.template(), n, delta, a: Side, arm_a, b: Side, r_eff, m_eff, ma,
         r_eff=r_eff,
         m_eff=m_eff,
     )
-    f, ft, tr, new, works = hertz_mindlin(c, law_of(m, ma, mb), hist, dt)
+    f, ft, tr, new, works, slid = hertz_mindlin(c, law_of(m, ma, mb), hist, dt)
     t_a = (-arm_a * n).cross(ft) + tr
-    return f, ft, tr, t_a, new, works
+    impact = 0.0
+    count = 0.0
+    if fresh and hist.s_t == 0.0:  # the contact's first step: its approach speed
+        vn = c.v_rel.dot(n)
+        impact = 0.5 * m_eff * vn * vn
+        count = 1.0
+    return f, ft, tr, t_a, new, works, ti.Vector([slid[0], slid[1], impact, count])

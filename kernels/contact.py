@@ -2,8 +2,9 @@
 
 One ``@ti.func``, :func:`hertz_mindlin`, serves every pair type (sphere–sphere,
 sphere–wall, and later clump members): the caller supplies the contact geometry and the
-relative motion, the law returns the force, the rolling torque, the updated history and
-the work dissipated in the step, split by mechanism.
+relative motion, the law returns the force, the rolling torque, the updated history, the
+work dissipated in the step split by mechanism, and the two wear measures of the finishing
+maps (the Coulomb slip work alone, and the normal force times the sliding distance).
 
 Forms (as EDEM and LIGGGHTS ``model hertz tangential history``):
 
@@ -40,6 +41,10 @@ DAMPING_PREFACTOR = 2.0 * math.sqrt(5.0 / 6.0)
 
 # The dissipated-work vector a contact returns: one slot a mechanism, J.
 WORK_NORMAL, WORK_TANGENTIAL, WORK_ROLLING = 0, 1, 2
+# The wear vector the law returns (kernels/maps.py adds the impact slots): the Coulomb slip
+# work |F_t|·|v_slip|·dt (a part of WORK_TANGENTIAL, without its damping and spring terms)
+# and Archard's F_n·|v_t|·dt (normal force times the distance slid), J.
+WEAR_SHEAR, WEAR_ARCHARD = 0, 1
 
 # ``float`` is the run's precision (Taichi's default_fp, set by kernels/runtime.py).
 vec3 = ti.types.vector(3, float)
@@ -106,7 +111,8 @@ def hertz_mindlin(c: Contact, law: Law, hist: History, dt):
     ``dt`` (s).
 
     Returns (force on a, its tangential part, rolling torque on a, the new history,
-    dissipated work [normal, tangential, rolling] in J). The work is booked by
+    dissipated work [normal, tangential, rolling] in J, wear [slip work, F_n·|v_t|·dt] in
+    J). The work is booked by
     mechanism — damping γ·v²·dt, the limit force (torque) times the distance (angle) slipped,
     and the energy a history spring loses or gains when its stiffness changes with the
     overlap — so that kinetic + stored + dissipated energy is conserved up to the
@@ -146,6 +152,7 @@ def hertz_mindlin(c: Contact, law: Law, hist: History, dt):
     ft_max = mu * ti.abs(fn)
     xi_sqr = xi_new.norm_sqr()
     ft = -s_t * xi_new
+    slip = 0.0
     if s_t * s_t * xi_sqr > ft_max * ft_max:
         # sliding (as LIGGGHTS): the spring is cut back to the Coulomb limit and carries the
         # force alone; the work is the limit force times the distance slipped this step,
@@ -154,7 +161,8 @@ def hertz_mindlin(c: Contact, law: Law, hist: History, dt):
         scale = ft_max / (s_t * xi_mag)
         ft *= scale
         xi_new *= scale
-        work_t += ft_max * xi_mag * (1.0 - scale)
+        slip = ft_max * xi_mag * (1.0 - scale)
+        work_t += slip
     else:
         ft -= gamma_t * vt
         work_t += gamma_t * vt.dot(v_end - vn_end * n) * dt
@@ -192,6 +200,10 @@ def hertz_mindlin(c: Contact, law: Law, hist: History, dt):
         torque,
         History(xi=xi_new, m_roll=m_new, s_t=s_t),
         ti.Vector([work_n, work_t, work_r]),
+        # Archard's measure: the compressive normal force times the distance slid (the
+        # relative tangential velocity's, stuck or sliding: a stuck contact's v_t is the
+        # spring's loading, zero on average)
+        ti.Vector([slip, ti.max(fn, 0.0) * ti.sqrt(vt.norm_sqr()) * dt]),
     )
 
 

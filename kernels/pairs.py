@@ -33,9 +33,10 @@ def set_history(s: ti.template(), k, hist):
 def pair(m: ti.template(), s: ti.template(), ws: ti.template(), a, b, k, dt):
     """Contact of particles a < b whose history is entry k of the lists (in a's row).
 
-    Returns (force on a, torque on a, torque on b, dissipated works (3,)); writes the
-    entry's history (a contact that just ended releases its springs' energy into the works
-    and forgets it).
+    Returns (force on a, torque on a, torque on b, dissipated works (3,), wear (4,), the
+    contact point (lab, m, f64: where the line of centres crosses between the surfaces, in
+    the ratio of the radii)); writes the entry's history (a contact that just ended releases
+    its springs' energy into the works and forgets it).
     """
     d = ti.cast(s.x[a] - s.x[b], float)
     ra, rb = m.radius[a], m.radius[b]
@@ -51,13 +52,14 @@ def pair(m: ti.template(), s: ti.template(), ws: ti.template(), a, b, k, dt):
     t_a = ti.Vector([0.0, 0.0, 0.0])
     t_b = ti.Vector([0.0, 0.0, 0.0])
     works = ti.Vector([0.0, 0.0, 0.0])
+    wear = ti.Vector([0.0, 0.0, 0.0, 0.0])
     if delta > 0.0 and dist > 0.0:
         check_overlap(m, ws, a, delta, ti.min(ra, rb))
         n = d * (1.0 / dist)
         arm_a, arm_b = ra - 0.5 * delta, rb - 0.5 * delta
         r_eff = ra * rb / reach
         m_eff = m.mass[a] * m.mass[b] / (m.mass[a] + m.mass[b])
-        f, ft, tr, t, new, wk = touch(
+        f, ft, tr, t, new, wk, wr = touch(
             m,
             n,
             delta,
@@ -70,13 +72,15 @@ def pair(m: ti.template(), s: ti.template(), ws: ti.template(), a, b, k, dt):
             m.material[b],
             history(s, k),
             dt,
+            True,
         )
         set_history(s, k, new)
-        f_a, t_a, works = f, t, wk
+        f_a, t_a, works, wear = f, t, wk, wr
         t_b = (arm_b * n).cross(-ft) - tr
     elif s.hist_st[k] > 0.0:  # the contact just ended
         works = released_energy(ra * rb / reach, history(s, k))
         set_history(
             s, k, History(xi=ti.Vector([0.0, 0.0, 0.0]), m_roll=ti.Vector([0.0, 0.0, 0.0]), s_t=0.0)
         )
-    return f_a, t_a, t_b, works
+    point = s.x[b] + ti.cast(d * (rb / reach), ti.f64)
+    return f_a, t_a, t_b, works, wear, point

@@ -11,7 +11,8 @@ Its passes are the kernel's top-level loops (each runs in parallel):
    id "b"'s row (pairs in contact only, which a positive ``hist_st`` marks;
    ``Workspace.mirror`` says where), marking that entry (``low_on``) and counting it
    (``low_count``) as the contact opens and closes. The pair's dissipated work goes to
-   a's ledger.
+   a's ledger; a contact of a clump member is booked on its part's face map at the
+   contact point (:mod:`.maps`), for each side that is a member.
 2. **gather** — each particle adds what its lower partners parked in its row, its wall
    contacts (:mod:`.walls`, which also follow its status), and finishes its step
    (:mod:`.integrate`); a grain that escaped over the rim is frozen.
@@ -34,6 +35,7 @@ import taichi as ti
 from . import clump, machine
 from .integrate import finish_one, freeze, is_free, kick_drift_one, rebuild_gate
 from .ledger import EXCHANGE_ESCAPED, EXCHANGE_WALL_WORK, kinetic, nonzero
+from .maps import book_part
 from .pairs import pair
 from .status import STATUS_ESCAPED
 from .walls import walls
@@ -101,11 +103,17 @@ def _forces(
         for e in range(start + ws.first_upper[i], start + s.nbr_count[i]):
             j = s.nbr[e]
             was = s.hist_st[e] > 0.0
-            f_a, t_a, t_b, wk = pair(m, s, ws, i, j, e, dt)
+            f_a, t_a, t_b, wk, wear, point = pair(m, s, ws, i, j, e, dt)
             now = s.hist_st[e] > 0.0
+            if ti.static(m.n_clumps > 0):
+                if now or was:  # (in contact, or just ended: the springs' release)
+                    for side in range(2):  # (a loop: one inlined copy of the booking)
+                        c = ti.select(side == 0, m.owner[i], m.owner[j])
+                        if c >= 0:
+                            book_part(m, s, c, point, wk, wear)
             # parked in j's row in contact only (else f_a = t_b = 0; most entries of a
             # vibrated bed are not touching, and each would cost 48 B of writes and reads)
-            if ti.static(m.n_clumps > 0) or now or was != now:
+            if now or was != now:
                 low = ws.mirror[e]  # the pair's entry in j's row
                 if now:
                     ws.pair_f[low] = f_a
@@ -117,8 +125,6 @@ def _forces(
                     else:
                         ws.low_on[low] = ti.cast(0, ti.i8)
                         ti.atomic_sub(ws.low_count[j], 1)
-                if ti.static(m.n_clumps > 0):
-                    ws.pair_work[low] = wk  # for the partner's surface ledger
             force += f_a
             torque += t_a
             works += wk
@@ -127,8 +133,6 @@ def _forces(
         if nonzero(works):  # (most grains of a vibrated bed are in flight: no read and
             # write of the f64 ledger for them)
             s.dissipated[i] += ti.cast(works, ti.f64)
-            if not is_free(m, i):
-                s.surface[i] += ti.cast(works, ti.f64)
     # pass 2: gather the pairs computed by lower partners, the walls; finish the step
     ti.loop_config(serialize=m.serial)
     for i in range(m.n):
@@ -137,16 +141,13 @@ def _forces(
             torque = ws.part_t[i]
             start = s.nbr_start[i]
             free = is_free(m, i)
-            gathered = ti.Vector([0.0, 0.0, 0.0])
             lower = 0  # (most grains of a vibrated bed touch no lower partner: no loop)
-            if ti.static(m.n_clumps > 0) or ws.low_count[i] > 0:
+            if ws.low_count[i] > 0:
                 lower = ws.first_upper[i]
             for e in range(start, start + lower):
                 if ws.low_on[e] != 0:  # (a pair not in contact parks nothing)
                     force -= ws.pair_f[e]
                     torque += ws.pair_tb[e]
-                if ti.static(m.n_clumps > 0):
-                    gathered += ws.pair_work[e]
             tot, gone = walls(m, s, ws, i, dt, frame, step)
             force += tot.force
             torque += tot.torque
@@ -161,7 +162,6 @@ def _forces(
             s.f[i] = force
             s.tau[i] = torque
             if not free:  # a member: its clump ends the step (pass 3)
-                s.surface[i] += ti.cast(gathered + ww, ti.f64)
                 continue
             finish_one(m, s, ws, i, force, torque, dt)
             if gone:  # over the rim and down outside: frozen, its kinetic energy booked

@@ -24,6 +24,7 @@ import taichi as ti
 from .assembly import Side, particle_side, touch
 from .broadphase import clamped_cell
 from .contact import History, released_energy, vec3
+from .maps import book_part, entry
 from .status import (
     FLAG_WALL_OVERFLOW,
     FOLLOW_EVERY,
@@ -67,10 +68,14 @@ def wall_contact(
     wall: Side,
     dt,
     tot: Totals,
+    fresh,
 ):
     """One contact of particle i with wall element ``element`` (unit normal ``n`` towards
     the grain, overlap ``delta``, the wall's motion at the contact point ``wall``, lab
-    frame): the slot keyed by the element holds its history.
+    frame): the slot keyed by the element holds its history. A new slot is an impact when
+    ``fresh`` (the grain touched no wall in the last step: one that slides onto the next
+    face of the mesh is not hitting it). A clump member books the contact on its part
+    (:func:`.maps.book_part`); the element's slot keeps it for the element.
 
     Returns the running totals ``tot`` with the contact added; full slots are flagged and
     the contact skipped.
@@ -88,13 +93,13 @@ def wall_contact(
         s.wall_xi[i, slot] = ti.Vector([0.0, 0.0, 0.0])
         s.wall_mr[i, slot] = ti.Vector([0.0, 0.0, 0.0])
         s.wall_st[i, slot] = 0.0
-        s.wall_work[i, slot] = ti.Vector([0.0, 0.0, 0.0], ti.f64)
+        s.wall_work[i, slot] = ti.Vector([0.0] * 7, ti.f64)
     if slot < 0:
         ti.atomic_or(ws.flags[None], FLAG_WALL_OVERFLOW)
     else:
         check_overlap(m, ws, i, delta, m.radius[i])
         arm = m.radius[i] - delta
-        f, _, tr, t, new, work = touch(
+        f, _, tr, t, new, work, wear = touch(
             m,
             n,
             delta,
@@ -107,6 +112,7 @@ def wall_contact(
             material,
             wall_history(s, i, slot),
             dt,
+            fresh,
         )
         s.wall_xi[i, slot] = new.xi
         s.wall_mr[i, slot] = new.m_roll
@@ -121,7 +127,10 @@ def wall_contact(
             if element < m.n_planes:  # (a plane fixed in the lab, not the bowl)
                 tot.lab_f += f
                 tot.lab_t += t
-        s.wall_work[i, slot] += ti.cast(work, ti.f64)
+        s.wall_work[i, slot] += entry(work, wear)
+        if ti.static(m.n_clumps > 0):
+            if m.owner[i] >= 0:  # at the contact point, on the wall's surface
+                book_part(m, s, m.owner[i], s.x[i] - ti.cast(arm * n, ti.f64), work, wear)
     return tot
 
 
@@ -207,6 +216,7 @@ def walls(m: ti.template(), s: ti.template(), ws: ti.template(), i, dt, k, step)
     n_inactive = ti.Vector([0.0, 0.0, 0.0], ti.f64)
     q_active = ti.Vector([0.0, 0.0, 0.0], ti.f64)
     q_inactive = ti.Vector([0.0, 0.0, 0.0], ti.f64)
+    fresh = ws.wall_open[i] == 0  # (no wall contact in the last step: a new one hits)
     for j in range(m.n_planes + faces + feature):
         element = -1
         delta = 0.0
@@ -266,7 +276,7 @@ def walls(m: ti.template(), s: ti.template(), ws: ti.template(), i, dt, k, step)
             wall = Side(v=still, w=still, v_end=still, w_end=still)  # a plane stands still
             if element >= m.n_planes:
                 normal, wall = wall_point(ws, rot, n_body, q_body, k)
-            tot = wall_contact(m, s, ws, i, element, normal, delta, material, wall, dt, tot)
+            tot = wall_contact(m, s, ws, i, element, normal, delta, material, wall, dt, tot, fresh)
     if ti.static(m.n_faces > 0):
         if feature == 1:  # scanned: remember where, and how far the faces were
             ws.wall_cell[i] = c
@@ -283,7 +293,11 @@ def walls(m: ti.template(), s: ti.template(), ws: ti.template(), i, dt, k, step)
             if (ended >> q) & 1 == 1:
                 work = released_energy(m.radius[i], wall_history(s, i, q))
                 tot.works += work
-                s.wall_work[i, q] += ti.cast(work, ti.f64)
+                none = ti.Vector([0.0, 0.0, 0.0, 0.0])
+                s.wall_work[i, q] += entry(work, none)
+                if ti.static(m.n_clumps > 0):
+                    if m.owner[i] >= 0:  # (where the contact was is gone: nearest the member)
+                        book_part(m, s, m.owner[i], s.x[i], work, none)
                 book_wall(s, i, q)
                 s.wall_id[i, q] = -1
     if touched != opened:  # (every open slot not touched was just closed)
@@ -342,10 +356,8 @@ def book_wall(s: ti.template(), i, q):
     """Move the work gathered in i's wall slot q to the wall element's total. Done once a
     contact, not once a step: a few elements shared by many grains would make per-step
     atomics on them a hot spot."""
-    element = s.wall_id[i, q]
-    for c in ti.static(range(3)):
-        ti.atomic_add(s.wall_energy[element][c], s.wall_work[i, q][c])
-    s.wall_work[i, q] = ti.Vector([0.0, 0.0, 0.0], ti.f64)
+    ti.atomic_add(s.wall_energy[s.wall_id[i, q]], s.wall_work[i, q])
+    s.wall_work[i, q] = ti.Vector([0.0] * 7, ti.f64)
 
 
 @ti.kernel

@@ -12,6 +12,7 @@ from vibrobowl.metrics.blocks import (
     block_index,
     block_means,
     block_slopes,
+    jackknife,
     steady,
 )
 
@@ -23,6 +24,29 @@ def test_block_estimate_is_the_mean_and_its_standard_error():
     # std of 1..4 with ddof = 1 is √(5/3); over √4
     assert est.mean == 2.5 and est.nblocks == 4
     assert est.stderr == pytest.approx(math.sqrt(5.0 / 3.0) / 2.0, rel=1e-15)
+
+
+def test_jackknife_of_a_mean_is_the_batch_means_error():
+    """For the window's mean of equal blocks, leaving block i out gives (n·x̄ − x_i)/(n − 1):
+    the jackknife's error is then std(x, ddof=1)/√n exactly (the identity to round-off)."""
+    x = np.random.default_rng(3).normal(2.0, 0.7, 12)
+    n = len(x)
+    leave_out = (x.sum() - x) / (n - 1)
+    assert jackknife(leave_out) == pytest.approx(block_estimate(x).stderr, rel=1e-12)
+
+
+def test_jackknife_of_a_ratio_on_iid_blocks():
+    """A nonlinear statistic: the ratio of two block sums, blocks iid with known moments.
+    The delta method gives Var(Σa/Σb) ≈ (μa/μb)²/n·(σa²/μa² + σb²/μb²) for independent a, b;
+    the mean squared jackknife error over 200 repeats is within 10 % of it."""
+    rng = np.random.default_rng(4)
+    n, mu_a, mu_b, s_a, s_b = 16, 3.0, 5.0, 0.6, 0.5
+    errors = []
+    for _ in range(REPEATS):
+        a, b = rng.normal(mu_a, s_a, n), rng.normal(mu_b, s_b, n)
+        errors.append(jackknife((a.sum() - a) / (b.sum() - b)) ** 2)
+    expected = (mu_a / mu_b) ** 2 / n * ((s_a / mu_a) ** 2 + (s_b / mu_b) ** 2)
+    assert np.mean(errors) == pytest.approx(expected, rel=0.10)
 
 
 def _stderr2(series: np.ndarray, nblocks: int) -> np.ndarray:

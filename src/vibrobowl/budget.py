@@ -177,7 +177,7 @@ def estimate(scenario: Scenario, count: int | None = None, mesh=None, templates=
         dt = sim.rayleigh_fraction * min(times)
     else:
         dt = float(sim.time_step)
-    steps = math.ceil((sim.settle_time + sim.duration) / dt)
+    steps = math.ceil((sim.settle_time + sim.longest) / dt)  # (until_steady: at most)
     if mesh is not None:
         faces, (lo, hi) = len(mesh.faces), mesh.bounds
     elif bowl.mesh is None:
@@ -195,14 +195,14 @@ def estimate(scenario: Scenario, count: int | None = None, mesh=None, templates=
     span = max(float(hi[0]) - float(lo[0]), float(hi[1]) - float(lo[1]))
     pixel = max(0.25 * r_small, span / (_MAX_CELLS - 4))
     raster = (math.ceil(span / pixel + 4.0) + 1) ** 2
-    snapshots = math.floor(sim.duration / scenario.output.snapshot_interval) + 1
+    snapshots = math.floor(sim.longest / scenario.output.snapshot_interval) + 1
     base, per_slot, per_wall = _PARTICLE_BYTES[sim.precision]
     particle = base + per_slot * sim.neighbor_slots + per_wall * sim.wall_slots
     emap = scenario.output.energy_map
     bins = emap.toroidal_bins * emap.poloidal_bins
     motion = scenario.motion
     run_up = motion.mode == "startup" or (motion.mode == "coupled" and motion.start == "rest")
-    ode_time = sim.duration + 1e-3 if run_up else 0.0  # (stages.fill solves that far)
+    ode_time = sim.longest + 1e-3 if run_up else 0.0  # (stages.fill solves that far)
     revolutions = ode_time * scenario.machine.drive.synchronous_speed / (2.0 * math.pi)
     ode_bytes = math.ceil(revolutions * ODE_BYTES_PER_REVOLUTION)
     total = (
@@ -239,7 +239,8 @@ def check(est: Estimate, memory: int | None = None) -> Estimate:
     if est.steps > MAX_STEPS:
         raise ModelError(
             f"the run would take {est.steps:.3g} steps of {est.time_step:.3g} s "
-            f"(simulation.settle_time + simulation.duration over the time step), more than "
+            f"(simulation.settle_time + simulation.duration, or until_steady.max_duration, "
+            f"over the time step), more than "
             f"{MAX_STEPS:.0e}; about {duration_words(est.wall_time)} of computing. Lower "
             f"simulation.duration, or raise simulation.time_step or the grains' radius"
         )

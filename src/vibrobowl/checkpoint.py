@@ -24,12 +24,16 @@ from .results import atomic_path
 @dataclass
 class Progress:
     """Where the pipeline is: the stage (``settle`` | ``vibrate``), the settling done (s),
-    the vibration steps done, and the wall time spent vibrating (s)."""
+    the vibration steps done, the wall time spent vibrating (s), the vibration's steps in
+    all (0: not yet set; ``simulation.until_steady`` lengthens it) and whether the window's
+    last blocks agreed (``vibrobowl.stages.vibrate``)."""
 
     stage: str = "settle"
     settled: float = 0.0
     done: int = 0
     vib_time: float = 0.0
+    total: int = 0
+    steady: bool | None = None
 
 
 def path_for(out: Path) -> Path:

@@ -172,16 +172,20 @@ class SnapshotObserver(_Series):
 
 class EnergyObserver(Observer):
     """The ledger at every sample (dissipated by mechanism, the wall's work), the whole
-    ledger at the first sample, and the per-element dissipated work when the measuring
-    window opens (:meth:`open_window`)."""
+    ledger at the first sample, and the maps (per wall element and per part face, by
+    mechanism, ``vibrobowl.kernels.maps.MAP_*``) with the parts' impact spectra at each
+    mark: the measuring window's start (:meth:`open_window`) and the end of each of its
+    blocks (:meth:`mark`)."""
 
     name = "energy"
 
     def __init__(self):
         self.start: dict | None = None  # the ledger when the vibration started
         self.series: list[list[float]] = []  # per sample: normal, tangential, rolling, wall work
-        self.wall_before: np.ndarray | None = None  # (elements, 3) J at the window's start
-        self.member_before: np.ndarray | None = None  # (members, 3) J at the window's start
+        self.mark_times: list[float] = []  # s since the vibration started
+        self.walls: list[np.ndarray] = []  # per mark (elements, N_MAP)
+        self.parts: list[np.ndarray] = []  # per mark (part faces, N_MAP)
+        self.spectra: list[np.ndarray] = []  # per mark (clumps, SPECTRUM_BINS)
 
     def sample(self, s: Sample) -> None:
         e = s.energies
@@ -191,24 +195,34 @@ class EnergyObserver(Observer):
 
     @property
     def window_open(self) -> bool:
-        return self.wall_before is not None
+        return bool(self.mark_times)
 
     def open_window(self, engine) -> None:
-        """The measuring window starts now: the energy maps count from here."""
-        self.wall_before = engine.wall_energy()
-        self.member_before = engine.member_energy()
+        """The measuring window starts now: the maps count from here."""
+        self.mark(engine)
+
+    def mark(self, engine) -> None:
+        """The maps as they stand now (a block of the window ends)."""
+        self.mark_times.append(engine.time)
+        self.walls.append(engine.wall_energy())
+        self.parts.append(engine.part_maps())
+        self.spectra.append(engine.part_spectra())
 
     def save(self):
         arrays = {}
-        if self.wall_before is not None:
-            arrays["wall_before"] = self.wall_before
-            arrays["member_before"] = self.member_before
-        return {"start": self.start, "series": self.series}, arrays
+        if self.mark_times:
+            arrays = {
+                "walls": np.stack(self.walls),
+                "parts": np.stack(self.parts),
+                "spectra": np.stack(self.spectra),
+            }
+        return {"start": self.start, "series": self.series, "mark_times": self.mark_times}, arrays
 
     def restore(self, meta, arrays):
         self.start, self.series = meta["start"], meta["series"]
-        self.wall_before = arrays.get("wall_before")
-        self.member_before = arrays.get("member_before")
+        self.mark_times = list(meta.get("mark_times", []))
+        for key in ("walls", "parts", "spectra"):
+            setattr(self, key, list(arrays[key]) if key in arrays else [])
 
 
 class MachineObserver(Observer):

@@ -38,6 +38,12 @@ SETTLED = 1e-6
 SETTLE_CHUNK = 0.01
 
 
+# Two blocks' circulation rates closer than this agree, whatever their ratio (rad/s): a
+# bowl that drives no circulation has rates either side of zero. 1e-3 rad/s is 0.14 mm/s
+# at the seed bowl's mean radius, a lap in 1.7 hours.
+STEADY_RATE_FLOOR = 1e-3
+
+
 # The machine's state is kept this many times a shaft revolution (/machine/*): enough for
 # a plot of the motion and its first harmonic.
 MACHINE_SAMPLES_PER_CYCLE = 16
@@ -82,7 +88,7 @@ def fill(scenario: Scenario, base: Path | None = None, count: int | None = None,
         sized(size)
     sim = scenario.simulation
     # (the last step may end up to half a time step past the duration: a millisecond spare)
-    motion = solve(scenario, t_end=sim.duration * (1 + 1e-9) + 1e-3)
+    motion = solve(scenario, t_end=sim.longest * (1 + 1e-9) + 1e-3)
     if scenario.motion.mode != "coupled":
         model, state, dt, mesh = media_in_bowl(scenario, base, count, motion=motion)
         return Setup(scenario, motion, model, dt, mesh, Machine.prescribed()), state
@@ -174,14 +180,28 @@ def vibrate(
     """Vibrate the bowl from ``progress.done`` steps to ``simulation.duration``, sampling
     ``observers`` after each chunk (and once at the start); ``energy`` (the
     :class:`~vibrobowl.observers.EnergyObserver` among them) opens the measuring window at
-    ``simulation.measure_from``."""
+    ``simulation.measure_from`` and marks the end of each of its ``simulation.blocks``
+    blocks. With ``simulation.until_steady`` the vibration goes on a block at a time while
+    the last two blocks disagree (:func:`blocks_agree`), up to its ``max_duration``;
+    ``progress.steady`` says whether they agreed at the end."""
     from .observers import Sample
 
     sim, dt, motion = setup.scenario.simulation, setup.dt, setup.motion
     period = 2.0 * math.pi / motion.shaft_speed if motion.shaft_speed > 0 else 0.05
     every = max(int(round(period / SAMPLES_PER_CYCLE / dt)), 1)
-    total = int(round(sim.duration / dt))
     window = int(round(sim.measure_from / dt))
+    if not progress.total:
+        progress.total = int(round(sim.duration / dt))
+    span = int(round(sim.duration / dt)) - window
+    # a block is whole sampling chunks where the window allows (the samples keep their
+    # grid), else an even share of the window
+    block = (span // sim.blocks // every) * every or max(span // sim.blocks, 1)
+    longest = int(round(sim.longest / dt))
+    circulation = next(o for o in observers if o.name == "circulation")
+
+    def next_mark():  # the window's start, its blocks' ends, the last at the end
+        k = len(energy.mark_times)
+        return window + k * block if k < sim.blocks else progress.total
 
     def sample():
         s = Sample(eng, motion)
@@ -191,12 +211,19 @@ def vibrate(
     eng.record(machine_every(setup))  # (the machine's state, for /machine)
     if energy.start is None:  # (a resumed run has sampled the start already)
         sample()
-    while progress.done < total:
-        steps = min(every, total - progress.done)
-        if not energy.window_open and progress.done + steps > window:
-            steps = max(window - progress.done, 0) or steps  # a chunk ends at the window
-        if not energy.window_open and progress.done >= window:
-            energy.open_window(eng)
+    while progress.done < progress.total or progress.done >= next_mark():
+        if progress.done >= next_mark():  # (a chunk ends at each mark)
+            energy.mark(eng)
+            ended = len(energy.mark_times) > sim.blocks and progress.done >= progress.total
+            if ended or (len(energy.mark_times) > 2 and sim.until_steady is not None):
+                progress.steady = blocks_agree(setup, energy, circulation)
+            if ended and sim.until_steady is not None and not progress.steady:
+                if progress.total + block <= longest:
+                    progress.total += block  # one block more
+            if progress.done >= progress.total:
+                break
+            continue
+        steps = min(every, progress.total - progress.done, next_mark() - progress.done)
         t0 = time.perf_counter()
         eng.run(steps)
         progress.vib_time += time.perf_counter() - t0
@@ -206,12 +233,26 @@ def vibrate(
             report(
                 "vibrate",
                 progress.done * dt,
-                total * dt,
+                progress.total * dt,
                 setup.model.n * progress.done / max(progress.vib_time, 1e-12),
             )
         checkpoints.maybe_save(eng.state, progress, observers)
-    if not energy.window_open:  # (a window that opens at the very end)
-        energy.open_window(eng)
+
+
+def blocks_agree(setup: Setup, energy, circulation) -> bool:
+    """Whether the last two blocks of the window agree within ``until_steady.tolerance``
+    (0.05 without it): the circulation rate and, with parts, the parts' shear CoV."""
+    from .metrics import blocks, exposure
+
+    sim = setup.scenario.simulation
+    tol = 0.05 if sim.until_steady is None else sim.until_steady.tolerance
+    edges = np.asarray(energy.mark_times)[-3:]
+    rates = exposure.block_rates(circulation.media.times, circulation.media.toroidal, edges)
+    agree = blocks.steady(rates, tol, floor=STEADY_RATE_FLOOR)
+    if setup.model.n_part_faces:
+        covs = exposure.block_part_covs(setup.model, np.stack(energy.parts[-3:]))
+        agree = agree and bool(np.all(np.isfinite(covs))) and blocks.steady(covs, tol)
+    return agree
 
 
 def measure(
@@ -228,6 +269,7 @@ def measure(
     """The run's metrics over the measuring window, and what the results file holds
     (``started``: the run's ``time.perf_counter()`` at its start, for its wall time)."""
     from .dynamics import MachineModel
+    from .metrics import blocks, exposure
     from .metrics import machine as machine_metrics
     from .metrics.circulation import laps_per_minute, spiral_pitch
     from .metrics.energy_maps import face_areas, torus_map, uniformity
@@ -237,14 +279,19 @@ def measure(
     grains, parts = model.n_grains, model.parts
     e_start, e_end = energy.start, eng.energies()
     planes = model.n_planes
-    wall = (eng.wall_energy() - energy.wall_before)[planes : planes + model.n_faces]
+    walls = np.stack(energy.walls)[:, planes : planes + model.n_faces]
+    wall = walls[-1] - walls[0]  # (F, N_MAP) over the window
+    mark_times = np.asarray(energy.mark_times)
+    window_s = float(mark_times[-1] - mark_times[0])
 
     tor, pol = circulation.media.rates(since=sim.measure_from)
+    rates_b = exposure.block_rates(circulation.media.times, circulation.media.toroidal, mark_times)
     series = np.asarray(energy.series, dtype=float).reshape(-1, 4)
     series = series - series[:1]  # since the vibration started
     times = np.asarray(circulation.media.times)
     rates = np.gradient(series, times, axis=0) if len(times) > 1 else np.zeros_like(series)
-    per_face = wall.sum(axis=1)
+    wall_maps = exposure.named(wall)
+    per_face = wall_maps["dissipated"]
     cfg = scenario.output.energy_map
     density, _ = torus_map(
         mesh.triangles_center,
@@ -256,18 +303,17 @@ def measure(
         cfg.poloidal_bins,
     )
     stats = uniformity(per_face, mesh.area_faces) if per_face.sum() > 0 else {"cov": math.nan}
-    part_results = _part_results(model, eng.member_energy() - energy.member_before, trajectory)
-    part_faces = (
-        np.concatenate([p["energy"].sum(axis=1) for p in part_results])
-        if (part_results)
-        else np.zeros(0)
+    wetted = (wall_maps["impact_count"] > 0) | (per_face > 0) | (wall_maps["shear_work"] > 0)
+    areas = np.asarray(mesh.area_faces)
+    wall_shear = exposure.exposure_stats(wall_maps["shear_work"][wetted], areas[wetted], window_s)
+    part_marks = np.stack(energy.parts)
+    part_results = _part_results(
+        model, part_marks, np.stack(energy.spectra), mark_times, trajectory
     )
-    part_areas = (
-        np.concatenate([p["mesh"].area_faces for p in part_results])
-        if (part_results)
-        else np.zeros(0)
-    )
+    part_faces = np.concatenate([p["energy"].sum(axis=1) for p in part_results] or [np.zeros(0)])
+    part_areas = np.concatenate([p["mesh"].area_faces for p in part_results] or [np.zeros(0)])
     part_stats = uniformity(part_faces, part_areas) if part_faces.sum() > 0 else {"cov": math.nan}
+    shear, shear_err = _part_shear(model, part_marks, mark_times)
     part_rate = circulation.parts.rates(since=sim.measure_from)[0] if parts.count else None
     work = e_end["wall_work"] - e_start["wall_work"]
     imbalance = e_end["total"] - e_start["total"]
@@ -295,6 +341,15 @@ def measure(
         energy_balance_error=abs(imbalance) / work if work > 0 else None,
         charge_mass_kg=setup.charge_mass,
         **loaded,
+        circulation_rate_stderr_rad_s=_finite(blocks.block_estimate(rates_b).stderr)
+        if len(rates_b) > 1
+        else None,
+        steady=progress.steady,
+        **shear,
+        **shear_err,
+        wall_wetted_area_m2=float(areas[wetted].sum()),
+        wall_shear_power_W_m2=_finite(wall_shear["mean"]),
+        wall_shear_cov=_finite(wall_shear["cov"]),
     )
     vertices, faces = np.asarray(mesh.vertices), np.asarray(mesh.faces)
     return RunResult(
@@ -304,8 +359,9 @@ def measure(
         poloidal=np.asarray(circulation.media.poloidal),
         vertices=vertices,
         faces=faces,
-        wall_energy=wall,
-        wall_energy_density=wall.sum(axis=1) / face_areas(vertices, faces),
+        wall_energy=wall[:, :3],
+        wall_maps=wall_maps,
+        wall_energy_density=per_face / face_areas(vertices, faces),
         torus_energy=density,
         positions=eng.grain_positions(),
         velocities=eng.grain_velocities(),
@@ -324,6 +380,9 @@ def measure(
             "spiral_pitch": spiral_pitch(tor, pol, bowl.mean_radius),
             "laps_per_minute": laps_per_minute(tor),
             "part_laps_per_minute": (None if part_rate is None else laps_per_minute(part_rate)),
+            "window_s": window_s,
+            "mark_times": mark_times,
+            "block_circulation_rate": rates_b,
         },
     )
 
@@ -368,32 +427,100 @@ def _shaft_under_load(setup: Setup, rows: np.ndarray, machine_model) -> dict | N
     return check.to_dict()
 
 
-def _part_results(model, member_energy: np.ndarray, trajectory) -> list[dict]:
-    """Per part: its group's template data, the energy its faces took over the window
-    (J, faces × 3, through the template's face map), its energy density (J/m²) and
-    uniformity, and its trajectory."""
+def _finite(value) -> float | None:
+    """``value`` as a float, None where it is not finite (JSON null)."""
+    return float(value) if value is not None and math.isfinite(value) else None
+
+
+def _part_shear(model, marks: np.ndarray, times: np.ndarray) -> tuple[dict, dict]:
+    """The summary's part_shear_* figures over all parts and their ``_stderr`` (block
+    jackknife), from the parts' map entries at each mark (k, part faces, N_MAP): the power
+    over every face together, the under-exposed fraction against each part's own mean."""
+    from .kernels.maps import MAP_SHEAR
+    from .metrics import exposure
+
+    keys = ("part_shear_power_W_m2", "part_shear_cov", "part_p5_p95", "part_underexposed_fraction")
+    if not model.n_part_faces or len(times) < 2:
+        return dict.fromkeys(keys), {f"{k}_stderr": None for k in keys}
+    work = marks[:, :, MAP_SHEAR]
+    areas = exposure.part_areas(model)
+    value, error = exposure.window_stats(work, areas, times)
+    under, under_err = _underexposed(model, work, areas, times)
+    out = {
+        "part_shear_power_W_m2": _finite(value["mean"]),
+        "part_shear_cov": _finite(value["cov"]),
+        "part_p5_p95": [_finite(value["p5"]), _finite(value["p95"])],
+        "part_underexposed_fraction": _finite(under),
+    }
+    err = {
+        "part_shear_power_W_m2_stderr": _finite(error["mean"]),
+        "part_shear_cov_stderr": _finite(error["cov"]),
+        "part_p5_p95_stderr": [_finite(error["p5"]), _finite(error["p95"])],
+        "part_underexposed_fraction_stderr": _finite(under_err),
+    }
+    return out, err
+
+
+def _underexposed(model, work: np.ndarray, areas: np.ndarray, times: np.ndarray):
+    """(the area fraction of all parts worked below half their own part's mean, its
+    jackknife error) from the shear work at each mark (k, part faces)."""
+    from .metrics import blocks, exposure
+
+    slices = exposure.part_slices(model)
+
+    def fraction(w, seconds):
+        under = 0.0
+        for sl in slices:
+            stats = exposure.exposure_stats(w[sl], areas[sl], seconds)
+            if not math.isfinite(stats["underexposed"]):
+                return math.nan
+            under += stats["underexposed"] * areas[sl].sum()
+        return under / areas.sum()
+
+    total, seconds = work[-1] - work[0], float(times[-1] - times[0])
+    value = fraction(total, seconds)
+    block, spans = np.diff(work, axis=0), np.diff(times)
+    loo = np.array([fraction(total - block[b], seconds - spans[b]) for b in range(len(block))])
+    error = blocks.jackknife(loo) if len(loo) > 1 and np.all(np.isfinite(loo)) else math.nan
+    return value, error
+
+
+def _part_results(model, marks, spectra, times, trajectory) -> list[dict]:
+    """Per part: its group's template data, its maps over the window by mechanism
+    (``metrics.exposure.MECHANISMS``, J per face of its mesh), the dissipated works (faces ×
+    3: normal, tangential, rolling) and their density (J/m²) and CoV, its shear power's
+    uniformity (W/m²; ``metrics.exposure.exposure_stats``), its impact spectrum over the
+    window, and its trajectory; from the parts' map entries (``marks``, (k, part faces,
+    N_MAP)) and spectra (k, clumps, bins) at the marks' ``times`` (k,)."""
+    from .metrics import exposure
     from .metrics.energy_maps import uniformity
 
     parts = model.parts
     out = []
-    times = np.array(trajectory.times)
+    steps = np.array(trajectory.times)
     poses = trajectory.poses(parts.count)
+    window = marks[-1] - marks[0]
+    seconds = float(times[-1] - times[0])
     for c, k in enumerate(parts.group):
         t = parts.templates[k]
-        first, count = model.clump_members_np[c]
-        first -= model.n_grains
-        energy = t.faces.faces_energy(member_energy[first : first + count])
+        first, count = model.clump_faces_np[c]
+        entries = window[first : first + count]
         area = np.asarray(t.mesh.area_faces)
-        total = energy.sum(axis=1)
+        maps = exposure.named(entries)
+        total = maps["dissipated"]
         out.append(
             {
                 "name": t.name,
                 "group": int(k),
                 "mesh": t.mesh,
-                "energy": energy,
+                "energy": entries[:, :3],
+                "maps": maps,
                 "energy_density": total / area,
                 "energy_cov": uniformity(total, area)["cov"] if total.sum() > 0 else np.nan,
-                "time": times,
+                "shear": exposure.exposure_stats(maps["shear_work"], area, seconds),
+                "impact_spectrum": spectra[-1][c] - spectra[0][c],
+                "impact_spectrum_edges": exposure.spectrum_edges(),
+                "time": steps,
                 "trajectory": poses[:, c],
                 "mass": t.mass,
                 "inertia": t.inertia,

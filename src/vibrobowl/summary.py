@@ -25,6 +25,8 @@ SUBKEYS = {
     "bowl_amplitude_mm": ("x", "y", "z"),
     "tilt_amplitude_rad": ("phi", "theta", "psi"),
 }
+# the members of the summary's list-valued keys
+LISTKEYS = {"part_p5_p95": ("p5", "p95"), "part_p5_p95_stderr": ("p5", "p95")}
 
 
 @dataclass(frozen=True)
@@ -102,6 +104,55 @@ class RunSummary:
     drive_power_W: float | None = _key(
         "W", "the mean mechanical power the motor delivers over the window, M_d·ω", default=None
     )
+    circulation_rate_stderr_rad_s: float | None = _key(
+        "rad/s",
+        "standard error of `circulation_rate_rad_s`, from its rates over the window's "
+        "blocks (`simulation.blocks`)",
+        default=None,
+    )
+    steady: bool | None = _key(
+        "bool",
+        "whether the window's last two blocks agreed within `simulation.until_steady`'s "
+        "tolerance (0.05 without it): the circulation rate, and with parts their shear CoV",
+        default=None,
+    )
+    part_shear_power_W_m2: float | None = _key(
+        "W/m²",
+        "the parts' shear power (Coulomb slip work per area and time) over the window, "
+        "area-weighted mean over all their faces: the finishing proxy; null without parts",
+        default=None,
+    )
+    part_shear_cov: float | None = _key(
+        "1", "area-weighted CoV of the parts' shear power over all their faces", default=None
+    )
+    part_p5_p95: list | None = _key(
+        "W/m²", "[5th, 95th] area-weighted percentiles of the parts' shear power", default=None
+    )
+    part_underexposed_fraction: float | None = _key(
+        "1",
+        "the parts' area worked at less than half their mean shear power (each part's own "
+        "mean), a fraction of their area",
+        default=None,
+    )
+    part_shear_power_W_m2_stderr: float | None = _key(
+        "W/m²", "standard error of `part_shear_power_W_m2` (block jackknife)", default=None
+    )
+    part_shear_cov_stderr: float | None = _key(
+        "1", "standard error of `part_shear_cov`", default=None
+    )
+    part_p5_p95_stderr: list | None = _key("W/m²", "standard errors of `part_p5_p95`", default=None)
+    part_underexposed_fraction_stderr: float | None = _key(
+        "1", "standard error of `part_underexposed_fraction`", default=None
+    )
+    wall_wetted_area_m2: float | None = _key(
+        "m²", "area of the bowl's faces any contact touched over the window", default=None
+    )
+    wall_shear_power_W_m2: float | None = _key(
+        "W/m²", "the bowl's shear power over its wetted area (liner wear)", default=None
+    )
+    wall_shear_cov: float | None = _key(
+        "1", "area-weighted CoV of the bowl's shear power over its wetted faces", default=None
+    )
     output: str | None = _key("path", "the results file written", default=None)
 
     def __getitem__(self, key: str):
@@ -125,11 +176,12 @@ class RunSummary:
 
     @classmethod
     def columns(cls) -> tuple[str, ...]:
-        """The keys as a table's columns: a key whose value is a mapping gives one column
-        a member, ``key.member`` (``bowl_amplitude_mm.x`` …)."""
+        """The keys as a table's columns: a key whose value is a mapping or a pair gives
+        one column a member, ``key.member`` (``bowl_amplitude_mm.x``, ``part_p5_p95.p5``
+        …)."""
         out = []
         for k in cls.keys():
-            members = SUBKEYS.get(k)
+            members = SUBKEYS.get(k) or LISTKEYS.get(k)
             out += [f"{k}.{m}" for m in members] if members else [k]
         return tuple(out)
 
@@ -142,6 +194,9 @@ class RunSummary:
             members = SUBKEYS.get(k)
             if members:
                 out.update({f"{k}.{m}": (value or {}).get(m) for m in members})
+            elif k in LISTKEYS:
+                items = list(value or [None] * len(LISTKEYS[k]))
+                out.update({f"{k}.{m}": v for m, v in zip(LISTKEYS[k], items)})
             else:
                 out[k] = value
         return out
@@ -168,6 +223,7 @@ class RunResult:
     vertices: np.ndarray  # (V, 3) m, bowl mesh, body frame
     faces: np.ndarray  # (F, 3)
     wall_energy: np.ndarray  # (F, 3) J over the window: normal, tangential, rolling
+    wall_maps: dict  # mechanism -> (F,) over the window (metrics.exposure.MECHANISMS)
     wall_energy_density: np.ndarray  # (F,) J/m² over the window, all three
     torus_energy: np.ndarray  # (toroidal_bins, poloidal_bins) J/m² (NaN: no face)
     positions: np.ndarray  # (n, 3) m, lab frame, at the end

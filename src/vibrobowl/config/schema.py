@@ -364,11 +364,23 @@ def _default_materials() -> dict[str, Material]:
 # --------------------------------------------------------------------------------------
 # simulation, output
 # --------------------------------------------------------------------------------------
+class UntilSteady(_Section):
+    """Keep vibrating, a block at a time, until the circulation rate and the parts' shear
+    CoV of the last two blocks agree within ``tolerance`` (relative), or until
+    ``max_duration`` s of vibration."""
+
+    tolerance: Annotated[float, Field(gt=0, lt=1)] = 0.05
+    max_duration: Positive = 10.0  # s of vibration at most
+
+
 class Simulation(_Section):
     time_step: Positive | Literal["auto"] = "auto"  # s
     settle_time: NonNegative = 0.2  # s
     duration: Positive = 1.0  # s of vibration
     measure_from: NonNegative = 0.5  # s after the vibration starts
+    # the measuring window's blocks: their spread gives the standard errors (metrics.blocks)
+    blocks: Annotated[int, Field(ge=4, le=1000)] = 4
+    until_steady: UntilSteady | None = None
     precision: Literal["f32", "f64"] = "f32"
     threads: Annotated[int, Field(ge=0, le=MAX_THREADS)] = 0  # 0 = all cores
     # keep the threads' cores busy at the lowest priority while the engine steps, so that
@@ -399,7 +411,19 @@ class Simulation(_Section):
                 self.measure_from,
                 f"must be smaller than simulation.duration ({self.duration})",
             )
+        if self.until_steady is not None and self.until_steady.max_duration < self.duration:
+            raise _CrossCheck(
+                "until_steady.max_duration",
+                self.until_steady.max_duration,
+                f"must be at least simulation.duration ({self.duration})",
+            )
         return self
+
+    @property
+    def longest(self) -> float:
+        """The longest the vibration may run, s (``until_steady.max_duration`` or the
+        duration)."""
+        return self.duration if self.until_steady is None else self.until_steady.max_duration
 
 
 class EnergyMap(_Section):

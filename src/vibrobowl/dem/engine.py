@@ -76,12 +76,10 @@ class Workspace:
         self.overlap_culprit = ti.field(ti.i32, ())  # lowest id with such a contact
         self.overlap_culprit[None] = n
         self.energy = ti.field(ti.f64, ledger.N_ENERGY)  # the totals, ledger.ENERGY_*
-        # clumps: mid-step velocity and angular momentum; each pair's dissipated work, for
-        # the higher id's member ledger (``s.surface``)
+        # clumps: mid-step velocity and angular momentum
         clumps = max(model.n_clumps, 1)
         self.clump_v_half = ti.Vector.field(3, fp, clumps)
         self.clump_l_half = ti.Vector.field(3, ti.f64, clumps)
-        self.pair_work = ti.Vector.field(3, fp, c if model.n_clumps else 1)
         # the bowl's pose per step of a block: centre of mass (m), rotation body → lab,
         # velocity (m/s), angular velocity (rad/s), lab frame
         self.frame_c = ti.Vector.field(3, ti.f64, FRAMES)
@@ -380,14 +378,19 @@ class Engine:
             kinetic += 0.5 * np.sum(m.clump_mass_np * np.sum(vp * vp, axis=1))
         return kinetic
 
-    def member_energy(self) -> np.ndarray:
-        """Work dissipated in the contacts of each clump member (members × 3: normal,
-        tangential, rolling), J, in member order (clump by clump)."""
-        return self.state.surface.to_numpy()[self.model.n_grains :]
+    def part_maps(self) -> np.ndarray:
+        """The parts' face maps since the start, (faces of all clumps, ``maps.N_MAP``), J (and
+        counts; ``vibrobowl.kernels.maps.MAP_*``), clump by clump (``model.clump_faces_np``:
+        each clump's first row and count)."""
+        return self.state.part_face.to_numpy()[: self.model.n_part_faces]
+
+    def part_spectra(self) -> np.ndarray:
+        """(clumps, ``maps.SPECTRUM_BINS``) impacts counted on each clump by energy bin."""
+        return self.state.part_spectrum.to_numpy()[: self.model.n_clumps]
 
     def wall_energy(self):
-        """Dissipated work per wall element, J, shape (elements, 3): normal, tangential,
-        rolling (open contacts included)."""
+        """The map of each wall element since the start, J (and counts), shape (elements,
+        ``maps.N_MAP``; ``vibrobowl.kernels.maps.MAP_*``), open contacts included."""
         walls.flush_wall_energy(self.model, self.state)
         return self.state.wall_energy.to_numpy()
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import taichi as ti
@@ -19,6 +20,9 @@ from ..config import Machine, Simulation
 from ..geometry.footprint import Footprint
 from ..kernels.contact import damping_factors
 from .materials import PairTables
+
+if TYPE_CHECKING:
+    from ..geometry.parts import FaceLookup
 
 SERIAL_BELOW = 256
 # The neighbour lists' default skin, a fraction of the smallest radius: the config's
@@ -169,6 +173,9 @@ class ClumpSpec:
     mass: float
     inertia: np.ndarray  # (3,)
     material: str
+    # the part's own mesh in the same body frame with its face lookup, where the clump's
+    # contacts are booked (kernels/maps.py); None: no face map
+    surface: FaceLookup | None = None
 
 
 @dataclass(frozen=True)
@@ -203,6 +210,7 @@ class Model:
         fp,
         mesh: "MeshWall | None" = None,
         n_clumps: int = 0,
+        surfaces: tuple = (),
     ):
         self.n, self.n_planes, self.slots, self.wall_slots = n, n_planes, slots, wall_slots
         self.capacity = n * slots  # neighbour-list entries, shared by all rows
@@ -292,6 +300,24 @@ class Model:
         self.grain_reach = ti.field(ti.f64, ())  # m, largest grain radius + skin
         self.clump_mass_np = np.zeros(self.n_clumps)
         self.clump_members_np = np.zeros((self.n_clumps, 2), dtype=np.int64)  # first, count
+        # the parts' face maps (kernels/maps.py): per distinct surface (a part template) its
+        # triangles (body frame) and lookup grid, back to back; per clump its template (−1:
+        # none) and its faces' first entry in the state's ``part_face``
+        self.n_surfaces = len(surfaces)
+        kinds = max(self.n_surfaces, 1)
+        tri = max(sum(len(u.triangles) for u in surfaces), 1)
+        self.surf_vertex = ti.Vector.field(3, ti.f64, (tri, 3))
+        self.surf_lo = ti.Vector.field(3, ti.f64, kinds)
+        self.surf_h = ti.field(ti.f64, kinds)
+        self.surf_dims = ti.Vector.field(3, ti.i32, kinds)
+        self.surf_cell_base = ti.field(ti.i32, kinds)
+        self.surf_face_base = ti.field(ti.i32, kinds)
+        self.surf_start = ti.field(ti.i32, max(sum(len(u.start) for u in surfaces), 1))
+        self.surf_ids = ti.field(ti.i32, max(sum(len(u.ids) for u in surfaces), 1))
+        self.clump_template = ti.field(ti.i32, clumps)
+        self.clump_face_base = ti.field(ti.i32, clumps)
+        self.n_part_faces = 0  # faces of all clumps' maps (set by build)
+        self.clump_faces_np = np.zeros((self.n_clumps, 2), dtype=np.int64)  # first, count
 
     @classmethod
     def build(
@@ -360,6 +386,15 @@ class Model:
                 resolution=0.25 * float(radius.min()),
                 member_reach=float(radius[n_grains:].max()) if clumps else None,
             )
+        surfaces, kind = [], []  # distinct surfaces (templates, shared by their clumps)
+        for clump in clumps:
+            if clump.surface is None:
+                kind.append(-1)
+                continue
+            known = [k for k, u in enumerate(surfaces) if u is clump.surface]
+            if not known:
+                surfaces.append(clump.surface)
+            kind.append(known[0] if known else len(surfaces) - 1)
         model = cls(
             n,
             len(tables.names),
@@ -370,7 +405,10 @@ class Model:
             fp,
             wall,
             n_clumps=len(clumps),
+            surfaces=tuple(surfaces),
         )
+        if clumps:
+            _fill_surfaces(model, surfaces, np.asarray(kind, dtype=np.int32))
         if wall is not None:
             model.face_vertex.from_numpy(wall.triangles)
             model.face_normal.from_numpy(wall.normals)
@@ -457,3 +495,31 @@ class Model:
     @property
     def _np(self):
         return np.float64 if self.fp == ti.f64 else np.float32
+
+
+def _fill_surfaces(model: Model, surfaces: list, kind: np.ndarray) -> None:
+    """The parts' face lookups (``surfaces``, :class:`FaceLookup`) into ``model``'s fields,
+    and each clump's template (``kind``, −1: none) and first face entry."""
+    face_base = np.cumsum([0] + [len(u.triangles) for u in surfaces]).astype(np.int32)
+    cell_base = np.cumsum([0] + [len(u.start) for u in surfaces]).astype(np.int32)
+    id_base = np.cumsum([0] + [len(u.ids) for u in surfaces])
+    if surfaces:
+        model.surf_vertex.from_numpy(np.concatenate([u.triangles for u in surfaces]))
+        model.surf_lo.from_numpy(np.array([u.lo for u in surfaces], dtype=float))
+        model.surf_h.from_numpy(np.array([u.cell for u in surfaces], dtype=float))
+        model.surf_dims.from_numpy(np.array([u.dims for u in surfaces], dtype=np.int32))
+        model.surf_cell_base.from_numpy(cell_base[:-1])
+        model.surf_face_base.from_numpy(face_base[:-1])
+        # each surface's CSR starts shifted to its ids' place, its ids to its faces'
+        model.surf_start.from_numpy(
+            np.concatenate([u.start + id_base[k] for k, u in enumerate(surfaces)]).astype(np.int32)
+        )
+        model.surf_ids.from_numpy(
+            np.concatenate([u.ids + face_base[k] for k, u in enumerate(surfaces)]).astype(np.int32)
+        )
+    counts = np.array([0 if k < 0 else len(surfaces[k].triangles) for k in kind], dtype=np.int64)
+    first = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    model.clump_template.from_numpy(kind)
+    model.clump_face_base.from_numpy(first.astype(np.int32))
+    model.clump_faces_np = np.column_stack([first, counts])
+    model.n_part_faces = int(counts.sum())

@@ -135,6 +135,7 @@ def media_in_bowl(
             templates[k].mass,
             templates[k].inertia,
             scenario.parts[k].material,
+            templates[k].faces,
         )
         for k in group
     ]

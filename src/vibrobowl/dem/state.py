@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 import taichi as ti
 
-from ..kernels import machine
+from ..kernels import machine, maps
 from .model import Model
 
 _FIELDS = (
@@ -37,7 +37,8 @@ _FIELDS = (
     "wall_energy",
     "status",
     "exchange",
-    "surface",
+    "part_face",
+    "part_spectrum",
     "clump_x",
     "clump_q",
     "clump_v",
@@ -79,17 +80,21 @@ class State:
         self.wall_xi = ti.Vector.field(3, fp, (n, q))
         self.wall_mr = ti.Vector.field(3, fp, (n, q))
         self.wall_st = ti.field(fp, (n, q))
-        self.wall_work = ti.Vector.field(3, ti.f64, (n, q))  # J, not yet in wall_energy
+        # per wall slot the contact's map entry not yet in wall_energy (kernels/maps.py MAP_*)
+        self.wall_work = ti.Vector.field(maps.N_MAP, ti.f64, (n, q))
         self.dissipated = ti.Vector.field(3, ti.f64, n)  # J: normal, tangential, rolling
-        self.wall_energy = ti.Vector.field(3, ti.f64, (max(model.n_planes + model.n_faces, 1),))
+        # per wall element (planes, then the mesh's faces) its map (kernels/maps.py MAP_*)
+        elements = max(model.n_planes + model.n_faces, 1)
+        self.wall_energy = ti.Vector.field(maps.N_MAP, ti.f64, elements)
         # where the grain is with respect to the wall mesh (kernels/broadphase.py STATUS_*)
         self.status = ti.field(ti.i32, n)
         # J: [0] work done on the grain by the moving wall, [1] kinetic energy it carried off
         # when it escaped over the rim
         self.exchange = ti.Vector.field(2, ti.f64, n)
-        # J: work dissipated in every contact of a clump member, either side (normal,
-        # tangential, rolling) — what the part's face map spreads over its surface
-        self.surface = ti.Vector.field(3, ti.f64, n)
+        # the parts' maps: per face of each clump's mesh (model.clump_faces_np) its entry
+        # (kernels/maps.py MAP_*), and per clump its impacts' energy spectrum (counts)
+        self.part_face = ti.Vector.field(maps.N_MAP, ti.f64, max(model.n_part_faces, 1))
+        self.part_spectrum = ti.field(ti.i32, (max(model.n_clumps, 1), maps.SPECTRUM_BINS))
         # clumps (kernels/clump.py): centre of mass (m), orientation quaternion (w, x, y, z;
         # body → lab), velocity, angular momentum (lab, kg·m²/s), angular velocity, force
         # and torque of the last step

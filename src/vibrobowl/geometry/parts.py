@@ -20,10 +20,10 @@ deviation reported is the larger of how far the surface lies outside the union a
 far a sphere pokes out of the surface (mm); the volume ratio is that of the union to the
 part, on the interior grid.
 
-Each face of the part's mesh is booked to the member sphere whose surface is nearest to the
-face's centroid; a member with no face (deep inside) gets its nearest face as well. A
-member's contact energy is spread over its faces in proportion to their areas
-(:class:`FaceMap`), so no energy is lost or made in the mapping.
+The DEM books each contact of a member sphere at its contact point onto the nearest face of
+the part's mesh (``vibrobowl.kernels.maps``). :func:`face_lookup` makes that cheap: a grid
+over the part in its body frame lists, per cell, every face that can be nearest to some
+point of the cell, so the kernel finds the exact nearest face among a handful.
 """
 
 from __future__ import annotations
@@ -308,40 +308,103 @@ def _distance_to_surface(mesh: trimesh.Trimesh, points: np.ndarray) -> np.ndarra
     return out
 
 
+# Lookup cells: a quarter of the median edge of the mesh, but never more than _LOOKUP_CELLS
+# cells a part. A cell within the shell about the surface lists the _LOOKUP_FACES faces
+# nearest its centre, the kernel the nearest of them to the contact point: on the built-in
+# phalanges (0.25 edge, 6 faces) that is the exact nearest face for 99.99 % of points
+# within the fill's deviation of the surface, against 73 % for the single face nearest the
+# cell's centre (tests/test_part_maps.py). Cells beyond the shell (no contact point lies
+# there: a member's surface stays within the fill's deviation of the part's, up to the
+# contact's overlap) list the face nearest their centre only.
+_LOOKUP_CELLS = 600_000
+_LOOKUP_FACES = 6
+_LOOKUP_SHELL = 2.0  # the shell's half-thickness, in deviations (plus two cells)
+
+
 @dataclass(frozen=True)
-class FaceMap:
-    """Which faces of a part's mesh each member sphere stands for: entries (member, face,
-    weight), a member's weights summing to 1 (its faces' share of their total area)."""
+class FaceLookup:
+    """A part mesh's faces (``triangles``, (F, 3, 3), body frame, m) and a grid over it:
+    cell (i, j, k) spans ``lo`` + (i, j, k)·``cell`` (m), ``dims`` cells along x, y, z,
+    numbered (k·dims[1] + j)·dims[0] + i; cell g's candidate faces are
+    ``ids[start[g]:start[g + 1]]`` (never empty; see :func:`face_lookup`)."""
 
-    member: np.ndarray  # (entries,) int
-    face: np.ndarray  # (entries,) int
-    weight: np.ndarray  # (entries,)
-    n_members: int
-    n_faces: int
+    triangles: np.ndarray
+    lo: np.ndarray
+    cell: float
+    dims: tuple[int, int, int]
+    start: np.ndarray
+    ids: np.ndarray
 
-    def faces_energy(self, member_energy: np.ndarray) -> np.ndarray:
-        """Per-face energy (faces, …) from per-member energy (members, …), J."""
-        e = np.asarray(member_energy, dtype=float)
-        out = np.zeros((self.n_faces,) + e.shape[1:])
-        np.add.at(out, self.face, self.weight.reshape((-1,) + (1,) * (e.ndim - 1)) * e[self.member])
+    def nearest(self, points: np.ndarray) -> np.ndarray:
+        """The nearest face to each body-frame point (n, 3), by the lookup (as the kernel
+        finds it; for tests and the host)."""
+        p = np.atleast_2d(np.asarray(points, dtype=float))
+        idx = np.clip(np.floor((p - self.lo) / self.cell).astype(int), 0, np.array(self.dims) - 1)
+        g = (idx[:, 2] * self.dims[1] + idx[:, 1]) * self.dims[0] + idx[:, 0]
+        out = np.empty(len(p), dtype=np.int64)
+        for k, (point, cell) in enumerate(zip(p, g)):
+            cand = self.ids[self.start[cell] : self.start[cell + 1]]
+            q = closest_on_triangles(
+                self.triangles[cand], np.repeat(point[None], len(cand), axis=0)
+            )
+            out[k] = cand[np.argmin(np.linalg.norm(q - point, axis=1))]
         return out
 
 
-def face_map(mesh: trimesh.Trimesh, centers: np.ndarray, radii: np.ndarray) -> FaceMap:
-    """Each face to the member whose sphere surface is nearest to its centroid; members left
-    without a face also take the face nearest to their surface."""
-    centroids = np.asarray(mesh.triangles_center)
-    area = np.asarray(mesh.area_faces)
-    gap = np.abs(np.linalg.norm(centroids[:, None, :] - centers[None], axis=2) - radii[None])
-    owner = np.argmin(gap, axis=1)
-    members = list(owner)
-    faces = list(range(len(centroids)))
-    for k in np.setdiff1d(np.arange(len(radii)), owner):
-        members.append(int(k))
-        faces.append(int(np.argmin(gap[:, k])))
-    members, faces = np.asarray(members), np.asarray(faces)
-    total = np.bincount(members, weights=area[faces], minlength=len(radii))
-    return FaceMap(members, faces, area[faces] / total[members], len(radii), len(centroids))
+def face_lookup(mesh: trimesh.Trimesh, deviation: float) -> FaceLookup:
+    """The :class:`FaceLookup` of ``mesh`` (body frame, m) for a sphere fill of
+    ``deviation`` (m): per cell within the shell the ``_LOOKUP_FACES`` faces nearest its
+    centre (exact distances, among the faces of the nearest centroids), beyond it the face
+    of the nearest centroid."""
+    tri = np.asarray(mesh.triangles, dtype=float)
+    centroid = tri.mean(axis=1)
+    cell = 0.25 * float(np.median(mesh.edges_unique_length))
+    shell = _LOOKUP_SHELL * deviation
+    lo = tri.reshape(-1, 3).min(axis=0) - shell - 2.0 * cell
+    hi = tri.reshape(-1, 3).max(axis=0) + shell + 2.0 * cell
+    while np.prod(np.ceil((hi - lo) / cell)) > _LOOKUP_CELLS:
+        cell *= 1.1
+    dims = tuple(int(d) for d in np.maximum(np.ceil((hi - lo) / cell), 1))
+    axes = [lo[a] + (np.arange(dims[a]) + 0.5) * cell for a in range(3)]
+    zz, yy, xx = np.meshgrid(axes[2], axes[1], axes[0], indexing="ij")
+    centres = np.column_stack([xx.ravel(), yy.ravel(), zz.ravel()])  # cell g's centre
+    tree = cKDTree(centroid)
+    _, nearest = tree.query(centres)
+    # the shell, by the distance to the face of the nearest centroid (an upper bound on the
+    # distance to the surface, within a cell of it here)
+    gap = np.empty(len(centres))
+    for a in range(0, len(centres), 1 << 16):
+        rows = slice(a, a + (1 << 16))
+        p = centres[rows]
+        gap[rows] = np.linalg.norm(closest_on_triangles(tri[nearest[rows]], p) - p, axis=1)
+    near = np.flatnonzero(gap <= shell + 3.0 * cell)
+    k = min(3 * _LOOKUP_FACES, len(tri))
+    counts = np.ones(len(centres), dtype=np.int64)
+    best = np.zeros((0, 1), dtype=np.int64)
+    if len(near) and len(tri) > 1:
+        _, cand = tree.query(centres[near], k)
+        cand = cand.reshape(len(near), k)
+        dist = np.empty(cand.shape)
+        for a in range(0, len(near), 1 << 15):
+            rows = slice(a, a + (1 << 15))
+            c = cand[rows].ravel()
+            p = np.repeat(centres[near[rows]], k, axis=0)
+            dist[rows] = np.linalg.norm(closest_on_triangles(tri[c], p) - p, axis=1).reshape(-1, k)
+        best = np.take_along_axis(cand, np.argsort(dist, axis=1)[:, :_LOOKUP_FACES], axis=1)
+        counts[near] = best.shape[1]
+    start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
+    ids = np.repeat(nearest, counts).astype(np.int32)  # (beyond the shell: one each)
+    if len(best):
+        slots = start[near][:, None] + np.arange(best.shape[1])[None]
+        ids[slots.ravel()] = best.ravel()
+    return FaceLookup(tri, lo, float(cell), dims, start, ids)
+
+
+def closest_on_triangles(tri: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """The closest point of each triangle (n, 3, 3) to its point (n, 3)."""
+    from trimesh.triangles import closest_point as tri_closest
+
+    return tri_closest(tri, points)
 
 
 # --------------------------------------------------------------------------------------
@@ -359,7 +422,7 @@ class PartTemplate:
     radii: np.ndarray  # (k,)
     deviation: float  # m
     volume_ratio: float
-    faces: FaceMap
+    faces: FaceLookup  # where its contacts are booked
 
     @property
     def extent(self) -> float:
@@ -392,7 +455,7 @@ def template(
         fill.radii,
         fill.deviation,
         fill.volume_ratio,
-        face_map(body, fill.centers, fill.radii),
+        face_lookup(body, fill.deviation),
     )
 
 

@@ -138,3 +138,22 @@ def steady(block_values, tolerance: float, floor: float = 0.0) -> bool:
         raise ValueError(f"tolerance ({tolerance}) and floor ({floor}) must be ≥ 0")
     a, b = float(v[-2]), float(v[-1])
     return abs(a - b) <= max(tolerance * max(abs(a), abs(b)), floor)
+
+
+def jackknife(leave_out) -> float:
+    """The block jackknife's standard error of a statistic from its values ``leave_out``
+    (nblocks,), each computed from the window less one block:
+    √((n − 1)/n · Σ(θ₍ᵢ₎ − θ̄)²). For a statistic linear in the blocks (a mean) it equals
+    :func:`block_estimate`'s standard error exactly; for a nonlinear one (a CoV, a
+    percentile) each value keeps (n − 1)/n of the window's exposure, where a block's own
+    value would show 1/n of it and be biased by that.
+
+    Raises ValueError for fewer than two values or a value that is not finite.
+    """
+    v = np.asarray(leave_out, dtype=float)
+    if v.ndim != 1 or len(v) < 2:
+        raise ValueError(f"need a 1-D array of at least 2 leave-one-out values, got {v.shape}")
+    if not np.all(np.isfinite(v)):
+        raise ValueError("leave-one-out values must be finite")
+    n = len(v)
+    return float(math.sqrt((n - 1) / n * np.sum((v - v.mean()) ** 2)))

@@ -29,6 +29,15 @@ path                               shape      meaning
 ``/maps/torus_energy``             (T, P)     J/m², toroidal × poloidal bins (NaN: no face)
 ``/maps/wall_energy_density``      (F,)       J/m² per bowl face over the window (all
                                               components; the XDMF colours the bowl by it)
+``/maps/wall/<mechanism>``         (F,)       per bowl face over the window: ``shear_work``
+                                              (J, Coulomb slip work), ``archard_work`` (J,
+                                              ∫F_n·|v_t|dt), ``impact_energy`` (J, ½m*v_n²
+                                              at each onset), ``impact_count``,
+                                              ``dissipated`` (J, the total)
+``/maps`` attribute ``window_s``   ()         s, the measuring window's length (a map ÷
+                                              window_s ÷ face area is its rate, W/m²)
+``/metrics/mark_times``            (B+1,)     s, the window's start and its blocks' ends
+``/metrics/block_circulation_rate`` (B,)      rad/s, the media's rate in each block
 ``/bowl/vertices``                 (V, 3)     m
 ``/bowl/faces``                    (F, 3)     vertex indices
 ``/media/position``                (n, 3)     m, lab frame, at the end
@@ -43,8 +52,16 @@ path                               shape      meaning
 ``/parts/<k>/faces``               (F, 3)     vertex indices
 ``/parts/<k>/energy``              (F, 3)     J per face over the window: normal,
                                               tangential, rolling (its members' contacts,
-                                              spread by the face map)
+                                              at their contact points)
 ``/parts/<k>/energy_density``      (F,)       J/m² per face over the window
+``/parts/<k>/maps/<mechanism>``    (F,)       per face of the part's mesh over the window,
+                                              as ``/maps/wall/<mechanism>``: each contact
+                                              booked at its contact point on the nearest
+                                              face
+``/parts/<k>/impact_spectrum``     (B,)       impacts on the part over the window by
+                                              energy (counts; log bins, 4 a decade)
+``/parts/<k>/impact_spectrum_edges`` (B+1,)   J, the bins' edges (the first bin also counts
+                                              smaller impacts, the last larger ones)
 ``/parts/<k>/time``                (k,)       s since the vibration started
 ``/parts/<k>/trajectory``          (k, 7)     centre of mass (m, lab) and orientation
                                               quaternion (w, x, y, z; body → lab)
@@ -70,7 +87,9 @@ path                               shape      meaning
 Each ``/parts/<k>`` also has the attributes ``name`` (shape or mesh file stem), ``group``
 (index in the config's ``parts``), ``mass`` (kg), ``inertia`` (principal, kg·m²),
 ``deviation_mm`` and ``volume_ratio`` of its sphere fill, ``energy_cov`` (area-weighted
-coefficient of variation of its energy density).
+coefficient of variation of its energy density), and its shear power's uniformity
+(``vibrobowl.metrics.exposure``): ``shear_mean`` (W/m²), ``shear_cov``, ``shear_p5``,
+``shear_p95`` (W/m²), ``shear_underexposed`` (area fraction below half the mean).
 
 Beside it, ``FILE.xdmf`` (XDMF 3) lets ParaView open the run: the grid ``media`` (points at
 ``/media/position`` with ``velocity`` and ``radius``), the grid ``bowl`` (triangles of
@@ -126,6 +145,13 @@ def write_run(path: str | Path, scenario: Scenario, result) -> None:
             m["part_laps_per_minute"] = extra["part_laps_per_minute"]
         f.create_dataset("maps/wall_energy", data=result.wall_energy, compression="gzip")
         f["maps/torus_energy"] = result.torus_energy
+        maps = f["maps"]
+        for name, data in result.wall_maps.items():
+            maps.create_dataset(f"wall/{name}", data=data, compression="gzip")
+        if "window_s" in extra:
+            maps.attrs["window_s"] = extra["window_s"]
+            m["mark_times"] = extra["mark_times"]
+            m["block_circulation_rate"] = extra["block_circulation_rate"]
         f.create_dataset(
             "maps/wall_energy_density", data=result.wall_energy_density, compression="gzip"
         )
@@ -174,6 +200,13 @@ def _write_part(g, part: dict) -> None:
     g.create_dataset("faces", data=np.asarray(mesh.faces), compression="gzip")
     g.create_dataset("energy", data=part["energy"], compression="gzip")
     g.create_dataset("energy_density", data=part["energy_density"], compression="gzip")
+    for name, data in part.get("maps", {}).items():
+        g.create_dataset(f"maps/{name}", data=data, compression="gzip")
+    if "impact_spectrum" in part:
+        g["impact_spectrum"] = part["impact_spectrum"]
+        g["impact_spectrum_edges"] = part["impact_spectrum_edges"]
+    for key, value in part.get("shear", {}).items():
+        g.attrs[f"shear_{key}"] = value
     g["time"] = part["time"]
     g["trajectory"] = part["trajectory"]
     g["members"] = np.column_stack([part["member_centers"], part["member_radii"]])
