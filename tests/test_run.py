@@ -13,8 +13,10 @@ import pytest
 import yaml
 
 from helpers import QUICK, run_cli
+from helpers.xdmf import check_references, part_points, read_xdmf
 from vibrobowl import config
 from vibrobowl.dynamics import MachineModel, steady_state
+from vibrobowl.dynamics.rotation import rotation_matrix
 from vibrobowl.simulate import run
 
 KEYS = {
@@ -151,7 +153,7 @@ def test_run_prints_one_json_object_and_writes_the_file(small_run):
     power = MachineModel.from_config(scenario.machine).motor_torque(w) * w
     assert summary["drive_power_W"] == pytest.approx(power, rel=1e-9)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["r.h5", "r.xdmf"]  # no temporary
-    _check_xdmf(tmp_path / "r.xdmf", out)
+    _check_xdmf(tmp_path / "r.xdmf", out, lambda t: steady.coordinates(t)[0])
     # and its report
     p = run_cli("report", str(out), "--out", str(tmp_path / "rep"), "--json")
     assert p.returncode == 0, p.stderr
@@ -168,23 +170,37 @@ def test_run_prints_one_json_object_and_writes_the_file(small_run):
         assert f.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and f.stat().st_size > 10_000
 
 
-def _check_xdmf(xdmf, h5):
-    """Every HDF reference of the XDMF names a dataset of the results file, of the shape the
-    XDMF declares; the media, bowl and part grids are there."""
-    import xml.etree.ElementTree as ET
-
-    root = ET.parse(xdmf).getroot()
-    grids = {g.get("Name") for g in root.iter("Grid")}
-    assert grids == {"media", "bowl", "part_0", "part_1", "part_2"}
-    items = [d for d in root.iter("DataItem") if d.get("Format") == "HDF"]
-    assert len(items) == 6 + 3 * 3
+def _check_xdmf(xdmf, h5, bowl_pose):
+    """The XDMF as VTK's reader sees it: one time step a snapshot, the 300 grains as one
+    cell each where the snapshot has them, the bowl at the steady motion's pose
+    (``bowl_pose(t)``: x y z φ θ ψ), each part at its trajectory's sample, each mesh with
+    its faces as cells and its energy maps (tests/test_xdmf_reader.py: the same in detail,
+    on constructed files)."""
+    check_references(xdmf, h5)
+    times, states = read_xdmf(xdmf)
     with h5py.File(h5) as f:
-        for d in items:
-            file, dataset = d.text.strip().split(":", 1)
-            assert (xdmf.parent / file).resolve() == h5.resolve()
-            assert dataset.lstrip("/") in f
-            shape = tuple(int(v) for v in d.get("Dimensions").split())
-            assert f[dataset].shape == shape
+        assert len(times) == 5 and times == tuple(f["snapshots/time"][()])
+        body = f["bowl/vertices"][()]
+        for i, t in enumerate(times):
+            grids = states[t]
+            assert sorted(grids) == ["bowl", "media", "part_0", "part_1", "part_2"]
+            media = grids["media"]
+            assert len(media["cell_sizes"]) == 300 and set(media["cell_sizes"]) == {1}
+            np.testing.assert_array_equal(media["points"], f["snapshots/position"][i])
+            bowl = grids["bowl"]
+            assert len(bowl["cell_sizes"]) == len(f["bowl/faces"])
+            assert {"wall_energy_density", "wall_energy_normal"} <= set(bowl["cell_data"])
+            # (past the machine's last sample, at the run's end, the spline extrapolates:
+            # 6 µm here; the bowl moves 1.2 mm in the 1.8 ms from that sample to the end)
+            q = bowl_pose(t)
+            exact = q[:3] + body @ rotation_matrix(q[3:]).T
+            atol = 2e-5 if t > f["machine/time"][-1] else 1e-6
+            np.testing.assert_allclose(bowl["points"], exact, rtol=0, atol=atol)
+            for k in range(3):
+                part = grids[f"part_{k}"]
+                assert len(part["cell_sizes"]) == len(f[f"parts/{k}/faces"])
+                assert {"energy_density", "energy_normal"} <= set(part["cell_data"])
+                np.testing.assert_allclose(part["points"], part_points(f, k, t), atol=1e-7)
 
 
 def test_report_of_a_file_that_is_not_a_run_result(tmp_path):

@@ -38,6 +38,20 @@ path                               shape      meaning
                                               ``output.snapshot_interval``
 ``/snapshots/position``            (k, n, 3)  m, lab frame (f32)
 ``/snapshots/velocity``            (k, n, 3)  m/s (f32)
+``/snapshots/bowl/vertices``       (k, V, 3)  m, lab frame (f32): the bowl's mesh at each
+                                              snapshot, at ``/machine``'s pose then (a
+                                              cubic Hermite spline through its samples)
+``/snapshots/parts/<k>/vertices``  (k, V, 3)  m, lab frame (f32): part k's mesh at each
+                                              snapshot, at its trajectory's sample then
+``/media/cells``                   (n,)       0 … n−1 (int32): the grains as one-point
+                                              cells, the XDMF's Polyvertex connectivity
+``/xdmf/<i>/position``             (n, 3)     virtual datasets, no data of their own:
+``/xdmf/<i>/velocity``             (n, 3)     snapshot i of ``/snapshots/position``,
+``/xdmf/<i>/bowl``                 (V, 3)     ``velocity``, ``bowl/vertices``,
+``/xdmf/<i>/part_<k>``             (V, 3)     ``parts/<k>/vertices``
+``/xdmf/bowl/wall_energy_<c>``     (F,)       virtual: a column of ``/maps/wall_energy``
+``/xdmf/part_<k>/energy_<c>``      (F,)       virtual: a column of ``/parts/<k>/energy``
+                                              (c: normal, tangential, rolling)
 ``/parts/<k>/vertices``            (V, 3)     m, part k's mesh in its body frame (centre
                                               of mass, principal axes)
 ``/parts/<k>/faces``               (F, 3)     vertex indices
@@ -72,13 +86,20 @@ Each ``/parts/<k>`` also has the attributes ``name`` (shape or mesh file stem), 
 ``deviation_mm`` and ``volume_ratio`` of its sphere fill, ``energy_cov`` (area-weighted
 coefficient of variation of its energy density).
 
-Beside it, ``FILE.xdmf`` (XDMF 3) lets ParaView open the run: the grid ``media`` (points at
-``/media/position`` with ``velocity`` and ``radius``), the grid ``bowl`` (triangles of
-``/bowl/faces`` on ``/bowl/vertices``, cells coloured by ``wall_energy_density``) and a grid
-``part_<k>`` per part (its mesh in its body frame, cells coloured by ``energy_density``: a
-map of where the part was worked, not its place in the bowl). The bowl is drawn in its
-body frame, the grains in the lab frame: the two differ by the bowl's displacement,
-millimetres.
+Beside it, ``FILE.xdmf`` (XDMF 3) lets ParaView open the run (:mod:`vibrobowl.results.xdmf`
+says how, and why the datasets above that it reads are there): one time step a snapshot
+(``/snapshots/time``), each with the grid ``media`` (the grains at ``/snapshots/position``,
+one vertex cell each, point data ``velocity`` and ``radius``), the grid ``bowl`` (its
+triangles on ``/snapshots/bowl/vertices``) and a grid ``part_<k>`` per part (on
+``/snapshots/parts/<k>/vertices``), all in the lab frame where the run had them. Every
+per-face map is cell data of its mesh: each 1-D dataset of one value a face under ``/maps``
+(``wall_energy_density``; ``/maps/wall/<name>`` as ``<name>``) or in ``/parts/<k>`` and
+``/parts/<k>/maps`` (``energy_density``, ``<name>``), whatever its name, and the components
+of the (F, 3) energies (``wall_energy_normal`` …, ``energy_normal`` …); they are totals over
+the window, the same at every step. The last step is the last snapshot, the run's end when
+``simulation.duration`` is a multiple of ``output.snapshot_interval``. A file without
+snapshots shows one state: the grains at ``/media/position``, the meshes in their body
+frames.
 """
 
 from __future__ import annotations
@@ -92,6 +113,7 @@ import numpy as np
 from .. import __version__
 from ..config import Scenario
 from .files import atomic_path
+from .xdmf import write_view_datasets
 
 RUN_SCHEMA = __doc__[__doc__.index("Schema of") :]
 
@@ -154,6 +176,7 @@ def write_run(path: str | Path, scenario: Scenario, result) -> None:
                 g.attrs["shaft_safety_factor"] = shaft["safety_factor"]
             for name in _MACHINE:
                 g[name] = result.machine[name]
+        write_view_datasets(f)  # (what the XDMF draws: the meshes posed at the snapshots)
 
 
 _MACHINE = (
