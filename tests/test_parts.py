@@ -100,15 +100,17 @@ def test_body_frame_is_principal(templates):
 
 
 @pytest.mark.parametrize("shape", SHAPES)
-def test_face_map_covers_every_member_and_face_and_keeps_energy(templates, shape):
+def test_face_lookup_covers_the_part(templates, shape):
+    """Every cell of the part's lookup lists a face, every face is listed somewhere, and the
+    face the lookup finds for a face's centroid is that face (the contact booking's
+    nearest face: vibrobowl.kernels.maps)."""
     t = templates[shape]
-    fm = t.faces
-    assert set(fm.member) == set(range(len(t.radii)))
-    assert set(fm.face) == set(range(len(t.mesh.faces)))
-    energy = np.random.default_rng(3).uniform(0, 1, (len(t.radii), 3))
-    per_face = fm.faces_energy(energy)
-    assert per_face.shape == (len(t.mesh.faces), 3)
-    assert np.allclose(per_face.sum(axis=0), energy.sum(axis=0), rtol=1e-12)
+    lookup = t.faces
+    counts = np.diff(lookup.start)
+    assert counts.min() >= 1 and len(counts) == np.prod(lookup.dims)
+    assert set(lookup.ids.tolist()) == set(range(len(t.mesh.faces)))
+    centroids = np.asarray(t.mesh.triangles_center)
+    assert np.array_equal(lookup.nearest(centroids), np.arange(len(centroids)))
 
 
 def test_open_or_flat_meshes_are_refused(tmp_path):

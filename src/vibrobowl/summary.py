@@ -223,7 +223,6 @@ class RunResult:
     vertices: np.ndarray  # (V, 3) m, bowl mesh, body frame
     faces: np.ndarray  # (F, 3)
     wall_energy: np.ndarray  # (F, 3) J over the window: normal, tangential, rolling
-    wall_maps: dict  # mechanism -> (F,) over the window (metrics.exposure.MECHANISMS)
     wall_energy_density: np.ndarray  # (F,) J/m² over the window, all three
     torus_energy: np.ndarray  # (toroidal_bins, poloidal_bins) J/m² (NaN: no face)
     positions: np.ndarray  # (n, 3) m, lab frame, at the end
@@ -233,6 +232,8 @@ class RunResult:
     snapshot_position: np.ndarray  # (k, n, 3) m, lab frame, f32
     snapshot_velocity: np.ndarray  # (k, n, 3) m/s, f32
     parts: list = field(default_factory=list)  # one dict a part (vibrobowl.stages)
+    # the bowl's maps over the window: mechanism -> (F,) (metrics.exposure.MECHANISMS)
+    wall_maps: dict = field(default_factory=dict)
     # the machine as the run kept it (vibrobowl.stages.measure): "time" (k,) s, "pose",
     # "velocity" (k, 6), "shaft_angle", "shaft_speed" (k,), "wall_force" (k, 6), "drive_power"
     # (k,) W, "unloaded_pose" (k, 6) — the unloaded motion at the same times — and "mode"
