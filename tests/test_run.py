@@ -42,6 +42,20 @@ KEYS = {
     "tilt_amplitude_rad",
     "shaft_speed_rad_s",
     "drive_power_W",
+    # issue 22's contract: the finishing figures and their error bars
+    "circulation_rate_stderr_rad_s",
+    "steady",
+    "part_shear_power_W_m2",
+    "part_shear_cov",
+    "part_p5_p95",
+    "part_underexposed_fraction",
+    "part_shear_power_W_m2_stderr",
+    "part_shear_cov_stderr",
+    "part_p5_p95_stderr",
+    "part_underexposed_fraction_stderr",
+    "wall_wetted_area_m2",
+    "wall_shear_power_W_m2",
+    "wall_shear_cov",
     "output",
 }
 SMALL = [
@@ -91,6 +105,22 @@ def test_run_prints_one_json_object_and_writes_the_file(small_run):
         ):
             assert name in f
         assert f["maps/wall_energy"].shape == (len(f["bowl/faces"]), 3)
+        # the maps by mechanism, per bowl face and per part face (issue 22's contract)
+        mechanisms = ("shear_work", "archard_work", "impact_energy", "impact_count", "dissipated")
+        for name in mechanisms:
+            assert f[f"maps/wall/{name}"].shape == (len(f["bowl/faces"]),)
+        assert f["maps"].attrs["window_s"] == pytest.approx(0.15, abs=2 * dt)
+        assert f["maps/wall/dissipated"][()].sum() == pytest.approx(summary["wall_energy_J"])
+        for k in f["parts"]:
+            g = f[f"parts/{k}"]
+            for name in mechanisms:
+                assert g[f"maps/{name}"].shape == (len(g["faces"]),)
+            # every impact counted on a face is one in the part's spectrum
+            assert g["impact_spectrum"][()].sum() == g["maps/impact_count"][()].sum()
+            assert len(g["impact_spectrum_edges"]) == len(g["impact_spectrum"]) + 1
+            shear, work = g["maps/shear_work"][()], g["maps/archard_work"][()]
+            assert np.all(shear >= 0) and np.all(work >= 0)
+            assert shear.sum() <= g["maps/dissipated"][()].sum()  # (slip is a share of it)
         assert float(f["metrics/circulation_rate"][()]) == summary["circulation_rate_rad_s"]
         assert yaml.safe_load(f.attrs["config"])["media"]["count"] == 300
         # energy series: cumulative from 0, rates their derivative, one value a sample

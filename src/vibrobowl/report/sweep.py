@@ -1,5 +1,6 @@
 """Figures of a ``vibrobowl sweep`` folder: circulation against the first axis (the spread
-over seeds, the sign changes marked), energy uniformity against it, and throughput.
+over seeds, the sign changes marked), the parts' finishing uniformity against it (their
+shear power's CoV and under-exposed area, with the bowl's wear beside), and throughput.
 
 Rows come from ``DIR/summary.csv``; cases not done are left out (and counted in titles).
 """
@@ -154,20 +155,46 @@ def circulation(spec, rows, total, axes, out) -> Path:
 
 
 def uniformity(spec, rows, total, axes, out) -> Path:
-    fig, ax = plt.subplots(figsize=(8, 4.5))
-    for key, name in (("wall_energy_cov", "bowl wall"), ("part_energy_cov", "parts")):
-        series = [
-            (f"{name}{', ' + label if label else ''}", xs, v)
-            for label, xs, v in _series(rows, axes, key)
-        ]
-        list(_draw(ax, series, marker="o" if key.startswith("wall") else "s"))
-    ax.set_xlabel(axes[0])
-    ax.set_ylabel("energy CoV (area-weighted)\nlower = more uniform")
-    ax.grid(alpha=0.3)
-    if ax.get_legend_handles_labels()[0]:
-        ax.legend(fontsize=8)
-    ax.set_title(
-        f"Finishing uniformity against {axes[0]} ({len(rows)} of {total} cases)", fontsize=10
+    """The parts' finishing uniformity against the first axis: the CoV of their shear
+    power and their under-exposed area (error bars: each case's block standard error), and
+    their mean shear power; the bowl's wear CoV over its wetted faces, dashed, beside."""
+    panels = (
+        ("part_shear_cov", "parts' shear-power CoV\n(lower = more uniform)"),
+        ("part_underexposed_fraction", "under-exposed area\n(< ½ the part's mean)"),
+        ("part_shear_power_W_m2", "parts' shear power,\nW/m²"),
+    )
+    fig, grid = plt.subplots(len(panels), 1, figsize=(8, 2.6 * len(panels)), sharex=True)
+    for ax, (key, label) in zip(grid, panels):
+        errors = {lb: (x, e) for lb, x, e in _series(rows, axes, f"{key}_stderr")}
+        for (lb, *_), (line, xs, means) in zip(
+            _series(rows, axes, key), _draw(ax, _series(rows, axes, key), marker="s")
+        ):
+            if lb in errors:  # (a case's error bar: its block standard error)
+                err_xs, err = errors[lb]
+                ax.errorbar(
+                    err_xs,
+                    np.interp(err_xs, xs, means),
+                    yerr=[np.mean(e) for e in err],
+                    fmt="none",
+                    ecolor=line.get_color(),
+                    capsize=3,
+                    lw=0.9,
+                )
+        ax.set_ylabel(label, fontsize=9)
+        ax.grid(alpha=0.3)
+    wear = [
+        (f"bowl wear{', ' + lb if lb else ''}", x, v)
+        for lb, x, v in _series(rows, axes, "wall_shear_cov")
+    ]
+    for line, _, _ in _draw(grid[0], wear, marker="o"):
+        line.set_linestyle("--")
+    grid[-1].set_xlabel(axes[0])
+    if grid[0].get_legend_handles_labels()[0]:
+        grid[0].legend(fontsize=7, ncol=2)
+    grid[0].set_title(
+        f"Finishing uniformity against {axes[0]} ({len(rows)} of {total} cases; "
+        "bars: block standard errors)",
+        fontsize=10,
     )
     fig.tight_layout()
     return save_png(fig, Path(out) / "sweep_uniformity.png")
