@@ -6,7 +6,11 @@ z_c = ``bowl.center_height``, plus vertical rims of ``bowl.rim_height`` on both 
 optionally a central column (the inner rim carried up to ``bowl.column_height`` and closed
 by a flat top). It is a surface of revolution of that profile, ``bowl.resolution.toroidal``
 sections around the axis and ``bowl.resolution.poloidal`` segments across the half tube.
-Or any STL/OBJ/PLY file as ``bowl.mesh`` (``bowl.mesh_units`` m | mm).
+Or any STL/OBJ/PLY file as ``bowl.mesh`` (``bowl.mesh_units`` m | mm): a bowl round about the
+body frame's z axis, whose channel (floor, rims, volume, centre circle) is derived from the
+mesh itself (:mod:`.channel`); the parametric keys (``mean_radius``, ``tube_radius``,
+``rim_height``, ``center_height``, ``resolution``, ``central_column``, ``column_height``)
+are then ignored.
 
 Face normals point into the channel, towards the media.
 """
@@ -83,7 +87,16 @@ def load_mesh(bowl: Bowl, base: Path | None = None) -> trimesh.Trimesh:
     """``bowl.mesh`` read and checked (file, faces, units, holes); normals into the channel."""
     mesh = read_mesh(bowl.mesh, "bowl.mesh", base, bowl.mesh_units, _PLAUSIBLE_SPAN_M)
     check_no_holes(mesh, f"bowl.mesh = '{bowl.mesh}'")
-    return _normals_into_channel(mesh, bowl)
+    return normals_up_into_channel(mesh)
+
+
+def normals_up_into_channel(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
+    """The mesh with its normals towards the media, told from the mesh alone: seen from
+    above, a bowl shows its floor (and a dome's or a column's top), whose normals towards
+    the media point up, so the area-weighted sum of the normals' z is positive."""
+    if float(np.dot(mesh.area_faces, mesh.face_normals[:, 2])) < 0:
+        mesh = trimesh.Trimesh(mesh.vertices, mesh.faces[:, ::-1], process=False)
+    return mesh
 
 
 def check_no_holes(mesh: trimesh.Trimesh, what: str) -> None:
@@ -132,9 +145,12 @@ def media_volume(media: Media) -> float:
     return media.count * 4.0 / 3.0 * math.pi * r**3
 
 
-def check_capacity(bowl: Bowl, media: Media) -> None:
-    """The channel must hold the media at loose packing, and a grain must fit the channel."""
+def check_capacity(bowl: Bowl, media: Media, channel=None) -> None:
+    """The channel must hold the media at loose packing, and a grain must fit the channel;
+    ``channel`` (a :class:`.channel.Channel`) for a ``bowl.mesh``."""
     r_max = media.radius if isinstance(media.radius, float) else media.radius.max
+    if channel is not None:
+        return _check_mesh_capacity(bowl, media, channel, r_max)
     if 2.0 * r_max >= bowl.tube_radius:
         raise ConfigError(
             f"media.radius = {r_max:g} m: a grain must be smaller than half the "
@@ -149,4 +165,27 @@ def check_capacity(bowl: Bowl, media: Media) -> None:
             f"media.count = {media.count}: {media.count} grains take {need * 1e3:.3g} L at "
             f"loose packing, more than the bowl's channel holds up to the rim "
             f"({room * 1e3:.3g} L); lower media.count or raise bowl.rim_height"
+        )
+
+
+def _check_mesh_capacity(bowl: Bowl, media: Media, channel, r_max: float) -> None:
+    """:func:`check_capacity` for the channel derived from ``bowl.mesh``: a grain smaller than
+    half the channel (the radius of the largest circle on its floor, as ``tube_radius`` is for
+    the parametric bowl), the media within its volume at loose packing."""
+    what = f"bowl.mesh = '{bowl.mesh}'"
+    if 2.0 * r_max >= channel.half_width:
+        raise ConfigError(
+            f"media.radius = {r_max:g} m: a grain must be smaller than half the channel of "
+            f"{what}, whose cross-section holds a circle of radius {channel.half_width:.3g} m "
+            f"on its floor (a grain's diameter must be less than that); use smaller media or "
+            f"a wider channel"
+        )
+    if media.count is None:
+        return
+    need = media_volume(media) / _PACKING_FRACTION
+    if need > channel.volume:
+        raise ConfigError(
+            f"media.count = {media.count}: {media.count} grains take {need * 1e3:.3g} L at "
+            f"loose packing, more than the channel of {what} holds up to its rim "
+            f"({channel.volume * 1e3:.3g} L); lower media.count or use a larger bowl"
         )
