@@ -36,10 +36,14 @@ def fill_channel(
     radius: np.ndarray,
     rng: np.random.Generator,
     exclude: tuple[np.ndarray, np.ndarray] | None = None,
+    channel=None,
 ) -> np.ndarray:
     """Centres (len(radius), 3) of grains with the given radii, inside the channel of the
-    parametric bowl ``bowl`` (for a mesh bowl, the channel its parameters describe), clear
-    of the spheres ``exclude`` = (centres, radii) (the parts' members)."""
+    parametric bowl ``bowl`` — or ``channel`` (a :class:`vibrobowl.geometry.channel.Channel`,
+    the one derived from a ``bowl.mesh``) —, clear of the spheres ``exclude`` = (centres,
+    radii) (the parts' members)."""
+    if channel is not None:
+        return _fill_derived(channel, radius, rng, exclude)
     n = len(radius)
     r_max = float(np.max(radius))
     pitch = 2.0 * _PITCH * r_max
@@ -81,6 +85,52 @@ def fill_channel(
     return chosen[morton_order(chosen, pitch)]
 
 
+def _fill_derived(channel, radius: np.ndarray, rng: np.random.Generator, exclude) -> np.ndarray:
+    """:func:`fill_channel` in a channel derived from a mesh: the same lattice, its sites
+    kept where the meridian point (ρ, z) lies inside the cross-section below the top with
+    the lattice's gap to the wall (as the parametric fill keeps them 1.08 radii from the
+    tube and the rims); the rest, if any, above the top over the channel."""
+    n = len(radius)
+    r_max = float(np.max(radius))
+    pitch = 2.0 * _PITCH * r_max
+    clear = _PITCH * r_max  # a centre's distance from the wall at the least
+    outer, low, top = channel.outer_radius, channel.floor_height, channel.top
+    grid = np.arange(-outer, outer + pitch, pitch)
+
+    def lattice(z_from, z_to):
+        x, y, z = np.meshgrid(grid, grid, np.arange(z_from, z_to, pitch), indexing="ij")
+        sites = np.stack([x.ravel(), y.ravel(), z.ravel()], axis=1)
+        rz = np.stack([np.hypot(sites[:, 0], sites[:, 1]), sites[:, 2]], axis=1)
+        return sites, rz
+
+    sites, rz = lattice(low + clear, top - r_max)
+    ok = channel.inside(rz)
+    ok[ok] = channel.clearance(rz[ok]) >= clear
+    sites = _clear_of(sites[ok], exclude, r_max)
+    order = np.lexsort((rng.random(len(sites)), np.round(sites[:, 2] / pitch)))
+    chosen = sites[order[:n]]
+    if len(sites) < n:
+        # a full channel: the rest above the top, over the part of the channel open at the
+        # top, up to its half width higher, to fall in as the charge settles
+        z0 = (np.max(sites[:, 2]) + pitch) if len(sites) else low + clear
+        above, rz = lattice(z0, top + channel.half_width - r_max)
+        below = np.stack([rz[:, 0], np.full(len(rz), top - clear)], axis=1)
+        ok = channel.inside(below)
+        ok[ok] = (channel.clearance(below[ok]) >= clear) & (channel.clearance(rz[ok]) >= clear)
+        above = _clear_of(above[ok], exclude, r_max)
+        if len(sites) + len(above) < n:
+            raise ConfigError(
+                f"media: {n} grains of radius up to {r_max:g} m do not fit the "
+                f"{len(sites) + len(above)} lattice sites of {channel.source} and the room "
+                f"above it up to its half width ({channel.half_width:.3g} m) over the rim; "
+                f"lower media.count (or media.fill_level) or use a larger bowl"
+            )
+        order = np.lexsort((rng.random(len(above)), np.round(above[:, 2] / pitch)))
+        chosen = np.concatenate([chosen, above[order[: n - len(sites)]]])
+    chosen = chosen + rng.uniform(-_JITTER * r_max, _JITTER * r_max, chosen.shape)
+    return chosen[morton_order(chosen, pitch)]
+
+
 def _clear_of(sites: np.ndarray, exclude, r_max: float) -> np.ndarray:
     """The lattice ``sites`` a grain of radius up to ``r_max`` placed there (with its jitter
     and the gap) keeps clear of the spheres ``exclude`` = (centres, radii), or all."""
@@ -92,6 +142,51 @@ def _clear_of(sites: np.ndarray, exclude, r_max: float) -> np.ndarray:
     for c, r in zip(centres, radii):  # (members are few: tens to hundreds)
         keep &= np.linalg.norm(sites - c, axis=1) >= r + gap
     return sites[keep]
+
+
+def check_clear_of_wall(
+    mesh, centres: np.ndarray, radii: np.ndarray, limit: float, grains: int, source: str
+):
+    """A ConfigError if a sphere placed by the fill (``centres`` (n, 3) in the body frame,
+    ``radii`` (n,), m; the first ``grains`` the media, the rest the parts' members) in
+    ``source`` (the channel, for the message) overlaps the wall ``mesh`` by more than
+    ``limit`` of its radius (``simulation.max_overlap``): the
+    fill, not the time step, would be the cause of the first step's overlap. The exact
+    distance to each face within reach (the faces listed by the wall's grid)."""
+    from trimesh.triangles import closest_point
+
+    from .model import _face_grid
+
+    if not len(radii):
+        return
+    tri = np.asarray(mesh.triangles, dtype=np.float64)
+    reach = float(np.max(radii))
+    lo, cell, dims, start, ids = _face_grid(tri, reach, float(np.median(mesh.edges_unique_length)))
+    ijk = np.clip(np.floor((centres - lo) / cell).astype(int), 0, np.array(dims) - 1)
+    c = (ijk[:, 2] * dims[1] + ijk[:, 1]) * dims[0] + ijk[:, 0]
+    count = start[c + 1] - start[c]
+    sphere = np.repeat(np.arange(len(centres)), count)
+    face = ids[
+        np.repeat(start[c], count)
+        + np.arange(count.sum())
+        - np.repeat(np.cumsum(count) - count, count)
+    ]
+    if not len(face):
+        return
+    gap = np.linalg.norm(closest_point(tri[face], centres[sphere]) - centres[sphere], axis=1)
+    depth = np.zeros(len(centres))
+    np.maximum.at(depth, sphere, 1.0 - gap / radii[sphere])
+    worst = int(np.argmax(depth))
+    if depth[worst] > limit:
+        kind = f"grain {worst}" if worst < grains else f"a part's sphere ({worst - grains})"
+        raise ConfigError(
+            f"the fill placed {kind} overlapping the bowl wall by {depth[worst]:.0%} of its "
+            f"radius at {np.array2string(centres[worst], precision=4)} m (body frame), more "
+            f"than simulation.max_overlap = {limit:g} ({int(np.count_nonzero(depth > limit))} "
+            f"spheres overlap so): the fill of {source} does not fit the wall there — the fill "
+            "is the cause, not the time step. Check that the bowl mesh is round about the z "
+            "axis, without features the channel's cross-section does not show"
+        )
 
 
 def morton_order(x: np.ndarray, cell: float) -> np.ndarray:
@@ -110,9 +205,10 @@ def morton_order(x: np.ndarray, cell: float) -> np.ndarray:
     return np.argsort(code, kind="stable")
 
 
-def fill_count(bowl: Bowl, media: Media) -> int:
+def fill_count(bowl: Bowl, media: Media, channel=None) -> int:
     """``media.count``, or the grains that make up ``media.fill_level`` of the channel
-    volume at loose packing (0.6)."""
+    volume at loose packing (0.6): the parametric channel's, or ``channel``'s (a
+    :class:`vibrobowl.geometry.channel.Channel`, for a ``bowl.mesh``)."""
     from ..geometry.bowl import _PACKING_FRACTION, channel_volume
 
     if media.count is not None:
@@ -123,7 +219,8 @@ def fill_count(bowl: Bowl, media: Media) -> int:
         else 0.5 * (media.radius.min + media.radius.max)
     )
     grain = 4.0 / 3.0 * math.pi * r**3
-    return int(media.fill_level * channel_volume(bowl) * _PACKING_FRACTION / grain)
+    volume = channel_volume(bowl) if channel is None else channel.volume
+    return int(media.fill_level * volume * _PACKING_FRACTION / grain)
 
 
 # Clearance between a part and the wall or another part when placed, in radii of its
@@ -131,18 +228,37 @@ def fill_count(bowl: Bowl, media: Media) -> int:
 _PART_GAP = 0.08
 
 
-def place_parts(bowl: Bowl, templates, counts, rng: np.random.Generator):
+def place_parts(bowl: Bowl, templates, counts, rng: np.random.Generator, channel=None):
     """Places for ``counts[k]`` parts of each template (vibrobowl.geometry.parts
-    .PartTemplate) at the bottom of the channel of ``bowl``: long axis (body axis 0) along
-    the channel, turned at random about it, spread evenly around the bowl; a part that finds
-    no room at its angle goes higher (on top of the one there). Body frame at rest, m.
+    .PartTemplate) at the bottom of the channel of ``bowl`` (or of ``channel``, the one
+    derived from a ``bowl.mesh``: over its floor's lowest line): long axis (body axis 0)
+    along the channel, turned at random about it, spread evenly around the bowl; a part
+    that finds no room at its angle goes higher (on top of the one there). Body frame at
+    rest, m.
 
     Returns (template index per part, centres of mass (k, 3), orientations (k, 4) as
     quaternions w, x, y, z body → lab).
     """
     from .state import matrix_quaternion
 
-    rt, a, zc, h = bowl.mean_radius, bowl.tube_radius, bowl.center_height, bowl.rim_height
+    if channel is None:
+        rt, a, zc, h = bowl.mean_radius, bowl.tube_radius, bowl.center_height, bowl.rim_height
+        lowest, top = zc - a, zc + h
+
+        def room(x, radii, gap):
+            rho = np.hypot(x[:, 0], x[:, 1])
+            dist = np.where(x[:, 2] <= zc, np.hypot(rho - rt, x[:, 2] - zc), np.abs(rho - rt))
+            return not (np.any(dist > a - radii - gap) or np.any(x[:, 2] + radii > top))
+
+    else:
+        rt, lowest, top = channel.mean_radius, channel.floor_height, channel.top
+
+        def room(x, radii, gap):
+            rz = np.stack([np.hypot(x[:, 0], x[:, 1]), x[:, 2]], axis=1)
+            if np.any(x[:, 2] + radii > top) or not np.all(channel.inside(rz)):
+                return False
+            return bool(np.all(channel.clearance(rz) >= radii + gap))
+
     order = [k for k, c in enumerate(counts) for _ in range(c)]
     total = len(order)
     kinds, centres, quats = [], [], []
@@ -160,12 +276,9 @@ def place_parts(bowl: Bowl, templates, counts, rng: np.random.Generator):
         rot = np.column_stack([tangent, e1, np.cross(tangent, e1)])
         members = t.centers @ rot.T
         found = None
-        for z in np.arange(zc - a + float(t.radii.min()), zc + h, 0.25 * float(t.radii.min())):
+        for z in np.arange(lowest + float(t.radii.min()), top, 0.25 * float(t.radii.min())):
             x = members + np.array([rt * np.cos(phi), rt * np.sin(phi), z])
-            rho = np.hypot(x[:, 0], x[:, 1])
-            room = a - t.radii - gap
-            dist = np.where(x[:, 2] <= zc, np.hypot(rho - rt, x[:, 2] - zc), np.abs(rho - rt))
-            if np.any(dist > room) or np.any(x[:, 2] + t.radii > zc + h):
+            if not room(x, t.radii, gap):
                 continue
             if len(placed_r):
                 d = np.linalg.norm(x[:, None, :] - placed_c[None], axis=2)

@@ -90,26 +90,43 @@ def media_in_bowl(
     """
     from .. import budget
     from ..geometry.bowl import bowl_mesh, check_capacity
+    from ..geometry.channel import channel_of
     from .materials import scenario_tables
     from .model import ClumpSpec, Model
-    from .packing import fill_channel, fill_count, media_radii, place_parts
+    from .packing import check_clear_of_wall, fill_channel, fill_count, media_radii, place_parts
     from .state import State, matrix_quaternion, quaternion_matrix
 
     sim, bowl, media = scenario.simulation, scenario.bowl, scenario.media
-    n = fill_count(bowl, media) if count is None else int(count)
-    check_capacity(bowl, media.model_copy(update={"count": n, "fill_level": None}))
-    mesh = bowl_mesh(bowl, base)
+    if bowl.mesh is None:
+        channel = None  # (the parametric fill, from the keys)
+        n = fill_count(bowl, media) if count is None else int(count)
+        check_capacity(bowl, media.model_copy(update={"count": n, "fill_level": None}))
+        mesh = bowl_mesh(bowl, base)
+    else:
+        mesh = bowl_mesh(bowl, base)
+        channel = channel_of(bowl, mesh)  # (the channel derived from the mesh)
+        n = fill_count(bowl, media, channel) if count is None else int(count)
+        check_capacity(bowl, media.model_copy(update={"count": n, "fill_level": None}), channel)
     templates = part_templates(scenario, base)
     budget.check(budget.estimate(scenario, n, mesh, templates))  # as built, before Taichi
     fp = start(sim)
     rng = np.random.default_rng(sim.seed)
-    group, centres, quats = place_parts(bowl, templates, [g.count for g in scenario.parts], rng)
+    counts = [g.count for g in scenario.parts]
+    group, centres, quats = place_parts(bowl, templates, counts, rng, channel)
     rots = quaternion_matrix(quats) if len(group) else np.zeros((0, 3, 3))
     member_x = [centres[c] + templates[k].centers @ rots[c].T for c, k in enumerate(group)]
     member_r = [templates[k].radii for k in group]
     exclude = (np.concatenate(member_x), np.concatenate(member_r)) if len(group) else None
     radius = media_radii(media, n, rng)
-    x = fill_channel(bowl, radius, rng, exclude)
+    x = fill_channel(bowl, radius, rng, exclude, channel)
+    check_clear_of_wall(
+        mesh,
+        np.concatenate([x] + member_x),
+        np.concatenate([radius] + member_r),
+        sim.max_overlap,
+        n,
+        channel_of(bowl, mesh).source,
+    )
     if sag is not None:
         from ..dynamics.motion import HeldMotion
         from .machine import sagged_pose
@@ -127,7 +144,8 @@ def media_in_bowl(
     all_r = np.concatenate([radius] + member_r)
     r_max = float(all_r.max())
     lo, hi = mesh.bounds[0] - r_max, mesh.bounds[1] + r_max
-    hi[2] += bowl.tube_radius  # head room for grains thrown above the rims
+    # head room for grains thrown above the rims
+    hi[2] += bowl.tube_radius if channel is None else channel.half_width
     specs = [
         ClumpSpec(
             templates[k].centers,
