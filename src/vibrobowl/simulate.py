@@ -32,6 +32,7 @@ def run(
     from . import checkpoint as saved
     from .dem.engine import Engine
     from .dynamics import HeldMotion
+    from .geometry.channel import channel_of
     from .observers import (
         CirculationObserver,
         EnergyObserver,
@@ -44,8 +45,8 @@ def run(
     if resume:
         saved.check(checkpoint, scenario)  # (a wrong checkpoint refused before the set-up)
     setup, state = stages.fill(scenario, base, count, sized)
-    bowl = scenario.bowl
-    circulation = CirculationObserver(setup.model, bowl.mean_radius, bowl.center_height)
+    channel = channel_of(scenario.bowl, setup.mesh)  # (R_t, z_c: keys', or bowl.mesh's)
+    circulation = CirculationObserver(setup.model, channel.mean_radius, channel.center_height)
     energy, trajectory = EnergyObserver(), TrajectoryObserver()
     snapshots = SnapshotObserver(scenario.output.snapshot_interval, setup.dt)
     machine = MachineObserver()

@@ -76,7 +76,10 @@ def fill(scenario: Scenario, base: Path | None = None, count: int | None = None,
     from .dem.machine import MODE_FREE, Machine, sagged_pose
     from .dem.setup import media_in_bowl
     from .dynamics import MachineModel, solve
+    from .geometry.channel import channel_fill_count
 
+    if count is None and scenario.media.count is None and scenario.bowl.mesh is not None:
+        count = channel_fill_count(scenario, base)  # (fill_level of the mesh's own channel)
     size = budget.check(budget.estimate(scenario, count))  # steps and memory, before any is spent
     if sized is not None:
         sized(size)
@@ -228,12 +231,14 @@ def measure(
     """The run's metrics over the measuring window, and what the results file holds
     (``started``: the run's ``time.perf_counter()`` at its start, for its wall time)."""
     from .dynamics import MachineModel
+    from .geometry.channel import channel_of
     from .metrics import machine as machine_metrics
     from .metrics.circulation import laps_per_minute, spiral_pitch
-    from .metrics.energy_maps import face_areas, torus_map, uniformity
+    from .metrics.energy_maps import face_areas, profile_map, torus_map, uniformity
 
     scenario, model, mesh, dt = setup.scenario, setup.model, setup.mesh, setup.dt
     sim, bowl = scenario.simulation, scenario.bowl
+    channel = channel_of(bowl, mesh)  # (R_t, z_c: the keys', or derived from bowl.mesh)
     grains, parts = model.n_grains, model.parts
     e_start, e_end = energy.start, eng.energies()
     planes = model.n_planes
@@ -250,10 +255,18 @@ def measure(
         mesh.triangles_center,
         mesh.area_faces,
         per_face,
-        bowl.mean_radius,
-        bowl.center_height,
+        channel.mean_radius,
+        channel.center_height,
         cfg.toroidal_bins,
         cfg.poloidal_bins,
+    )
+    walls = profile_map(
+        mesh.triangles_center,
+        mesh.area_faces,
+        per_face,
+        channel.profile,
+        cfg.toroidal_bins,
+        cfg.profile_bins,
     )
     stats = uniformity(per_face, mesh.area_faces) if per_face.sum() > 0 else {"cov": math.nan}
     part_results = _part_results(model, eng.member_energy() - energy.member_before, trajectory)
@@ -277,7 +290,7 @@ def measure(
     loaded = machine_metrics.window_metrics(rows, sim.measure_from, machine_model)
     summary = RunSummary(
         circulation_rate_rad_s=tor,
-        circulation_speed_mm_s=1e3 * tor * bowl.mean_radius,
+        circulation_speed_mm_s=1e3 * tor * channel.mean_radius,
         poloidal_rate_rad_s=pol,
         part_circulation_rate_rad_s=part_rate,
         media_count=grains,
@@ -321,9 +334,16 @@ def measure(
             "wall_work": series[:, 3],
             "dissipation_rate": rates[:, :3],
             "wall_power": rates[:, 3],
-            "spiral_pitch": spiral_pitch(tor, pol, bowl.mean_radius),
+            "spiral_pitch": spiral_pitch(tor, pol, channel.mean_radius),
             "laps_per_minute": laps_per_minute(tor),
             "part_laps_per_minute": (None if part_rate is None else laps_per_minute(part_rate)),
+        },
+        profile_map={
+            **walls,
+            "mean_radius": channel.mean_radius,
+            "center_height": channel.center_height,
+            "top": channel.top,
+            "floor_arc": channel.floor_arc,
         },
     )
 

@@ -182,6 +182,10 @@ class RunResult:
     # (k,) W, "unloaded_pose" (k, 6) — the unloaded motion at the same times — and "mode"
     machine: dict = field(default_factory=dict)
     extra: dict = field(default_factory=dict)  # the metrics' series and derived figures
+    # the wall map over toroidal angle × distance along the channel's cross-section
+    # (vibrobowl.metrics.energy_maps.profile_map) and the channel's "mean_radius",
+    # "center_height", "top", "floor_arc" (m)
+    profile_map: dict = field(default_factory=dict)
 
 
 if __name__ == "__main__":

@@ -405,6 +405,7 @@ class Simulation(_Section):
 class EnergyMap(_Section):
     toroidal_bins: PositiveInt = 72
     poloidal_bins: PositiveInt = 24
+    profile_bins: PositiveInt = 32  # along the channel's cross-section (the profile map)
 
 
 class Output(_Section):

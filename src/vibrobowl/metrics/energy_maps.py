@@ -1,4 +1,5 @@
-"""Contact-energy maps: per-face energy binned on the torus, and uniformity indices.
+"""Contact-energy maps: per-face energy binned on the torus, or over toroidal angle × distance
+along the channel's cross-section (the profile map, for any bowl), and uniformity indices.
 
 A map value is energy per area (J/m²): the energy booked to the faces of a bin divided by
 their area, so that a finer mesh does not change it. Uniformity (docs/design.md) is the
@@ -53,6 +54,49 @@ def torus_map(
     with np.errstate(invalid="ignore", divide="ignore"):
         density = np.where(a > 0, e / a, np.nan)
     return density, a
+
+
+def profile_map(
+    centroids: np.ndarray,
+    areas: np.ndarray,
+    energy: np.ndarray,
+    profile: np.ndarray,
+    toroidal_bins: int,
+    profile_bins: int,
+) -> dict:
+    """The wall map of any bowl: per-face ``energy`` (J) at face ``centroids`` (F, 3, body
+    frame) binned over the toroidal angle ϑ = atan2(y, x) in [−π, π) × the distance s along
+    the channel's cross-section ``profile`` ((K, 2) (ρ, z), m: from the inner rim's top — or
+    the axis — over the floor to the outer rim's top) in [0, its length], each face at the
+    profile point nearest its centroid's (ρ, z). A dome, a flat floor and the half torus map
+    alike: the floor's middle in the middle rows, every row on the wall.
+
+    Returns ``density`` (toroidal_bins, profile_bins) J/m² (NaN where no face falls),
+    ``area`` (same shape) m², ``toroidal_edges`` (toroidal_bins + 1,) rad,
+    ``profile_edges`` (profile_bins + 1,) m of s, ``profile`` (K, 2) m."""
+    from ..geometry.channel import project
+
+    c = np.asarray(centroids, dtype=float)
+    s, _ = project(profile, np.stack([np.hypot(c[:, 0], c[:, 1]), c[:, 2]], axis=1))
+    length = float(np.sum(np.linalg.norm(np.diff(profile, axis=0), axis=1)))
+    theta = np.arctan2(c[:, 1], c[:, 0])
+    it = np.minimum(
+        ((theta + math.pi) / (2.0 * math.pi) * toroidal_bins).astype(int), toroidal_bins - 1
+    )
+    js = np.minimum((s / length * profile_bins).astype(int), profile_bins - 1)
+    shape = (toroidal_bins, profile_bins)
+    e, a = np.zeros(shape), np.zeros(shape)
+    np.add.at(e, (it, js), np.asarray(energy, dtype=float))
+    np.add.at(a, (it, js), np.asarray(areas, dtype=float))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        density = np.where(a > 0, e / a, np.nan)
+    return {
+        "density": density,
+        "area": a,
+        "toroidal_edges": np.linspace(-math.pi, math.pi, toroidal_bins + 1),
+        "profile_edges": np.linspace(0.0, length, profile_bins + 1),
+        "profile": np.asarray(profile, dtype=float),
+    }
 
 
 def weighted_percentile(values: np.ndarray, weights: np.ndarray, q: float) -> float:

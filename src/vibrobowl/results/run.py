@@ -29,6 +29,14 @@ path                               shape      meaning
 ``/maps/torus_energy``             (T, P)     J/m², toroidal × poloidal bins (NaN: no face)
 ``/maps/wall_energy_density``      (F,)       J/m² per bowl face over the window (all
                                               components; the XDMF colours the bowl by it)
+``/maps/profile_energy``           (T, S)     J/m², toroidal angle × distance along the
+                                              channel's cross-section (NaN: no face); any
+                                              bowl. Attributes ``mean_radius``,
+                                              ``center_height``, ``top``, ``floor_arc`` (m)
+``/maps/profile_toroidal_edges``   (T+1,)     rad, its toroidal bins' edges
+``/maps/profile_edges``            (S+1,)     m, its bins' edges along the cross-section
+``/maps/profile_line``             (K, 2)     m, the cross-section (ρ, z) they measure:
+                                              inner rim top (or the axis) → outer rim top
 ``/bowl/vertices``                 (V, 3)     m
 ``/bowl/faces``                    (F, 3)     vertex indices
 ``/media/position``                (n, 3)     m, lab frame, at the end
@@ -126,6 +134,8 @@ def write_run(path: str | Path, scenario: Scenario, result) -> None:
             m["part_laps_per_minute"] = extra["part_laps_per_minute"]
         f.create_dataset("maps/wall_energy", data=result.wall_energy, compression="gzip")
         f["maps/torus_energy"] = result.torus_energy
+        if result.profile_map:
+            _write_profile_map(f, result.profile_map)
         f.create_dataset(
             "maps/wall_energy_density", data=result.wall_energy_density, compression="gzip"
         )
@@ -154,6 +164,16 @@ def write_run(path: str | Path, scenario: Scenario, result) -> None:
                 g.attrs["shaft_safety_factor"] = shaft["safety_factor"]
             for name in _MACHINE:
                 g[name] = result.machine[name]
+
+
+def _write_profile_map(f, walls: dict) -> None:
+    """``/maps/profile_*``: the wall map over toroidal angle × distance along the profile."""
+    data = f.create_dataset("maps/profile_energy", data=walls["density"])
+    for key in ("mean_radius", "center_height", "top", "floor_arc"):
+        data.attrs[key] = float(walls[key])
+    f["maps/profile_toroidal_edges"] = walls["toroidal_edges"]
+    f["maps/profile_edges"] = walls["profile_edges"]
+    f["maps/profile_line"] = walls["profile"]
 
 
 _MACHINE = (
