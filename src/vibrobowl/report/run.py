@@ -49,6 +49,8 @@ def report(path: Path, out: Path) -> list[Path]:
             torus_energy(f, scenario, out),
             media_views(f, scenario, out),
         ]
+        if "maps/profile_energy" in f:
+            figures.append(profile_energy(f, out))
         if "metrics/dissipation_rate" in f:
             figures.append(energy_rate(f, scenario, out))
         if "parts" in f and len(f["parts"]):
@@ -189,6 +191,64 @@ def torus_energy(f, scenario: dict, out: Path) -> Path:
     return save_png(fig, out / "torus_energy.png")
 
 
+def profile_energy(f, out: Path) -> Path:
+    """The bowl's energy density (J/m²) over toroidal angle × distance along the channel's
+    cross-section (any bowl: the half torus, a flat floor, a dome), beside the cross-section
+    coloured by the density averaged around the bowl."""
+    density = f["maps/profile_energy"][()]
+    attrs = f["maps/profile_energy"].attrs
+    edges = f["maps/profile_edges"][()] * 1e3
+    line = f["maps/profile_line"][()] * 1e3
+    fig, (ax, side) = plt.subplots(1, 2, figsize=(11, 4.2), gridspec_kw={"width_ratios": [2.2, 1]})
+    shown = np.ma.masked_invalid(density.T)
+    image = ax.imshow(
+        shown,
+        origin="lower",
+        aspect="auto",
+        cmap="magma",
+        extent=(-180, 180, edges[0], edges[-1]),
+    )
+    floor = 1e3 * float(attrs["floor_arc"])
+    ax.axhline(floor, color="w", ls=":", lw=0.9)
+    ax.text(-178, floor, " floor's lowest line", color="w", fontsize=7, va="bottom")
+    ax.set_xlabel("toroidal angle ϑ, deg")
+    ax.set_ylabel("along the cross-section, mm\n(0 = inner rim top or axis)")
+    fig.colorbar(image, ax=ax, label="dissipated energy, J/m²")
+    ax.set_title("Energy dissipated on the bowl over the measuring window", fontsize=10)
+    # the cross-section, coloured by the density averaged over ϑ in each bin along it
+    with np.errstate(invalid="ignore"):
+        mean = np.nanmean(np.where(np.isfinite(density), density, np.nan), axis=0)
+    step = np.linalg.norm(np.diff(line, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(step)])
+    mid = 0.5 * (s[:-1] + s[1:])
+    k = np.clip(np.searchsorted(edges, mid, side="right") - 1, 0, len(mean) - 1)
+    from matplotlib.collections import LineCollection
+
+    segments = np.stack([line[:-1], line[1:]], axis=1)
+    lc = LineCollection(segments, cmap="magma", linewidths=4)
+    lc.set_array(np.nan_to_num(mean[k]))
+    side.add_collection(lc)
+    side.plot(line[:, 0], line[:, 1], color="0.5", lw=0.5)
+    side.axhline(1e3 * float(attrs["top"]), color="0.6", ls="--", lw=0.8)
+    side.plot(
+        [1e3 * float(attrs["mean_radius"])],
+        [1e3 * float(attrs["center_height"])],
+        "+",
+        color="tab:blue",
+        ms=10,
+        label="centre circle (R, z_c)",
+    )
+    side.autoscale()
+    side.set_aspect("equal")
+    side.set_xlabel("ρ, mm")
+    side.set_ylabel("z, mm")
+    side.legend(fontsize=7, loc="upper left")
+    side.set_title("the cross-section, mean over ϑ", fontsize=10)
+    fig.colorbar(lc, ax=side, label="J/m²", shrink=0.8)
+    fig.tight_layout()
+    return save_png(fig, Path(out) / "profile_energy.png")
+
+
 def _part_positions(f) -> np.ndarray:
     """The parts' last centres of mass (k, 3), m."""
     if "parts" not in f:
@@ -207,6 +267,11 @@ def media_views(f, scenario: dict, out: Path) -> Path:
     v = f["media/velocity"][()]
     bowl = scenario["bowl"]
     rt, a, zc, h = (bowl[k] for k in ("mean_radius", "tube_radius", "center_height", "rim_height"))
+    line = None
+    if "maps/profile_line" in f:  # (the channel as the run had it: a bowl.mesh's own)
+        attrs = f["maps/profile_energy"].attrs
+        rt, zc = float(attrs["mean_radius"]), float(attrs["center_height"])
+        line = f["maps/profile_line"][()]
     speed = np.linalg.norm(v, axis=1) * 1e3
     fig, (top, side) = plt.subplots(1, 2, figsize=(11, 5), gridspec_kw={"width_ratios": [1.2, 1]})
     sc = top.scatter(x[:, 0] * 1e3, x[:, 1] * 1e3, s=2, c=speed, cmap="viridis")
@@ -223,7 +288,8 @@ def media_views(f, scenario: dict, out: Path) -> Path:
         )
         top.legend(fontsize=8, loc="upper right")
     ring = np.linspace(0, 2 * math.pi, 200)
-    for r in (rt - a, rt + a):
+    rims = (rt - a, rt + a) if line is None else (line[0, 0], line[-1, 0])
+    for r in rims:
         top.plot(r * 1e3 * np.cos(ring), r * 1e3 * np.sin(ring), color="0.4", lw=0.8)
     top.set_aspect("equal")
     top.set_xlabel("x, mm")
@@ -244,6 +310,8 @@ def media_views(f, scenario: dict, out: Path) -> Path:
     outline = (
         np.concatenate([[[-a, h]], np.stack([a * np.cos(beta), a * np.sin(beta)], 1), [[a, h]]])
         * 1e3
+        if line is None
+        else (line - [rt, zc]) * 1e3
     )
     side.plot(outline[:, 0], outline[:, 1], color="0.4", lw=1.0)
     side.set_aspect("equal")
