@@ -93,7 +93,7 @@ def _fill_derived(channel, radius: np.ndarray, rng: np.random.Generator, exclude
     n = len(radius)
     r_max = float(np.max(radius))
     pitch = 2.0 * _PITCH * r_max
-    clear = _PITCH * r_max  # a centre's distance from the wall at the least
+    clear = _PITCH * r_max * (1.0 - 1e-9)  # a centre's distance from the wall at the least
     outer, low, top = channel.outer_radius, channel.floor_height, channel.top
     grid = np.arange(-outer, outer + pitch, pitch)
 

@@ -116,11 +116,14 @@ def check_no_holes(mesh: trimesh.Trimesh, what: str) -> None:
     level = (np.abs(z[third] - mean) <= tol) & (mean < z.max() - tol)
     hole = rises | level
     if hole.any():
-        low = float(z[edges[hole]].min())
+        ends = np.asarray(mesh.vertices)[edges[hole].ravel()]
+        lowest = ends[int(np.argmin(ends[:, 2]))]
         raise ConfigError(
-            f"{what} has a hole: {int(hole.sum())} open edges below its top with the wall "
-            f"going on beside or above them (the lowest at z = {low:.4g} m); grains would "
-            f"fall through. Close the mesh there: only its top edges (the rims') may be open"
+            f"{what} has a hole: its channel is not closed below the rims — "
+            f"{int(hole.sum())} open edges below its top with the wall going on beside or "
+            f"above them (the lowest at ρ = {float(np.hypot(*lowest[:2])):.4g} m, z = "
+            f"{float(lowest[2]):.4g} m); grains would fall through. Close the mesh there: "
+            f"only its top edges (the rims') may be open"
         )
 
 

@@ -48,9 +48,10 @@ _START = math.sqrt(2.0) - 1.0
 # A mesh whose cross-sections differ by more than this share of the channel's half width is
 # not taken for a surface of revolution.
 _ROUND_TOLERANCE = 0.1
-# Wall points for the clearance: sampled this fine along the sections, in half widths (the
-# clearance is a lower bound, short by at most half this spacing).
+# Wall points for the clearance: sampled this fine along the sections, in half widths; the
+# distance is taken exactly to the segments of the nearest _NEAREST of them.
 _SAMPLE = 0.01
+_NEAREST = 8
 
 
 @dataclass(frozen=True)
@@ -96,15 +97,24 @@ class Channel:
         return _in_polygon(self.region(), np.asarray(rz, dtype=float))
 
     def clearance(self, rz: np.ndarray) -> np.ndarray:
-        """(n,) m: a lower bound on the distance of meridian points ``rz`` (n, 2) from the
-        wall (short by at most half the wall's sample spacing)."""
-        tree, spacing = self._tree
-        d, _ = tree.query(np.asarray(rz, dtype=float), workers=1)
-        return d - 0.5 * spacing
+        """(n,) m: the distance of meridian points ``rz`` (n, 2) from the wall: exact to the
+        wall segments of the nearest few of its sample points."""
+        tree, owner = self._tree
+        p = np.asarray(rz, dtype=float).reshape(-1, 2)
+        if not len(p):
+            return np.zeros(0)
+        _, near = tree.query(p, k=_NEAREST, workers=1)
+        seg = self.walls[owner[near]]  # (n, k, 2, 2)
+        a, d = seg[..., 0, :], seg[..., 1, :] - seg[..., 0, :]
+        length2 = np.maximum(np.einsum("nkj,nkj->nk", d, d), 1e-300)
+        t = np.clip(np.einsum("nkj,nkj->nk", p[:, None] - a, d) / length2, 0.0, 1.0)
+        gap = np.linalg.norm(p[:, None] - (a + t[..., None] * d), axis=2)
+        return gap.min(axis=1)
 
 
 def _with_tree(channel: Channel) -> Channel:
-    """The channel with its wall's sample tree (for :meth:`Channel.clearance`)."""
+    """The channel with its wall's sample points' tree and their segments (for
+    :meth:`Channel.clearance`)."""
     seg = channel.walls
     spacing = _SAMPLE * channel.half_width
     length = np.linalg.norm(seg[:, 1] - seg[:, 0], axis=1)
@@ -112,7 +122,7 @@ def _with_tree(channel: Channel) -> Channel:
     idx = np.repeat(np.arange(len(seg)), n + 1)
     t = np.concatenate([np.linspace(0.0, 1.0, k + 1) for k in n])
     points = seg[idx, 0] + t[:, None] * (seg[idx, 1] - seg[idx, 0])
-    object.__setattr__(channel, "_tree", (cKDTree(points), spacing))
+    object.__setattr__(channel, "_tree", (cKDTree(points), idx))
     return channel
 
 
