@@ -161,6 +161,7 @@ def test_run_prints_one_json_object_and_writes_the_file(small_run):
         "energy_rate.png",
         "media_views.png",
         "part_energy.png",
+        "profile_energy.png",
         "run_machine.png",
         "torus_energy.png",
     ]

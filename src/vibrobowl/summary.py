@@ -36,7 +36,9 @@ class RunSummary:
         "the media's toroidal circulation rate over the window, + = counter-clockwise "
         "seen from above",
     )
-    circulation_speed_mm_s: float = _key("mm/s", "that rate × R_t (`bowl.mean_radius`)")
+    circulation_speed_mm_s: float = _key(
+        "mm/s", "that rate × R_t (`bowl.mean_radius`; a `bowl.mesh`: its floor's lowest line)"
+    )
     poloidal_rate_rad_s: float = _key(
         "rad/s",
         "the media's poloidal rate about the channel's centre circle, + = up the outer wall",

@@ -249,7 +249,7 @@ class Bowl(_Section):
     tube_radius: Positive = 0.05  # m
     rim_height: NonNegative = 0.04  # m
     center_height: float = 0.0  # m, channel centre circle above the centre of mass
-    mesh: str | None = None  # path to STL/OBJ/PLY instead of the parametric bowl
+    mesh: str | None = None  # STL/OBJ/PLY instead of the parametric bowl (whose keys it ignores)
     mesh_units: Literal["m", "mm"] = "m"
     resolution: Resolution = Resolution()
     material: str = "steel"
