@@ -133,6 +133,7 @@ def _lidded_volume(mesh, top):
     return abs(closed.volume)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["flat_floor", "dome"])
 def test_the_fill_and_the_parts_lie_in_the_channel_clear_of_the_wall(shipped, name):
     """Grains fill the derived channel from its floor up, every one inside the cross-section
