@@ -38,7 +38,9 @@ class RunSummary:
         "the media's toroidal circulation rate over the window, + = counter-clockwise "
         "seen from above",
     )
-    circulation_speed_mm_s: float = _key("mm/s", "that rate × R_t (`bowl.mean_radius`)")
+    circulation_speed_mm_s: float = _key(
+        "mm/s", "that rate × R_t (`bowl.mean_radius`; a `bowl.mesh`: its floor's lowest line)"
+    )
     poloidal_rate_rad_s: float = _key(
         "rad/s",
         "the media's poloidal rate about the channel's centre circle, + = up the outer wall",
@@ -239,6 +241,10 @@ class RunResult:
     # (k,) W, "unloaded_pose" (k, 6) — the unloaded motion at the same times — and "mode"
     machine: dict = field(default_factory=dict)
     extra: dict = field(default_factory=dict)  # the metrics' series and derived figures
+    # the wall map over toroidal angle × distance along the channel's cross-section
+    # (vibrobowl.metrics.energy_maps.profile_map) and the channel's "mean_radius",
+    # "center_height", "top", "floor_arc" (m)
+    profile_map: dict = field(default_factory=dict)
 
 
 if __name__ == "__main__":

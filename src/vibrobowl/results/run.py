@@ -38,6 +38,14 @@ path                               shape      meaning
                                               window_s ÷ face area is its rate, W/m²)
 ``/metrics/mark_times``            (B+1,)     s, the window's start and its blocks' ends
 ``/metrics/block_circulation_rate`` (B,)      rad/s, the media's rate in each block
+``/maps/profile_energy``           (T, S)     J/m², toroidal angle × distance along the
+                                              channel's cross-section (NaN: no face); any
+                                              bowl. Attributes ``mean_radius``,
+                                              ``center_height``, ``top``, ``floor_arc`` (m)
+``/maps/profile_toroidal_edges``   (T+1,)     rad, its toroidal bins' edges
+``/maps/profile_edges``            (S+1,)     m, its bins' edges along the cross-section
+``/maps/profile_line``             (K, 2)     m, the cross-section (ρ, z) they measure:
+                                              inner rim top (or the axis) → outer rim top
 ``/bowl/vertices``                 (V, 3)     m
 ``/bowl/faces``                    (F, 3)     vertex indices
 ``/media/position``                (n, 3)     m, lab frame, at the end
@@ -174,6 +182,8 @@ def write_run(path: str | Path, scenario: Scenario, result) -> None:
             maps.attrs["window_s"] = extra["window_s"]
             m["mark_times"] = extra["mark_times"]
             m["block_circulation_rate"] = extra["block_circulation_rate"]
+        if result.profile_map:
+            _write_profile_map(f, result.profile_map)
         f.create_dataset(
             "maps/wall_energy_density", data=result.wall_energy_density, compression="gzip"
         )
@@ -203,6 +213,16 @@ def write_run(path: str | Path, scenario: Scenario, result) -> None:
             for name in _MACHINE:
                 g[name] = result.machine[name]
         write_view_datasets(f)  # (what the XDMF draws: the meshes posed at the snapshots)
+
+
+def _write_profile_map(f, walls: dict) -> None:
+    """``/maps/profile_*``: the wall map over toroidal angle × distance along the profile."""
+    data = f.create_dataset("maps/profile_energy", data=walls["density"])
+    for key in ("mean_radius", "center_height", "top", "floor_arc"):
+        data.attrs[key] = float(walls[key])
+    f["maps/profile_toroidal_edges"] = walls["toroidal_edges"]
+    f["maps/profile_edges"] = walls["profile_edges"]
+    f["maps/profile_line"] = walls["profile"]
 
 
 _MACHINE = (
