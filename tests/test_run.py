@@ -306,6 +306,10 @@ def test_kill_and_resume_gives_the_uninterrupted_result(small_run, tmp_path):
             "metrics/time",
             "snapshots/position",
             "parts/0/energy",
+            "parts/0/maps/shear_work",
+            "parts/1/impact_spectrum",
+            "maps/wall/impact_count",
+            "metrics/mark_times",
             "parts/2/trajectory",
             "machine/pose",
         ):
@@ -397,6 +401,32 @@ def test_energy_ledger_closes_to_one_percent(gamma_runs):
     assert s["part_count"] == 3
     assert s["energy_balance_error"] < 0.01
     assert gamma_runs[270].summary["energy_balance_error"] < 0.05
+
+
+@pytest.mark.slow
+def test_until_steady_goes_on_a_block_at_a_time_until_the_limit():
+    """simulation.until_steady with a tolerance no two blocks meet: the vibration goes on a
+    block (0.0375 s: a quarter of the 0.15 s window) at a time past the 0.2 s duration while
+    another fits within max_duration (0.3 s), and reports steady: false; with a tolerance
+    every two blocks of one sign meet, it stops at the duration, steady."""
+    base = [*SMALL, "parts=[]"]
+    never = run(
+        config.load(
+            QUICK, [*base, "simulation.until_steady={tolerance: 1.0e-9, max_duration: 0.3}"]
+        )
+    )
+    marks = never.extra["mark_times"]
+    block = (0.2 - 0.05) / 4
+    assert len(marks) == 4 + 1 + 2  # two blocks more: a third would end past 0.3 s
+    assert marks[-1] == pytest.approx(0.2 + 2 * block, abs=2 * never.summary["time_step_s"])
+    assert never.summary["steady"] is False
+    rates = never.extra["block_circulation_rate"]
+    assert len(rates) == 6 and np.all(np.sign(rates) == np.sign(rates[0]))
+    loose = run(config.load(QUICK, [*base, "simulation.until_steady={tolerance: 0.99}"]))
+    assert loose.extra["mark_times"][-1] == pytest.approx(0.2, abs=1e-9)
+    assert loose.summary["steady"] is True
+    error = loose.summary["circulation_rate_stderr_rad_s"]
+    assert error == pytest.approx(np.std(loose.extra["block_circulation_rate"], ddof=1) / 2)
 
 
 @pytest.mark.slow

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import h5py
 import numpy as np
+from matplotlib.colors import LogNorm
 
 from ..config import parse_yaml
 from ..errors import UserError
@@ -350,29 +351,62 @@ def unrolled_part(vertices: np.ndarray, faces: np.ndarray, amount: np.ndarray):
 
 
 def part_energy(f, out: Path) -> Path:
-    """Each part's energy density (J/m²) unrolled: along its long axis (the principal axis of the
-    smallest moment of inertia, body x) across, the angle around that axis up — where it was worked
-    and how evenly."""
+    """Each part's finishing map unrolled — along its long axis (the principal axis of the
+    smallest moment of inertia, body x) across, the angle around that axis up: the shear
+    power (W/m², the Coulomb slip work booked at the contact points, over the window), or
+    the dissipated energy (J/m²) in a file without maps by mechanism; beside it the part's
+    impact-energy spectrum. Colours are logarithmic over three decades below the largest
+    bin; bins with no work are black."""
     keys = sorted(f["parts"], key=int)
-    fig, axes = plt.subplots(len(keys), 1, figsize=(8, 1.2 + 2.0 * len(keys)), squeeze=False)
-    for ax, k in zip(axes[:, 0], keys):
+    window = f["maps"].attrs.get("window_s") if "maps" in f else None
+    fig, axes = plt.subplots(
+        len(keys),
+        2,
+        figsize=(11, 1.2 + 2.0 * len(keys)),
+        squeeze=False,
+        gridspec_kw={"width_ratios": (3, 1)},
+    )
+    for (ax, spec), k in zip(axes, keys):
         g = f[f"parts/{k}"]
-        energy = g["energy"][()].sum(axis=1)
-        density, span = unrolled_part(g["vertices"][()], g["faces"][()], energy)
+        shear = "maps/shear_work" in g and window
+        amount = g["maps/shear_work"][()] / window if shear else g["energy"][()].sum(axis=1)
+        density, span = unrolled_part(g["vertices"][()], g["faces"][()], amount)
+        top = np.nanmax(density) if np.any(density > 0) else 1.0
+        # (log colours: a short window's map is a few hot spots over a dim rest)
         image = ax.imshow(
-            np.ma.masked_invalid(density.T),
+            np.ma.masked_invalid(np.where(density > 0, density, np.nan).T),
             origin="lower",
             aspect="auto",
             cmap="magma",
+            norm=LogNorm(vmin=1e-3 * top, vmax=top),
             extent=(*span, -180, 180),
         )
-        cov = g.attrs["energy_cov"]
-        ax.set_title(
-            f"part {k}: {g.attrs['name']} — {energy.sum() * 1e3:.3g} mJ, CoV {cov:.2f}", fontsize=9
-        )
+        ax.set_facecolor("black")  # (no work booked)
+        if shear:
+            title = (
+                f"part {k}: {g.attrs['name']} — shear {g.attrs['shear_mean']:.3g} W/m², "
+                f"CoV {g.attrs['shear_cov']:.2f}, under-exposed "
+                f"{100 * g.attrs['shear_underexposed']:.0f} % of its area"
+            )
+        else:
+            title = (
+                f"part {k}: {g.attrs['name']} — {amount.sum() * 1e3:.3g} mJ, "
+                f"CoV {g.attrs['energy_cov']:.2f}"
+            )
+        ax.set_title(title, fontsize=9)
         ax.set_ylabel("around, deg")
-        fig.colorbar(image, ax=ax, label="J/m²")
+        fig.colorbar(image, ax=ax, label="W/m²" if shear else "J/m²")
+        if "impact_spectrum" in g:
+            edges = g["impact_spectrum_edges"][()]
+            spec.stairs(g["impact_spectrum"][()], edges, fill=True, color="tab:blue")
+            spec.set_xscale("log")
+            spec.set_title("impacts by ½m*v_n²", fontsize=9)
+            spec.set_xlabel("J", fontsize=8)
+            spec.grid(alpha=0.3)
+        else:
+            spec.set_axis_off()
     axes[-1, 0].set_xlabel("along the part's long axis, mm")
-    fig.suptitle("Energy dissipated on the parts over the measuring window", fontsize=10)
+    what = "Shear power (finishing) on the parts" if window else "Energy dissipated on the parts"
+    fig.suptitle(f"{what} over the measuring window", fontsize=10)
     fig.tight_layout()
     return save_png(fig, out / "part_energy.png")
