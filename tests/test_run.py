@@ -406,9 +406,10 @@ def test_energy_ledger_closes_to_one_percent(gamma_runs):
 @pytest.mark.slow
 def test_until_steady_goes_on_a_block_at_a_time_until_the_limit():
     """simulation.until_steady with a tolerance no two blocks meet: the vibration goes on a
-    block (0.0375 s: a quarter of the 0.15 s window) at a time past the 0.2 s duration while
-    another fits within max_duration (0.3 s), and reports steady: false; with a tolerance
-    every two blocks of one sign meet, it stops at the duration, steady."""
+    block (whole sampling chunks, about a quarter of the 0.15 s window) at a time past the
+    0.2 s duration while another fits within max_duration (0.3 s), and reports steady:
+    false; with a tolerance every two blocks of one sign meet, it stops at the duration,
+    steady."""
     base = [*SMALL, "parts=[]"]
     never = run(
         config.load(
@@ -416,14 +417,16 @@ def test_until_steady_goes_on_a_block_at_a_time_until_the_limit():
         )
     )
     marks = never.extra["mark_times"]
-    block = (0.2 - 0.05) / 4
-    assert len(marks) == 4 + 1 + 2  # two blocks more: a third would end past 0.3 s
-    assert marks[-1] == pytest.approx(0.2 + 2 * block, abs=2 * never.summary["time_step_s"])
+    block = marks[1] - marks[0]
+    assert 0.15 / 5 < block <= 0.15 / 4
+    more = math.floor(0.1 / block + 1e-9)  # the blocks that fit past the duration
+    assert len(marks) == 4 + 1 + more
+    assert marks[-1] == pytest.approx(0.2 + more * block, abs=2 * never.summary["time_step_s"])
     assert never.summary["steady"] is False
     rates = never.extra["block_circulation_rate"]
-    assert len(rates) == 6 and np.all(np.sign(rates) == np.sign(rates[0]))
+    assert len(rates) == 4 + more and np.all(np.sign(rates) == np.sign(rates[0]))
     loose = run(config.load(QUICK, [*base, "simulation.until_steady={tolerance: 0.99}"]))
-    assert loose.extra["mark_times"][-1] == pytest.approx(0.2, abs=1e-9)
+    assert loose.extra["mark_times"][-1] == pytest.approx(0.2, abs=loose.summary["time_step_s"])
     assert loose.summary["steady"] is True
     error = loose.summary["circulation_rate_stderr_rad_s"]
     assert error == pytest.approx(np.std(loose.extra["block_circulation_rate"], ddof=1) / 2)
