@@ -14,6 +14,9 @@ base: quick.yaml
 set:
   simulation.duration: 1.0
   simulation.measure_from: 0.4
+  # the softest contacts overlap by up to about a fifth of a radius in the vibration (21 %
+  # at 5e6 Pa, seed 1): allowed here, so the soft end can be compared at all
+  simulation.max_overlap: 0.4
 axes:
   materials.ceramic.youngs_modulus: [5.0e6, 5.0e7, 2.0e8]
   materials.pa12.youngs_modulus: [5.0e6, 5.0e7, 2.0e8]
