@@ -538,6 +538,7 @@ def _part_results(model, marks, spectra, times, trajectory) -> list[dict]:
                 "energy_density": total / area,
                 "energy_cov": uniformity(total, area)["cov"] if total.sum() > 0 else np.nan,
                 "shear": exposure.exposure_stats(maps["shear_work"], area, seconds),
+                "window_s": seconds,
                 "impact_spectrum": spectra[-1][c] - spectra[0][c],
                 "impact_spectrum_edges": exposure.spectrum_edges(),
                 "time": steps,

@@ -34,8 +34,9 @@ path                               shape      meaning
                                               ∫F_n·|v_t|dt), ``impact_energy`` (J, ½m*v_n²
                                               at each onset), ``impact_count``,
                                               ``dissipated`` (J, the total)
-``/maps`` attribute ``window_s``   ()         s, the measuring window's length (a map ÷
-                                              window_s ÷ face area is its rate, W/m²)
+``/maps/wall/<mechanism>_rate``    (F,)       its rate per area over the window: W/m²
+                                              (1/(m²·s) for ``impact_count``)
+``/maps`` attribute ``window_s``   ()         s, the measuring window's length
 ``/metrics/mark_times``            (B+1,)     s, the window's start and its blocks' ends
 ``/metrics/block_circulation_rate`` (B,)      rad/s, the media's rate in each block
 ``/maps/profile_energy``           (T, S)     J/m², toroidal angle × distance along the
@@ -79,7 +80,7 @@ path                               shape      meaning
 ``/parts/<k>/maps/<mechanism>``    (F,)       per face of the part's mesh over the window,
                                               as ``/maps/wall/<mechanism>``: each contact
                                               booked at its contact point on the nearest
-                                              face
+                                              face; ``<mechanism>_rate`` beside each
 ``/parts/<k>/impact_spectrum``     (B,)       impacts on the part over the window by
                                               energy (counts; log bins, 4 a decade)
 ``/parts/<k>/impact_spectrum_edges`` (B+1,)   J, the bins' edges (the first bin also counts
@@ -176,8 +177,10 @@ def write_run(path: str | Path, scenario: Scenario, result) -> None:
         f.create_dataset("maps/wall_energy", data=result.wall_energy, compression="gzip")
         f["maps/torus_energy"] = result.torus_energy
         maps = f["maps"]
-        for name, data in result.wall_maps.items():
-            maps.create_dataset(f"wall/{name}", data=data, compression="gzip")
+        window = extra.get("window_s")
+        _write_maps(
+            maps.create_group("wall"), result.wall_maps, result.vertices, result.faces, window
+        )
         if "window_s" in extra:
             maps.attrs["window_s"] = extra["window_s"]
             m["mark_times"] = extra["mark_times"]
@@ -237,14 +240,32 @@ _MACHINE = (
 )
 
 
+def _write_maps(g, maps: dict, vertices, faces, window: float | None) -> None:
+    """The maps by mechanism (J per face, a count for ``impact_count``) into group ``g``, and
+    beside each its rate per area over the window, ``<mechanism>_rate`` (W/m²; 1/(m²·s))."""
+    from ..metrics.energy_maps import face_areas
+
+    area = face_areas(vertices, faces)
+    for name, data in maps.items():
+        g.create_dataset(name, data=data, compression="gzip")
+        if window:
+            g.create_dataset(f"{name}_rate", data=data / (area * window), compression="gzip")
+
+
 def _write_part(g, part: dict) -> None:
     mesh = part["mesh"]
     g.create_dataset("vertices", data=np.asarray(mesh.vertices), compression="gzip")
     g.create_dataset("faces", data=np.asarray(mesh.faces), compression="gzip")
     g.create_dataset("energy", data=part["energy"], compression="gzip")
     g.create_dataset("energy_density", data=part["energy_density"], compression="gzip")
-    for name, data in part.get("maps", {}).items():
-        g.create_dataset(f"maps/{name}", data=data, compression="gzip")
+    if "maps" in part:
+        _write_maps(
+            g.create_group("maps"),
+            part["maps"],
+            np.asarray(mesh.vertices),
+            np.asarray(mesh.faces),
+            part["window_s"],
+        )
     if "impact_spectrum" in part:
         g["impact_spectrum"] = part["impact_spectrum"]
         g["impact_spectrum_edges"] = part["impact_spectrum_edges"]
