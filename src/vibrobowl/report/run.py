@@ -19,6 +19,7 @@ from matplotlib.colors import LogNorm
 from ..config import parse_yaml
 from ..errors import UserError
 from ..metrics.energy_maps import face_areas
+from ..metrics.exposure import exposure_stats
 from .common import plt, save_png
 
 
@@ -383,10 +384,13 @@ def part_energy(f, out: Path) -> Path:
         )
         ax.set_facecolor("black")  # (no work booked)
         if shear:
+            stats = exposure_stats(
+                g["maps/shear_work"][()], face_areas(g["vertices"][()], g["faces"][()]), window
+            )
             title = (
-                f"part {k}: {g.attrs['name']} — shear {g.attrs['shear_mean']:.3g} W/m², "
-                f"CoV {g.attrs['shear_cov']:.2f}, under-exposed "
-                f"{100 * g.attrs['shear_underexposed']:.0f} % of its area"
+                f"part {k}: {g.attrs['name']} — shear {stats['mean']:.3g} W/m², "
+                f"CoV {stats['cov']:.2f}, under-exposed "
+                f"{100 * stats['underexposed']:.0f} % of its area"
             )
         else:
             title = (
