@@ -21,10 +21,10 @@ scan, flags).
 
 import taichi as ti
 
+from . import maps  # (the module: maps imports clump, which imports the ledger and so this)
 from .assembly import Side, particle_side, touch
 from .broadphase import clamped_cell
 from .contact import History, released_energy, vec3
-from .maps import book_part, entry
 from .status import (
     FLAG_WALL_OVERFLOW,
     FOLLOW_EVERY,
@@ -127,10 +127,10 @@ def wall_contact(
             if element < m.n_planes:  # (a plane fixed in the lab, not the bowl)
                 tot.lab_f += f
                 tot.lab_t += t
-        s.wall_work[i, slot] += entry(work, wear)
+        s.wall_work[i, slot] += maps.entry(work, wear)
         if ti.static(m.n_clumps > 0):
             if m.owner[i] >= 0:  # at the contact point, on the wall's surface
-                book_part(m, s, m.owner[i], s.x[i] - ti.cast(arm * n, ti.f64), work, wear)
+                maps.book_part(m, s, m.owner[i], s.x[i] - ti.cast(arm * n, ti.f64), work, wear)
     return tot
 
 
@@ -294,10 +294,10 @@ def walls(m: ti.template(), s: ti.template(), ws: ti.template(), i, dt, k, step)
                 work = released_energy(m.radius[i], wall_history(s, i, q))
                 tot.works += work
                 none = ti.Vector([0.0, 0.0, 0.0, 0.0])
-                s.wall_work[i, q] += entry(work, none)
+                s.wall_work[i, q] += maps.entry(work, none)
                 if ti.static(m.n_clumps > 0):
                     if m.owner[i] >= 0:  # (where the contact was is gone: nearest the member)
-                        book_part(m, s, m.owner[i], s.x[i], work, none)
+                        maps.book_part(m, s, m.owner[i], s.x[i], work, none)
                 book_wall(s, i, q)
                 s.wall_id[i, q] = -1
     if touched != opened:  # (every open slot not touched was just closed)
