@@ -78,6 +78,30 @@ def engine(
 FLOOR = Plane((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), "ceramic")
 
 
+def clump_engine(
+    specs, x, q, v=None, w=None, dt=1e-5, planes=(), gravity=(0, 0, 0), threads=1, **law
+):
+    """An engine of the clumps ``specs`` (ClumpSpec) alone, at centres ``x`` and
+    orientations ``q`` (w, x, y, z), in f64, in a 0.4 m box."""
+    fp = runtime.init(precision="f64", threads=threads)
+    model = Model.build(
+        np.zeros(0),
+        RHO,
+        "ceramic",
+        tables(**law),
+        planes=planes,
+        gravity=gravity,
+        domain=((-0.2,) * 3, (0.2,) * 3),
+        fp=fp,
+        clumps=specs,
+    )
+    state = State(model)
+    zeros = np.zeros((model.n, 3))
+    state.set(zeros, zeros, zeros)
+    state.set_clumps(x, q, v, w)
+    return Engine(model, state, dt)
+
+
 def box_planes(side, material="ceramic"):
     """Floor and four side walls of a box [0, side]² (open at the top)."""
     return [

@@ -8,34 +8,10 @@ import pytest
 import trimesh
 from scipy.integrate import solve_ivp
 
-from helpers.dem import FLOOR, tables
-from vibrobowl.dem.engine import Engine
-from vibrobowl.dem.model import ClumpSpec, Model
-from vibrobowl.dem.state import State, quaternion_matrix
+from helpers.dem import FLOOR, clump_engine
+from vibrobowl.dem.model import ClumpSpec
+from vibrobowl.dem.state import quaternion_matrix
 from vibrobowl.geometry.parts import template
-from vibrobowl.kernels import runtime
-
-BOX = 0.2  # m, half side of the broad-phase domain
-
-
-def clump_engine(specs, x, q, v=None, w=None, dt=1e-5, planes=(), gravity=(0, 0, 0), **law):
-    fp = runtime.init(precision="f64", threads=1)
-    model = Model.build(
-        np.zeros(0),
-        2500.0,
-        "ceramic",
-        tables(**law),
-        planes=planes,
-        gravity=gravity,
-        domain=((-BOX,) * 3, (BOX,) * 3),
-        fp=fp,
-        clumps=specs,
-    )
-    state = State(model)
-    zeros = np.zeros((model.n, 3))
-    state.set(zeros, zeros, zeros)
-    state.set_clumps(x, q, v, w)
-    return Engine(model, state, dt)
 
 
 def body_omega(eng):

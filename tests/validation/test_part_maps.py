@@ -7,16 +7,13 @@ import pytest
 import taichi as ti
 import trimesh
 
-from helpers.dem import FLOOR, tables
-from vibrobowl.dem.engine import Engine
-from vibrobowl.dem.model import ClumpSpec, Model
-from vibrobowl.dem.state import State, quaternion_matrix
+from helpers.dem import FLOOR, clump_engine
+from vibrobowl.dem.model import ClumpSpec
+from vibrobowl.dem.state import quaternion_matrix
 from vibrobowl.geometry.parts import closest_on_triangles, phalanx_mesh, template
-from vibrobowl.kernels import maps, runtime
+from vibrobowl.kernels import maps
 from vibrobowl.metrics.energy_maps import uniformity
 from vibrobowl.metrics.exposure import named
-
-BOX = 0.2  # m, half side of the broad-phase domain
 
 
 @pytest.fixture(scope="module")
@@ -26,25 +23,10 @@ def proximal():
     return template(phalanx_mesh("proximal_phalanx"), 1010.0, 64, 0.4e-3, "proximal_phalanx")
 
 
-def _engine(part, x, q, v=None, planes=(), gravity=(0, 0, 0), dt=1e-5, threads=1, **law):
-    fp = runtime.init(precision="f64", threads=threads)
+def _engine(part, x, q, v=None, **kwargs):
+    """One part as a clump with its face lookup (its contacts booked on its mesh)."""
     spec = ClumpSpec(part.centers, part.radii, part.mass, part.inertia, "ceramic", part.faces)
-    model = Model.build(
-        np.zeros(0),
-        2500.0,
-        "ceramic",
-        tables(**law),
-        planes=planes,
-        gravity=gravity,
-        domain=((-BOX,) * 3, (BOX,) * 3),
-        fp=fp,
-        clumps=[spec],
-    )
-    state = State(model)
-    zeros = np.zeros((model.n, 3))
-    state.set(zeros, zeros, zeros)
-    state.set_clumps([x], [q], None if v is None else [v])
-    return Engine(model, state, dt)
+    return clump_engine([spec], [x], [q], None if v is None else [v], **kwargs)
 
 
 def test_the_lookup_finds_the_nearest_face(proximal):

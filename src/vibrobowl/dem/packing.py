@@ -59,9 +59,7 @@ def fill_channel(
     between_rims = np.abs(rho - rt) <= clear
     sites = sites[np.where(below, in_tube, between_rims)]
     sites = _clear_of(sites, exclude, r_max)
-    # lowest first; ties broken at random so the top layer is not a sector of the bowl
-    order = np.lexsort((rng.random(len(sites)), np.round(sites[:, 2] / pitch)))
-    chosen = sites[order[:n]]
+    chosen = _lowest(sites, n, rng, pitch)
     if len(sites) < n:
         # a full channel (a fill level above about half, on this loose lattice): the rest
         # goes above the rim, between the rims' lines, up to a tube radius higher, and falls
@@ -79,10 +77,8 @@ def fill_channel(
                 f"it up to a tube radius over the rim; lower media.count (or "
                 f"media.fill_level) or raise bowl.rim_height"
             )
-        order = np.lexsort((rng.random(len(above)), np.round(above[:, 2] / pitch)))
-        chosen = np.concatenate([chosen, above[order[: n - len(sites)]]])
-    chosen = chosen + rng.uniform(-_JITTER * r_max, _JITTER * r_max, chosen.shape)
-    return chosen[morton_order(chosen, pitch)]
+        chosen = np.concatenate([chosen, _lowest(above, n - len(sites), rng, pitch)])
+    return _jittered(chosen, rng, r_max, pitch)
 
 
 def _fill_derived(channel, radius: np.ndarray, rng: np.random.Generator, exclude) -> np.ndarray:
@@ -107,8 +103,7 @@ def _fill_derived(channel, radius: np.ndarray, rng: np.random.Generator, exclude
     ok = channel.inside(rz)
     ok[ok] = channel.clearance(rz[ok]) >= clear
     sites = _clear_of(sites[ok], exclude, r_max)
-    order = np.lexsort((rng.random(len(sites)), np.round(sites[:, 2] / pitch)))
-    chosen = sites[order[:n]]
+    chosen = _lowest(sites, n, rng, pitch)
     if len(sites) < n:
         # a full channel: the rest above the top, over the part of the channel open at the
         # top, up to its half width higher, to fall in as the charge settles
@@ -125,8 +120,19 @@ def _fill_derived(channel, radius: np.ndarray, rng: np.random.Generator, exclude
                 f"above it up to its half width ({channel.half_width:.3g} m) over the rim; "
                 f"lower media.count (or media.fill_level) or use a larger bowl"
             )
-        order = np.lexsort((rng.random(len(above)), np.round(above[:, 2] / pitch)))
-        chosen = np.concatenate([chosen, above[order[: n - len(sites)]]])
+        chosen = np.concatenate([chosen, _lowest(above, n - len(sites), rng, pitch)])
+    return _jittered(chosen, rng, r_max, pitch)
+
+
+def _lowest(sites: np.ndarray, count: int, rng: np.random.Generator, pitch: float):
+    """The ``count`` lowest lattice ``sites`` (layers ``pitch`` apart); ties broken at random,
+    so that a top layer left part-filled is not one sector of the bowl."""
+    order = np.lexsort((rng.random(len(sites)), np.round(sites[:, 2] / pitch)))
+    return sites[order[:count]]
+
+
+def _jittered(chosen: np.ndarray, rng: np.random.Generator, r_max: float, pitch: float):
+    """The sites ``chosen`` jittered by up to ``_JITTER`` radii, in Morton order."""
     chosen = chosen + rng.uniform(-_JITTER * r_max, _JITTER * r_max, chosen.shape)
     return chosen[morton_order(chosen, pitch)]
 

@@ -33,6 +33,17 @@ class BlockEstimate(NamedTuple):
     nblocks: int
 
 
+def _values(values, what: str) -> np.ndarray:
+    """``values`` as a 1-D float array of at least two finite values, else a ValueError
+    naming ``what``."""
+    v = np.asarray(values, dtype=float)
+    if v.ndim != 1 or len(v) < 2:
+        raise ValueError(f"need a 1-D array of at least 2 {what}, got shape {v.shape}")
+    if not np.all(np.isfinite(v)):
+        raise ValueError(f"{what} must be finite")
+    return v
+
+
 def block_estimate(block_values) -> BlockEstimate:
     """Mean and standard error of per-block values (nblocks,) of one statistic, each
     computed over one of ``nblocks`` consecutive equal blocks of the window.
@@ -40,11 +51,7 @@ def block_estimate(block_values) -> BlockEstimate:
     The standard error is std(values, ddof=1)/√nblocks. Raises ValueError for fewer than
     two values (no spread to estimate) or a value that is not finite.
     """
-    v = np.asarray(block_values, dtype=float)
-    if v.ndim != 1 or len(v) < 2:
-        raise ValueError(f"need a 1-D array of at least 2 block values, got shape {v.shape}")
-    if not np.all(np.isfinite(v)):
-        raise ValueError("block values must be finite")
+    v = _values(block_values, "block values")
     n = len(v)
     return BlockEstimate(float(v.mean()), float(v.std(ddof=1) / math.sqrt(n)), n)
 
@@ -129,11 +136,7 @@ def steady(block_values, tolerance: float, floor: float = 0.0) -> bool:
     Raises ValueError for fewer than two values, a value that is not finite, or a negative
     tolerance or floor.
     """
-    v = np.asarray(block_values, dtype=float)
-    if v.ndim != 1 or len(v) < 2:
-        raise ValueError(f"need a 1-D array of at least 2 block values, got shape {v.shape}")
-    if not np.all(np.isfinite(v)):
-        raise ValueError("block values must be finite")
+    v = _values(block_values, "block values")
     if not (tolerance >= 0 and floor >= 0):
         raise ValueError(f"tolerance ({tolerance}) and floor ({floor}) must be ≥ 0")
     a, b = float(v[-2]), float(v[-1])
@@ -150,10 +153,6 @@ def jackknife(leave_out) -> float:
 
     Raises ValueError for fewer than two values or a value that is not finite.
     """
-    v = np.asarray(leave_out, dtype=float)
-    if v.ndim != 1 or len(v) < 2:
-        raise ValueError(f"need a 1-D array of at least 2 leave-one-out values, got {v.shape}")
-    if not np.all(np.isfinite(v)):
-        raise ValueError("leave-one-out values must be finite")
+    v = _values(leave_out, "leave-one-out values")
     n = len(v)
     return float(math.sqrt((n - 1) / n * np.sum((v - v.mean()) ** 2)))
