@@ -396,6 +396,9 @@ def measure(
             "window_s": window_s,
             "mark_times": mark_times,
             "block_circulation_rate": rates_b,
+            "block_part_shear_cov": exposure.block_part_covs(model, part_marks)
+            if model.n_part_faces
+            else np.zeros(0),
         },
         profile_map={
             **profile,

@@ -39,6 +39,9 @@ path                               shape      meaning
 ``/maps`` attribute ``window_s``   ()         s, the measuring window's length
 ``/metrics/mark_times``            (B+1,)     s, the window's start and its blocks' ends
 ``/metrics/block_circulation_rate`` (B,)      rad/s, the media's rate in each block
+``/metrics/block_part_shear_cov``  (B,)       the parts' shear CoV in each block (NaN: no
+                                              shear then; empty without parts): with the
+                                              rates, what ``steady`` compares
 ``/maps/profile_energy``           (T, S)     J/m², toroidal angle × distance along the
                                               channel's cross-section (NaN: no face); any
                                               bowl. Attributes ``mean_radius``,
@@ -185,6 +188,7 @@ def write_run(path: str | Path, scenario: Scenario, result) -> None:
             maps.attrs["window_s"] = extra["window_s"]
             m["mark_times"] = extra["mark_times"]
             m["block_circulation_rate"] = extra["block_circulation_rate"]
+            m["block_part_shear_cov"] = extra["block_part_shear_cov"]
         if result.profile_map:
             _write_profile_map(f, result.profile_map)
         f.create_dataset(
