@@ -251,6 +251,8 @@ def blocks_agree(setup: Setup, energy, circulation) -> bool:
     tol = 0.05 if sim.until_steady is None else sim.until_steady.tolerance
     edges = np.asarray(energy.mark_times)[-3:]
     rates = exposure.block_rates(circulation.media.times, circulation.media.toroidal, edges)
+    if not np.all(np.isfinite(rates)):  # (no grain left in play to measure)
+        return False
     agree = blocks.steady(rates, tol, floor=STEADY_RATE_FLOOR)
     if setup.model.n_part_faces:
         covs = exposure.block_part_covs(setup.model, np.stack(energy.parts[-3:]))
@@ -355,7 +357,7 @@ def measure(
         charge_mass_kg=setup.charge_mass,
         **loaded,
         circulation_rate_stderr_rad_s=_finite(blocks.block_estimate(rates_b).stderr)
-        if len(rates_b) > 1
+        if len(rates_b) > 1 and np.all(np.isfinite(rates_b))
         else None,
         steady=progress.steady,
         **shear,
