@@ -34,6 +34,7 @@ path                               shape      meaning
                                               ∫F_n·|v_t|dt), ``impact_energy`` (J, ½m*v_n²
                                               at each onset), ``impact_count``,
                                               ``dissipated`` (J, the total)
+``/maps/wall/<mechanism>_density`` (F,)       per area: J/m² (1/m² for ``impact_count``)
 ``/maps/wall/<mechanism>_rate``    (F,)       its rate per area over the window: W/m²
                                               (1/(m²·s) for ``impact_count``)
 ``/maps`` attribute ``window_s``   ()         s, the measuring window's length
@@ -83,7 +84,7 @@ path                               shape      meaning
 ``/parts/<k>/maps/<mechanism>``    (F,)       per face of the part's mesh over the window,
                                               as ``/maps/wall/<mechanism>``: each contact
                                               booked at its contact point on the nearest
-                                              face; ``<mechanism>_rate`` beside each
+                                              face; ``_density`` and ``_rate`` beside each
 ``/parts/<k>/impact_spectrum``     (B,)       impacts on the part over the window by
                                               energy (counts; log bins, 4 a decade)
 ``/parts/<k>/impact_spectrum_edges`` (B+1,)   J, the bins' edges (the first bin also counts
@@ -246,12 +247,14 @@ _MACHINE = (
 
 def _write_maps(g, maps: dict, vertices, faces, window: float | None) -> None:
     """The maps by mechanism (J per face, a count for ``impact_count``) into group ``g``, and
-    beside each its rate per area over the window, ``<mechanism>_rate`` (W/m²; 1/(m²·s))."""
+    beside each its density, ``<mechanism>_density`` (J/m²; 1/m²), and its rate per area
+    over the window, ``<mechanism>_rate`` (W/m²; 1/(m²·s))."""
     from ..metrics.energy_maps import face_areas
 
     area = face_areas(vertices, faces)
     for name, data in maps.items():
         g.create_dataset(name, data=data, compression="gzip")
+        g.create_dataset(f"{name}_density", data=data / area, compression="gzip")
         if window:
             g.create_dataset(f"{name}_rate", data=data / (area * window), compression="gzip")
 
