@@ -1,3 +1,6 @@
+import os
+import shutil
+import tempfile
 from pathlib import Path
 
 import pytest
@@ -15,3 +18,19 @@ def paper():
     from vibrobowl import config
 
     return config.load(PAPER)
+
+
+def pytest_configure(config):
+    """The part-template cache (vibrobowl.geometry.template_cache) in a folder of this test
+    process's own, shared with the runs it starts, removed at the end: the tests neither
+    read nor fill the user's cache."""
+    if "VIBROBOWL_TEST_CACHE" not in os.environ:
+        os.environ["VIBROBOWL_TEST_CACHE"] = tempfile.mkdtemp(prefix="vibrobowl-cache-")
+        os.environ["VIBROBOWL_CACHE"] = os.environ["VIBROBOWL_TEST_CACHE"]
+        config._vibrobowl_cache = os.environ["VIBROBOWL_TEST_CACHE"]
+
+
+def pytest_unconfigure(config):
+    folder = getattr(config, "_vibrobowl_cache", None)
+    if folder:
+        shutil.rmtree(folder, ignore_errors=True)

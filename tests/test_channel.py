@@ -128,9 +128,12 @@ def _lidded_volume(mesh, top):
             np.stack([inner[k], outer[k1], inner[k1]], 1),
         ]
     )
-    closed = trimesh.Trimesh(v, np.concatenate([mesh.faces, lid]), process=False)
-    closed.fix_normals()
-    return abs(closed.volume)
+    # the lid wound as the bowl's faces are (trimesh's fix_normals would need networkx)
+    for faces in (lid, lid[:, ::-1]):
+        closed = trimesh.Trimesh(v, np.concatenate([mesh.faces, faces]), process=False)
+        if closed.is_winding_consistent:
+            return abs(closed.volume)
+    raise AssertionError("the lidded bowl is not consistently wound either way")
 
 
 @pytest.mark.slow

@@ -215,3 +215,37 @@ def test_parts_command_reports_the_fills(tmp_path):
     bad = run_cli("parts", str(QUICK), "--set", "parts.0.length_mm=5", timeout=300)
     assert bad.returncode == 2 and "parts.0.length_mm" in bad.stderr
     assert "Traceback" not in bad.stderr
+
+
+def test_a_cached_template_is_the_built_one_and_a_bad_file_is_built_again(tmp_path, monkeypatch):
+    """The disk cache (vibrobowl.geometry.template_cache): the second template comes from the
+    file and equals the first to the bit; a damaged file is built again and replaced; with
+    VIBROBOWL_CACHE=off nothing is written."""
+    from vibrobowl.geometry import template_cache
+
+    monkeypatch.setenv("VIBROBOWL_CACHE", str(tmp_path))
+    mesh = trimesh.creation.box(extents=(0.03, 0.02, 0.01))
+    built = parts.template(mesh, 1010.0, 16, 0.5e-3)
+    files = list((tmp_path / "parts").glob("*.npz"))
+    assert len(files) == 1
+    cached = parts.template(mesh, 1010.0, 16, 0.5e-3)
+    for name in ("centers", "radii", "inertia"):
+        assert np.array_equal(getattr(built, name), getattr(cached, name))
+    assert (built.mass, built.deviation, built.volume_ratio) == (
+        cached.mass,
+        cached.deviation,
+        cached.volume_ratio,
+    )
+    assert np.array_equal(built.mesh.vertices, cached.mesh.vertices)
+    assert np.array_equal(built.mesh.faces, cached.mesh.faces)
+    for name in ("triangles", "lo", "start", "ids"):
+        assert np.array_equal(getattr(built.faces, name), getattr(cached.faces, name))
+    assert (built.faces.cell, built.faces.dims) == (cached.faces.cell, cached.faces.dims)
+    files[0].write_bytes(b"not a template")
+    again = parts.template(mesh, 1010.0, 16, 0.5e-3)
+    assert np.array_equal(again.centers, built.centers)
+    assert template_cache.load(files[0].stem) is not None  # (replaced by a good one)
+    monkeypatch.setenv("VIBROBOWL_CACHE", "off")
+    assert template_cache.cache_dir() is None
+    parts.template(mesh, 1010.0, 16, 0.4e-3)  # (another key: it would be a second file)
+    assert len(list((tmp_path / "parts").glob("*.npz"))) == 1

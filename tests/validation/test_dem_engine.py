@@ -126,7 +126,7 @@ def test_wall_elements_get_all_the_work_done_against_them():
     )
     for _ in range(3):  # the floor's ledger is read with contacts open and after they end
         eng.run(10000)
-        floor = eng.wall_energy()[0]
+        floor = eng.wall_energy()[0, :3]  # (the dissipated works; then shear, Archard, impacts)
         grains = eng.state.dissipated.to_numpy().sum(axis=0)
         np.testing.assert_allclose(floor, grains, rtol=1e-9, atol=1e-15)
     assert floor[0] > 0 and floor[1] > 0 and floor[2] > 0

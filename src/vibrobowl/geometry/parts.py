@@ -438,7 +438,23 @@ def template(
     name: str = "part",
 ) -> PartTemplate:
     """A closed ``mesh`` (m) at ``density`` (kg/m³) moved to its principal frame and filled
-    with spheres (``max_spheres``, ``max_deviation`` in m)."""
+    with spheres (``max_spheres``, ``max_deviation`` in m); from the disk cache
+    (:mod:`.template_cache`) when it was built before."""
+    from . import template_cache
+
+    tag = template_cache.key(mesh.vertices, mesh.faces, density, max_spheres, max_deviation)
+    cached = template_cache.load(tag)
+    if cached is not None:
+        try:
+            return _from_arrays(name, cached)
+        except (KeyError, ValueError):
+            pass  # (a file of another layout: built again below)
+    built = _build(mesh, density, max_spheres, max_deviation, name)
+    template_cache.store(tag, _to_arrays(built))
+    return built
+
+
+def _build(mesh, density, max_spheres, max_deviation, name) -> PartTemplate:
     props = mass_properties(mesh, density)
     moments, axes = np.linalg.eigh(props.inertia)
     if np.linalg.det(axes) < 0:
@@ -456,6 +472,40 @@ def template(
         fill.deviation,
         fill.volume_ratio,
         face_lookup(body, fill.deviation),
+    )
+
+
+def _to_arrays(t: PartTemplate) -> dict[str, np.ndarray]:
+    """A template as plain arrays (the disk cache's file)."""
+    lookup = t.faces
+    return {
+        "vertices": np.asarray(t.mesh.vertices),
+        "faces": np.asarray(t.mesh.faces),
+        "numbers": np.array([t.mass, t.deviation, t.volume_ratio, lookup.cell]),
+        "inertia": np.asarray(t.inertia),
+        "centers": np.asarray(t.centers),
+        "radii": np.asarray(t.radii),
+        "lookup_lo": np.asarray(lookup.lo),
+        "lookup_dims": np.asarray(lookup.dims),
+        "lookup_start": lookup.start,
+        "lookup_ids": lookup.ids,
+    }
+
+
+def _from_arrays(name: str, a: dict[str, np.ndarray]) -> PartTemplate:
+    """The template :func:`_to_arrays` stored (its mesh rebuilt as it was, unprocessed)."""
+    body = trimesh.Trimesh(a["vertices"], a["faces"], process=False)
+    mass, deviation, volume_ratio, cell = (float(x) for x in a["numbers"])
+    lookup = FaceLookup(
+        np.asarray(body.triangles, dtype=float),
+        a["lookup_lo"],
+        cell,
+        tuple(int(d) for d in a["lookup_dims"]),
+        a["lookup_start"],
+        a["lookup_ids"],
+    )
+    return PartTemplate(
+        name, body, mass, a["inertia"], a["centers"], a["radii"], deviation, volume_ratio, lookup
     )
 
 

@@ -1,0 +1,78 @@
+"""A disk cache of part templates (``vibrobowl.geometry.parts.template``).
+
+A part's template — its principal frame, sphere fill and face lookup — takes seconds to
+build (the built-in phalanges: 2.5–4 s each on 2 cores), and every run, every sweep case
+and every test that has parts would build the same ones again. The cache keeps each in one
+``.npz`` file named by a hash of everything it is made from: the mesh's vertices and faces
+(as given), the density, the fill's settings, and the source of the module that builds it
+(``geometry/parts.py``), so that a change to the construction is never served from an old
+file. A file that cannot be read is built again; one that
+cannot be written is not kept (the run goes on).
+
+Where: ``$VIBROBOWL_CACHE`` if set (``off`` turns the cache off), else
+``$XDG_CACHE_HOME/vibrobowl`` or ``~/.cache/vibrobowl``; the templates in ``parts/`` below
+it. A cached template equals a built one to the bit (the arrays are stored as they are).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+# the code that builds a template: its source is part of every key
+_BUILDER = Path(__file__).with_name("parts.py")
+
+
+def cache_dir() -> Path | None:
+    """The folder of cached templates, or None when ``$VIBROBOWL_CACHE`` is ``off``."""
+    root = os.environ.get("VIBROBOWL_CACHE")
+    if root is not None and root.strip().lower() == "off":
+        return None
+    if root:
+        return Path(root) / "parts"
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    return (Path(xdg) if xdg else Path.home() / ".cache") / "vibrobowl" / "parts"
+
+
+def key(vertices: np.ndarray, faces: np.ndarray, *numbers) -> str:
+    """The hash naming a template built from ``vertices``, ``faces`` and ``numbers``."""
+    h = hashlib.sha256(_BUILDER.read_bytes())
+    h.update(np.ascontiguousarray(vertices, dtype=np.float64).tobytes())
+    h.update(np.ascontiguousarray(faces, dtype=np.int64).tobytes())
+    h.update(repr(tuple(float(x) for x in numbers)).encode())
+    return h.hexdigest()[:32]
+
+
+def load(name: str) -> dict[str, np.ndarray] | None:
+    """The arrays stored under ``name``, or None (no cache, no file, or a bad one)."""
+    folder = cache_dir()
+    if folder is None:
+        return None
+    try:
+        with np.load(folder / f"{name}.npz", allow_pickle=False) as data:
+            return {k: data[k] for k in data.files}
+    except (OSError, ValueError, KeyError, EOFError):
+        return None
+
+
+def store(name: str, arrays: dict[str, np.ndarray]) -> None:
+    """Keep ``arrays`` under ``name``, atomically; silently not where it cannot be written."""
+    folder = cache_dir()
+    if folder is None:
+        return
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                np.savez_compressed(fh, **arrays)
+            os.replace(tmp, folder / f"{name}.npz")
+        finally:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+    except OSError:
+        pass
