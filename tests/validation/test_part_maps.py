@@ -7,11 +7,11 @@ import pytest
 import taichi as ti
 import trimesh
 
-from helpers.dem import FLOOR, clump_engine
-from vibrobowl.dem.model import ClumpSpec
-from vibrobowl.dem.state import quaternion_matrix
+from helpers.dem import FLOOR, clump_engine, tables
+from vibrobowl.dem.model import ClumpSpec, Model
+from vibrobowl.dem.state import State, quaternion_matrix
 from vibrobowl.geometry.parts import closest_on_triangles, phalanx_mesh, template
-from vibrobowl.kernels import maps
+from vibrobowl.kernels import maps, runtime
 from vibrobowl.metrics.energy_maps import uniformity
 from vibrobowl.metrics.exposure import named
 
@@ -70,7 +70,7 @@ def _exposed_points(part, n, rng):
     p = c[k] + r[k, None] * u / np.linalg.norm(u, axis=1)[:, None]
     inside = np.zeros(n, dtype=bool)
     for j in range(len(r)):
-        inside |= (np.linalg.norm(p - c[j], axis=1) < r[j] * (1 - 1e-9)) & (k != j)
+        inside |= (np.sum((p - c[j]) ** 2, axis=1) < (r[j] * (1 - 1e-9)) ** 2) & (k != j)
     return p[~inside]
 
 
@@ -78,27 +78,40 @@ def _exposed_points(part, n, rng):
 def test_an_even_exposure_maps_evenly(proximal):
     """Contacts spread evenly over the part's contact surface (the member spheres' outer
     surface), the part at a tilted pose away from the origin: the shear map's area-weighted
-    CoV is the sampling noise, halving with each fourfold exposure, and below 0.15 at a
-    million contacts on the default mesh (250 a face); nor do the old per-member patches
+    CoV is the sampling noise, halving with each fourfold exposure, and below 0.15 at
+    250 000 contacts on the default mesh (63 a face); nor do the old per-member patches
     show: grouped by the member nearest each face, the patches' densities agree within
-    3 %."""
+    3 %. (Most of a member's sphere lies inside its neighbours: a sixteenth of the points
+    drawn are kept.)"""
     q = np.array([0.8, 0.2, -0.3, 0.4])
     q /= np.linalg.norm(q)
     x = np.array([0.01, -0.02, 0.03])
-    eng = _engine(proximal, x, q, threads=2)
+    # the model and state alone: the booking needs no engine (whose step kernels would
+    # take most of the test's time to compile)
+    fp = runtime.init(precision="f64", threads=2)
+    spec = ClumpSpec(
+        proximal.centers, proximal.radii, proximal.mass, proximal.inertia, "ceramic", proximal.faces
+    )
+    model = Model.build(np.zeros(0), 2500.0, "ceramic", tables(), fp=fp, clumps=[spec])
+    state = State(model)
+    state.set_clumps([x], [q])
     rot = quaternion_matrix(q)
+
+    def shear_map():
+        return named(state.part_face.to_numpy()[: model.n_part_faces])["shear_work"]
+
     rng = np.random.default_rng(1)
     area = np.asarray(proximal.mesh.area_faces)
     covs, booked = [], 0
-    for total in (62_500, 250_000, 1_000_000):
+    for total in (15_625, 62_500, 250_000):
         while booked < total:
-            points = _exposed_points(proximal, 62_500, rng) @ rot.T + x
-            _book(eng.model, eng.state, np.ascontiguousarray(points))
+            points = _exposed_points(proximal, 250_000, rng) @ rot.T + x
+            _book(model, state, np.ascontiguousarray(points))
             booked += len(points)
-        covs.append(uniformity(named(eng.part_maps())["shear_work"], area)["cov"])
+        covs.append(uniformity(shear_map(), area)["cov"])
     assert covs[1] < 0.6 * covs[0] and covs[2] < 0.6 * covs[1]
     assert covs[2] < 0.15
-    shear = named(eng.part_maps())["shear_work"]
+    shear = shear_map()
     centroid = np.asarray(proximal.mesh.triangles_center)
     gap = np.abs(
         np.linalg.norm(centroid[:, None] - proximal.centers[None], axis=2) - proximal.radii
