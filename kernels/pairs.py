@@ -33,10 +33,9 @@ def set_history(s: ti.template(), k, hist):
 def pair(m: ti.template(), s: ti.template(), ws: ti.template(), a, b, k, dt):
     """Contact of particles a < b whose history is entry k of the lists (in a's row).
 
-    Returns (force on a, torque on a, torque on b, dissipated works (3,), wear (4,), the
-    contact point (lab, m, f64: where the line of centres crosses between the surfaces, in
-    the ratio of the radii)); writes the entry's history (a contact that just ended releases
-    its springs' energy into the works and forgets it).
+    Returns (force on a, torque on a, torque on b, dissipated works (3,), wear (4,)); writes
+    the entry's history (a contact that just ended releases its springs' energy into the
+    works and forgets it).
     """
     d = ti.cast(s.x[a] - s.x[b], float)
     ra, rb = m.radius[a], m.radius[b]
@@ -82,5 +81,12 @@ def pair(m: ti.template(), s: ti.template(), ws: ti.template(), a, b, k, dt):
         set_history(
             s, k, History(xi=ti.Vector([0.0, 0.0, 0.0]), m_roll=ti.Vector([0.0, 0.0, 0.0]), s_t=0.0)
         )
-    point = s.x[b] + ti.cast(d * (rb / reach), ti.f64)
-    return f_a, t_a, t_b, works, wear, point
+    return f_a, t_a, t_b, works, wear
+
+
+@ti.func
+def contact_point(m: ti.template(), s: ti.template(), a, b):
+    """Where a pair's contact is booked (lab, m, f64): on the line of centres, dividing it
+    in the ratio of the radii (between the surfaces while they overlap)."""
+    ra, rb = m.radius[a], m.radius[b]
+    return s.x[b] + (s.x[a] - s.x[b]) * ti.cast(rb / (ra + rb), ti.f64)

@@ -36,7 +36,7 @@ from . import clump, machine
 from .integrate import finish_one, freeze, is_free, kick_drift_one, rebuild_gate
 from .ledger import EXCHANGE_ESCAPED, EXCHANGE_WALL_WORK, kinetic, nonzero
 from .maps import book_part
-from .pairs import pair
+from .pairs import contact_point, pair
 from .status import STATUS_ESCAPED
 from .walls import walls
 
@@ -103,14 +103,14 @@ def _forces(
         for e in range(start + ws.first_upper[i], start + s.nbr_count[i]):
             j = s.nbr[e]
             was = s.hist_st[e] > 0.0
-            f_a, t_a, t_b, wk, wear, point = pair(m, s, ws, i, j, e, dt)
+            f_a, t_a, t_b, wk, wear = pair(m, s, ws, i, j, e, dt)
             now = s.hist_st[e] > 0.0
             if ti.static(m.n_clumps > 0):
                 if now or was:  # (in contact, or just ended: the springs' release)
                     for side in range(2):  # (a loop: one inlined copy of the booking)
                         c = ti.select(side == 0, m.owner[i], m.owner[j])
                         if c >= 0:
-                            book_part(m, s, c, point, wk, wear)
+                            book_part(m, s, c, contact_point(m, s, i, j), wk, wear)
             # parked in j's row in contact only (else f_a = t_b = 0; most entries of a
             # vibrated bed are not touching, and each would cost 48 B of writes and reads)
             if now or was != now:

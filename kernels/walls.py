@@ -93,7 +93,7 @@ def wall_contact(
         s.wall_xi[i, slot] = ti.Vector([0.0, 0.0, 0.0])
         s.wall_mr[i, slot] = ti.Vector([0.0, 0.0, 0.0])
         s.wall_st[i, slot] = 0.0
-        s.wall_work[i, slot] = ti.Vector([0.0] * 7, ti.f64)
+        s.wall_work[i, slot] = ti.Vector([0.0] * maps.N_MAP, ti.f64)
     if slot < 0:
         ti.atomic_or(ws.flags[None], FLAG_WALL_OVERFLOW)
     else:
@@ -357,7 +357,7 @@ def book_wall(s: ti.template(), i, q):
     contact, not once a step: a few elements shared by many grains would make per-step
     atomics on them a hot spot."""
     ti.atomic_add(s.wall_energy[s.wall_id[i, q]], s.wall_work[i, q])
-    s.wall_work[i, q] = ti.Vector([0.0] * 7, ti.f64)
+    s.wall_work[i, q] = ti.Vector([0.0] * maps.N_MAP, ti.f64)
 
 
 @ti.kernel

@@ -286,8 +286,7 @@ def measure(
     grains, parts = model.n_grains, model.parts
     e_start, e_end = energy.start, eng.energies()
     planes = model.n_planes
-    walls = np.stack(energy.walls)[:, planes : planes + model.n_faces]
-    wall = walls[-1] - walls[0]  # (F, N_MAP) over the window
+    wall = (energy.walls[-1] - energy.walls[0])[planes : planes + model.n_faces]  # (F, N_MAP)
     mark_times = np.asarray(energy.mark_times)
     window_s = float(mark_times[-1] - mark_times[0])
 
@@ -322,13 +321,13 @@ def measure(
     areas = np.asarray(mesh.area_faces)
     wall_shear = exposure.exposure_stats(wall_maps["shear_work"][wetted], areas[wetted], window_s)
     part_marks = np.stack(energy.parts)
-    part_results = _part_results(
-        model, part_marks, np.stack(energy.spectra), mark_times, trajectory
-    )
-    part_faces = np.concatenate([p["energy"].sum(axis=1) for p in part_results] or [np.zeros(0)])
-    part_areas = np.concatenate([p["mesh"].area_faces for p in part_results] or [np.zeros(0)])
+    part_window = part_marks[-1] - part_marks[0]
+    spectra = energy.spectra[-1] - energy.spectra[0]
+    part_results = _part_results(model, part_window, spectra, window_s, trajectory)
+    part_faces = exposure.named(part_window)["dissipated"]
+    part_areas = exposure.part_areas(model)
     part_stats = uniformity(part_faces, part_areas) if part_faces.sum() > 0 else {"cov": math.nan}
-    shear, shear_err = _part_shear(model, part_marks, mark_times)
+    shear = _part_shear(model, part_marks, mark_times)
     part_rate = circulation.parts.rates(since=sim.measure_from)[0] if parts.count else None
     work = e_end["wall_work"] - e_start["wall_work"]
     imbalance = e_end["total"] - e_start["total"]
@@ -361,7 +360,6 @@ def measure(
         else None,
         steady=progress.steady,
         **shear,
-        **shear_err,
         wall_wetted_area_m2=float(areas[wetted].sum()),
         wall_shear_power_W_m2=_finite(wall_shear["mean"]),
         wall_shear_cov=_finite(wall_shear["cov"]),
@@ -457,66 +455,38 @@ def _finite(value) -> float | None:
     return float(value) if value is not None and math.isfinite(value) else None
 
 
-def _part_shear(model, marks: np.ndarray, times: np.ndarray) -> tuple[dict, dict]:
-    """The summary's part_shear_* figures over all parts and their ``_stderr`` (block
-    jackknife), from the parts' map entries at each mark (k, part faces, N_MAP): the power
-    over every face together, the under-exposed fraction against each part's own mean."""
-    from .kernels.maps import MAP_SHEAR
+def _part_shear(model, marks: np.ndarray, times: np.ndarray) -> dict:
+    """The summary's part_shear_* keys and their ``_stderr``
+    (:func:`vibrobowl.metrics.exposure.part_figures`; None without parts)."""
     from .metrics import exposure
 
-    keys = ("part_shear_power_W_m2", "part_shear_cov", "part_p5_p95", "part_underexposed_fraction")
+    keys = {
+        "part_shear_power_W_m2": "mean",
+        "part_shear_cov": "cov",
+        "part_p5_p95": ("p5", "p95"),
+        "part_underexposed_fraction": "underexposed",
+    }
     if not model.n_part_faces or len(times) < 2:
-        return dict.fromkeys(keys), {f"{k}_stderr": None for k in keys}
-    work = marks[:, :, MAP_SHEAR]
-    areas = exposure.part_areas(model)
-    value, error = exposure.window_stats(work, areas, times)
-    under, under_err = _underexposed(model, work, areas, times)
-    out = {
-        "part_shear_power_W_m2": _finite(value["mean"]),
-        "part_shear_cov": _finite(value["cov"]),
-        "part_p5_p95": [_finite(value["p5"]), _finite(value["p95"])],
-        "part_underexposed_fraction": _finite(under),
-    }
-    err = {
-        "part_shear_power_W_m2_stderr": _finite(error["mean"]),
-        "part_shear_cov_stderr": _finite(error["cov"]),
-        "part_p5_p95_stderr": [_finite(error["p5"]), _finite(error["p95"])],
-        "part_underexposed_fraction_stderr": _finite(under_err),
-    }
-    return out, err
+        return {k: None for key in keys for k in (key, f"{key}_stderr")}
+    value, error = exposure.part_figures(model, marks, times)
+    out = {}
+    for key, name in keys.items():
+        for k, source in ((key, value), (f"{key}_stderr", error)):
+            out[k] = (
+                [_finite(source[n]) for n in name]
+                if isinstance(name, tuple)
+                else _finite(source[name])
+            )
+    return out
 
 
-def _underexposed(model, work: np.ndarray, areas: np.ndarray, times: np.ndarray):
-    """(the area fraction of all parts worked below half their own part's mean, its
-    jackknife error) from the shear work at each mark (k, part faces)."""
-    from .metrics import blocks, exposure
-
-    slices = exposure.part_slices(model)
-
-    def fraction(w, seconds):
-        under = 0.0
-        for sl in slices:
-            stats = exposure.exposure_stats(w[sl], areas[sl], seconds)
-            if not math.isfinite(stats["underexposed"]):
-                return math.nan
-            under += stats["underexposed"] * areas[sl].sum()
-        return under / areas.sum()
-
-    total, seconds = work[-1] - work[0], float(times[-1] - times[0])
-    value = fraction(total, seconds)
-    block, spans = np.diff(work, axis=0), np.diff(times)
-    loo = np.array([fraction(total - block[b], seconds - spans[b]) for b in range(len(block))])
-    error = blocks.jackknife(loo) if len(loo) > 1 and np.all(np.isfinite(loo)) else math.nan
-    return value, error
-
-
-def _part_results(model, marks, spectra, times, trajectory) -> list[dict]:
+def _part_results(model, window, spectra, seconds, trajectory) -> list[dict]:
     """Per part: its group's template data, its maps over the window by mechanism
     (``metrics.exposure.MECHANISMS``, J per face of its mesh), the dissipated works (faces ×
     3: normal, tangential, rolling) and their density (J/m²) and CoV, its shear power's
-    uniformity (W/m²; ``metrics.exposure.exposure_stats``), its impact spectrum over the
-    window, and its trajectory; from the parts' map entries (``marks``, (k, part faces,
-    N_MAP)) and spectra (k, clumps, bins) at the marks' ``times`` (k,)."""
+    uniformity (W/m²; ``metrics.exposure.exposure_stats``), its impact spectrum, and its
+    trajectory; from the parts' map entries over the window (``window``, (part faces,
+    N_MAP)) and their spectra (clumps, bins) over its ``seconds``."""
     from .metrics import exposure
     from .metrics.energy_maps import uniformity
 
@@ -524,8 +494,6 @@ def _part_results(model, marks, spectra, times, trajectory) -> list[dict]:
     out = []
     steps = np.array(trajectory.times)
     poses = trajectory.poses(parts.count)
-    window = marks[-1] - marks[0]
-    seconds = float(times[-1] - times[0])
     for c, k in enumerate(parts.group):
         t = parts.templates[k]
         first, count = model.clump_faces_np[c]
@@ -544,7 +512,7 @@ def _part_results(model, marks, spectra, times, trajectory) -> list[dict]:
                 "energy_cov": uniformity(total, area)["cov"] if total.sum() > 0 else np.nan,
                 "shear": exposure.exposure_stats(maps["shear_work"], area, seconds),
                 "window_s": seconds,
-                "impact_spectrum": spectra[-1][c] - spectra[0][c],
+                "impact_spectrum": spectra[c],
                 "impact_spectrum_edges": exposure.spectrum_edges(),
                 "time": steps,
                 "trajectory": poses[:, c],

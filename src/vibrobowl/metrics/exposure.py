@@ -101,28 +101,52 @@ def part_areas(model) -> np.ndarray:
     )
 
 
-def window_stats(
-    work_marks: np.ndarray, areas: np.ndarray, times: np.ndarray
-) -> tuple[dict[str, float], dict[str, float]]:
-    """(the window's :func:`exposure_stats`, their jackknife standard errors) from the
-    shear work per face at each mark (k, F) and the marks' ``times`` (k,), s."""
+def with_errors(work_marks: np.ndarray, times: np.ndarray, statistics) -> tuple[dict, dict]:
+    """(``statistics(work, seconds)`` over the window, its block jackknife standard errors):
+    ``statistics`` maps a work per face (F,) and its span (s) to a dict of figures; the
+    window is the work between the first and the last of the marks (k, F) at ``times``
+    (k,), each leave-one-out value the window less one block. An error is NaN with fewer
+    than two blocks or a leave-one-out value that is not finite."""
     marks = np.asarray(work_marks, dtype=float)
     t = np.asarray(times, dtype=float)
-    total = marks[-1] - marks[0]
-    seconds = float(t[-1] - t[0])
-    value = exposure_stats(total, areas, seconds)
-    block = np.diff(marks, axis=0)
-    spans = np.diff(t)
-    if len(block) < 2:
-        return value, dict.fromkeys(value, math.nan)
-    leave_out = [
-        exposure_stats(total - block[b], areas, seconds - spans[b]) for b in range(len(block))
-    ]
+    total, seconds = marks[-1] - marks[0], float(t[-1] - t[0])
+    value = statistics(total, seconds)
+    block, spans = np.diff(marks, axis=0), np.diff(t)
+    leave_out = [statistics(total - block[b], seconds - spans[b]) for b in range(len(block))]
     errors = {}
     for key in value:
         loo = np.array([s[key] for s in leave_out])
-        errors[key] = blocks.jackknife(loo) if np.all(np.isfinite(loo)) else math.nan
+        good = len(loo) > 1 and np.all(np.isfinite(loo))
+        errors[key] = blocks.jackknife(loo) if good else math.nan
     return value, errors
+
+
+def underexposed_fraction(work, areas, slices, seconds: float) -> float:
+    """The area fraction of all parts (faces back to back, each part's rows ``slices``)
+    worked below :data:`UNDEREXPOSED` of its own part's mean shear power; NaN when a part
+    took no shear work."""
+    under = 0.0
+    for sl in slices:
+        part = exposure_stats(work[sl], areas[sl], seconds)["underexposed"]
+        if not math.isfinite(part):
+            return math.nan
+        under += part * areas[sl].sum()
+    return under / float(np.sum(areas))
+
+
+def part_figures(model, marks: np.ndarray, times: np.ndarray) -> tuple[dict, dict]:
+    """The parts' shear figures over the window — the power, its CoV, P5/P95 over all
+    their faces together, the under-exposed fraction against each part's own mean — and
+    their jackknife standard errors, from the parts' map entries at each mark (k, part
+    faces, N_MAP) at ``times`` (k,)."""
+    areas, slices = part_areas(model), part_slices(model)
+
+    def figures(work, seconds):
+        out = exposure_stats(work, areas, seconds)
+        out["underexposed"] = underexposed_fraction(work, areas, slices, seconds)
+        return out
+
+    return with_errors(marks[:, :, MAP_SHEAR], times, figures)
 
 
 def block_rates(times, angles, edges) -> np.ndarray:
