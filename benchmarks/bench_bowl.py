@@ -14,7 +14,10 @@ r₀·(N0/N)^⅓ so that every N makes the same bed as N0 grains of the config's
 step follows the radius): a scaling study of one bed at finer and finer resolution — 50 000
 grains of 3 mm do not fit the channel. The wall grid's size per mesh resolution is printed
 with the figures (a grain only looks at the faces binned in its cell). Memory: bytes per
-grain of all Taichi fields (model, state, workspace) and the process's peak RSS.
+grain of all Taichi fields (model, state, workspace) and the process's peak RSS. CPU time:
+the CPU-seconds a particle-step cost in the best window, the process's own (all its threads)
+and with the spinners that keep cores awake (``simulation.keep_awake``; compare
+``--set simulation.keep_awake=false``) added.
 ``--startup``: seconds from a fresh interpreter to the end of the first vibrating step of
 the first N, with an empty Taichi offline cache (cold) and with it filled (warm).
 """
@@ -72,6 +75,8 @@ def measure(
 
     from bench_dem_bed import field_bytes
 
+    from vibrobowl.kernels import awake, runtime
+
     scenario = scenario_for(n, resolution, gamma, threads, bed_of, sets)
     motion, model, eng, dt, mesh, setup = settled_bed(scenario, n, settle)
     eng.set_motion(motion, 0.0)
@@ -79,10 +84,13 @@ def measure(
     windows = []
     for _ in range(repeat):
         rebuilds = eng.rebuilds
+        cpu, spun = time.process_time(), awake.cpu_seconds()
         t = time.perf_counter()
         eng.run(steps)
-        windows.append((time.perf_counter() - t, eng.rebuilds - rebuilds))
-    rates = [n * steps / w for w, _ in windows]
+        wall = time.perf_counter() - t
+        cpu, spun = time.process_time() - cpu, awake.cpu_seconds() - spun
+        windows.append((wall, eng.rebuilds - rebuilds, cpu, spun))
+    rates = [n * steps / w[0] for w in windows]
     best = int(np.argmax(rates))
     cells = np.diff(model.face_cell_start.to_numpy())
     return {
@@ -101,6 +109,11 @@ def measure(
         "faces_per_occupied_cell": float(cells[cells > 0].mean()),
         "radius_mm": float(model.radius.to_numpy()[0]) * 1e3,
         "us_per_particle_step": 1e6 * windows[best][0] / (steps * n),
+        "cpu_us_per_particle_step": 1e6 * windows[best][2] / (steps * n),
+        "cpu_us_per_particle_step_with_spinners": 1e6
+        * (windows[best][2] + windows[best][3])
+        / (steps * n),
+        "keep_awake": runtime.awake_decision(),
         "field_bytes_per_grain": field_bytes(model, eng.state, eng.work) / n,
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
         "setup_and_settle_s": setup,
@@ -200,6 +213,8 @@ def main() -> None:
             ("M p-steps/s", 12, lambda r: f"{r['particle_steps_per_s'] / 1e6:.2f}"),
             ("median", 7, lambda r: f"{r['median_particle_steps_per_s'] / 1e6:.2f}"),
             ("µs/p-step", 9, lambda r: f"{r['us_per_particle_step']:.4f}"),
+            ("CPU-µs", 7, lambda r: f"{r['cpu_us_per_particle_step']:.3f}"),
+            ("+spin", 6, lambda r: f"{r['cpu_us_per_particle_step_with_spinners']:.3f}"),
             ("rebuilds", 8, lambda r: r["rebuilds_per_window"]),
             ("B/grain", 8, lambda r: f"{r['field_bytes_per_grain']:.0f}"),
             ("RSS MB", 7, lambda r: f"{r['peak_rss_mb']:.0f}"),

@@ -100,7 +100,7 @@ simulation:
   measure_from: 0.5           # s after the vibration starts
   precision: f32
   threads: 0                  # 0 = all cores
-  keep_awake: true            # keep the threads' cores busy at idle priority while stepping
+  keep_awake: auto            # keep idle cores busy while stepping when threads = usable CPUs
   arch: cpu
   seed: 1
 

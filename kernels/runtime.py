@@ -7,7 +7,6 @@ to stderr instead (the import banner is switched off in ``vibrobowl/__init__.py`
 from __future__ import annotations
 
 import contextlib
-import os
 import sys
 
 import taichi as ti
@@ -23,18 +22,22 @@ def init(
     threads: int = 0,
     precision: str = "f32",
     seed: int = 1,
-    keep_awake: bool = True,
+    keep_awake: bool | str = "auto",
 ):
     """(Re)start Taichi; returns the real type of the run (``ti.f32`` or ``ti.f64``).
 
-    ``threads`` = 0 uses every core. Positions are kept in f64 whatever ``precision`` says
-    (see ``vibrobowl.dem.state``). Re-initialising discards every field allocated before.
-    ``keep_awake``: on the CPU, keep the threads' cores from halting while an engine runs
-    (:mod:`vibrobowl.kernels.awake`).
+    ``threads`` = 0 uses every CPU the process may use. Positions are kept in f64 whatever
+    ``precision`` says (see ``vibrobowl.dem.state``). Re-initialising discards every field
+    allocated before.
+    ``keep_awake`` (True, False or "auto"): on the CPU, keep the threads' cores from halting
+    while an engine runs (:mod:`vibrobowl.kernels.awake`; :func:`awake_decision` says what
+    "auto" chose and why).
     """
     fp = ti.f64 if precision == "f64" else ti.f32
-    n_threads = (threads if threads > 0 else (os.cpu_count() or 1)) if arch == "cpu" else 0
-    awake.configure(n_threads if keep_awake else 0)
+    n_threads = (threads if threads > 0 else len(awake.usable_cpus())) if arch == "cpu" else 0
+    count, why = awake.decide(keep_awake, n_threads)
+    awake.configure(count)
+    _state["awake"] = why
     key = (arch, threads, precision, seed)
     if _state.get("key") == key:
         return fp
@@ -58,3 +61,8 @@ def init(
         ti.init(**kwargs)
     _state["key"] = key
     return fp
+
+
+def awake_decision() -> str:
+    """Whether the last :func:`init` keeps cores awake, and why (for logs and results)."""
+    return _state.get("awake", "off (Taichi not started)")

@@ -126,13 +126,79 @@ def test_spinners_die_with_a_killed_parent(tmp_path):
     assert not any(_alive(p) for p in pids)
 
 
-def test_a_run_configures_them_from_the_scenario():
+def test_a_run_configures_them_from_the_scenario(monkeypatch):
     from vibrobowl.config import from_mapping
     from vibrobowl.dem import setup
 
-    on = from_mapping({"simulation": {"threads": 2}}).simulation
-    setup.start(on)
-    assert awake.count() == 2
-    off = from_mapping({"simulation": {"threads": 2, "keep_awake": False}}).simulation
+    monkeypatch.delenv(awake.CASES_AT_ONCE, raising=False)
+    monkeypatch.setattr(awake, "cpu_quota", lambda: None)  # (whatever this machine's cgroup)
+    every = len(awake.usable_cpus())
+    auto = from_mapping({"simulation": {"threads": 0}}).simulation  # keep_awake: auto
+    setup.start(auto)
+    assert awake.count() == every
+    fewer = from_mapping({"simulation": {"threads": every + 1}}).simulation
+    setup.start(fewer)  # (threads and CPUs differ: auto keeps none awake)
+    assert awake.count() == 0
+    forced = from_mapping({"simulation": {"threads": 1, "keep_awake": True}}).simulation
+    setup.start(forced)
+    assert awake.count() == 1
+    off = from_mapping({"simulation": {"threads": 0, "keep_awake": False}}).simulation
     setup.start(off)
     assert awake.count() == 0
+
+
+def test_spinners_are_pinned_one_a_cpu():
+    cpus = awake.usable_cpus()[:2]
+    awake.configure(len(cpus))
+    with awake.held():
+        pids = awake.pids()
+        time.sleep(0.2)  # (each pins itself as it starts)
+        assert [os.sched_getaffinity(p) for p in pids] == [{c} for c in cpus]
+        time.sleep(0.3)
+    assert awake.cpu_seconds() > 0.0  # their time is counted
+
+
+def _cgroup(tmp_path, own: str, files: dict) -> tuple[str, str]:
+    """A fake cgroup tree under ``tmp_path``: ``files`` maps paths to contents; returns
+    (root, the /proc/self/cgroup file)."""
+    root = tmp_path / "cgroup"
+    for name, text in files.items():
+        (root / name).parent.mkdir(parents=True, exist_ok=True)
+        (root / name).write_text(text)
+    (tmp_path / "self").write_text(own)
+    return str(root), str(tmp_path / "self")
+
+
+def test_cgroup_quotas_are_read_v2_and_v1(tmp_path):
+    none = _cgroup(
+        tmp_path / "a", "0::/job\n", {"cpu.max": "max 100000", "job/cpu.max": "max 100000"}
+    )
+    assert awake.cpu_quota(*none) is None
+    job = {"cpu.max": "max 100000", "job/cpu.max": "150000 100000"}
+    assert awake.cpu_quota(*_cgroup(tmp_path / "b", "0::/job\n", job)) == 1.5
+    above = {"cpu.max": "100000 100000", "job/cpu.max": "max 100000"}  # (an ancestor's)
+    assert awake.cpu_quota(*_cgroup(tmp_path / "c", "0::/job\n", above)) == 1.0
+    v1 = {
+        "cpu,cpuacct/job/cpu.cfs_quota_us": "200000",
+        "cpu,cpuacct/job/cpu.cfs_period_us": "100000",
+    }
+    assert awake.cpu_quota(*_cgroup(tmp_path / "d", "4:cpu,cpuacct:/job\n", v1)) == 2.0
+    unlimited = {"cpu/cpu.cfs_quota_us": "-1", "cpu/cpu.cfs_period_us": "100000"}
+    assert awake.cpu_quota(*_cgroup(tmp_path / "e", "1:cpu:/\n", unlimited)) is None
+
+
+def test_auto_keeps_cores_awake_only_where_they_would_idle(monkeypatch):
+    every = len(awake.usable_cpus())
+    monkeypatch.delenv(awake.CASES_AT_ONCE, raising=False)
+    monkeypatch.setattr(awake, "cpu_quota", lambda: None)
+    assert awake.decide("auto", every)[0] == every
+    assert awake.decide("auto", every + 1)[0] == 0  # (not the CPUs it may use)
+    monkeypatch.setenv(awake.CASES_AT_ONCE, "2")  # (a sweep's cases side by side)
+    count, why = awake.decide("auto", every)
+    assert count == 0 and "2 sweep cases" in why
+    monkeypatch.setenv(awake.CASES_AT_ONCE, "1")
+    monkeypatch.setattr(awake, "cpu_quota", lambda: 2.0)
+    count, why = awake.decide("auto", every)
+    assert count == 0 and "quota" in why
+    assert awake.decide(True, every + 5)[0] == every  # forced: at most one a CPU
+    assert awake.decide(False, every)[0] == 0

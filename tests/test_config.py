@@ -116,6 +116,11 @@ BAD = [
     (["machine.springs.count=0"], "machine.springs.count = 0", "at least 1"),
     (["machine.springs.count=2.5"], "machine.springs.count = 2.5", "whole number"),
     (
+        ["simulation.keep_awake=maybe"],
+        "simulation.keep_awake = 'maybe'",
+        "must be true or false, or must be one of 'auto'",
+    ),
+    (
         ["machine.unbalance.separation_deg=360"],
         "machine.unbalance.separation_deg = 360",
         "less than 360",

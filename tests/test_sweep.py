@@ -13,6 +13,7 @@ import yaml
 
 from helpers import QUICK, run_cli
 from vibrobowl import sweep
+from vibrobowl.kernels import awake
 from vibrobowl.errors import ConfigError
 
 # a tiny case: 300 grains (the kernels test_run's media-only runs compile), no parts, 0.05 s
@@ -192,3 +193,28 @@ def test_missing_base_is_a_clear_error(tmp_path):
     path.write_text(yaml.safe_dump({"base": "nope.yaml", "axes": {"media.count": [1]}}))
     with pytest.raises(ConfigError, match="nope.yaml"):
         sweep.load(path)
+
+
+def test_cases_are_told_how_many_run_at_once(tmp_path, monkeypatch):
+    """``keep_awake: auto`` keeps no cores awake in a case that runs beside others: the
+    sweep passes the count to each case's process (vibrobowl.kernels.awake.decide)."""
+    seen, real = [], subprocess.Popen
+
+    class Done:  # a case's process that ran and printed its summary
+        returncode = 0
+
+        def communicate(self):
+            return "{}", ""
+
+    def popen(cmd, *args, **kwargs):
+        if cmd[1:4] != ["-m", "vibrobowl", "run"]:
+            return real(cmd, *args, **kwargs)  # (anything else this process starts)
+        seen.append(kwargs["env"].get(awake.CASES_AT_ONCE))
+        return Done()
+
+    monkeypatch.setattr(subprocess, "Popen", popen)
+    s = sweep.load(_write(tmp_path, axes={"machine.unbalance.separation_deg": [90, 270]}))
+    sweep.run(s, tmp_path / "out", workers=2)
+    assert seen == ["2", "2"]
+    sweep.run(s, tmp_path / "one", workers=1)
+    assert seen[2:] == ["1", "1"]

@@ -54,6 +54,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from . import config
 from .errors import ConfigError, UserError
+from .kernels.awake import CASES_AT_ONCE
 from .summary import RunSummary
 
 SUMMARY_KEYS = RunSummary.keys()  # summary.csv's columns after the case's own
@@ -271,10 +272,12 @@ def _stop_workers_on_signal(client, done: threading.Event) -> threading.Thread:
     return thread
 
 
-def run_case(base: str, out: str, case: Case, threads: int) -> dict:
+def run_case(base: str, out: str, case: Case, threads: int, together: int = 1) -> dict:
     """Run one case as ``vibrobowl run`` in a process of its own; write its summary.json
-    (atomically, last) or error.txt. Returns {"id", "status", "error", "summary"}; status
-    "pending" for a case a signal stopped (or kept from starting), its checkpoint kept."""
+    (atomically, last) or error.txt. ``together``: how many cases run at once on this
+    machine (``keep_awake: auto`` keeps no cores awake when more than one does). Returns
+    {"id", "status", "error", "summary"}; status "pending" for a case a signal stopped (or
+    kept from starting), its checkpoint kept."""
     from .checkpoint import path_for, stop_requested
     from .results import atomic_path
 
@@ -294,6 +297,7 @@ def run_case(base: str, out: str, case: Case, threads: int) -> dict:
     if checkpoint.is_file():
         cmd.append("--resume")
     env = dict(os.environ, PYTHONUNBUFFERED="1")
+    env[CASES_AT_ONCE] = str(together)
 
     def launch():
         proc = subprocess.Popen(
@@ -403,7 +407,9 @@ def _run_local(sweep, out, todo, workers, threads, records, progress):
 
     # threads only wait on the cases' processes: the processes are the pool
     with ThreadPoolExecutor(max_workers=workers) as pool:
-        futures = {pool.submit(run_case, str(sweep.base), str(out), c, threads): c for c in todo}
+        futures = {
+            pool.submit(run_case, str(sweep.base), str(out), c, threads, workers): c for c in todo
+        }
         for f in as_completed(futures):
             rec = f.result()
             records[rec["id"]] = rec
@@ -444,6 +450,8 @@ def _run_dask(sweep, out, todo, address, workers, records, progress):
                     str(out),
                     c,
                     threads,
+                    # a LocalCluster's workers share this machine; a remote cluster's may
+                    n_workers,
                     key=f"vibrobowl-{out.resolve()}-{c.id}",
                     pure=False,
                 )

@@ -31,7 +31,8 @@ _PHRASES = {
 
 
 _TYPE_PHRASES = {
-    _PHRASES[k] for k in ("float_type", "int_type", "string_type", "model_type", "dict_type")
+    _PHRASES[k]
+    for k in ("float_type", "int_type", "string_type", "bool_type", "model_type", "dict_type")
 }
 
 

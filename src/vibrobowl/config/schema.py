@@ -384,8 +384,10 @@ class Simulation(_Section):
     precision: Literal["f32", "f64"] = "f32"
     threads: Annotated[int, Field(ge=0, le=MAX_THREADS)] = 0  # 0 = all cores
     # keep the threads' cores busy at the lowest priority while the engine steps, so that
-    # Taichi's workers start each parallel loop at once (vibrobowl.kernels.awake; Linux)
-    keep_awake: bool = True
+    # Taichi's workers start each parallel loop at once (vibrobowl.kernels.awake; Linux);
+    # auto: only when the threads take every CPU the process may use, no cgroup CPU quota
+    # applies and no other sweep case runs at once
+    keep_awake: bool | Literal["auto"] = "auto"
     arch: Literal["cpu", "cuda", "vulkan", "metal", "gpu"] = "cpu"
     seed: Annotated[int, Field(ge=0, le=MAX_SEED)] = 1
     # time_step: auto = this fraction of the smallest Rayleigh time (0.1–0.4 is usual)
