@@ -2,7 +2,8 @@
 (not a test: prints figures).
 
     python benchmarks/bench_bowl.py [--n 10000 ...] [--bed-of N0] [--resolution 96x24 ...]
-                                    [--gamma 90] [--threads 2] [--steps 500] [--repeat 3]
+                                    [--precision f32 f64] [--gamma 90] [--threads 2]
+                                    [--steps 500] [--repeat 3]
                                     [--settle 0.3] [--warm 0.1] [--startup] [--set K=V ...]
 
 The paper's machine (configs/paper.yaml, media only) at separation angle ``--gamma`` in its
@@ -99,6 +100,7 @@ def measure(
         "faces": len(mesh.faces),
         "gamma_deg": gamma,
         "threads": threads,
+        "precision": scenario.simulation.precision,
         "dt_s": dt,
         "steps": steps,
         "particle_steps_per_s": rates[best],
@@ -162,6 +164,13 @@ def main() -> None:
         action="store_true",
         help="also time a cold and a warm start-up (fresh interpreters)",
     )
+    p.add_argument(
+        "--precision",
+        nargs="+",
+        default=["f32"],
+        choices=["f32", "f64"],
+        help="simulation.precision of each run (f32: the default, mixed with f64 positions)",
+    )
     p.add_argument("--gamma", type=float, default=90.0)
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--settle", type=float, default=0.3, help="s of settling")
@@ -178,26 +187,26 @@ def main() -> None:
     p.add_argument("--json", action="store_true", help="one JSON object per line")
     a = p.parse_args()
     rows = []
-    for n in a.n:
-        for r in a.resolution:
-            # each case in a fresh process: its own Taichi, its own peak RSS
-            with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
-                rows.append(
-                    pool.submit(
-                        measure,
-                        n,
-                        r,
-                        a.gamma,
-                        a.threads,
-                        a.settle,
-                        a.warm,
-                        a.steps,
-                        a.repeat,
-                        tuple(a.set),
-                        a.bed_of,
-                    ).result()
-                )
-            print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
+    cases = [(n, r, f) for n in a.n for r in a.resolution for f in a.precision]
+    for n, r, precision in cases:
+        # each case in a fresh process: its own Taichi, its own peak RSS
+        with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
+            rows.append(
+                pool.submit(
+                    measure,
+                    n,
+                    r,
+                    a.gamma,
+                    a.threads,
+                    a.settle,
+                    a.warm,
+                    a.steps,
+                    a.repeat,
+                    (*a.set, f"simulation.precision={precision}"),
+                    a.bed_of,
+                ).result()
+            )
+        print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
     start = None
     if a.startup:
         with tempfile.TemporaryDirectory() as cache:
@@ -210,6 +219,7 @@ def main() -> None:
             ("N", 7, lambda r: r["n"]),
             ("r mm", 5, lambda r: f"{r['radius_mm']:.2f}"),
             ("faces", 6, lambda r: r["faces"]),
+            ("prec", 4, lambda r: r["precision"]),
             ("M p-steps/s", 12, lambda r: f"{r['particle_steps_per_s'] / 1e6:.2f}"),
             ("median", 7, lambda r: f"{r['median_particle_steps_per_s'] / 1e6:.2f}"),
             ("µs/p-step", 9, lambda r: f"{r['us_per_particle_step']:.4f}"),
