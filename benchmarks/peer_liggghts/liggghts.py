@@ -10,18 +10,26 @@ Everything here is plain text in and out; ``peer.py`` drives it. Conventions tha
   velocity, :func:`motion_commands` says why not ``vibrot``); each run checks the dumped
   mesh against vibrobowl's pose;
 - grains are type 1, the bowl type 2; material properties per type, contact properties per
-  type pair, from the vibrobowl config's materials and contacts.
+  type pair, from the vibrobowl config's materials and contacts;
+- the deck is a ``run … pre no post yes`` per stretch between samples, the samples
+  (``write_dump``) between the runs: a run's "Loop time" and timing table are its stepping
+  alone (:func:`write_input`, :func:`read_runs`);
+- how LIGGGHTS computes — skin, bins, sorting, MPI grid and binding — is a
+  :class:`Settings`, apart from the model.
 """
 
 from __future__ import annotations
 
 import math
 import re
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 AXES = ("1 0 0", "0 1 0", "0 0 1")
+# the sections of the timing table LIGGGHTS 3.8 prints after a run (Modfy with modify_timing)
+SECTIONS = ("Pair", "Neigh", "Comm", "Outpt", "Modfy", "Other")
 
 
 def write_data(path: Path, x, v, radius, density: float, box) -> None:
@@ -100,6 +108,74 @@ def motion_commands(motion, centre0, lag: float = 0.0) -> list[str]:
     return out
 
 
+@dataclass(frozen=True)
+class Settings:
+    """LIGGGHTS's own run settings: none of them changes the model, only how it is computed.
+
+    ``skin`` is in grain radii (``None``: vibrobowl's, ``simulation.skin``); the bin sizes
+    are fractions of the neighbour cutoff 2·r_max + skin (0: LIGGGHTS's default, half the
+    cutoff), so that they follow the skin. The neighbour lists are always checked
+    (``check yes``: rebuilt when a grain has moved half the skin), so a larger ``every`` or
+    ``delay`` can only be wrong where the log counts dangerous builds.
+    """
+
+    ranks: int = 2
+    bind: str = "none"  # mpirun --bind-to: none or core
+    processors: str = "* * *"  # the MPI grid (Px Py Pz); one rank has none
+    skin: float | None = None
+    neigh_every: int = 1
+    neigh_delay: int = 0
+    neigh_binsize: float = 0.0
+    sort_every: int = 1000  # atom_modify sort Nfreq (0: off); LIGGGHTS's default 1000
+    sort_binsize: float = 0.0
+
+    def normal(self) -> "Settings":
+        """The same run with one rank's grid written as the default (one rank has none)."""
+        return replace(self, processors="* * *") if self.ranks == 1 else self
+
+    def flags(self) -> str:
+        """The settings as ``peer.py`` options (a later run can take the best found)."""
+        skin = "" if self.skin is None else f"--liggghts-skin {self.skin:g} "
+        return (
+            f"--ranks {self.ranks} --bind {self.bind} --processors '{self.processors}' {skin}"
+            f"--neigh-every {self.neigh_every} --neigh-delay {self.neigh_delay} "
+            f"--neigh-binsize {self.neigh_binsize:g} --sort-every {self.sort_every} "
+            f"--sort-binsize {self.sort_binsize:g}"
+        )
+
+    def label(self) -> str:
+        """A short name, usable as a folder name."""
+        grid = "auto" if self.processors == "* * *" else self.processors.replace(" ", "x")
+        skin = "vib" if self.skin is None else f"{self.skin:g}"
+        return (
+            f"np{self.ranks}_{self.bind}_{grid}_skin{skin}_n{self.neigh_every}-"
+            f"{self.neigh_delay}-{self.neigh_binsize:g}_sort{self.sort_every}-"
+            f"{self.sort_binsize:g}"
+        )
+
+    def command(self, deck: str, log: str) -> list[str]:
+        """The command line: ``liggghts`` alone for one unbound rank, else under mpirun."""
+        cmd = ["liggghts", "-in", deck, "-log", log]  # (-screen none crashes it)
+        if self.ranks == 1 and self.bind == "none":
+            return cmd
+        return [
+            "mpirun",
+            "--allow-run-as-root",
+            "--bind-to",
+            self.bind,
+            "-np",
+            str(self.ranks),
+        ] + cmd
+
+
+def segments(steps: int, samples, timed_from: int) -> list[tuple[int, int]]:
+    """The deck's runs after step 0 as (first step, steps): split at every sample step and
+    at ``timed_from``, so that the samples are written between runs, outside every run's
+    loop time, and the runs from ``timed_from`` on are the timed window."""
+    cuts = sorted({0, steps, *samples} | ({timed_from} if 0 < timed_from < steps else set()))
+    return [(a, b - a) for a, b in zip(cuts, cuts[1:])]
+
+
 def write_input(
     path: Path,
     *,
@@ -109,22 +185,31 @@ def write_input(
     wall_material: str,
     dt: float,
     skin: float,
-    steps: int,
-    dump_every: int,
+    cutoff: float,
+    settings: Settings,
     motion,
     centre0,
+    steps: int,
+    samples,
+    mesh_samples=(),
     timed_from: int = 0,
+    modify_timing: bool = True,
     mesh_file: str = "bowl.stl",
     data_file: str = "grains.data",
-    dump_file: str = "dump.grains",
-    mesh_dump_step: int | None = None,
-) -> None:
+) -> list[tuple[int, int]]:
     """The input deck: Hertz + tangential history + EPSD2 rolling, the moving bowl, NVE;
-    ``steps`` in two runs split at ``timed_from`` (the last run's "Loop time" is the timed
-    window).
+    returns its runs (:func:`segments`).
 
     ``materials`` maps names to vibrobowl Materials, ``contact(a, b)`` gives the pair's
-    ContactProps (the config's ``Scenario.contact``); ``skin`` in m.
+    ContactProps (the config's ``Scenario.contact``); ``skin`` and ``cutoff`` (the
+    neighbour cutoff, 2·r_max + skin) in m. A ``run 0`` sets the system up; then one ``run
+    … pre no post yes`` per segment, each followed by ``write_dump``s where a sample step
+    ends it: the grains (``dump.grains.<step>``, id x y z sorted by id) at every step of
+    ``samples``, the mesh (``mesh<step>.stl``) at ``mesh_samples``. ``pre no`` continues
+    the run as it was (no new neighbour lists, no sort, no force recomputation: the same
+    trajectory as one ``run``, to round-off), ``post yes`` prints each run's timing table.
+    ``modify_timing`` splits LIGGGHTS's "Other" into its fixes (``Modfy`` and a line per
+    fix: two clock reads a fix call).
     """
     names = (grain_material, wall_material)
     mat = [materials[k] for k in names]
@@ -139,17 +224,23 @@ def write_input(
     def pair(key: str) -> str:
         return " ".join(f"{getattr(contact(a, b), key):.9g}" for a in names for b in names)
 
+    s = settings.normal()
+    neigh = f"neigh_modify every {s.neigh_every} delay {s.neigh_delay} check yes"
+    if s.neigh_binsize:
+        neigh += f" binsize {s.neigh_binsize * cutoff:.9g}"
     lines = [
         "# written by vibrobowl benchmarks/peer_liggghts/peer.py",
         "atom_style granular",
         "atom_modify map array",
+        f"atom_modify sort {s.sort_every} {s.sort_binsize * cutoff:.9g}",
         "boundary f f f",
         "newton off",
         "communicate single vel yes",
         "units si",
+        f"processors {s.processors}",
         f"read_data {data_file}",
         f"neighbor {skin:.9g} bin",
-        "neigh_modify delay 0",
+        neigh,
         "fix m1 all property/global youngsModulus peratomtype "
         + " ".join(f"{m.youngs_modulus:.9g}" for m in mat),
         "fix m2 all property/global poissonsRatio peratomtype "
@@ -169,29 +260,62 @@ def write_input(
         *motion_commands(motion, centre0, lag=-0.5 * dt),
         "fix integr all nve/sphere",
         "thermo_style custom step atoms ke",
-        f"thermo {max(steps // 10, 1)}",
+        "thermo 0",  # (only at each run's first and last step)
         "thermo_modify lost ignore norm no",
     ]
-    if dump_every:
-        lines += [f"dump d all custom {dump_every} {dump_file} id x y z", "dump_modify d sort id"]
-    if mesh_dump_step is not None:
-        lines += [f"dump dm all mesh/stl {mesh_dump_step} mesh*.stl bowl"]
-    if 0 < timed_from < steps:
-        lines += [f"run {timed_from}"]
-    lines += [f"run {steps - timed_from if 0 < timed_from < steps else steps}"]
+    if modify_timing:
+        lines.append("modify_timing on")
+    samples, mesh_samples = set(samples), set(mesh_samples)
+
+    def dumps(step: int) -> list[str]:
+        out = []
+        if step in samples:
+            out.append(
+                "write_dump all custom dump.grains.* id x y z "
+                'modify sort id format "%d %.15g %.15g %.15g"'
+            )
+        if step in mesh_samples:
+            out.append("write_dump all mesh/stl mesh*.stl bowl")
+        return out
+
+    runs = segments(steps, samples, timed_from)
+    lines += ["run 0 post no", *dumps(0)]
+    for first, k in runs:
+        lines += [f"run {k} pre no post yes", *dumps(first + k)]
     path.write_text("\n".join(lines) + "\n")
+    return runs
 
 
-_LOOP = re.compile(r"Loop time of ([0-9.eE+-]+) on (\d+) procs for (\d+) steps with (\d+) atoms")
+_LOOP = re.compile(r"Loop time of (\S+) on (\d+) procs for (\d+) steps with (\d+) atoms")
+_SECTION = re.compile(r"^(\w+) +time \(%\) = (\S+) \((\S+)\)", re.M)
+_FIX = re.compile(r"^Fix (\S+) (\S+) time \(%\) = (\S+) \((\S+)\)", re.M)
+_BUILDS = re.compile(r"Neighbor list builds = (\d+)")
+_DANGER = re.compile(r"Dangerous builds = (\d+)")
 
 
-def loop_time(log: str) -> tuple[float, int, int, int]:
-    """(seconds, procs, steps, atoms) of the last ``run`` in a LIGGGHTS log."""
-    found = _LOOP.findall(log)
-    if not found:
-        raise ValueError("no 'Loop time' line in the LIGGGHTS output")
-    t, p, s, a = found[-1]
-    return float(t), int(p), int(s), int(a)
+def read_runs(log: str) -> list[dict]:
+    """Every ``run`` of a LIGGGHTS log, in order: loop_s, procs, steps, atoms and, where
+    the run printed its timing table (``post yes``), ``sections`` (name → s: Pair, Neigh,
+    Comm, Outpt, Modfy with modify_timing, Other — LIGGGHTS averages each over the ranks),
+    ``fixes`` ("id style" → s), ``builds`` and ``dangerous`` (neighbour list builds)."""
+    marks = list(_LOOP.finditer(log))
+    runs = []
+    for k, m in enumerate(marks):
+        block = log[m.end() : marks[k + 1].start() if k + 1 < len(marks) else len(log)]
+        builds, danger = _BUILDS.search(block), _DANGER.search(block)
+        runs.append(
+            {
+                "loop_s": float(m[1]),
+                "procs": int(m[2]),
+                "steps": int(m[3]),
+                "atoms": int(m[4]),
+                "sections": {name: float(t) for name, t, _ in _SECTION.findall(block)},
+                "fixes": {f"{i} {style}": float(t) for i, style, t, _ in _FIX.findall(block)},
+                "builds": int(builds[1]) if builds else 0,
+                "dangerous": int(danger[1]) if danger else 0,
+            }
+        )
+    return runs
 
 
 def read_dump(path: Path, n: int):
@@ -214,3 +338,21 @@ def read_dump(path: Path, n: int):
             x = np.full((n, 3), np.nan)
             x[rows[:, 0].astype(int) - 1] = rows[:, 1:4]
             yield step, x
+
+
+def breakdown_columns() -> list[tuple]:
+    """``common.emit`` columns of a run's timing: its loop time and each section's and the
+    movers' (the ``move/mesh`` fixes, part of Modfy) seconds and share of it, from a row's
+    ``wall_s``, ``breakdown_s`` (section → s) and ``movers_s``."""
+
+    def share(t, r) -> str:
+        return "–" if t is None else f"{t:.2f} ({100 * t / r['wall_s']:.0f}%)"
+
+    def section(name):
+        return lambda r: share(r["breakdown_s"].get(name), r)
+
+    return (
+        [("loop s", 8, lambda r: f"{r['wall_s']:.2f}")]
+        + [(name, 12, section(name)) for name in SECTIONS]
+        + [("movers", 12, lambda r: share(r["movers_s"], r))]
+    )

@@ -2,28 +2,41 @@
 
     python benchmarks/peer_liggghts/peer.py [--config configs/paper.yaml] [--n 10000]
         [--gamma 90 270] [--duration 0.6] [--measure-from 0.2] [--ranks 1 2] [--threads 2]
-        [--bed-of N0] [--settle 0.2] [--repeat 1] [--set KEY=VALUE ...] [--out DIR] [--json]
+        [--precision f32 f64] [--bed-of N0] [--settle 0.2] [--repeat 1] [--set KEY=VALUE ...]
+        [LIGGGHTS settings: --bind none --processors '* * *' --liggghts-skin F
+         --neigh-every 1 --neigh-delay 0 --neigh-binsize 0 --sort-every 1000
+         --sort-binsize 0 --modify-timing on]
+        [--out DIR] [--json]
 
 For each N and γ: vibrobowl fills N grains of the config's media (no parts: LIGGGHTS-PUBLIC
 has no rigid clumps) into the bowl held at the pose the steady vibration starts from and
-settles them for ``--settle`` s. That settled bed is the common start: vibrobowl vibrates
-it for ``--duration`` s (``--threads`` threads), and LIGGGHTS (``liggghts``, Debian package)
-vibrates the same grains in the same bowl — exported STL at its t = 0 pose, stacked
-``move/mesh viblin``/``vibrot`` from the steady-state harmonics, the same materials, Hertz
-+ tangential history + EPSD2 rolling friction, time step and neighbour skin — with 1 and 2
-MPI ranks. Both sample the grains every quarter shaft revolution (vibrobowl in memory,
-LIGGGHTS through a dump) and the same code (vibrobowl.metrics.circulation) turns the
-samples into toroidal rates, measured from ``--measure-from`` s on.
+settles them for ``--settle`` s (in the config's precision). That settled bed is the common
+start: vibrobowl vibrates it for ``--duration`` s (``--threads`` threads) in each
+``--precision`` (f32 is vibrobowl's mixed precision, positions in f64), and LIGGGHTS
+(``liggghts``, Debian package; f64 throughout) vibrates the same grains in the same bowl —
+exported STL at its t = 0 pose, ``move/mesh`` from the steady-state harmonics, the same
+materials, Hertz + tangential history + EPSD2 rolling friction and time step — with each
+``--ranks``. Both sample the grains every quarter shaft revolution, at the same steps, and
+the same code (vibrobowl.metrics.circulation) turns the samples into toroidal rates,
+measured from ``--measure-from`` s on.
 
-Particle-steps/s: grains × steps / wall time, over the vibration from ``--timed-from`` s
-(default ``--measure-from``: the flow is established) to the end — for LIGGGHTS the "Loop
-time" of the deck's second ``run``; both include their sampling. Each LIGGGHTS run also
-dumps the moving mesh a few times and the script checks its vertices against vibrobowl's
-pose of the bowl (``mesh_error_mm``: the largest vertex distance; the steady displacement is ~3 mm).
+What is timed: both codes' stepping only, over the vibration from ``--timed-from`` s
+(default ``--measure-from``) to the end. vibrobowl samples between timed ``Engine.run``
+calls; LIGGGHTS's deck is a ``run … pre no post yes`` per stretch between samples with its
+``write_dump``s (grains, and the mesh three times) between the runs, and its time is the
+sum of those runs' "Loop time" from ``--timed-from`` on; each run's timing table (Pair,
+Neigh, Comm, Outpt, Modfy and the fixes with ``--modify-timing on``, Other) is summed over
+the same runs and printed beside the LIGGGHTS rows. The dumped mesh is checked against
+vibrobowl's pose of the bowl (``mesh_error_mm``: the largest vertex distance; the steady
+displacement is ~3 mm).
+
+LIGGGHTS's settings (neighbour skin in grain radii — default vibrobowl's —, neighbour bins,
+``every``/``delay`` with ``check yes``, ``atom_modify sort``, the MPI grid and binding)
+change how it computes, not the model (liggghts.Settings).
 
 ``--repeat K`` runs K rounds of every code from the same settled bed (vibrobowl on a fresh
 engine after the first round: bit for bit the same vibration) and prints vibrobowl's rate
-over the better LIGGGHTS run's per round, and their median: on a VM whose speed wanders by
+over the best LIGGGHTS run's per round, and their median: on a VM whose speed wanders by
 tens of per cent within an hour, a round's ratio compares runs a few minutes apart.
 
 ``--bed-of N0`` scales the grain radius so that N grains make the same bed as N0 grains of
@@ -41,6 +54,7 @@ import shutil
 import subprocess
 import sys
 import time
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -53,26 +67,111 @@ from common import PAPER, bowl_scenario, emit, settled_bed
 from vibrobowl.stages import SAMPLES_PER_CYCLE
 
 
+def cpu() -> dict:
+    """The CPU model, its logical CPUs and L3 as ``lscpu`` gives them."""
+    try:
+        out = subprocess.run(["lscpu"], capture_output=True, text=True).stdout
+    except OSError:
+        out = ""
+    fields = {
+        k.strip(): v.strip() for k, v in (ln.split(":", 1) for ln in out.splitlines() if ":" in ln)
+    }
+    return {
+        "cpu": fields.get("Model name", "unknown"),
+        "cpus": fields.get("CPU(s)", "unknown"),
+        "l3": fields.get("L3 cache", "unknown"),
+    }
+
+
 def body_frame(motion, t: float, x: np.ndarray) -> np.ndarray:
     c, rot = motion.pose(t)
     return (x - c) @ rot
 
 
-def run_vibrobowl(
-    motion,
-    model,
-    eng,
-    dt: float,
-    steps: int,
-    every: int,
-    mean_radius: float,
-    center_height: float,
-    timed_from: int,
-):
+def sample_steps(steps: int, every: int) -> list[int]:
+    """The steps both codes sample the grains at: 0, every multiple of ``every``, the end."""
+    return sorted(set(range(0, steps, every)) | {steps})
+
+
+@dataclass
+class Case:
+    """One N and γ: the settled bed both codes start from, and vibrobowl's engine on it."""
+
+    scenario: object
+    motion: object
+    mesh: object
+    dt: float
+    n: int
+    steps: int  # of the comparison's vibration
+    every: int  # steps between samples
+    timed: int  # the first timed step
+    settled: dict  # the engine's state after settling (State.to_numpy)
+    radius: np.ndarray  # (n,) m
+    skin_r: float  # vibrobowl's neighbour skin in grain radii
+    common: dict  # the row fields of the case
+    out: Path
+    model: object
+    eng: object
+    precision: str  # of model and eng
+    fresh: bool = True  # eng is still at the settled state
+
+
+def prepare(a, n: int, gamma: float) -> Case:
+    """The case of N = ``n`` grains at γ = ``gamma``: its scenario, settled bed and steps."""
+    scenario = bowl_scenario(a.config, n, gamma, a.threads, a.bed_of, tuple(a.set))
+    motion, model, eng, dt, mesh, setup = settled_bed(scenario, n, a.settle)
+    period = 2.0 * math.pi / motion.shaft_speed
+    every = max(int(round(period / SAMPLES_PER_CYCLE / dt)), 1)
+    steps = int(round(a.duration / dt))
+    timed = int(round((a.measure_from if a.timed_from is None else a.timed_from) / dt))
+    # not the first step: a fresh engine (every round but the first, every precision but the
+    # settling one) compiles Taichi's kernels on its first run
+    timed = min(max(timed, 1), steps - 1)
+    if steps - int(round(a.measure_from / dt)) < 2 * every:
+        raise SystemExit(
+            f"peer.py: --duration {a.duration} s leaves fewer than two "
+            f"circulation samples (one every {every * dt:.4g} s) after "
+            f"--measure-from {a.measure_from} s"
+        )
+    radius = model.radius.to_numpy()[:n].astype(float)
+    common = {
+        "n": n,
+        "gamma_deg": gamma,
+        "radius_mm": float(radius[0]) * 1e3,
+        "dt_s": dt,
+        "steps": steps,
+        "timed_steps": steps - timed,
+        "faces": len(mesh.faces),
+        "resolution": f"{scenario.bowl.resolution.toroidal}x{scenario.bowl.resolution.poloidal}",
+        "setup_and_settle_s": setup,
+    }
+    return Case(
+        scenario,
+        motion,
+        mesh,
+        dt,
+        n,
+        steps,
+        every,
+        timed,
+        eng.state.to_numpy(),
+        radius,
+        float(model.skin[None]) / float(radius.min()),
+        common,
+        a.out / f"n{n}_g{gamma:g}",
+        model,
+        eng,
+        scenario.simulation.precision,
+    )
+
+
+def run_vibrobowl(case: Case, eng, mean_radius: float, center_height: float):
+    """Vibrate ``eng`` (at the settled bed) for the case's steps; (circulation, seconds of
+    the timed steps, lost grains). Samples are taken between the timed runs."""
     from vibrobowl.kernels.status import STATUS_ESCAPED
     from vibrobowl.metrics.circulation import Circulation
 
-    n = model.n_grains
+    n, motion, steps, every, timed_from = case.n, case.motion, case.steps, case.every, case.timed
     circ = Circulation(mean_radius, center_height)
     eng.set_motion(motion, 0.0)
 
@@ -97,29 +196,68 @@ def run_vibrobowl(
     return circ, wall, eng.lost
 
 
+def vibrobowl_engine(case: Case, precision: str):
+    """An engine in ``precision`` at the settled bed: the settling engine itself at first,
+    then a fresh one (bit for bit the same vibration); another precision restarts Taichi
+    and builds the model again, the settled state loaded into it. A fresh engine's first
+    run compiles its kernels (seconds): the first step is never timed (:func:`prepare`)."""
+    from vibrobowl.dem.engine import Engine
+    from vibrobowl.dem.setup import media_in_bowl
+    from vibrobowl.dynamics import HeldMotion
+
+    if precision == case.precision:
+        if case.fresh:
+            case.fresh = False
+        else:
+            case.eng = restart(case.model, case.eng, case.settled, case.motion)
+        return case.eng
+    sim = case.scenario.simulation.model_copy(update={"precision": precision})
+    scenario = case.scenario.model_copy(update={"simulation": sim})
+    model, state, dt, _ = media_in_bowl(scenario, count=case.n, motion=case.motion)
+    if dt != case.dt:
+        raise SystemExit(f"peer.py: {precision} gives dt {dt} s, not {case.dt} s")
+    state.from_numpy(case.settled)
+    eng = Engine(model, state, dt, HeldMotion.at(case.motion, 0.0))
+    case.model, case.precision, case.fresh = model, precision, False
+    case.eng = eng
+    return eng
+
+
+def restart(model, eng, settled: dict, motion):
+    """A fresh engine on the settled bed (``settled``: its state, with its clock, after
+    settling with the bowl held at the vibration's starting pose): the same vibration
+    again."""
+    from vibrobowl.dem.engine import Engine
+    from vibrobowl.dynamics import HeldMotion
+
+    eng.state.from_numpy(settled)
+    return Engine(model, eng.state, eng.dt, HeldMotion.at(motion, 0.0))
+
+
 def run_liggghts(
     workdir: Path,
-    ranks: int,
-    scenario,
-    motion,
-    model,
-    eng,
-    dt: float,
-    mesh,
+    case: Case,
+    settings: liggghts.Settings,
     steps: int,
-    every: int,
     timed_from: int,
-):
-    """Write the deck for the engine's present (settled) grains, run it, read it back."""
+    modify_timing: bool = True,
+    keep_dumps: bool = True,
+) -> dict:
+    """Write the deck for the case's settled grains, run it for ``steps`` (timed from
+    ``timed_from``), read it back: the circulation, the timed window's loop time, steps,
+    timing table (sections and fixes, s) and neighbour builds, the dangerous builds of the
+    whole run, the grains left, the mesh's largest distance from vibrobowl's pose (m) and
+    the positions of the first sample after step 0."""
     import trimesh
 
     from vibrobowl.metrics.circulation import Circulation
 
+    scenario, motion, mesh, dt, n = case.scenario, case.motion, case.mesh, case.dt, case.n
     workdir.mkdir(parents=True, exist_ok=True)
-    n = model.n_grains
-    x = eng.state.x.to_numpy()[:n].astype(float)
-    v = eng.state.v.to_numpy()[:n].astype(float)
-    radius = model.radius.to_numpy()[:n].astype(float)
+    for old in [*workdir.glob("mesh*.stl"), *workdir.glob("dump.grains*")]:
+        old.unlink()
+    x = case.settled["x"][:n].astype(float)
+    v = case.settled["v"][:n].astype(float)
     centre0, rot0 = motion.pose(0.0)
     placed = mesh.copy()
     placed.vertices = centre0 + mesh.vertices @ rot0.T
@@ -136,50 +274,76 @@ def run_liggghts(
         workdir / "grains.data",
         x,
         v,
-        radius,
+        case.radius,
         scenario.materials[scenario.media.material].density,
         (lo, hi),
     )
-    mesh_every = max(steps // 3 + 7, 1)
-    liggghts.write_input(
+    r_min, r_max = float(case.radius.min()), float(case.radius.max())
+    skin = (case.skin_r if settings.skin is None else settings.skin) * r_min
+    samples = sample_steps(steps, case.every)
+    # the mesh at three samples over the run (its pose at step 0 is the exported one)
+    mesh_samples = {min(samples, key=lambda s: abs(s - steps * f)) for f in (1 / 3, 2 / 3, 1)}
+    runs = liggghts.write_input(
         workdir / "in.bowl",
         materials=scenario.materials,
         contact=scenario.contact,
         grain_material=scenario.media.material,
         wall_material=scenario.bowl.material,
         dt=dt,
-        skin=float(model.skin[None]),
-        steps=steps,
-        dump_every=every,
+        skin=skin,
+        cutoff=2.0 * r_max + skin,
+        settings=settings,
         motion=motion,
         centre0=centre0,
-        mesh_dump_step=mesh_every,
+        steps=steps,
+        samples=samples,
+        mesh_samples=mesh_samples,
         timed_from=timed_from,
+        modify_timing=modify_timing,
     )
-    for old in workdir.glob("mesh*.stl"):
-        old.unlink()
-    cmd = ["liggghts", "-in", "in.bowl", "-log", "log.liggghts"]  # (-screen none crashes it)
-    if ranks > 1:
-        cmd = ["mpirun", "--allow-run-as-root", "--bind-to", "none", "-np", str(ranks)] + cmd
+    cmd = settings.command("in.bowl", "log.liggghts")
     env = dict(os.environ, OMP_NUM_THREADS="1")
     proc = subprocess.run(cmd, cwd=workdir, env=env, capture_output=True, text=True)
     log = (workdir / "log.liggghts").read_text() if (workdir / "log.liggghts").exists() else ""
-    if proc.returncode != 0 or "Loop time" not in log:
+    done = liggghts.read_runs(log)
+    if proc.returncode != 0 or len(done) != len(runs) + 1:
         tail = "\n".join((log or proc.stdout + proc.stderr).splitlines()[-15:])
         raise SystemExit(f"LIGGGHTS failed in {workdir} (exit {proc.returncode}):\n{tail}")
-    loop, _, run_steps, atoms = liggghts.loop_time(log)
+    timed = [r for (first, _), r in zip(runs, done[1:]) if first >= timed_from]
+    sections: dict[str, float] = {}
+    fixes: dict[str, float] = {}
+    for r in timed:
+        for name, t in r["sections"].items():
+            sections[name] = sections.get(name, 0.0) + t
+        for name, t in r["fixes"].items():
+            fixes[name] = fixes.get(name, 0.0) + t
     circ = Circulation(scenario.bowl.mean_radius, scenario.bowl.center_height)
-    for step, xs in liggghts.read_dump(workdir / "dump.grains", n):
+    first = None
+    for step in samples:
+        path = workdir / f"dump.grains.{step}"
+        ((_, xs),) = liggghts.read_dump(path, n)
+        if step == samples[1]:
+            first = xs.copy()
         keep = np.isfinite(xs[:, 0])
         xs[~keep] = 0.0
         circ.sample(step * dt, body_frame(motion, step * dt, xs), keep=keep)
+        if not keep_dumps:
+            path.unlink()
     error = mesh_error(workdir, motion, mesh, dt)
+    if not keep_dumps:
+        for f in workdir.glob("mesh*.stl"):
+            f.unlink()
     return {
         "circ": circ,
-        "loop_s": loop,
-        "steps": run_steps,
-        "atoms_end": atoms,
+        "loop_s": sum(r["loop_s"] for r in timed),
+        "steps": sum(r["steps"] for r in timed),
+        "sections": sections,
+        "fixes": fixes,
+        "builds": sum(r["builds"] for r in timed),
+        "dangerous": sum(r["dangerous"] for r in done),
+        "atoms_end": done[-1]["atoms"],
         "mesh_error_m": error,
+        "first_sample": first,
     }
 
 
@@ -200,112 +364,156 @@ def mesh_error(workdir: Path, motion, mesh, dt: float) -> float:
     return worst
 
 
-def restart(model, eng, settled: dict, motion):
-    """A fresh engine on the settled bed (``settled``: its state, with its clock, after
-    settling with the bowl held at the vibration's starting pose): the same vibration
-    again."""
-    from vibrobowl.dem.engine import Engine
-    from vibrobowl.dynamics import HeldMotion
+def liggghts_row(res: dict, case: Case, settings: liggghts.Settings, since: float) -> dict:
+    """A LIGGGHTS run's row (``res`` from :func:`run_liggghts`)."""
+    s = settings.normal()
+    skin = case.skin_r if s.skin is None else s.skin
+    t = np.asarray(res["circ"].times)
+    pick = since if np.count_nonzero(t >= since) >= 2 else -math.inf
+    return {
+        **case.common,
+        "code": "LIGGGHTS 3.8",
+        "precision": "f64",
+        "parallel": f"{s.ranks} MPI",
+        "settings": {**asdict(s), "skin": skin},
+        "particle_steps_per_s": case.n * res["steps"] / res["loop_s"],
+        "timed_steps": res["steps"],
+        "wall_s": res["loop_s"],
+        "breakdown_s": res["sections"],
+        "fixes_s": res["fixes"],
+        "movers_s": sum(v for k, v in res["fixes"].items() if k.endswith(" move/mesh")),
+        "neighbor_builds": res["builds"],
+        "dangerous_builds": res["dangerous"],
+        "toroidal_rad_s": res["circ"].rates(since=pick)[0],
+        "samples": int(np.count_nonzero(t >= pick)),
+        "lost": case.n - res["atoms_end"],
+        "mesh_error_mm": res["mesh_error_m"] * 1e3,
+    }
 
-    eng.state.from_numpy(settled)
-    return Engine(model, eng.state, eng.dt, HeldMotion.at(motion, 0.0))
 
-
-def one_round(
-    a,
-    case: Path,
-    scenario,
-    motion,
-    model,
-    eng,
-    dt: float,
-    mesh,
-    steps: int,
-    every: int,
-    timed: int,
-    common: dict,
-    setup: float,
-) -> list[dict]:
-    """Every LIGGGHTS run (``a.ranks``) and then vibrobowl's, from the engine's settled bed:
-    their rows."""
-    n = common["n"]
-    rows = []
-    for ranks in a.ranks if "liggghts" in a.codes else ():
+def one_round(a, case: Case, settings: list) -> list[dict]:
+    """Every LIGGGHTS run (one a settings) and then vibrobowl's in each precision, from the
+    case's settled bed: their rows. Both codes' circulation must come from samples at the
+    same times."""
+    rows, times = [], []
+    for s in settings if "liggghts" in a.codes else ():
         res = run_liggghts(
-            case / f"liggghts_np{ranks}",
-            ranks,
-            scenario,
-            motion,
-            model,
-            eng,
-            dt,
-            mesh,
-            steps,
-            every,
-            timed,
+            case.out / f"liggghts_{s.label()}",
+            case,
+            s,
+            case.steps,
+            case.timed,
+            a.modify_timing == "on",
         )
-        rows.append(
-            {
-                **common,
-                "code": "LIGGGHTS 3.8",
-                "parallel": f"{ranks} MPI",
-                "particle_steps_per_s": n * res["steps"] / res["loop_s"],
-                "timed_steps": res["steps"],
-                "wall_s": res["loop_s"],
-                "toroidal_rad_s": res["circ"].rates(since=a.measure_from)[0],
-                "lost": n - res["atoms_end"],
-                "mesh_error_mm": res["mesh_error_m"] * 1e3,
-            }
-        )
+        times.append(res["circ"].times)
+        rows.append(liggghts_row(res, case, s, a.measure_from))
         print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
-    if "vibrobowl" in a.codes:
-        circ, wall, lost = run_vibrobowl(
-            motion,
-            model,
-            eng,
-            dt,
-            steps,
-            every,
-            scenario.bowl.mean_radius,
-            scenario.bowl.center_height,
-            timed,
-        )
+    for precision in a.precision if "vibrobowl" in a.codes else ():
+        eng = vibrobowl_engine(case, precision)
+        bowl = case.scenario.bowl
+        circ, wall, lost = run_vibrobowl(case, eng, bowl.mean_radius, bowl.center_height)
+        times.append(circ.times)
+        t = np.asarray(circ.times)
         rows.append(
             {
-                **common,
+                **case.common,
                 "code": "vibrobowl",
+                "precision": precision,
                 "parallel": f"{a.threads} threads",
-                "particle_steps_per_s": n * (steps - timed) / wall,
+                "particle_steps_per_s": case.n * (case.steps - case.timed) / wall,
                 "wall_s": wall,
                 "toroidal_rad_s": circ.rates(since=a.measure_from)[0],
+                "samples": int(np.count_nonzero(t >= a.measure_from)),
                 "lost": lost,
-                "setup_and_settle_s": setup,
             }
         )
         print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
+    for other in times[1:]:
+        if len(other) != len(times[0]) or not np.allclose(other, times[0], rtol=0, atol=1e-9):
+            raise SystemExit("peer.py: the codes' circulation samples are not at the same times")
     return rows
 
 
 def ratios(rows: list[dict]) -> list[str]:
-    """Per N, γ: vibrobowl's particle-steps/s over the better LIGGGHTS run's of the same
-    round, each round's and their median."""
+    """Per N, γ and vibrobowl precision: vibrobowl's particle-steps/s over the best
+    LIGGGHTS run's of the same round, each round's and their median."""
     ours, theirs = {}, {}
     for r in rows:
         key = (r["n"], r["gamma_deg"], r["round"])
-        side = ours if r["code"] == "vibrobowl" else theirs
-        side[key] = max(side.get(key, 0.0), r["particle_steps_per_s"])
+        if r["code"] == "vibrobowl":
+            ours[key + (r["precision"],)] = r["particle_steps_per_s"]
+        else:
+            theirs[key] = max(theirs.get(key, 0.0), r["particle_steps_per_s"])
     per: dict[tuple, list[float]] = {}
-    for key in sorted(ours.keys() & theirs.keys()):
-        per.setdefault(key[:2], []).append(ours[key] / theirs[key])
+    for key in sorted(ours):
+        if key[:3] in theirs:
+            per.setdefault((key[0], key[1], key[3]), []).append(ours[key] / theirs[key[:3]])
     return [
-        f"N = {n}, γ = {gamma:g}°: vibrobowl / better LIGGGHTS = "
+        f"N = {n}, γ = {gamma:g}°: vibrobowl {prec} / best LIGGGHTS (f64) = "
         + ", ".join(f"{x:.2f}" for x in v)
         + (f" (median {float(np.median(v)):.2f}, {len(v)} rounds)" if len(v) > 1 else "")
-        for (n, gamma), v in per.items()
+        for (n, gamma, prec), v in per.items()
     ]
 
 
-def main() -> None:
+CASE_COLUMNS = [
+    ("N", 7, lambda r: r["n"]),
+    ("γ", 5, lambda r: f"{r['gamma_deg']:g}"),
+    ("round", 5, lambda r: r["round"]),
+]
+
+
+def comparison_table(rows: list[dict], as_json: bool) -> None:
+    """Every row, LIGGGHTS's timing tables and the ratios (or the rows as JSON)."""
+
+    def mesh(r):
+        return f"{r['mesh_error_mm'] * 1e3:.1f}" if "settings" in r else "–"
+
+    emit(
+        rows,
+        as_json,
+        CASE_COLUMNS
+        + [
+            ("code", 13, lambda r: r["code"]),
+            ("parallel", 10, lambda r: r["parallel"]),
+            ("prec", 4, lambda r: r["precision"]),
+            ("M p-steps/s", 12, lambda r: f"{r['particle_steps_per_s'] / 1e6:.3f}"),
+            ("wall s", 8, lambda r: f"{r['wall_s']:.1f}"),
+            ("rad/s", 8, lambda r: f"{r['toroidal_rad_s']:.3f}"),
+            ("lost", 5, lambda r: r["lost"]),
+            ("mesh µm", 7, mesh),
+        ],
+    )
+    if as_json:
+        return
+    print("(prec: f32 is vibrobowl's mixed precision, positions in f64; LIGGGHTS runs in f64)")
+    ours = [r for r in rows if "settings" in r]
+    if ours:
+        print("\nLIGGGHTS's timing over the timed window (s, % of its loop time; movers: its")
+        print("move/mesh fixes, part of Modfy):")
+        label = ("settings", 62, lambda r: liggghts.Settings(**r["settings"]).label())
+        emit(ours, False, CASE_COLUMNS + [label] + liggghts.breakdown_columns())
+    print()
+    for line in ratios(rows):
+        print(line)
+
+
+def settings_from(a) -> liggghts.Settings:
+    """The LIGGGHTS settings of the command line (ranks: the largest of ``--ranks``)."""
+    return liggghts.Settings(
+        ranks=max(a.ranks),
+        bind=a.bind,
+        processors=a.processors,
+        skin=a.liggghts_skin,
+        neigh_every=a.neigh_every,
+        neigh_delay=a.neigh_delay,
+        neigh_binsize=a.neigh_binsize,
+        sort_every=a.sort_every,
+        sort_binsize=a.sort_binsize,
+    )
+
+
+def arguments():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("--config", type=Path, default=PAPER)
     p.add_argument("--n", type=int, nargs="+", default=[10000])
@@ -327,6 +535,13 @@ def main() -> None:
     p.add_argument("--ranks", type=int, nargs="+", default=[1, 2])
     p.add_argument("--threads", type=int, default=2)
     p.add_argument(
+        "--precision",
+        nargs="+",
+        choices=["f32", "f64"],
+        default=["f32", "f64"],
+        help="vibrobowl's simulation.precision, a run each (f32: positions in f64)",
+    )
+    p.add_argument(
         "--codes",
         nargs="+",
         choices=["liggghts", "vibrobowl"],
@@ -344,79 +559,71 @@ def main() -> None:
         "same settled bed (the ratio of a round compares runs minutes apart)",
     )
     p.add_argument("--json", action="store_true", help="one JSON object per row")
+    g = p.add_argument_group("LIGGGHTS's settings (liggghts.Settings)")
+    g.add_argument("--bind", choices=["none", "core"], default="none", help="mpirun --bind-to")
+    g.add_argument("--processors", default="* * *", help="the MPI grid, e.g. '2 1 1'")
+    g.add_argument(
+        "--liggghts-skin",
+        type=float,
+        default=None,
+        metavar="F",
+        help="neighbour skin, grain radii (default: vibrobowl's simulation.skin)",
+    )
+    g.add_argument("--neigh-every", type=int, default=1)
+    g.add_argument("--neigh-delay", type=int, default=0)
+    g.add_argument(
+        "--neigh-binsize",
+        type=float,
+        default=0.0,
+        metavar="F",
+        help="neighbour bins, × the neighbour cutoff (0: LIGGGHTS's ½)",
+    )
+    g.add_argument("--sort-every", type=int, default=1000, help="atom_modify sort Nfreq, 0: off")
+    g.add_argument(
+        "--sort-binsize",
+        type=float,
+        default=0.0,
+        metavar="F",
+        help="sort bins, × the neighbour cutoff (0: LIGGGHTS's ½)",
+    )
+    g.add_argument(
+        "--modify-timing",
+        choices=["on", "off"],
+        default="on",
+        help="LIGGGHTS's per-fix timing (Modfy and a line a fix in its table)",
+    )
     a = p.parse_args()
     if a.repeat < 1:
         raise SystemExit(f"peer.py: --repeat must be at least 1, not {a.repeat}")
-    if shutil.which("liggghts") is None:
+    if "liggghts" in a.codes and shutil.which("liggghts") is None:
         raise SystemExit("peer.py: no 'liggghts' on PATH (apt-get install liggghts)")
+    return a
+
+
+def main() -> None:
+    a = arguments()
+    machine = cpu()
+    if a.json:
+        print(json.dumps({"kind": "machine", **machine}), flush=True)
+    else:
+        print(f"CPU: {machine['cpu']} ({machine['cpus']} logical CPUs), L3: {machine['l3']}")
+        print(
+            "Timed: each code's stepping only; both sample between timed runs (LIGGGHTS: "
+            "write_dump between `run … pre no` segments, the segments' loop times summed)",
+            flush=True,
+        )
     rows = []
     for n in a.n:
         for gamma in a.gamma:
-            scenario = bowl_scenario(a.config, n, gamma, a.threads, a.bed_of, tuple(a.set))
-            motion, model, eng, dt, mesh, setup = settled_bed(scenario, n, a.settle)
-            period = 2.0 * math.pi / motion.shaft_speed
-            every = max(int(round(period / SAMPLES_PER_CYCLE / dt)), 1)
-            steps = int(round(a.duration / dt))
-            timed = int(round((a.measure_from if a.timed_from is None else a.timed_from) / dt))
-            timed = min(timed, steps - 1)
-            if steps - int(round(a.measure_from / dt)) < 2 * every:
-                raise SystemExit(
-                    f"peer.py: --duration {a.duration} s leaves fewer than two "
-                    f"circulation samples (one every {every * dt:.4g} s) after "
-                    f"--measure-from {a.measure_from} s"
-                )
-            radius = float(model.radius.to_numpy()[0])
-            common = {
-                "n": n,
-                "gamma_deg": gamma,
-                "radius_mm": radius * 1e3,
-                "dt_s": dt,
-                "steps": steps,
-                "timed_steps": steps - timed,
-                "faces": len(mesh.faces),
-                "resolution": f"{scenario.bowl.resolution.toroidal}x"
-                f"{scenario.bowl.resolution.poloidal}",
-            }
-            case = a.out / f"n{n}_g{gamma:g}"
-            settled = eng.state.to_numpy()
+            case = prepare(a, n, gamma)
+            given = settings_from(a)
+            if given.skin is None:  # vibrobowl's, in grain radii
+                given = replace(given, skin=round(case.skin_r, 6))
+            chosen = [replace(given, ranks=r).normal() for r in a.ranks]
             for round_ in range(a.repeat):
-                if round_ > 0:  # the settled bed again on a fresh engine: bit for bit the
-                    # same vibration (tests/validation/test_dem_bowl.py, the checkpoint test)
-                    eng = restart(model, eng, settled, motion)
-                common["round"] = round_ + 1
-                rows += one_round(
-                    a,
-                    case,
-                    scenario,
-                    motion,
-                    model,
-                    eng,
-                    dt,
-                    mesh,
-                    steps,
-                    every,
-                    timed,
-                    common,
-                    setup,
-                )
-    emit(
-        rows,
-        a.json,
-        [
-            ("N", 7, lambda r: r["n"]),
-            ("γ", 5, lambda r: f"{r['gamma_deg']:g}"),
-            ("round", 5, lambda r: r["round"]),
-            ("code", 13, lambda r: r["code"]),
-            ("parallel", 10, lambda r: r["parallel"]),
-            ("M p-steps/s", 12, lambda r: f"{r['particle_steps_per_s'] / 1e6:.3f}"),
-            ("wall s", 8, lambda r: f"{r['wall_s']:.1f}"),
-            ("rad/s", 8, lambda r: f"{r['toroidal_rad_s']:.3f}"),
-            ("lost", 5, lambda r: r["lost"]),
-        ],
-    )
-    if not a.json:
-        for line in ratios(rows):
-            print(line)
+                case.common["round"] = round_ + 1
+                rows += one_round(a, case, chosen)
+    comparison_table(rows, a.json)
 
 
 if __name__ == "__main__":
