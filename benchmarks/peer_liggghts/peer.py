@@ -6,7 +6,8 @@
         [LIGGGHTS settings: --bind none --processors '* * *' --liggghts-skin F
          --neigh-every 1 --neigh-delay 0 --neigh-binsize 0 --sort-every 1000
          --sort-binsize 0 --modify-timing on]
-        [--out DIR] [--json]
+        [--search [--search-k 2] [--search-threshold 0.03] [--search-passes 3]
+         [--search-duration 0.15] [--search-timed-from 0.05]] [--out DIR] [--json]
 
 For each N and γ: vibrobowl fills N grains of the config's media (no parts: LIGGGHTS-PUBLIC
 has no rigid clumps) into the bowl held at the pose the steady vibration starts from and
@@ -32,7 +33,12 @@ displacement is ~3 mm).
 
 LIGGGHTS's settings (neighbour skin in grain radii — default vibrobowl's —, neighbour bins,
 ``every``/``delay`` with ``check yes``, ``atom_modify sort``, the MPI grid and binding)
-change how it computes, not the model (liggghts.Settings).
+change how it computes, not the model (liggghts.Settings; search.py says why each is safe).
+``--search`` first searches them on the settled bed (search.py: one setting at a time from
+the best so far, each configuration the best of ``--search-k`` runs of ``--search-duration``
+s timed from ``--search-timed-from``), prints every configuration tried and the best as
+options of this script, and then runs the comparison with the best alone: its LIGGGHTS run
+is the denominator of the ratio.
 
 ``--repeat K`` runs K rounds of every code from the same settled bed (vibrobowl on a fresh
 engine after the first round: bit for bit the same vibration) and prints vibrobowl's rate
@@ -62,6 +68,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import liggghts
+import search
 from common import PAPER, bowl_scenario, emit, settled_bed
 
 from vibrobowl.stages import SAMPLES_PER_CYCLE
@@ -498,6 +505,81 @@ def comparison_table(rows: list[dict], as_json: bool) -> None:
         print(line)
 
 
+def search_settings(a, case: Case, start: liggghts.Settings) -> liggghts.Settings:
+    """LIGGGHTS's best settings on the case's bed (search.py), each configuration the best
+    of ``--search-k`` runs of ``--search-duration`` s timed from ``--search-timed-from``;
+    prints every configuration tried and the best as options of this script. ``dx_um``: the
+    largest distance of a grain at the first sample from where the first configuration
+    had it (the same model computed otherwise differs by round-off grown chaotically)."""
+    steps = int(round(a.search_duration / case.dt))
+    timed = int(round(a.search_timed_from / case.dt))
+    if not 0 <= timed < steps or len(sample_steps(steps, case.every)) < 3:
+        raise SystemExit(
+            f"peer.py: --search-duration {a.search_duration} s must pass --search-timed-from "
+            f"and hold two samples (one every {case.every * case.dt:.4g} s)"
+        )
+    trials: list[dict] = []
+    first: list[np.ndarray] = []
+    began = time.perf_counter()
+
+    def measure(s: liggghts.Settings):
+        runs = [
+            run_liggghts(
+                case.out / "search" / s.label() / f"run{j + 1}",
+                case,
+                s,
+                steps,
+                timed,
+                a.modify_timing == "on",
+                keep_dumps=False,
+            )
+            for j in range(a.search_k)
+        ]
+        res = max(runs, key=lambda r: r["steps"] / r["loop_s"])
+        if not first:
+            first.append(runs[0]["first_sample"])
+        row = {
+            **liggghts_row(res, case, s, a.search_timed_from),
+            "kind": "search",
+            "trial": len(trials) + 1,
+            "runs_m": [case.n * r["steps"] / r["loop_s"] / 1e6 for r in runs],
+            "dangerous_builds": max(r["dangerous"] for r in runs),
+            "dx_um": max(float(np.nanmax(np.abs(r["first_sample"] - first[0]))) for r in runs)
+            * 1e6,
+        }
+        trials.append(row)
+        print(json.dumps(row), file=sys.stderr, flush=True)
+        return None if row["dangerous_builds"] else row["particle_steps_per_s"]
+
+    dims = search.dimensions(a.ranks, case.skin_r)
+    best, _ = search.coordinate_search(measure, start, dims, a.search_threshold, a.search_passes)
+    minutes = (time.perf_counter() - began) / 60.0
+    head = f"N = {case.n}, γ = {case.common['gamma_deg']:g}°"
+    if a.json:
+        for row in trials:
+            print(json.dumps(row))
+        print(
+            json.dumps(
+                {
+                    "kind": "best",
+                    "n": case.n,
+                    "gamma_deg": case.common["gamma_deg"],
+                    "settings": asdict(best),
+                    "flags": best.flags(),
+                }
+            )
+        )
+    else:
+        print(
+            f"\nLIGGGHTS settings search, {head}: {len(trials)} configurations, "
+            f"{len(trials) * a.search_k} runs of {steps} steps timed from step {timed}, "
+            f"{minutes:.1f} min"
+        )
+        search.print_trials(trials, best)
+        print(f"\nbest, {head}: {best.flags()}\n", flush=True)
+    return best
+
+
 def settings_from(a) -> liggghts.Settings:
     """The LIGGGHTS settings of the command line (ranks: the largest of ``--ranks``)."""
     return liggghts.Settings(
@@ -592,11 +674,22 @@ def arguments():
         default="on",
         help="LIGGGHTS's per-fix timing (Modfy and a line a fix in its table)",
     )
+    s = p.add_argument_group("the settings search (search.py)")
+    s.add_argument("--search", action="store_true", help="search LIGGGHTS's settings first")
+    s.add_argument("--search-k", type=int, default=2, help="runs a configuration, best taken")
+    s.add_argument("--search-threshold", type=float, default=0.03, help="least gain to move")
+    s.add_argument("--search-passes", type=int, default=3, help="most passes over the settings")
+    s.add_argument("--search-duration", type=float, default=0.15, help="s of vibration a run")
+    s.add_argument("--search-timed-from", type=float, default=0.05, help="s, timed from")
     a = p.parse_args()
     if a.repeat < 1:
         raise SystemExit(f"peer.py: --repeat must be at least 1, not {a.repeat}")
+    if a.search_k < 1:
+        raise SystemExit(f"peer.py: --search-k must be at least 1, not {a.search_k}")
     if "liggghts" in a.codes and shutil.which("liggghts") is None:
         raise SystemExit("peer.py: no 'liggghts' on PATH (apt-get install liggghts)")
+    if a.search and "liggghts" not in a.codes:
+        raise SystemExit("peer.py: --search searches LIGGGHTS's settings: --codes liggghts")
     return a
 
 
@@ -619,7 +712,10 @@ def main() -> None:
             given = settings_from(a)
             if given.skin is None:  # vibrobowl's, in grain radii
                 given = replace(given, skin=round(case.skin_r, 6))
-            chosen = [replace(given, ranks=r).normal() for r in a.ranks]
+            if a.search:
+                chosen = [search_settings(a, case, given)]
+            else:
+                chosen = [replace(given, ranks=r).normal() for r in a.ranks]
             for round_ in range(a.repeat):
                 case.common["round"] = round_ + 1
                 rows += one_round(a, case, chosen)
