@@ -51,24 +51,31 @@ def engine(
     box=0.05,
     slots=16,
     mesh=None,
+    scenario=None,
     **law,
 ):
+    """An engine of grains at ``x`` (n, 3) m. The grains are ceramic of the module's
+    constants with the law of :func:`tables` (``law``: its arguments), or, with
+    ``scenario`` (a :class:`vibrobowl.config.Scenario`), its media: their material, density
+    and the scenario's whole contact table."""
     fp = runtime.init(precision=precision, threads=threads)
     x = np.atleast_2d(np.asarray(x, dtype=float))
     n = len(x)
     radius = np.broadcast_to(np.asarray(radius, dtype=float), (n,))
+    material = "ceramic" if scenario is None else scenario.media.material
+    density = RHO if scenario is None else scenario.materials[material].density
     model = Model.build(
         radius,
-        RHO,
-        "ceramic",
-        tables(**law),
+        density,
+        material,
+        tables(**law) if scenario is None else scenario_tables(scenario),
         planes=planes,
         gravity=gravity,
         domain=((-box, -box, -box), (box, box, box)),
         slots=slots,
         fp=fp,
         mesh=mesh,
-        mesh_material="ceramic",
+        mesh_material=material,
     )
     state = State(model)
     state.set(x, v if v is not None else np.zeros((n, 3)), w if w is not None else np.zeros((n, 3)))
@@ -137,6 +144,79 @@ def hertz_impact(v, m_eff, r_eff, e_star):
     delta_max = (15.0 * m_eff * v**2 / (16.0 * e_star * math.sqrt(r_eff))) ** 0.4
     shape, _ = quad(lambda s: 1.0 / math.sqrt(1.0 - s**2.5), 0.0, 1.0)
     return delta_max, 2.0 * shape * delta_max / v
+
+
+def damped_hertz_impact(v, m_eff, r_eff, e_star, beta):
+    """The contact law's own impact in continuous time: m*·δ̈ = −4/3·E*·√R*·δ^{3/2} − γ_n·δ̇
+    with the damping of kernels/contact.py, γ_n = −2·√(5/6)·β·√(2·E*·√(R*·δ)·m*) (Tsuji et
+    al. 1992 as EDEM and LIGGGHTS write it; written out here, not taken from the kernel's
+    tables, so that a slip there shows), from δ = 0 at approach speed v (m/s), integrated
+    to round-off; β = 0 gives :func:`hertz_impact`'s duration. Returns (rebound speed ÷ v,
+    duration in s)."""
+    from scipy.integrate import solve_ivp
+
+    k = 4.0 / 3.0 * e_star * math.sqrt(r_eff)
+    c = -2.0 * math.sqrt(5.0 / 6.0) * beta * math.sqrt(2.0 * e_star * math.sqrt(r_eff) * m_eff)
+
+    def rhs(_, y):
+        d = max(y[0], 0.0)
+        return [y[1], -(k * d**1.5 + c * d**0.25 * y[1]) / m_eff]
+
+    def ends(_, y):
+        return y[0]
+
+    ends.terminal, ends.direction = True, -1
+    _, t_elastic = hertz_impact(v, m_eff, r_eff, e_star)
+    sol = solve_ivp(rhs, (0.0, 4 * t_elastic), [0.0, v], events=ends, rtol=1e-11, atol=1e-16)
+    return -sol.y_events[0][0][1] / v, float(sol.t_events[0][0])
+
+
+def collide(kind, v0, dt, radius=R, plane=FLOOR, gap=1e-6, **options):
+    """A head-on impact at approach speed ``v0`` (m/s), no gravity: two grains ("pair") or
+    one onto ``plane`` ("plane"), stepped by ``dt`` until the contact has begun and ended
+    (``options``: :func:`engine`'s). Returns (engine, overlap in m at steps 0, 1, …)."""
+    if kind == "pair":
+        x = [[-radius - gap, 0, 0], [radius + gap, 0, 0]]
+        v = [[v0 / 2, 0, 0], [-v0 / 2, 0, 0]]
+        eng = engine(x, v, radius=radius, dt=dt, **options)
+    else:
+        up = np.asarray(plane.normal, dtype=float)
+        x = np.asarray(plane.point, dtype=float) + (radius + gap) * up
+        eng = engine([x], [-v0 * up], radius=radius, planes=[plane], dt=dt, **options)
+
+    def overlap():
+        x = eng.state.x.to_numpy()
+        if kind == "pair":
+            return 2 * radius - (x[1, 0] - x[0, 0])
+        return radius - (x[0] - plane.point) @ up
+
+    overlaps = [overlap()]
+    while True:
+        eng.run(1)
+        overlaps.append(overlap())
+        if overlaps[-1] < 0 and max(overlaps) > 0:  # the contact began and has ended
+            return eng, np.array(overlaps)
+
+
+def rebound(kind, eng, plane=FLOOR):
+    """Separation speed after :func:`collide` (m/s): of the pair, or off the plane."""
+    v = eng.state.v.to_numpy()
+    if kind == "pair":
+        return v[1, 0] - v[0, 0]
+    return v[0] @ np.asarray(plane.normal, dtype=float)
+
+
+def contact_duration(overlaps, dt):
+    """How long a contact lasted (s), from the overlaps at each step of ``dt`` (s) of one
+    impact (:func:`collide`): between the crossings of δ = 0 interpolated within their steps.
+    A step's drift is a straight line (velocity Verlet moves a body at its half-step
+    velocity), so the crossings are those of the computed path, not rounded to whole steps —
+    at t_c/16 a step is 6 % of the contact."""
+    inside = np.flatnonzero(overlaps > 0)
+    i, j = inside[0], inside[-1]
+    enter = i - overlaps[i] / (overlaps[i] - overlaps[i - 1])
+    leave = j + overlaps[j] / (overlaps[j] - overlaps[j + 1])
+    return (leave - enter) * dt
 
 
 def e_star_same(e=E, nu=NU):

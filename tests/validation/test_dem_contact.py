@@ -2,38 +2,25 @@
 
 import math
 
-import numpy as np
 import pytest
 
-from helpers.dem import FLOOR, R, e_star_same, engine, hertz_impact, sphere_mass
+from helpers.dem import (
+    FLOOR,
+    R,
+    collide,
+    e_star_same,
+    engine,
+    hertz_impact,
+    rebound,
+    sphere_mass,
+)
 
 V0 = 0.5  # m/s
 
 
 def _collide(kind, restitution, dt):
     """Head-on impact at V0; returns (engine, overlap history per step)."""
-    gap = 1e-6
-    if kind == "pair":
-        x = [[-R - gap, 0, 0], [R + gap, 0, 0]]
-        v = [[V0 / 2, 0, 0], [-V0 / 2, 0, 0]]
-        eng = engine(x, v, dt=dt, restitution=restitution, friction=0.0)
-    else:
-        eng = engine(
-            [[0, 0, R + gap]],
-            [[0, 0, -V0]],
-            planes=[FLOOR],
-            dt=dt,
-            restitution=restitution,
-            friction=0.0,
-        )
-    overlaps = []
-    while True:
-        eng.run(1)
-        x = eng.state.x.to_numpy()
-        delta = (2 * R - (x[1, 0] - x[0, 0])) if kind == "pair" else (R - x[0, 2])
-        overlaps.append(delta)
-        if delta < 0 and max(overlaps) > 0:  # the contact began and has ended
-            return eng, np.array(overlaps)
+    return collide(kind, V0, dt, restitution=restitution, friction=0.0)
 
 
 @pytest.mark.slow
@@ -58,9 +45,7 @@ def test_restitution(kind, e):
         V0, m / 2 if kind == "pair" else m, R / 2 if kind == "pair" else R, e_star_same()
     )
     eng, _ = _collide(kind, e, t_c / 400)
-    v = eng.state.v.to_numpy()
-    rebound = (v[1, 0] - v[0, 0]) if kind == "pair" else v[0, 2]
-    assert abs(rebound / V0 - e) / e < 0.02
+    assert abs(rebound(kind, eng) / V0 - e) / e < 0.02
 
 
 def test_sliding_sphere_ends_rolling_at_five_sevenths():
