@@ -4,10 +4,14 @@
 and contact histories in f32 (vibrobowl.dem.state); ``f64`` is f64 throughout. The contact
 law's other validations (test_dem_contact.py) run in f64 at t_c/400–t_c/2000; a production
 run steps at ``simulation.rayleigh_fraction`` (0.2) of the Rayleigh time, 16–20 steps a
-0.5 m/s impact of configs/quick.yaml's grains. Here, single impacts of quick.yaml's media
-(ceramic, 3 mm, e = 0.5, onto the bowl's steel and onto each other) at the time step the
-runs use, in f32, against the law's continuous solution: restitution and contact duration
-within 2 %.
+0.5 m/s impact of configs/quick.yaml's grains. Here:
+
+1. single impacts of quick.yaml's media (ceramic, 3 mm, e = 0.5, onto the bowl's steel and
+   onto each other) at the time step the runs use, in f32, against the law's continuous
+   solution: restitution and contact duration within 2 %;
+2. quick.yaml's scene (the seed paper's bowl at γ = 90°, media and its three parts), shrunk
+   to what a test affords, 3 seeds in f32 and 3 in f64: the circulation rate, the parts'
+   shear CoV and the energy ledger agree within the seeds' spread.
 
 Measured (2026-12-17, AMD EPYC VM, one thread), at the production step 2.297e-5 s:
 
@@ -25,11 +29,14 @@ f64), where the same impact at e = 1 misses Hertz's time by 0.2 % only: the shor
 the damping term's. The grain-grain contact misses the 2 % bound at the production step,
 and that test is marked as an expected failure (strict: it fails the suite once it
 passes, so that the mark goes).
+
+The bowl's figures are in :func:`bowl_runs`.
 """
 
 import functools
 import math
 
+import numpy as np
 import pytest
 
 from helpers import QUICK
@@ -38,6 +45,7 @@ from vibrobowl import config
 from vibrobowl.dem.materials import damping_beta, effective_moduli
 from vibrobowl.dem.model import Plane
 from vibrobowl.dem.setup import time_step
+from vibrobowl.simulate import run
 
 V0 = 0.5  # m/s, approach speed (test_dem_contact.py's)
 TOLERANCE = 0.02  # relative, on the restitution and on the contact duration
@@ -110,3 +118,121 @@ def test_elastic_contact_time_at_the_production_time_step(kind):
     """The same impact at e = 1 against Hertz's contact time: the spring alone."""
     e, _, t, t_ref = _impact(kind, elastic=True)
     assert abs(e - 1) < TOLERANCE and abs(t / t_ref - 1) < TOLERANCE
+
+
+# quick.yaml's scene as a test affords it: 300 grains (quick.yaml: 2 000) and its three
+# parts, 0.1 s of settling at most, 0.4 s of vibration measured from 0.1 s (quick.yaml:
+# 0.3, 1.0 and 0.4 s); one thread, so that each run is reproducible bit for bit
+SCENE = [
+    "media.count=300",
+    "simulation.settle_time=0.1",
+    "simulation.duration=0.4",
+    "simulation.measure_from=0.1",
+    "simulation.threads=1",
+    "simulation.keep_awake=false",
+]
+SEEDS = (1, 2, 3)
+PRECISIONS = ("f32", "f64")
+# what is compared: the summary's keys, and the ledger's dissipated energy over the
+# vibration by mechanism (J) — the tangential and rolling springs are the f32 histories
+OBSERVABLES = (
+    "circulation_rate_rad_s",
+    "part_shear_cov",
+    "energy_balance_error",
+    "dissipated_normal_J",
+    "dissipated_tangential_J",
+    "dissipated_rolling_J",
+)
+# kinetic + potential + elastic + dissipated + escaped − wall work, ÷ the wall's work, at
+# the default step: 2.0 % for 600 grains (docs/run.md), 1.2–1.5 % here in both precisions
+BALANCE = 0.02
+
+
+def _observables(result) -> dict:
+    s = result.summary
+    normal, tangential, rolling = result.extra["dissipated"][-1]
+    return {
+        **{k: s[k] for k in OBSERVABLES[:3]},
+        "dissipated_normal_J": normal,
+        "dissipated_tangential_J": tangential,
+        "dissipated_rolling_J": rolling,
+        "lost_particles": s["lost_particles"],
+        "wall_time_s": s["wall_time_s"],
+    }
+
+
+@pytest.fixture(scope="module")
+def bowl_runs():
+    """The scene (SCENE) for each seed in each precision, through the run the CLI makes:
+    {precision: [observables per seed]}; prints them with each precision's mean and range.
+
+    Measured (2026-12-17, one thread; mean and range over seeds 1–3, the dissipated
+    energies over the 0.4 s of vibration):
+
+    ========================  ============================  ============================
+    observable                f32                           f64
+    ========================  ============================  ============================
+    circulation, rad/s        −0.472 (−0.502 – −0.447)      −0.491 (−0.585 – −0.430)
+    parts' shear CoV          40.7 (28.4 – 55.1)            30.7 (25.4 – 36.6)
+    energy balance error      0.0131 (0.0129 – 0.0135)      0.0135 (0.0125 – 0.0145)
+    dissipated, normal, J     0.0857 (0.0852 – 0.0864)      0.0857 (0.0844 – 0.0874)
+    dissipated, tangential    0.01775 (0.01755 – 0.0179)    0.01698 (0.01595 – 0.01763)
+    dissipated, rolling       0.00500 (0.00492 – 0.00509)   0.00485 (0.00470 – 0.00503)
+    ========================  ============================  ============================
+
+    Five seeds of each (a probe before this test was written): circulation −0.472
+    (sd 0.023) against −0.484 (sd 0.060) rad/s, shear CoV 36.1 (sd 11.5) against 29.6
+    (sd 4.3), balance error 0.0132 against 0.0135, dissipated 0.1083 against 0.1088 J:
+    every difference within 1.2 standard errors. The parts' CoV is that of a 0.3 s window,
+    in which most of their faces meet no grain (docs/maps.md: over 10 even in quick.yaml's
+    0.6 s).
+    """
+    runs = {p: [] for p in PRECISIONS}
+    for p in PRECISIONS:
+        for seed in SEEDS:
+            sets = [*SCENE, f"simulation.precision={p}", f"simulation.seed={seed}"]
+            runs[p].append(_observables(run(config.load(QUICK, sets))))
+    for key in (*OBSERVABLES, "wall_time_s"):
+        line = [f"{key:24s}"]
+        for p in PRECISIONS:
+            v = np.array([r[key] for r in runs[p]])
+            line.append(
+                f"{p} {v.mean():.4g} (range {np.ptp(v):.3g}: {v.min():.4g} – {v.max():.4g})"
+            )
+        print(" | ".join(line))
+    return runs
+
+
+@pytest.mark.slow
+def test_the_energy_ledger_closes_in_both_precisions(bowl_runs):
+    for p in PRECISIONS:
+        for seed, r in zip(SEEDS, bowl_runs[p]):
+            assert r["lost_particles"] == 0, (p, seed)
+            assert r["energy_balance_error"] < BALANCE, (p, seed, r["energy_balance_error"])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("key", OBSERVABLES)
+def test_the_precisions_agree_within_the_seed_spread(bowl_runs, key):
+    """|mean over the f32 seeds − mean over the f64 seeds| ≤ range of the f32 seeds + range
+    of the f64 seeds.
+
+    The seeds' spread is the physics' own scatter (the fill's draws; the bed is chaotic),
+    so it is the yardstick a precision's effect must stay within. Why this criterion: for
+    3 + 3 seeds drawn from one normal distribution it fails with probability 1.2 %
+    (Monte Carlo), so the six comparisons together fail about 7 % of the time when a change
+    elsewhere redraws every trajectory without changing the physics; and it fails two
+    times in three when the precision shifts the mean by 4 standard deviations of one seed
+    (86 % at 5). The larger of the two ranges alone would fail 5 % a comparison, a
+    quarter of the time for the six; 2 × the difference's standard error 12 % a comparison.
+    The range over all six runs would not do: two means always lie within it.
+
+    What it can see, then, is a shift of about four seeds' standard deviations — by the
+    probe's (five seeds, f32 and f64): 0.09–0.24 rad/s of circulation (20–50 %), 2–9 % of
+    the normal and 6–13 % of the rolling dissipation, 10–35 % of the tangential, 8–25 % of
+    the balance error, and only a change of 60–130 % of the parts' shear CoV, which in so
+    short a window scatters by 15–30 % (one standard deviation) from seed to seed.
+    """
+    a, b = (np.array([r[key] for r in bowl_runs[p]]) for p in PRECISIONS)
+    gap, spread = abs(a.mean() - b.mean()), np.ptp(a) + np.ptp(b)
+    assert gap <= spread, f"{key}: f32 {a}, f64 {b}: |Δ mean| {gap:.3g} > {spread:.3g}"
