@@ -30,6 +30,11 @@ the damping term's. The grain-grain contact misses the 2 % bound at the producti
 and that test is marked as an expected failure (strict: it fails the suite once it
 passes, so that the mark goes).
 
+The step is the grains' own by the runs' rule (:func:`vibrobowl.dem.setup.time_step`),
+what a run of media alone takes; with quick.yaml's parts a run steps at 1.885e-5 s, set by
+their smallest member sphere. The law's continuous restitution is the configured e to
+1e-9, so the restitution is compared with e itself.
+
 The bowl's figures are in :func:`bowl_runs`.
 """
 
