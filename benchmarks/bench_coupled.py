@@ -33,6 +33,7 @@ from common import PAPER, bowl_scenario, emit
 def measure(mode: str, n: int, gamma: float, threads: int, settle, warm, steps, repeat, sets):
     from vibrobowl.dem.engine import Engine
     from vibrobowl.dem.machine import MODE_DRIVE, MODE_FREE, Machine, sagged_pose
+    from vibrobowl.dem.order import sort_every
     from vibrobowl.dem.setup import media_in_bowl
     from vibrobowl.dynamics import HeldMotion, MachineModel, solve
 
@@ -40,7 +41,8 @@ def measure(mode: str, n: int, gamma: float, threads: int, settle, warm, steps, 
     motion = solve(scenario)
     if mode == "one-way":
         model, state, dt, _ = media_in_bowl(scenario, count=n, motion=motion)
-        eng = Engine(model, state, dt, HeldMotion.at(motion, 0.0))
+        every = sort_every(scenario.simulation.sort_every, n)
+        eng = Engine(model, state, dt, HeldMotion.at(motion, 0.0), sort_every=every)
         eng.run(int(round(settle / dt)))
         eng.set_motion(motion, 0.0)
     else:
@@ -49,7 +51,8 @@ def measure(mode: str, n: int, gamma: float, threads: int, settle, warm, steps, 
         model, state, dt, _ = media_in_bowl(scenario, count=n, motion=motion, sag=k_z)
         q = sagged_pose(motion, float(model.mass_np.sum()), k_z, scenario.machine.gravity)
         Machine.set_state(state, q, np.zeros(6), (0.0, 0.0), 0)  # held while settling
-        eng = Engine(model, state, dt, machine=Machine(mm))
+        every = sort_every(scenario.simulation.sort_every, n)
+        eng = Engine(model, state, dt, machine=Machine(mm), sort_every=every)
         eng.run(int(round(settle / dt)))
         _, qd = motion.coordinates(0.0)
         eng.set_time(0.0)

@@ -66,7 +66,9 @@ def build(n: int, precision: str, threads: int):
     state = State(model)
     state.set(x)
     dt = auto_time_step([r], ["ceramic"], scenario.materials, scenario.simulation.rayleigh_fraction)
-    return Engine(model, state, dt)
+    from vibrobowl.dem.order import sort_every
+
+    return Engine(model, state, dt, sort_every=sort_every(scenario.simulation.sort_every, n))
 
 
 def field_bytes(*holders) -> int:

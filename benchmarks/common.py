@@ -40,13 +40,15 @@ def settled_bed(scenario, n: int, settle: float):
     """(motion, model, engine, dt, mesh, seconds): n grains of ``scenario`` filled into its
     bowl and settled ``settle`` s with the bowl held at the pose its vibration starts from."""
     from vibrobowl.dem.engine import Engine
+    from vibrobowl.dem.order import sort_every
     from vibrobowl.dem.setup import media_in_bowl
     from vibrobowl.dynamics import HeldMotion, solve
 
     motion = solve(scenario)
     t0 = time.perf_counter()
     model, state, dt, mesh = media_in_bowl(scenario, count=n, motion=motion)
-    eng = Engine(model, state, dt, HeldMotion.at(motion, 0.0))
+    every = sort_every(scenario.simulation.sort_every, model.n_grains)
+    eng = Engine(model, state, dt, HeldMotion.at(motion, 0.0), sort_every=every)
     eng.run(int(round(settle / dt)))
     return motion, model, eng, dt, mesh, time.perf_counter() - t0
 

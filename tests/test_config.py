@@ -120,6 +120,12 @@ BAD = [
         "simulation.keep_awake = 'maybe'",
         "must be true or false, or must be one of 'auto'",
     ),
+    (["simulation.sort_every=-1"], "simulation.sort_every = -1", "at least 0"),
+    (
+        ["simulation.sort_every=often"],
+        "simulation.sort_every = 'often'",
+        "must be a whole number, or must be one of 'auto'",
+    ),
     (
         ["machine.unbalance.separation_deg=360"],
         "machine.unbalance.separation_deg = 360",

@@ -13,8 +13,8 @@ import yaml
 
 from helpers import QUICK, run_cli
 from vibrobowl import sweep
-from vibrobowl.kernels import awake
 from vibrobowl.errors import ConfigError
+from vibrobowl.kernels import awake
 
 # a tiny case: 300 grains (the kernels test_run's media-only runs compile), no parts, 0.05 s
 # of vibration (seconds a case)

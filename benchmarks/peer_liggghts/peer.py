@@ -203,6 +203,14 @@ def run_vibrobowl(case: Case, eng, mean_radius: float, center_height: float):
     return circ, wall, eng.lost
 
 
+def sorting(case: Case) -> int:
+    """Steps between vibrobowl's spatial sorts of its grains for ``case`` (its config's
+    ``simulation.sort_every``)."""
+    from vibrobowl.dem.order import sort_every
+
+    return sort_every(case.scenario.simulation.sort_every, case.n)
+
+
 def vibrobowl_engine(case: Case, precision: str):
     """An engine in ``precision`` at the settled bed: the settling engine itself at first,
     then a fresh one (bit for bit the same vibration); another precision restarts Taichi
@@ -224,7 +232,7 @@ def vibrobowl_engine(case: Case, precision: str):
     if dt != case.dt:
         raise SystemExit(f"peer.py: {precision} gives dt {dt} s, not {case.dt} s")
     state.from_numpy(case.settled)
-    eng = Engine(model, state, dt, HeldMotion.at(case.motion, 0.0))
+    eng = Engine(model, state, dt, HeldMotion.at(case.motion, 0.0), sort_every=sorting(case))
     case.model, case.precision, case.fresh = model, precision, False
     case.eng = eng
     return eng
@@ -238,7 +246,7 @@ def restart(model, eng, settled: dict, motion):
     from vibrobowl.dynamics import HeldMotion
 
     eng.state.from_numpy(settled)
-    return Engine(model, eng.state, eng.dt, HeldMotion.at(motion, 0.0))
+    return Engine(model, eng.state, eng.dt, HeldMotion.at(motion, 0.0), sort_every=eng.sort_every)
 
 
 def run_liggghts(

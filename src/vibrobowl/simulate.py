@@ -31,6 +31,7 @@ def run(
     before anything is allocated, if given."""
     from . import checkpoint as saved
     from .dem.engine import Engine
+    from .dem.order import sort_every
     from .dynamics import HeldMotion
     from .geometry.channel import channel_of
     from .observers import (
@@ -55,12 +56,13 @@ def run(
     if resume:
         arrays, place = saved.load(checkpoint, scenario, observers)
         saved.restore_state(checkpoint, state, arrays)
+    every = sort_every(scenario.simulation.sort_every, setup.model.n_grains)
     if setup.coupled:  # (the state carries the machine: held, free or driven)
-        eng = Engine(setup.model, state, setup.dt, machine=setup.machine)
+        eng = Engine(setup.model, state, setup.dt, machine=setup.machine, sort_every=every)
     else:
         held = HeldMotion.at(setup.motion, 0.0)
         motion = held if place.stage == "settle" else setup.motion
-        eng = Engine(setup.model, state, setup.dt, motion)
+        eng = Engine(setup.model, state, setup.dt, motion, sort_every=every)
     checkpoints = Checkpointer(checkpoint, scenario.output.checkpoint_interval, scenario)
     if place.stage == "settle":
         stages.settle(setup, eng, place, checkpoints, observers, progress)

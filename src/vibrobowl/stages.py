@@ -378,7 +378,7 @@ def measure(
         torus_energy=density,
         positions=eng.grain_positions(),
         velocities=eng.grain_velocities(),
-        radii=model.radius.to_numpy()[:grains],
+        radii=eng.grain_radii(),
         snapshot_time=np.array(snapshots.times),
         snapshot_position=np.stack(snapshots.positions),
         snapshot_velocity=np.stack(snapshots.velocities),

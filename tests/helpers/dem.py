@@ -52,12 +52,13 @@ def engine(
     slots=16,
     mesh=None,
     scenario=None,
+    sort_every=0,
     **law,
 ):
     """An engine of grains at ``x`` (n, 3) m. The grains are ceramic of the module's
     constants with the law of :func:`tables` (``law``: its arguments), or, with
     ``scenario`` (a :class:`vibrobowl.config.Scenario`), its media: their material, density
-    and the scenario's whole contact table."""
+    and the scenario's whole contact table. ``sort_every``: the engine's spatial sorts."""
     fp = runtime.init(precision=precision, threads=threads)
     x = np.atleast_2d(np.asarray(x, dtype=float))
     n = len(x)
@@ -79,7 +80,7 @@ def engine(
     )
     state = State(model)
     state.set(x, v if v is not None else np.zeros((n, 3)), w if w is not None else np.zeros((n, 3)))
-    return Engine(model, state, dt)
+    return Engine(model, state, dt, sort_every=sort_every)
 
 
 FLOOR = Plane((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), "ceramic")

@@ -401,6 +401,11 @@ class Simulation(_Section):
     # rows are stored back to back, so a grain may have more as long as the total fits
     neighbor_slots: Annotated[int, Field(ge=4, le=256)] = 16
     wall_slots: Annotated[int, Field(ge=1, le=31)] = 8  # wall contacts per grain at once
+    # steps between spatial sorts of the grains in memory (vibrobowl.dem.order; 0: never):
+    # neighbours near in memory keep the step's gathers in the caches; auto = every 1000
+    # steps for beds of 4096 grains or more. It changes the speed only, not the physics
+    # (results differ by rounding: the sums of a grain's contacts run in another order)
+    sort_every: Annotated[int, Field(ge=0, le=10**9)] | Literal["auto"] = "auto"
     # a contact overlapping more than this fraction of its smaller radius stops the run
     # (Hertz's law is for small overlaps; typical ones here are 1–5 %)
     max_overlap: Annotated[float, Field(gt=0, le=1)] = 0.2

@@ -16,6 +16,7 @@ from ..errors import ModelError
 from ..kernels import awake, broadphase, clump, ledger, status, step, walls
 from ..kernels.status import STATUS_ESCAPED
 from ..metrics.machine import ROW
+from . import order
 from .machine import Machine
 from .model import Model
 from .state import State
@@ -105,7 +106,10 @@ class Engine:
     acting on it. The clock is the state's (``State.steps``, ``State.time_origin``): a state
     that has taken steps (a checkpoint) goes on from where it is — its forces, statuses and
     histories are used as they are, so the run goes on bit for bit. ``t0`` (s), if given,
-    sets the motion's time of the present state.
+    sets the motion's time of the present state. ``sort_every`` (steps; 0: never) sorts the
+    free grains in space at every step count that is a multiple of it
+    (:mod:`vibrobowl.dem.order`); what the engine hands out is in stable grain-id order
+    either way.
     """
 
     def __init__(
@@ -116,8 +120,15 @@ class Engine:
         motion: BowlMotion | None = None,
         t0: float | None = None,
         machine: Machine | None = None,
+        sort_every: int = 0,
     ):
         self.model, self.state, self.dt = model, state, float(dt)
+        if sort_every < 0:
+            raise ValueError(f"sort_every must be 0 (never) or a number of steps, not {sort_every}")
+        self.sort_every = int(sort_every)
+        self.sorts = 0
+        order.align(model, state)  # (a state from a checkpoint: the model takes its order)
+        self._ids = state.grain_id.to_numpy()[: model.n_grains]
         self.machine = Machine.prescribed() if machine is None else machine
         self.coupled = self.machine.coupled
         self.machine.dt[None] = self.dt
@@ -269,6 +280,23 @@ class Engine:
         broadphase.fill_neighbours(self.model, self.state, self.work, int(forget))
         self.rebuilds += 1
 
+    def sort(self, perm: np.ndarray | None = None) -> None:
+        """Sort the free grains in space now (:mod:`vibrobowl.dem.order`), or give slot i
+        what slot ``perm[i]`` holds; the lists are rebuilt in the new slots. The engine
+        does it itself every ``sort_every`` steps."""
+        if perm is None:
+            perm = order.spatial_order(self.model, self.state)
+        if np.array_equal(perm, np.arange(len(perm))):
+            return  # (in order already: nothing moves, and the lists hold)
+        order.permute(self.model, self.state, self.work, perm)
+        self._ids = self.state.grain_id.to_numpy()[: self.model.n_grains]
+        self._rebuild()
+        self.sorts += 1
+
+    def grain_of(self, slot: int) -> int:
+        """The stable id of the particle in ``slot`` (clump members keep their slots)."""
+        return int(self._ids[slot]) if slot < self.model.n_grains else int(slot)
+
     def run(self, n_steps: int) -> None:
         """Advance ``n_steps`` steps."""
         if n_steps <= 0:
@@ -289,7 +317,10 @@ class Engine:
                 times = s.time_origin + (s.steps + 1 + np.arange(block)) * dt
                 self._load_frames(times, lag=0.5 * dt)
             for k in range(block):
-                if worst > self._half_skin2:
+                if self.sort_every and s.steps % self.sort_every == 0:
+                    self.sort()  # (at the step count only: a resumed run sorts as the
+                    # uninterrupted one does)
+                elif worst > self._half_skin2:
                     self._rebuild()
                 # all but the last step also begin the next one: the state is whole between
                 # runs
@@ -318,7 +349,7 @@ class Engine:
             i = self.work.overlap_culprit[None]
             kind = "grain" if i < self.model.n_grains else "part sphere"
             raise ModelError(
-                f"{kind} {i} overlaps a neighbour or the wall by "
+                f"{kind} {self.grain_of(i)} overlaps a neighbour or the wall by "
                 f"{self.work.overlap[None]:.0%} of the smaller radius by step {self.steps} "
                 f"(t = {self.time:.6g} s), more than simulation.max_overlap = "
                 f"{self.model.max_overlap[None]:g}; the contact law holds for small overlaps "
@@ -328,7 +359,7 @@ class Engine:
             i = self.work.culprit[None]
             x = self.state.x[i].to_numpy()
             raise ModelError(
-                f"grain {i} went through the bowl wall by step {self.steps} (t = "
+                f"grain {self.grain_of(i)} went through the bowl wall by step {self.steps} (t = "
                 f"{self.time:.6g} s; lab position {np.array2string(x, precision=4)} m): lower "
                 "simulation.time_step, or check that the wall mesh has no holes and its "
                 "normals face the media"
@@ -348,17 +379,30 @@ class Engine:
         first = self.model.clump_members_np[:, 0]
         return int(np.count_nonzero(self.state.status.to_numpy()[first] == STATUS_ESCAPED))
 
+    def _grains(self, field) -> np.ndarray:
+        """The free grains' values of per-particle ``field``, in stable-id order."""
+        return order.stable(self._ids, field.to_numpy()[: self.model.n_grains])
+
     def grain_positions(self) -> np.ndarray:
-        """(grains, 3) m: the free grains' positions, lab frame."""
-        return self.state.x.to_numpy()[: self.model.n_grains]
+        """(grains, 3) m: the free grains' positions, lab frame (stable-id order, as every
+        per-grain output)."""
+        return self._grains(self.state.x)
 
     def grain_velocities(self) -> np.ndarray:
         """(grains, 3) m/s: the free grains' velocities."""
-        return self.state.v.to_numpy()[: self.model.n_grains]
+        return self._grains(self.state.v)
+
+    def grain_radii(self) -> np.ndarray:
+        """(grains,) m: the free grains' radii."""
+        return self._grains(self.model.radius)
 
     def escaped(self) -> np.ndarray:
-        """(particles,) bool: escaped over the rim (frozen, out of every contact)."""
-        return self.state.status.to_numpy() == STATUS_ESCAPED
+        """(particles,) bool: escaped over the rim (frozen, out of every contact); the free
+        grains in stable-id order, then the clump members."""
+        out = self.state.status.to_numpy() == STATUS_ESCAPED
+        g = self.model.n_grains
+        out[:g] = order.stable(self._ids, out[:g])
+        return out
 
     def clump_positions(self) -> np.ndarray:
         """(clumps, 3) m: the clumps' centres of mass, lab frame."""

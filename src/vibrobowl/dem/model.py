@@ -190,7 +190,9 @@ class Plane:
 @ti.data_oriented
 class Model:
     """Static fields of a run; build it with :meth:`build`, after which it is frozen (its
-    attributes cannot be rebound; the fields are filled once, by ``build``)."""
+    attributes cannot be rebound; the fields are filled once, by ``build`` — but for the
+    order of the free grains' per-particle constants, which follows the engine's spatial
+    sort: ``grain_id``, :mod:`vibrobowl.dem.order`)."""
 
     _frozen = False
 
@@ -282,6 +284,10 @@ class Model:
         self.skin = ti.field(fp, ())
         self.max_overlap = ti.field(fp, ())  # a contact's overlap limit, in the smaller radius
         self.mass_np = np.zeros(n)  # kg, host copy
+        # the stable id of the grain whose constants each slot holds (host): the per-particle
+        # fields follow the order of the state the engine steps (vibrobowl.dem.order), which
+        # a spatial sort changes — the one change a built model takes
+        self.grain_id = np.arange(n)
         # clumps (kernels/clump.py): the particles from n_grains on are their member spheres,
         # stored back to back by clump; a member's mass is its clump's (the contact law's
         # effective mass)

@@ -37,6 +37,7 @@ _FIELDS = (
     "wall_energy",
     "status",
     "exchange",
+    "grain_id",
     "part_face",
     "part_spectrum",
     "clump_x",
@@ -91,6 +92,9 @@ class State:
         # J: [0] work done on the grain by the moving wall, [1] kinetic energy it carried off
         # when it escaped over the rim
         self.exchange = ti.Vector.field(2, ti.f64, n)
+        # the stable id of the grain in each slot (its index in the fill): the engine's
+        # spatial sort (vibrobowl.dem.order) moves free grains between slots
+        self.grain_id = ti.field(ti.i32, n)
         # the parts' maps: per face of each clump's mesh (model.clump_faces_np) its entry
         # (kernels/maps.py MAP_*), and per clump its impacts' energy spectrum (counts)
         self.part_face = ti.Vector.field(maps.N_MAP, ti.f64, max(model.n_part_faces, 1))
@@ -119,9 +123,11 @@ class State:
         self.bowl_ledger = ti.Vector.field(machine.N_LEDGER, ti.f64, ())
         self._model = model
         self.wall_id.fill(-1)
+        self.grain_id.from_numpy(np.arange(n, dtype=np.int32))
 
     def set(self, x, v=None, w=None) -> None:
-        """Positions (m) and optionally velocities (m/s) and angular velocities (rad/s)."""
+        """Positions (m) and optionally velocities (m/s) and angular velocities (rad/s), of
+        the particles' slots (in a sorted state, the order of ``grain_id``)."""
         self.x.from_numpy(np.asarray(x, dtype=np.float64))
         dt = self.v.dtype
         cast = np.float64 if dt == ti.f64 else np.float32

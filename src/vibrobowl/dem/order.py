@@ -1,0 +1,177 @@
+"""The grains' order in memory: a periodic spatial sort, with every output keyed by a stable
+grain id.
+
+The step gathers each grain's partners' positions, velocities and histories: a grain whose
+partners lie next to it in memory reads cache lines it has just read, one whose partners lie
+anywhere reads a line from DRAM a partner. A bed filled in Morton order (``packing``) loses
+that order as it settles and circulates; the engine sorts its free grains along a Morton
+curve of the grid's cells every ``sort_every`` steps, as LAMMPS and LIGGGHTS do
+(``atom_modify sort``). Clump members keep their slots (a clump's members are stored back to
+back, and there are few of them).
+
+A sort permutes the free grains' slots: every per-particle field of the state, the per-grain
+constants of the model (radius, mass, material, …), the wall-scan memory and mid-step
+velocities of the workspace, and the neighbour lists (their partner ids relabelled, each
+row sorted again with its contact histories). What a slot holds is ``State.grain_id``: the
+grain's stable id, its index in the fill. Everything the engine hands out (positions,
+velocities, escapes, the grain an error names) is in stable-id order, and a checkpoint
+keeps ``grain_id`` with the state, so a resumed run goes on in the same slots, bit for bit.
+
+The sort happens at the steps that are multiples of ``sort_every`` (a function of the
+state's step count only, not of the rebuilds' history), so an interrupted and resumed run
+sorts where the uninterrupted run does. The order changes the summation order of a grain's
+contact forces, so results differ from an unsorted run's by rounding, not in physics.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .packing import morton_order
+
+# Steps between sorts, "auto": a grain crosses less than a tenth of its radius in 1000 steps
+# of a vibrated bed, so an order keeps for many thousands of steps; a sort costs about as much
+# as a few steps (host copies of every per-grain field).
+AUTO_EVERY = 1000
+# "auto" sorts beds of at least this many free grains: a smaller bed's fields fit the
+# caches in any order, and a small test's grains keep the slots it put them in.
+AUTO_FROM = 4096
+
+# Per-particle fields permuted by a sort (first axis: the particle's slot).
+STATE_FIELDS = (
+    "x",
+    "v",
+    "w",
+    "f",
+    "tau",
+    "wall_id",
+    "wall_xi",
+    "wall_mr",
+    "wall_st",
+    "wall_work",
+    "dissipated",
+    "status",
+    "exchange",
+    "grain_id",
+)
+MODEL_FIELDS = ("radius", "mass", "inv_mass", "inv_inertia", "material")
+WORK_FIELDS = ("wall_cell", "wall_ref", "wall_gap", "wall_open", "v_half", "w_half")
+# a pair's contact history, which moves with its neighbour-list entry
+HISTORY_FIELDS = ("hist_xi", "hist_mr", "hist_st")
+
+
+def sort_every(setting: int | str, n_grains: int) -> int:
+    """Steps between sorts for config value ``setting`` (``simulation.sort_every``: steps, 0
+    never, or "auto") and a bed of ``n_grains`` free grains."""
+    if setting == "auto":
+        return AUTO_EVERY if n_grains >= AUTO_FROM else 0
+    return int(setting)
+
+
+def _permute_fields(holder, names, perm: np.ndarray) -> None:
+    """Slots 0 … len(perm)−1 of each field ``names`` of ``holder`` take the values of slots
+    ``perm`` (the rest stay)."""
+    g = len(perm)
+    for name in names:
+        field = getattr(holder, name)
+        a = field.to_numpy()
+        a[:g] = a[:g][perm]
+        field.from_numpy(a)
+
+
+def spatial_order(model, state) -> np.ndarray:
+    """The free grains' slots in Morton order of the grid cells they are in (ties: slot
+    order; deterministic, whatever the threads did)."""
+    g = model.n_grains
+    x = state.x.to_numpy()[:g]
+    return morton_order(x, float(model.cell_size[None]))
+
+
+def permute(model, state, work, perm: np.ndarray) -> None:
+    """Give free-grain slot i what slot ``perm[i]`` held — in the state, the model and the
+    workspace, the neighbour lists relabelled and their rows sorted again with their
+    histories (rebuild the lists after: the rows still hold pairs for the old positions'
+    reach)."""
+    g, n = model.n_grains, model.n
+    perm = np.asarray(perm, dtype=np.int64)
+    if perm.shape != (g,) or not np.array_equal(np.sort(perm), np.arange(g)):
+        raise ValueError(f"not a permutation of the {g} free grains' slots")
+    _relabel_lists(state, np.concatenate([perm, np.arange(g, n)]))
+    _permute_fields(state, STATE_FIELDS, perm)
+    _permute_fields(model, MODEL_FIELDS, perm)
+    model.mass_np[:g] = model.mass_np[:g][perm]
+    model.grain_id[:g] = model.grain_id[:g][perm]
+    _permute_fields(work, WORK_FIELDS, perm)
+
+
+def _relabel_lists(state, full: np.ndarray) -> None:
+    """Neighbour rows in new slot order (row i: old row ``full[i]``), partner ids relabelled
+    to new slots, each row sorted by its new ids with its entries' histories.
+
+    A pair's history lives in the entry of its lower id's row, and its springs (tangential
+    displacement, rolling torque) are those of that lower grain against the other: where a
+    sort makes the other grain the lower, the history moves to that grain's entry and its
+    springs change sign (the same spring seen from its other end)."""
+    n = len(full)
+    inv = np.empty(n, dtype=np.int64)
+    inv[full] = np.arange(n)
+    start = state.nbr_start.to_numpy().astype(np.int64)
+    count = state.nbr_count.to_numpy().astype(np.int64)
+    total = int(count.sum())
+    nbr = state.nbr.to_numpy()
+    # the old entries in use: their positions, rows and partners
+    pos = np.repeat(start, count) + np.arange(total) - np.repeat(np.cumsum(count) - count, count)
+    row, partner = np.repeat(np.arange(n), count), nbr[pos].astype(np.int64)
+    # each entry's history as its own row's grain sees it: the owner's (the lower id's
+    # entry), with the springs' sign flipped in the higher id's entry
+    key = row * n + partner
+    by_key = np.argsort(key)
+    at = np.minimum(np.searchsorted(key, partner * n + row, sorter=by_key), max(total - 1, 0))
+    mirror = by_key[at] if total else at
+    lower = row < partner
+    # (lists are symmetric: j in i's row exactly when i is in j's; an entry without its
+    # mirror would get no history rather than another pair's)
+    known = lower | (key[mirror] == partner * n + row) if total else lower
+    owner = np.where(lower, np.arange(total), mirror)
+    sign = np.where(lower, 1.0, -1.0)[:, None]
+    seen = {name: getattr(state, name).to_numpy() for name in HISTORY_FIELDS}
+    seen["hist_st"] = np.where(known, seen["hist_st"][pos[owner]], 0.0)
+    for name in ("hist_xi", "hist_mr"):
+        seen[name] = seen[name][pos[owner]] * (sign * known[:, None])
+    # the new rows: grain by grain in its new slot, entries sorted by the partners' new ids
+    new_row, new_partner = inv[row], inv[partner]
+    order_new = np.lexsort((new_partner, new_row))
+    count_new = count[full]
+    start_new = np.concatenate([[0], np.cumsum(count_new)[:-1]])
+    nbr[:total] = new_partner[order_new]
+    state.nbr.from_numpy(nbr)
+    for name in HISTORY_FIELDS:
+        field = getattr(state, name)
+        a = field.to_numpy()
+        a[:total] = seen[name][order_new].astype(a.dtype)
+        field.from_numpy(a)
+    state.nbr_start.from_numpy(start_new.astype(np.int32))
+    state.nbr_count.from_numpy(count_new.astype(np.int32))
+
+
+def align(model, state) -> None:
+    """Put the model's per-grain slots in the order of ``state`` (a state restored from a
+    checkpoint, or a new state over a model that a sorted state had put in its order)."""
+    ids = state.grain_id.to_numpy()[: model.n_grains]
+    if np.array_equal(ids, model.grain_id[: model.n_grains]):
+        return
+    g = model.n_grains
+    slot_of = np.empty(g, dtype=np.int64)
+    slot_of[model.grain_id[:g]] = np.arange(g)
+    perm = slot_of[ids]  # the model's slot holding each state slot's grain
+    _permute_fields(model, MODEL_FIELDS, perm)
+    model.mass_np[:g] = model.mass_np[:g][perm]
+    model.grain_id[:g] = ids
+
+
+def stable(ids: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """``values`` of slots 0 … len(ids)−1 (first axis) in stable-id order; ``ids`` the slots'
+    grain ids."""
+    out = np.empty_like(values)
+    out[ids] = values
+    return out
