@@ -101,6 +101,7 @@ simulation:
   precision: f32
   threads: 0                  # 0 = all cores
   keep_awake: auto            # keep idle cores busy while stepping when threads = usable CPUs
+  sort_every: auto            # steps between spatial sorts of the grains (auto: 10 000 from 4096 grains)
   arch: cpu
   seed: 1
 

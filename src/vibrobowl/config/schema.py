@@ -402,7 +402,7 @@ class Simulation(_Section):
     neighbor_slots: Annotated[int, Field(ge=4, le=256)] = 16
     wall_slots: Annotated[int, Field(ge=1, le=31)] = 8  # wall contacts per grain at once
     # steps between spatial sorts of the grains in memory (vibrobowl.dem.order; 0: never):
-    # neighbours near in memory keep the step's gathers in the caches; auto = every 1000
+    # neighbours near in memory keep the step's gathers in the caches; auto = every 10 000
     # steps for beds of 4096 grains or more. It changes the speed only, not the physics
     # (results differ by rounding: the sums of a grain's contacts run in another order)
     sort_every: Annotated[int, Field(ge=0, le=10**9)] | Literal["auto"] = "auto"

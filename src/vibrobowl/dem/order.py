@@ -29,10 +29,12 @@ import numpy as np
 
 from .packing import morton_order
 
-# Steps between sorts, "auto": a grain crosses less than a tenth of its radius in 1000 steps
-# of a vibrated bed, so an order keeps for many thousands of steps; a sort costs about as much
-# as a few steps (host copies of every per-grain field).
-AUTO_EVERY = 1000
+# Steps between sorts, "auto": the order decays over simulated tenths of a second (10k grains
+# in the vibrating bowl, unsorted: a grain's partners 131 slots away on average just after a
+# sort, 191 after 0.25 s, 672 after 2.25 s, 3 333 for a random order), and a sort costs host
+# copies of every per-grain field, tens of steps' time; 10 000 steps are 0.23 s at 10k grains'
+# time step and 0.12 s at 50k's.
+AUTO_EVERY = 10_000
 # "auto" sorts beds of at least this many free grains: a smaller bed's fields fit the
 # caches in any order, and a small test's grains keep the slots it put them in.
 AUTO_FROM = 4096
