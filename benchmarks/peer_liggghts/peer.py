@@ -175,16 +175,15 @@ def prepare(a, n: int, gamma: float) -> Case:
 def run_vibrobowl(case: Case, eng, mean_radius: float, center_height: float):
     """Vibrate ``eng`` (at the settled bed) for the case's steps; (circulation, seconds of
     the timed steps, lost grains). Samples are taken between the timed runs."""
-    from vibrobowl.kernels.status import STATUS_ESCAPED
     from vibrobowl.metrics.circulation import Circulation
 
     n, motion, steps, every, timed_from = case.n, case.motion, case.steps, case.every, case.timed
     circ = Circulation(mean_radius, center_height)
     eng.set_motion(motion, 0.0)
 
-    def sample():
-        x = eng.state.x.to_numpy()[:n]
-        keep = eng.state.status.to_numpy()[:n] != STATUS_ESCAPED
+    def sample():  # (in stable grain ids: the engine sorts its slots in space)
+        x = eng.grain_positions()
+        keep = ~eng.escaped()[:n]
         circ.sample(eng.time, body_frame(motion, eng.time, x), keep=keep)
 
     sample()

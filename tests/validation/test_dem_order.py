@@ -115,7 +115,8 @@ def test_sorted_and_unsorted_runs_follow_the_same_trajectories():
 def test_a_sorted_run_resumes_bit_for_bit_from_its_state():
     """A run sorting every 50 steps, its state copied at step 5225 (a checkpoint's arrays)
     into a new model and engine, resumed there: the same state at step 5500 as the run
-    that went on, bit for bit — the new model takes the saved order of the slots."""
+    that went on, bit for bit — the new model takes the saved order of the slots; saved
+    ids that are not a permutation are refused."""
     whole = _pile(sort_every=50)
     whole.run(225)
     saved = whole.state.to_numpy()
@@ -132,6 +133,10 @@ def test_a_sorted_run_resumes_bit_for_bit_from_its_state():
         np.testing.assert_array_equal(a[name], b[name], err_msg=name)
     np.testing.assert_array_equal(whole.grain_positions(), resumed.grain_positions())
     np.testing.assert_array_equal(again.model.radius.to_numpy(), whole.model.radius.to_numpy())
+    # a checkpoint whose ids are not a permutation is refused (the resume's "damaged")
+    bad = dict(saved, grain_id=np.zeros_like(saved["grain_id"]))
+    with pytest.raises(ValueError, match="grain_id"):
+        State(again.model).from_numpy(bad)
 
 
 def test_sort_every_auto_sorts_large_beds_only():

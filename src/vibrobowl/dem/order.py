@@ -100,10 +100,16 @@ def permute(model, state, work, perm: np.ndarray) -> None:
         raise ValueError(f"not a permutation of the {g} free grains' slots")
     _relabel_lists(state, np.concatenate([perm, np.arange(g, n)]))
     _permute_fields(state, STATE_FIELDS, perm)
+    _permute_model(model, perm)
+    _permute_fields(work, WORK_FIELDS, perm)
+
+
+def _permute_model(model, perm: np.ndarray) -> None:
+    """The model's free-grain slot i takes the constants of its slot ``perm[i]``."""
+    g = len(perm)
     _permute_fields(model, MODEL_FIELDS, perm)
     model.mass_np[:g] = model.mass_np[:g][perm]
     model.grain_id[:g] = model.grain_id[:g][perm]
-    _permute_fields(work, WORK_FIELDS, perm)
 
 
 def _relabel_lists(state, full: np.ndarray) -> None:
@@ -165,10 +171,7 @@ def align(model, state) -> None:
     g = model.n_grains
     slot_of = np.empty(g, dtype=np.int64)
     slot_of[model.grain_id[:g]] = np.arange(g)
-    perm = slot_of[ids]  # the model's slot holding each state slot's grain
-    _permute_fields(model, MODEL_FIELDS, perm)
-    model.mass_np[:g] = model.mass_np[:g][perm]
-    model.grain_id[:g] = ids
+    _permute_model(model, slot_of[ids])  # (each state slot's grain's slot in the model)
 
 
 def stable(ids: np.ndarray, values: np.ndarray) -> np.ndarray:

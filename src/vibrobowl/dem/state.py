@@ -173,6 +173,13 @@ class State:
     def from_numpy(self, data: dict[str, np.ndarray]) -> None:
         """Restore what :meth:`to_numpy` gave (from arrays without the clock, the clock
         stays as it is)."""
+        ids = np.asarray(data["grain_id"])
+        g = self._model.n_grains
+        if ids.shape != (self._model.n,) or not (
+            np.array_equal(np.sort(ids[:g]), np.arange(g))
+            and np.array_equal(ids[g:], np.arange(g, self._model.n))
+        ):
+            raise ValueError("grain_id is not a permutation of the free grains' slots")
         for name in _FIELDS:
             getattr(self, name).from_numpy(data[name])
         if "steps" in data:
