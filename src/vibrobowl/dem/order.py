@@ -28,6 +28,7 @@ from __future__ import annotations
 import numpy as np
 
 from .packing import morton_order
+from .state import PARTICLE_FIELDS
 
 # Steps between sorts, "auto": the order decays over simulated tenths of a second (10k grains
 # in the vibrating bowl, unsorted: a grain's partners 131 slots away on average just after a
@@ -39,23 +40,7 @@ AUTO_EVERY = 10_000
 # caches in any order, and a small test's grains keep the slots it put them in.
 AUTO_FROM = 4096
 
-# Per-particle fields permuted by a sort (first axis: the particle's slot).
-STATE_FIELDS = (
-    "x",
-    "v",
-    "w",
-    "f",
-    "tau",
-    "wall_id",
-    "wall_xi",
-    "wall_mr",
-    "wall_st",
-    "wall_work",
-    "dissipated",
-    "status",
-    "exchange",
-    "grain_id",
-)
+# the model's per-grain constants, and the workspace's per-grain memory between steps
 MODEL_FIELDS = ("radius", "mass", "inv_mass", "inv_inertia", "material")
 WORK_FIELDS = ("wall_cell", "wall_ref", "wall_gap", "wall_open", "v_half", "w_half")
 # a pair's contact history, which moves with its neighbour-list entry
@@ -99,7 +84,7 @@ def permute(model, state, work, perm: np.ndarray) -> None:
     if perm.shape != (g,) or not np.array_equal(np.sort(perm), np.arange(g)):
         raise ValueError(f"not a permutation of the {g} free grains' slots")
     _relabel_lists(state, np.concatenate([perm, np.arange(g, n)]))
-    _permute_fields(state, STATE_FIELDS, perm)
+    _permute_fields(state, PARTICLE_FIELDS, perm)
     _permute_model(model, perm)
     _permute_fields(work, WORK_FIELDS, perm)
 

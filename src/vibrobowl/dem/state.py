@@ -16,28 +16,32 @@ import taichi as ti
 from ..kernels import machine, maps
 from .model import Model
 
-_FIELDS = (
+# The fields of one value per particle, first axis the particle's slot (what the engine's
+# spatial sort permutes, vibrobowl.dem.order); ``grain_id``: the stable id of each slot's grain.
+PARTICLE_FIELDS = (
     "x",
     "v",
     "w",
     "f",
     "tau",
-    "nbr_start",
-    "nbr_count",
-    "nbr",
-    "hist_xi",
-    "hist_mr",
-    "hist_st",
     "wall_id",
     "wall_xi",
     "wall_mr",
     "wall_st",
     "wall_work",
     "dissipated",
-    "wall_energy",
     "status",
     "exchange",
     "grain_id",
+)
+_FIELDS = PARTICLE_FIELDS + (
+    "nbr_start",
+    "nbr_count",
+    "nbr",
+    "hist_xi",
+    "hist_mr",
+    "hist_st",
+    "wall_energy",
     "part_face",
     "part_spectrum",
     "clump_x",
