@@ -34,7 +34,7 @@ from .state import PARTICLE_FIELDS
 # in the vibrating bowl, unsorted: a grain's partners 131 slots away on average just after a
 # sort, 191 after 0.25 s, 672 after 2.25 s, 3 333 for a random order), and a sort costs host
 # copies of every per-grain field, tens of steps' time; 10 000 steps are 0.23 s at 10k grains'
-# time step and 0.12 s at 50k's.
+# time step and 0.13 s at 50k's (1.75 mm).
 AUTO_EVERY = 10_000
 # "auto" sorts beds of at least this many free grains: a smaller bed's fields fit the
 # caches in any order, and a small test's grains keep the slots it put them in.
