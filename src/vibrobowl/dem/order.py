@@ -127,10 +127,10 @@ def _relabel_lists(state, full: np.ndarray) -> None:
     known = lower | (key[mirror] == partner * n + row) if total else lower
     owner = np.where(lower, np.arange(total), mirror)
     sign = np.where(lower, 1.0, -1.0)[:, None]
-    seen = {name: getattr(state, name).to_numpy() for name in HISTORY_FIELDS}
-    seen["hist_st"] = np.where(known, seen["hist_st"][pos[owner]], 0.0)
+    old = {name: getattr(state, name).to_numpy() for name in HISTORY_FIELDS}
+    seen = {"hist_st": np.where(known, old["hist_st"][pos[owner]], 0.0)}
     for name in ("hist_xi", "hist_mr"):
-        seen[name] = seen[name][pos[owner]] * (sign * known[:, None])
+        seen[name] = old[name][pos[owner]] * (sign * known[:, None])
     # the new rows: grain by grain in its new slot, entries sorted by the partners' new ids
     new_row, new_partner = inv[row], inv[partner]
     order_new = np.lexsort((new_partner, new_row))
@@ -138,11 +138,9 @@ def _relabel_lists(state, full: np.ndarray) -> None:
     start_new = np.concatenate([[0], np.cumsum(count_new)[:-1]])
     nbr[:total] = new_partner[order_new]
     state.nbr.from_numpy(nbr)
-    for name in HISTORY_FIELDS:
-        field = getattr(state, name)
-        a = field.to_numpy()
+    for name, a in old.items():  # (the arrays read above, their used entries replaced)
         a[:total] = seen[name][order_new].astype(a.dtype)
-        field.from_numpy(a)
+        getattr(state, name).from_numpy(a)
     state.nbr_start.from_numpy(start_new.astype(np.int32))
     state.nbr_count.from_numpy(count_new.astype(np.int32))
 
