@@ -1,14 +1,18 @@
 """DEM throughput on a bed of spheres at rest in a box (not a test: prints figures only).
 
     python benchmarks/bench_dem_bed.py [--n 2000 10000 50000 200000] [--precision f32 f64]
-                                       [--threads 2] [--steps 500]
+                                       [--threads 2] [--steps 500] [--poured]
 
 The bed: 3 mm ceramic grains (the default media) stacked on a simple cubic lattice of
-pitch 2r — six contacts a grain, like a random dense bed — in a box with a floor and four
-walls, under gravity; it relaxes for ``--relax`` steps before ``--repeat`` timed windows of
-``--steps``. Particle-steps/s count only the timed steps: the best window, the median
-beside it. Compile time is measured cold (an empty Taichi offline cache) and warm (the
-same cache again) in child processes.
+pitch 2r in a box with a floor and four walls, under gravity; it relaxes for ``--relax``
+steps before ``--repeat`` timed windows of ``--steps``. The lattice is a light load: its
+grains rest on the one below, about one touching pair a grain (``touching`` in the table),
+where a random dense bed has about four. ``--poured``: the grains start on a lattice of
+pitch 2.2r shaken by up to 0.09r and settle for ``--settle`` s first — a random dense bed,
+the contact density of a charge resting in the bowl (``bench_dense_charge.py``).
+Particle-steps/s count only the timed steps: the best window, the median beside it. Compile
+time is measured cold (an empty Taichi offline cache) and warm (the same cache again) in
+child processes.
 """
 
 from __future__ import annotations
@@ -24,7 +28,9 @@ import time
 import numpy as np
 
 
-def build(n: int, precision: str, threads: int):
+def build(n: int, precision: str, threads: int, poured: bool = False):
+    """An engine of the bed of n grains (the lattice, or ``poured``: the shaken lattice the
+    grains settle from, not yet settled)."""
     from vibrobowl.config import from_mapping
     from vibrobowl.dem.engine import Engine
     from vibrobowl.dem.materials import auto_time_step, scenario_tables
@@ -37,7 +43,7 @@ def build(n: int, precision: str, threads: int):
     r = scenario.media.radius
     per_row = max(int(round((n / 4) ** (1 / 3) * 1.6)), 2)  # a bed about 2.5× wider than deep
     k = np.arange(n)
-    pitch = 2.0 * r
+    pitch = (2.2 if poured else 2.0) * r
     x = np.stack(
         [
             (k % per_row + 0.5) * pitch,
@@ -46,6 +52,8 @@ def build(n: int, precision: str, threads: int):
         ],
         axis=1,
     )
+    if poured:  # (less than the 0.1r gaps: no overlap at the start)
+        x += np.random.default_rng(1).uniform(-0.09 * r, 0.09 * r, x.shape)
     side = per_row * pitch
     planes = [
         Plane((0, 0, 0), (0, 0, 1), "steel"),
@@ -88,11 +96,19 @@ def field_bytes(*holders) -> int:
     return total
 
 
-def measure(n, precision, threads, steps, relax, repeat=3) -> dict:
+def contacts(eng) -> tuple[float, float]:
+    """(neighbour-list entries, touching pairs) a grain: the load of a step."""
+    s, n = eng.state, eng.model.n
+    return float(s.nbr_count.to_numpy().sum()) / n, float((s.hist_st.to_numpy() > 0).sum()) / n
+
+
+def measure(n, precision, threads, steps, relax, repeat=3, poured=False, settle=0.2) -> dict:
     t0 = time.perf_counter()
-    eng = build(n, precision, threads)
+    eng = build(n, precision, threads, poured)
     eng.run(1)
     first = time.perf_counter() - t0
+    if poured:
+        eng.run(int(round(settle / eng.dt)))
     eng.run(relax)
     walls = []
     for _ in range(repeat):  # the VM's timing wanders: keep the best and the median window
@@ -110,6 +126,9 @@ def measure(n, precision, threads, steps, relax, repeat=3) -> dict:
         "median_particle_steps_per_s": n * steps / float(np.median(walls)),
         "rebuilds_per_100_steps": 100 * eng.rebuilds / (repeat * steps + relax + 1),
         "bytes_per_grain": field_bytes(eng.model, eng.state, eng.work) / n,
+        "bed": "poured" if poured else "lattice",
+        "entries_per_grain": contacts(eng)[0],
+        "touching_pairs_per_grain": contacts(eng)[1],
         "build_and_first_step_s": first,
         "dt": eng.dt,
     }
@@ -138,11 +157,22 @@ def main() -> None:
     p.add_argument("--relax", type=int, default=1500)
     p.add_argument("--repeat", type=int, default=3, help="timed windows; the best is reported")
     p.add_argument("--no-startup", action="store_true")
+    p.add_argument("--poured", action="store_true", help="a random dense bed (see above)")
+    p.add_argument("--settle", type=float, default=0.2, help="s the poured bed settles")
     args = p.parse_args()
     rows = []
     for prec in args.precision:
         for n in args.n:
-            row = measure(n, prec, args.threads, args.steps, args.relax, args.repeat)
+            row = measure(
+                n,
+                prec,
+                args.threads,
+                args.steps,
+                args.relax,
+                args.repeat,
+                args.poured,
+                args.settle,
+            )
             rows.append(row)
             print(json.dumps(row), flush=True)
     if not args.no_startup:
@@ -152,14 +182,14 @@ def main() -> None:
     print()
     print(
         f"{'N':>8} {'prec':>5} {'thr':>4} {'M p-steps/s':>12} {'median':>7} {'µs/p-step':>10} "
-        f"{'B/grain':>8}"
+        f"{'B/grain':>8} {'touching':>8}"
     )
     for r in rows:
         print(
             f"{r['n']:>8} {r['precision']:>5} {r['threads']:>4} "
             f"{r['particle_steps_per_s'] / 1e6:>12.2f} "
             f"{r['median_particle_steps_per_s'] / 1e6:>7.2f} {r['us_per_particle_step']:>10.3f} "
-            f"{r['bytes_per_grain']:>8.0f}"
+            f"{r['bytes_per_grain']:>8.0f} {r['touching_pairs_per_grain']:>8.2f}"
         )
 
 
