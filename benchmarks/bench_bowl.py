@@ -19,6 +19,10 @@ grain of all Taichi fields (model, state, workspace) and the process's peak RSS.
 the CPU-seconds a particle-step cost in the best window, the process's own (all its threads)
 and with the spinners that keep cores awake (``simulation.keep_awake``; compare
 ``--set simulation.keep_awake=false``) added.
+``--alternate``: every N in one process, the timed windows in turn (round k times each N
+once), so that a machine whose speed wanders over the minutes one N takes does not bend the
+curve; each row then also gives its cost per particle-step over the first N's, of the best
+windows and as the median of the rounds' own ratios.
 ``--startup``: seconds from a fresh interpreter to the end of the first vibrating step of
 the first N, with an empty Taichi offline cache (cold) and with it filled (warm).
 """
@@ -60,6 +64,16 @@ def scenario_for(
     )
 
 
+def vibrating(n, resolution, gamma, threads, settle, warm, sets, bed_of):
+    """(scenario, model, engine, dt, mesh, set-up s): the bed of n grains settled
+    ``settle`` s and vibrated ``warm`` s."""
+    scenario = scenario_for(n, resolution, gamma, threads, bed_of, sets)
+    motion, model, eng, dt, mesh, setup = settled_bed(scenario, n, settle)
+    eng.set_motion(motion, 0.0)
+    eng.run(int(warm / dt))
+    return scenario, model, eng, dt, mesh, setup
+
+
 def measure(
     n: int,
     resolution: str,
@@ -78,10 +92,9 @@ def measure(
 
     from vibrobowl.kernels import awake, runtime
 
-    scenario = scenario_for(n, resolution, gamma, threads, bed_of, sets)
-    motion, model, eng, dt, mesh, setup = settled_bed(scenario, n, settle)
-    eng.set_motion(motion, 0.0)
-    eng.run(int(warm / dt))
+    scenario, model, eng, dt, mesh, setup = vibrating(
+        n, resolution, gamma, threads, settle, warm, sets, bed_of
+    )
     windows = []
     for _ in range(repeat):
         rebuilds = eng.rebuilds
@@ -120,6 +133,58 @@ def measure(
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
         "setup_and_settle_s": setup,
     }
+
+
+def alternate(
+    ns: list[int],
+    resolution: str,
+    gamma: float,
+    threads: int,
+    settle: float,
+    warm: float,
+    steps: int,
+    repeat: int,
+    sets: tuple[str, ...] = (),
+    bed_of: int | None = None,
+) -> list[dict]:
+    """Every N of ``ns`` settled and vibrated in this process, then ``repeat`` rounds of one
+    ``steps``-step window of each in turn: rows of the best and median rates, and the cost
+    per particle-step over the first N's (best windows, and the median of the rounds')."""
+    engines = []
+    for n in ns:
+        scenario, model, eng, dt, _, _ = vibrating(
+            n, resolution, gamma, threads, settle, warm, sets, bed_of
+        )
+        engines.append((n, model, eng, dt, scenario.simulation.precision))
+    cost = np.zeros((repeat, len(ns)))  # s a particle-step
+    rebuilds = np.zeros(len(ns))
+    for k in range(repeat):
+        for j, (n, _, eng, _, _) in enumerate(engines):
+            before = eng.rebuilds
+            t = time.perf_counter()
+            eng.run(steps)
+            cost[k, j] = (time.perf_counter() - t) / (n * steps)
+            rebuilds[j] += eng.rebuilds - before
+    rows = []
+    for j, (n, model, eng, dt, precision) in enumerate(engines):
+        rows.append(
+            {
+                "n": n,
+                "precision": precision,
+                "threads": threads,
+                "dt_s": dt,
+                "radius_mm": float(model.radius.to_numpy()[0]) * 1e3,
+                "particle_steps_per_s": float(1.0 / cost[:, j].min()),
+                "median_particle_steps_per_s": float(1.0 / np.median(cost[:, j])),
+                "us_per_particle_step": float(1e6 * cost[:, j].min()),
+                "cost_over_first_best": float(cost[:, j].min() / cost[:, 0].min()),
+                "cost_over_first_median_round": float(np.median(cost[:, j] / cost[:, 0])),
+                "rebuilds_per_window": float(rebuilds[j] / repeat),
+                "sorts": eng.sorts,
+                "lost": eng.lost,
+            }
+        )
+    return rows
 
 
 def startup(
@@ -184,8 +249,48 @@ def main() -> None:
         metavar="KEY=VALUE",
         help="config overrides, e.g. simulation.skin=0.6",
     )
+    p.add_argument(
+        "--alternate",
+        action="store_true",
+        help="every N in one process, timed in turns (see above; one --precision)",
+    )
     p.add_argument("--json", action="store_true", help="one JSON object per line")
     a = p.parse_args()
+    if a.alternate:
+        if len(a.precision) != 1 or len(a.resolution) != 1:
+            p.error("--alternate takes one --precision and one --resolution")
+        with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
+            rows = pool.submit(
+                alternate,
+                a.n,
+                a.resolution[0],
+                a.gamma,
+                a.threads,
+                a.settle,
+                a.warm,
+                a.steps,
+                a.repeat,
+                (*a.set, f"simulation.precision={a.precision[0]}"),
+                a.bed_of,
+            ).result()
+        emit(
+            rows,
+            a.json,
+            [
+                ("N", 7, lambda r: r["n"]),
+                ("r mm", 5, lambda r: f"{r['radius_mm']:.2f}"),
+                ("prec", 4, lambda r: r["precision"]),
+                ("M p-steps/s", 12, lambda r: f"{r['particle_steps_per_s'] / 1e6:.2f}"),
+                ("median", 7, lambda r: f"{r['median_particle_steps_per_s'] / 1e6:.2f}"),
+                ("µs/p-step", 9, lambda r: f"{r['us_per_particle_step']:.4f}"),
+                ("cost/first", 10, lambda r: f"{r['cost_over_first_best']:.2f}"),
+                ("by round", 8, lambda r: f"{r['cost_over_first_median_round']:.2f}"),
+                ("rebuilds", 8, lambda r: f"{r['rebuilds_per_window']:.1f}"),
+                ("sorts", 5, lambda r: r["sorts"]),
+                ("lost", 5, lambda r: r["lost"]),
+            ],
+        )
+        return
     rows = []
     cases = [(n, r, f) for n in a.n for r in a.resolution for f in a.precision]
     for n, r, precision in cases:
