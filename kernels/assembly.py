@@ -13,10 +13,11 @@ Fields used: model ``m`` (the material-pair tables).
 
 import taichi as ti
 
+from . import real
 from .contact import Contact, Law, hertz_mindlin, vec3
 
 
-@ti.dataclass
+@real.dataclass
 class Side:
     """One side's motion: ``v``, ``w`` at mid-step, ``v_end``, ``w_end`` predicted for the
     end of the step (m/s, rad/s, lab frame)."""

@@ -32,6 +32,8 @@ import math
 import numpy as np
 import taichi as ti
 
+from . import real
+
 ROLLING_NONE = 0
 ROLLING_EPSD2 = 1
 ROLLING_CDT = 2
@@ -50,7 +52,7 @@ WEAR_SHEAR, WEAR_ARCHARD = 0, 1
 vec3 = ti.types.vector(3, float)
 
 
-@ti.dataclass
+@real.dataclass
 class Law:
     """A material pair's contact-law parameters: effective moduli ``e_star``, ``g_star``
     (Pa); the damping factors ``damp_n`` = −2·√(5/6)·β·√(2·E*) and ``damp_t`` =
@@ -66,7 +68,7 @@ class Law:
     rolling_model: ti.i32
 
 
-@ti.dataclass
+@real.dataclass
 class Contact:
     """One contact in one step: unit normal ``n`` (towards a), overlap ``delta`` > 0 (m),
     relative velocity ``v_rel`` at mid-step (m/s; what the force sees), the relative
@@ -83,7 +85,7 @@ class Contact:
     m_eff: float
 
 
-@ti.dataclass
+@real.dataclass
 class History:
     """What a contact carries between steps: tangential spring ``xi`` (m), rolling spring
     torque ``m_roll`` (N·m), tangential stiffness of the last step ``s_t`` (N/m; 0 for a new

@@ -11,7 +11,7 @@ import sys
 
 import taichi as ti
 
-from . import awake
+from . import awake, real
 
 _ARCHS = {"cpu": "cpu", "cuda": "cuda", "vulkan": "vulkan", "metal": "metal", "gpu": "gpu"}
 _state: dict = {}
@@ -59,6 +59,7 @@ def init(
         kwargs["cpu_max_num_threads"] = n_threads
     with contextlib.redirect_stdout(sys.stderr):
         ti.init(**kwargs)
+    real.retype(fp)  # (the structs made at import took the default real type then)
     _state["key"] = key
     return fp
 

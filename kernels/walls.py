@@ -21,7 +21,7 @@ scan, flags).
 
 import taichi as ti
 
-from . import maps  # (the module: maps imports clump, which imports the ledger and so this)
+from . import maps, real  # (the module: maps imports clump, which imports the ledger and so this)
 from .assembly import Side, particle_side, touch
 from .broadphase import clamped_cell
 from .contact import History, released_energy, vec3
@@ -38,7 +38,7 @@ from .status import (
 from .triangle import REGION_FACE, closest_point
 
 
-@ti.dataclass
+@real.dataclass
 class Totals:
     """A particle's wall contacts of one step, summed: force (N) and torque (N·m) on it,
     dissipated works (J, ``contact.WORK_*``), the power the moving wall puts in (W),
@@ -121,8 +121,10 @@ def wall_contact(
         tot.torque += t
         tot.works += work
         tot.touched |= 1 << slot
-        # the wall's reaction −f, −tr moves with it (end of step, as the damping's work)
-        tot.power += f.dot(wall.v_end) + tr.dot(wall.w_end)
+        # the wall's reaction −f, −tr moves with it (end of step, as the damping's work);
+        # cast to the total's type, as the implicit conversion did (with a warning at
+        # every compile)
+        tot.power += ti.cast(f.dot(wall.v_end) + tr.dot(wall.w_end), float)
         if ti.static(m.n_planes > 0):
             if element < m.n_planes:  # (a plane fixed in the lab, not the bowl)
                 tot.lab_f += f
