@@ -1,7 +1,8 @@
 """The default precision is harmless (issue 23, item 1).
 
 ``simulation.precision: f32``, the default, is mixed: positions in f64, velocities, forces
-and contact histories in f32 (vibrobowl.dem.state); ``f64`` is f64 throughout. The contact
+and contact histories in f32 (vibrobowl.dem.state); ``f64`` is f64 throughout
+(:func:`test_the_contact_laws_scalars_are_in_the_runs_precision`). The contact
 law's other validations (test_dem_contact.py) run in f64 at t_c/400–t_c/2000; a production
 run steps at ``simulation.rayleigh_fraction`` (0.2) of the Rayleigh time, 16–20 steps a
 0.5 m/s impact of configs/quick.yaml's grains. Here:
@@ -22,7 +23,9 @@ grain onto the plane    +0.19 %      −1.83 %         −0.15 %
 grain onto grain        +0.03 %      **−2.02 %**     −0.19 %
 ======================  ===========  ==============  ====================
 
-f64 gives the same figures to the digits shown: what the contact time misses is the time
+f64 gives the same figures to the digits shown (measured again after e7b4262, which made
+an f64 run's contact scalars f64: +0.190 % and −1.833 % onto the plane, +0.027 % and
+−2.023 % grain on grain, in both precisions): what the contact time misses is the time
 step's, not the precision's. The damped contact comes out short by an error of first order
 in dt (the plane: −1.83, −0.81, −0.36, −0.16, −0.09 % at dt, dt/2, dt/4, dt/8, dt/16 in
 f64), where the same impact at e = 1 misses Hertz's time by 0.2 % only: the shortfall is
@@ -123,6 +126,40 @@ def test_elastic_contact_time_at_the_production_time_step(kind):
     """The same impact at e = 1 against Hertz's contact time: the spring alone."""
     e, _, t, t_ref = _impact(kind, elastic=True)
     assert abs(e - 1) < TOLERANCE and abs(t / t_ref - 1) < TOLERANCE
+
+
+@pytest.mark.parametrize("precision", ["f64", "f32"])
+def test_the_contact_laws_scalars_are_in_the_runs_precision(precision):
+    """``precision: f64`` is f64 throughout: the law's structs made at import (before the
+    run chose its precision) take it for their real members — a contact's overlap, the
+    law's moduli, the tangential stiffness, the wall's power. Checked in a kernel: 1 +
+    1e-10 summed into each kind of member keeps the 1e-10 in f64 (f32 rounds it away)."""
+    import taichi as ti
+
+    from vibrobowl.kernels import runtime
+    from vibrobowl.kernels.contact import Contact, History, Law
+    from vibrobowl.kernels.walls import Totals
+
+    fp = runtime.init(precision=precision, threads=1)
+    for struct, name in ((Contact, "delta"), (Law, "e_star"), (History, "s_t")):
+        assert struct.members[name] == fp, (struct, name, struct.members[name])
+
+    @ti.kernel
+    def kept() -> ti.types.vector(3, ti.f64):
+        still = ti.Vector([0.0, 0.0, 0.0])
+        t = Totals(
+            force=still, torque=still, works=still, power=1.0, touched=0, lab_f=still, lab_t=still
+        )
+        h = History(xi=still, m_roll=still, s_t=1.0)
+        t.power += 1e-10
+        h.s_t += 1e-10
+        t.force[0] = 1.0
+        t.force[0] += 1e-10
+        return ti.Vector([t.power - 1.0, h.s_t - 1.0, t.force[0] - 1.0], ti.f64) * 1e10
+
+    got = kept().to_numpy()
+    want = 1.0 if precision == "f64" else 0.0
+    assert np.allclose(got, want, atol=1e-5), got
 
 
 # quick.yaml's scene as a test affords it: 300 grains (quick.yaml: 2 000) and its three
