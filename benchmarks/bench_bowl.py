@@ -207,6 +207,12 @@ def startup(
     return float(out.stdout.strip().splitlines()[-1])
 
 
+def timing(a, precision: str) -> tuple:
+    """The arguments of :func:`measure` and :func:`alternate` after N and the resolution."""
+    sets = (*a.set, f"simulation.precision={precision}")
+    return (a.gamma, a.threads, a.settle, a.warm, a.steps, a.repeat, sets, a.bed_of)
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("--n", type=int, nargs="+", default=[10000])
@@ -260,19 +266,7 @@ def main() -> None:
         if len(a.precision) != 1 or len(a.resolution) != 1:
             p.error("--alternate takes one --precision and one --resolution")
         with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
-            rows = pool.submit(
-                alternate,
-                a.n,
-                a.resolution[0],
-                a.gamma,
-                a.threads,
-                a.settle,
-                a.warm,
-                a.steps,
-                a.repeat,
-                (*a.set, f"simulation.precision={a.precision[0]}"),
-                a.bed_of,
-            ).result()
+            rows = pool.submit(alternate, a.n, a.resolution[0], *timing(a, a.precision[0])).result()
         emit(
             rows,
             a.json,
@@ -296,21 +290,7 @@ def main() -> None:
     for n, r, precision in cases:
         # each case in a fresh process: its own Taichi, its own peak RSS
         with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
-            rows.append(
-                pool.submit(
-                    measure,
-                    n,
-                    r,
-                    a.gamma,
-                    a.threads,
-                    a.settle,
-                    a.warm,
-                    a.steps,
-                    a.repeat,
-                    (*a.set, f"simulation.precision={precision}"),
-                    a.bed_of,
-                ).result()
-            )
+            rows.append(pool.submit(measure, n, r, *timing(a, precision)).result())
         print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
     start = None
     if a.startup:
