@@ -127,8 +127,7 @@ def measure(n, precision, threads, steps, relax, repeat=3, poured=False, settle=
         "rebuilds_per_100_steps": 100 * eng.rebuilds / (repeat * steps + relax + 1),
         "bytes_per_grain": field_bytes(eng.model, eng.state, eng.work) / n,
         "bed": "poured" if poured else "lattice",
-        "entries_per_grain": contacts(eng)[0],
-        "touching_pairs_per_grain": contacts(eng)[1],
+        **dict(zip(("entries_per_grain", "touching_pairs_per_grain"), contacts(eng))),
         "build_and_first_step_s": first,
         "dt": eng.dt,
     }

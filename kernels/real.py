@@ -19,7 +19,7 @@ _REAL: list[tuple[StructType, tuple[str, ...]]] = []
 
 def dataclass(cls):
     """``ti.dataclass`` of ``cls``, its ``float`` scalar members retyped by :func:`retype`."""
-    reals = tuple(k for k, t in cls.__annotations__.items() if t is float or t == "float")
+    reals = tuple(k for k, t in cls.__annotations__.items() if t is float)
     struct = ti.dataclass(cls)
     _REAL.append((struct, reals))
     return struct

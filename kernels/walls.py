@@ -21,7 +21,10 @@ scan, flags).
 
 import taichi as ti
 
-from . import maps, real  # (the module: maps imports clump, which imports the ledger and so this)
+from . import (
+    maps,  # (the module: maps imports clump, which imports the ledger and so this)
+    real,
+)
 from .assembly import Side, particle_side, touch
 from .broadphase import clamped_cell
 from .contact import History, released_energy, vec3
