@@ -15,6 +15,13 @@ from . import awake, real
 
 _ARCHS = {"cpu": "cpu", "cuda": "cuda", "vulkan": "vulkan", "metal": "metal", "gpu": "gpu"}
 _state: dict = {}
+# called after Taichi restarts (every field made before is gone): vibrobowl.dem.pool's forget
+_restart_hooks: list = []
+
+
+def on_restart(hook) -> None:
+    """Call ``hook()`` whenever :func:`init` restarts Taichi."""
+    _restart_hooks.append(hook)
 
 
 def init(
@@ -61,6 +68,8 @@ def init(
         ti.init(**kwargs)
     real.retype(fp)  # (the structs made at import took the default real type then)
     _state["key"] = key
+    for hook in _restart_hooks:
+        hook()
     return fp
 
 

@@ -34,3 +34,14 @@ def pytest_unconfigure(config):
     folder = getattr(config, "_vibrobowl_cache", None)
     if folder:
         shutil.rmtree(folder, ignore_errors=True)
+
+
+@pytest.fixture(autouse=True)
+def _reuse_the_tests_taichi_objects():
+    """What a test makes of the DEM (models, states, engines' workspaces, machines) goes back
+    to the pool when it ends (vibrobowl.dem.pool): the next test of the same shape compiles
+    no kernel. What fixtures of a wider scope made (before this one) is kept as it is."""
+    from vibrobowl.dem import pool
+
+    with pool.scope():
+        yield

@@ -28,7 +28,17 @@ def run(
     every ``output.checkpoint_interval`` wall seconds; ``resume`` starts from it (the same
     scenario is checked) and gives the result of an uninterrupted run — bit for bit with
     one thread. ``sized(estimate)`` is given the run's :class:`vibrobowl.budget.Estimate`
-    before anything is allocated, if given."""
+    before anything is allocated, if given.
+
+    The run's model, state and engine go back to the pool (:mod:`vibrobowl.dem.pool`) at
+    the end: the next run of the same shape in this process compiles no kernel."""
+    from .dem import pool
+
+    with pool.scope():
+        return _run(scenario, base, count, progress, checkpoint, resume, sized)
+
+
+def _run(scenario, base, count, progress, checkpoint, resume, sized) -> RunResult:
     from . import checkpoint as saved
     from .dem.engine import Engine
     from .dem.order import sort_every

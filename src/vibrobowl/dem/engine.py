@@ -16,7 +16,7 @@ from ..errors import ModelError
 from ..kernels import awake, broadphase, clump, ledger, status, step, walls
 from ..kernels.status import STATUS_ESCAPED
 from ..metrics.machine import ROW
-from . import order
+from . import order, pool
 from .machine import Machine
 from .model import Model
 from .state import State
@@ -33,67 +33,72 @@ TRACE = ROW - 1
 class Workspace:
     """Scratch fields of the broad phase and the step; rebuilt from the state at will."""
 
+    def __new__(cls, model: Model):
+        return pool.take(cls, (model,))
+
     def __init__(self, model: Model):
+        F = pool.Fields(self)  # (a reused one, vibrobowl.dem.pool: its own fields, zeroed)
         n, c, fp = model.n, model.capacity, model.fp
-        self.cell_count = ti.field(ti.i32, model.n_cells)
-        self.cell_start = ti.field(ti.i32, model.n_cells)
-        self.cell_cursor = ti.field(ti.i32, model.n_cells)
-        self.particle_cell = ti.field(ti.i32, n)
-        self.sorted_ids = ti.field(ti.i32, n)
-        self.sorted_x = ti.Vector.field(3, ti.f64, n)  # positions in cell order
-        self.sorted_r = ti.field(fp, n)  # radii in cell order
-        self.cand = ti.field(ti.i32, n * model.slots)  # the count pass's rows, fixed width
-        self.new_start = ti.field(ti.i32, n)
-        self.new_count = ti.field(ti.i32, n)
-        self.nbr_new = ti.field(ti.i32, c)
-        self.xi_new = ti.Vector.field(3, fp, c)
-        self.mr_new = ti.Vector.field(3, fp, c)
-        self.st_new = ti.field(fp, c)
-        self.first_upper = ti.field(ti.i32, n)  # first entry of i's row with partner > i
+        self.cell_count = F.scalar(ti.i32, model.n_cells)
+        self.cell_start = F.scalar(ti.i32, model.n_cells)
+        self.cell_cursor = F.scalar(ti.i32, model.n_cells)
+        self.particle_cell = F.scalar(ti.i32, n)
+        self.sorted_ids = F.scalar(ti.i32, n)
+        self.sorted_x = F.vector(3, ti.f64, n)  # positions in cell order
+        self.sorted_r = F.scalar(fp, n)  # radii in cell order
+        self.cand = F.scalar(ti.i32, n * model.slots)  # the count pass's rows, fixed width
+        self.new_start = F.scalar(ti.i32, n)
+        self.new_count = F.scalar(ti.i32, n)
+        self.nbr_new = F.scalar(ti.i32, c)
+        self.xi_new = F.vector(3, fp, c)
+        self.mr_new = F.vector(3, fp, c)
+        self.st_new = F.scalar(fp, c)
+        self.first_upper = F.scalar(ti.i32, n)  # first entry of i's row with partner > i
         # a pair is computed in its lower id's row (an upper entry there) and parks its
         # results in the higher id's row (a lower entry): for an upper entry, that entry
-        self.mirror = ti.field(ti.i32, c)
+        self.mirror = F.scalar(ti.i32, c)
         # for a lower entry: 1 while the pair touches (its force and torque parked here)
-        self.low_on = ti.field(ti.i8, c)
-        self.low_count = ti.field(ti.i32, n)  # a particle's lower entries that touch
-        self.pair_f = ti.Vector.field(3, fp, c)  # force on the lower id of the pair
-        self.pair_tb = ti.Vector.field(3, fp, c)  # torque on the higher id
-        self.part_f = ti.Vector.field(3, fp, n)
-        self.part_t = ti.Vector.field(3, fp, n)
-        self.x_ref = ti.Vector.field(3, ti.f64, n)
+        self.low_on = F.scalar(ti.i8, c)
+        self.low_count = F.scalar(ti.i32, n)  # a particle's lower entries that touch
+        self.pair_f = F.vector(3, fp, c)  # force on the lower id of the pair
+        self.pair_tb = F.vector(3, fp, c)  # torque on the higher id
+        self.part_f = F.vector(3, fp, n)
+        self.part_t = F.vector(3, fp, n)
+        self.x_ref = F.vector(3, ti.f64, n)
         # each particle's last scan of its wall cell's faces: the cell (−1: none yet), its
         # body-frame position then, and how much farther than its radius the faces were
-        self.wall_cell = ti.field(ti.i32, n)
-        self.wall_ref = ti.Vector.field(3, ti.f64, n)
-        self.wall_gap = ti.field(ti.f64, n)
-        self.wall_open = ti.field(ti.i32, n)  # bit q: wall slot q holds a contact
-        self.v_half = ti.Vector.field(3, fp, n)
-        self.w_half = ti.Vector.field(3, fp, n)
-        self.flags = ti.field(ti.i32, ())
-        self.worst_count = ti.field(ti.i32, ())
-        self.culprit = ti.field(ti.i32, ())  # lowest id of a grain that went through the wall
-        self.culprit[None] = n
-        self.overlap = ti.field(fp, ())  # the largest overlap beyond the limit, in radii
-        self.overlap_culprit = ti.field(ti.i32, ())  # lowest id with such a contact
-        self.overlap_culprit[None] = n
-        self.energy = ti.field(ti.f64, ledger.N_ENERGY)  # the totals, ledger.ENERGY_*
+        self.wall_cell = F.scalar(ti.i32, n)
+        self.wall_ref = F.vector(3, ti.f64, n)
+        self.wall_gap = F.scalar(ti.f64, n)
+        self.wall_open = F.scalar(ti.i32, n)  # bit q: wall slot q holds a contact
+        self.v_half = F.vector(3, fp, n)
+        self.w_half = F.vector(3, fp, n)
+        self.flags = F.scalar(ti.i32, ())
+        self.worst_count = F.scalar(ti.i32, ())
+        self.culprit = F.scalar(ti.i32, ())  # lowest id of a grain that went through the wall
+        self.overlap = F.scalar(fp, ())  # the largest overlap beyond the limit, in radii
+        self.overlap_culprit = F.scalar(ti.i32, ())  # lowest id with such a contact
+        self.energy = F.scalar(ti.f64, ledger.N_ENERGY)  # the totals, ledger.ENERGY_*
         # clumps: mid-step velocity and angular momentum
         clumps = max(model.n_clumps, 1)
-        self.clump_v_half = ti.Vector.field(3, fp, clumps)
-        self.clump_l_half = ti.Vector.field(3, ti.f64, clumps)
+        self.clump_v_half = F.vector(3, fp, clumps)
+        self.clump_l_half = F.vector(3, ti.f64, clumps)
         # the bowl's pose per step of a block: centre of mass (m), rotation body → lab,
         # velocity (m/s), angular velocity (rad/s), lab frame
-        self.frame_c = ti.Vector.field(3, ti.f64, FRAMES)
-        self.frame_R = ti.Matrix.field(3, 3, ti.f64, FRAMES)
-        self.frame_v = ti.Vector.field(3, fp, FRAMES)  # at mid-step (the force's)
-        self.frame_w = ti.Vector.field(3, fp, FRAMES)
-        self.frame_v_end = ti.Vector.field(3, fp, FRAMES)  # at the end (the work's)
-        self.frame_w_end = ti.Vector.field(3, fp, FRAMES)
+        self.frame_c = F.vector(3, ti.f64, FRAMES)
+        self.frame_R = F.matrix(3, 3, ti.f64, FRAMES)
+        self.frame_v = F.vector(3, fp, FRAMES)  # at mid-step (the force's)
+        self.frame_w = F.vector(3, fp, FRAMES)
+        self.frame_v_end = F.vector(3, fp, FRAMES)  # at the end (the work's)
+        self.frame_w_end = F.vector(3, fp, FRAMES)
         # the charge's force (N) and moment (N·m, about the bowl's centre of mass, lab) on
         # the bowl this step, in fixed point (kernels/machine.py), and per step of a block
         # the machine's q, q̇, α, α̇ and that force and moment
-        self.wall_sum = ti.field(ti.i64, 6)
-        self.trace = ti.Vector.field(TRACE, ti.f64, FRAMES)
+        self.wall_sum = F.scalar(ti.i64, 6)
+        self.trace = F.vector(TRACE, ti.f64, FRAMES)
+        F.done()
+        self.culprit[None] = n  # (none yet)
+        self.overlap_culprit[None] = n
 
 
 class Engine:
@@ -133,7 +138,14 @@ class Engine:
         self.coupled = self.machine.coupled
         self.machine.dt[None] = self.dt
         self.work = Workspace(model)
-        self._forces = step.bind_forces(model, state, self.work, self.machine)
+        # the step's kernel, bound once per (state, machine) of a workspace: a reused
+        # workspace (vibrobowl.dem.pool) has it compiled already
+        bound = self.work.__dict__.setdefault("_pool_forces", {})
+        key = (id(state), id(self.machine))
+        if key not in bound:
+            forces = step.bind_forces(model, state, self.work, self.machine)
+            bound[key] = (state, self.machine, forces)  # (they outlive the kernel: same ids)
+        self._forces = bound[key][2]
         self.rebuilds = 0
         self._half_skin2 = (0.5 * float(model.skin[None])) ** 2
         self._frame = 0  # the frame-table slot of the state's time

@@ -15,6 +15,7 @@ import taichi as ti
 from ..dynamics.model import MachineModel
 from ..kernels import machine as kernel
 from ..kernels.machine import LEDGER_NAMES, MODE_DRIVE, MODE_FREE, Params
+from . import pool
 
 __all__ = ["Machine", "MODE_DRIVE", "MODE_FREE", "LEDGER_NAMES", "sagged_pose"]
 
@@ -32,12 +33,17 @@ def sagged_pose(motion, charge_mass: float, k_z: float, gravity: float) -> np.nd
 class Machine:
     """The machine's numbers for the kernels; ``coupled``: advanced with the DEM."""
 
+    def __new__(cls, model: MachineModel | None = None, coupled: bool = True):
+        return pool.take(cls, (bool(coupled),))
+
     def __init__(self, model: MachineModel | None = None, coupled: bool = True):
         if coupled and model is None:
             raise ValueError("a coupled machine needs its MachineModel")
         self.coupled = bool(coupled)
-        self.p = Params.field(shape=())
-        self.dt = ti.field(ti.f64, ())  # s, the engine's time step (the engine sets it)
+        F = pool.Fields(self)  # (a reused one, vibrobowl.dem.pool: its own fields, zeroed)
+        self.p = F.struct(Params, ())
+        self.dt = F.scalar(ti.f64, ())  # s, the engine's time step (the engine sets it)
+        F.done()
         self.model = None
         if model is not None:
             self.load(model)

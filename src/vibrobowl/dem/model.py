@@ -19,6 +19,7 @@ import taichi as ti
 from ..config import Machine, Simulation
 from ..geometry.footprint import Footprint
 from ..kernels.contact import damping_factors
+from . import pool
 from .materials import PairTables
 
 if TYPE_CHECKING:
@@ -213,7 +214,12 @@ class Model:
         mesh: "MeshWall | None" = None,
         n_clumps: int = 0,
         surfaces: tuple = (),
+        n_grains: int | None = None,
+        clump_kinds: tuple = (),
     ):
+        # (a reused model, vibrobowl.dem.pool: built anew on its own fields)
+        self.__dict__["_frozen"] = False
+        F = pool.Fields(self)
         self.n, self.n_planes, self.slots, self.wall_slots = n, n_planes, slots, wall_slots
         self.capacity = n * slots  # neighbour-list entries, shared by all rows
         self.grid_dims = tuple(int(g) for g in grid_dims)
@@ -222,36 +228,36 @@ class Model:
         # A parallel loop costs of the order of 0.1 ms to dispatch on the CPU backend; below
         # this many particles one thread is faster.
         self.serial = n < SERIAL_BELOW
-        self.radius = ti.field(fp, n)
-        self.mass = ti.field(fp, n)
-        self.inv_mass = ti.field(fp, n)
-        self.inv_inertia = ti.field(fp, n)
-        self.material = ti.field(ti.i32, n)
+        self.radius = F.scalar(fp, n)
+        self.mass = F.scalar(fp, n)
+        self.inv_mass = F.scalar(fp, n)
+        self.inv_inertia = F.scalar(fp, n)
+        self.material = F.scalar(ti.i32, n)
         mm = (n_materials, n_materials)
-        self.e_star, self.g_star = ti.field(fp, mm), ti.field(fp, mm)
+        self.e_star, self.g_star = F.scalar(fp, mm), F.scalar(fp, mm)
         # the damping β as the contact law's factors (vibrobowl.kernels.contact.damping_factors)
-        self.damp_n, self.damp_t = ti.field(fp, mm), ti.field(fp, mm)
-        self.friction, self.rolling_friction = ti.field(fp, mm), ti.field(fp, mm)
-        self.rolling_model = ti.field(ti.i32, mm)
+        self.damp_n, self.damp_t = F.scalar(fp, mm), F.scalar(fp, mm)
+        self.friction, self.rolling_friction = F.scalar(fp, mm), F.scalar(fp, mm)
+        self.rolling_model = F.scalar(ti.i32, mm)
         planes = max(n_planes, 1)
-        self.plane_point = ti.Vector.field(3, ti.f64, planes)
-        self.plane_normal = ti.Vector.field(3, fp, planes)
-        self.plane_material = ti.field(ti.i32, planes)
+        self.plane_point = F.vector(3, ti.f64, planes)
+        self.plane_normal = F.vector(3, fp, planes)
+        self.plane_material = F.scalar(ti.i32, planes)
         # the wall mesh: triangles (body frame), active-feature bits (edges 0–2, vertices
         # 3–5), and a static grid listing, per cell, the faces within reach of a grain there
         self.n_faces = 0 if mesh is None else len(mesh.faces)
         self.mesh_material = 0 if mesh is None else mesh.material_index
         self.mesh_dims = (1, 1, 1) if mesh is None else mesh.dims
         faces = max(self.n_faces, 1)
-        self.face_vertex = ti.Vector.field(3, ti.f64, (faces, 3))
-        self.face_normal = ti.Vector.field(3, ti.f64, faces)
+        self.face_vertex = F.vector(3, ti.f64, (faces, 3))
+        self.face_normal = F.vector(3, ti.f64, faces)
         # each face's bounding sphere (centroid, largest vertex distance): a grain farther
         # than its radius from it cannot touch the face (a cheap test before the closest point)
-        self.face_centre = ti.Vector.field(3, ti.f64, faces)
-        self.face_bound = ti.field(ti.f64, faces)
-        self.face_flags = ti.field(ti.i32, faces)
-        self.mesh_lo = ti.Vector.field(3, ti.f64, ())
-        self.mesh_cell = ti.field(ti.f64, ())
+        self.face_centre = F.vector(3, ti.f64, faces)
+        self.face_bound = F.scalar(ti.f64, faces)
+        self.face_flags = F.scalar(ti.i32, faces)
+        self.mesh_lo = F.vector(3, ti.f64, ())
+        self.mesh_cell = F.scalar(ti.f64, ())
         # the members' grid (MeshWall.member_grid) follows the grains' in the same arrays
         grid_b = None if mesh is None else mesh.member_grid
         self.member_mesh_dims = (1, 1, 1) if grid_b is None else grid_b[2]
@@ -260,13 +266,13 @@ class Model:
         entries = (
             0 if mesh is None else len(mesh.cell_ids) + (0 if grid_b is None else len(grid_b[4]))
         )
-        self.face_cell_start = ti.field(ti.i32, starts)
+        self.face_cell_start = F.scalar(ti.i32, starts)
         # 1 where a cell lists no face and lies inside the bowl, over the floor and below
         # the top: a grain there cannot be out of the footprint (no footprint check)
-        self.mesh_inside = ti.field(ti.i8, starts)
-        self.face_cell_ids = ti.field(ti.i32, max(entries, 1))
-        self.member_mesh_lo = ti.Vector.field(3, ti.f64, ())
-        self.member_mesh_cell = ti.field(ti.f64, ())
+        self.mesh_inside = F.scalar(ti.i8, starts)
+        self.face_cell_ids = F.scalar(ti.i32, max(entries, 1))
+        self.member_mesh_lo = F.vector(3, ti.f64, ())
+        self.member_mesh_cell = F.scalar(ti.f64, ())
         # the mesh's footprint (vibrobowl.geometry.footprint) and top, body frame
         self.foot_dims = (
             (1, 1) if mesh is None else tuple(int(d) for d in mesh.footprint.mask.shape)
@@ -274,15 +280,15 @@ class Model:
         # one f32 per cell (every grain reads it every step; two arrays, a mask and an f64
         # floor, cost two cache lines a grain and 6 MB at 50k grains of 1.75 mm): the floor's
         # lowest z rounded down, or FOOT_NONE where the mesh has no floor
-        self.foot_floor = ti.field(ti.f32, self.foot_dims)
-        self.foot_lo = ti.Vector.field(2, ti.f64, ())
-        self.foot_cell = ti.field(ti.f64, ())
-        self.mesh_top = ti.field(ti.f64, ())
-        self.gravity = ti.Vector.field(3, fp, ())
-        self.domain_lo = ti.Vector.field(3, ti.f64, ())
-        self.cell_size = ti.field(ti.f64, ())
-        self.skin = ti.field(fp, ())
-        self.max_overlap = ti.field(fp, ())  # a contact's overlap limit, in the smaller radius
+        self.foot_floor = F.scalar(ti.f32, self.foot_dims)
+        self.foot_lo = F.vector(2, ti.f64, ())
+        self.foot_cell = F.scalar(ti.f64, ())
+        self.mesh_top = F.scalar(ti.f64, ())
+        self.gravity = F.vector(3, fp, ())
+        self.domain_lo = F.vector(3, ti.f64, ())
+        self.cell_size = F.scalar(ti.f64, ())
+        self.skin = F.scalar(fp, ())
+        self.max_overlap = F.scalar(fp, ())  # a contact's overlap limit, in the smaller radius
         self.mass_np = np.zeros(n)  # kg, host copy
         # the stable id of the grain whose constants each slot holds (host): the per-particle
         # fields follow the order of the state the engine steps (vibrobowl.dem.order), which
@@ -294,16 +300,16 @@ class Model:
         self.n_clumps = int(n_clumps)
         self.parts = None  # vibrobowl.dem.setup.Parts, when the clumps are a run's parts
         self.serial_clumps = self.n_clumps < SERIAL_CLUMPS_BELOW
-        self.n_grains = n
+        self.n_grains = n if n_grains is None else int(n_grains)
         clumps = max(self.n_clumps, 1)
-        self.owner = ti.field(ti.i32, n)  # clump of the particle, −1 for a free grain
-        self.member_offset = ti.Vector.field(3, ti.f64, n)  # body frame, m
-        self.clump_first = ti.field(ti.i32, clumps)
-        self.clump_count = ti.field(ti.i32, clumps)
-        self.clump_inv_mass = ti.field(fp, clumps)
-        self.clump_inertia = ti.Vector.field(3, ti.f64, clumps)  # principal, kg·m²
-        self.clump_extent = ti.field(ti.f64, clumps)  # m, farthest member surface from X
-        self.grain_reach = ti.field(ti.f64, ())  # m, largest grain radius + skin
+        self.owner = F.scalar(ti.i32, n)  # clump of the particle, −1 for a free grain
+        self.member_offset = F.vector(3, ti.f64, n)  # body frame, m
+        self.clump_first = F.scalar(ti.i32, clumps)
+        self.clump_count = F.scalar(ti.i32, clumps)
+        self.clump_inv_mass = F.scalar(fp, clumps)
+        self.clump_inertia = F.vector(3, ti.f64, clumps)  # principal, kg·m²
+        self.clump_extent = F.scalar(ti.f64, clumps)  # m, farthest member surface from X
+        self.grain_reach = F.scalar(ti.f64, ())  # m, largest grain radius + skin
         self.clump_mass_np = np.zeros(self.n_clumps)
         self.clump_members_np = np.zeros((self.n_clumps, 2), dtype=np.int64)  # first, count
         # the parts' face maps (kernels/maps.py): per distinct surface (a part template) its
@@ -312,18 +318,23 @@ class Model:
         self.n_surfaces = len(surfaces)
         kinds = max(self.n_surfaces, 1)
         tri = max(sum(len(u.triangles) for u in surfaces), 1)
-        self.surf_vertex = ti.Vector.field(3, ti.f64, (tri, 3))
-        self.surf_lo = ti.Vector.field(3, ti.f64, kinds)
-        self.surf_h = ti.field(ti.f64, kinds)
-        self.surf_dims = ti.Vector.field(3, ti.i32, kinds)
-        self.surf_cell_base = ti.field(ti.i32, kinds)
-        self.surf_face_base = ti.field(ti.i32, kinds)
-        self.surf_start = ti.field(ti.i32, max(sum(len(u.start) for u in surfaces), 1))
-        self.surf_ids = ti.field(ti.i32, max(sum(len(u.ids) for u in surfaces), 1))
-        self.clump_template = ti.field(ti.i32, clumps)
-        self.clump_face_base = ti.field(ti.i32, clumps)
-        self.n_part_faces = 0  # faces of all clumps' maps (set by build)
+        self.surf_vertex = F.vector(3, ti.f64, (tri, 3))
+        self.surf_lo = F.vector(3, ti.f64, kinds)
+        self.surf_h = F.scalar(ti.f64, kinds)
+        self.surf_dims = F.vector(3, ti.i32, kinds)
+        self.surf_cell_base = F.scalar(ti.i32, kinds)
+        self.surf_face_base = F.scalar(ti.i32, kinds)
+        self.surf_start = F.scalar(ti.i32, max(sum(len(u.start) for u in surfaces), 1))
+        self.surf_ids = F.scalar(ti.i32, max(sum(len(u.ids) for u in surfaces), 1))
+        self.clump_template = F.scalar(ti.i32, clumps)
+        self.clump_face_base = F.scalar(ti.i32, clumps)
+        # faces of all clumps' maps (``clump_kinds``: each clump's surface, −1 none; set by build)
+        self.n_part_faces = sum(len(surfaces[k].triangles) for k in clump_kinds if k >= 0)
         self.clump_faces_np = np.zeros((self.n_clumps, 2), dtype=np.int64)  # first, count
+        F.done()
+
+    def __new__(cls, *args, **kwargs):
+        return pool.take(cls, _shape_key(*args, **kwargs))
 
     @classmethod
     def build(
@@ -412,6 +423,8 @@ class Model:
             wall,
             n_clumps=len(clumps),
             surfaces=tuple(surfaces),
+            n_grains=n_grains,
+            clump_kinds=tuple(kind),
         )
         if clumps:
             _fill_surfaces(model, surfaces, np.asarray(kind, dtype=np.int32))
@@ -456,7 +469,6 @@ class Model:
             if len(ids):
                 model.face_cell_ids.from_numpy(ids)
         mass, inertia = np.concatenate(mass), np.concatenate(inertia)
-        model.n_grains = n_grains
         model.owner.from_numpy(owner)
         model.member_offset.from_numpy(np.concatenate(offsets))
         if clumps:
@@ -496,11 +508,57 @@ class Model:
         model.mass_np = mass
         model.parts = parts
         model._frozen = True
+        pool.seal(model)
         return model
 
     @property
     def _np(self):
         return np.float64 if self.fp == ti.f64 else np.float32
+
+
+def _shape_key(
+    n,
+    n_materials,
+    n_planes,
+    slots,
+    wall_slots,
+    grid_dims,
+    fp,
+    mesh=None,
+    n_clumps=0,
+    surfaces=(),
+    n_grains=None,
+    clump_kinds=(),
+) -> tuple:
+    """What :class:`Model`'s fields' shapes and compile-time numbers follow from: a model
+    built with the same is reused whole (vibrobowl.dem.pool)."""
+    wall = None
+    if mesh is not None:
+        grid_b = mesh.member_grid
+        wall = (
+            len(mesh.faces),
+            mesh.material_index,
+            tuple(mesh.dims),
+            len(mesh.cell_start),
+            len(mesh.cell_ids),
+            mesh.footprint.mask.shape,
+            None if grid_b is None else (tuple(grid_b[2]), len(grid_b[3]), len(grid_b[4])),
+        )
+    shapes = tuple((len(u.triangles), len(u.start), len(u.ids)) for u in surfaces)
+    return (
+        n,
+        n_materials,
+        n_planes,
+        slots,
+        wall_slots,
+        tuple(int(g) for g in grid_dims),
+        fp,
+        wall,
+        int(n_clumps),
+        shapes,
+        n if n_grains is None else int(n_grains),
+        tuple(int(k) for k in clump_kinds),
+    )
 
 
 def _fill_surfaces(model: Model, surfaces: list, kind: np.ndarray) -> None:

@@ -14,6 +14,7 @@ import numpy as np
 import taichi as ti
 
 from ..kernels import machine, maps
+from . import pool
 from .model import Model
 
 # The fields of one value per particle, first axis the particle's slot (what the engine's
@@ -65,67 +66,71 @@ class State:
     """The dynamic fields of a run over ``model`` (see the module docstring), and where it is
     in time: ``steps`` taken, ``time_origin`` (s, the bowl motion's time at step 0)."""
 
+    def __new__(cls, model: Model):
+        return pool.take(cls, (model,))
+
     def __init__(self, model: Model):
+        F = pool.Fields(self)  # (a reused state, vibrobowl.dem.pool: its own fields, zeroed)
         self.steps = 0
         self.time_origin = 0.0
         n, q, fp = model.n, model.wall_slots, model.fp
-        self.x = ti.Vector.field(3, ti.f64, n)  # m, lab frame
-        self.v = ti.Vector.field(3, fp, n)  # m/s
-        self.w = ti.Vector.field(3, fp, n)  # rad/s
-        self.f = ti.Vector.field(3, fp, n)  # N, contact force of the last step
-        self.tau = ti.Vector.field(3, fp, n)  # N·m, contact torque of the last step
+        self.x = F.vector(3, ti.f64, n)  # m, lab frame
+        self.v = F.vector(3, fp, n)  # m/s
+        self.w = F.vector(3, fp, n)  # rad/s
+        self.f = F.vector(3, fp, n)  # N, contact force of the last step
+        self.tau = F.vector(3, fp, n)  # N·m, contact torque of the last step
         c = model.capacity  # list entries, all rows back to back (kernels/broadphase.py)
-        self.nbr_start = ti.field(ti.i32, n)  # row i: entries nbr_start[i] … + nbr_count[i]
-        self.nbr_count = ti.field(ti.i32, n)
-        self.nbr = ti.field(ti.i32, c)  # partner ids, sorted within a row
-        self.hist_xi = ti.Vector.field(3, fp, c)  # m, tangential spring
-        self.hist_mr = ti.Vector.field(3, fp, c)  # N·m, rolling spring torque
-        self.hist_st = ti.field(fp, c)  # N/m, tangential stiffness of the last step
-        self.wall_id = ti.field(ti.i32, (n, q))  # wall element in contact, −1 = free slot
-        self.wall_xi = ti.Vector.field(3, fp, (n, q))
-        self.wall_mr = ti.Vector.field(3, fp, (n, q))
-        self.wall_st = ti.field(fp, (n, q))
+        self.nbr_start = F.scalar(ti.i32, n)  # row i: entries nbr_start[i] … + nbr_count[i]
+        self.nbr_count = F.scalar(ti.i32, n)
+        self.nbr = F.scalar(ti.i32, c)  # partner ids, sorted within a row
+        self.hist_xi = F.vector(3, fp, c)  # m, tangential spring
+        self.hist_mr = F.vector(3, fp, c)  # N·m, rolling spring torque
+        self.hist_st = F.scalar(fp, c)  # N/m, tangential stiffness of the last step
+        self.wall_id = F.scalar(ti.i32, (n, q))  # wall element in contact, −1 = free slot
+        self.wall_xi = F.vector(3, fp, (n, q))
+        self.wall_mr = F.vector(3, fp, (n, q))
+        self.wall_st = F.scalar(fp, (n, q))
         # per wall slot the contact's map entry not yet in wall_energy (kernels/maps.py MAP_*)
-        self.wall_work = ti.Vector.field(maps.N_MAP, ti.f64, (n, q))
-        self.dissipated = ti.Vector.field(3, ti.f64, n)  # J: normal, tangential, rolling
+        self.wall_work = F.vector(maps.N_MAP, ti.f64, (n, q))
+        self.dissipated = F.vector(3, ti.f64, n)  # J: normal, tangential, rolling
         # per wall element (planes, then the mesh's faces) its map (kernels/maps.py MAP_*)
         elements = max(model.n_planes + model.n_faces, 1)
-        self.wall_energy = ti.Vector.field(maps.N_MAP, ti.f64, elements)
+        self.wall_energy = F.vector(maps.N_MAP, ti.f64, elements)
         # where the grain is with respect to the wall mesh (kernels/broadphase.py STATUS_*)
-        self.status = ti.field(ti.i32, n)
+        self.status = F.scalar(ti.i32, n)
         # J: [0] work done on the grain by the moving wall, [1] kinetic energy it carried off
         # when it escaped over the rim
-        self.exchange = ti.Vector.field(2, ti.f64, n)
+        self.exchange = F.vector(2, ti.f64, n)
         # the stable id of the grain in each slot (its index in the fill): the engine's
         # spatial sort (vibrobowl.dem.order) moves free grains between slots
-        self.grain_id = ti.field(ti.i32, n)
+        self.grain_id = F.scalar(ti.i32, n)
         # the parts' maps: per face of each clump's mesh (model.clump_faces_np) its entry
         # (kernels/maps.py MAP_*), and per clump its impacts' energy spectrum (counts)
-        self.part_face = ti.Vector.field(maps.N_MAP, ti.f64, max(model.n_part_faces, 1))
-        self.part_spectrum = ti.field(ti.i32, (max(model.n_clumps, 1), maps.SPECTRUM_BINS))
+        self.part_face = F.vector(maps.N_MAP, ti.f64, max(model.n_part_faces, 1))
+        self.part_spectrum = F.scalar(ti.i32, (max(model.n_clumps, 1), maps.SPECTRUM_BINS))
         # clumps (kernels/clump.py): centre of mass (m), orientation quaternion (w, x, y, z;
         # body → lab), velocity, angular momentum (lab, kg·m²/s), angular velocity, force
         # and torque of the last step
         c = max(model.n_clumps, 1)
-        self.clump_x = ti.Vector.field(3, ti.f64, c)
-        self.clump_q = ti.Vector.field(4, ti.f64, c)
-        self.clump_v = ti.Vector.field(3, fp, c)
-        self.clump_l = ti.Vector.field(3, ti.f64, c)
-        self.clump_w = ti.Vector.field(3, fp, c)
-        self.clump_f = ti.Vector.field(3, fp, c)
-        self.clump_t = ti.Vector.field(3, fp, c)
-        self.clump_q.fill(0.0)
+        self.clump_x = F.vector(3, ti.f64, c)
+        self.clump_q = F.vector(4, ti.f64, c)
+        self.clump_v = F.vector(3, fp, c)
+        self.clump_l = F.vector(3, ti.f64, c)
+        self.clump_w = F.vector(3, fp, c)
+        self.clump_f = F.vector(3, fp, c)
+        self.clump_t = F.vector(3, fp, c)
         # the machine (kernels/machine.py): the bowl's coordinates q = [x, y, z, φ, θ, ψ]
         # (m, rad) and rates, the shaft's angle and speed (rad, rad/s), the charge's force
         # (N) and moment (N·m, about the bowl's centre of mass) on the bowl at the last
         # step, lab frame; the mode bits; the works and impulses summed
-        self.bowl_q = ti.Vector.field(6, ti.f64, ())
-        self.bowl_qd = ti.Vector.field(6, ti.f64, ())
-        self.shaft = ti.Vector.field(2, ti.f64, ())
-        self.bowl_wall = ti.Vector.field(6, ti.f64, ())
-        self.bowl_mode = ti.field(ti.i32, ())
-        self.bowl_ledger = ti.Vector.field(machine.N_LEDGER, ti.f64, ())
+        self.bowl_q = F.vector(6, ti.f64, ())
+        self.bowl_qd = F.vector(6, ti.f64, ())
+        self.shaft = F.vector(2, ti.f64, ())
+        self.bowl_wall = F.vector(6, ti.f64, ())
+        self.bowl_mode = F.scalar(ti.i32, ())
+        self.bowl_ledger = F.vector(machine.N_LEDGER, ti.f64, ())
         self._model = model
+        F.done()
         self.wall_id.fill(-1)
         self.grain_id.from_numpy(np.arange(n, dtype=np.int32))
 

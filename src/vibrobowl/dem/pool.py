@@ -1,0 +1,153 @@
+"""The DEM's Taichi objects kept for the next same-shaped model, so that its kernels compile
+once.
+
+Taichi compiles a kernel for every data-oriented object it is handed (it keys a template
+argument by the object) and a small one for every field that numpy fills or reads; an
+engine's kernels take seconds to compile, often more than a short run takes to step. Inside
+a :func:`scope`, a :class:`~vibrobowl.dem.model.Model`, its
+:class:`~vibrobowl.dem.state.State`\\ s, an engine's
+:class:`~vibrobowl.dem.engine.Workspace` and a :class:`~vibrobowl.dem.machine.Machine` go
+back to the pool when the scope ends. The next one made with the same shape — a model built
+with the same sizes (particles, list slots, materials, planes, grid, mesh and its grids,
+clumps and their surfaces), a state or a workspace over that same model object, a machine
+of the same kind — is that object again: its fields zeroed (one kernel per object, compiled
+on its first reuse), then filled as a new one's would be, so that it holds the same bits as
+a new object would and every kernel it meets is compiled already.
+
+Objects made outside a scope are never handed out again. An object of a scope must not be
+used once the scope has ended: the next same-shaped one is the same object. Restarting
+Taichi (another precision or thread count) forgets the pool: its fields are gone.
+"""
+
+import contextlib
+import warnings
+
+import taichi as ti
+from taichi.lang.matrix import MatrixField
+
+from ..kernels import runtime
+
+# shape key → objects free to be handed out again
+_free: dict[tuple, list] = {}
+# the open scopes, innermost last: the objects made or taken in each
+_scopes: list[list] = []
+
+
+@contextlib.contextmanager
+def scope():
+    """Objects made or taken inside go back to the pool at the end (see the module)."""
+    lent: list = []
+    _scopes.append(lent)
+    try:
+        yield
+    finally:
+        _scopes.remove(lent)
+        for obj in lent:
+            _free.setdefault(obj.__dict__["_pool_key"], []).append(obj)
+
+
+def take(cls, key: tuple):
+    """A new ``cls`` (not initialised: for ``__new__``) or a free one made with ``key``."""
+    key = (cls, *key)
+    free = _free.get(key)
+    # (first made, first handed out: a run that makes two same-shaped objects gets them in
+    # the same roles as the run before, and the kernels bound to the pair are the same)
+    obj = free.pop(0) if free else object.__new__(cls)
+    obj.__dict__["_pool_key"] = key
+    if _scopes:
+        _scopes[-1].append(obj)
+    return obj
+
+
+def forget() -> None:
+    """Drop every object (Taichi restarted: their fields are freed)."""
+    _free.clear()
+    for lent in _scopes:
+        lent.clear()
+
+
+runtime.on_restart(forget)
+
+
+class Fields:
+    """The fields of ``owner``'s ``__init__``: new ones the first time; for a reused owner
+    the ones it made then, in the same order and shapes, zeroed (:meth:`done`)."""
+
+    def __init__(self, owner):
+        self._owner = owner
+        self._old = owner.__dict__.get("_pool_fields")
+        self._new: list = []
+
+    def _get(self, make, spec):
+        if self._old is None:
+            field = make()
+        else:
+            if len(self._new) >= len(self._old) or self._old[len(self._new)][1] != spec:
+                raise RuntimeError(
+                    f"{type(self._owner).__name__} reused with another layout (field "
+                    f"{len(self._new)}: {spec}); its pool key misses a size"
+                )
+            field = self._old[len(self._new)][0]
+        self._new.append((field, spec))
+        return field
+
+    def scalar(self, dtype, shape):
+        return self._get(lambda: ti.field(dtype, shape), ("scalar", dtype, shape))
+
+    def vector(self, n, dtype, shape):
+        return self._get(lambda: ti.Vector.field(n, dtype, shape), ("vector", n, dtype, shape))
+
+    def matrix(self, n, m, dtype, shape):
+        return self._get(
+            lambda: ti.Matrix.field(n, m, dtype, shape), ("matrix", n, m, dtype, shape)
+        )
+
+    def struct(self, kind, shape):
+        return self._get(lambda: kind.field(shape=shape), ("struct", kind, shape))
+
+    def done(self) -> None:
+        """After the owner's last field: a reused owner's fields back to zero (as new)."""
+        owner = self._owner
+        if self._old is not None and len(self._new) != len(self._old):
+            raise RuntimeError(f"{type(owner).__name__} reused with fewer fields than before")
+        owner.__dict__["_pool_fields"] = self._new
+        if self._old is None:
+            fields = []
+            for field, spec in self._new:  # (a struct field: its members' fields)
+                if spec[0] == "struct":
+                    fields += [field.get_member_field(k) for k in field.keys]
+                else:
+                    fields.append(field)
+            owner.__dict__["_pool_scalars"] = [f for f in fields if not isinstance(f, MatrixField)]
+            owner.__dict__["_pool_matrices"] = [f for f in fields if isinstance(f, MatrixField)]
+            return
+        with warnings.catch_warnings():  # (Taichi's note that the loop over fields unrolls)
+            warnings.simplefilter("ignore", SyntaxWarning)
+            _zero(owner)
+
+
+@ti.kernel
+def _zero(o: ti.template()):
+    for k in ti.static(range(len(o._pool_scalars))):
+        for i in ti.grouped(o._pool_scalars[k]):
+            o._pool_scalars[k][i] = ti.cast(0, o._pool_scalars[k].dtype)
+    for k in ti.static(range(len(o._pool_matrices))):
+        for i in ti.grouped(o._pool_matrices[k]):
+            o._pool_matrices[k][i] = ti.zero(o._pool_matrices[k][i])
+
+
+def seal(obj) -> None:
+    """At the end of a build: the first time, keep ``obj``'s plain attributes (numbers,
+    strings, tuples: what a kernel may have compiled in); on a reuse, check they came out
+    the same, since its kernels are the first build's."""
+    plain = {
+        k: v
+        for k, v in vars(obj).items()
+        if isinstance(v, (bool, int, float, str, tuple)) and not k.startswith("_pool")
+    }
+    known = obj.__dict__.setdefault("_pool_plain", plain)
+    if known != plain:
+        changed = sorted(k for k in plain.keys() | known.keys() if plain.get(k) != known.get(k))
+        raise RuntimeError(
+            f"{type(obj).__name__} reused with other compile-time values: {', '.join(changed)}"
+        )
