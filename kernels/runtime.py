@@ -34,8 +34,8 @@ def init(
     """(Re)start Taichi; returns the real type of the run (``ti.f32`` or ``ti.f64``).
 
     ``threads`` = 0 uses every CPU the process may use. Positions are kept in f64 whatever
-    ``precision`` says (see ``vibrobowl.dem.state``). Re-initialising discards every field
-    allocated before.
+    ``precision`` says (see ``vibrobowl.dem.state``). Re-initialising (another arch, thread
+    count or precision; a new seed alone does not) discards every field allocated before.
     ``keep_awake`` (True, False or "auto"): on the CPU, keep the threads' cores from halting
     while an engine runs (:mod:`vibrobowl.kernels.awake`; :func:`awake_decision` says what
     "auto" chose and why).
@@ -45,7 +45,10 @@ def init(
     count, why = awake.decide(keep_awake, n_threads)
     awake.configure(count)
     _state["awake"] = why
-    key = (arch, threads, precision, seed)
+    # (not the seed: no kernel draws Taichi's random numbers — the fill's come from numpy,
+    # vibrobowl.dem.setup.rng —, so a new seed keeps the compiled kernels and pooled fields;
+    # Taichi's generator is seeded at the start, for a kernel that would)
+    key = (arch, threads, precision)
     if _state.get("key") == key:
         return fp
     # fast_math off: with it an engine started from a checkpoint, which rebuilds its

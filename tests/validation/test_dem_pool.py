@@ -1,0 +1,90 @@
+"""The pool of the DEM's Taichi objects (vibrobowl.dem.pool): a model, state, workspace and
+machine of a finished scope are handed to the next same-shaped build, which then compiles no
+kernel and steps to the same bits as new objects would."""
+
+import numpy as np
+from taichi.lang import impl
+
+from helpers import dem as h
+from vibrobowl.dem import pool
+
+# three grains over a tessellated floor (the mesh's code) and a plane (the planes'):
+# bouncing, rolling and resting on each other, so that every history and ledger is used
+X = np.array([[0.0, 0.0, 0.0035], [0.0, 0.0, 0.0096], [0.012, 0.004, 0.0045]])
+V = np.array([[0.05, 0.0, 0.0], [0.0, 0.02, -0.1], [-0.1, 0.0, -0.3]])
+
+
+def _engine():
+    return h.engine(
+        X,
+        v=V,
+        planes=[h.Plane((0.0, 0.0, -0.001), (0.0, 0.0, 1.0), "ceramic")],
+        gravity=(0.0, 0.0, -9.81),
+        dt=2e-6,
+        mesh=h.floor_mesh(4),
+        rolling=0.1,
+        model="epsd2",
+    )
+
+
+def _run(eng, steps=4000):
+    eng.run(steps)
+    s = eng.state
+    names = ("x", "v", "w", "hist_xi", "wall_xi", "dissipated")
+    return {k: getattr(s, k).to_numpy() for k in names} | {"energy": eng.energies()}
+
+
+def _compiled() -> int:
+    return sum(len(k.compiled_kernels) for k in impl.get_runtime().kernels)
+
+
+def test_a_second_same_shaped_engine_reuses_the_first_compiles_nothing_and_gives_its_bits():
+    with pool.scope():
+        first = _engine()
+        ids = (id(first.model), id(first.state), id(first.work), id(first.machine))
+        a = _run(first)
+    # (the pair and the walls have dissipated by every mechanism; wall springs loaded at the end)
+    assert np.all(a["dissipated"].sum(axis=0) > 0.0) and np.any(a["wall_xi"] != 0.0)
+    del first
+    before = _compiled()
+    with pool.scope():
+        second = _engine()
+        again = (id(second.model), id(second.state), id(second.work), id(second.machine))
+        b = _run(second)
+    assert again == ids
+    # its kernels were the first's; the zeroing of its reused fields is the only new one
+    # of each of the four objects (one kernel each, compiled on the first reuse)
+    assert _compiled() - before <= 4
+    for key in a:
+        if key == "energy":
+            assert a[key] == b[key]
+        else:
+            np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+    before = _compiled()
+    with pool.scope():
+        b3 = _run(_engine())
+    assert _compiled() == before  # the third compiles nothing at all
+    np.testing.assert_array_equal(a["x"], b3["x"])
+
+
+def test_objects_in_use_are_not_handed_out_and_other_shapes_get_their_own():
+    with pool.scope():
+        first = _engine()
+        second = _engine()  # the first is still in use: new objects
+        assert first.model is not second.model and first.work is not second.work
+        third = h.engine(X[:2], v=V[:2], gravity=(0.0, 0.0, -9.81))
+        assert third.model is not first.model and third.model.n == 2
+
+
+def test_a_new_seed_keeps_taichi_and_another_precision_empties_the_pool():
+    from vibrobowl.kernels import runtime
+
+    runtime.init(precision="f64", threads=1, seed=1)
+    with pool.scope():
+        _engine()
+    program = h.taichi_program()
+    assert pool._free  # (the engine's objects, free again)
+    runtime.init(precision="f64", threads=1, seed=7)  # (no kernel draws Taichi's numbers)
+    assert h.taichi_program() is program and pool._free
+    runtime.init(precision="f32", threads=1, seed=7)  # a restart: every field is gone
+    assert h.taichi_program() is not program and not pool._free
