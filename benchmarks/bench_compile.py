@@ -1,0 +1,106 @@
+"""What compiling costs a run (not a test: prints figures).
+
+    python benchmarks/bench_compile.py [--config configs/quick.yaml] [--runs 3]
+                                       [--set K=V ...] [--json]
+
+Three ways to start the same short run of ``--config`` (its vibration cut to a few
+milliseconds, so that the run is mostly its start): in a fresh interpreter with an empty
+Taichi offline cache (**cold**), in a fresh interpreter with the cache that run filled
+(**warm**), and as the second and later runs in one interpreter (**pooled**: the run's
+model, state and engine objects are the first run's, vibrobowl.dem.pool, so that no kernel
+compiles). Each figure is seconds from the interpreter's start (or, pooled, from the call
+of ``simulate.run``) to the end of the run, with the kernels' first launches (compiles and
+cache loads) timed apart. Every run of the process is a new γ (``--runs`` of them, 90° and
+on by 45°): a sweep's cases differ in the motion, not in the model's shape.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+from common import emit
+
+ROOT = Path(__file__).resolve().parent.parent
+SHORT = [
+    "simulation.settle_time=0.002",
+    "simulation.duration=0.004",
+    "simulation.measure_from=0",
+]
+
+CHILD = r"""
+import json, sys, time
+t0 = time.perf_counter()
+import taichi.lang.kernel_impl as K
+first = [0.0]
+_call = K.Kernel.__call__
+def call(self, *a, **k):
+    known = len(self.compiled_kernels)
+    t = time.perf_counter()
+    out = _call(self, *a, **k)
+    if len(self.compiled_kernels) > known:
+        first[0] += time.perf_counter() - t
+    return out
+K.Kernel.__call__ = call
+from vibrobowl import config, simulate
+config_path, sets, runs = sys.argv[1], json.loads(sys.argv[2]), int(sys.argv[3])
+rows = []
+for k in range(runs):
+    gamma = 90.0 + 45.0 * k
+    scenario = config.load(config_path, sets + [f"machine.unbalance.separation_deg={gamma}"])
+    t = t0 if k == 0 else time.perf_counter()
+    first[0] = 0.0
+    simulate.run(scenario, base=None)
+    rows.append({"run": k, "gamma": gamma, "seconds": time.perf_counter() - t,
+                 "first_launches_s": first[0]})
+print(json.dumps(rows))
+"""
+
+
+def child(config: str, sets: list[str], runs: int, cache: str) -> list[dict]:
+    env = dict(os.environ, TI_OFFLINE_CACHE_FILE_PATH=cache)
+    out = subprocess.run(
+        [sys.executable, "-c", CHILD, config, json.dumps(sets), str(runs)],
+        capture_output=True,
+        text=True,
+        env=env,
+        check=True,
+        cwd=ROOT,
+    )
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--config", default=str(ROOT / "configs" / "quick.yaml"))
+    ap.add_argument("--runs", type=int, default=3, help="runs in the pooled process (≥ 2)")
+    ap.add_argument("--set", action="append", default=[], metavar="K=V")
+    ap.add_argument("--json", action="store_true")
+    a = ap.parse_args()
+    sets = SHORT + a.set
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="vibrobowl-ticache-") as cache:
+        cold = child(a.config, sets, a.runs, cache)  # (fills the cache)
+        warm = child(a.config, sets, 1, cache)
+    rows.append({"start": "cold", **cold[0]})
+    rows.append({"start": "warm", **warm[0]})
+    rows += [{"start": "pooled", **r} for r in cold[1:]]
+    emit(
+        rows,
+        a.json,
+        [
+            ("start", 7, lambda r: r["start"]),
+            ("γ °", 5, lambda r: f"{r['gamma']:.0f}"),
+            ("s to the end", 13, lambda r: f"{r['seconds']:.2f}"),
+            ("first launches s", 17, lambda r: f"{r['first_launches_s']:.2f}"),
+        ],
+    )
+
+
+if __name__ == "__main__":
+    main()
