@@ -118,22 +118,44 @@ class Fields:
                     fields += [field.get_member_field(k) for k in field.keys]
                 else:
                     fields.append(field)
-            owner.__dict__["_pool_scalars"] = [f for f in fields if not isinstance(f, MatrixField)]
-            owner.__dict__["_pool_matrices"] = [f for f in fields if isinstance(f, MatrixField)]
+            # one loop over each shape, zeroing every field of that shape (a loop a field
+            # took twice as long to compile)
+            shapes: dict[tuple, list] = {}
+            for field in fields:
+                shapes.setdefault(tuple(field.shape), []).append(field)
+            owner.__dict__["_pool_shapes"] = [(k, v) for k, v in shapes.items() if k]
+            owner.__dict__["_pool_0d"] = shapes.get((), [])
             return
         with warnings.catch_warnings():  # (Taichi's note that the loop over fields unrolls)
             warnings.simplefilter("ignore", SyntaxWarning)
             _zero(owner)
 
 
+@ti.func
+def _zero_at(f: ti.template(), i):
+    if ti.static(isinstance(f, MatrixField)):
+        f[i] = ti.zero(f[i])
+    else:
+        f[i] = ti.cast(0, f.dtype)
+
+
+@ti.func
+def _zero_0d(f: ti.template()):
+    if ti.static(isinstance(f, MatrixField)):
+        f[None] = ti.zero(f[None])
+    else:
+        f[None] = ti.cast(0, f.dtype)
+
+
 @ti.kernel
 def _zero(o: ti.template()):
-    for k in ti.static(range(len(o._pool_scalars))):
-        for i in ti.grouped(o._pool_scalars[k]):
-            o._pool_scalars[k][i] = ti.cast(0, o._pool_scalars[k].dtype)
-    for k in ti.static(range(len(o._pool_matrices))):
-        for i in ti.grouped(o._pool_matrices[k]):
-            o._pool_matrices[k][i] = ti.zero(o._pool_matrices[k][i])
+    for g in ti.static(range(len(o._pool_shapes))):
+        for i in ti.grouped(ti.ndrange(*o._pool_shapes[g][0])):
+            for k in ti.static(range(len(o._pool_shapes[g][1]))):
+                _zero_at(o._pool_shapes[g][1][k], i)
+    for _ in range(1):
+        for k in ti.static(range(len(o._pool_0d))):
+            _zero_0d(o._pool_0d[k])
 
 
 def seal(obj) -> None:
