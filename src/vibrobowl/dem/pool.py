@@ -132,19 +132,11 @@ class Fields:
 
 
 @ti.func
-def _zero_at(f: ti.template(), i):
+def _zero_at(f: ti.template(), i: ti.template()):
     if ti.static(isinstance(f, MatrixField)):
         f[i] = ti.zero(f[i])
     else:
         f[i] = ti.cast(0, f.dtype)
-
-
-@ti.func
-def _zero_0d(f: ti.template()):
-    if ti.static(isinstance(f, MatrixField)):
-        f[None] = ti.zero(f[None])
-    else:
-        f[None] = ti.cast(0, f.dtype)
 
 
 @ti.kernel
@@ -155,7 +147,7 @@ def _zero(o: ti.template()):
                 _zero_at(o._pool_shapes[g][1][k], i)
     for _ in range(1):
         for k in ti.static(range(len(o._pool_0d))):
-            _zero_0d(o._pool_0d[k])
+            _zero_at(o._pool_0d[k], None)
 
 
 def seal(obj) -> None:
