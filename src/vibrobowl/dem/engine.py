@@ -99,6 +99,16 @@ class Workspace:
         F.done()
         self.culprit[None] = n  # (none yet)
         self.overlap_culprit[None] = n
+        # the step's kernels bound to it (:meth:`forces`), which a reused one keeps
+        self._bound: dict = self.__dict__.get("_bound", {})
+
+    def forces(self, model: Model, state: State, machine: Machine):
+        """The step's kernel over this workspace (:func:`vibrobowl.kernels.step.bind_forces`),
+        bound once per state and machine: a reused workspace has it compiled already."""
+        key = (id(state), id(machine))
+        if key not in self._bound:  # (the entry keeps state and machine alive: ids unique)
+            self._bound[key] = (state, machine, step.bind_forces(model, state, self, machine))
+        return self._bound[key][2]
 
 
 class Engine:
@@ -138,14 +148,7 @@ class Engine:
         self.coupled = self.machine.coupled
         self.machine.dt[None] = self.dt
         self.work = Workspace(model)
-        # the step's kernel, bound once per (state, machine) of a workspace: a reused
-        # workspace (vibrobowl.dem.pool) has it compiled already
-        bound = self.work.__dict__.setdefault("_pool_forces", {})
-        key = (id(state), id(self.machine))
-        if key not in bound:
-            forces = step.bind_forces(model, state, self.work, self.machine)
-            bound[key] = (state, self.machine, forces)  # (they outlive the kernel: same ids)
-        self._forces = bound[key][2]
+        self._forces = self.work.forces(model, state, self.machine)
         self.rebuilds = 0
         self._half_skin2 = (0.5 * float(model.skin[None])) ** 2
         self._frame = 0  # the frame-table slot of the state's time
