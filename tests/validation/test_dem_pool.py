@@ -51,10 +51,10 @@ def test_a_second_same_shaped_engine_reuses_the_first_compiles_nothing_and_gives
         second = _engine()
         again = (id(second.model), id(second.state), id(second.work), id(second.machine))
         b = _run(second)
-    assert again == ids
+    assert again == ids  # (the machine: the one prescribed machine every engine shares)
     # its kernels were the first's; the zeroing of its reused fields is the only new one
-    # of each of the four objects (one kernel each, compiled on the first reuse)
-    assert _compiled() - before <= 4
+    # of each of the model, state and workspace (one kernel each, on the first reuse)
+    assert _compiled() - before <= 3
     for key in a:
         if key == "energy":
             assert a[key] == b[key]

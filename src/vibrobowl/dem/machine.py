@@ -14,6 +14,7 @@ import taichi as ti
 
 from ..dynamics.model import MachineModel
 from ..kernels import machine as kernel
+from ..kernels import runtime
 from ..kernels.machine import LEDGER_NAMES, MODE_DRIVE, MODE_FREE, Params
 from . import pool
 
@@ -27,6 +28,11 @@ def sagged_pose(motion, charge_mass: float, k_z: float, gravity: float) -> np.nd
     q = np.zeros(6) if motion is None else np.array(motion.coordinates(0.0)[0], dtype=float)
     q[2] -= charge_mass * gravity / k_z
     return q
+
+
+# the prescribed machine of the running Taichi program (Machine.prescribed)
+_prescribed: list = []
+runtime.on_restart(_prescribed.clear)
 
 
 @ti.data_oriented
@@ -71,8 +77,13 @@ class Machine:
 
     @classmethod
     def prescribed(cls) -> "Machine":
-        """Not coupled: the wall follows the engine's motion."""
-        return cls(None, coupled=False)
+        """Not coupled: the wall follows the engine's motion. One machine for every engine
+        of the running Taichi program: no kernel reads a prescribed machine's fields (they
+        are read under ``mc.coupled`` only), and one object keeps the kernels compiled for
+        it (they take the machine as a template argument) good for every engine."""
+        if not _prescribed:
+            _prescribed.append(pool.lasting(cls, None, coupled=False))
+        return _prescribed[0]
 
     # ---- the state's machine part ------------------------------------------------------
     @staticmethod

@@ -9,10 +9,11 @@ a :func:`scope`, a :class:`~vibrobowl.dem.model.Model`, its
 :class:`~vibrobowl.dem.engine.Workspace` and a :class:`~vibrobowl.dem.machine.Machine` go
 back to the pool when the scope ends. The next one made with the same shape — a model built
 with the same sizes (particles, list slots, materials, planes, grid, mesh and its grids,
-clumps and their surfaces), a state or a workspace over that same model object, a machine
-of the same kind — is that object again: its fields zeroed (one kernel per object, compiled
-on its first reuse), then filled as a new one's would be, so that it holds the same bits as
-a new object would and every kernel it meets is compiled already.
+clumps and their surfaces), a state or a workspace over that same model object, a coupled
+machine (every engine shares the one prescribed machine) — is that object again: its
+fields zeroed (one kernel per object, compiled on its first reuse), then filled as a new
+one's would be, so that it holds the same bits as a new object would and every kernel it
+meets is compiled already.
 
 Objects made outside a scope are never handed out again. An object of a scope must not be
 used once the scope has ended: the next same-shaped one is the same object. Restarting
@@ -56,6 +57,15 @@ def take(cls, key: tuple):
     obj.__dict__["_pool_key"] = key
     if _scopes:
         _scopes[-1].append(obj)
+    return obj
+
+
+def lasting(cls, *args, **kwargs):
+    """A new ``cls`` that no scope takes back: an object kept for the Taichi program's
+    life (the prescribed :class:`~vibrobowl.dem.machine.Machine` every engine shares)."""
+    obj = object.__new__(cls)
+    obj.__dict__["_pool_key"] = (cls, "lasting")
+    obj.__init__(*args, **kwargs)
     return obj
 
 
