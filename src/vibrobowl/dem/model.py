@@ -585,5 +585,4 @@ def _fill_surfaces(model: Model, surfaces: list, kind: np.ndarray) -> None:
     first = np.concatenate([[0], np.cumsum(counts)[:-1]])
     model.clump_template.from_numpy(kind)
     model.clump_face_base.from_numpy(first.astype(np.int32))
-    model.clump_faces_np = np.column_stack([first, counts])
-    model.n_part_faces = int(counts.sum())
+    model.clump_faces_np = np.column_stack([first, counts])  # (their sum: n_part_faces)
