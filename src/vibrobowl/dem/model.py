@@ -328,7 +328,7 @@ class Model:
         self.surf_ids = F.scalar(ti.i32, max(sum(len(u.ids) for u in surfaces), 1))
         self.clump_template = F.scalar(ti.i32, clumps)
         self.clump_face_base = F.scalar(ti.i32, clumps)
-        # faces of all clumps' maps (``clump_kinds``: each clump's surface, −1 none; set by build)
+        # faces of all clumps' maps (``clump_kinds``: each clump's surface index, −1 none)
         self.n_part_faces = sum(len(surfaces[k].triangles) for k in clump_kinds if k >= 0)
         self.clump_faces_np = np.zeros((self.n_clumps, 2), dtype=np.int64)  # first, count
         F.done()
