@@ -88,3 +88,44 @@ def test_a_new_seed_keeps_taichi_and_another_precision_empties_the_pool():
     assert h.taichi_program() is program and pool._free
     runtime.init(precision="f32", threads=1, seed=7)  # a restart: every field is gone
     assert h.taichi_program() is not program and not pool._free
+
+
+def test_one_load_stores_what_from_numpy_stores_and_compiles_once_for_its_fields():
+    """pool.load: each field holds the bits its own ``from_numpy`` gives (f64 values cast
+    to f32 and i8 as Taichi casts them; vectors, matrices, 2-d and 0-d fields), one kernel
+    for the set, compiled on the first load only; a wrong shape writes nothing."""
+    import pytest
+    import taichi as ti
+
+    from vibrobowl.kernels import runtime
+
+    runtime.init(precision="f64", threads=1)
+    rng = np.random.default_rng(3)
+    kinds = [
+        (lambda: ti.field(ti.f32, 17), rng.normal(size=17) * 1e3),
+        (lambda: ti.Vector.field(3, ti.f64, (4, 5)), rng.normal(size=(4, 5, 3))),
+        (lambda: ti.Matrix.field(3, 3, ti.f32, 7), rng.normal(size=(7, 3, 3))),
+        (lambda: ti.field(ti.i32, 9), rng.integers(-1000, 1000, 9)),
+        (lambda: ti.field(ti.i8, 3), np.array([True, False, True])),
+        (lambda: ti.Vector.field(6, ti.f64, ()), rng.normal(size=6)),
+        (lambda: ti.field(ti.i32, ()), np.array(-4)),
+    ]
+    loaded = [make() for make, _ in kinds]
+    direct = [make() for make, _ in kinds]
+    for field, (_, values) in zip(direct, kinds):
+        field.from_numpy(values)
+    before = _compiled()
+    pool.load([(f, v) for f, (_, v) in zip(loaded, kinds)])
+    assert _compiled() - before == 1  # one kernel for the seven fields
+    for a, b in zip(loaded, direct):
+        assert a.to_numpy().dtype == b.to_numpy().dtype
+        np.testing.assert_array_equal(a.to_numpy(), b.to_numpy())
+    again = [v * 2 for _, v in kinds[:4]]
+    before = _compiled()
+    pool.load(list(zip(loaded[:4], again)))  # another set of fields: its own kernel
+    pool.load(list(zip(loaded[:4], again)))  # the same set: compiled already
+    assert _compiled() - before == 1
+    assert loaded[0].to_numpy()[0] == np.float32(again[0][0])
+    with pytest.raises(ValueError, match=r"shape \(16,\) for a field of shape \(17,\)"):
+        pool.load([(loaded[3], np.zeros(9)), (loaded[0], np.zeros(16))])
+    assert loaded[3].to_numpy()[0] == again[3][0]  # (nothing written)

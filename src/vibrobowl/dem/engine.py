@@ -258,20 +258,16 @@ class Engine:
         c, rot, v, om = self.motion.frames(np.concatenate([times, times - lag]))
         c, rot, v_end, om_end, v, om = c[:n], rot[:n], v[:n], om[:n], v[n:], om[n:]
         pad = FRAMES - n
-        w, cast = self.work, self.model._np
-
-        def padded(a):
-            return np.pad(a, ((0, pad),) + ((0, 0),) * (a.ndim - 1))
-
-        w.frame_c.from_numpy(padded(c))
-        w.frame_R.from_numpy(padded(rot))
-        for field, value in (
+        w = self.work
+        frames = [
+            (w.frame_c, c),
+            (w.frame_R, rot),
             (w.frame_v, v),
             (w.frame_w, om),
             (w.frame_v_end, v_end),
             (w.frame_w_end, om_end),
-        ):
-            field.from_numpy(padded(value).astype(cast))
+        ]
+        pool.load([(f, np.pad(a, ((0, pad),) + ((0, 0),) * (a.ndim - 1))) for f, a in frames])
 
     def rebuild(self) -> None:
         """New neighbour lists, and every grain scans its wall faces afresh at its next

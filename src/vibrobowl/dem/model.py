@@ -426,19 +426,18 @@ class Model:
             n_grains=n_grains,
             clump_kinds=tuple(kind),
         )
-        if clumps:
-            _fill_surfaces(model, surfaces, np.asarray(kind, dtype=np.int32))
+        # (the arrays for the fields, loaded by one kernel: pool.load)
+        fill = _fill_surfaces(model, surfaces, np.asarray(kind, dtype=np.int32)) if clumps else []
         if wall is not None:
-            model.face_vertex.from_numpy(wall.triangles)
-            model.face_normal.from_numpy(wall.normals)
+            fill.append((model.face_vertex, wall.triangles))
+            fill.append((model.face_normal, wall.normals))
             centre = wall.triangles.mean(axis=1)
-            model.face_centre.from_numpy(centre)
-            model.face_bound.from_numpy(
-                np.linalg.norm(wall.triangles - centre[:, None], axis=2).max(axis=1) * (1 + 1e-9)
-            )
-            model.face_flags.from_numpy(wall.flags)
+            fill.append((model.face_centre, centre))
+            bound = np.linalg.norm(wall.triangles - centre[:, None], axis=2).max(axis=1)
+            fill.append((model.face_bound, bound * (1 + 1e-9)))
+            fill.append((model.face_flags, wall.flags))
             floor = _floor_raster(wall.footprint.mask, wall.footprint.floor)
-            model.foot_floor.from_numpy(floor)
+            fill.append((model.foot_floor, floor))
             model.foot_lo[None] = wall.footprint.lo
             model.foot_cell[None] = wall.footprint.cell
             model.mesh_top[None] = wall.footprint.top
@@ -451,7 +450,7 @@ class Model:
                 model.member_mesh_cell[None] = cell_b
                 start = np.concatenate([start, start_b + len(ids)]).astype(np.int32)
                 ids = np.concatenate([ids, ids_b]).astype(np.int32)
-            model.face_cell_start.from_numpy(start)
+            fill.append((model.face_cell_start, start))
             inside = [
                 _interior_cells(
                     wall.lo, wall.cell, wall.dims, wall.cell_start, wall.footprint, floor
@@ -465,36 +464,36 @@ class Model:
                     ),
                     [False],
                 ]
-            model.mesh_inside.from_numpy(np.concatenate(inside).astype(np.int8))
+            fill.append((model.mesh_inside, np.concatenate(inside)))
             if len(ids):
-                model.face_cell_ids.from_numpy(ids)
+                fill.append((model.face_cell_ids, ids))
         mass, inertia = np.concatenate(mass), np.concatenate(inertia)
-        model.owner.from_numpy(owner)
-        model.member_offset.from_numpy(np.concatenate(offsets))
+        fill.append((model.owner, owner))
+        fill.append((model.member_offset, np.concatenate(offsets)))
         if clumps:
             counts = np.array([len(p.radii) for p in clumps], dtype=np.int32)
-            model.clump_first.from_numpy(np.array(first, dtype=np.int32))
-            model.clump_count.from_numpy(counts)
+            fill.append((model.clump_first, np.array(first)))
+            fill.append((model.clump_count, counts))
             model.clump_mass_np = np.array([p.mass for p in clumps], dtype=float)
-            model.clump_inv_mass.from_numpy((1.0 / model.clump_mass_np).astype(model._np))
-            model.clump_inertia.from_numpy(np.array([p.inertia for p in clumps], dtype=float))
+            fill.append((model.clump_inv_mass, 1.0 / model.clump_mass_np))
+            fill.append((model.clump_inertia, np.array([p.inertia for p in clumps])))
             model.clump_members_np = np.column_stack([first, counts])
-            model.clump_extent.from_numpy(
-                np.array([np.max(np.linalg.norm(p.offsets, axis=1) + p.radii) for p in clumps])
-            )
+            extent = [np.max(np.linalg.norm(p.offsets, axis=1) + p.radii) for p in clumps]
+            fill.append((model.clump_extent, np.array(extent)))
         model.grain_reach[None] = (float(radius[:n_grains].max()) if n_grains else 0.0) + skin
-        model.radius.from_numpy(radius.astype(np.float64 if fp == ti.f64 else np.float32))
-        model.mass.from_numpy(mass.astype(model._np))
-        model.inv_mass.from_numpy((1.0 / mass).astype(model._np))
-        model.inv_inertia.from_numpy((1.0 / inertia).astype(model._np))
-        model.material.from_numpy(mat)
+        fill += [
+            (model.radius, radius),
+            (model.mass, mass),
+            (model.inv_mass, 1.0 / mass),
+            (model.inv_inertia, 1.0 / inertia),
+            (model.material, mat),
+        ]
         for name in ("e_star", "g_star", "friction", "rolling_friction"):
-            getattr(model, name).from_numpy(getattr(tables, name).astype(model._np))
-        for field, values in zip(
-            (model.damp_n, model.damp_t), damping_factors(tables.beta, tables.e_star, tables.g_star)
-        ):
-            field.from_numpy(values.astype(model._np))
-        model.rolling_model.from_numpy(tables.rolling_model.astype(np.int32))
+            fill.append((getattr(model, name), getattr(tables, name)))
+        damping = damping_factors(tables.beta, tables.e_star, tables.g_star)
+        fill += [(model.damp_n, damping[0]), (model.damp_t, damping[1])]
+        fill.append((model.rolling_model, tables.rolling_model))
+        pool.load(fill)  # (each array cast to its field's type, as from_numpy casts)
         for k, p in enumerate(planes):
             normal = np.asarray(p.normal, float)
             model.plane_point[k] = p.point
@@ -561,28 +560,29 @@ def _shape_key(
     )
 
 
-def _fill_surfaces(model: Model, surfaces: list, kind: np.ndarray) -> None:
+def _fill_surfaces(model: Model, surfaces: list, kind: np.ndarray) -> list:
     """The parts' face lookups (``surfaces``, :class:`FaceLookup`) into ``model``'s fields,
     and each clump's template (``kind``, −1: none) and first face entry."""
     face_base = np.cumsum([0] + [len(u.triangles) for u in surfaces]).astype(np.int32)
     cell_base = np.cumsum([0] + [len(u.start) for u in surfaces]).astype(np.int32)
     id_base = np.cumsum([0] + [len(u.ids) for u in surfaces])
+    fill = []  # (field, array) pairs for pool.load
     if surfaces:
-        model.surf_vertex.from_numpy(np.concatenate([u.triangles for u in surfaces]))
-        model.surf_lo.from_numpy(np.array([u.lo for u in surfaces], dtype=float))
-        model.surf_h.from_numpy(np.array([u.cell for u in surfaces], dtype=float))
-        model.surf_dims.from_numpy(np.array([u.dims for u in surfaces], dtype=np.int32))
-        model.surf_cell_base.from_numpy(cell_base[:-1])
-        model.surf_face_base.from_numpy(face_base[:-1])
+        fill.append((model.surf_vertex, np.concatenate([u.triangles for u in surfaces])))
+        fill.append((model.surf_lo, np.array([u.lo for u in surfaces])))
+        fill.append((model.surf_h, np.array([u.cell for u in surfaces])))
+        fill.append((model.surf_dims, np.array([u.dims for u in surfaces])))
+        fill.append((model.surf_cell_base, cell_base[:-1]))
+        fill.append((model.surf_face_base, face_base[:-1]))
         # each surface's CSR starts shifted to its ids' place, its ids to its faces'
-        model.surf_start.from_numpy(
-            np.concatenate([u.start + id_base[k] for k, u in enumerate(surfaces)]).astype(np.int32)
-        )
-        model.surf_ids.from_numpy(
-            np.concatenate([u.ids + face_base[k] for k, u in enumerate(surfaces)]).astype(np.int32)
+        starts = [u.start + id_base[k] for k, u in enumerate(surfaces)]
+        fill.append((model.surf_start, np.concatenate(starts)))
+        fill.append(
+            (model.surf_ids, np.concatenate([u.ids + face_base[k] for k, u in enumerate(surfaces)]))
         )
     counts = np.array([0 if k < 0 else len(surfaces[k].triangles) for k in kind], dtype=np.int64)
     first = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    model.clump_template.from_numpy(kind)
-    model.clump_face_base.from_numpy(first.astype(np.int32))
+    fill.append((model.clump_template, kind))
+    fill.append((model.clump_face_base, first))
     model.clump_faces_np = np.column_stack([first, counts])  # (their sum: n_part_faces)
+    return fill

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import pool
 from .packing import morton_order
 from .state import PARTICLE_FIELDS
 
@@ -59,11 +60,13 @@ def _permute_fields(holder, names, perm: np.ndarray) -> None:
     """Slots 0 … len(perm)−1 of each field ``names`` of ``holder`` take the values of slots
     ``perm`` (the rest stay)."""
     g = len(perm)
+    fill = []
     for name in names:
         field = getattr(holder, name)
         a = field.to_numpy()
         a[:g] = a[:g][perm]
-        field.from_numpy(a)
+        fill.append((field, a))
+    pool.load(fill)
 
 
 def spatial_order(model, state) -> np.ndarray:
@@ -137,12 +140,11 @@ def _relabel_lists(state, full: np.ndarray) -> None:
     count_new = count[full]
     start_new = np.concatenate([[0], np.cumsum(count_new)[:-1]])
     nbr[:total] = new_partner[order_new]
-    state.nbr.from_numpy(nbr)
+    fill = [(state.nbr, nbr), (state.nbr_start, start_new), (state.nbr_count, count_new)]
     for name, a in old.items():  # (the arrays read above, their used entries replaced)
         a[:total] = seen[name][order_new].astype(a.dtype)
-        getattr(state, name).from_numpy(a)
-    state.nbr_start.from_numpy(start_new.astype(np.int32))
-    state.nbr_count.from_numpy(count_new.astype(np.int32))
+        fill.append((getattr(state, name), a))
+    pool.load(fill)
 
 
 def align(model, state) -> None:

@@ -18,11 +18,16 @@ meets is compiled already.
 Objects made outside a scope are never handed out again. An object of a scope must not be
 used once the scope has ended: the next same-shaped one is the same object. Restarting
 Taichi (another precision or thread count) forgets the pool: its fields are gone.
+
+:func:`load` fills a set of fields from numpy arrays with one kernel, where each field's
+``from_numpy`` would compile one of its own: a new model's, a state's and the motion's
+frames are loaded so.
 """
 
 import contextlib
 import warnings
 
+import numpy as np
 import taichi as ti
 from taichi.lang.matrix import MatrixField
 
@@ -175,3 +180,90 @@ def seal(obj) -> None:
         raise RuntimeError(
             f"{type(obj).__name__} reused with other compile-time values: {', '.join(changed)}"
         )
+
+
+# a field's element type → the numpy type (and buffer) its values travel in
+_BUFFERS = (ti.f32, ti.f64, ti.i32, ti.i8, ti.u8, ti.i64)
+_NUMPY = (np.float32, np.float64, np.int32, np.int8, np.uint8, np.int64)
+
+
+def load(items) -> None:
+    """Fill fields from arrays, ``items`` (field, array) pairs: what each field's
+    ``from_numpy`` would store, by one kernel for the whole set (compiled once for those
+    fields; ``from_numpy`` compiles one a field, tens of milliseconds each)."""
+    plan, parts = [], [[] for _ in _BUFFERS]
+    sizes = [0] * len(_BUFFERS)
+    for field, values in items:
+        shape = tuple(field.shape)
+        if isinstance(field, MatrixField):
+            shape += (field.n,) if field.ndim == 1 else (field.n, field.m)
+        values = np.asarray(values)
+        if values.shape != shape:
+            raise ValueError(f"an array of shape {values.shape} for a field of shape {shape}")
+        b = _BUFFERS.index(field.dtype)
+        plan.append((field, b, sizes[b]))
+        parts[b].append(values.astype(_NUMPY[b], copy=False).ravel())
+        sizes[b] += values.size
+    if not plan:
+        return
+    buffers = [np.concatenate(a) if a else np.zeros(1, t) for a, t in zip(parts, _NUMPY)]
+    with warnings.catch_warnings():  # (Taichi's note that the loop over fields unrolls)
+        warnings.simplefilter("ignore", SyntaxWarning)
+        _load(tuple(plan), *buffers)
+
+
+@ti.func
+def _load_one(f: ti.template(), a: ti.types.ndarray(), at: ti.template()):
+    if ti.static(len(f.shape) == 0):
+        for _ in range(1):
+            _load_at(f, None, a, at)
+    else:
+        for i in ti.grouped(f):
+            k = 0  # i's place in the C order of f's shape
+            for d in ti.static(range(len(f.shape))):
+                k = k * f.shape[d] + i[d]
+            _load_at(f, i, a, at + k * ti.static(_width(f)))
+
+
+@ti.func
+def _load_at(f: ti.template(), i: ti.template(), a: ti.types.ndarray(), at):
+    if ti.static(not isinstance(f, MatrixField)):
+        f[i] = a[at]
+    elif ti.static(f.ndim == 1):
+        for c in ti.static(range(f.n)):
+            f[i][c] = a[at + c]
+    else:
+        for r, c in ti.static(ti.ndrange(f.n, f.m)):
+            f[i][r, c] = a[at + r * f.m + c]
+
+
+def _width(field) -> int:
+    """Values per entry of ``field``."""
+    if not isinstance(field, MatrixField):
+        return 1
+    return field.n * (field.m if field.ndim == 2 else 1)
+
+
+@ti.kernel
+def _load(
+    plan: ti.template(),
+    a0: ti.types.ndarray(),
+    a1: ti.types.ndarray(),
+    a2: ti.types.ndarray(),
+    a3: ti.types.ndarray(),
+    a4: ti.types.ndarray(),
+    a5: ti.types.ndarray(),
+):
+    for k in ti.static(range(len(plan))):
+        if ti.static(plan[k][1] == 0):
+            _load_one(plan[k][0], a0, plan[k][2])
+        if ti.static(plan[k][1] == 1):
+            _load_one(plan[k][0], a1, plan[k][2])
+        if ti.static(plan[k][1] == 2):
+            _load_one(plan[k][0], a2, plan[k][2])
+        if ti.static(plan[k][1] == 3):
+            _load_one(plan[k][0], a3, plan[k][2])
+        if ti.static(plan[k][1] == 4):
+            _load_one(plan[k][0], a4, plan[k][2])
+        if ti.static(plan[k][1] == 5):
+            _load_one(plan[k][0], a5, plan[k][2])

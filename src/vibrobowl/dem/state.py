@@ -137,13 +137,8 @@ class State:
     def set(self, x, v=None, w=None) -> None:
         """Positions (m) and optionally velocities (m/s) and angular velocities (rad/s), of
         the particles' slots (in a sorted state, the order of ``grain_id``)."""
-        self.x.from_numpy(np.asarray(x, dtype=np.float64))
-        dt = self.v.dtype
-        cast = np.float64 if dt == ti.f64 else np.float32
-        if v is not None:
-            self.v.from_numpy(np.asarray(v, dtype=cast))
-        if w is not None:
-            self.w.from_numpy(np.asarray(w, dtype=cast))
+        given = [(self.x, x), (self.v, v), (self.w, w)]
+        pool.load([(field, a) for field, a in given if a is not None])
 
     def set_clumps(self, x, q, v=None, w=None) -> None:
         """Clump centres of mass (m), orientations (unit quaternions w, x, y, z, body →
@@ -161,11 +156,7 @@ class State:
         inertia = m.clump_inertia.to_numpy()
         rot = quaternion_matrix(q)
         big_l = np.einsum("kij,kj,klj,kl->ki", rot, inertia, rot, w)  # R I Rᵀ ω
-        cast = np.float64 if self.clump_v.dtype == ti.f64 else np.float32
-        self.clump_x.from_numpy(x)
-        self.clump_q.from_numpy(q)
-        self.clump_v.from_numpy(v.astype(cast))
-        self.clump_l.from_numpy(big_l)
+        pool.load([(self.clump_x, x), (self.clump_q, q), (self.clump_v, v), (self.clump_l, big_l)])
         clump.place(m, self)
 
     def time(self, dt: float) -> float:
@@ -189,8 +180,7 @@ class State:
             and np.array_equal(ids[g:], np.arange(g, self._model.n))
         ):
             raise ValueError("grain_id is not a permutation of the free grains' slots")
-        for name in _FIELDS:
-            getattr(self, name).from_numpy(data[name])
+        pool.load([(getattr(self, name), data[name]) for name in _FIELDS])
         if "steps" in data:
             self.steps = int(data["steps"])
             self.time_origin = float(data["time_origin"])
