@@ -255,15 +255,5 @@ def _load(
     a5: ti.types.ndarray(),
 ):
     for k in ti.static(range(len(plan))):
-        if ti.static(plan[k][1] == 0):
-            _load_one(plan[k][0], a0, plan[k][2])
-        if ti.static(plan[k][1] == 1):
-            _load_one(plan[k][0], a1, plan[k][2])
-        if ti.static(plan[k][1] == 2):
-            _load_one(plan[k][0], a2, plan[k][2])
-        if ti.static(plan[k][1] == 3):
-            _load_one(plan[k][0], a3, plan[k][2])
-        if ti.static(plan[k][1] == 4):
-            _load_one(plan[k][0], a4, plan[k][2])
-        if ti.static(plan[k][1] == 5):
-            _load_one(plan[k][0], a5, plan[k][2])
+        field, b, at = ti.static(plan[k])
+        _load_one(field, ti.static((a0, a1, a2, a3, a4, a5)[b]), at)
