@@ -129,3 +129,32 @@ def test_one_load_stores_what_from_numpy_stores_and_compiles_once_for_its_fields
     with pytest.raises(ValueError, match=r"shape \(16,\) for a field of shape \(17,\)"):
         pool.load([(loaded[3], np.zeros(9)), (loaded[0], np.zeros(16))])
     assert loaded[3].to_numpy()[0] == again[3][0]  # (nothing written)
+
+
+def test_one_read_gives_what_to_numpy_gives():
+    """pool.read: each array is its field's ``to_numpy`` (type, shape, bits), one kernel for
+    the set; what load stored, read returns."""
+    import taichi as ti
+
+    from vibrobowl.kernels import runtime
+
+    runtime.init(precision="f64", threads=1)
+    rng = np.random.default_rng(5)
+    fields = [
+        ti.field(ti.f32, 11),
+        ti.Vector.field(3, ti.f64, (2, 6)),
+        ti.Matrix.field(2, 3, ti.f32, 4),
+        ti.field(ti.i8, 5),
+        ti.Vector.field(4, ti.f64, ()),
+        ti.field(ti.i32, ()),
+    ]
+    values = [rng.normal(size=pool._shape(f)) * 100 for f in fields]
+    pool.load(zip(fields, values))
+    before = _compiled()
+    arrays = pool.read(fields)
+    assert _compiled() - before == 1
+    for field, array in zip(fields, arrays):
+        expected = field.to_numpy()
+        assert array.dtype == expected.dtype and array.shape == expected.shape
+        np.testing.assert_array_equal(array, expected)
+    np.testing.assert_array_equal(arrays[1], values[1])  # (f64: what was loaded, exactly)

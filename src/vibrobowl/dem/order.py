@@ -60,13 +60,11 @@ def _permute_fields(holder, names, perm: np.ndarray) -> None:
     """Slots 0 … len(perm)−1 of each field ``names`` of ``holder`` take the values of slots
     ``perm`` (the rest stay)."""
     g = len(perm)
-    fill = []
-    for name in names:
-        field = getattr(holder, name)
-        a = field.to_numpy()
+    fields = [getattr(holder, name) for name in names]
+    arrays = pool.read(fields)
+    for a in arrays:
         a[:g] = a[:g][perm]
-        fill.append((field, a))
-    pool.load(fill)
+    pool.load(zip(fields, arrays))
 
 
 def spatial_order(model, state) -> np.ndarray:
@@ -111,10 +109,9 @@ def _relabel_lists(state, full: np.ndarray) -> None:
     n = len(full)
     inv = np.empty(n, dtype=np.int64)
     inv[full] = np.arange(n)
-    start = state.nbr_start.to_numpy().astype(np.int64)
-    count = state.nbr_count.to_numpy().astype(np.int64)
+    start, count, nbr = pool.read([state.nbr_start, state.nbr_count, state.nbr])
+    start, count = start.astype(np.int64), count.astype(np.int64)
     total = int(count.sum())
-    nbr = state.nbr.to_numpy()
     # the old entries in use: their positions, rows and partners
     pos = np.repeat(start, count) + np.arange(total) - np.repeat(np.cumsum(count) - count, count)
     row, partner = np.repeat(np.arange(n), count), nbr[pos].astype(np.int64)
@@ -130,7 +127,7 @@ def _relabel_lists(state, full: np.ndarray) -> None:
     known = lower | (key[mirror] == partner * n + row) if total else lower
     owner = np.where(lower, np.arange(total), mirror)
     sign = np.where(lower, 1.0, -1.0)[:, None]
-    old = {name: getattr(state, name).to_numpy() for name in HISTORY_FIELDS}
+    old = dict(zip(HISTORY_FIELDS, pool.read(getattr(state, k) for k in HISTORY_FIELDS)))
     seen = {"hist_st": np.where(known, old["hist_st"][pos[owner]], 0.0)}
     for name in ("hist_xi", "hist_mr"):
         seen[name] = old[name][pos[owner]] * (sign * known[:, None])

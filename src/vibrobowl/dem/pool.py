@@ -25,6 +25,7 @@ frames are loaded so.
 """
 
 import contextlib
+import math
 import warnings
 
 import numpy as np
@@ -191,50 +192,91 @@ def load(items) -> None:
     """Fill fields from arrays, ``items`` (field, array) pairs: what each field's
     ``from_numpy`` would store, by one kernel for the whole set (compiled once for those
     fields; ``from_numpy`` compiles one a field, tens of milliseconds each)."""
-    plan, parts = [], [[] for _ in _BUFFERS]
-    sizes = [0] * len(_BUFFERS)
-    for field, values in items:
-        shape = tuple(field.shape)
-        if isinstance(field, MatrixField):
-            shape += (field.n,) if field.ndim == 1 else (field.n, field.m)
+    items = list(items)
+    plan, _ = _plan([field for field, _ in items])
+    parts = [[] for _ in _BUFFERS]
+    for (field, b, _), (_, values) in zip(plan, items):
         values = np.asarray(values)
-        if values.shape != shape:
-            raise ValueError(f"an array of shape {values.shape} for a field of shape {shape}")
-        b = _BUFFERS.index(field.dtype)
-        plan.append((field, b, sizes[b]))
+        if values.shape != _shape(field):
+            raise ValueError(
+                f"an array of shape {values.shape} for a field of shape {_shape(field)}"
+            )
         parts[b].append(values.astype(_NUMPY[b], copy=False).ravel())
-        sizes[b] += values.size
     if not plan:
         return
     buffers = [np.concatenate(a) if a else np.zeros(1, t) for a, t in zip(parts, _NUMPY)]
     with warnings.catch_warnings():  # (Taichi's note that the loop over fields unrolls)
         warnings.simplefilter("ignore", SyntaxWarning)
-        _load(tuple(plan), *buffers)
+        _copy(tuple(plan), True, *buffers)
+
+
+def read(fields) -> list[np.ndarray]:
+    """What each field's ``to_numpy`` gives, by one kernel for the set (as :func:`load`)."""
+    plan, sizes = _plan(list(fields))
+    buffers = [np.empty(max(n, 1), t) for n, t in zip(sizes, _NUMPY)]
+    if plan:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", SyntaxWarning)
+            _copy(tuple(plan), False, *buffers)
+    out = []
+    for field, b, at in plan:
+        shape = _shape(field)
+        out.append(buffers[b][at : at + math.prod(shape)].reshape(shape))
+    return out
+
+
+def _shape(field) -> tuple:
+    """The shape of ``field``'s numpy array: the field's, then its entries'."""
+    shape = tuple(field.shape)
+    if isinstance(field, MatrixField):
+        shape += (field.n,) if field.ndim == 1 else (field.n, field.m)
+    return shape
+
+
+def _plan(fields) -> tuple[list, list]:
+    """Each field's (field, buffer, offset) in one flat buffer a type, and the buffers'
+    sizes."""
+    plan, sizes = [], [0] * len(_BUFFERS)
+    for field in fields:
+        b = _BUFFERS.index(field.dtype)
+        plan.append((field, b, sizes[b]))
+        sizes[b] += math.prod(_shape(field))
+    return plan, sizes
 
 
 @ti.func
-def _load_one(f: ti.template(), a: ti.types.ndarray(), at: ti.template()):
+def _copy_one(f: ti.template(), a: ti.types.ndarray(), at: ti.template(), into: ti.template()):
     if ti.static(len(f.shape) == 0):
         for _ in range(1):
-            _load_at(f, None, a, at)
+            _copy_at(f, None, a, at, into)
     else:
         for i in ti.grouped(f):
             k = 0  # i's place in the C order of f's shape
             for d in ti.static(range(len(f.shape))):
                 k = k * f.shape[d] + i[d]
-            _load_at(f, i, a, at + k * ti.static(_width(f)))
+            _copy_at(f, i, a, at + k * ti.static(_width(f)), into)
 
 
 @ti.func
-def _load_at(f: ti.template(), i: ti.template(), a: ti.types.ndarray(), at):
+def _copy_at(f: ti.template(), i: ti.template(), a: ti.types.ndarray(), at, into: ti.template()):
+    # into: the field from the array (load), else the array from the field (read)
     if ti.static(not isinstance(f, MatrixField)):
-        f[i] = a[at]
+        if ti.static(into):
+            f[i] = a[at]
+        else:
+            a[at] = f[i]
     elif ti.static(f.ndim == 1):
         for c in ti.static(range(f.n)):
-            f[i][c] = a[at + c]
+            if ti.static(into):
+                f[i][c] = a[at + c]
+            else:
+                a[at + c] = f[i][c]
     else:
         for r, c in ti.static(ti.ndrange(f.n, f.m)):
-            f[i][r, c] = a[at + r * f.m + c]
+            if ti.static(into):
+                f[i][r, c] = a[at + r * f.m + c]
+            else:
+                a[at + r * f.m + c] = f[i][r, c]
 
 
 def _width(field) -> int:
@@ -245,8 +287,9 @@ def _width(field) -> int:
 
 
 @ti.kernel
-def _load(
+def _copy(
     plan: ti.template(),
+    into: ti.template(),
     a0: ti.types.ndarray(),
     a1: ti.types.ndarray(),
     a2: ti.types.ndarray(),
@@ -256,4 +299,4 @@ def _load(
 ):
     for k in ti.static(range(len(plan))):
         field, b, at = ti.static(plan[k])
-        _load_one(field, ti.static((a0, a1, a2, a3, a4, a5)[b]), at)
+        _copy_one(field, ti.static((a0, a1, a2, a3, a4, a5)[b]), at, into)

@@ -165,7 +165,7 @@ class State:
 
     def to_numpy(self) -> dict[str, np.ndarray]:
         """Every field and the clock, as arrays (a checkpoint)."""
-        out = {name: getattr(self, name).to_numpy() for name in _FIELDS}
+        out = dict(zip(_FIELDS, pool.read(getattr(self, name) for name in _FIELDS)))
         out["steps"] = np.array(self.steps, dtype=np.int64)
         out["time_origin"] = np.array(self.time_origin, dtype=np.float64)
         return out
