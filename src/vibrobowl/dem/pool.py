@@ -21,7 +21,8 @@ Taichi (another precision or thread count) forgets the pool: its fields are gone
 
 :func:`load` fills a set of fields from numpy arrays with one kernel, where each field's
 ``from_numpy`` would compile one of its own: a new model's, a state's and the motion's
-frames are loaded so.
+frames are loaded so; :func:`read` is its mirror (``to_numpy``), for a checkpoint's state
+and a sort.
 """
 
 import contextlib
