@@ -510,10 +510,6 @@ class Model:
         pool.seal(model)
         return model
 
-    @property
-    def _np(self):
-        return np.float64 if self.fp == ti.f64 else np.float32
-
 
 def _shape_key(
     n,
@@ -561,8 +557,9 @@ def _shape_key(
 
 
 def _fill_surfaces(model: Model, surfaces: list, kind: np.ndarray) -> list:
-    """The parts' face lookups (``surfaces``, :class:`FaceLookup`) into ``model``'s fields,
-    and each clump's template (``kind``, −1: none) and first face entry."""
+    """The (field, array) pairs, for :func:`pool.load`, of the parts' face lookups
+    (``surfaces``, :class:`FaceLookup`) and of each clump's template (``kind``, −1: none)
+    and first face entry; sets ``model.clump_faces_np``."""
     face_base = np.cumsum([0] + [len(u.triangles) for u in surfaces]).astype(np.int32)
     cell_base = np.cumsum([0] + [len(u.start) for u in surfaces]).astype(np.int32)
     id_base = np.cumsum([0] + [len(u.ids) for u in surfaces])

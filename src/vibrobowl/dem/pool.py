@@ -197,11 +197,9 @@ def load(items) -> None:
     plan, _ = _plan([field for field, _ in items])
     parts = [[] for _ in _BUFFERS]
     for (field, b, _), (_, values) in zip(plan, items):
-        values = np.asarray(values)
-        if values.shape != _shape(field):
-            raise ValueError(
-                f"an array of shape {values.shape} for a field of shape {_shape(field)}"
-            )
+        values, shape = np.asarray(values), _shape(field)
+        if values.shape != shape:
+            raise ValueError(f"an array of shape {values.shape} for a field of shape {shape}")
         parts[b].append(values.astype(_NUMPY[b], copy=False).ravel())
     if not plan:
         return
@@ -282,9 +280,7 @@ def _copy_at(f: ti.template(), i: ti.template(), a: ti.types.ndarray(), at, into
 
 def _width(field) -> int:
     """Values per entry of ``field``."""
-    if not isinstance(field, MatrixField):
-        return 1
-    return field.n * (field.m if field.ndim == 2 else 1)
+    return math.prod(_shape(field)[len(field.shape) :])
 
 
 @ti.kernel
