@@ -52,7 +52,7 @@ def count_neighbours(m: ti.template(), s: ti.template(), ws: ti.template()):
     for c in range(m.n_cells):
         ws.cell_count[c] = 0
     ti.loop_config(serialize=m.serial)
-    for i in range(m.n_grains):  # (clump members are not binned)
+    for i in range(m.grains[None]):  # (clump members are not binned)
         c = cell_index(m, cell_coords(m, s.x[i]))
         ws.particle_cell[i] = c
         ti.atomic_add(ws.cell_count[c], 1)
@@ -64,21 +64,23 @@ def count_neighbours(m: ti.template(), s: ti.template(), ws: ti.template()):
         ws.cell_start[c] = start
         ws.cell_cursor[c] = start
     ti.loop_config(serialize=m.serial)
-    for i in range(m.n_grains):
+    for i in range(m.grains[None]):
         slot = ti.atomic_add(ws.cell_cursor[ws.particle_cell[i]], 1)
         ws.sorted_ids[slot] = i
         ws.sorted_x[slot] = s.x[i]  # the scans read the cells' positions back to back
         ws.sorted_r[slot] = m.radius[i]
     ti.loop_config(serialize=m.serial)
-    for i in range(m.n):  # row lengths; rows of up to m.slots kept, sorted, in ws.cand
+    for i in range(m.count[None]):  # row lengths; rows of up to m.slots kept, sorted, in ws.cand
         ws.new_count[i] = _scan_neighbours(m, s, ws, i, i * m.slots, ws.cand, m.slots)
     ti.loop_config(serialize=True)  # row starts
-    for i in range(m.n):
+    for i in range(m.count[None]):
         start = 0
         if i > 0:
             start = ws.new_start[i - 1] + ws.new_count[i - 1]
         ws.new_start[i] = start
-        if i == m.n - 1 and start + ws.new_count[i] > m.capacity:
+        # (the limit of the particles in use, not of the fields' rows: a run stops where it
+        # would with rows for exactly its particles)
+        if i == m.count[None] - 1 and start + ws.new_count[i] > m.count[None] * m.slots:
             ti.atomic_or(ws.flags[None], FLAG_NEIGHBOUR_OVERFLOW)
             ws.worst_count[None] = start + ws.new_count[i]
 
@@ -90,7 +92,7 @@ def fill_neighbours(m: ti.template(), s: ti.template(), ws: ti.template(), forge
     read its wall slots in use from ``s.wall_id`` (here, not in kernels of their own: each
     kernel compiles once per engine)."""
     ti.loop_config(serialize=m.serial)
-    for i in range(m.n):  # the new rows, with the history carried from the old ones
+    for i in range(m.count[None]):  # the new rows, with the history carried from the old ones
         start, count = ws.new_start[i], ws.new_count[i]
         if count <= m.slots:  # found by the count pass already
             for e in range(count):
@@ -99,7 +101,7 @@ def fill_neighbours(m: ti.template(), s: ti.template(), ws: ti.template(), forge
             _scan_neighbours(m, s, ws, i, start, ws.nbr_new, count)
         _carry_history(s, ws, i)
     ti.loop_config(serialize=m.serial)
-    for i in range(m.n):  # the old rows are read; now the new ones replace them
+    for i in range(m.count[None]):  # the old rows are read; now the new ones replace them
         start, count = ws.new_start[i], ws.new_count[i]
         for e in range(start, start + count):
             s.nbr[e] = ws.nbr_new[e]
@@ -117,8 +119,8 @@ def fill_neighbours(m: ti.template(), s: ti.template(), ws: ti.template(), forge
                     bits |= 1 << q
             ws.wall_open[i] = bits
     ti.loop_config(serialize=m.serial)
-    for i in range(m.n):  # each pair with a lower partner j: its entry in j's row (rows are
-        # sorted), where the step computes it and from where it parks the results in i's
+    for i in range(m.count[None]):  # each pair with a lower partner j: its entry in j's row
+        # (rows are sorted), where the step computes it and from where it parks the results in i's
         # entry; whether it touches (its history, in j's row), how many such pairs do
         start, count = s.nbr_start[i], s.nbr_count[i]
         upper = count

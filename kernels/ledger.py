@@ -64,7 +64,7 @@ def energies(m: ti.template(), s: ti.template(), ws: ti.template(), out: ti.temp
     for c in range(N_ENERGY):
         out[c] = 0.0
     ti.loop_config(serialize=m.serial)
-    for i in range(m.n):
+    for i in range(m.count[None]):
         if is_free(m, i):  # (a clump's energy is its own: kernels/clump.py)
             out[ENERGY_KINETIC] += ti.cast(kinetic(m, s, i), ti.f64)
             out[ENERGY_POTENTIAL] += -ti.cast(m.mass[i], ti.f64) * s.x[i].dot(

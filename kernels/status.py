@@ -75,7 +75,7 @@ def follow(m: ti.template(), s: ti.template(), ws: ti.template(), i, x):
 @ti.kernel
 def classify(m: ti.template(), s: ti.template(), ws: ti.template(), k: ti.i32):
     """Initial statuses in frame k: over the footprint, in the bowl; elsewhere, outside."""
-    for i in range(m.n):
+    for i in range(m.count[None]):
         if ti.static(m.n_faces > 0):
             if s.status[i] != STATUS_ESCAPED:
                 s.status[i] = STATUS_OUTSIDE

@@ -55,7 +55,7 @@ def kick_drift(
         for _ in range(1):
             machine.begin(mc.p, s, ws, machine.time_step(mc, dt))
     ti.loop_config(serialize=m.serial)
-    for i in range(m.n):
+    for i in range(m.count[None]):
         moved = kick_drift_one(m, s, ws, i, dt)
         if moved > gate:
             ti.atomic_max(worst, moved)
@@ -95,7 +95,7 @@ def _forces(
     gate = rebuild_gate(m)
     # pass 1: every pair once, by its lower id; results parked in the pair's slot
     ti.loop_config(serialize=m.serial)
-    for i in range(m.n):
+    for i in range(m.count[None]):
         force = ti.Vector([0.0, 0.0, 0.0])
         torque = ti.Vector([0.0, 0.0, 0.0])
         works = ti.Vector([0.0, 0.0, 0.0])
@@ -135,7 +135,7 @@ def _forces(
             s.dissipated[i] += ti.cast(works, ti.f64)
     # pass 2: gather the pairs computed by lower partners, the walls; finish the step
     ti.loop_config(serialize=m.serial)
-    for i in range(m.n):
+    for i in range(m.count[None]):
         if s.status[i] != STATUS_ESCAPED:
             force = ws.part_f[i]
             torque = ws.part_t[i]

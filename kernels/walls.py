@@ -370,7 +370,7 @@ def flush_wall_energy(m: ti.template(), s: ti.template()):
     """Book the work of the contacts still open to their wall elements (before reading
     ``s.wall_energy``)."""
     ti.loop_config(serialize=m.serial)
-    for i in range(m.n):
+    for i in range(m.count[None]):
         for q in range(m.wall_slots):
             if s.wall_id[i, q] >= 0:
                 book_wall(s, i, q)

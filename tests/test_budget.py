@@ -78,7 +78,8 @@ def test_check_refuses_what_does_not_fit_with_the_figures():
     assert budget.check(est, memory=64 * 2**30) is est
     with pytest.raises(ModelError) as err:
         budget.check(est, memory=est.bytes - 1)
-    assert "needs about" in str(err.value) and "2,192 particles × 2,360 B" in str(err.value)
+    assert "needs about" in str(err.value)
+    assert "2,192 particles in fields for 3,072 × 2,360 B" in str(err.value)
     many = budget.estimate(config.load(QUICK, ["simulation.duration=1e5"]))
     assert many.steps > budget.MAX_STEPS
     with pytest.raises(ModelError, match="steps of"):

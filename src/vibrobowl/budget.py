@@ -69,6 +69,7 @@ class Estimate:
     map_bins: int = 0  # of the energy map (output.energy_map)
     ode_time: float = 0.0  # s of run-up from rest solved before the DEM starts
     ode_bytes: int = 0
+    rows: int = 0  # the per-particle fields' length (rows_for), ≥ grains + members
 
     @property
     def particle_steps(self) -> int:
@@ -82,7 +83,8 @@ class Estimate:
     def figures(self) -> str:
         """The estimate in words (for the messages)."""
         return (
-            f"{self.grains + self.members:,} particles × {self.particle_bytes:,} B, "
+            f"{self.grains + self.members:,} particles in fields for {self.rows:,} × "
+            f"{self.particle_bytes:,} B, "
             f"{self.faces:,} faces × {FACE_BYTES} B, {self.cells:,} grid cells × "
             f"{CELL_BYTES} B, {self.raster:,} raster cells × {RASTER_BYTES} B, "
             f"{self.snapshots:,} snapshots of {self.grains:,} grains × "
@@ -95,6 +97,15 @@ class Estimate:
             )
             + f"and the runtime's {size_words(RUNTIME_BYTES)}"
         )
+
+
+def rows_for(n: int) -> int:
+    """The rows a run's model of ``n`` particles gets: the least 2^k or 3·2^k that is at
+    least n (less than 1.5 times n), so that runs of nearby counts — the cases of a sweep
+    over the fill, say — share their compiled kernels, in one process and in Taichi's
+    cache on disk."""
+    k = 1 << (max(int(n), 1) - 1).bit_length()  # the next power of two ≥ n
+    return k * 3 // 4 if k >= 4 and k * 3 // 4 >= n else k
 
 
 def size_words(n: float) -> str:
@@ -205,8 +216,9 @@ def estimate(scenario: Scenario, count: int | None = None, mesh=None, templates=
     ode_time = sim.longest + 1e-3 if run_up else 0.0  # (stages.fill solves that far)
     revolutions = ode_time * scenario.machine.drive.synchronous_speed / (2.0 * math.pi)
     ode_bytes = math.ceil(revolutions * ODE_BYTES_PER_REVOLUTION)
+    rows = rows_for(grains + members)  # (the fields' length, as dem.setup builds them)
     total = (
-        (grains + members) * particle
+        rows * particle
         + faces * FACE_BYTES
         + cells * CELL_BYTES
         + raster * RASTER_BYTES
@@ -229,6 +241,7 @@ def estimate(scenario: Scenario, count: int | None = None, mesh=None, templates=
         bins,
         ode_time,
         ode_bytes,
+        rows,
     )
 
 

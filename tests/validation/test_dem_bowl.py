@@ -75,7 +75,7 @@ def _settle(eng, below=1e-6, limit=2.0, chunk=0.05):
     weight = np.sum(m) * 9.81 * R
     for k in range(int(limit / chunk)):
         eng.run(int(chunk / eng.dt))
-        if 0.5 * np.sum(m * np.sum(eng.state.v.to_numpy() ** 2, axis=1)) < below * weight:
+        if 0.5 * np.sum(m * np.sum(eng.grain_velocities() ** 2, axis=1)) < below * weight:
             return (k + 1) * chunk
     raise AssertionError(f"the bed did not settle in {limit} s")
 
@@ -86,11 +86,11 @@ def test_bed_in_a_bowl_at_rest_stays_at_rest():
     model, state, dt, _ = media_in_bowl(scenario, count=400)
     eng = Engine(model, state, dt)
     _settle(eng, below=1e-9)  # jammed (a 400-grain bed takes 0.75 s)
-    x0 = eng.state.x.to_numpy()
+    x0 = eng.grain_positions()
     eng.run(int(0.2 / dt))
-    drift = np.linalg.norm(eng.state.x.to_numpy() - x0, axis=1)
+    drift = np.linalg.norm(eng.grain_positions() - x0, axis=1)
     m = eng.model.mass_np
-    ke = 0.5 * np.sum(m * np.sum(eng.state.v.to_numpy() ** 2, axis=1))
+    ke = 0.5 * np.sum(m * np.sum(eng.grain_velocities() ** 2, axis=1))
     assert np.median(drift) < 1e-4 * R
     assert drift.max() < 1e-2 * R
     assert ke < 1e-6 * np.sum(m) * 9.81 * R
@@ -132,16 +132,16 @@ def test_paper_vibration_at_90_degrees_loses_no_grain():
     eng = Engine(model, state, dt, HeldMotion.at(motion, 0.0))
     _settle(eng)
     e0 = eng.energies()
-    z_rest = eng.state.x.to_numpy()[:, 2].max()
+    z_rest = eng.grain_positions()[:, 2].max()
     eng.set_motion(motion, 0.0)
     highest = z_rest
     for _ in range(10):  # (2 000 grains for 1 s when written: none lost either; smaller
         # for the suite's time)
         eng.run(int(0.05 / dt))
-        highest = max(highest, eng.state.x.to_numpy()[:, 2].max())
+        highest = max(highest, eng.grain_positions()[:, 2].max())
     e1 = eng.energies()
     assert eng.lost == 0
-    assert np.all(eng.state.status.to_numpy() == STATUS_IN)
+    assert np.all(eng.state.status.to_numpy()[: eng.model.n] == STATUS_IN)
     assert highest > z_rest + 0.005  # grains were thrown at least 5 mm above the rest bed
     rim_top = scenario.bowl.center_height + scenario.bowl.rim_height
     assert highest < rim_top
@@ -299,7 +299,7 @@ def test_cells_marked_inside_the_bowl_are_inside_it_away_from_the_wall():
     assert not np.any(inside[:-1] & (np.diff(start) > 0))
     rng = np.random.default_rng(3)
     top = model.mesh_top[None]
-    radius = model.radius.to_numpy()
+    radius = model.radius.to_numpy()[: model.n]  # (the model's rows: those in use)
     cells = int(np.prod(model.mesh_dims))
     marked = _cells_marked_inside(
         inside[:cells],

@@ -149,7 +149,7 @@ def _charge(scenario, count=300):
     q = sagged_pose(None, mass, mm.stiffness[2], scenario.machine.gravity)
     Machine.set_state(state, q, np.zeros(6), (0.0, 0.0), MODE_FREE)
     # the charge was placed in the bowl at rest: lower it with the bowl
-    state.set(state.x.to_numpy() + [0.0, 0.0, q[2]])
+    state.set(state.x.to_numpy()[: model.n] + [0.0, 0.0, q[2]])
     return Engine(model, state, dt, machine=machine), mm, mass
 
 

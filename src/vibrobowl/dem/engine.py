@@ -38,7 +38,7 @@ class Workspace:
 
     def __init__(self, model: Model):
         F = pool.Fields(self)  # (a reused one, vibrobowl.dem.pool: its own fields, zeroed)
-        n, c, fp = model.n, model.capacity, model.fp
+        n, c, fp = model.rows, model.capacity, model.fp
         self.cell_count = F.scalar(ti.i32, model.n_cells)
         self.cell_start = F.scalar(ti.i32, model.n_cells)
         self.cell_cursor = F.scalar(ti.i32, model.n_cells)
@@ -97,7 +97,7 @@ class Workspace:
         self.wall_sum = F.scalar(ti.i64, 6)
         self.trace = F.vector(TRACE, ti.f64, FRAMES)
         F.done()
-        self.culprit[None] = n  # (none yet)
+        self.culprit[None] = n  # (none yet: past every slot)
         self.overlap_culprit[None] = n
         # the step's kernels bound to it (:meth:`forces`), which a reused one keeps
         self._bound: dict = self.__dict__.get("_bound", {})
@@ -285,7 +285,7 @@ class Engine:
             m = self.model
             raise ModelError(
                 f"the neighbour lists need {self.work.worst_count[None]} entries, more than "
-                f"the {m.capacity} of simulation.neighbor_slots = {m.slots} a grain × {m.n} "
+                f"the {m.n * m.slots} of simulation.neighbor_slots = {m.slots} a grain × {m.n} "
                 f"grains: raise simulation.neighbor_slots (or lower simulation.skin)"
             )
         broadphase.fill_neighbours(self.model, self.state, self.work, int(forget))
@@ -410,7 +410,7 @@ class Engine:
     def escaped(self) -> np.ndarray:
         """(particles,) bool: escaped over the rim (frozen, out of every contact); the free
         grains in stable-id order, then the clump members."""
-        out = self.state.status.to_numpy() == STATUS_ESCAPED
+        out = self.state.status.to_numpy()[: self.model.n] == STATUS_ESCAPED
         g = self.model.n_grains
         out[:g] = order.stable(self._ids, out[:g])
         return out

@@ -216,12 +216,24 @@ class Model:
         surfaces: tuple = (),
         n_grains: int | None = None,
         clump_kinds: tuple = (),
+        rows: int | None = None,
     ):
         # (a reused model, vibrobowl.dem.pool: built anew on its own fields)
         self.__dict__["_frozen"] = False
         F = pool.Fields(self)
         self.n, self.n_planes, self.slots, self.wall_slots = n, n_planes, slots, wall_slots
+        # the per-particle fields' length (``rows``, default n): a model with room for more
+        # particles than it has shares its kernels with every model of as many rows
+        # (vibrobowl.dem.pool), since no kernel compiles n in — they loop over the particles
+        # in use, ``count`` (and the free grains, ``grains``); the slots from n on are
+        # never read. ``n`` and ``n_grains`` are for the host only.
+        self.rows = n if rows is None else int(rows)
+        if self.rows < n:
+            raise ValueError(f"{self.rows} rows for {n} particles")
+        n = self.rows
         self.capacity = n * slots  # neighbour-list entries, shared by all rows
+        self.count = F.scalar(ti.i32, ())  # particles in use (the kernels' n)
+        self.grains = F.scalar(ti.i32, ())  # free grains in use, slots 0 … grains − 1
         self.grid_dims = tuple(int(g) for g in grid_dims)
         self.n_cells = int(np.prod(self.grid_dims))
         self.fp = fp
@@ -289,18 +301,18 @@ class Model:
         self.cell_size = F.scalar(ti.f64, ())
         self.skin = F.scalar(fp, ())
         self.max_overlap = F.scalar(fp, ())  # a contact's overlap limit, in the smaller radius
-        self.mass_np = np.zeros(n)  # kg, host copy
+        self.mass_np = np.zeros(self.n)  # kg, host copy
         # the stable id of the grain whose constants each slot holds (host): the per-particle
         # fields follow the order of the state the engine steps (vibrobowl.dem.order), which
         # a spatial sort changes — the one change a built model takes
-        self.grain_id = np.arange(n)
+        self.grain_id = np.arange(self.n)
         # clumps (kernels/clump.py): the particles from n_grains on are their member spheres,
         # stored back to back by clump; a member's mass is its clump's (the contact law's
         # effective mass)
         self.n_clumps = int(n_clumps)
         self.parts = None  # vibrobowl.dem.setup.Parts, when the clumps are a run's parts
         self.serial_clumps = self.n_clumps < SERIAL_CLUMPS_BELOW
-        self.n_grains = n if n_grains is None else int(n_grains)
+        self.n_grains = self.n if n_grains is None else int(n_grains)
         clumps = max(self.n_clumps, 1)
         self.owner = F.scalar(ti.i32, n)  # clump of the particle, −1 for a free grain
         self.member_offset = F.vector(3, ti.f64, n)  # body frame, m
@@ -355,6 +367,7 @@ class Model:
         clumps=(),
         max_overlap: float = 0.2,
         parts=None,
+        rows: int | None = None,
     ) -> "Model":
         """A model of spheres and rigid clumps of spheres.
 
@@ -364,7 +377,10 @@ class Model:
         still interact, in the edge cells); ``skin`` (m, default SKIN·r_min); ``max_overlap``:
         a contact overlapping more than this fraction of its smaller radius stops the run;
         ``parts``: what the clumps are, when they are a run's parts (kept as ``model.parts``,
-        a :class:`vibrobowl.dem.setup.Parts`).
+        a :class:`vibrobowl.dem.setup.Parts`); ``rows``: room for that many particles (at
+        least the grains and members; default: as many), so that the kernels of models
+        with other counts but the same rows are compiled once
+        (:func:`vibrobowl.budget.rows_for`).
         """
         radius = np.asarray(radius, dtype=float).ravel()
         n_grains = radius.size
@@ -425,9 +441,11 @@ class Model:
             surfaces=tuple(surfaces),
             n_grains=n_grains,
             clump_kinds=tuple(kind),
+            rows=rows,
         )
         # (the arrays for the fields, loaded by one kernel: pool.load)
         fill = _fill_surfaces(model, surfaces, np.asarray(kind, dtype=np.int32)) if clumps else []
+        fill += [(model.count, np.array(n)), (model.grains, np.array(n_grains))]
         if wall is not None:
             fill.append((model.face_vertex, wall.triangles))
             fill.append((model.face_normal, wall.normals))
@@ -468,8 +486,8 @@ class Model:
             if len(ids):
                 fill.append((model.face_cell_ids, ids))
         mass, inertia = np.concatenate(mass), np.concatenate(inertia)
-        fill.append((model.owner, owner))
-        fill.append((model.member_offset, np.concatenate(offsets)))
+        fill.append((model.owner, model.padded(owner)))
+        fill.append((model.member_offset, model.padded(np.concatenate(offsets))))
         if clumps:
             counts = np.array([len(p.radii) for p in clumps], dtype=np.int32)
             fill.append((model.clump_first, np.array(first)))
@@ -482,11 +500,11 @@ class Model:
             fill.append((model.clump_extent, np.array(extent)))
         model.grain_reach[None] = (float(radius[:n_grains].max()) if n_grains else 0.0) + skin
         fill += [
-            (model.radius, radius),
-            (model.mass, mass),
-            (model.inv_mass, 1.0 / mass),
-            (model.inv_inertia, 1.0 / inertia),
-            (model.material, mat),
+            (model.radius, model.padded(radius)),
+            (model.mass, model.padded(mass)),
+            (model.inv_mass, model.padded(1.0 / mass)),
+            (model.inv_inertia, model.padded(1.0 / inertia)),
+            (model.material, model.padded(mat)),
         ]
         for name in ("e_star", "g_star", "friction", "rolling_friction"):
             fill.append((getattr(model, name), getattr(tables, name)))
@@ -507,8 +525,16 @@ class Model:
         model.mass_np = mass
         model.parts = parts
         model._frozen = True
-        pool.seal(model)
+        pool.seal(model, run_time=("n", "n_grains"))
         return model
+
+    def padded(self, a) -> np.ndarray:
+        """Per-particle values ``a`` (first axis: the n particles) as long as the fields'
+        ``rows``, the rows not in use zero."""
+        a = np.asarray(a)
+        if len(a) == self.rows:
+            return a
+        return np.pad(a, ((0, self.rows - len(a)),) + ((0, 0),) * (a.ndim - 1))
 
 
 def _shape_key(
@@ -524,9 +550,11 @@ def _shape_key(
     surfaces=(),
     n_grains=None,
     clump_kinds=(),
+    rows=None,
 ) -> tuple:
     """What :class:`Model`'s fields' shapes and compile-time numbers follow from: a model
-    built with the same is reused whole (vibrobowl.dem.pool)."""
+    built with the same is reused whole (vibrobowl.dem.pool). Not the particles in use
+    (``n``, ``n_grains``), which the kernels read at run time: the rows."""
     wall = None
     if mesh is not None:
         grid_b = mesh.member_grid
@@ -541,7 +569,7 @@ def _shape_key(
         )
     shapes = tuple((len(u.triangles), len(u.start), len(u.ids)) for u in surfaces)
     return (
-        n,
+        n if rows is None else int(rows),
         n_materials,
         n_planes,
         slots,
@@ -551,7 +579,6 @@ def _shape_key(
         wall,
         int(n_clumps),
         shapes,
-        n if n_grains is None else int(n_grains),
         tuple(int(k) for k in clump_kinds),
     )
 

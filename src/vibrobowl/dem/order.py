@@ -110,7 +110,8 @@ def _relabel_lists(state, full: np.ndarray) -> None:
     inv = np.empty(n, dtype=np.int64)
     inv[full] = np.arange(n)
     start, count, nbr = pool.read([state.nbr_start, state.nbr_count, state.nbr])
-    start, count = start.astype(np.int64), count.astype(np.int64)
+    rows = len(start)  # (the model's rows: the particles in use are the first n)
+    start, count = start[:n].astype(np.int64), count[:n].astype(np.int64)
     total = int(count.sum())
     # the old entries in use: their positions, rows and partners
     pos = np.repeat(start, count) + np.arange(total) - np.repeat(np.cumsum(count) - count, count)
@@ -137,7 +138,12 @@ def _relabel_lists(state, full: np.ndarray) -> None:
     count_new = count[full]
     start_new = np.concatenate([[0], np.cumsum(count_new)[:-1]])
     nbr[:total] = new_partner[order_new]
-    fill = [(state.nbr, nbr), (state.nbr_start, start_new), (state.nbr_count, count_new)]
+    pad = (0, rows - n)
+    fill = [
+        (state.nbr, nbr),
+        (state.nbr_start, np.pad(start_new, pad)),
+        (state.nbr_count, np.pad(count_new, pad)),
+    ]
     for name, a in old.items():  # (the arrays read above, their used entries replaced)
         a[:total] = seen[name][order_new].astype(a.dtype)
         fill.append((getattr(state, name), a))

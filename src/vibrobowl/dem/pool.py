@@ -8,8 +8,9 @@ a :func:`scope`, a :class:`~vibrobowl.dem.model.Model`, its
 :class:`~vibrobowl.dem.state.State`\\ s, an engine's
 :class:`~vibrobowl.dem.engine.Workspace` and a :class:`~vibrobowl.dem.machine.Machine` go
 back to the pool when the scope ends. The next one made with the same shape — a model built
-with the same sizes (particles, list slots, materials, planes, grid, mesh and its grids,
-clumps and their surfaces), a state or a workspace over that same model object, a coupled
+with the same sizes (its rows for particles, ``Model.rows``, not the particles it holds;
+list slots, materials, planes, grid, mesh and its grids, clumps and their surfaces), a state
+or a workspace over that same model object, a coupled
 machine (every engine shares the one prescribed machine) — is that object again: its
 fields zeroed (one kernel per object, compiled on its first reuse), then filled as a new
 one's would be, so that it holds the same bits as a new object would and every kernel it
@@ -167,14 +168,17 @@ def _zero(o: ti.template()):
             _zero_at(o._pool_0d[k], None)
 
 
-def seal(obj) -> None:
+def seal(obj, run_time=()) -> None:
     """At the end of a build: the first time, keep ``obj``'s plain attributes (numbers,
-    strings, tuples: what a kernel may have compiled in); on a reuse, check they came out
-    the same, since its kernels are the first build's."""
+    strings, tuples: what a kernel may have compiled in), but those named in ``run_time``
+    (for the host only: no kernel reads them); on a reuse, check they came out the same,
+    since its kernels are the first build's."""
     plain = {
         k: v
         for k, v in vars(obj).items()
-        if isinstance(v, (bool, int, float, str, tuple)) and not k.startswith("_pool")
+        if isinstance(v, (bool, int, float, str, tuple))
+        and not k.startswith("_pool")
+        and k not in run_time
     }
     known = obj.__dict__.setdefault("_pool_plain", plain)
     if known != plain:

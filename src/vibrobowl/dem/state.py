@@ -35,13 +35,12 @@ PARTICLE_FIELDS = (
     "exchange",
     "grain_id",
 )
+# the neighbour lists' fields (model.capacity entries, of which n × slots can be in use)
+_LIST_FIELDS = ("nbr", "hist_xi", "hist_mr", "hist_st")
 _FIELDS = PARTICLE_FIELDS + (
     "nbr_start",
     "nbr_count",
-    "nbr",
-    "hist_xi",
-    "hist_mr",
-    "hist_st",
+    *_LIST_FIELDS,
     "wall_energy",
     "part_face",
     "part_spectrum",
@@ -73,7 +72,7 @@ class State:
         F = pool.Fields(self)  # (a reused state, vibrobowl.dem.pool: its own fields, zeroed)
         self.steps = 0
         self.time_origin = 0.0
-        n, q, fp = model.n, model.wall_slots, model.fp
+        n, q, fp = model.rows, model.wall_slots, model.fp  # (rows: vibrobowl.dem.model)
         self.x = F.vector(3, ti.f64, n)  # m, lab frame
         self.v = F.vector(3, fp, n)  # m/s
         self.w = F.vector(3, fp, n)  # rad/s
@@ -132,13 +131,14 @@ class State:
         self._model = model
         F.done()
         self.wall_id.fill(-1)
-        self.grain_id.from_numpy(np.arange(n, dtype=np.int32))
+        pool.load([(self.grain_id, np.arange(n, dtype=np.int32))])
 
     def set(self, x, v=None, w=None) -> None:
         """Positions (m) and optionally velocities (m/s) and angular velocities (rad/s), of
         the particles' slots (in a sorted state, the order of ``grain_id``)."""
         given = [(self.x, x), (self.v, v), (self.w, w)]
-        pool.load([(field, a) for field, a in given if a is not None])
+        m = self._model
+        pool.load([(field, m.padded(a)) for field, a in given if a is not None])
 
     def set_clumps(self, x, q, v=None, w=None) -> None:
         """Clump centres of mass (m), orientations (unit quaternions w, x, y, z, body →
@@ -164,8 +164,15 @@ class State:
         return self.time_origin + self.steps * dt
 
     def to_numpy(self) -> dict[str, np.ndarray]:
-        """Every field and the clock, as arrays (a checkpoint)."""
+        """Every field and the clock, as arrays (a checkpoint): of the per-particle fields
+        and the neighbour lists the particles in use's (n and n × slots), whatever the
+        model's rows."""
         out = dict(zip(_FIELDS, pool.read(getattr(self, name) for name in _FIELDS)))
+        m = self._model
+        for name in _FIELDS[: _FIELDS.index("nbr_count") + 1]:
+            out[name] = out[name][: m.n]
+        for name in _LIST_FIELDS:
+            out[name] = out[name][: m.n * m.slots]
         out["steps"] = np.array(self.steps, dtype=np.int64)
         out["time_origin"] = np.array(self.time_origin, dtype=np.float64)
         return out
@@ -180,10 +187,22 @@ class State:
             and np.array_equal(ids[g:], np.arange(g, self._model.n))
         ):
             raise ValueError("grain_id is not a permutation of the free grains' slots")
-        pool.load([(getattr(self, name), data[name]) for name in _FIELDS])
+        m = self._model
+        rows = {name: (m.n, m.rows) for name in _FIELDS[: _FIELDS.index("nbr_count") + 1]}
+        rows.update((name, (m.n * m.slots, m.capacity)) for name in _LIST_FIELDS)
+        pool.load([(getattr(self, k), _rows(data[k], *rows.get(k, (0, 0)))) for k in _FIELDS])
         if "steps" in data:
             self.steps = int(data["steps"])
             self.time_origin = float(data["time_origin"])
+
+
+def _rows(a, used: int, rows: int) -> np.ndarray:
+    """Array ``a`` of the ``used`` rows of a field with zero rows added to make its
+    ``rows``; of any other length as it is (for pool.load to refuse what does not fit)."""
+    a = np.asarray(a)
+    if a.ndim == 0 or len(a) != used or used == rows:
+        return a
+    return np.pad(a, ((0, rows - used),) + ((0, 0),) * (a.ndim - 1))
 
 
 def quaternion_matrix(q: np.ndarray) -> np.ndarray:

@@ -1,0 +1,105 @@
+"""A run's model has room for more particles than it holds (``Model.rows``, from
+vibrobowl.budget.rows_for), so that runs of nearby counts share their kernels: such a model
+steps to the same bits as one of exactly its particles, and a model of another count with
+the same rows compiles no kernel — no kernel compiles the count in."""
+
+import numpy as np
+import pytest
+from taichi.lang import impl
+
+from helpers import QUICK
+from vibrobowl import budget, config
+from vibrobowl.dem import pool
+from vibrobowl.dem.engine import Engine
+from vibrobowl.dem.setup import media_in_bowl
+from vibrobowl.dynamics import HarmonicMotion, HeldMotion
+from vibrobowl.kernels.maps import MAP_IMPACT_COUNT as IMPACTS
+
+# the 3 parts of quick.yaml (94 spheres) and 200 or 260 grains: 294 and 354 particles,
+# both in rows of 384
+COUNTS = (200, 260)
+ROWS = 384
+# a bowl shaken hard enough to throw the grains (a cheap stand-in for the machine's motion)
+MOTION = HarmonicMotion(
+    np.array([1e-3, 1e-3, 3e-3, 0.0, 0.0, 0.01]), np.array([0.0, 0.5, 0.0, 0, 0, 1.0]), 150.0
+)
+
+
+def _compiled() -> int:
+    return sum(len(k.compiled_kernels) for k in impl.get_runtime().kernels)
+
+
+def _run(count: int, exact: bool, monkeypatch) -> dict:
+    """The grains and parts of quick.yaml with ``count`` grains, fallen into the bowl and
+    shaken (spatial sorts every 200 steps, lists rebuilt), in rows for exactly its
+    particles (``exact``) or in the run's rows; what came out."""
+    scenario = config.load(QUICK, [f"media.count={count}", "simulation.threads=1"])
+    with monkeypatch.context() as patch:
+        if exact:
+            patch.setattr(budget, "rows_for", lambda n: n)
+        model, state, dt, _ = media_in_bowl(scenario, motion=MOTION)
+    eng = Engine(model, state, dt, HeldMotion.at(MOTION, 0.0), sort_every=200)
+    eng.run(1000)
+    eng.set_motion(MOTION, 0.0)
+    eng.run(4000)
+    saved = state.to_numpy()
+    return {
+        "rows": model.rows,
+        "particles": model.n,
+        "x": eng.grain_positions(),
+        "v": eng.grain_velocities(),
+        "parts": eng.clump_positions(),
+        "part_maps": eng.part_maps(),
+        "walls": eng.wall_energy(),
+        "energy": eng.energies(),
+        "sorts": eng.sorts,
+        "rebuilds": eng.rebuilds,
+        "saved": saved,
+    }
+
+
+def _same(a: dict, b: dict) -> None:
+    for key in ("x", "v", "parts", "part_maps", "walls"):
+        np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+    assert a["energy"] == b["energy"]
+    assert (a["sorts"], a["rebuilds"]) == (b["sorts"], b["rebuilds"])
+    # a checkpoint holds the particles in use, whatever the rows: the same arrays
+    assert a["saved"].keys() == b["saved"].keys()
+    for key in a["saved"]:
+        np.testing.assert_array_equal(a["saved"][key], b["saved"][key], err_msg=key)
+
+
+@pytest.mark.slow
+def test_a_model_with_spare_rows_steps_to_the_bits_of_one_without(monkeypatch):
+    spare = _run(COUNTS[0], False, monkeypatch)
+    exact = _run(COUNTS[0], True, monkeypatch)
+    assert (spare["rows"], spare["particles"], exact["rows"]) == (ROWS, 294, 294)
+    # (the scene did what it is for: sorted, rebuilt, parts and wall touched)
+    assert spare["sorts"] >= 10 and spare["rebuilds"] > 40
+    assert spare["walls"][:, IMPACTS].sum() > 100 and spare["part_maps"][:, IMPACTS].sum() > 10
+    _same(spare, exact)
+
+
+@pytest.mark.slow
+def test_another_count_in_the_same_rows_compiles_nothing_and_steps_to_its_own_bits(
+    monkeypatch,
+):
+    with pool.scope():
+        _run(COUNTS[0], False, monkeypatch)
+    before = _compiled()
+    with pool.scope():
+        other = _run(COUNTS[1], False, monkeypatch)
+    # the first's kernels; the zeroing of the reused fields is the only new one of each of
+    # the model, state and workspace (one kernel each, on the first reuse)
+    assert _compiled() - before <= 3
+    assert (other["rows"], other["particles"]) == (ROWS, 354)
+    # what it computed is its own count's: the bits of a model of exactly its particles
+    _same(other, _run(COUNTS[1], True, monkeypatch))
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 5, 7, 100, 257, 384, 385, 2192, 50_000, 200_001])
+def test_rows_for_is_the_least_power_of_two_or_three_times_one_at_least_n(n):
+    rows = budget.rows_for(n)
+    shapes = [1 << k for k in range(40)] + [3 << k for k in range(40)]
+    assert rows == min(r for r in shapes if r >= n)
+    assert n <= rows < 1.5 * n or n <= 2
