@@ -164,7 +164,7 @@ def _scan_neighbours(
     home = cell_coords(m, xi)
     count = 0
     half = 1  # stencil half-width, cells
-    if ti.static(m.n_clumps > 0):
+    if ti.static(m.clump_rows > 0):
         if m.owner[i] >= 0:
             half = ti.max(
                 ti.cast(ti.ceil((ri + m.grain_reach[None]) / m.cell_size[None]), ti.i32), 1
@@ -197,9 +197,9 @@ def _scan_neighbours(
                     row,
                     limit,
                 )
-    if ti.static(m.n_clumps > 0):
+    if ti.static(m.clump_rows > 0):
         if s.status[i] != STATUS_ESCAPED:
-            for c in range(m.n_clumps):
+            for c in range(m.clumps[None]):
                 reach = ri + m.clump_extent[c] + m.skin[None]
                 if c != m.owner[i] and (xi - s.clump_x[c]).norm_sqr() < reach * reach:
                     for j in range(m.clump_first[c], m.clump_first[c] + m.clump_count[c]):

@@ -178,7 +178,7 @@ def kinetic(m: ti.template(), s: ti.template(), c):
 def place(m: ti.template(), s: ti.template()):
     """Members (positions, velocities) and ω from each clump's X, q, V, L (after the host
     set the clumps)."""
-    for c in range(m.n_clumps):
+    for c in range(m.clumps[None]):
         rot = rotation(s.clump_q[c])
         om = ti.cast(angular_velocity(rot, s.clump_l[c], m.clump_inertia[c]), float)
         s.clump_w[c] = om
@@ -193,7 +193,7 @@ def place(m: ti.template(), s: ti.template()):
 def energies(m: ti.template(), s: ti.template(), out: ti.template()):
     """Adds the clumps' kinetic and gravitational potential energy to the ledger's totals
     ``out`` (kernels/ledger.py)."""
-    for c in range(m.n_clumps):
+    for c in range(m.clumps[None]):
         out[ENERGY_KINETIC] += kinetic(m, s, c)
         out[ENERGY_POTENTIAL] += -s.clump_x[c].dot(ti.cast(m.gravity[None], ti.f64)) / ti.cast(
             m.clump_inv_mass[c], ti.f64

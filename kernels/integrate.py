@@ -62,6 +62,6 @@ def rebuild_gate(m: ti.template()):
 def is_free(m: ti.template(), i):
     """Whether particle i is a free grain (not a clump's member)."""
     free = True
-    if ti.static(m.n_clumps > 0):
+    if ti.static(m.clump_rows > 0):
         free = m.owner[i] < 0
     return free

@@ -59,9 +59,9 @@ def kick_drift(
         moved = kick_drift_one(m, s, ws, i, dt)
         if moved > gate:
             ti.atomic_max(worst, moved)
-    if ti.static(m.n_clumps > 0):
+    if ti.static(m.clump_rows > 0):
         ti.loop_config(serialize=m.serial_clumps)
-        for c in range(m.n_clumps):  # (members move with their clump)
+        for c in range(m.clumps[None]):  # (members move with their clump)
             ti.atomic_max(worst, clump.kick_drift(m, s, ws, c, dt))
     return worst
 
@@ -105,7 +105,7 @@ def _forces(
             was = s.hist_st[e] > 0.0
             f_a, t_a, t_b, wk, wear = pair(m, s, ws, i, j, e, dt)
             now = s.hist_st[e] > 0.0
-            if ti.static(m.n_clumps > 0):
+            if ti.static(m.clump_rows > 0):
                 if now or was:  # (in contact, or just ended: the springs' release)
                     for side in range(2):  # (a loop: one inlined copy of the booking)
                         c = ti.select(side == 0, m.owner[i], m.owner[j])
@@ -172,9 +172,9 @@ def _forces(
                 moved = kick_drift_one(m, s, ws, i, dt)
                 if moved > gate:
                     ti.atomic_max(worst, moved)
-    if ti.static(m.n_clumps > 0):  # pass 3: the clumps end their step from their members'
+    if ti.static(m.clump_rows > 0):  # pass 3: the clumps end their step from their members'
         ti.loop_config(serialize=m.serial_clumps)
-        for c in range(m.n_clumps):
+        for c in range(m.clumps[None]):
             ti.atomic_max(worst, clump.finish(m, s, ws, c, dt, drift))
     # pass 4: the charge's force and moment on the bowl (summed in pass 2), the bowl's step
     ti.loop_config(serialize=True)

@@ -133,7 +133,7 @@ def wall_contact(
                 tot.lab_f += f
                 tot.lab_t += t
         s.wall_work[i, slot] += maps.entry(work, wear)
-        if ti.static(m.n_clumps > 0):
+        if ti.static(m.clump_rows > 0):
             if m.owner[i] >= 0:  # at the contact point, on the wall's surface
                 maps.book_part(m, s, m.owner[i], s.x[i] - ti.cast(arm * n, ti.f64), work, wear)
     return tot
@@ -182,7 +182,7 @@ def walls(m: ti.template(), s: ti.template(), ws: ti.template(), i, dt, k, step)
         x = to_body(ws, s.x[i], k)
         status = s.status[i]
         c = _mesh_cell(m, x)
-        if ti.static(m.n_clumps > 0):
+        if ti.static(m.clump_rows > 0):
             if m.owner[i] >= 0:  # a member: the grid of the members' reach
                 cb = clamped_cell(
                     x, m.member_mesh_lo[None], m.member_mesh_cell[None], m.member_mesh_dims
@@ -300,7 +300,7 @@ def walls(m: ti.template(), s: ti.template(), ws: ti.template(), i, dt, k, step)
                 tot.works += work
                 none = ti.Vector([0.0, 0.0, 0.0, 0.0])
                 s.wall_work[i, q] += maps.entry(work, none)
-                if ti.static(m.n_clumps > 0):
+                if ti.static(m.clump_rows > 0):
                     if m.owner[i] >= 0:  # (where the contact was is gone: nearest the member)
                         maps.book_part(m, s, m.owner[i], s.x[i], work, none)
                 book_wall(s, i, q)

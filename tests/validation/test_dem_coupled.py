@@ -136,7 +136,7 @@ def _charge_momentum(eng):
     m = eng.model
     p = np.sum(m.mass_np[: m.n_grains, None] * eng.grain_velocities(), axis=0)
     if m.n_clumps:
-        p += np.sum(m.clump_mass_np[:, None] * eng.state.clump_v.to_numpy(), axis=0)
+        p += np.sum(m.clump_mass_np[:, None] * eng.state.clump_v.to_numpy()[: m.n_clumps], axis=0)
     return p
 
 

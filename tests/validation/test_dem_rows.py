@@ -1,7 +1,8 @@
-"""A run's model has room for more particles than it holds (``Model.rows``, from
-vibrobowl.budget.rows_for), so that runs of nearby counts share their kernels: such a model
-steps to the same bits as one of exactly its particles, and a model of another count with
-the same rows compiles no kernel — no kernel compiles the count in."""
+"""A run's model has room for more particles, clumps and part faces than it holds
+(``Model.rows``, ``clump_rows``, ``face_rows``: vibrobowl.budget.rows_for), so that runs of
+nearby counts share their kernels: such a model steps to the same bits as one of exactly
+its particles, and a model of another count of grains or parts with the same rows compiles
+no kernel — no kernel compiles a count in."""
 
 import numpy as np
 import pytest
@@ -9,15 +10,27 @@ from taichi.lang import impl
 
 from helpers import QUICK
 from vibrobowl import budget, config
+from vibrobowl.dem import model as model_module
 from vibrobowl.dem import pool
 from vibrobowl.dem.engine import Engine
 from vibrobowl.dem.setup import media_in_bowl
 from vibrobowl.dynamics import HarmonicMotion, HeldMotion
 from vibrobowl.kernels.maps import MAP_IMPACT_COUNT as IMPACTS
 
-# the 3 parts of quick.yaml (94 spheres) and 200 or 260 grains: 294 and 354 particles,
-# both in rows of 384
-COUNTS = (200, 260)
+# the 3 parts of quick.yaml (94 spheres) and 200 grains: 294 particles in rows of 384; 260
+# grains, or a fourth part, in the same rows (and the parts in the same 16 clump rows)
+FIRST = ["media.count=200"]
+OTHERS = {
+    "260 grains": (["media.count=260"], 354),
+    "4 parts": (
+        [
+            "media.count=200",
+            "parts=[{shape: proximal_phalanx, count: 2}, {shape: middle_phalanx, count: 1}, "
+            "{shape: distal_phalanx, count: 1}]",
+        ],
+        None,
+    ),
+}
 ROWS = 384
 # a bowl shaken hard enough to throw the grains (a cheap stand-in for the machine's motion)
 MOTION = HarmonicMotion(
@@ -29,14 +42,14 @@ def _compiled() -> int:
     return sum(len(k.compiled_kernels) for k in impl.get_runtime().kernels)
 
 
-def _run(count: int, exact: bool, monkeypatch) -> dict:
-    """The grains and parts of quick.yaml with ``count`` grains, fallen into the bowl and
-    shaken (spatial sorts every 200 steps, lists rebuilt), in rows for exactly its
-    particles (``exact``) or in the run's rows; what came out."""
-    scenario = config.load(QUICK, [f"media.count={count}", "simulation.threads=1"])
+def _run(sets: list, exact: bool, monkeypatch) -> dict:
+    """The grains and parts of quick.yaml with ``sets``, fallen into the bowl and shaken
+    (spatial sorts every 200 steps, lists rebuilt), in rows for exactly its particles and
+    parts (``exact``) or in the run's rows; what came out."""
+    scenario = config.load(QUICK, [*sets, "simulation.threads=1"])
     with monkeypatch.context() as patch:
-        if exact:
-            patch.setattr(budget, "rows_for", lambda n: n)
+        if exact:  # (the rows of exactly what it holds, as Model.build gives by default)
+            patch.setattr(model_module, "_spare_rows", lambda *_: (None, None, None))
         model, state, dt, _ = media_in_bowl(scenario, motion=MOTION)
     eng = Engine(model, state, dt, HeldMotion.at(MOTION, 0.0), sort_every=200)
     eng.run(1000)
@@ -44,11 +57,12 @@ def _run(count: int, exact: bool, monkeypatch) -> dict:
     eng.run(4000)
     saved = state.to_numpy()
     return {
-        "rows": model.rows,
+        "rows": (model.rows, model.clump_rows),
         "particles": model.n,
+        "parts": model.n_clumps,
         "x": eng.grain_positions(),
         "v": eng.grain_velocities(),
-        "parts": eng.clump_positions(),
+        "clumps": eng.clump_positions(),
         "part_maps": eng.part_maps(),
         "walls": eng.wall_energy(),
         "energy": eng.energies(),
@@ -59,7 +73,7 @@ def _run(count: int, exact: bool, monkeypatch) -> dict:
 
 
 def _same(a: dict, b: dict) -> None:
-    for key in ("x", "v", "parts", "part_maps", "walls"):
+    for key in ("x", "v", "clumps", "part_maps", "walls"):
         np.testing.assert_array_equal(a[key], b[key], err_msg=key)
     assert a["energy"] == b["energy"]
     assert (a["sorts"], a["rebuilds"]) == (b["sorts"], b["rebuilds"])
@@ -71,9 +85,9 @@ def _same(a: dict, b: dict) -> None:
 
 @pytest.mark.slow
 def test_a_model_with_spare_rows_steps_to_the_bits_of_one_without(monkeypatch):
-    spare = _run(COUNTS[0], False, monkeypatch)
-    exact = _run(COUNTS[0], True, monkeypatch)
-    assert (spare["rows"], spare["particles"], exact["rows"]) == (ROWS, 294, 294)
+    spare = _run(FIRST, False, monkeypatch)
+    exact = _run(FIRST, True, monkeypatch)
+    assert (spare["rows"], spare["particles"], exact["rows"]) == ((ROWS, 16), 294, (294, 3))
     # (the scene did what it is for: sorted, rebuilt, parts and wall touched)
     assert spare["sorts"] >= 10 and spare["rebuilds"] > 40
     assert spare["walls"][:, IMPACTS].sum() > 100 and spare["part_maps"][:, IMPACTS].sum() > 10
@@ -81,20 +95,23 @@ def test_a_model_with_spare_rows_steps_to_the_bits_of_one_without(monkeypatch):
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("other", OTHERS)
 def test_another_count_in_the_same_rows_compiles_nothing_and_steps_to_its_own_bits(
-    monkeypatch,
+    other, monkeypatch
 ):
     with pool.scope():
-        _run(COUNTS[0], False, monkeypatch)
+        _run(FIRST, False, monkeypatch)
+    sets, particles = OTHERS[other]
     before = _compiled()
     with pool.scope():
-        other = _run(COUNTS[1], False, monkeypatch)
+        run = _run(sets, False, monkeypatch)
     # the first's kernels; the zeroing of the reused fields is the only new one of each of
     # the model, state and workspace (one kernel each, on the first reuse)
     assert _compiled() - before <= 3
-    assert (other["rows"], other["particles"]) == (ROWS, 354)
-    # what it computed is its own count's: the bits of a model of exactly its particles
-    _same(other, _run(COUNTS[1], True, monkeypatch))
+    assert run["rows"] == (ROWS, 16)
+    assert run["particles"] == particles or run["parts"] == 4
+    # what it computed is its own: the bits of a model of exactly its particles and parts
+    _same(run, _run(sets, True, monkeypatch))
 
 
 @pytest.mark.parametrize("n", [1, 2, 3, 5, 7, 100, 257, 384, 385, 2192, 50_000, 200_001])

@@ -80,7 +80,7 @@ class Workspace:
         self.overlap_culprit = F.scalar(ti.i32, ())  # lowest id with such a contact
         self.energy = F.scalar(ti.f64, ledger.N_ENERGY)  # the totals, ledger.ENERGY_*
         # clumps: mid-step velocity and angular momentum
-        clumps = max(model.n_clumps, 1)
+        clumps = max(model.clump_rows, 1)
         self.clump_v_half = F.vector(3, fp, clumps)
         self.clump_l_half = F.vector(3, ti.f64, clumps)
         # the bowl's pose per step of a block: centre of mass (m), rotation body → lab,
@@ -417,11 +417,11 @@ class Engine:
 
     def clump_positions(self) -> np.ndarray:
         """(clumps, 3) m: the clumps' centres of mass, lab frame."""
-        return self.state.clump_x.to_numpy()
+        return self.state.clump_x.to_numpy()[: self.model.n_clumps]
 
     def clump_orientations(self) -> np.ndarray:
         """(clumps, 4): the clumps' orientation quaternions (w, x, y, z; body → lab)."""
-        return self.state.clump_q.to_numpy()
+        return self.state.clump_q.to_numpy()[: self.model.n_clumps]
 
     def translational_kinetic(self) -> float:
         """Σ ½·m·v² of the free grains and the clumps, J (what settling waits on)."""
@@ -429,7 +429,7 @@ class Engine:
         v = self.state.v.to_numpy()[: m.n_grains]
         kinetic = 0.5 * np.sum(m.mass_np[: m.n_grains] * np.sum(v * v, axis=1))
         if m.n_clumps:
-            vp = self.state.clump_v.to_numpy()
+            vp = self.state.clump_v.to_numpy()[: m.n_clumps]
             kinetic += 0.5 * np.sum(m.clump_mass_np * np.sum(vp * vp, axis=1))
         return kinetic
 

@@ -33,6 +33,9 @@ SKIN = Simulation.model_fields["skin"].default
 GRAVITY = (0.0, 0.0, -Machine.model_fields["gravity"].default)
 # a clump's step walks its members (tens): fewer clumps than this go on one thread
 SERIAL_CLUMPS_BELOW = 32
+# the least rows for clumps of a model with spare rows (Model.build's ``spare``): a few
+# hundred bytes a row, and runs of 1 to 16 parts share their kernels (on one thread)
+SPARE_CLUMPS = 16
 
 
 # the footprint raster's value of a cell with no floor (kernels/status.py over_floor)
@@ -216,20 +219,26 @@ class Model:
         surfaces: tuple = (),
         n_grains: int | None = None,
         clump_kinds: tuple = (),
-        rows: int | None = None,
+        rows: tuple = (None, None, None),
     ):
         # (a reused model, vibrobowl.dem.pool: built anew on its own fields)
         self.__dict__["_frozen"] = False
         F = pool.Fields(self)
         self.n, self.n_planes, self.slots, self.wall_slots = n, n_planes, slots, wall_slots
-        # the per-particle fields' length (``rows``, default n): a model with room for more
-        # particles than it has shares its kernels with every model of as many rows
+        # the per-particle fields' length (``rows[0]``, default n): a model with room for
+        # more particles than it has shares its kernels with every model of as many rows
         # (vibrobowl.dem.pool), since no kernel compiles n in — they loop over the particles
         # in use, ``count`` (and the free grains, ``grains``); the slots from n on are
-        # never read. ``n`` and ``n_grains`` are for the host only.
-        self.rows = n if rows is None else int(rows)
-        if self.rows < n:
-            raise ValueError(f"{self.rows} rows for {n} particles")
+        # never read. The same for the clumps (``rows[1]``, ``clumps``) and the faces of
+        # their maps (``rows[2]``). ``n``, ``n_grains``, ``n_clumps`` and ``n_part_faces``
+        # are for the host only.
+        self.n_part_faces = sum(len(surfaces[k].triangles) for k in clump_kinds if k >= 0)
+        used = (n, int(n_clumps), self.n_part_faces)
+        self.rows, self.clump_rows, self.face_rows = (
+            u if r is None else int(r) for u, r in zip(used, rows)
+        )
+        if min(self.rows - n, self.clump_rows - used[1], self.face_rows - used[2]) < 0:
+            raise ValueError(f"rows {rows} for {used} particles, clumps and part faces")
         n = self.rows
         self.capacity = n * slots  # neighbour-list entries, shared by all rows
         self.count = F.scalar(ti.i32, ())  # particles in use (the kernels' n)
@@ -311,9 +320,10 @@ class Model:
         # effective mass)
         self.n_clumps = int(n_clumps)
         self.parts = None  # vibrobowl.dem.setup.Parts, when the clumps are a run's parts
-        self.serial_clumps = self.n_clumps < SERIAL_CLUMPS_BELOW
+        self.serial_clumps = self.clump_rows < SERIAL_CLUMPS_BELOW
         self.n_grains = self.n if n_grains is None else int(n_grains)
-        clumps = max(self.n_clumps, 1)
+        self.clumps = F.scalar(ti.i32, ())  # clumps in use (the kernels' count)
+        clumps = max(self.clump_rows, 1)
         self.owner = F.scalar(ti.i32, n)  # clump of the particle, −1 for a free grain
         self.member_offset = F.vector(3, ti.f64, n)  # body frame, m
         self.clump_first = F.scalar(ti.i32, clumps)
@@ -340,8 +350,8 @@ class Model:
         self.surf_ids = F.scalar(ti.i32, max(sum(len(u.ids) for u in surfaces), 1))
         self.clump_template = F.scalar(ti.i32, clumps)
         self.clump_face_base = F.scalar(ti.i32, clumps)
-        # faces of all clumps' maps (``clump_kinds``: each clump's surface index, −1 none)
-        self.n_part_faces = sum(len(surfaces[k].triangles) for k in clump_kinds if k >= 0)
+        # (n_part_faces, above: the faces of all clumps' maps, from ``clump_kinds``, each
+        # clump's surface index, −1 none)
         self.clump_faces_np = np.zeros((self.n_clumps, 2), dtype=np.int64)  # first, count
         F.done()
 
@@ -367,7 +377,7 @@ class Model:
         clumps=(),
         max_overlap: float = 0.2,
         parts=None,
-        rows: int | None = None,
+        spare: bool = False,
     ) -> "Model":
         """A model of spheres and rigid clumps of spheres.
 
@@ -377,10 +387,10 @@ class Model:
         still interact, in the edge cells); ``skin`` (m, default SKIN·r_min); ``max_overlap``:
         a contact overlapping more than this fraction of its smaller radius stops the run;
         ``parts``: what the clumps are, when they are a run's parts (kept as ``model.parts``,
-        a :class:`vibrobowl.dem.setup.Parts`); ``rows``: room for that many particles (at
-        least the grains and members; default: as many), so that the kernels of models
-        with other counts but the same rows are compiled once
-        (:func:`vibrobowl.budget.rows_for`).
+        a :class:`vibrobowl.dem.setup.Parts`); ``spare``: fields with room for more particles,
+        clumps and part faces than the model has (:func:`vibrobowl.budget.rows_for` of
+        each), so that models of other counts in the same rows share their kernels; else
+        exactly as many.
         """
         radius = np.asarray(radius, dtype=float).ravel()
         n_grains = radius.size
@@ -441,11 +451,12 @@ class Model:
             surfaces=tuple(surfaces),
             n_grains=n_grains,
             clump_kinds=tuple(kind),
-            rows=rows,
+            rows=_spare_rows(n, clumps, surfaces) if spare else (None, None, None),
         )
         # (the arrays for the fields, loaded by one kernel: pool.load)
         fill = _fill_surfaces(model, surfaces, np.asarray(kind, dtype=np.int32)) if clumps else []
         fill += [(model.count, np.array(n)), (model.grains, np.array(n_grains))]
+        fill.append((model.clumps, np.array(len(clumps))))
         if wall is not None:
             fill.append((model.face_vertex, wall.triangles))
             fill.append((model.face_normal, wall.normals))
@@ -490,14 +501,17 @@ class Model:
         fill.append((model.member_offset, model.padded(np.concatenate(offsets))))
         if clumps:
             counts = np.array([len(p.radii) for p in clumps], dtype=np.int32)
-            fill.append((model.clump_first, np.array(first)))
-            fill.append((model.clump_count, counts))
             model.clump_mass_np = np.array([p.mass for p in clumps], dtype=float)
-            fill.append((model.clump_inv_mass, 1.0 / model.clump_mass_np))
-            fill.append((model.clump_inertia, np.array([p.inertia for p in clumps])))
             model.clump_members_np = np.column_stack([first, counts])
             extent = [np.max(np.linalg.norm(p.offsets, axis=1) + p.radii) for p in clumps]
-            fill.append((model.clump_extent, np.array(extent)))
+            per_clump = [
+                (model.clump_first, np.array(first)),
+                (model.clump_count, counts),
+                (model.clump_inv_mass, 1.0 / model.clump_mass_np),
+                (model.clump_inertia, np.array([p.inertia for p in clumps])),
+                (model.clump_extent, np.array(extent)),
+            ]
+            fill += [(f, model.padded(a, model.clump_rows)) for f, a in per_clump]
         model.grain_reach[None] = (float(radius[:n_grains].max()) if n_grains else 0.0) + skin
         fill += [
             (model.radius, model.padded(radius)),
@@ -525,16 +539,18 @@ class Model:
         model.mass_np = mass
         model.parts = parts
         model._frozen = True
-        pool.seal(model, run_time=("n", "n_grains"))
+        pool.seal(model, run_time=("n", "n_grains", "n_clumps", "n_part_faces"))
         return model
 
-    def padded(self, a) -> np.ndarray:
+    def padded(self, a, rows: int | None = None) -> np.ndarray:
         """Per-particle values ``a`` (first axis: the n particles) as long as the fields'
-        ``rows``, the rows not in use zero."""
+        ``rows`` (or per-clump values as long as ``clump_rows``, say: ``rows``), the rows
+        not in use zero."""
         a = np.asarray(a)
-        if len(a) == self.rows:
+        rows = self.rows if rows is None else rows
+        if len(a) == rows:
             return a
-        return np.pad(a, ((0, self.rows - len(a)),) + ((0, 0),) * (a.ndim - 1))
+        return np.pad(a, ((0, rows - len(a)),) + ((0, 0),) * (a.ndim - 1))
 
 
 def _shape_key(
@@ -550,11 +566,11 @@ def _shape_key(
     surfaces=(),
     n_grains=None,
     clump_kinds=(),
-    rows=None,
+    rows=(None, None, None),
 ) -> tuple:
     """What :class:`Model`'s fields' shapes and compile-time numbers follow from: a model
-    built with the same is reused whole (vibrobowl.dem.pool). Not the particles in use
-    (``n``, ``n_grains``), which the kernels read at run time: the rows."""
+    built with the same is reused whole (vibrobowl.dem.pool). Not the particles, clumps and
+    part faces in use, which the kernels read at run time: their rows."""
     wall = None
     if mesh is not None:
         grid_b = mesh.member_grid
@@ -568,8 +584,10 @@ def _shape_key(
             None if grid_b is None else (tuple(grid_b[2]), len(grid_b[3]), len(grid_b[4])),
         )
     shapes = tuple((len(u.triangles), len(u.start), len(u.ids)) for u in surfaces)
+    faces = sum(len(surfaces[k].triangles) for k in clump_kinds if k >= 0)
+    used = (n, int(n_clumps), faces)
     return (
-        n if rows is None else int(rows),
+        tuple(u if r is None else int(r) for u, r in zip(used, rows)),
         n_materials,
         n_planes,
         slots,
@@ -577,10 +595,20 @@ def _shape_key(
         tuple(int(g) for g in grid_dims),
         fp,
         wall,
-        int(n_clumps),
         shapes,
-        tuple(int(k) for k in clump_kinds),
     )
+
+
+def _spare_rows(n: int, clumps, surfaces) -> tuple:
+    """The rows of a model with spare room (``Model.build``'s ``spare``): for its ``n``
+    particles (:func:`vibrobowl.budget.rows_for`), its clumps (as many, but at least
+    SPARE_CLUMPS) and the faces of the clumps' maps (room for that many clumps of its
+    largest surface), so that runs of other numbers of parts of the same shapes share too."""
+    from ..budget import rows_for
+
+    clump_rows = max(rows_for(len(clumps)), SPARE_CLUMPS) if clumps else 0
+    largest = max((len(u.triangles) for u in surfaces), default=0)
+    return rows_for(n), clump_rows, clump_rows * largest
 
 
 def _fill_surfaces(model: Model, surfaces: list, kind: np.ndarray) -> list:
@@ -606,7 +634,7 @@ def _fill_surfaces(model: Model, surfaces: list, kind: np.ndarray) -> list:
         )
     counts = np.array([0 if k < 0 else len(surfaces[k].triangles) for k in kind], dtype=np.int64)
     first = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    fill.append((model.clump_template, kind))
-    fill.append((model.clump_face_base, first))
+    fill.append((model.clump_template, model.padded(kind, model.clump_rows)))
+    fill.append((model.clump_face_base, model.padded(first, model.clump_rows)))
     model.clump_faces_np = np.column_stack([first, counts])  # (their sum: n_part_faces)
     return fill

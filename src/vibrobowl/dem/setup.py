@@ -169,7 +169,7 @@ def media_in_bowl(
         mesh_material=bowl.material,
         clumps=specs,
         parts=Parts(templates, np.asarray(group, dtype=int)),
-        rows=budget.rows_for(len(all_r)),  # (kernels shared with runs of nearby counts)
+        spare=True,  # (rows to spare: kernels shared with runs of nearby counts)
         **model_options(sim, all_r),
     )
     state = State(model)

@@ -37,12 +37,8 @@ PARTICLE_FIELDS = (
 )
 # the neighbour lists' fields (model.capacity entries, of which n × slots can be in use)
 _LIST_FIELDS = ("nbr", "hist_xi", "hist_mr", "hist_st")
-_FIELDS = PARTICLE_FIELDS + (
-    "nbr_start",
-    "nbr_count",
-    *_LIST_FIELDS,
-    "wall_energy",
-    "part_face",
+# the clumps' fields (model.clump_rows entries, of which model.n_clumps in use)
+_CLUMP_FIELDS = (
     "part_spectrum",
     "clump_x",
     "clump_q",
@@ -51,6 +47,14 @@ _FIELDS = PARTICLE_FIELDS + (
     "clump_w",
     "clump_f",
     "clump_t",
+)
+_FIELDS = PARTICLE_FIELDS + (
+    "nbr_start",
+    "nbr_count",
+    *_LIST_FIELDS,
+    "wall_energy",
+    "part_face",
+    *_CLUMP_FIELDS,
     "bowl_q",
     "bowl_qd",
     "shaft",
@@ -105,12 +109,12 @@ class State:
         self.grain_id = F.scalar(ti.i32, n)
         # the parts' maps: per face of each clump's mesh (model.clump_faces_np) its entry
         # (kernels/maps.py MAP_*), and per clump its impacts' energy spectrum (counts)
-        self.part_face = F.vector(maps.N_MAP, ti.f64, max(model.n_part_faces, 1))
-        self.part_spectrum = F.scalar(ti.i32, (max(model.n_clumps, 1), maps.SPECTRUM_BINS))
+        self.part_face = F.vector(maps.N_MAP, ti.f64, max(model.face_rows, 1))
+        self.part_spectrum = F.scalar(ti.i32, (max(model.clump_rows, 1), maps.SPECTRUM_BINS))
         # clumps (kernels/clump.py): centre of mass (m), orientation quaternion (w, x, y, z;
         # body → lab), velocity, angular momentum (lab, kg·m²/s), angular velocity, force
         # and torque of the last step
-        c = max(model.n_clumps, 1)
+        c = max(model.clump_rows, 1)
         self.clump_x = F.vector(3, ti.f64, c)
         self.clump_q = F.vector(4, ti.f64, c)
         self.clump_v = F.vector(3, fp, c)
@@ -153,10 +157,11 @@ class State:
         q = q / np.linalg.norm(q, axis=1, keepdims=True)
         v = np.zeros((k, 3)) if v is None else np.asarray(v, dtype=np.float64).reshape(k, 3)
         w = np.zeros((k, 3)) if w is None else np.asarray(w, dtype=np.float64).reshape(k, 3)
-        inertia = m.clump_inertia.to_numpy()
+        inertia = m.clump_inertia.to_numpy()[:k]
         rot = quaternion_matrix(q)
         big_l = np.einsum("kij,kj,klj,kl->ki", rot, inertia, rot, w)  # R I Rᵀ ω
-        pool.load([(self.clump_x, x), (self.clump_q, q), (self.clump_v, v), (self.clump_l, big_l)])
+        given = [(self.clump_x, x), (self.clump_q, q), (self.clump_v, v), (self.clump_l, big_l)]
+        pool.load([(f, m.padded(a, max(m.clump_rows, 1))) for f, a in given])
         clump.place(m, self)
 
     def time(self, dt: float) -> float:
@@ -168,11 +173,8 @@ class State:
         and the neighbour lists the particles in use's (n and n × slots), whatever the
         model's rows."""
         out = dict(zip(_FIELDS, pool.read(getattr(self, name) for name in _FIELDS)))
-        m = self._model
-        for name in _FIELDS[: _FIELDS.index("nbr_count") + 1]:
-            out[name] = out[name][: m.n]
-        for name in _LIST_FIELDS:
-            out[name] = out[name][: m.n * m.slots]
+        for name, (used, _) in _rows_of(self._model).items():
+            out[name] = out[name][:used]
         out["steps"] = np.array(self.steps, dtype=np.int64)
         out["time_origin"] = np.array(self.time_origin, dtype=np.float64)
         return out
@@ -187,13 +189,23 @@ class State:
             and np.array_equal(ids[g:], np.arange(g, self._model.n))
         ):
             raise ValueError("grain_id is not a permutation of the free grains' slots")
-        m = self._model
-        rows = {name: (m.n, m.rows) for name in _FIELDS[: _FIELDS.index("nbr_count") + 1]}
-        rows.update((name, (m.n * m.slots, m.capacity)) for name in _LIST_FIELDS)
+        rows = _rows_of(self._model)
         pool.load([(getattr(self, k), _rows(data[k], *rows.get(k, (0, 0)))) for k in _FIELDS])
         if "steps" in data:
             self.steps = int(data["steps"])
             self.time_origin = float(data["time_origin"])
+
+
+def _rows_of(m: Model) -> dict:
+    """Per field whose first axis the model's spare rows lengthen: (its entries in use, its
+    length)."""
+    out = {name: (m.n, m.rows) for name in _FIELDS[: _FIELDS.index("nbr_count") + 1]}
+    out.update((name, (m.n * m.slots, m.capacity)) for name in _LIST_FIELDS)
+    if m.clump_rows:
+        out.update((name, (m.n_clumps, m.clump_rows)) for name in _CLUMP_FIELDS)
+    if m.face_rows:
+        out["part_face"] = (m.n_part_faces, m.face_rows)
+    return out
 
 
 def _rows(a, used: int, rows: int) -> np.ndarray:
