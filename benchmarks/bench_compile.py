@@ -1,7 +1,7 @@
 """What compiling costs a run (not a test: prints figures).
 
     python benchmarks/bench_compile.py [--config configs/quick.yaml] [--runs 3]
-                                       [--other-count N] [--set K=V ...] [--json]
+                                       [--other K=V ...] [--set K=V ...] [--json]
 
 Three ways to start the same short run of ``--config`` (its vibration cut to a few
 milliseconds, so that the run is mostly its start): in a fresh interpreter with an empty
@@ -11,10 +11,12 @@ model, state and engine objects are the first run's, vibrobowl.dem.pool, so that
 compiles). Each figure is seconds from the interpreter's start (or, pooled, from the call
 of ``simulate.run``) to the end of the run, with the kernels' first launches (compiles and
 cache loads) timed apart. Every run of the process is a new γ (``--runs`` of them, 90° and
-on by 45°): a sweep's cases differ in the motion, not in the model's shape. With
-``--other-count N``, also a fresh interpreter with that cache running N grains instead
-(**warm, N grains**: a case of a sweep over the fill; it finds its kernels in the cache
-when its particles fit the same rows, vibrobowl.budget.rows_for).
+on by 45°): a sweep's cases differ in the motion, not in the model's shape. Each
+``--other K=V`` (one setting, or several joined by commas) is also a fresh interpreter with
+that cache running the config so changed (**warm, K=V**: the next case of a sweep over the
+fill, ``media.count=2600``, or over the parts, ``parts.0.count=2``; it finds its kernels
+in the cache when its particles, clumps and part faces fit the same rows,
+vibrobowl.dem.model's ``spare``).
 """
 
 from __future__ import annotations
@@ -82,7 +84,13 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--config", default=str(ROOT / "configs" / "quick.yaml"))
     ap.add_argument("--runs", type=int, default=3, help="runs in the pooled process (≥ 2)")
-    ap.add_argument("--other-count", type=int, metavar="N", help="also warm with N grains")
+    ap.add_argument(
+        "--other",
+        action="append",
+        default=[],
+        metavar="K=V[,K=V]",
+        help="also warm with these settings (repeatable)",
+    )
     ap.add_argument("--set", action="append", default=[], metavar="K=V")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
@@ -91,18 +99,16 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="vibrobowl-ticache-") as cache:
         cold = child(a.config, sets, a.runs, cache)  # (fills the cache)
         warm = child(a.config, sets, 1, cache)
-        if a.other_count is not None:
-            other = child(a.config, sets + [f"media.count={a.other_count}"], 1, cache)
+        others = [(o, child(a.config, sets + o.split(","), 1, cache)) for o in a.other]
     rows.append({"start": "cold", **cold[0]})
     rows.append({"start": "warm", **warm[0]})
-    if a.other_count is not None:
-        rows.append({"start": f"warm, {a.other_count} grains", **other[0]})
+    rows += [{"start": f"warm, {o}", **r[0]} for o, r in others]
     rows += [{"start": "pooled", **r} for r in cold[1:]]
     emit(
         rows,
         a.json,
         [
-            ("start", 18, lambda r: r["start"]),
+            ("start", max(18, *(len(r["start"]) + 1 for r in rows)), lambda r: r["start"]),
             ("γ °", 5, lambda r: f"{r['gamma']:.0f}"),
             ("s to the end", 13, lambda r: f"{r['seconds']:.2f}"),
             ("first launches s", 17, lambda r: f"{r['first_launches_s']:.2f}"),
