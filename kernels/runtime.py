@@ -15,6 +15,8 @@ from . import awake, real
 
 _ARCHS = {"cpu": "cpu", "cuda": "cuda", "vulkan": "vulkan", "metal": "metal", "gpu": "gpu"}
 _state: dict = {}
+# the most Taichi's offline cache of compiled kernels keeps on disk (see init)
+OFFLINE_CACHE_BYTES = 1 << 30
 # called after Taichi restarts (every field made before is gone): vibrobowl.dem.pool's forget
 _restart_hooks: list = []
 
@@ -73,6 +75,12 @@ def on_restart(hook) -> None:
     _restart_hooks.append(hook)
 
 
+def restart_at_next_init() -> None:
+    """Make the next :func:`init` start Taichi anew even with the settings it runs with
+    now (the fields' ids then count from zero again; tests/conftest.py)."""
+    _state.pop("key", None)
+
+
 def init(
     arch: str = "cpu",
     threads: int = 0,
@@ -106,12 +114,17 @@ def init(
     # touching add zeros); off, the two are bitwise the same
     # (tests/validation/test_dem_bowl.py), and no speed cost was measured
     # (benchmarks/HISTORY.md)
+    # the offline cache's cap: Taichi's default, 100 MB, trims its least recently used
+    # quarter whenever it is exceeded, and a shape of configs/quick.yaml's takes about 3 MB
+    # on disk, the test suite's models more than 100 MB in all: with that cap the suite's
+    # second run on a machine found next to nothing of its first (benchmarks/HISTORY.md)
     kwargs = dict(
         arch=getattr(ti, _ARCHS[arch]),
         default_fp=fp,
         random_seed=seed,
         log_level=ti.WARN,
         offline_cache=True,
+        offline_cache_max_size_of_files=OFFLINE_CACHE_BYTES,
         fast_math=False,
     )
     if arch == "cpu":

@@ -36,6 +36,21 @@ def pytest_unconfigure(config):
         shutil.rmtree(folder, ignore_errors=True)
 
 
+@pytest.fixture(autouse=True, scope="module")
+def _a_new_taichi_program_for_each_file():
+    """The file's first ``runtime.init`` starts Taichi anew, even with the settings of the
+    last. Taichi's offline cache keys a kernel by the ids of the fields it reads, counted
+    from the program's start (taichi/analysis/gen_offline_cache_key.cpp emits each SNode's
+    id): a model made after other files' fields would miss the cache on disk that the same
+    model made first would hit. So a file's kernels are found on disk whichever files ran
+    before it in the worker (the suite's second run on a machine). The pool loses nothing:
+    no object of the suite is reused across files (benchmarks/HISTORY.md counted them)."""
+    from vibrobowl.kernels import runtime
+
+    runtime.restart_at_next_init()
+    yield
+
+
 @pytest.fixture(autouse=True)
 def _reuse_the_tests_taichi_objects():
     """What a test makes of the DEM (models, states, engines' workspaces, machines) goes back

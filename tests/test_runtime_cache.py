@@ -1,0 +1,61 @@
+"""Taichi's offline cache as vibrobowl.kernels.runtime sets it up: a kernel compiled in one
+program is found on disk by a later one when its fields have the same ids — which
+``restart_at_next_init`` gives a program that made other fields first (tests/conftest.py
+starts each test file so) — and the cache keeps far more than Taichi's 100 MB default."""
+
+from pathlib import Path
+
+import taichi as ti
+from taichi.lang import impl
+
+from vibrobowl.kernels import runtime
+
+
+@ti.kernel
+def _ramp(f: ti.template(), step: ti.f32):
+    for i in f:
+        f[i] = i * step
+
+
+def _cached(folder: Path) -> int:
+    """Kernels in the offline cache at ``folder``, once the running program has written
+    its own (Taichi writes them when a program ends: here, at a restart)."""
+    runtime.restart_at_next_init()
+    runtime.init(threads=1)
+    return len(list(folder.rglob("*.tic")))
+
+
+def _ramp_in_a_new_program(others_first: int, restart: bool) -> None:
+    """A new program that makes ``others_first`` fields (another test file's, say), then —
+    with ``restart`` — starts Taichi anew as a test file does, then runs the ramp."""
+    runtime.restart_at_next_init()
+    runtime.init(threads=1)
+    for k in range(others_first):
+        ti.field(ti.f32, 3 + k)  # (ids taken; no kernel run on them)
+    if restart:
+        runtime.restart_at_next_init()
+        runtime.init(threads=1)
+    f = ti.field(ti.f32, 64)
+    _ramp(f, 0.5)
+    assert f[3] == 1.5
+
+
+def test_a_restarted_program_finds_the_kernels_of_a_fresh_one_on_disk(tmp_path, monkeypatch):
+    monkeypatch.setenv("TI_OFFLINE_CACHE_FILE_PATH", str(tmp_path))
+    _ramp_in_a_new_program(0, restart=False)
+    first = _cached(tmp_path)
+    assert first >= 1
+    # other fields, then a restart: the ramp's fields get the ids they had, and its kernel
+    # is the one on disk
+    _ramp_in_a_new_program(4, restart=True)
+    assert _cached(tmp_path) == first
+    # without the restart the ids differ: Taichi compiles the ramp anew (the reason the
+    # test files start Taichi anew; if this stops failing, that restart is not needed)
+    _ramp_in_a_new_program(4, restart=False)
+    assert _cached(tmp_path) > first
+
+
+def test_the_offline_cache_keeps_a_gigabyte():
+    runtime.init(threads=1)
+    assert impl.current_cfg().offline_cache_max_size_of_files == runtime.OFFLINE_CACHE_BYTES
+    assert runtime.OFFLINE_CACHE_BYTES >= 1 << 30
