@@ -73,6 +73,23 @@ def test_the_estimate_is_the_model_as_built():
     assert abs(fields / _field_bytes(model, state, eng.work) - 1) < 0.15
 
 
+def test_the_parts_maps_are_counted_in_their_spare_rows():
+    """A face of the parts' maps is its N_MAP f64 sums; a run's model has room for at least
+    16 parts of its largest (tests/validation/test_dem_rows.py checks the rows as built)."""
+    from vibrobowl.dem.setup import part_templates
+    from vibrobowl.kernels import maps
+
+    assert budget.PART_FACE_BYTES == 8 * maps.N_MAP
+    scenario = config.load(QUICK)
+    templates = part_templates(scenario)
+    largest = max(len(t.faces.triangles) for t in templates)
+    est = budget.estimate(scenario, mesh=None, templates=templates)
+    assert est.part_faces == 16 * largest
+    bare = budget.estimate(config.load(QUICK, ["parts=[]"]))
+    assert bare.part_faces == 0
+    assert f"the parts' maps of {16 * largest:,} faces" in est.figures()
+
+
 def test_check_refuses_what_does_not_fit_with_the_figures():
     est = budget.estimate(config.load(QUICK))
     assert budget.check(est, memory=64 * 2**30) is est

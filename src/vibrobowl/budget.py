@@ -31,6 +31,13 @@ FACE_BYTES = 242
 CELL_BYTES = 12  # count, start and cursor per broad-phase cell (int32 each)
 RASTER_BYTES = 4  # the footprint raster's floor, f32 a cell (geometry.footprint)
 SNAPSHOT_BYTES = 24  # position and velocity in f32, per grain and snapshot
+# a face of the parts' maps: its N_MAP f64 sums (vibrobowl.kernels.maps, the state's
+# part_face), in either precision
+PART_FACE_BYTES = 7 * 8
+# the least rows for clumps of a run's model: a few hundred bytes a row, and runs of 1 to 16
+# parts share their kernels (on one thread: dem.model.SERIAL_CLUMPS_BELOW), and the parts'
+# maps have room for as many of the largest part
+SPARE_CLUMPS = 16
 RUNTIME_BYTES = 500 * 2**20  # Taichi's runtime and the program's own, resident
 # More steps than this is no run of this tool (10⁹ steps are 10⁴ s of simulated time at
 # the default grains' 10 µs): a duration or a time step mistyped by orders of magnitude.
@@ -70,6 +77,7 @@ class Estimate:
     ode_time: float = 0.0  # s of run-up from rest solved before the DEM starts
     ode_bytes: int = 0
     rows: int = 0  # the per-particle fields' length (rows_for), ≥ grains + members
+    part_faces: int = 0  # rows of the parts' face maps (spare_rows; 0 before the parts are built)
 
     @property
     def particle_steps(self) -> int:
@@ -91,6 +99,11 @@ class Estimate:
             f"{SNAPSHOT_BYTES} B, an energy map of {self.map_bins:,} bins × "
             f"{MAP_BYTES_PER_BIN} B, "
             + (
+                f"the parts' maps of {self.part_faces:,} faces × {PART_FACE_BYTES} B, "
+                if self.part_faces
+                else ""
+            )
+            + (
                 f"the run-up's solution over {self.ode_time:.3g} s ({size_words(self.ode_bytes)}), "
                 if self.ode_time
                 else ""
@@ -106,6 +119,16 @@ def rows_for(n: int) -> int:
     cache on disk."""
     k = 1 << (max(int(n), 1) - 1).bit_length()  # the next power of two ≥ n
     return k * 3 // 4 if k >= 4 and k * 3 // 4 >= n else k
+
+
+def spare_rows(n: int, clumps: int, largest_faces: int) -> tuple[int, int, int]:
+    """The rows of a run's model (``Model.build``'s ``spare``) of ``n`` particles and
+    ``clumps`` parts whose largest has ``largest_faces`` map faces: for the particles
+    (:func:`rows_for`), the clumps (as many, but at least SPARE_CLUMPS; none without parts)
+    and the faces of the parts' maps (room for that many clumps of the largest part), so
+    that runs of other numbers of parts of the same shapes share their kernels too."""
+    clump_rows = max(rows_for(clumps), SPARE_CLUMPS) if clumps else 0
+    return rows_for(n), clump_rows, clump_rows * int(largest_faces)
 
 
 def size_words(n: float) -> str:
@@ -216,9 +239,14 @@ def estimate(scenario: Scenario, count: int | None = None, mesh=None, templates=
     ode_time = sim.longest + 1e-3 if run_up else 0.0  # (stages.fill solves that far)
     revolutions = ode_time * scenario.machine.drive.synchronous_speed / (2.0 * math.pi)
     ode_bytes = math.ceil(revolutions * ODE_BYTES_PER_REVOLUTION)
-    rows = rows_for(grains + members)  # (the fields' length, as dem.setup builds them)
+    # (the fields' lengths, as dem.setup builds them; the parts' faces once they are built)
+    parts = sum(g.count for g in scenario.parts)
+    used = [t for g, t in zip(scenario.parts, templates or ()) if g.count]
+    largest = max((len(t.faces.triangles) for t in used if t.faces is not None), default=0)
+    rows, _, part_faces = spare_rows(grains + members, parts, largest)
     total = (
         rows * particle
+        + part_faces * PART_FACE_BYTES
         + faces * FACE_BYTES
         + cells * CELL_BYTES
         + raster * RASTER_BYTES
@@ -242,6 +270,7 @@ def estimate(scenario: Scenario, count: int | None = None, mesh=None, templates=
         ode_time,
         ode_bytes,
         rows,
+        part_faces,
     )
 
 

@@ -50,7 +50,10 @@ def _run(sets: list, exact: bool, monkeypatch) -> dict:
     with monkeypatch.context() as patch:
         if exact:  # (the rows of exactly what it holds, as Model.build gives by default)
             patch.setattr(model_module, "_spare_rows", lambda *_: (None, None, None))
-        model, state, dt, _ = media_in_bowl(scenario, motion=MOTION)
+        model, state, dt, mesh = media_in_bowl(scenario, motion=MOTION)
+    if not exact:  # (what the budget counted before Taichi started: the same rows)
+        est = budget.estimate(scenario, model.n_grains, mesh, model.parts.templates)
+        assert (est.rows, est.part_faces) == (model.rows, model.face_rows)
     eng = Engine(model, state, dt, HeldMotion.at(MOTION, 0.0), sort_every=200)
     eng.run(1000)
     eng.set_motion(MOTION, 0.0)

@@ -33,9 +33,6 @@ SKIN = Simulation.model_fields["skin"].default
 GRAVITY = (0.0, 0.0, -Machine.model_fields["gravity"].default)
 # a clump's step walks its members (tens): fewer clumps than this go on one thread
 SERIAL_CLUMPS_BELOW = 32
-# the least rows for clumps of a model with spare rows (Model.build's ``spare``): a few
-# hundred bytes a row, and runs of 1 to 16 parts share their kernels (on one thread)
-SPARE_CLUMPS = 16
 
 
 # the footprint raster's value of a cell with no floor (kernels/status.py over_floor)
@@ -600,15 +597,12 @@ def _shape_key(
 
 
 def _spare_rows(n: int, clumps, surfaces) -> tuple:
-    """The rows of a model with spare room (``Model.build``'s ``spare``): for its ``n``
-    particles (:func:`vibrobowl.budget.rows_for`), its clumps (as many, but at least
-    SPARE_CLUMPS) and the faces of the clumps' maps (room for that many clumps of its
-    largest surface), so that runs of other numbers of parts of the same shapes share too."""
-    from ..budget import rows_for
+    """The rows of a model with spare room (``Model.build``'s ``spare``):
+    :func:`vibrobowl.budget.spare_rows` of its particles, clumps and largest surface."""
+    from ..budget import spare_rows
 
-    clump_rows = max(rows_for(len(clumps)), SPARE_CLUMPS) if clumps else 0
     largest = max((len(u.triangles) for u in surfaces), default=0)
-    return rows_for(n), clump_rows, clump_rows * largest
+    return spare_rows(n, len(clumps), largest)
 
 
 def _fill_surfaces(model: Model, surfaces: list, kind: np.ndarray) -> list:
