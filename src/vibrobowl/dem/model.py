@@ -229,12 +229,11 @@ class Model:
         # never read. The same for the clumps (``rows[1]``, ``clumps``) and the faces of
         # their maps (``rows[2]``). ``n``, ``n_grains``, ``n_clumps`` and ``n_part_faces``
         # are for the host only.
-        self.n_part_faces = sum(len(surfaces[k].triangles) for k in clump_kinds if k >= 0)
-        used = (n, int(n_clumps), self.n_part_faces)
-        self.rows, self.clump_rows, self.face_rows = (
-            u if r is None else int(r) for u, r in zip(used, rows)
+        used, (self.rows, self.clump_rows, self.face_rows) = _rows(
+            n, n_clumps, surfaces, clump_kinds, rows
         )
-        if min(self.rows - n, self.clump_rows - used[1], self.face_rows - used[2]) < 0:
+        self.n_part_faces = used[2]
+        if min(r - u for r, u in zip((self.rows, self.clump_rows, self.face_rows), used)) < 0:
             raise ValueError(f"rows {rows} for {used} particles, clumps and part faces")
         n = self.rows
         self.capacity = n * slots  # neighbour-list entries, shared by all rows
@@ -347,8 +346,7 @@ class Model:
         self.surf_ids = F.scalar(ti.i32, max(sum(len(u.ids) for u in surfaces), 1))
         self.clump_template = F.scalar(ti.i32, clumps)
         self.clump_face_base = F.scalar(ti.i32, clumps)
-        # (n_part_faces, above: the faces of all clumps' maps, from ``clump_kinds``, each
-        # clump's surface index, −1 none)
+        # (n_part_faces, above: the faces of all clumps' maps)
         self.clump_faces_np = np.zeros((self.n_clumps, 2), dtype=np.int64)  # first, count
         F.done()
 
@@ -385,9 +383,9 @@ class Model:
         a contact overlapping more than this fraction of its smaller radius stops the run;
         ``parts``: what the clumps are, when they are a run's parts (kept as ``model.parts``,
         a :class:`vibrobowl.dem.setup.Parts`); ``spare``: fields with room for more particles,
-        clumps and part faces than the model has (:func:`vibrobowl.budget.rows_for` of
-        each), so that models of other counts in the same rows share their kernels; else
-        exactly as many.
+        clumps and part faces than the model has (:func:`vibrobowl.budget.spare_rows`), so
+        that models of other counts in the same rows share their kernels; else exactly as
+        many.
         """
         radius = np.asarray(radius, dtype=float).ravel()
         n_grains = radius.size
@@ -581,10 +579,8 @@ def _shape_key(
             None if grid_b is None else (tuple(grid_b[2]), len(grid_b[3]), len(grid_b[4])),
         )
     shapes = tuple((len(u.triangles), len(u.start), len(u.ids)) for u in surfaces)
-    faces = sum(len(surfaces[k].triangles) for k in clump_kinds if k >= 0)
-    used = (n, int(n_clumps), faces)
     return (
-        tuple(u if r is None else int(r) for u, r in zip(used, rows)),
+        _rows(n, n_clumps, surfaces, clump_kinds, rows)[1],
         n_materials,
         n_planes,
         slots,
@@ -594,6 +590,15 @@ def _shape_key(
         wall,
         shapes,
     )
+
+
+def _rows(n, n_clumps, surfaces, clump_kinds, rows) -> tuple[tuple, tuple]:
+    """The particles, clumps and part faces in use, and the rows of each: ``rows`` where
+    given, else as many as in use (the faces of the clumps' maps: ``clump_kinds``, each
+    clump's surface index, −1 none)."""
+    faces = sum(len(surfaces[k].triangles) for k in clump_kinds if k >= 0)
+    used = (int(n), int(n_clumps), faces)
+    return used, tuple(u if r is None else int(r) for u, r in zip(used, rows))
 
 
 def _spare_rows(n: int, clumps, surfaces) -> tuple:
