@@ -1,5 +1,5 @@
 """A run's model has room for more particles, clumps and part faces than it holds
-(``Model.rows``, ``clump_rows``, ``face_rows``: vibrobowl.budget.rows_for), so that runs of
+(``Model.rows``, ``clump_rows``, ``face_rows``: vibrobowl.budget.spare_rows), so that runs of
 nearby counts share their kernels: such a model steps to the same bits as one of exactly
 its particles, and a model of another count of grains or parts with the same rows compiles
 no kernel — no kernel compiles a count in."""
@@ -20,8 +20,9 @@ from vibrobowl.kernels.maps import MAP_IMPACT_COUNT as IMPACTS
 # the 3 parts of quick.yaml (94 spheres) and 200 grains: 294 particles in rows of 384; 260
 # grains, or a fourth part, in the same rows (and the parts in the same 16 clump rows)
 FIRST = ["media.count=200"]
+# (settings; particles, where known before the parts' spheres are; parts)
 OTHERS = {
-    "260 grains": (["media.count=260"], 354),
+    "260 grains": (["media.count=260"], 354, 3),
     "4 parts": (
         [
             "media.count=200",
@@ -29,6 +30,7 @@ OTHERS = {
             "{shape: distal_phalanx, count: 1}]",
         ],
         None,
+        4,
     ),
 }
 ROWS = 384
@@ -104,7 +106,7 @@ def test_another_count_in_the_same_rows_compiles_nothing_and_steps_to_its_own_bi
 ):
     with pool.scope():
         _run(FIRST, False, monkeypatch)
-    sets, particles = OTHERS[other]
+    sets, particles, parts = OTHERS[other]
     before = _compiled()
     with pool.scope():
         run = _run(sets, False, monkeypatch)
@@ -112,7 +114,9 @@ def test_another_count_in_the_same_rows_compiles_nothing_and_steps_to_its_own_bi
     # the model, state and workspace (one kernel each, on the first reuse)
     assert _compiled() - before <= 3
     assert run["rows"] == (ROWS, 16)
-    assert run["particles"] == particles or run["parts"] == 4
+    assert run["parts"] == parts
+    if particles is not None:
+        assert run["particles"] == particles
     # what it computed is its own: the bits of a model of exactly its particles and parts
     _same(run, _run(sets, True, monkeypatch))
 

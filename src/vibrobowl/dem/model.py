@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import taichi as ti
 
+from ..budget import spare_rows
 from ..config import Machine, Simulation
 from ..geometry.footprint import Footprint
 from ..kernels.contact import damping_factors
@@ -604,8 +605,6 @@ def _rows(n, n_clumps, surfaces, clump_kinds, rows) -> tuple[tuple, tuple]:
 def _spare_rows(n: int, clumps, surfaces) -> tuple:
     """The rows of a model with spare room (``Model.build``'s ``spare``):
     :func:`vibrobowl.budget.spare_rows` of its particles, clumps and largest surface."""
-    from ..budget import spare_rows
-
     largest = max((len(u.triangles) for u in surfaces), default=0)
     return spare_rows(n, len(clumps), largest)
 
