@@ -7,6 +7,7 @@ to stderr instead (the import banner is switched off in ``vibrobowl/__init__.py`
 from __future__ import annotations
 
 import contextlib
+import os
 import sys
 
 import taichi as ti
@@ -17,6 +18,10 @@ _ARCHS = {"cpu": "cpu", "cuda": "cuda", "vulkan": "vulkan", "metal": "metal", "g
 _state: dict = {}
 # the most Taichi's offline cache of compiled kernels keeps on disk (see init)
 OFFLINE_CACHE_BYTES = 1 << 30
+# how the kernels are compiled: the environment variable and its values (Taichi's own IR
+# optimisations on or off; see init)
+COMPILE_ENV = "VIBROBOWL_COMPILE"
+COMPILE_MODES = ("full", "fast")
 # called after Taichi restarts (every field made before is gone): vibrobowl.dem.pool's forget
 _restart_hooks: list = []
 
@@ -98,6 +103,7 @@ def init(
     "auto" chose and why).
     """
     fp = ti.f64 if precision == "f64" else ti.f32
+    mode = compile_mode()
     n_threads = (threads if threads > 0 else len(awake.usable_cpus())) if arch == "cpu" else 0
     count, why = awake.decide(keep_awake, n_threads)
     awake.configure(count)
@@ -105,7 +111,7 @@ def init(
     # (not the seed: no kernel draws Taichi's random numbers — the fill's come from numpy,
     # vibrobowl.dem.setup.rng —, so a new seed keeps the compiled kernels and pooled fields;
     # Taichi's generator is seeded at the start, for a kernel that would)
-    key = (arch, threads, precision)
+    key = (arch, threads, precision, mode)
     if _state.get("key") == key:
         return fp
     # fast_math off: with it an engine started from a checkpoint, which rebuilds its
@@ -126,6 +132,13 @@ def init(
         offline_cache=True,
         offline_cache_max_size_of_files=OFFLINE_CACHE_BYTES,
         fast_math=False,
+        # "fast" (VIBROBOWL_COMPILE=fast, the test suite's): without Taichi's own IR passes
+        # (its CSE, constant folding, store forwarding), which take about half of a cold
+        # compile; LLVM still optimises what is left. configs/quick.yaml came out the same
+        # bits but for the four sums of atomic adds, as two runs of one mode do
+        # (tests/test_compile_modes.py); f32 stepped as fast, f64 up to a fifth slower
+        # (benchmarks/HISTORY.md), so runs compile "full" by default
+        advanced_optimization=mode == "full",
     )
     if arch == "cpu":
         kwargs["cpu_max_num_threads"] = n_threads
@@ -136,6 +149,20 @@ def init(
     for hook in _restart_hooks:
         hook()
     return fp
+
+
+def compile_mode() -> str:
+    """How :func:`init` compiles the kernels: ``VIBROBOWL_COMPILE``, "full" (the default)
+    or "fast" (half the compile time, for the test suite: see init)."""
+    mode = os.environ.get(COMPILE_ENV, "full").strip() or "full"
+    if mode not in COMPILE_MODES:
+        from ..errors import UserError
+
+        raise UserError(
+            f"environment variable {COMPILE_ENV}={mode!r}: must be one of "
+            + ", ".join(COMPILE_MODES)
+        )
+    return mode
 
 
 def awake_decision() -> str:

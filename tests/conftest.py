@@ -21,9 +21,15 @@ def paper():
 
 
 def pytest_configure(config):
-    """The part-template cache (vibrobowl.geometry.template_cache) in a folder of this test
+    """Kernels compiled "fast" (vibrobowl.kernels.runtime.compile_mode: without Taichi's own
+    IR passes, half the compile time), here and in the runs the tests start, unless the
+    environment says otherwise; tests/test_compile_modes.py shows that a run gives the same
+    results either way.
+
+    The part-template cache (vibrobowl.geometry.template_cache) in a folder of this test
     process's own, shared with the runs it starts, removed at the end: the tests neither
     read nor fill the user's cache."""
+    os.environ.setdefault("VIBROBOWL_COMPILE", "fast")
     if "VIBROBOWL_TEST_CACHE" not in os.environ:
         os.environ["VIBROBOWL_TEST_CACHE"] = tempfile.mkdtemp(prefix="vibrobowl-cache-")
         os.environ["VIBROBOWL_CACHE"] = os.environ["VIBROBOWL_TEST_CACHE"]
