@@ -132,12 +132,13 @@ def init(
         offline_cache=True,
         offline_cache_max_size_of_files=OFFLINE_CACHE_BYTES,
         fast_math=False,
-        # "fast" (VIBROBOWL_COMPILE=fast, the test suite's): without Taichi's own IR passes
-        # (its CSE, constant folding, store forwarding), which take about half of a cold
-        # compile; LLVM still optimises what is left. configs/quick.yaml came out the same
-        # bits but for the four sums of atomic adds, as two runs of one mode do
-        # (tests/test_compile_modes.py); f32 stepped as fast, f64 up to a fifth slower
-        # (benchmarks/HISTORY.md), so runs compile "full" by default
+        # "fast" (VIBROBOWL_COMPILE=fast, the test suite's): without Taichi's own passes
+        # over its IR (constant extraction, CSE, store forwarding and the like), about half
+        # of a cold compile; LLVM still optimises what is left. A run gives the same bits
+        # either way but for the sums of atomic adds, whose order follows the threads
+        # (tests/test_compile_modes.py). Runs compile "full": without those passes the 10k
+        # bowl stepped up to a fifth slower in some of the measurements (docs/performance.md),
+        # a cost a long run would pay for seconds saved at its start
         advanced_optimization=mode == "full",
     )
     if arch == "cpu":
