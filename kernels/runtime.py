@@ -12,6 +12,7 @@ import sys
 
 import taichi as ti
 
+from ..errors import UserError
 from . import awake, real
 
 _ARCHS = {"cpu": "cpu", "cuda": "cuda", "vulkan": "vulkan", "metal": "metal", "gpu": "gpu"}
@@ -157,8 +158,6 @@ def compile_mode() -> str:
     or "fast" (half the compile time, for the test suite: see init)."""
     mode = os.environ.get(COMPILE_ENV, "full").strip() or "full"
     if mode not in COMPILE_MODES:
-        from ..errors import UserError
-
         raise UserError(
             f"environment variable {COMPILE_ENV}={mode!r}: must be one of "
             + ", ".join(COMPILE_MODES)
