@@ -3,13 +3,12 @@ user's run) and "fast" (without Taichi's own IR passes: the test suite's, tests/
 So the suite, compiled "fast", checks what a user's run computes."""
 
 import os
-import subprocess
 
 import h5py
 import numpy as np
 import pytest
 
-from helpers import QUICK, VIBROBOWL
+from helpers import QUICK, run_cli
 
 # sums of atomic adds over the threads: their order, and so their last bits, follow the
 # threads' timing (two runs of one mode differ so too); every other dataset is the same bits
@@ -28,11 +27,9 @@ SHORT = [
 
 
 def _run(mode: str, out) -> dict:
-    args = [VIBROBOWL, "run", str(QUICK), "--out", str(out)]
-    for s in SHORT:
-        args += ["--set", s]
+    sets = [a for s in SHORT for a in ("--set", s)]
     env = dict(os.environ, VIBROBOWL_COMPILE=mode)
-    p = subprocess.run(args, capture_output=True, text=True, timeout=600, env=env)
+    p = run_cli("run", str(QUICK), "--out", str(out), *sets, env=env)
     assert p.returncode == 0, p.stderr[-2000:]
     data = {}
 
@@ -67,8 +64,7 @@ def test_a_run_compiled_fast_gives_the_results_of_one_compiled_full(tmp_path):
 
 def test_an_unknown_compile_mode_is_refused_with_a_message(tmp_path):
     env = dict(os.environ, VIBROBOWL_COMPILE="quick")
-    args = [VIBROBOWL, "run", str(QUICK), "--out", str(tmp_path / "x.h5")]
-    p = subprocess.run(args, capture_output=True, text=True, timeout=300, env=env)
+    p = run_cli("run", str(QUICK), "--out", str(tmp_path / "x.h5"), timeout=300, env=env)
     assert p.returncode == 2
     assert "VIBROBOWL_COMPILE='quick'" in p.stderr and "full, fast" in p.stderr
     assert "Traceback" not in p.stderr

@@ -26,10 +26,12 @@ if not Path(VIBROBOWL).is_file():
     VIBROBOWL = shutil.which("vibrobowl") or VIBROBOWL
 
 
-def run_cli(*args, timeout=600):
-    """``vibrobowl ARGS`` (the console script) in a subprocess: the completed process,
-    output as text."""
-    return subprocess.run([VIBROBOWL, *args], capture_output=True, text=True, timeout=timeout)
+def run_cli(*args, timeout=600, env=None):
+    """``vibrobowl ARGS`` (the console script) in a subprocess (with the environment
+    ``env``, default this process's): the completed process, output as text."""
+    return subprocess.run(
+        [VIBROBOWL, *args], capture_output=True, text=True, timeout=timeout, env=env
+    )
 
 
 def fd(f, t, h=1e-6):
