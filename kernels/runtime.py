@@ -134,8 +134,9 @@ def init(
         offline_cache_max_size_of_files=OFFLINE_CACHE_BYTES,
         fast_math=False,
         # "fast" (VIBROBOWL_COMPILE=fast, the test suite's): without Taichi's own passes
-        # over its IR (constant extraction, CSE, store forwarding and the like), about half
-        # of a cold compile; LLVM still optimises what is left. A run gives the same bits
+        # over its IR (constant extraction, algebraic simplification, loop-invariant code
+        # motion, whole-kernel CSE, the CFG pass's store forwarding), about half of a cold
+        # compile; LLVM still optimises what is left. A run gives the same bits
         # either way but for the sums of atomic adds, whose order follows the threads
         # (tests/test_compile_modes.py). Runs compile "full": without those passes the 10k
         # bowl stepped up to a fifth slower in some of the measurements (docs/performance.md),

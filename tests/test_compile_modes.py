@@ -51,7 +51,8 @@ def test_a_run_compiled_fast_gives_the_results_of_one_compiled_full(tmp_path):
         b = fast[name]
         if name in ATOMIC_SUMS:
             scale = max(float(np.max(np.abs(a))), 1e-300)
-            assert float(np.max(np.abs(a - b))) <= 1e-10 * scale, name
+            # (2.1e-15 of the largest value at most, measured; 1.7e-13 in the full run)
+            assert float(np.max(np.abs(a - b))) <= 1e-12 * scale, name
         else:
             assert np.array_equal(a, b, equal_nan=a.dtype.kind == "f"), name
     # what was compared did happen: contacts dissipated energy, the moving wall did work on
