@@ -1,9 +1,11 @@
-"""Grains against a triangle-mesh wall, compared with an analytic plane and one triangle."""
+"""Grains against a triangle-mesh wall, compared with an analytic plane and one triangle;
+the grid that lists each cell's faces."""
 
 import math
 
 import numpy as np
 import pytest
+import trimesh
 
 from helpers.dem import (
     FLOOR,
@@ -15,6 +17,7 @@ from helpers.dem import (
     single_triangle_floor,
     sphere_mass,
 )
+from vibrobowl.dem.model import _face_grid
 
 
 @pytest.mark.parametrize("e", [0.3, 0.8])
@@ -72,3 +75,32 @@ def test_rolling_across_a_tessellated_plane_matches_one_triangle():
     assert np.abs(p2 - p1).max() < 0.005 * travelled
     np.testing.assert_allclose(n2, n1, rtol=0.005)
     np.testing.assert_allclose(n1, m * g, rtol=0.01)  # the floor carries the weight
+
+
+@pytest.mark.parametrize("subdivisions, reach", [(2, 0.05), (4, 0.002)])
+def test_each_cell_lists_every_face_within_reach_of_its_points_once_in_id_order(
+    subdivisions, reach
+):
+    """The wall grid (Model's face lookup): a point's cell lists, in increasing id and once
+    each, every face whose box padded by ``reach`` holds the point (so every face within
+    ``reach`` of it), and no face whose padded box misses the cell."""
+    mesh = trimesh.creation.icosphere(subdivisions=subdivisions, radius=0.2)
+    tri = np.asarray(mesh.triangles)
+    lo, cell, dims, start, ids = _face_grid(tri, reach, float(np.median(mesh.edges_unique_length)))
+    dims = np.array(dims)
+    assert start[-1] == len(ids) and len(start) == dims.prod() + 1
+    box_lo, box_hi = tri.min(axis=1) - reach, tri.max(axis=1) + reach
+    points = lo + np.random.default_rng(5).random((400, 3)) * dims * cell
+    near = 0
+    for p in points:
+        c = np.minimum(np.floor((p - lo) / cell).astype(int), dims - 1)
+        k = (c[2] * dims[1] + c[1]) * dims[0] + c[0]
+        listed = ids[start[k] : start[k + 1]]
+        assert np.all(np.diff(listed) > 0)
+        holding = np.flatnonzero(np.all((box_lo <= p) & (p <= box_hi), axis=1))
+        assert np.isin(holding, listed).all()
+        near += len(holding)
+        c_lo, c_hi = lo + c * cell, lo + (c + 1) * cell  # the cell's box, a rounding wider
+        slack = 1e-12 * cell
+        assert np.all((box_lo[listed] <= c_hi + slack) & (box_hi[listed] >= c_lo - slack))
+    assert near > 50  # (not vacuous: points near the sphere's faces)

@@ -149,15 +149,16 @@ def _face_grid(tri: np.ndarray, reach: float, edge: float):
     thi = np.floor((tri.max(axis=1) + reach - lo) / cell).astype(int)
     tlo = np.clip(tlo, 0, np.array(dims) - 1)
     thi = np.clip(thi, 0, np.array(dims) - 1)
-    cells, ids = [], []
-    for f in range(len(tri)):  # each face into the cells its reach-padded box overlaps
-        gx, gy, gz = (np.arange(tlo[f, d], thi[f, d] + 1) for d in range(3))
-        idx = (
-            (gz[:, None, None] * dims[1] + gy[None, :, None]) * dims[0] + gx[None, None, :]
-        ).ravel()
-        cells.append(idx)
-        ids.append(np.full(idx.size, f))
-    cells, ids = np.concatenate(cells), np.concatenate(ids)
+    # each face into the cells its reach-padded box overlaps, face after face (so that a
+    # cell lists its faces in id order), all at once: a Python loop over the faces took
+    # most of a warm start's model build (benchmarks/HISTORY.md, 2026-12-23)
+    span = thi - tlo + 1  # (F, 3) cells of each face's box along x, y, z
+    size = span.prod(axis=1)
+    ids = np.repeat(np.arange(len(tri)), size)
+    k = np.arange(len(ids)) - np.repeat(np.cumsum(size) - size, size)  # within the box
+    sx, sy = span[ids, 0], span[ids, 1]
+    gx, gy, gz = k % sx, (k // sx) % sy, k // (sx * sy)
+    cells = ((tlo[ids, 2] + gz) * dims[1] + tlo[ids, 1] + gy) * dims[0] + tlo[ids, 0] + gx
     order = np.argsort(cells, kind="stable")
     counts = np.bincount(cells, minlength=int(np.prod(dims)))
     start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
