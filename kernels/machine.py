@@ -33,6 +33,8 @@ table, the trace).
 
 import taichi as ti
 
+from . import front_end  # noqa: F401  (Taichi's front end eased before any decoration)
+
 vec6 = ti.types.vector(6, ti.f64)
 state14 = ti.types.vector(14, ti.f64)
 

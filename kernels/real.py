@@ -14,6 +14,8 @@ from __future__ import annotations
 import taichi as ti
 from taichi.lang.struct import StructType
 
+from . import front_end  # noqa: F401  (Taichi's front end eased before any decoration)
+
 _REAL: list[tuple[StructType, tuple[str, ...]]] = []
 
 

@@ -27,55 +27,6 @@ COMPILE_MODES = ("full", "fast")
 _restart_hooks: list = []
 
 
-# Taichi's front end formats, for every AST node of every kernel and function it inlines,
-# the source line with a caret marker (the position of a compile error, and the IR's debug
-# information): about 40 % of its time in a fresh process, though most nodes are formatted
-# again and again (a function inlined in several places, the same function in several
-# kernels). The string is a function of the source and the node's place alone, so it is
-# kept and handed out again (benchmarks/HISTORY.md, 2026-12-18: a fresh process's front end
-# 2.7-2.9 s -> 1.6-1.7 s). Only for the Taichi whose method this is known to be.
-_positions: dict = {"memo": {}, "hits": 0, "check": False, "original": None}
-
-
-def _memoise_positions() -> None:
-    try:
-        from taichi.lang.ast.ast_transformer_utils import ASTTransformerContext
-    except ImportError:
-        return
-    original = getattr(ASTTransformerContext, "get_pos_info", None)
-    if ti.__version__[:2] != (1, 7) or original is None:
-        return
-    memo = _positions["memo"]
-    _positions["original"] = original
-
-    def get_pos_info(ctx, node):
-        # (the source's place: file, first line, indent and function; the node's span)
-        key = (
-            ctx.file,
-            ctx.lineno_offset,
-            ctx.indent,
-            ctx.func.func.__qualname__,
-            type(node),
-            node.lineno,
-            node.col_offset,
-            node.end_lineno,
-            node.end_col_offset,
-        )
-        text = memo.get(key)
-        if text is None:
-            text = memo[key] = original(ctx, node)
-        else:
-            _positions["hits"] += 1
-            if _positions["check"] and text != original(ctx, node):
-                raise AssertionError(f"a kept source position differs from Taichi's: {key}")
-        return text
-
-    ASTTransformerContext.get_pos_info = get_pos_info
-
-
-_memoise_positions()
-
-
 def on_restart(hook) -> None:
     """Call ``hook()`` whenever :func:`init` restarts Taichi."""
     _restart_hooks.append(hook)

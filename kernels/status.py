@@ -14,6 +14,8 @@ it only through a wall, so for it the check runs every ``FOLLOW_EVERY``-th step 
 
 import taichi as ti
 
+from . import front_end  # noqa: F401  (Taichi's front end eased before any decoration)
+
 FLAG_NEIGHBOUR_OVERFLOW = 1
 FLAG_WALL_OVERFLOW = 2
 FLAG_NOT_FINITE = 4

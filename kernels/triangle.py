@@ -7,6 +7,8 @@ that a grain on a tessellated surface can keep one contact where two triangles m
 
 import taichi as ti
 
+from . import front_end  # noqa: F401  (Taichi's front end eased before any decoration)
+
 REGION_FACE = 0
 REGION_EDGE_AB, REGION_EDGE_BC, REGION_EDGE_CA = 1, 2, 3
 REGION_VERTEX_A, REGION_VERTEX_B, REGION_VERTEX_C = 4, 5, 6

@@ -1,11 +1,19 @@
-"""Taichi's front end with its source positions kept (vibrobowl.kernels.runtime): the text
-each node gets, in the IR's debug information and in a compile error, is Taichi's own."""
+"""Taichi's front end doing less of the same work again (vibrobowl.kernels.front_end): every
+answer it keeps is Taichi's own — the text each node gets in the IR's debug information and
+in a compile error, a function's source, a line's rewrap, whether a decoration is in a class
+body — and it is in place before any kernel module's function is decorated."""
+
+import importlib
+import json
+import subprocess
+import sys
 
 import pytest
 import taichi as ti
+from taichi.lang import kernel_impl
 from taichi.lang.ast.ast_transformer_utils import ASTTransformerContext
 
-from vibrobowl.kernels import runtime
+from vibrobowl.kernels import front_end, runtime
 
 
 @ti.func
@@ -25,25 +33,34 @@ def _compile_error(kernel) -> str:
     return str(caught.value)
 
 
-def test_the_kept_positions_are_taichis_and_the_errors_read_the_same():
+@pytest.fixture
+def checked():
+    """Every kept answer handed out again is compared with Taichi's own (and raises if it
+    differs)."""
     runtime.init(precision="f64", threads=1)
-    assert runtime._positions["original"] is not None  # (Taichi 1.7: the memo is on)
-    runtime._positions["check"] = True  # every position handed out again is compared
-    try:
+    assert front_end.state["originals"]  # (Taichi 1.7: the front end's answers are kept)
+    front_end.state["check"] = True
+    yield
+    front_end.state["check"] = False
 
-        @ti.kernel
-        def first(x: ti.f64) -> ti.f64:
-            return _sum_of_twice(x, x) + _twice(x)
 
-        @ti.kernel
-        def second(x: ti.f64) -> ti.f64:
-            return _sum_of_twice(x, 3.0)
+def test_kept_answers_are_taichis_and_kernels_compute_the_same(checked):
+    @ti.kernel
+    def first(x: ti.f64) -> ti.f64:
+        return _sum_of_twice(x, x) + _twice(x)
 
-        hits = runtime._positions["hits"]
-        assert first(1.5) == 9.0 and second(1.0) == 8.0
-        assert runtime._positions["hits"] > hits  # (the functions' nodes again: kept)
-    finally:
-        runtime._positions["check"] = False
+    @ti.kernel
+    def second(x: ti.f64) -> ti.f64:
+        return _sum_of_twice(x, 3.0)
+
+    hits = front_end.state["hits"]
+    assert first(1.5) == 9.0 and second(1.0) == 8.0
+    # (the functions' sources, lines and nodes again: kept, and compared)
+    assert front_end.state["hits"] > hits
+
+
+def test_a_compile_error_reads_as_taichis():
+    runtime.init(precision="f64", threads=1)
 
     @ti.func
     def _broken(a):
@@ -57,11 +74,76 @@ def test_the_kept_positions_are_taichis_and_the_errors_read_the_same():
         return k
 
     kept = _compile_error(failing())
-    assert _compile_error(failing()) == kept  # (the second from the memo)
-    memoised = ASTTransformerContext.get_pos_info
-    ASTTransformerContext.get_pos_info = runtime._positions["original"]
+    assert _compile_error(failing()) == kept  # (the second from what was kept)
+    originals = front_end.state["originals"]
+    patched = ASTTransformerContext.get_pos_info, kernel_impl.getsourcelines
+    ASTTransformerContext.get_pos_info = originals["get_pos_info"]
+    kernel_impl.getsourcelines = originals["getsourcelines"]
     try:
         assert _compile_error(failing()) == kept  # Taichi's own text
     finally:
-        ASTTransformerContext.get_pos_info = memoised
+        ASTTransformerContext.get_pos_info, kernel_impl.getsourcelines = patched
     assert "undefined_name" in kept and "^" in kept and "test_front_end.py" in kept
+
+
+def test_class_bodies_are_told_from_module_level_as_taichi_tells_them(checked, tmp_path):
+    # a kernel in a class body: Taichi binds it to the instance only if it is found there
+    @ti.data_oriented
+    class Doubler:
+        def __init__(self):
+            self.factor = 2.0
+
+        @ti.kernel
+        def apply(self, x: ti.f64) -> ti.f64:
+            return x * self.factor
+
+    assert Doubler().apply(4.0) == 8.0
+    # a module's top level, decorated while the module is imported (the calling frame is
+    # the import machinery's, with no source file): each answer compared with Taichi's
+    (tmp_path / "front_end_probe.py").write_text(
+        "import taichi as ti\n\n\n@ti.func\ndef f(a):\n    return a + 1.0\n\n\n"
+        "@ti.kernel\ndef k(x: ti.f64) -> ti.f64:\n    return f(x)\n"
+    )
+    sys.path.insert(0, str(tmp_path))
+    try:
+        probe = importlib.import_module("front_end_probe")
+    finally:
+        sys.path.remove(str(tmp_path))
+        sys.modules.pop("front_end_probe", None)
+    assert probe.k(1.0) == 2.0
+
+
+# in a fresh interpreter, by the imports a run makes (vibrobowl.dem.engine imports the
+# kernel modules; the HDF5 writer's exposure maps import kernels.maps), the functions and
+# kernels of every vibrobowl.kernels module with their counters, and the counters at which
+# the front end was eased
+_DECORATED = """
+import json, sys
+import vibrobowl.dem.engine, vibrobowl.metrics.exposure
+from vibrobowl.kernels import front_end
+made = [
+    ("func", name, obj.func.func_id)
+    if getattr(obj, "_is_taichi_function", False)
+    else ("kernel", name, obj._primal.kernel_counter)
+    for mod_name, mod in list(sys.modules.items())
+    if mod_name.startswith("vibrobowl.kernels.")
+    for name, obj in vars(mod).items()
+    if getattr(obj, "_is_taichi_function", False) or getattr(obj, "_is_wrapped_kernel", False)
+    if getattr(obj, "__module__", None) == mod_name
+]
+print(json.dumps({"made": made, "first": front_end.state["first"]}))
+"""
+
+
+def test_in_place_before_the_kernel_modules_decorate_anything():
+    """Every function and kernel of vibrobowl.kernels, imported as a run imports them, was
+    decorated after the front end was eased (Taichi counts both from its import)."""
+    out = subprocess.run(
+        [sys.executable, "-c", _DECORATED], capture_output=True, text=True, timeout=120
+    )
+    assert out.returncode == 0, out.stderr
+    found = json.loads(out.stdout.strip().splitlines()[-1])
+    made, first = found["made"], found["first"]
+    assert sum(kind == "func" for kind, _, _ in made) > 50
+    assert any(kind == "kernel" for kind, _, _ in made)
+    assert [name for kind, name, n in made if n < first[kind]] == []
