@@ -43,16 +43,17 @@ def active_features(mesh: trimesh.Trimesh, tolerance: float = FLAT_TOLERANCE):
     sorted_keys = inverse[order]
     owner = order // 3
     starts = np.flatnonzero(np.r_[True, sorted_keys[1:] != sorted_keys[:-1]])
-    for s, e in zip(starts, np.r_[starts[1:], len(order)]):
-        if e - s != 2:
-            continue
-        (i, j) = order[s:e]
-        fi, fj = owner[s], owner[e - 1]
-        # convex seen from the media: the neighbour's centre lies behind this face's plane
-        behind = np.dot(centers[fj] - centers[fi], normals[fi])
-        fold = np.arccos(np.clip(np.dot(normals[fi], normals[fj]), -1.0, 1.0))
-        convex = behind < 0 and fold > tolerance
-        active[i] = active[j] = convex
+    ends = np.r_[starts[1:], len(order)]
+    pair = starts[ends - starts == 2]  # interior edges: two faces share them
+    i, j = order[pair], order[pair + 1]
+    fi, fj = owner[pair], owner[pair + 1]
+    # convex seen from the media: the neighbour's centre lies behind this face's plane
+    behind = np.einsum("ij,ij->i", centers[fj] - centers[fi], normals[fi])
+    cosine = np.einsum("ij,ij->i", normals[fi], normals[fj])
+    fold = np.arccos(np.clip(cosine, -1.0, 1.0))
+    convex = (behind < 0) & (fold > tolerance)
+    active[i] = convex
+    active[j] = convex
     edge_active = active.reshape(n_faces, 3)
     vertex_active = np.zeros(len(mesh.vertices), dtype=bool)
     for k in range(3):
