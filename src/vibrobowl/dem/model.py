@@ -464,16 +464,17 @@ class Model:
             fill.append((model.face_flags, wall.flags))
             floor = _floor_raster(wall.footprint.mask, wall.footprint.floor)
             fill.append((model.foot_floor, floor))
-            model.foot_lo[None] = wall.footprint.lo
-            model.foot_cell[None] = wall.footprint.cell
-            model.mesh_top[None] = wall.footprint.top
-            model.mesh_lo[None] = wall.lo
-            model.mesh_cell[None] = wall.cell
+            fill += [
+                (model.foot_lo, wall.footprint.lo),
+                (model.foot_cell, wall.footprint.cell),
+                (model.mesh_top, wall.footprint.top),
+                (model.mesh_lo, wall.lo),
+                (model.mesh_cell, wall.cell),
+            ]
             start, ids = wall.cell_start, wall.cell_ids
             if wall.member_grid is not None:
                 lo_b, cell_b, _, start_b, ids_b = wall.member_grid
-                model.member_mesh_lo[None] = lo_b
-                model.member_mesh_cell[None] = cell_b
+                fill += [(model.member_mesh_lo, lo_b), (model.member_mesh_cell, cell_b)]
                 start = np.concatenate([start, start_b + len(ids)]).astype(np.int32)
                 ids = np.concatenate([ids, ids_b]).astype(np.int32)
             fill.append((model.face_cell_start, start))
@@ -509,8 +510,9 @@ class Model:
                 (model.clump_extent, np.array(extent)),
             ]
             fill += [(f, model.padded(a, model.clump_rows)) for f, a in per_clump]
-        model.grain_reach[None] = (float(radius[:n_grains].max()) if n_grains else 0.0) + skin
+        grain_reach = (float(radius[:n_grains].max()) if n_grains else 0.0) + skin
         fill += [
+            (model.grain_reach, grain_reach),
             (model.radius, model.padded(radius)),
             (model.mass, model.padded(mass)),
             (model.inv_mass, model.padded(1.0 / mass)),
@@ -522,17 +524,23 @@ class Model:
         damping = damping_factors(tables.beta, tables.e_star, tables.g_star)
         fill += [(model.damp_n, damping[0]), (model.damp_t, damping[1])]
         fill.append((model.rolling_model, tables.rolling_model))
-        pool.load(fill)  # (each array cast to its field's type, as from_numpy casts)
-        for k, p in enumerate(planes):
-            normal = np.asarray(p.normal, float)
-            model.plane_point[k] = p.point
-            model.plane_normal[k] = normal / np.linalg.norm(normal)
-            model.plane_material[k] = tables.index(p.material)
-        model.gravity[None] = gravity
-        model.domain_lo[None] = lo
-        model.cell_size[None] = cell
-        model.skin[None] = skin
-        model.max_overlap[None] = max_overlap
+        if planes:
+            normals = [np.asarray(p.normal, float) for p in planes]
+            fill += [
+                (model.plane_point, np.array([p.point for p in planes], dtype=float)),
+                (model.plane_normal, np.array([n / np.linalg.norm(n) for n in normals])),
+                (model.plane_material, np.array([tables.index(p.material) for p in planes])),
+            ]
+        fill += [
+            (model.gravity, gravity),
+            (model.domain_lo, lo),
+            (model.cell_size, cell),
+            (model.skin, skin),
+            (model.max_overlap, max_overlap),
+        ]
+        # (each array cast to its field's type, as from_numpy casts; the numbers too, one
+        # kernel for all: a field's first write from Python compiles an accessor of its own)
+        pool.load(fill)
         model.mass_np = mass
         model.parts = parts
         model._frozen = True
