@@ -35,8 +35,9 @@ import textwrap
 
 import taichi as ti
 
-# the originals (None where this Taichi is not the one they are known for), the kept
-# answers, how often one was handed out again, and whether to compare each with Taichi's
+# Taichi's originals of what is replaced (none where this Taichi is not the one they are
+# known for: nothing is replaced then), how often a kept answer was handed out again, and
+# whether to compare each with Taichi's own
 state: dict = {"originals": {}, "hits": 0, "check": False}
 _kept: dict = {"positions": {}, "lines": {}, "files": {}, "fills": {}}
 
@@ -92,19 +93,18 @@ def _keep_sources(module) -> None:
     lines, file = module.getsourcelines, module.getsourcefile
     state["originals"].update(getsourcelines=lines, getsourcefile=file, textwrap=module.textwrap)
 
-    def code(func):
-        return getattr(func, "__code__", None)
-
     def getsourcelines(func):
-        if code(func) is None:
+        code = getattr(func, "__code__", None)  # (a function's: its source is fixed)
+        if code is None:
             return lines(func)
-        src, first = _reuse("lines", code(func), lambda: tuple(lines(func)))
+        src, first = _reuse("lines", code, lambda: tuple(lines(func)))
         return list(src), first
 
     def getsourcefile(func):
-        if code(func) is None:
+        code = getattr(func, "__code__", None)
+        if code is None:
             return file(func)
-        return _reuse("files", code(func), lambda: file(func))
+        return _reuse("files", code, lambda: file(func))
 
     module.getsourcelines, module.getsourcefile = getsourcelines, getsourcefile
     module.textwrap = _KeptText

@@ -76,13 +76,18 @@ def test_a_compile_error_reads_as_taichis():
     kept = _compile_error(failing())
     assert _compile_error(failing()) == kept  # (the second from what was kept)
     originals = front_end.state["originals"]
-    patched = ASTTransformerContext.get_pos_info, kernel_impl.getsourcelines
-    ASTTransformerContext.get_pos_info = originals["get_pos_info"]
-    kernel_impl.getsourcelines = originals["getsourcelines"]
+    # Taichi's own positions, source lookups and rewrap for a moment
+    swapped = [(ASTTransformerContext, "get_pos_info")] + [
+        (kernel_impl, name) for name in ("getsourcelines", "getsourcefile", "textwrap")
+    ]
+    patched = [getattr(owner, name) for owner, name in swapped]
+    for owner, name in swapped:
+        setattr(owner, name, originals[name])
     try:
         assert _compile_error(failing()) == kept  # Taichi's own text
     finally:
-        ASTTransformerContext.get_pos_info, kernel_impl.getsourcelines = patched
+        for (owner, name), value in zip(swapped, patched):
+            setattr(owner, name, value)
     assert "undefined_name" in kept and "^" in kept and "test_front_end.py" in kept
 
 
