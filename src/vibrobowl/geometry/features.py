@@ -35,7 +35,9 @@ def active_features(mesh: trimesh.Trimesh, tolerance: float = FLAT_TOLERANCE):
     keys = np.sort(edges.reshape(-1, 2), axis=1)
     _, inverse, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
     inverse = inverse.reshape(-1)
-    active = counts[inverse] == 1  # boundary edges (and non-manifold ones) stay active
+    # boundary edges are active; an edge of more than two faces (non-manifold) is left
+    # inactive: the convexity test below takes exactly two
+    active = counts[inverse] == 1
     normals = mesh.face_normals
     centers = mesh.triangles_center
     # for each interior edge, the other face sharing it
