@@ -41,7 +41,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
-from common import PAPER, bowl_scenario, emit, settled_bed
+from common import PAPER, bowl_scenario, emit, print_machine, settled_bed
 
 
 def scenario_for(
@@ -262,6 +262,7 @@ def main() -> None:
     )
     p.add_argument("--json", action="store_true", help="one JSON object per line")
     a = p.parse_args()
+    print_machine(a.json)
     if a.alternate:
         if len(a.precision) != 1 or len(a.resolution) != 1:
             p.error("--alternate takes one --precision and one --resolution")

@@ -29,7 +29,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from common import emit
+from common import emit, print_machine
 
 ROOT = Path(__file__).resolve().parent.parent
 SHORT = [
@@ -94,6 +94,7 @@ def main() -> None:
     ap.add_argument("--set", action="append", default=[], metavar="K=V")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
+    print_machine(a.json)
     sets = SHORT + a.set
     rows = []
     with tempfile.TemporaryDirectory(prefix="vibrobowl-ticache-") as cache:

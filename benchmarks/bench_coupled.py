@@ -27,7 +27,7 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
-from common import PAPER, bowl_scenario, emit
+from common import PAPER, bowl_scenario, emit, print_machine
 
 
 def measure(mode: str, n: int, gamma: float, threads: int, settle, warm, steps, repeat, sets):
@@ -99,6 +99,7 @@ def main() -> None:
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE")
     p.add_argument("--json", action="store_true", help="one JSON object per line")
     a = p.parse_args()
+    print_machine(a.json)
     rows = []
     for n in a.n:
         got: dict[str, list[dict]] = {"one-way": [], "coupled": []}

@@ -26,6 +26,7 @@ import tempfile
 import time
 
 import numpy as np
+from common import print_machine
 
 
 def build(n: int, precision: str, threads: int, poured: bool = False):
@@ -159,6 +160,7 @@ def main() -> None:
     p.add_argument("--poured", action="store_true", help="a random dense bed (see above)")
     p.add_argument("--settle", type=float, default=0.2, help="s the poured bed settles")
     args = p.parse_args()
+    print_machine(as_json=True)  # (its rows are JSON, its table after them)
     rows = []
     for prec in args.precision:
         for n in args.n:

@@ -25,7 +25,7 @@ import time
 import numpy as np
 from bench_bowl import scenario_for
 from bench_dem_bed import build, contacts
-from common import emit, settled_bed
+from common import emit, print_machine, settled_bed
 
 
 def beds(n: int, unbalance: float, settle: float, warm: float, threads: int) -> dict:
@@ -58,6 +58,7 @@ def main() -> None:
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--json", action="store_true", help="one JSON object per line")
     a = p.parse_args()
+    print_machine(a.json)
     engines = beds(a.n, a.unbalance, a.settle, a.warm, a.threads)
     rates = {name: [] for name in engines}
     rebuilds = {name: 0 for name in engines}

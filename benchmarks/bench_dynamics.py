@@ -9,6 +9,8 @@ import sys
 import time
 from pathlib import Path
 
+from common import print_machine
+
 from vibrobowl import config
 from vibrobowl.dynamics import MachineModel, solve_startup, steady_state
 
@@ -26,6 +28,7 @@ def main() -> None:
     path = (
         Path(sys.argv[1]) if len(sys.argv) > 1 else Path(__file__).parents[1] / "configs/paper.yaml"
     )
+    print_machine(as_json=False)
     scenario = config.load(path)
     model = MachineModel.from_config(scenario.machine)
     t_end = scenario.motion.startup_time

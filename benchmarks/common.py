@@ -1,8 +1,9 @@
-"""What the vibrating-bowl benchmarks share: the scenario, the settled bed, printing rows."""
+"""What the benchmarks share: the scenario, the settled bed, the machine, printing rows."""
 
 from __future__ import annotations
 
 import json
+import subprocess
 import time
 from pathlib import Path
 
@@ -51,6 +52,34 @@ def settled_bed(scenario, n: int, settle: float):
     eng = Engine(model, state, dt, HeldMotion.at(motion, 0.0), sort_every=every)
     eng.run(int(round(settle / dt)))
     return motion, model, eng, dt, mesh, time.perf_counter() - t0
+
+
+def cpu() -> dict:
+    """The CPU model, its logical CPUs and L3 as ``lscpu`` gives them."""
+    try:
+        out = subprocess.run(["lscpu"], capture_output=True, text=True).stdout
+    except OSError:
+        out = ""
+    fields = {
+        k.strip(): v.strip() for k, v in (ln.split(":", 1) for ln in out.splitlines() if ":" in ln)
+    }
+    return {
+        "cpu": fields.get("Model name", "unknown"),
+        "cpus": fields.get("CPU(s)", "unknown"),
+        "l3": fields.get("L3 cache", "unknown"),
+    }
+
+
+def print_machine(as_json: bool) -> dict:
+    """Print the CPU the figures that follow were measured on (they do not carry across
+    CPUs: docs/performance.md) as one JSON object, ``"kind": "machine"`` (plot_scaling.py
+    and the other readers of the rows skip it), or as a line of text; returns it."""
+    machine = cpu()
+    if as_json:
+        print(json.dumps({"kind": "machine", **machine}), flush=True)
+    else:
+        print(f"CPU: {machine['cpu']} ({machine['cpus']} logical CPUs), L3: {machine['l3']}")
+    return machine
 
 
 def emit(rows: list[dict], as_json: bool, columns: list[tuple]) -> None:

@@ -69,25 +69,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import liggghts
 import search
-from common import PAPER, bowl_scenario, emit, settled_bed
+from common import PAPER, bowl_scenario, emit, print_machine, settled_bed
 
 from vibrobowl.stages import SAMPLES_PER_CYCLE
-
-
-def cpu() -> dict:
-    """The CPU model, its logical CPUs and L3 as ``lscpu`` gives them."""
-    try:
-        out = subprocess.run(["lscpu"], capture_output=True, text=True).stdout
-    except OSError:
-        out = ""
-    fields = {
-        k.strip(): v.strip() for k, v in (ln.split(":", 1) for ln in out.splitlines() if ":" in ln)
-    }
-    return {
-        "cpu": fields.get("Model name", "unknown"),
-        "cpus": fields.get("CPU(s)", "unknown"),
-        "l3": fields.get("L3 cache", "unknown"),
-    }
 
 
 def body_frame(motion, t: float, x: np.ndarray) -> np.ndarray:
@@ -702,11 +686,8 @@ def arguments():
 
 def main() -> None:
     a = arguments()
-    machine = cpu()
-    if a.json:
-        print(json.dumps({"kind": "machine", **machine}), flush=True)
-    else:
-        print(f"CPU: {machine['cpu']} ({machine['cpus']} logical CPUs), L3: {machine['l3']}")
+    print_machine(a.json)
+    if not a.json:
         print(
             "Timed: each code's stepping only; both sample between timed runs (LIGGGHTS: "
             "write_dump between `run … pre no` segments, the segments' loop times summed)",
