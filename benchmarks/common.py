@@ -70,16 +70,15 @@ def cpu() -> dict:
     }
 
 
-def print_machine(as_json: bool) -> dict:
+def print_machine(as_json: bool) -> None:
     """Print the CPU the figures that follow were measured on (they do not carry across
     CPUs: docs/performance.md) as one JSON object, ``"kind": "machine"`` (plot_scaling.py
-    and the other readers of the rows skip it), or as a line of text; returns it."""
+    and the other readers of the rows skip it), or as a line of text."""
     machine = cpu()
     if as_json:
         print(json.dumps({"kind": "machine", **machine}), flush=True)
     else:
         print(f"CPU: {machine['cpu']} ({machine['cpus']} logical CPUs), L3: {machine['l3']}")
-    return machine
 
 
 def emit(rows: list[dict], as_json: bool, columns: list[tuple]) -> None:
