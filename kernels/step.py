@@ -34,6 +34,7 @@ import taichi as ti
 
 from . import clump, machine
 from .integrate import finish_one, freeze, is_free, kick_drift_one, rebuild_gate
+from .launch import Quick
 from .ledger import EXCHANGE_ESCAPED, EXCHANGE_WALL_WORK, kinetic, nonzero
 from .maps import book_part
 from .pairs import contact_point, pair
@@ -70,13 +71,14 @@ def bind_forces(m, s, ws, mc):
     """The step's kernel for model ``m``, state ``s``, workspace ``ws`` and machine ``mc``:
     ``forces(dt, drift, k, step) -> worst``, see :func:`_forces`. Bound once per engine: a
     launch with four template arguments costs tens of µs more in Python than one with none,
-    a visible share of a small model's step."""
+    a visible share of a small model's step; and it launches quickly (:class:`.launch.Quick`:
+    without Taichi's per-launch checks)."""
 
     @ti.kernel
     def forces(dt: float, drift: ti.i32, k: ti.i32, step: ti.i32) -> ti.f64:
         return _forces(m, s, ws, mc, dt, drift, k, step)
 
-    return forces
+    return Quick(forces)
 
 
 @ti.func
