@@ -60,6 +60,7 @@ def init(
     count, why = awake.decide(keep_awake, n_threads)
     awake.configure(count)
     _state["awake"] = why
+    _state["threads"] = n_threads
     # (not the seed: no kernel draws Taichi's random numbers — the fill's come from numpy,
     # vibrobowl.dem.setup.rng —, so a new seed keeps the compiled kernels and pooled fields;
     # Taichi's generator is seeded at the start, for a kernel that would)
@@ -115,6 +116,11 @@ def compile_mode() -> str:
             + ", ".join(COMPILE_MODES)
         )
     return mode
+
+
+def threads() -> int:
+    """The CPU threads the last :func:`init` gave Taichi (0: not started, or not the CPU)."""
+    return _state.get("threads", 0)
 
 
 def awake_decision() -> str:

@@ -57,9 +57,11 @@ def test_the_quick_launch_gives_taichis_results_and_skips_taichis_call():
     assert got == want and acc.to_numpy()[7] == want[-1]
     assert all(isinstance(v, float) for v in got)
     q_count, q_scale = Quick(count), Quick(scale)
-    assert [q_count(j, -j) for j in range(5)] == [count(j, -j) for j in range(5)] == [
-        -7 - j * j for j in range(5)
-    ]
+    assert (
+        [q_count(j, -j) for j in range(5)]
+        == [count(j, -j) for j in range(5)]
+        == [-7 - j * j for j in range(5)]
+    )
     before = acc.to_numpy()
     assert q_scale(0.5) is None and q_scale(4.0) is None
     np.testing.assert_array_equal(acc.to_numpy(), before * 2.0)

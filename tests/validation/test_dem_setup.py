@@ -24,7 +24,7 @@ def test_auto_time_step_is_a_fraction_of_the_rayleigh_time():
     assert setup.time_step(fixed.simulation, [0.003], ["ceramic"], fixed.materials) == 1e-5
 
 
-def _run(threads, n=400, side=0.04):
+def _run(threads, n=800, side=0.06):
     s = from_mapping({}, [f"simulation.threads={threads}", "simulation.precision=f32"])
     fp = setup.start(s.simulation)
     x = lattice(n, side)
@@ -38,7 +38,8 @@ def _run(threads, n=400, side=0.04):
         fp=fp,
         **setup.model_options(s.simulation, [0.003]),
     )
-    assert not model.serial
+    # (one thread runs the loops serialised, two in parallel: 800 rows, over SERIAL_BELOW)
+    assert model.serial == (threads == 1)
     state = State(model)
     state.set(x)
     eng = Engine(model, state, setup.time_step(s.simulation, [0.003], ["ceramic"], s.materials))
@@ -48,7 +49,8 @@ def _run(threads, n=400, side=0.04):
 
 @pytest.mark.slow
 def test_results_do_not_depend_on_the_thread_count():
-    """Each grain gathers its own contacts in slot order: 1 and 2 threads agree bit for bit."""
+    """Each grain gathers its own contacts in slot order: 1 thread (the loops serialised)
+    and 2 (in parallel) agree bit for bit."""
     one, two = _run(1), _run(2)
     for name in ("x", "v", "w", "hist_xi", "nbr"):
         np.testing.assert_array_equal(one[name], two[name])

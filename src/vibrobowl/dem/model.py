@@ -19,6 +19,7 @@ import taichi as ti
 from ..budget import spare_rows
 from ..config import Machine, Simulation
 from ..geometry.footprint import Footprint
+from ..kernels import runtime
 from ..kernels.contact import damping_factors
 from . import pool
 from .materials import PairTables
@@ -26,7 +27,8 @@ from .materials import PairTables
 if TYPE_CHECKING:
     from ..geometry.parts import FaceLookup
 
-SERIAL_BELOW = 256
+# particle rows below which the particles' loops run on one thread (see Model.__init__)
+SERIAL_BELOW = 768
 # The neighbour lists' default skin, a fraction of the smallest radius: the config's
 # (``simulation.skin``, where the choice is explained), one number for both.
 SKIN = Simulation.model_fields["skin"].default
@@ -244,9 +246,13 @@ class Model:
         self.grid_dims = tuple(int(g) for g in grid_dims)
         self.n_cells = int(np.prod(self.grid_dims))
         self.fp = fp
-        # A parallel loop costs of the order of 0.1 ms to dispatch on the CPU backend; below
-        # this many particles one thread is faster.
-        self.serial = n < SERIAL_BELOW
+        # A parallel loop on the CPU backend costs tens of µs to dispatch, and on one thread
+        # it stepped slower than the same loop serialised (a bed on the bowl's wall, one
+        # thread: 400 grains 464 against 302 µs a step, 2 000 grains 1 610 against 1 396);
+        # on two threads 400 grains (512 rows) stepped at 471 µs parallel and 287 serial,
+        # 700 (768 rows) at 614 and 582 (benchmarks/HISTORY.md). So: serial on one thread,
+        # and below SERIAL_BELOW rows.
+        self.serial = n < SERIAL_BELOW or runtime.threads() == 1
         self.radius = F.scalar(fp, n)
         self.mass = F.scalar(fp, n)
         self.inv_mass = F.scalar(fp, n)
@@ -318,7 +324,7 @@ class Model:
         # effective mass)
         self.n_clumps = int(n_clumps)
         self.parts = None  # vibrobowl.dem.setup.Parts, when the clumps are a run's parts
-        self.serial_clumps = self.clump_rows < SERIAL_CLUMPS_BELOW
+        self.serial_clumps = self.clump_rows < SERIAL_CLUMPS_BELOW or runtime.threads() == 1
         self.n_grains = self.n if n_grains is None else int(n_grains)
         self.clumps = F.scalar(ti.i32, ())  # clumps in use (the kernels' count)
         clumps = max(self.clump_rows, 1)
