@@ -1,7 +1,7 @@
 """One DEM step: velocity Verlet with every contact's force gathered by its own particle.
 
-``kick_drift`` begins a step (:mod:`.integrate`, :mod:`.clump`); the kernel that
-:func:`bind_forces` returns computes the contacts at (x, v½, ω½), ends the step, and,
+``kick_drift`` begins a step (:mod:`.integrate`, :mod:`.clump`); the kernel ``forces`` that
+:func:`bind` returns computes the contacts at (x, v½, ω½), ends the step, and,
 inside a run, begins the next one with the kick and drift — so a step is one launch.
 
 Its passes are the kernel's top-level loops (each runs in parallel):
@@ -42,10 +42,8 @@ from .status import STATUS_ESCAPED
 from .walls import walls
 
 
-@ti.kernel
-def kick_drift(
-    m: ti.template(), s: ti.template(), ws: ti.template(), mc: ti.template(), dt: float
-) -> ti.f64:
+@ti.func
+def kick_drift(m: ti.template(), s: ti.template(), ws: ti.template(), mc: ti.template(), dt):
     """The first half of a step of every particle (clumps with their members) and, coupled,
     of the bowl; returns the largest squared displacement since the last build that could
     make the engine rebuild."""
@@ -67,18 +65,27 @@ def kick_drift(
     return worst
 
 
-def bind_forces(m, s, ws, mc):
-    """The step's kernel for model ``m``, state ``s``, workspace ``ws`` and machine ``mc``:
-    ``forces(dt, drift, k, step) -> worst``, see :func:`_forces`. Bound once per engine: a
+def bind(m, s, ws, mc):
+    """The step's kernels for model ``m``, state ``s``, workspace ``ws`` and machine
+    ``mc``: ``forces(dt, drift, k, step) -> worst`` (:func:`_forces`), ``begin(dt) ->
+    worst`` (:func:`kick_drift`) and ``flags() -> ws.flags``. Bound once per engine: a
     launch with four template arguments costs tens of µs more in Python than one with none,
-    a visible share of a small model's step; and it launches quickly (:class:`.launch.Quick`:
-    without Taichi's per-launch checks)."""
+    a visible share of a small model's step; and they launch quickly (:class:`.launch.Quick`:
+    without Taichi's per-launch checks; a field read from Python is such a launch too)."""
 
     @ti.kernel
     def forces(dt: float, drift: ti.i32, k: ti.i32, step: ti.i32) -> ti.f64:
         return _forces(m, s, ws, mc, dt, drift, k, step)
 
-    return Quick(forces)
+    @ti.kernel
+    def begin(dt: float) -> ti.f64:
+        return kick_drift(m, s, ws, mc, dt)
+
+    @ti.kernel
+    def flags() -> ti.i32:
+        return ws.flags[None]
+
+    return Quick(forces), Quick(begin), Quick(flags)
 
 
 @ti.func

@@ -103,11 +103,12 @@ class Workspace:
         self._bound: dict = self.__dict__.get("_bound", {})
 
     def forces(self, model: Model, state: State, machine: Machine):
-        """The step's kernel over this workspace (:func:`vibrobowl.kernels.step.bind_forces`),
-        bound once per state and machine: a reused workspace has it compiled already."""
+        """The step's kernels over this workspace (:func:`vibrobowl.kernels.step.bind`):
+        (forces, begin, flags), bound once per state and machine: a reused workspace has
+        them compiled already."""
         key = (id(state), id(machine))
         if key not in self._bound:  # (the entry keeps state and machine alive: ids unique)
-            self._bound[key] = (state, machine, step.bind_forces(model, state, self, machine))
+            self._bound[key] = (state, machine, step.bind(model, state, self, machine))
         return self._bound[key][2]
 
 
@@ -148,7 +149,7 @@ class Engine:
         self.coupled = self.machine.coupled
         self.machine.dt[None] = self.dt
         self.work = Workspace(model)
-        self._forces = self.work.forces(model, state, self.machine)
+        self._forces, self._begin, self._flags = self.work.forces(model, state, self.machine)
         self.rebuilds = 0
         self._half_skin2 = (0.5 * float(model.skin[None])) ** 2
         self._frame = 0  # the frame-table slot of the state's time
@@ -201,7 +202,11 @@ class Engine:
         self.motion = motion
         if t is not None:
             self.set_time(t)
-        self._load_frames(np.array([self.time]))
+        # a bowl held still has one pose at every time: its table is filled once, every
+        # slot, and not again at each block (an engine stepped one step a run — a test
+        # following an impact step by step — spent most of its time refilling the table)
+        self._still = isinstance(motion, HeldMotion)
+        self._load_frames(np.full(FRAMES if self._still else 1, self.time))
         self._frame = 0
 
     def set_machine(self, q=None, qd=None, shaft=None, mode: int | None = None) -> None:
@@ -281,7 +286,7 @@ class Engine:
         not all scan again after every rebuild (otherwise the rescans after a rebuild would
         be most of a step's face scans)."""
         broadphase.count_neighbours(self.model, self.state, self.work)
-        if self.work.flags[None] & status.FLAG_NEIGHBOUR_OVERFLOW:
+        if self._flags() & status.FLAG_NEIGHBOUR_OVERFLOW:
             m = self.model
             raise ModelError(
                 f"the neighbour lists need {self.work.worst_count[None]} entries, more than "
@@ -317,13 +322,13 @@ class Engine:
         self._check()
 
     def _steps(self, n_steps: int) -> None:
-        m, s, w, dt = self.model, self.state, self.work, self.dt
-        worst = step.kick_drift(m, s, w, self.machine, dt)
+        s, dt = self.state, self.dt
+        worst = self._begin(dt)
         done = 0
         while done < n_steps:
             block = min(FRAMES, n_steps - done)
             first = s.steps
-            if not self.coupled:
+            if not self.coupled and not self._still:
                 # the forces of step j act at the end of the step, t = (steps + j + 1)·dt
                 times = s.time_origin + (s.steps + 1 + np.arange(block)) * dt
                 self._load_frames(times, lag=0.5 * dt)
@@ -345,7 +350,7 @@ class Engine:
             done += block
 
     def _check(self) -> None:
-        flags = self.work.flags[None]
+        flags = self._flags()
         if flags & status.FLAG_WALL_OVERFLOW:
             raise ModelError(
                 f"a particle touches more than {self.model.wall_slots} wall "
