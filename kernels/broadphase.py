@@ -45,10 +45,12 @@ def cell_index(m: ti.template(), c):
     return (c[2] * m.grid_dims[1] + c[1]) * m.grid_dims[0] + c[0]
 
 
-@ti.kernel
+@ti.func
 def count_neighbours(m: ti.template(), s: ti.template(), ws: ti.template()):
     """Bin the particles, count every new row and place the rows back to back (flags an
-    overflow of the capacity; then :func:`fill_neighbours` must not run)."""
+    overflow of the capacity; then :func:`fill_neighbours` must not run). The rebuild's
+    first kernel (:func:`.step.bind`)."""
+    ti.loop_config(serialize=m.serial)
     for c in range(m.n_cells):
         ws.cell_count[c] = 0
     ti.loop_config(serialize=m.serial)
@@ -85,12 +87,12 @@ def count_neighbours(m: ti.template(), s: ti.template(), ws: ti.template()):
             ws.worst_count[None] = start + ws.new_count[i]
 
 
-@ti.kernel
-def fill_neighbours(m: ti.template(), s: ti.template(), ws: ti.template(), forget: ti.i32):
+@ti.func
+def fill_neighbours(m: ti.template(), s: ti.template(), ws: ti.template(), forget):
     """Write the new rows counted by :func:`count_neighbours`, carrying the histories; with
     ``forget`` (the state was set from outside) also drop every grain's wall-scan memory and
     read its wall slots in use from ``s.wall_id`` (here, not in kernels of their own: each
-    kernel compiles once per engine)."""
+    kernel compiles once per engine). The rebuild's second kernel (:func:`.step.bind`)."""
     ti.loop_config(serialize=m.serial)
     for i in range(m.count[None]):  # the new rows, with the history carried from the old ones
         start, count = ws.new_start[i], ws.new_count[i]

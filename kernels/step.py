@@ -30,9 +30,11 @@ machine ``mc`` (``vibrobowl.dem.machine``: its parameters ``mc.p``; ``mc.coupled
 the bowl's motion is advanced here, else the frame table holds a prescribed motion).
 """
 
+from typing import NamedTuple
+
 import taichi as ti
 
-from . import clump, machine
+from . import broadphase, clump, machine
 from .integrate import finish_one, freeze, is_free, kick_drift_one, rebuild_gate
 from .launch import Quick
 from .ledger import EXCHANGE_ESCAPED, EXCHANGE_WALL_WORK, kinetic, nonzero
@@ -65,13 +67,23 @@ def kick_drift(m: ti.template(), s: ti.template(), ws: ti.template(), mc: ti.tem
     return worst
 
 
-def bind(m, s, ws, mc):
+class Kernels(NamedTuple):
+    """An engine's kernels (:func:`bind`)."""
+
+    forces: Quick  # (dt, drift, k, step) -> worst: :func:`_forces`
+    begin: Quick  # (dt) -> worst: :func:`kick_drift`
+    flags: Quick  # () -> ws.flags
+    count: Quick  # () -> None: the rebuild's binning and counting (broadphase)
+    fill: Quick  # (forget) -> None: and its new rows
+
+
+def bind(m, s, ws, mc) -> Kernels:
     """The step's kernels for model ``m``, state ``s``, workspace ``ws`` and machine
-    ``mc``: ``forces(dt, drift, k, step) -> worst`` (:func:`_forces`), ``begin(dt) ->
-    worst`` (:func:`kick_drift`) and ``flags() -> ws.flags``. Bound once per engine: a
-    launch with four template arguments costs tens of µs more in Python than one with none,
-    a visible share of a small model's step; and they launch quickly (:class:`.launch.Quick`:
-    without Taichi's per-launch checks; a field read from Python is such a launch too)."""
+    ``mc`` (:class:`Kernels`). Bound once per engine: a launch with four template arguments
+    costs tens of µs more in Python than one with none, a visible share of a small model's
+    step; and they launch quickly (:class:`.launch.Quick`: without Taichi's per-launch
+    checks; a field read from Python is such a launch too). A rebuild's two launches took
+    about 1 ms through Taichi for a bed of 300 grains, several of its steps."""
 
     @ti.kernel
     def forces(dt: float, drift: ti.i32, k: ti.i32, step: ti.i32) -> ti.f64:
@@ -85,7 +97,15 @@ def bind(m, s, ws, mc):
     def flags() -> ti.i32:
         return ws.flags[None]
 
-    return Quick(forces), Quick(begin), Quick(flags)
+    @ti.kernel
+    def count():
+        broadphase.count_neighbours(m, s, ws)
+
+    @ti.kernel
+    def fill(forget: ti.i32):
+        broadphase.fill_neighbours(m, s, ws, forget)
+
+    return Kernels(*(Quick(k) for k in (forces, begin, flags, count, fill)))
 
 
 @ti.func

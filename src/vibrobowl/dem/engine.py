@@ -13,7 +13,7 @@ import taichi as ti
 from ..dynamics.motion import BowlMotion, HeldMotion
 from ..dynamics.rotation import rotation_matrix
 from ..errors import ModelError
-from ..kernels import awake, broadphase, clump, ledger, status, step, walls
+from ..kernels import awake, clump, ledger, status, step, walls
 from ..kernels.status import STATUS_ESCAPED
 from ..metrics.machine import ROW
 from . import order, pool
@@ -102,10 +102,9 @@ class Workspace:
         # the step's kernels bound to it (:meth:`forces`), which a reused one keeps
         self._bound: dict = self.__dict__.get("_bound", {})
 
-    def forces(self, model: Model, state: State, machine: Machine):
-        """The step's kernels over this workspace (:func:`vibrobowl.kernels.step.bind`):
-        (forces, begin, flags), bound once per state and machine: a reused workspace has
-        them compiled already."""
+    def kernels(self, model: Model, state: State, machine: Machine) -> step.Kernels:
+        """The engine's kernels over this workspace (:func:`vibrobowl.kernels.step.bind`),
+        bound once per state and machine: a reused workspace has them compiled already."""
         key = (id(state), id(machine))
         if key not in self._bound:  # (the entry keeps state and machine alive: ids unique)
             self._bound[key] = (state, machine, step.bind(model, state, self, machine))
@@ -149,7 +148,9 @@ class Engine:
         self.coupled = self.machine.coupled
         self.machine.dt[None] = self.dt
         self.work = Workspace(model)
-        self._forces, self._begin, self._flags = self.work.forces(model, state, self.machine)
+        bound = self.work.kernels(model, state, self.machine)
+        self._forces, self._begin, self._flags = bound.forces, bound.begin, bound.flags
+        self._count, self._fill = bound.count, bound.fill
         self.rebuilds = 0
         self._half_skin2 = (0.5 * float(model.skin[None])) ** 2
         self._frame = 0  # the frame-table slot of the state's time
@@ -285,7 +286,7 @@ class Engine:
         than its gap to the faces still cannot touch them — so the grains near a wall do
         not all scan again after every rebuild (otherwise the rescans after a rebuild would
         be most of a step's face scans)."""
-        broadphase.count_neighbours(self.model, self.state, self.work)
+        self._count()
         if self._flags() & status.FLAG_NEIGHBOUR_OVERFLOW:
             m = self.model
             raise ModelError(
@@ -293,7 +294,7 @@ class Engine:
                 f"the {m.n * m.slots} of simulation.neighbor_slots = {m.slots} a grain × {m.n} "
                 f"grains: raise simulation.neighbor_slots (or lower simulation.skin)"
             )
-        broadphase.fill_neighbours(self.model, self.state, self.work, int(forget))
+        self._fill(int(forget))
         self.rebuilds += 1
 
     def sort(self, perm: np.ndarray | None = None) -> None:
