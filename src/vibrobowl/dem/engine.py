@@ -154,6 +154,7 @@ class Engine:
         self.rebuilds = 0
         self._half_skin2 = (0.5 * float(model.skin[None])) ** 2
         self._frame = 0  # the frame-table slot of the state's time
+        self._frame_arrays: list[np.ndarray] | None = None  # (_load_frames)
         self._record: int | None = None  # keep the machine's state every so many steps
         self._history: list[np.ndarray] = []
         if self.coupled:
@@ -263,7 +264,6 @@ class Engine:
         n = len(times)
         c, rot, v, om = self.motion.frames(np.concatenate([times, times - lag]))
         c, rot, v_end, om_end, v, om = c[:n], rot[:n], v[:n], om[:n], v[n:], om[n:]
-        pad = FRAMES - n
         w = self.work
         frames = [
             (w.frame_c, c),
@@ -273,7 +273,14 @@ class Engine:
             (w.frame_v_end, v_end),
             (w.frame_w_end, om_end),
         ]
-        pool.load([(f, np.pad(a, ((0, pad),) + ((0, 0),) * (a.ndim - 1))) for f, a in frames])
+        # the table's first n slots (the step reads no other), through arrays of the
+        # table's shape kept between blocks (padding new ones took a third of a block's
+        # load: benchmarks/HISTORY.md)
+        if self._frame_arrays is None:
+            self._frame_arrays = [np.zeros((FRAMES,) + a.shape[1:]) for _, a in frames]
+        for buf, (_, a) in zip(self._frame_arrays, frames, strict=True):
+            buf[:n] = a
+        pool.load([(f, buf) for (f, _), buf in zip(frames, self._frame_arrays, strict=True)])
 
     def rebuild(self) -> None:
         """New neighbour lists, and every grain scans its wall faces afresh at its next
