@@ -97,41 +97,18 @@ def test_a_kernel_with_template_arguments_is_launched_by_taichi():
     np.testing.assert_array_equal(b.to_numpy(), np.full(3, -2.0))
 
 
-def _engine():
-    # three grains over a tessellated floor and a plane, bouncing, rolling and resting:
-    # every contact's code and history
-    x = np.array([[0.0, 0.0, 0.0035], [0.0, 0.0, 0.0096], [0.012, 0.004, 0.0045]])
-    v = np.array([[0.05, 0.0, 0.0], [0.0, 0.02, -0.1], [-0.1, 0.0, -0.3]])
-    return h.engine(
-        x,
-        v=v,
-        planes=[h.Plane((0.0, 0.0, -0.001), (0.0, 0.0, 1.0), "ceramic")],
-        gravity=(0.0, 0.0, -9.81),
-        dt=2e-6,
-        mesh=h.floor_mesh(4),
-        rolling=0.1,
-        model="epsd2",
-    )
-
-
-def _stepped(eng, steps=3000):
-    eng.run(steps)
-    s = eng.state
-    names = ("x", "v", "w", "hist_xi", "wall_xi", "dissipated")
-    return {k: getattr(s, k).to_numpy() for k in names} | {"energy": eng.energies()}
-
-
 def test_an_engine_steps_to_the_same_bits_launched_quickly_or_by_taichi():
     with pool.scope():
-        eng = _engine()
+        eng = h.trio_engine()
         assert isinstance(eng._forces, Quick)
-        quick = _stepped(eng)
-        assert eng._forces._bound is not None  # (it did launch quickly)
+        quick = h.trio_run(eng, 3000)
+        assert eng._forces._bound is not None and eng._fill._bound is not None  # (quickly)
     del eng
     with pool.scope():  # (the same objects again, compiled: only the launch differs)
-        eng = _engine()
-        eng._forces = eng._forces._kernel
-        taichi = _stepped(eng)
+        eng = h.trio_engine()
+        for name in ("_forces", "_begin", "_flags", "_count", "_fill"):  # (all of them)
+            setattr(eng, name, getattr(eng, name)._kernel)
+        taichi = h.trio_run(eng, 3000)
     assert np.all(quick["dissipated"].sum(axis=0) > 0.0)
     for key, value in quick.items():
         if key == "energy":

@@ -250,3 +250,33 @@ def single_triangle_floor(half=0.05):
     return trimesh.Trimesh(
         [[-big, -big, 0], [big * 2, -big, 0], [-big, big * 2, 0]], [[0, 1, 2]], process=False
     )
+
+
+# three grains over a tessellated floor (the mesh's code) and a plane (the planes'):
+# bouncing, rolling and resting on each other, so that every history and ledger is used
+TRIO_X = np.array([[0.0, 0.0, 0.0035], [0.0, 0.0, 0.0096], [0.012, 0.004, 0.0045]])
+TRIO_V = np.array([[0.05, 0.0, 0.0], [0.0, 0.02, -0.1], [-0.1, 0.0, -0.3]])
+
+
+def trio_engine():
+    """The engine of :data:`TRIO_X` (ceramic, gravity, a plane and a floor mesh, rolling
+    resistance)."""
+    return engine(
+        TRIO_X,
+        v=TRIO_V,
+        planes=[Plane((0.0, 0.0, -0.001), (0.0, 0.0, 1.0), "ceramic")],
+        gravity=(0.0, 0.0, -9.81),
+        dt=2e-6,
+        mesh=floor_mesh(4),
+        rolling=0.1,
+        model="epsd2",
+    )
+
+
+def trio_run(eng, steps=4000):
+    """``eng`` after ``steps`` steps: its state's fields that every contact writes, and its
+    energies."""
+    eng.run(steps)
+    s = eng.state
+    names = ("x", "v", "w", "hist_xi", "wall_xi", "dissipated")
+    return {k: getattr(s, k).to_numpy() for k in names} | {"energy": eng.energies()}

@@ -8,30 +8,8 @@ from taichi.lang import impl
 from helpers import dem as h
 from vibrobowl.dem import pool
 
-# three grains over a tessellated floor (the mesh's code) and a plane (the planes'):
-# bouncing, rolling and resting on each other, so that every history and ledger is used
-X = np.array([[0.0, 0.0, 0.0035], [0.0, 0.0, 0.0096], [0.012, 0.004, 0.0045]])
-V = np.array([[0.05, 0.0, 0.0], [0.0, 0.02, -0.1], [-0.1, 0.0, -0.3]])
-
-
-def _engine():
-    return h.engine(
-        X,
-        v=V,
-        planes=[h.Plane((0.0, 0.0, -0.001), (0.0, 0.0, 1.0), "ceramic")],
-        gravity=(0.0, 0.0, -9.81),
-        dt=2e-6,
-        mesh=h.floor_mesh(4),
-        rolling=0.1,
-        model="epsd2",
-    )
-
-
-def _run(eng, steps=4000):
-    eng.run(steps)
-    s = eng.state
-    names = ("x", "v", "w", "hist_xi", "wall_xi", "dissipated")
-    return {k: getattr(s, k).to_numpy() for k in names} | {"energy": eng.energies()}
+X, V = h.TRIO_X, h.TRIO_V
+_engine, _run = h.trio_engine, h.trio_run
 
 
 def _compiled() -> int:
