@@ -5,8 +5,8 @@ maps the arguments to a compiled instance, materialises the program's fields —
 re-checks every field the process has made (placed, gradients, the matrices' strides: a
 loop over all of them, hundreds in an engine with its pooled models) — asks the program for
 the compiled kernel, and then sets the arguments through a general recursive setter. For
-the step's kernel, launched once a step, that was 0.1–0.15 ms a step on the 2-core VMs, as
-much as a small bed's whole step (benchmarks/HISTORY.md).
+the step's kernel, launched once a step, that was as much as a small bed's whole step
+(benchmarks/HISTORY.md, the eleventh part of issue 23).
 
 :class:`Quick` launches a kernel of scalar arguments and at most one scalar result: its
 first launch goes through Taichi (compiling it and materialising what is new); later ones
@@ -55,14 +55,11 @@ class Quick:
     def __init__(self, kernel):
         self._kernel = kernel
         self._bound = None  # (program, Taichi's kernel, its compiled data)
-        primal = getattr(kernel, "_primal", None)
-        setters = [_setter(a.annotation) for a in primal.arguments] if primal else [None]
-        results = primal.return_type if primal is not None else None
-        getters = [_getter(r) for r in results] if results else []
+        primal = kernel._primal
+        setters = [_setter(a.annotation) for a in primal.arguments]
+        getters = [_getter(r) for r in primal.return_type or ()]
         self._quick = all(setters) and len(getters) <= 1 and all(getters)
-        self._setters = []
-        if self._quick:
-            self._setters = [(i, method, cast) for i, (method, cast) in enumerate(setters)]
+        self._setters = [(i, *s) for i, s in enumerate(setters)] if self._quick else []
         self._getter = getters[0] if getters else None
 
     def __call__(self, *args):

@@ -82,8 +82,8 @@ def bind(m, s, ws, mc) -> Kernels:
     ``mc`` (:class:`Kernels`). Bound once per engine: a launch with four template arguments
     costs tens of µs more in Python than one with none, a visible share of a small model's
     step; and they launch quickly (:class:`.launch.Quick`: without Taichi's per-launch
-    checks; a field read from Python is such a launch too). A rebuild's two launches took
-    about 1 ms through Taichi for a bed of 300 grains, several of its steps."""
+    checks; a field read from Python is such a launch too): a small bed's step and rebuild
+    cost little more than Taichi's work around their launches did."""
 
     @ti.kernel
     def forces(dt: float, drift: ti.i32, k: ti.i32, step: ti.i32) -> ti.f64:

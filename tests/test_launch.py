@@ -100,14 +100,13 @@ def test_a_kernel_with_template_arguments_is_launched_by_taichi():
 def test_an_engine_steps_to_the_same_bits_launched_quickly_or_by_taichi():
     with pool.scope():
         eng = h.trio_engine()
-        assert isinstance(eng._forces, Quick)
+        assert all(isinstance(k, Quick) for k in eng._k)
         quick = h.trio_run(eng, 3000)
-        assert eng._forces._bound is not None and eng._fill._bound is not None  # (quickly)
+        assert all(k._bound is not None for k in eng._k)  # (they did launch quickly)
     del eng
     with pool.scope():  # (the same objects again, compiled: only the launch differs)
         eng = h.trio_engine()
-        for name in ("_forces", "_begin", "_flags", "_count", "_fill"):  # (all of them)
-            setattr(eng, name, getattr(eng, name)._kernel)
+        eng._k = type(eng._k)(*(k._kernel for k in eng._k))  # (Taichi's launch, all five)
         taichi = h.trio_run(eng, 3000)
     assert np.all(quick["dissipated"].sum(axis=0) > 0.0)
     for key, value in quick.items():

@@ -99,7 +99,7 @@ class Workspace:
         F.done()
         self.culprit[None] = n  # (none yet: past every slot)
         self.overlap_culprit[None] = n
-        # the step's kernels bound to it (:meth:`forces`), which a reused one keeps
+        # the step's kernels bound to it (:meth:`kernels`), which a reused one keeps
         self._bound: dict = self.__dict__.get("_bound", {})
 
     def kernels(self, model: Model, state: State, machine: Machine) -> step.Kernels:
@@ -148,9 +148,7 @@ class Engine:
         self.coupled = self.machine.coupled
         self.machine.dt[None] = self.dt
         self.work = Workspace(model)
-        bound = self.work.kernels(model, state, self.machine)
-        self._forces, self._begin, self._flags = bound.forces, bound.begin, bound.flags
-        self._count, self._fill = bound.count, bound.fill
+        self._k = self.work.kernels(model, state, self.machine)
         self.rebuilds = 0
         self._half_skin2 = (0.5 * float(model.skin[None])) ** 2
         self._frame = 0  # the frame-table slot of the state's time
@@ -174,7 +172,7 @@ class Engine:
             self.work.w_half.copy_from(state.w)
             self.work.clump_v_half.copy_from(state.clump_v)
             self.work.clump_l_half.copy_from(state.clump_l)
-            self._forces(0.0, 0, 0, 0)
+            self._k.forces(0.0, 0, 0, 0)
         self._check()
 
     @property
@@ -274,8 +272,7 @@ class Engine:
             (w.frame_w_end, om_end),
         ]
         # the table's first n slots (the step reads no other), through arrays of the
-        # table's shape kept between blocks (padding new ones took a third of a block's
-        # load: benchmarks/HISTORY.md)
+        # table's shape kept between blocks: padding new ones was a third of the load
         if self._frame_arrays is None:
             self._frame_arrays = [np.zeros((FRAMES,) + a.shape[1:]) for _, a in frames]
         for buf, (_, a) in zip(self._frame_arrays, frames, strict=True):
@@ -293,15 +290,15 @@ class Engine:
         than its gap to the faces still cannot touch them — so the grains near a wall do
         not all scan again after every rebuild (otherwise the rescans after a rebuild would
         be most of a step's face scans)."""
-        self._count()
-        if self._flags() & status.FLAG_NEIGHBOUR_OVERFLOW:
+        self._k.count()
+        if self._k.flags() & status.FLAG_NEIGHBOUR_OVERFLOW:
             m = self.model
             raise ModelError(
                 f"the neighbour lists need {self.work.worst_count[None]} entries, more than "
                 f"the {m.n * m.slots} of simulation.neighbor_slots = {m.slots} a grain × {m.n} "
                 f"grains: raise simulation.neighbor_slots (or lower simulation.skin)"
             )
-        self._fill(int(forget))
+        self._k.fill(int(forget))
         self.rebuilds += 1
 
     def sort(self, perm: np.ndarray | None = None) -> None:
@@ -331,7 +328,7 @@ class Engine:
 
     def _steps(self, n_steps: int) -> None:
         s, dt = self.state, self.dt
-        worst = self._begin(dt)
+        worst = self._k.begin(dt)
         done = 0
         while done < n_steps:
             block = min(FRAMES, n_steps - done)
@@ -348,7 +345,7 @@ class Engine:
                     self._rebuild()
                 # all but the last step also begin the next one: the state is whole between
                 # runs
-                worst = self._forces(dt, int(done + k < n_steps - 1), k, s.steps)
+                worst = self._k.forces(dt, int(done + k < n_steps - 1), k, s.steps)
                 s.steps += 1
                 self._frame = 0 if self.coupled else k
                 if k % 200 == 199:
@@ -358,7 +355,7 @@ class Engine:
             done += block
 
     def _check(self) -> None:
-        flags = self._flags()
+        flags = self._k.flags()
         if flags & status.FLAG_WALL_OVERFLOW:
             raise ModelError(
                 f"a particle touches more than {self.model.wall_slots} wall "

@@ -247,11 +247,9 @@ class Model:
         self.n_cells = int(np.prod(self.grid_dims))
         self.fp = fp
         # A parallel loop on the CPU backend costs tens of µs to dispatch, and on one thread
-        # it stepped slower than the same loop serialised (a bed on the bowl's wall, one
-        # thread: 400 grains 464 against 302 µs a step, 2 000 grains 1 610 against 1 396);
-        # on two threads 400 grains (512 rows) stepped at 471 µs parallel and 287 serial,
-        # 700 (768 rows) at 614 and 582 (benchmarks/HISTORY.md). So: serial on one thread,
-        # and below SERIAL_BELOW rows.
+        # it stepped slower than the same loop serialised; on two threads, below about 768
+        # rows a serial loop was faster too (benchmarks/HISTORY.md, the eleventh part of
+        # issue 23). So: serial on one thread, and below SERIAL_BELOW rows.
         self.serial = n < SERIAL_BELOW or runtime.threads() == 1
         self.radius = F.scalar(fp, n)
         self.mass = F.scalar(fp, n)
