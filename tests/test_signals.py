@@ -60,18 +60,25 @@ class _Run:
         return self.proc.returncode, out.decode(), self.err.decode(errors="replace")
 
 
+# the vibration of the SIGTERM test: long enough that the signal, sent after a second run
+# (a fresh process) has been refused the output, still finds the first one vibrating. At
+# 0.4 s it once found the run in its last chunk of steps (one thread, 300 grains stepped at
+# about 2 M particle-steps/s there), which then ended the run, exit 0
+LONG = "simulation.duration=1.6"
+
+
 @pytest.mark.slow
 def test_sigterm_saves_and_resume_gives_the_uninterrupted_result(tmp_path):
     reference = subprocess.run(
-        _args(tmp_path / "ref.h5"), capture_output=True, text=True, timeout=600
+        _args(tmp_path / "ref.h5", LONG), capture_output=True, text=True, timeout=600
     )
     assert reference.returncode == 0, reference.stderr
     expected = json.loads(reference.stdout)
 
     out = tmp_path / "r.h5"
-    run = _Run(_args(out))
+    run = _Run(_args(out, LONG))
     run.wait_for("vibrate:")
-    second = subprocess.run(_args(out), capture_output=True, text=True, timeout=120)
+    second = subprocess.run(_args(out, LONG), capture_output=True, text=True, timeout=120)
     assert second.returncode == 2
     assert "is being written by another run (process" in second.stderr
     assert "Traceback" not in second.stderr
