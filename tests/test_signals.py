@@ -61,9 +61,9 @@ class _Run:
 
 
 # the vibration of the SIGTERM test: long enough that the signal, sent after a second run
-# (a fresh process) has been refused the output, still finds the first one vibrating. At
-# 0.4 s it once found the run in its last chunk of steps (one thread, 300 grains stepped at
-# about 2 M particle-steps/s there), which then ended the run, exit 0
+# (a fresh process, whose start does not get shorter with the stepping) has been refused
+# the output, still finds the first one vibrating, not in its last chunk of steps, which
+# would end the run with exit 0 (benchmarks/HISTORY.md, the eleventh part of issue 23)
 LONG = "simulation.duration=1.6"
 
 

@@ -205,7 +205,7 @@ class Engine:
         # a bowl held still has one pose at every time: its table is filled once, every
         # slot, and not again at each block (an engine stepped one step a run — a test
         # following an impact step by step — spent most of its time refilling the table)
-        self._still = isinstance(motion, HeldMotion)
+        self._still = motion.still
         self._load_frames(np.full(FRAMES if self._still else 1, self.time))
         self._frame = 0
 

@@ -25,6 +25,9 @@ class BowlMotion:
 
     #: shaft speed (rad/s) of the steady state the motion is or tends to
     shaft_speed: float
+    #: whether the pose is the same at every time (the engine then fills its frame table
+    #: once, not at every block of steps)
+    still: bool = False
 
     def coordinates(self, t) -> tuple[np.ndarray, np.ndarray]:
         """(q, q̇) at time(s) t: shapes (..., 6), q = [x, y, z, φ, θ, ψ] in m and rad."""
@@ -131,6 +134,8 @@ class StartupMotion(BowlMotion):
 
 class HeldMotion(BowlMotion):
     """The bowl held still in pose ``q`` = [x, y, z, φ, θ, ψ] (m, rad; default: at rest)."""
+
+    still = True
 
     def __init__(self, q=None, shaft_speed: float = 0.0):
         self.q = np.zeros(6) if q is None else np.asarray(q, dtype=float).reshape(6)
