@@ -87,6 +87,10 @@ def test_one_load_stores_what_from_numpy_stores_and_compiles_once_for_its_fields
         (lambda: ti.field(ti.i8, 3), np.array([True, False, True])),
         (lambda: ti.Vector.field(6, ti.f64, ()), rng.normal(size=6)),
         (lambda: ti.field(ti.i32, ()), np.array(-4)),
+        # (fields of one shape share the kernel's loop: other types and widths)
+        (lambda: ti.Vector.field(2, ti.i32, 17), rng.integers(-1000, 1000, (17, 2))),
+        (lambda: ti.field(ti.f64, (4, 5)), rng.normal(size=(4, 5))),
+        (lambda: ti.field(ti.f64, ()), np.array(2.5)),
     ]
     loaded = [make() for make, _ in kinds]
     direct = [make() for make, _ in kinds]
@@ -94,7 +98,7 @@ def test_one_load_stores_what_from_numpy_stores_and_compiles_once_for_its_fields
         field.from_numpy(values)
     before = _compiled()
     pool.load([(f, v) for f, (_, v) in zip(loaded, kinds)])
-    assert _compiled() - before == 1  # one kernel for the seven fields
+    assert _compiled() - before == 1  # one kernel for the ten fields
     for a, b in zip(loaded, direct):
         assert a.to_numpy().dtype == b.to_numpy().dtype
         np.testing.assert_array_equal(a.to_numpy(), b.to_numpy())
@@ -125,6 +129,9 @@ def test_one_read_gives_what_to_numpy_gives():
         ti.field(ti.i8, 5),
         ti.Vector.field(4, ti.f64, ()),
         ti.field(ti.i32, ()),
+        ti.Vector.field(2, ti.i32, 11),  # (the shapes above again: their loops are shared)
+        ti.field(ti.f64, (2, 6)),
+        ti.Matrix.field(3, 2, ti.f64, ()),
     ]
     values = [rng.normal(size=pool._shape(f)) * 100 for f in fields]
     pool.load(zip(fields, values))

@@ -210,7 +210,7 @@ def load(items) -> None:
     buffers = [np.concatenate(a) if a else np.zeros(1, t) for a, t in zip(parts, _NUMPY)]
     with warnings.catch_warnings():  # (Taichi's note that the loop over fields unrolls)
         warnings.simplefilter("ignore", SyntaxWarning)
-        _copy(tuple(plan), True, *buffers)
+        _copy(_grouped(plan), True, *buffers)
 
 
 def read(fields) -> list[np.ndarray]:
@@ -220,7 +220,7 @@ def read(fields) -> list[np.ndarray]:
     if plan:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", SyntaxWarning)
-            _copy(tuple(plan), False, *buffers)
+            _copy(_grouped(plan), False, *buffers)
     out = []
     for field, b, at in plan:
         shape = _shape(field)
@@ -247,17 +247,14 @@ def _plan(fields) -> tuple[list, list]:
     return plan, sizes
 
 
-@ti.func
-def _copy_one(f: ti.template(), a: ti.types.ndarray(), at: ti.template(), into: ti.template()):
-    if ti.static(len(f.shape) == 0):
-        for _ in range(1):
-            _copy_at(f, None, a, at, into)
-    else:
-        for i in ti.grouped(f):
-            k = 0  # i's place in the C order of f's shape
-            for d in ti.static(range(len(f.shape))):
-                k = k * f.shape[d] + i[d]
-            _copy_at(f, i, a, at + k * ti.static(_width(f)), into)
+def _grouped(plan) -> tuple:
+    """``plan``'s entries by their fields' shapes, (shape, entries) in the order first met:
+    :func:`_copy` runs one loop a shape, as :func:`_zero` does, since the compile costs
+    about as much a loop as a kernel."""
+    groups: dict[tuple, list] = {}
+    for entry in plan:
+        groups.setdefault(tuple(entry[0].shape), []).append(entry)
+    return tuple((shape, tuple(entries)) for shape, entries in groups.items())
 
 
 @ti.func
@@ -298,6 +295,19 @@ def _copy(
     a4: ti.types.ndarray(),
     a5: ti.types.ndarray(),
 ):
-    for k in ti.static(range(len(plan))):
-        field, b, at = ti.static(plan[k])
-        _copy_one(field, ti.static((a0, a1, a2, a3, a4, a5)[b]), at, into)
+    for g in ti.static(range(len(plan))):
+        shape, entries = ti.static(plan[g])
+        if ti.static(len(shape) == 0):
+            for _ in range(1):
+                for k in ti.static(range(len(entries))):
+                    f, b, at = ti.static(entries[k])
+                    _copy_at(f, None, ti.static((a0, a1, a2, a3, a4, a5)[b]), at, into)
+        else:
+            for i in ti.grouped(ti.ndrange(*shape)):
+                j = 0  # i's place in the C order of the shape
+                for d in ti.static(range(len(shape))):
+                    j = j * shape[d] + i[d]
+                for k in ti.static(range(len(entries))):
+                    f, b, at = ti.static(entries[k])
+                    buf = ti.static((a0, a1, a2, a3, a4, a5)[b])
+                    _copy_at(f, i, buf, at + j * ti.static(_width(f)), into)
