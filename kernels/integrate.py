@@ -31,6 +31,19 @@ def kick_drift_one(m: ti.template(), s: ti.template(), ws: ti.template(), i, dt)
     return moved
 
 
+@ti.kernel
+def start_halves(s: ti.template(), ws: ti.template()):
+    """The mid-step velocities of a state before its first step: its own, which the forces
+    of its initial configuration see. What each field's ``copy_from`` would copy, in one
+    kernel (a compile each costs more than their loops)."""
+    for i in ws.v_half:
+        ws.v_half[i] = s.v[i]
+        ws.w_half[i] = s.w[i]
+    for c in ws.clump_v_half:
+        ws.clump_v_half[c] = s.clump_v[c]
+        ws.clump_l_half[c] = s.clump_l[c]
+
+
 @ti.func
 def finish_one(m: ti.template(), s: ti.template(), ws: ti.template(), i, force, torque, dt):
     """The half kick that ends free grain i's step under contact ``force`` and ``torque``

@@ -13,7 +13,7 @@ import taichi as ti
 from ..dynamics.motion import BowlMotion, HeldMotion
 from ..dynamics.rotation import rotation_matrix
 from ..errors import ModelError
-from ..kernels import awake, clump, ledger, status, step, walls
+from ..kernels import awake, clump, integrate, ledger, status, step, walls
 from ..kernels.status import STATUS_ESCAPED
 from ..metrics.machine import ROW
 from . import order, pool
@@ -168,10 +168,7 @@ class Engine:
         if self.steps == 0:
             # forces of the initial configuration, for the first half kick (dt = 0: no
             # history change, no velocity change)
-            self.work.v_half.copy_from(state.v)
-            self.work.w_half.copy_from(state.w)
-            self.work.clump_v_half.copy_from(state.clump_v)
-            self.work.clump_l_half.copy_from(state.clump_l)
+            integrate.start_halves(state, self.work)
             self._k.forces(0.0, 0, 0, 0)
         self._check()
 

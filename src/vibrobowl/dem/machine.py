@@ -105,14 +105,11 @@ class Machine:
         """The state's machine part: ``q``, ``qd`` (6), ``shaft`` (α, α̇), ``wall`` (the
         charge's force N and moment N·m on the bowl, lab, 6), ``mode``, ``ledger`` (J and
         N·s, by ``LEDGER_NAMES``)."""
-        return {
-            "q": state.bowl_q.to_numpy(),
-            "qd": state.bowl_qd.to_numpy(),
-            "shaft": state.shaft.to_numpy(),
-            "wall": state.bowl_wall.to_numpy(),
-            "mode": int(state.bowl_mode[None]),
-            "ledger": state.bowl_ledger.to_numpy(),
-        }
+        names = ("q", "qd", "shaft", "wall", "mode", "ledger")
+        fields = (state.bowl_q, state.bowl_qd, state.shaft, state.bowl_wall, state.bowl_mode)
+        out = dict(zip(names, pool.read(fields + (state.bowl_ledger,))))  # (one kernel)
+        out["mode"] = int(out["mode"])
+        return out
 
     def frame_now(self, state, work) -> None:
         """Frame slot 0 of the workspace at the state's pose (coupled)."""
