@@ -15,7 +15,12 @@ depends on nothing that changes within a process:
    (``inspect``'s source lookup runs the tokenizer to find the block's end) and rewraps
    every line (``textwrap.fill``). A code object's source does not change in a process,
    so both are kept;
-3. **class or not** — each ``@ti.func`` and ``@ti.kernel`` asks whether it is applied in
+3. **a position's rewrap** — the first time a node's text is made, Taichi wraps its
+   source line and its caret line at 80 columns with ``textwrap``, whose chunking is most
+   of that text's cost; a line that fits in the width and holds no whitespace but spaces
+   comes out of it as itself less its trailing spaces, so such a line is given that way
+   (any other goes to ``textwrap``);
+4. **class or not** — each ``@ti.func`` and ``@ti.kernel`` asks whether it is applied in
    a class body by reading the line of the calling frame with ``inspect.getframeinfo``;
    at a module's top level that frame is the import machinery's, whose file does not
    exist, and each such lookup then walks every loaded module. The same line is read here
@@ -89,6 +94,27 @@ class _KeptText:
         return _reuse("fills", key, lambda: textwrap.fill(text, **options))
 
 
+class _Wrapper(textwrap.TextWrapper):
+    """Taichi's position wrapper (``TextWrapper(width=80)``, its other options the
+    defaults), with what the defaults make of a line that fits given at once."""
+
+    _OTHER_WHITESPACE = frozenset("\t\n\x0b\x0c\r")  # (textwrap's whitespace, less " ")
+
+    def wrap(self, text):
+        if len(text) <= self.width and self._OTHER_WHITESPACE.isdisjoint(text):
+            line = text.rstrip(" ")
+            lines = [line] if line else []
+            if state["check"] and lines != super().wrap(text):
+                raise AssertionError(f"a quick wrap differs from textwrap's: {text!r}")
+            return lines
+        return super().wrap(text)
+
+
+def _wrap_positions_quickly(module) -> None:
+    state["originals"]["TextWrapper"] = module.TextWrapper
+    module.TextWrapper = _Wrapper
+
+
 def _keep_sources(module) -> None:
     lines, file = module.getsourcelines, module.getsourcefile
     state["originals"].update(getsourcelines=lines, getsourcefile=file, textwrap=module.textwrap)
@@ -140,12 +166,15 @@ def _install() -> None:
         return
     try:
         from taichi.lang import kernel_impl
+        from taichi.lang.ast import ast_transformer_utils
         from taichi.lang.ast.ast_transformer_utils import ASTTransformerContext
     except ImportError:
         return
     needed = ("getsourcelines", "getsourcefile", "textwrap", "_inside_class")
-    if not all(hasattr(kernel_impl, n) for n in needed) or not hasattr(
-        ASTTransformerContext, "get_pos_info"
+    if (
+        not all(hasattr(kernel_impl, n) for n in needed)
+        or not hasattr(ASTTransformerContext, "get_pos_info")
+        or getattr(ast_transformer_utils, "TextWrapper", None) is not textwrap.TextWrapper
     ):
         return
     # (the counters of the functions and kernels decorated so far: tests/test_front_end.py)
@@ -154,6 +183,7 @@ def _install() -> None:
         "kernel": kernel_impl.Kernel.counter,
     }
     _keep_positions(ASTTransformerContext)
+    _wrap_positions_quickly(ast_transformer_utils)
     _keep_sources(kernel_impl)
     _inside_class_from_linecache(kernel_impl)
 

@@ -7,10 +7,13 @@ import importlib
 import json
 import subprocess
 import sys
+import textwrap
+from pathlib import Path
 
 import pytest
 import taichi as ti
 from taichi.lang import kernel_impl
+from taichi.lang.ast import ast_transformer_utils
 from taichi.lang.ast.ast_transformer_utils import ASTTransformerContext
 
 from vibrobowl.kernels import front_end, runtime
@@ -77,9 +80,8 @@ def test_a_compile_error_reads_as_taichis():
     assert _compile_error(failing()) == kept  # (the second from what was kept)
     originals = front_end.state["originals"]
     # Taichi's own positions, source lookups and rewrap for a moment
-    swapped = [(ASTTransformerContext, "get_pos_info")] + [
-        (kernel_impl, name) for name in ("getsourcelines", "getsourcefile", "textwrap")
-    ]
+    swapped = [(ASTTransformerContext, "get_pos_info"), (ast_transformer_utils, "TextWrapper")]
+    swapped += [(kernel_impl, name) for name in ("getsourcelines", "getsourcefile", "textwrap")]
     patched = [getattr(owner, name) for owner, name in swapped]
     for owner, name in swapped:
         setattr(owner, name, originals[name])
@@ -89,6 +91,23 @@ def test_a_compile_error_reads_as_taichis():
         for (owner, name), value in zip(swapped, patched):
             setattr(owner, name, value)
     assert "undefined_name" in kept and "^" in kept and "test_front_end.py" in kept
+
+
+def test_a_position_line_wraps_as_textwrap_wraps_it():
+    """The quick wrap of a node's line and caret line is textwrap's at Taichi's width: on
+    every line of the kernels' sources, each as a caret line too, and on lines that it must
+    leave to textwrap (tabs, other whitespace, longer than the width)."""
+    reference = textwrap.TextWrapper(width=80)
+    quick = ast_transformer_utils.TextWrapper(width=80)
+    assert type(quick) is not textwrap.TextWrapper  # (the quick one is in place)
+    kernels = Path(front_end.__file__).parent
+    lines = [line for f in sorted(kernels.glob("*.py")) for line in f.read_text().splitlines()]
+    carets = [" " * (len(line) - len(line.lstrip())) + "^" * len(line.strip()) for line in lines]
+    odd = ["", " ", "    ", "x" * 80, "x" * 81, " " * 79 + "^", "a\tb", "\tindented", "a\rb"]
+    odd += ["trailing   ", "  lead and trail  ", "a\x0cb", "x " * 45, "non\xa0breaking"]
+    for text in lines + carets + [c + " " * 20 for c in carets[:200]] + odd:
+        assert quick.wrap(text) == reference.wrap(text), repr(text)
+    assert len(lines) > 1000
 
 
 def test_class_bodies_are_told_from_module_level_as_taichi_tells_them(checked, tmp_path):
