@@ -134,8 +134,8 @@ class State:
         self.bowl_ledger = F.vector(machine.N_LEDGER, ti.f64, ())
         self._model = model
         F.done()
-        self.wall_id.fill(-1)
-        pool.load([(self.grain_id, np.arange(n, dtype=np.int32))])
+        free = np.full(self.wall_id.shape, -1, dtype=np.int32)  # (one kernel, not fill's too)
+        pool.load([(self.wall_id, free), (self.grain_id, np.arange(n, dtype=np.int32))])
 
     def set(self, x, v=None, w=None) -> None:
         """Positions (m) and optionally velocities (m/s) and angular velocities (rad/s), of
