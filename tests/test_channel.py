@@ -136,6 +136,23 @@ def _lidded_volume(mesh, top):
     raise AssertionError("the lidded bowl is not consistently wound either way")
 
 
+@pytest.mark.parametrize("name", ["flat_floor", "dome"])
+def test_a_clearance_bounded_beyond_a_distance_is_the_same_below_it(shipped, name):
+    """``clearance(rz, beyond=d)``, as the fill asks for it: every distance under d the
+    same bits as without the bound, every other d or more; the points spread over the
+    cross-section's box (most of them deep inside, where the bound saves the most)."""
+    _, _, ch = shipped[name]
+    lo, hi = ch.profile.min(axis=0), ch.profile.max(axis=0)
+    rz = lo + np.random.default_rng(5).random((3000, 2)) * (hi - lo)
+    full = ch.clearance(rz)
+    for beyond in (1e-3, 3.24e-3, 0.01):
+        cut = ch.clearance(rz, beyond=beyond)
+        below = full < beyond
+        assert 50 < below.sum() < len(rz) - 50  # (both kinds of point are tested)
+        np.testing.assert_array_equal(cut[below], full[below])
+        assert np.all(cut[~below] >= beyond)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["flat_floor", "dome"])
 def test_the_fill_and_the_parts_lie_in_the_channel_clear_of_the_wall(shipped, name):

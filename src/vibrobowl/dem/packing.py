@@ -101,7 +101,7 @@ def _fill_derived(channel, radius: np.ndarray, rng: np.random.Generator, exclude
 
     sites, rz = lattice(low + clear, top - r_max)
     ok = channel.inside(rz)
-    ok[ok] = channel.clearance(rz[ok]) >= clear
+    ok[ok] = channel.clearance(rz[ok], beyond=clear) >= clear
     sites = _clear_of(sites[ok], exclude, r_max)
     chosen = _lowest(sites, n, rng, pitch)
     if len(sites) < n:
@@ -111,7 +111,9 @@ def _fill_derived(channel, radius: np.ndarray, rng: np.random.Generator, exclude
         above, rz = lattice(z0, top + channel.half_width - r_max)
         below = np.stack([rz[:, 0], np.full(len(rz), top - clear)], axis=1)
         ok = channel.inside(below)
-        ok[ok] = (channel.clearance(below[ok]) >= clear) & (channel.clearance(rz[ok]) >= clear)
+        ok[ok] = (channel.clearance(below[ok], beyond=clear) >= clear) & (
+            channel.clearance(rz[ok], beyond=clear) >= clear
+        )
         above = _clear_of(above[ok], exclude, r_max)
         if len(sites) + len(above) < n:
             raise ConfigError(
@@ -263,7 +265,8 @@ def place_parts(bowl: Bowl, templates, counts, rng: np.random.Generator, channel
             rz = np.stack([np.hypot(x[:, 0], x[:, 1]), x[:, 2]], axis=1)
             if np.any(x[:, 2] + radii > top) or not np.all(channel.inside(rz)):
                 return False
-            return bool(np.all(channel.clearance(rz) >= radii + gap))
+            need = radii + gap
+            return bool(np.all(channel.clearance(rz, beyond=float(np.max(need))) >= need))
 
     order = [k for k, c in enumerate(counts) for _ in range(c)]
     total = len(order)

@@ -96,19 +96,34 @@ class Channel:
         """Whether meridian points ``rz`` (n, 2) lie in the cross-section below the top."""
         return _in_polygon(self.region(), np.asarray(rz, dtype=float))
 
-    def clearance(self, rz: np.ndarray) -> np.ndarray:
+    def clearance(self, rz: np.ndarray, beyond: float | None = None) -> np.ndarray:
         """(n,) m: the distance of meridian points ``rz`` (n, 2) from the wall: exact to the
-        wall segments of the nearest few of its sample points."""
-        tree, owner = self._tree
+        wall segments of the nearest few of its sample points. With ``beyond`` (m), a
+        distance of ``beyond`` or more may come out larger (infinite), the others the same:
+        for a test against a clearance of at most ``beyond``, much quicker for points deep
+        in a round cross-section, whose nearest sample points the tree cannot tell from the
+        many about as far (a wall segment lies within half a sample spacing of its samples,
+        so one with no sample within ``beyond`` plus a spacing is farther than ``beyond``,
+        and the nearest sample points within that reach are the same few)."""
+        tree, owner, spacing = self._tree
         p = np.asarray(rz, dtype=float).reshape(-1, 2)
         if not len(p):
             return np.zeros(0)
-        _, near = tree.query(p, k=_NEAREST, workers=1)
+        if beyond is None:
+            _, near = tree.query(p, k=_NEAREST, workers=1)
+            found = None
+        else:
+            reach = float(beyond) + spacing
+            _, near = tree.query(p, k=_NEAREST, workers=1, distance_upper_bound=reach)
+            found = near < tree.n  # (the others: none within the reach)
+            near = np.where(found, near, 0)
         seg = self.walls[owner[near]]  # (n, k, 2, 2)
         a, d = seg[..., 0, :], seg[..., 1, :] - seg[..., 0, :]
         length2 = np.maximum(np.einsum("nkj,nkj->nk", d, d), 1e-300)
         t = np.clip(np.einsum("nkj,nkj->nk", p[:, None] - a, d) / length2, 0.0, 1.0)
         gap = np.linalg.norm(p[:, None] - (a + t[..., None] * d), axis=2)
+        if found is not None:
+            gap[~found] = np.inf
         return gap.min(axis=1)
 
 
@@ -122,7 +137,7 @@ def _with_tree(channel: Channel) -> Channel:
     idx = np.repeat(np.arange(len(seg)), n + 1)
     t = np.concatenate([np.linspace(0.0, 1.0, k + 1) for k in n])
     points = seg[idx, 0] + t[:, None] * (seg[idx, 1] - seg[idx, 0])
-    object.__setattr__(channel, "_tree", (cKDTree(points), idx))
+    object.__setattr__(channel, "_tree", (cKDTree(points), idx, spacing))
     return channel
 
 
