@@ -45,6 +45,41 @@ def test_a_second_same_shaped_engine_reuses_the_first_compiles_nothing_and_gives
     np.testing.assert_array_equal(a["x"], b3["x"])
 
 
+def test_a_reused_objects_fields_are_zero_even_where_they_held_nan_or_inf():
+    """A pooled object handed out again has every field zero, as a new one: vectors and
+    matrices too, where the last user left NaN or infinity (a run that diverged), which
+    scaling by zero would keep."""
+    import taichi as ti
+
+    from vibrobowl.kernels import runtime
+
+    runtime.init(precision="f64", threads=1)
+
+    @ti.data_oriented
+    class Owner:
+        def __new__(cls):
+            return pool.take(cls, ("zeroing test",))
+
+        def __init__(self):
+            F = pool.Fields(self)
+            self.s = F.scalar(ti.f32, 5)
+            self.v = F.vector(3, ti.f64, 5)
+            self.m = F.matrix(2, 3, ti.f32, (2, 4))
+            self.z = F.vector(2, ti.f64, ())
+            F.done()
+
+    bad = [np.nan, np.inf, -np.inf]
+    with pool.scope():
+        first = Owner()
+        for f in (first.s, first.v, first.m, first.z):
+            pool.load([(f, np.resize(bad, pool._shape(f)))])
+    with pool.scope():
+        again = Owner()
+        assert again is first
+        for f in (again.s, again.v, again.m, again.z):
+            np.testing.assert_array_equal(f.to_numpy(), np.zeros(pool._shape(f)))
+
+
 def test_objects_in_use_are_not_handed_out_and_other_shapes_get_their_own():
     with pool.scope():
         first = _engine()

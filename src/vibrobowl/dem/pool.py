@@ -151,10 +151,13 @@ class Fields:
 
 @ti.func
 def _zero_at(f: ti.template(), i: ti.template()):
-    if ti.static(isinstance(f, MatrixField)):
-        f[i] = ti.zero(f[i])
-    else:
+    # (constant zeros: ti.zero(f[i]) is f[i] * 0, which keeps a NaN or an infinity there)
+    if ti.static(not isinstance(f, MatrixField)):
         f[i] = ti.cast(0, f.dtype)
+    elif ti.static(f.ndim == 1):
+        f[i] = ti.Vector.zero(f.dtype, f.n)
+    else:
+        f[i] = ti.Matrix.zero(f.dtype, f.n, f.m)
 
 
 @ti.kernel
