@@ -298,13 +298,14 @@ def _copy(
     a4: ti.types.ndarray(),
     a5: ti.types.ndarray(),
 ):
+    buffers = ti.static((a0, a1, a2, a3, a4, a5))
     for g in ti.static(range(len(plan))):
         shape, entries = ti.static(plan[g])
         if ti.static(len(shape) == 0):
             for _ in range(1):
                 for k in ti.static(range(len(entries))):
                     f, b, at = ti.static(entries[k])
-                    _copy_at(f, None, ti.static((a0, a1, a2, a3, a4, a5)[b]), at, into)
+                    _copy_at(f, None, buffers[b], at, into)
         else:
             for i in ti.grouped(ti.ndrange(*shape)):
                 j = 0  # i's place in the C order of the shape
@@ -312,5 +313,4 @@ def _copy(
                     j = j * shape[d] + i[d]
                 for k in ti.static(range(len(entries))):
                     f, b, at = ti.static(entries[k])
-                    buf = ti.static((a0, a1, a2, a3, a4, a5)[b])
-                    _copy_at(f, i, buf, at + j * ti.static(_width(f)), into)
+                    _copy_at(f, i, buffers[b], at + j * ti.static(_width(f)), into)
