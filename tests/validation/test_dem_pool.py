@@ -71,13 +71,14 @@ def test_a_reused_objects_fields_are_zero_even_where_they_held_nan_or_inf():
     bad = [np.nan, np.inf, -np.inf]
     with pool.scope():
         first = Owner()
-        for f in (first.s, first.v, first.m, first.z):
-            pool.load([(f, np.resize(bad, pool._shape(f)))])
+        fields = (first.s, first.v, first.m, first.z)
+        pool.load([(f, np.resize(bad, pool._shape(f))) for f in fields])
+        assert np.isnan(first.v.to_numpy()).any()  # (what the zeroing must clear)
     with pool.scope():
         again = Owner()
         assert again is first
-        for f in (again.s, again.v, again.m, again.z):
-            np.testing.assert_array_equal(f.to_numpy(), np.zeros(pool._shape(f)))
+        for f, zeros in zip(fields, pool.read(fields), strict=True):
+            np.testing.assert_array_equal(zeros, np.zeros(pool._shape(f)))
 
 
 def test_objects_in_use_are_not_handed_out_and_other_shapes_get_their_own():
