@@ -12,7 +12,7 @@ import pytest
 import yaml
 
 from helpers import QUICK, run_cli
-from vibrobowl import sweep
+from vibrobowl import sweep, worker
 from vibrobowl.errors import ConfigError
 from vibrobowl.kernels import awake
 
@@ -197,22 +197,14 @@ def test_missing_base_is_a_clear_error(tmp_path):
 
 def test_cases_are_told_how_many_run_at_once(tmp_path, monkeypatch):
     """``keep_awake: auto`` keeps no cores awake in a case that runs beside others: the
-    sweep passes the count to each case's process (vibrobowl.kernels.awake.decide)."""
-    seen, real = [], subprocess.Popen
+    sweep passes the count to each case (vibrobowl.kernels.awake.decide)."""
+    seen = []
 
-    class Done:  # a case's process that ran and printed its summary
-        returncode = 0
+    def run(self, config, items, out, resume, env):  # a case that ran and printed its summary
+        seen.append(env.get(awake.CASES_AT_ONCE))
+        return worker.Outcome(0, "{}", "")
 
-        def communicate(self):
-            return "{}", ""
-
-    def popen(cmd, *args, **kwargs):
-        if cmd[1:4] != ["-m", "vibrobowl", "run"]:
-            return real(cmd, *args, **kwargs)  # (anything else this process starts)
-        seen.append(kwargs["env"].get(awake.CASES_AT_ONCE))
-        return Done()
-
-    monkeypatch.setattr(subprocess, "Popen", popen)
+    monkeypatch.setattr(worker.Worker, "run", run)
     s = sweep.load(_write(tmp_path, axes={"machine.unbalance.separation_deg": [90, 270]}))
     sweep.run(s, tmp_path / "out", workers=2)
     assert seen == ["2", "2"]

@@ -11,8 +11,9 @@ A sweep file::
     repeats: 2                          # seeds simulation.seed, seed + 1, ...
 
 Each case is a ``vibrobowl run`` of the base config with the sweep's ``set``, the case's axis
-values and its seed, run as its own process (its own Taichi, its own threads). Layout of the
-output folder ``DIR``::
+values and its seed, run in a case worker (:mod:`vibrobowl.worker`): a process of the sweep's,
+with its own Taichi and threads, that runs its cases one after another and keeps its Taichi
+and compiled kernels between cases of the same shape. Layout of the output folder ``DIR``::
 
     DIR/sweep.yaml                      the resolved sweep (what --resume must match)
     DIR/cases/<case-id>/results.h5      the run's results (+ results.xdmf)
@@ -43,7 +44,6 @@ import json
 import math
 import os
 import signal
-import subprocess
 import sys
 import threading
 from dataclasses import dataclass, field
@@ -53,6 +53,7 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from . import config
+from . import worker as worker_process
 from .errors import ConfigError, UserError
 from .kernels.awake import CASES_AT_ONCE
 from .summary import RunSummary
@@ -273,11 +274,12 @@ def _stop_workers_on_signal(client, done: threading.Event) -> threading.Thread:
 
 
 def run_case(base: str, out: str, case: Case, threads: int, together: int = 1) -> dict:
-    """Run one case as ``vibrobowl run`` in a process of its own; write its summary.json
-    (atomically, last) or error.txt. ``together``: how many cases run at once on this
-    machine (``keep_awake: auto`` keeps no cores awake when more than one does). Returns
-    {"id", "status", "error", "summary"}; status "pending" for a case a signal stopped (or
-    kept from starting), its checkpoint kept."""
+    """Run one case as ``vibrobowl run`` would, in this thread's case worker
+    (:mod:`vibrobowl.worker`: a process kept from one case to the next); write its
+    summary.json (atomically, last) or error.txt. ``together``: how many cases run at once
+    on this machine (``keep_awake: auto`` keeps no cores awake when more than one does).
+    Returns {"id", "status", "error", "summary"}; status "pending" for a case a signal
+    stopped (or kept from starting), its checkpoint kept."""
     from .checkpoint import path_for, stop_requested
     from .results import atomic_path
 
@@ -291,42 +293,21 @@ def run_case(base: str, out: str, case: Case, threads: int, together: int = 1) -
     items = list(case.overrides)
     if not any(i.startswith("simulation.threads=") for i in items):  # the sweep's own wins
         items.append(_item("simulation.threads", threads))
-    cmd = [sys.executable, "-m", "vibrobowl", "run", str(base), "--out", str(result), "--json"]
-    for item in items:
-        cmd += ["--set", item]
-    if checkpoint.is_file():
-        cmd.append("--resume")
-    env = dict(os.environ, PYTHONUNBUFFERED="1")
-    env[CASES_AT_ONCE] = str(together)
+    env = {CASES_AT_ONCE: str(together)}
+    worker = _thread_worker()
 
-    def launch():
-        proc = subprocess.Popen(
-            cmd,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-            env=env,
-            preexec_fn=_die_with_parent if sys.platform == "linux" else None,
-        )
-        with _live_guard:
-            _live.add(proc)
-        try:
-            if stop_requested():  # (the signal came as it started)
-                proc.send_signal(stop_requested())
-            stdout, stderr = proc.communicate()
-        finally:
-            with _live_guard:
-                _live.discard(proc)
-        return subprocess.CompletedProcess(cmd, proc.returncode, stdout, stderr)
+    def launch(resume):
+        return worker.run(str(base), items, str(result), resume, env)
 
-    proc = launch()
+    resume = checkpoint.is_file()
+    proc = launch(resume)
     stale = ("different scenario", "start afresh")  # (checkpoint.load's words)
-    if proc.returncode != 0 and "--resume" in cmd and any(w in proc.stderr for w in stale):
+    if proc.returncode != 0 and resume and any(w in proc.stderr for w in stale):
         checkpoint.unlink(missing_ok=True)  # a stale or damaged checkpoint: start afresh
-        cmd.remove("--resume")
-        proc = launch()
-    if stop_requested() and proc.returncode == 128 + stop_requested():
-        return pending  # stopped by the sweep's signal, its checkpoint saved
+        proc = launch(False)
+    stopped = stop_requested()
+    if stopped and proc.returncode in (128 + stopped, -stopped):
+        return pending  # stopped by the sweep's signal (its checkpoint saved, if it began)
     if proc.returncode != 0:
         lines = [line for line in proc.stderr.strip().splitlines() if line.strip()]
         error = lines[-1] if lines else f"exit status {proc.returncode}"
@@ -345,6 +326,31 @@ def run_case(base: str, out: str, case: Case, threads: int, together: int = 1) -
     with atomic_path(folder / "summary.json") as tmp:
         tmp.write_text(json.dumps(record, indent=1))
     return {"id": case.id, "status": "done", "error": None, "summary": summary}
+
+
+# each thread's case worker (the local pool's threads, a Dask worker's), kept between its
+# cases; close_workers ends them
+_workers: dict[int, worker_process.Worker] = {}
+
+
+def _thread_worker() -> worker_process.Worker:
+    key = threading.get_ident()
+    with _live_guard:
+        found = _workers.get(key)
+        if found is None:
+            preexec = _die_with_parent if sys.platform == "linux" else None
+            found = _workers[key] = worker_process.Worker(_live, _live_guard, preexec)
+    return found
+
+
+def close_workers() -> None:
+    """End this process's case workers (each exits as a process does, Taichi writing its
+    cache); the next case starts a new one. A Dask worker's are closed so by the sweep."""
+    with _live_guard:
+        found = list(_workers.values())
+        _workers.clear()
+    for w in found:
+        w.close()
 
 
 def _cores() -> int:
@@ -368,7 +374,7 @@ def run(
     out = Path(out)
     _prepare(sweep, out, resume)
     with lock.holding(out / ".lock", str(out)):  # one sweep at a time in this folder
-        todo = [c for c in sweep.cases if not is_complete(out, c)]
+        todo = _by_shape(sweep, [c for c in sweep.cases if not is_complete(out, c)])
         records: dict[str, dict] = {}
         if dask is None:
             workers = max(1, min(workers or 1, len(todo) or 1))
@@ -378,6 +384,21 @@ def run(
             _run_dask(sweep, out, todo, dask, workers, records, progress)
         rows = write_table(sweep, out, records)
     return rows
+
+
+def _by_shape(sweep: Sweep, cases: list) -> list:
+    """``cases`` with those of one shape (:func:`vibrobowl.worker.signature`) next to each
+    other, in their order otherwise: a case worker keeps its compiled kernels from one case
+    to the next only within a shape."""
+    first: dict = {}
+    signed: dict = {}  # (a seed is shape-free: one config loaded for a case's repeats)
+    keys = []
+    for i, c in enumerate(cases):
+        items = tuple(o for o in c.overrides if not o.startswith("simulation.seed="))
+        if items not in signed:
+            signed[items] = worker_process.signature(sweep.base, items)
+        keys.append(first.setdefault(signed[items], i))
+    return [c for _, c in sorted(zip(keys, cases), key=lambda kc: kc[0])]
 
 
 def _prepare(sweep: Sweep, out: Path, resume: bool) -> None:
@@ -405,16 +426,20 @@ def _prepare(sweep: Sweep, out: Path, resume: bool) -> None:
 def _run_local(sweep, out, todo, workers, threads, records, progress):
     from concurrent.futures import ThreadPoolExecutor, as_completed
 
-    # threads only wait on the cases' processes: the processes are the pool
-    with ThreadPoolExecutor(max_workers=workers) as pool:
-        futures = {
-            pool.submit(run_case, str(sweep.base), str(out), c, threads, workers): c for c in todo
-        }
-        for f in as_completed(futures):
-            rec = f.result()
-            records[rec["id"]] = rec
-            if progress:
-                progress(len(records), len(todo), rec)
+    # threads only wait on their case workers' processes: the processes are the pool
+    try:
+        with ThreadPoolExecutor(max_workers=workers) as pool:
+            futures = {
+                pool.submit(run_case, str(sweep.base), str(out), c, threads, workers): c
+                for c in todo
+            }
+            for f in as_completed(futures):
+                rec = f.result()
+                records[rec["id"]] = rec
+                if progress:
+                    progress(len(records), len(todo), rec)
+    finally:
+        close_workers()
 
 
 def _run_dask(sweep, out, todo, address, workers, records, progress):
@@ -468,6 +493,8 @@ def _run_dask(sweep, out, todo, address, workers, records, progress):
             finally:
                 done.set()
                 watcher.join(5)
+                with contextlib.suppress(Exception):  # (a cluster going away)
+                    client.run(close_workers)  # the workers' case workers
     finally:
         if cluster is not None:
             cluster.close()

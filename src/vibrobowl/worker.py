@@ -1,0 +1,298 @@
+"""A sweep's case worker: one process that runs ``vibrobowl run`` cases one after another.
+
+A fresh process per case paid Python's imports and Taichi's start (several seconds) for
+every case, and compiled every kernel again or loaded it from Taichi's cache on disk. A
+worker keeps its Python, its Taichi and its pool of Taichi objects
+(:mod:`vibrobowl.dem.pool`) from one case to the next, so that a case of the shape of the
+one before compiles nothing. Each case is ``vibrobowl run`` itself (:func:`vibrobowl.cli
+.main`, with the command line a process of its own would get); its stdout and stderr go to
+files of its own, as a process's would.
+
+Taichi is kept only between cases whose configs differ in nothing but :data:`SHAPE_FREE`
+(the machine, the seed, the durations …): those build models of the same shape. Before any
+other case Taichi starts anew, as in a fresh process: Taichi's cache on disk keys a kernel
+by its fields' ids, which count from Taichi's start, so a process that had made other
+fields first would miss the cache and compile everything. Which keys are listed changes the
+speed only: a case that could have kept Taichi restarts it, one that keeps it and needs
+other shapes compiles them; the pool gives a reused object the bits of a new one.
+
+A worker stops after a case that did not end well (an error, a signal: the process may be
+left in any state) and when its input closes. A signal while no case runs stops it too.
+
+The protocol (private to :mod:`vibrobowl.sweep`): one JSON request a line on stdin
+(``config``, ``set``, ``out``, ``resume``, ``stdout``, ``stderr`` file paths, ``env``), one
+JSON reply a line on the worker's stdout (``code``: the exit status ``vibrobowl run`` would
+have had; ``compiled``: kernels compiled for the case; ``kept``: whether Taichi was kept).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+from dataclasses import dataclass
+from pathlib import Path
+
+# the key paths whose values decide no field's shape and no number a kernel compiles in:
+# cases that differ only in these keep Taichi and the pool (see the module)
+SHAPE_FREE = (
+    "machine",
+    "design",
+    "finishing",
+    "simulation.seed",
+    "simulation.duration",
+    "simulation.settle_time",
+    "simulation.measure_from",
+    "simulation.until_steady",
+    "output.path",
+    "output.snapshot_interval",
+    "output.checkpoint_interval",
+)
+
+
+# --------------------------------------------------------------------------------------
+# the sweep's side
+# --------------------------------------------------------------------------------------
+@dataclass
+class Outcome:
+    """A case's end, as a process of its own would have given it."""
+
+    returncode: int
+    stdout: str
+    stderr: str
+    compiled: int | None = None  # kernels compiled for it (None: the worker died)
+    kept: bool = False  # whether it ran in the Taichi of the case before
+
+
+class Worker:
+    """A worker process, started at the first case; ``run`` hands it a case. Not for use
+    from several threads at once. ``live``: a set (with ``guard``, its lock) that holds
+    the process while a case runs, for the sweep's signal forwarding."""
+
+    def __init__(self, live: set, guard: threading.Lock, preexec=None):
+        self.proc: subprocess.Popen | None = None
+        self._live, self._guard, self._preexec = live, guard, preexec
+
+    def _start(self) -> subprocess.Popen:
+        return subprocess.Popen(
+            [sys.executable, "-m", "vibrobowl.worker"],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL,  # (each case's stderr goes to its own file)
+            text=True,
+            env=dict(os.environ, PYTHONUNBUFFERED="1"),
+            preexec_fn=self._preexec,
+        )
+
+    def run(self, config: str, items: list, out: str, resume: bool, env: dict) -> Outcome:
+        """Run one case; ``items``: its ``--set`` values; ``env``: variables it sees."""
+        if self.proc is None or self.proc.poll() is not None:
+            self.proc = self._start()
+        proc = self.proc
+        files = [_Output() for _ in range(2)]  # the case's stdout and stderr
+        request = dict(config=config, set=items, out=out, resume=resume, env=env)
+        request.update(stdout=files[0].path, stderr=files[1].path)
+        with self._guard:
+            self._live.add(proc)
+        try:
+            reply = None
+            with contextlib.suppress(BrokenPipeError, OSError):
+                proc.stdin.write(json.dumps(request) + "\n")
+                proc.stdin.flush()
+                line = proc.stdout.readline()
+                reply = json.loads(line) if line else None
+            if reply is None:  # the worker died (killed, out of memory, a crash)
+                code = proc.wait()
+                self.proc = None
+            else:
+                code = int(reply["code"])
+            texts = [f.text() for f in files]
+        finally:
+            with self._guard:
+                self._live.discard(proc)
+            for f in files:
+                f.close()
+        if reply is None:
+            how = f"signal {-code}" if code < 0 else f"status {code}"
+            texts[1] += f"\nvibrobowl sweep: the case's worker process ended ({how})\n"
+            return Outcome(code, texts[0], texts[1])
+        if code != 0:  # the worker ends after such a case: reap it
+            self.close()
+        return Outcome(code, texts[0], texts[1], int(reply["compiled"]), bool(reply["kept"]))
+
+    def close(self) -> None:
+        """End the worker (it finishes as a process does: Taichi writes its cache)."""
+        proc, self.proc = self.proc, None
+        if proc is None:
+            return
+        with contextlib.suppress(OSError):
+            proc.stdin.close()
+        try:
+            proc.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+        with contextlib.suppress(OSError):
+            proc.stdout.close()
+
+
+class _Output:
+    """A temporary file a case's worker writes to (``path``): nameless where /proc lets the
+    worker open this process's descriptor, so that nothing is left on disk whoever is
+    killed; else a named file, removed by :meth:`close`."""
+
+    def __init__(self):
+        self._file = tempfile.TemporaryFile("w+b")
+        self.path = f"/proc/{os.getpid()}/fd/{self._file.fileno()}"
+        self._named = not os.path.exists(self.path)
+        if self._named:
+            self._file.close()
+            fd, self.path = tempfile.mkstemp(prefix="vibrobowl-case-")
+            os.close(fd)
+
+    def text(self) -> str:
+        if self._named:
+            return Path(self.path).read_text(errors="replace")
+        self._file.seek(0)
+        return self._file.read().decode(errors="replace")
+
+    def close(self) -> None:
+        self._file.close()
+        if self._named:
+            Path(self.path).unlink(missing_ok=True)
+
+
+# --------------------------------------------------------------------------------------
+# the worker's side
+# --------------------------------------------------------------------------------------
+_signalled = {"signum": 0}
+
+
+def _on_signal(signum, _frame):  # pragma: no cover - runs in the worker
+    """No case runs (a run's own handler is in place while one does): stop here."""
+    from .checkpoint import request_stop
+
+    _signalled["signum"] = signum
+    request_stop(signum)
+
+
+def _without(data: dict, paths) -> dict:
+    """``data`` (a nested mapping) without the key paths ``paths``."""
+    out = dict(data)
+    heads: dict[str, list] = {}
+    for path in paths:
+        head, _, rest = path.partition(".")
+        if rest:
+            heads.setdefault(head, []).append(rest)
+        else:
+            out.pop(head, None)
+    for head, rests in heads.items():
+        if isinstance(out.get(head), dict):
+            out[head] = _without(out[head], rests)
+    return out
+
+
+def signature(config: str, items) -> str | None:
+    """What decides a case's shapes: its config without :data:`SHAPE_FREE`, as text (None:
+    the config does not load; the run will say why)."""
+    from . import config as configs
+    from .errors import UserError
+
+    try:
+        scenario = configs.load(config, items)
+    except UserError:
+        return None
+    data = scenario.model_dump(mode="json")
+    # (a relative path in the config resolves against its folder)
+    data["_folder"] = str(Path(config).resolve().parent)
+    return json.dumps(_without(data, SHAPE_FREE), sort_keys=True)
+
+
+def _compiled() -> int:
+    if "taichi" not in sys.modules:
+        return 0
+    from taichi.lang import impl
+
+    try:
+        return sum(len(k.compiled_kernels) for k in impl.get_runtime().kernels)
+    except Exception:  # (no program yet)
+        return 0
+
+
+@contextlib.contextmanager
+def _output_to(stdout: str, stderr: str):
+    """The process's stdout and stderr (the file descriptors: Taichi's own messages too)
+    into these files, for the time of a case."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = os.dup(1), os.dup(2)
+    opened = [os.open(p, os.O_WRONLY | os.O_TRUNC) for p in (stdout, stderr)]
+    os.dup2(opened[0], 1)
+    os.dup2(opened[1], 2)
+    try:
+        yield
+    finally:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        for fd, old in zip((1, 2), saved):
+            os.dup2(old, fd)
+            os.close(old)
+        for fd in opened:
+            os.close(fd)
+
+
+def _case(request: dict, previous: str | None) -> tuple[dict, str | None]:
+    """Run one request; returns the reply and the case's signature."""
+    import traceback
+
+    from . import cli
+    from .kernels import runtime
+
+    os.environ.update(request["env"])
+    with _output_to(request["stdout"], request["stderr"]):
+        mine = signature(request["config"], request["set"])
+        kept = mine is not None and mine == previous
+        if not kept:
+            runtime.restart_at_next_init()  # (its fields' ids count from zero: see the module)
+        argv = ["run", request["config"], "--out", request["out"], "--json"]
+        for item in request["set"]:
+            argv += ["--set", item]
+        argv += ["--resume"] if request["resume"] else []
+        before = _compiled()
+        try:
+            code = cli.main(argv)
+        except SystemExit as exc:  # (argparse)
+            code = exc.code if isinstance(exc.code, int) else 1
+        except BaseException:  # a defect: what a process of its own would have printed
+            traceback.print_exc()
+            code = 1
+        compiled = _compiled() - before
+    return {"code": code, "compiled": compiled, "kept": kept}, mine
+
+
+def main() -> int:  # pragma: no cover - runs in the worker
+    replies = os.fdopen(os.dup(1), "w", buffering=1)
+    quiet = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(quiet, 1)  # (between cases nothing may reach the replies)
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, _on_signal)
+    from . import cli, simulate  # noqa: F401  (imported while no case waits)
+
+    previous = None
+    for line in sys.stdin:
+        if _signalled["signum"]:
+            break
+        reply, previous = _case(json.loads(line), previous)
+        replies.write(json.dumps(reply) + "\n")
+        if reply["code"] != 0 or _signalled["signum"]:
+            break
+    return 128 + _signalled["signum"] if _signalled["signum"] else 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

@@ -1,0 +1,108 @@
+"""A sweep's case worker (vibrobowl.worker): a process that runs cases one after another,
+keeping its compiled kernels between cases of one shape, giving each the results a process
+of its own gives, and surviving a case whose process dies."""
+
+import json
+import threading
+import time
+
+import h5py
+import numpy as np
+import pytest
+
+from helpers import QUICK
+from vibrobowl import worker
+
+# test_sweep.py's tiny case (300 grains, no parts, 0.05 s of vibration, one thread)
+TINY = [
+    "media.count=300",
+    "parts=[]",
+    "simulation.settle_time=0.02",
+    "simulation.duration=0.05",
+    "simulation.measure_from=0.01",
+    "simulation.threads=1",
+]
+# the summary's keys that are timings or the file written, not results
+TIMINGS = {"wall_time_s", "particle_steps_per_s", "output"}
+
+
+def _datasets(path) -> dict:
+    found = {}
+    with h5py.File(path) as f:
+        f.visititems(lambda n, o: found.__setitem__(n, o[()]) if hasattr(o, "shape") else None)
+    return found
+
+
+def test_signatures_follow_the_shape_not_the_angle_or_the_seed():
+    base = worker.signature(QUICK, TINY)
+    assert base is not None
+    for same in ("machine.unbalance.separation_deg=270", "simulation.seed=7"):
+        assert worker.signature(QUICK, TINY + [same]) == base, same
+    for other in ("media.radius=0.002", "media.count=3000", "simulation.precision=f64"):
+        assert worker.signature(QUICK, TINY + [other]) != base, other
+    assert worker.signature(QUICK, TINY + ["media.count=-1"]) is None  # (the run says why)
+
+
+@pytest.mark.slow
+def test_a_kept_worker_compiles_nothing_for_a_same_shaped_case_and_gives_its_bits(tmp_path):
+    live, guard = set(), threading.Lock()
+    kept = worker.Worker(live, guard)
+    try:
+        first = kept.run(str(QUICK), TINY, str(tmp_path / "a.h5"), False, {})
+        assert first.returncode == 0, first.stderr
+        assert not first.kept
+        second = kept.run(
+            str(QUICK),
+            TINY + ["machine.unbalance.separation_deg=270"],
+            str(tmp_path / "b.h5"),
+            False,
+            {},
+        )
+        assert second.returncode == 0, second.stderr
+        assert second.kept and second.compiled <= 3, second.compiled
+        assert not live  # (a process is in the set only while a case runs)
+
+        # a case whose process dies (killed mid-run): a clear failure, and the next case
+        # starts a new worker
+        timer = threading.Timer(1.5, lambda: kept.proc.kill())
+        timer.start()
+        long = ["simulation.duration=30", "simulation.measure_from=1"]
+        t0 = time.monotonic()
+        dead = kept.run(str(QUICK), TINY + long, str(tmp_path / "c.h5"), False, {})
+        timer.join()
+        assert dead.returncode == -9 and time.monotonic() - t0 < 60
+        assert "worker process ended (signal 9)" in dead.stderr
+        assert kept.proc is None
+        assert not (tmp_path / "c.h5").exists()
+
+        # the second case again, now in a worker of its own: the same results, bit for bit
+        alone = kept.run(
+            str(QUICK),
+            TINY + ["machine.unbalance.separation_deg=270"],
+            str(tmp_path / "alone.h5"),
+            False,
+            {},
+        )
+        assert alone.returncode == 0, alone.stderr
+        assert not alone.kept
+    finally:
+        kept.close()
+    a, b = json.loads(second.stdout), json.loads(alone.stdout)
+    assert {k: v for k, v in a.items() if k not in TIMINGS} == {
+        k: v for k, v in b.items() if k not in TIMINGS
+    }
+    x, y = _datasets(tmp_path / "b.h5"), _datasets(tmp_path / "alone.h5")
+    assert sorted(x) == sorted(y) and len(x) > 20
+    for name in x:
+        assert np.array_equal(x[name], y[name], equal_nan=True), name
+
+
+def test_a_failed_case_ends_its_worker_with_the_message_a_run_prints(tmp_path):
+    w = worker.Worker(set(), threading.Lock())
+    try:
+        bad = w.run(str(QUICK), TINY + ["media.count=-1"], str(tmp_path / "x.h5"), False, {})
+        assert bad.returncode == 2
+        assert "vibrobowl run: " in bad.stderr and "media.count" in bad.stderr
+        assert bad.stdout == "" and w.proc is None
+    finally:
+        w.close()
