@@ -4,6 +4,7 @@ uninterrupted run's result, bit for bit (one thread); a second run given the sam
 is refused while the first holds it. Through the installed console script."""
 
 import json
+import os
 import shlex
 import signal
 import subprocess
@@ -36,8 +37,10 @@ def _args(out, *extra):
 class _Run:
     """A run in the background whose stderr is read as it comes (tqdm writes no newlines)."""
 
-    def __init__(self, args):
-        self.proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    def __init__(self, args, group=False):
+        self.proc = subprocess.Popen(
+            args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=group
+        )
         self.err = b""
         self._reader = threading.Thread(target=self._read, daemon=True)
         self._reader.start()
@@ -169,13 +172,20 @@ def _resume_completes(spec, out):
 
 
 @pytest.mark.slow
-def test_sigterm_to_a_sweep_stops_its_cases_with_their_checkpoints(tmp_path):
+@pytest.mark.parametrize(
+    "sig, group",
+    [(signal.SIGTERM, False), (signal.SIGINT, True)],
+    ids=["SIGTERM to the sweep", "SIGINT to its process group (Ctrl-C)"],
+)
+def test_sigterm_to_a_sweep_stops_its_cases_with_their_checkpoints(tmp_path, sig, group):
     """The sweep passes the signal on: the running case saves its checkpoint, no new case
-    starts, the sweep exits 143 saying how to resume, and --resume completes every case.
-    A second sweep in the same folder meanwhile is refused."""
+    starts, the sweep exits 128 + the signal saying how to resume, and --resume completes
+    every case. A second sweep in the same folder meanwhile is refused. A terminal's Ctrl-C
+    signals the sweep's whole process group: the case is signalled once all the same (twice,
+    it would stop at once, unsaved)."""
     spec = _sweep_spec(tmp_path)
     out = tmp_path / "out"
-    run = _Run([VIBROBOWL, "sweep", str(spec), "--out", str(out)])
+    run = _Run([VIBROBOWL, "sweep", str(spec), "--out", str(out)], group=group)
     _wait_for_the_first_case(run, out)
     again = subprocess.run(
         [VIBROBOWL, "sweep", str(spec), "--out", str(out), "--resume"],
@@ -185,11 +195,14 @@ def test_sigterm_to_a_sweep_stops_its_cases_with_their_checkpoints(tmp_path):
     )
     assert again.returncode == 2 and "is being written by another run" in again.stderr
     time.sleep(1.0)
-    run.proc.send_signal(signal.SIGTERM)
+    if group:
+        os.killpg(run.proc.pid, sig)
+    else:
+        run.proc.send_signal(sig)
     code, _, stderr = run.finish()
-    assert code == 143, stderr
+    assert code == 128 + sig, stderr
     last = stderr.strip().splitlines()[-1]
-    assert last.startswith("vibrobowl sweep: interrupted by SIGTERM; 0 of 2 cases done")
+    assert last.startswith(f"vibrobowl sweep: interrupted by {sig.name}; 0 of 2 cases done")
     assert last.endswith(f"resume with: vibrobowl sweep {spec} --out {out} --resume")
     assert "Traceback" not in stderr
     assert checkpoint.path_for(out / "cases" / "case_0000" / "results.h5").is_file()

@@ -87,6 +87,10 @@ class Worker:
             text=True,
             env=dict(os.environ, PYTHONUNBUFFERED="1"),
             preexec_fn=self._preexec,
+            # a session of its own: a terminal's Ctrl-C (SIGINT to its process group) reaches
+            # the sweep alone, which passes it on once; a case that got it twice, from the
+            # terminal and from the sweep, stopped at once without saving its checkpoint
+            start_new_session=True,
         )
 
     def run(self, config: str, items: list, out: str, resume: bool, env: dict) -> Outcome:
