@@ -106,3 +106,28 @@ def test_a_failed_case_ends_its_worker_with_the_message_a_run_prints(tmp_path):
         assert bad.stdout == "" and w.proc is None
     finally:
         w.close()
+
+
+def test_a_worker_retired_while_its_case_runs_closes_when_the_case_ends(monkeypatch):
+    """``close_workers`` at a sweep's end (on a Dask worker, which may run another sweep's
+    case meanwhile) retires a worker: closed at once when idle, else after its case."""
+    w = worker.Worker(set(), threading.Lock())
+    started, release, closed = threading.Event(), threading.Event(), []
+
+    def case(*args):
+        started.set()
+        release.wait(10)
+        return worker.Outcome(0, "{}", "")
+
+    monkeypatch.setattr(w, "_run", case)
+    monkeypatch.setattr(w, "close", lambda: closed.append(time.monotonic()))
+    thread = threading.Thread(target=w.run, args=("c.yaml", [], "o.h5", False, {}))
+    thread.start()
+    assert started.wait(10)
+    w.retire()
+    assert closed == []  # (its case still runs)
+    release.set()
+    thread.join(10)
+    assert len(closed) == 1
+    w.retire()  # idle: at once
+    assert len(closed) == 2

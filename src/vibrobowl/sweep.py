@@ -345,12 +345,13 @@ def _thread_worker() -> worker_process.Worker:
 
 def close_workers() -> None:
     """End this process's case workers (each exits as a process does, Taichi writing its
-    cache); the next case starts a new one. A Dask worker's are closed so by the sweep."""
+    cache; one running a case, once it ends); the next case starts a new one. A Dask
+    worker's are closed so by the sweep."""
     with _live_guard:
         found = list(_workers.values())
         _workers.clear()
     for w in found:
-        w.close()
+        w.retire()
 
 
 def _cores() -> int:

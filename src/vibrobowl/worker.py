@@ -77,6 +77,7 @@ class Worker:
     def __init__(self, live: set, guard: threading.Lock, preexec=None):
         self.proc: subprocess.Popen | None = None
         self._live, self._guard, self._preexec = live, guard, preexec
+        self._busy = self._retiring = False
 
     def _start(self) -> subprocess.Popen:
         return subprocess.Popen(
@@ -95,6 +96,26 @@ class Worker:
 
     def run(self, config: str, items: list, out: str, resume: bool, env: dict) -> Outcome:
         """Run one case; ``items``: its ``--set`` values; ``env``: variables it sees."""
+        with self._guard:
+            self._busy, self._retiring = True, False
+        try:
+            return self._run(config, items, out, resume, env)
+        finally:
+            with self._guard:
+                self._busy = False
+                retiring = self._retiring
+            if retiring:
+                self.close()
+
+    def retire(self) -> None:
+        """Close the worker now if no case runs in it, else once its case ends (a Dask
+        worker's may be running another sweep's case)."""
+        with self._guard:
+            self._retiring = self._busy
+        if not self._retiring:
+            self.close()
+
+    def _run(self, config, items, out, resume, env) -> Outcome:
         if self.proc is None or self.proc.poll() is not None:
             self.proc = self._start()
         proc = self.proc
