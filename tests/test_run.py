@@ -445,3 +445,29 @@ def test_startup_mode_runs_the_run_up_from_rest():
     assert s["lost_particles"] == 0
     assert s["steps"] * s["time_step_s"] == pytest.approx(s["simulated_time_s"])
     assert s["wall_energy_J"] > 0 and math.isfinite(s["circulation_rate_rad_s"])
+
+
+@pytest.mark.slow
+def test_a_signal_in_the_last_chunk_says_the_run_is_whole(tmp_path, monkeypatch, capsys):
+    """A SIGTERM that comes while the last chunk of steps runs finds nothing left to stop:
+    the run writes its results and exits 0, and says so (the handler had said it would save
+    a checkpoint and stop). The signal is requested as the pipeline returns."""
+    import signal
+
+    from vibrobowl import checkpoint, cli, simulate
+
+    real = simulate.run
+
+    def late(*args, **kwargs):
+        result = real(*args, **kwargs)
+        checkpoint.request_stop(signal.SIGTERM)
+        return result
+
+    monkeypatch.setattr(simulate, "run", late)
+    out = tmp_path / "r.h5"
+    code = cli.main(["run", str(QUICK), *_sets([*SMALL, "parts=[]"]), "--out", str(out), "--json"])
+    err = capsys.readouterr().err
+    assert code == 0 and out.is_file()
+    assert not checkpoint.path_for(out).exists()
+    assert "SIGTERM came as the run ended: its results are whole" in err
+    assert checkpoint.stop_requested() == 0  # (cleared for whatever runs next)

@@ -324,7 +324,7 @@ def _run(args, scenario) -> dict:
         bar.update(min(done, total) - bar.n)
 
     from . import lock
-    from .checkpoint import Interrupted, path_for
+    from .checkpoint import Interrupted, path_for, stop_requested
 
     saved = path_for(out)
     # one run at a time writes this output; SIGINT and SIGTERM save a checkpoint and stop
@@ -349,6 +349,16 @@ def _run(args, scenario) -> dict:
         write_run(out, scenario, result)
         xdmf = write_run_xdmf(out)
         saved.unlink(missing_ok=True)  # the result is whole: nothing left to resume
+        late = stop_requested()
+        if late:  # (the signal came in the last chunk of steps: the run had nothing left)
+            import signal
+
+            print(
+                f"vibrobowl run: {signal.Signals(late).name} came as the run ended: its "
+                f"results are whole ({out}), there is nothing to resume",
+                file=sys.stderr,
+                flush=True,
+            )
     s = result.summary.to_dict()
     if not args.json:
         print(
