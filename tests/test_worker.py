@@ -22,6 +22,8 @@ TINY = [
     "simulation.measure_from=0.01",
     "simulation.threads=1",
 ]
+# the same at the other angle: a case of the same shape
+AT_270 = TINY + ["machine.unbalance.separation_deg=270"]
 # the summary's keys that are timings or the file written, not results
 TIMINGS = {"wall_time_s", "particle_steps_per_s", "output"}
 
@@ -51,13 +53,7 @@ def test_a_kept_worker_compiles_nothing_for_a_same_shaped_case_and_gives_its_bit
         first = kept.run(str(QUICK), TINY, str(tmp_path / "a.h5"), False, {})
         assert first.returncode == 0, first.stderr
         assert not first.kept
-        second = kept.run(
-            str(QUICK),
-            TINY + ["machine.unbalance.separation_deg=270"],
-            str(tmp_path / "b.h5"),
-            False,
-            {},
-        )
+        second = kept.run(str(QUICK), AT_270, str(tmp_path / "b.h5"), False, {})
         assert second.returncode == 0, second.stderr
         assert second.kept and second.compiled <= 3, second.compiled
         assert not live  # (a process is in the set only while a case runs)
@@ -76,13 +72,7 @@ def test_a_kept_worker_compiles_nothing_for_a_same_shaped_case_and_gives_its_bit
         assert not (tmp_path / "c.h5").exists()
 
         # the second case again, now in a worker of its own: the same results, bit for bit
-        alone = kept.run(
-            str(QUICK),
-            TINY + ["machine.unbalance.separation_deg=270"],
-            str(tmp_path / "alone.h5"),
-            False,
-            {},
-        )
+        alone = kept.run(str(QUICK), AT_270, str(tmp_path / "alone.h5"), False, {})
         assert alone.returncode == 0, alone.stderr
         assert not alone.kept
     finally:

@@ -434,13 +434,18 @@ def _run_local(sweep, out, todo, workers, threads, records, progress):
                 pool.submit(run_case, str(sweep.base), str(out), c, threads, workers): c
                 for c in todo
             }
-            for f in as_completed(futures):
-                rec = f.result()
-                records[rec["id"]] = rec
-                if progress:
-                    progress(len(records), len(todo), rec)
+            _collect(as_completed(futures), records, len(todo), progress)
     finally:
         close_workers()
+
+
+def _collect(finished, records: dict, total: int, progress) -> None:
+    """Each case's record into ``records`` as its future finishes, told to ``progress``."""
+    for f in finished:
+        rec = f.result()
+        records[rec["id"]] = rec
+        if progress:
+            progress(len(records), total, rec)
 
 
 def _run_dask(sweep, out, todo, address, workers, records, progress):
@@ -486,11 +491,7 @@ def _run_dask(sweep, out, todo, address, workers, records, progress):
             done = threading.Event()
             watcher = _stop_workers_on_signal(client, done)
             try:
-                for f in as_completed(futures):
-                    rec = f.result()
-                    records[rec["id"]] = rec
-                    if progress:
-                        progress(len(records), len(todo), rec)
+                _collect(as_completed(futures), records, len(todo), progress)
             finally:
                 done.set()
                 watcher.join(5)
