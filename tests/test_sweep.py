@@ -5,6 +5,7 @@ import json
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -210,3 +211,49 @@ def test_cases_are_told_how_many_run_at_once(tmp_path, monkeypatch):
     assert seen == ["2", "2"]
     sweep.run(s, tmp_path / "one", workers=1)
     assert seen[2:] == ["1", "1"]
+
+
+class _Recorder:
+    """A case worker that runs nothing (each case "prints" an empty summary) and notes which
+    thread ran and closed it, and each case's grain radius."""
+
+    seen: list = []
+
+    def __init__(self, live, guard, preexec=None):
+        self.started = None
+
+    def run(self, config, items, out, resume, env):
+        self.started = self.started or threading.get_ident()
+        radius = next(i for i in items if i.startswith("media.radius="))
+        _Recorder.seen.append(("run", threading.get_ident(), radius))
+        time.sleep(0.2)
+        return worker.Outcome(0, "{}", "")
+
+    def retire(self):
+        self.close()
+
+    def close(self):
+        _Recorder.seen.append(("close", threading.get_ident(), self.started))
+
+
+def test_local_workers_keep_to_a_shape_and_end_in_the_thread_that_started_them(
+    tmp_path, monkeypatch
+):
+    """Two workers, two shapes (grain radii) of two cases each: each worker runs the two
+    cases of one shape (its kernels kept between them), and is closed by the thread that
+    started it, while that thread lives — a worker dies with it (PR_SET_PDEATHSIG), before
+    Taichi has written what it compiled to its cache."""
+    _Recorder.seen = []
+    monkeypatch.setattr(worker, "Worker", _Recorder)
+    axes = {"machine.unbalance.separation_deg": [90, 270], "media.radius": [0.002, 0.0025]}
+    s = sweep.load(_write(tmp_path, axes=axes))
+    sweep.run(s, tmp_path / "out", workers=2)
+    runs = [(t, r) for what, t, r in _Recorder.seen if what == "run"]
+    assert len(runs) == 4
+    by_thread: dict = {}
+    for t, r in runs:
+        by_thread.setdefault(t, []).append(r)
+    assert sorted(len(set(rs)) for rs in by_thread.values()) == [1, 1]
+    assert len({rs[0] for rs in by_thread.values()}) == 2
+    closes = [(t, started) for what, t, started in _Recorder.seen if what == "close"]
+    assert sorted(closes) == sorted((t, t) for t in by_thread)

@@ -343,13 +343,18 @@ def _thread_worker() -> worker_process.Worker:
     return found
 
 
-def close_workers() -> None:
+def close_workers(this_thread: bool = False) -> None:
     """End this process's case workers (each exits as a process does, Taichi writing its
-    cache; one running a case, once it ends); the next case starts a new one. A Dask
-    worker's are closed so by the sweep."""
+    cache; one running a case, once it ends), or only this thread's; the next case starts
+    a new one. A Dask worker's are closed so by the sweep, while the threads that started
+    them live (a worker dies with its thread: Linux's PR_SET_PDEATHSIG)."""
     with _live_guard:
-        found = list(_workers.values())
-        _workers.clear()
+        if this_thread:
+            mine = _workers.pop(threading.get_ident(), None)
+            found = [mine] if mine is not None else []
+        else:
+            found = list(_workers.values())
+            _workers.clear()
     for w in found:
         w.retire()
 
@@ -391,6 +396,12 @@ def _by_shape(sweep: Sweep, cases: list) -> list:
     """``cases`` with those of one shape (:func:`vibrobowl.worker.signature`) next to each
     other, in their order otherwise: a case worker keeps its compiled kernels from one case
     to the next only within a shape."""
+    keys = _shapes(sweep, cases)
+    return [c for _, c in sorted(zip(keys, cases), key=lambda kc: kc[0])]
+
+
+def _shapes(sweep: Sweep, cases: list) -> list[int]:
+    """Each case's shape, as the index of the first case of that shape."""
     first: dict = {}
     signed: dict = {}  # (a seed is shape-free: one config loaded for a case's repeats)
     keys = []
@@ -399,7 +410,37 @@ def _by_shape(sweep: Sweep, cases: list) -> list:
         if items not in signed:
             signed[items] = worker_process.signature(sweep.base, items)
         keys.append(first.setdefault(signed[items], i))
-    return [c for _, c in sorted(zip(keys, cases), key=lambda kc: kc[0])]
+    return keys
+
+
+class _Plan:
+    """Which case a local worker runs next: another of the shape it ran last; else the
+    first of a shape no other worker runs; else the first left. So that with several
+    workers and shapes each worker stays with a shape (its kernels kept) while the shapes
+    last."""
+
+    def __init__(self, cases: list, shapes: list):
+        self._left = list(zip(shapes, cases))
+        self._running: dict = {}  # worker → the shape it runs
+        self._lock = threading.Lock()
+
+    def take(self, me):
+        with self._lock:
+            if not self._left:
+                self._running.pop(me, None)
+                return None
+            mine = self._running.get(me)
+            others = {k for w, k in self._running.items() if w != me}
+            pick = next((i for i, (k, _) in enumerate(self._left) if k == mine), None)
+            if pick is None:
+                pick = next((i for i, (k, _) in enumerate(self._left) if k not in others), 0)
+            shape, case = self._left.pop(pick)
+            self._running[me] = shape
+            return case
+
+    def stop(self) -> None:
+        with self._lock:
+            self._left.clear()
 
 
 def _prepare(sweep: Sweep, out: Path, resume: bool) -> None:
@@ -425,27 +466,52 @@ def _prepare(sweep: Sweep, out: Path, resume: bool) -> None:
 
 
 def _run_local(sweep, out, todo, workers, threads, records, progress):
-    from concurrent.futures import ThreadPoolExecutor, as_completed
+    import queue
+
+    plan = _Plan(todo, _shapes(sweep, todo))
+    finished: queue.Queue = queue.Queue()
+
+    def drain(me):  # one worker's cases, one after another
+        try:
+            while (case := plan.take(me)) is not None:
+                finished.put(run_case(str(sweep.base), str(out), case, threads, workers))
+        except BaseException as exc:  # (reported by the sweep's thread, once all are done)
+            plan.stop()
+            finished.put(exc)
+        finally:
+            # its worker ends while this thread lives: the worker dies with the thread that
+            # started it (PR_SET_PDEATHSIG), killed before Taichi could write its cache
+            close_workers(this_thread=True)
+            finished.put(None)
 
     # threads only wait on their case workers' processes: the processes are the pool
+    pool = [threading.Thread(target=drain, args=(k,), daemon=True) for k in range(workers)]
+    errors = []
     try:
-        with ThreadPoolExecutor(max_workers=workers) as pool:
-            futures = {
-                pool.submit(run_case, str(sweep.base), str(out), c, threads, workers): c
-                for c in todo
-            }
-            _collect(as_completed(futures), records, len(todo), progress)
+        for thread in pool:
+            thread.start()
+        ended = 0
+        while ended < len(pool):
+            item = finished.get()
+            if item is None:
+                ended += 1
+            elif isinstance(item, BaseException):
+                errors.append(item)
+            else:
+                _record(item, records, len(todo), progress)
     finally:
+        plan.stop()
+        for thread in pool:
+            thread.join()
         close_workers()
+    if errors:
+        raise errors[0]
 
 
-def _collect(finished, records: dict, total: int, progress) -> None:
-    """Each case's record into ``records`` as its future finishes, told to ``progress``."""
-    for f in finished:
-        rec = f.result()
-        records[rec["id"]] = rec
-        if progress:
-            progress(len(records), total, rec)
+def _record(rec: dict, records: dict, total: int, progress) -> None:
+    records[rec["id"]] = rec
+    if progress:
+        progress(len(records), total, rec)
 
 
 def _run_dask(sweep, out, todo, address, workers, records, progress):
@@ -491,7 +557,8 @@ def _run_dask(sweep, out, todo, address, workers, records, progress):
             done = threading.Event()
             watcher = _stop_workers_on_signal(client, done)
             try:
-                _collect(as_completed(futures), records, len(todo), progress)
+                for f in as_completed(futures):
+                    _record(f.result(), records, len(todo), progress)
             finally:
                 done.set()
                 watcher.join(5)
