@@ -288,7 +288,7 @@ def _case(request: dict, previous: str | None) -> tuple[dict, str | None]:
         for item in request["set"]:
             argv += ["--set", item]
         argv += ["--resume"] if request["resume"] else []
-        before = _compiled()
+        before = _compiled() if kept else 0  # (a restart forgets what was compiled)
         try:
             code = cli.main(argv)
         except SystemExit as exc:  # (argparse)
