@@ -226,7 +226,7 @@ class _Recorder:
         self.started = self.started or threading.get_ident()
         radius = next(i for i in items if i.startswith("media.radius="))
         _Recorder.seen.append(("run", threading.get_ident(), radius))
-        time.sleep(0.2)
+        time.sleep(0.5)  # (both threads have taken their first case long before)
         return worker.Outcome(0, "{}", "")
 
     def retire(self):

@@ -380,28 +380,25 @@ def run(
     out = Path(out)
     _prepare(sweep, out, resume)
     with lock.holding(out / ".lock", str(out)):  # one sweep at a time in this folder
-        todo = _by_shape(sweep, [c for c in sweep.cases if not is_complete(out, c)])
+        todo = [c for c in sweep.cases if not is_complete(out, c)]
+        # the cases of a shape next to each other, in their order otherwise: a case worker
+        # keeps its compiled kernels from one case to the next only within a shape
+        shapes = dict(zip((c.id for c in todo), _shapes(sweep, todo)))
+        todo.sort(key=lambda c: shapes[c.id])
         records: dict[str, dict] = {}
         if dask is None:
             workers = max(1, min(workers or 1, len(todo) or 1))
             threads = max(1, _cores() // workers)
-            _run_local(sweep, out, todo, workers, threads, records, progress)
+            _run_local(sweep, out, todo, shapes, workers, threads, records, progress)
         else:
             _run_dask(sweep, out, todo, dask, workers, records, progress)
         rows = write_table(sweep, out, records)
     return rows
 
 
-def _by_shape(sweep: Sweep, cases: list) -> list:
-    """``cases`` with those of one shape (:func:`vibrobowl.worker.signature`) next to each
-    other, in their order otherwise: a case worker keeps its compiled kernels from one case
-    to the next only within a shape."""
-    keys = _shapes(sweep, cases)
-    return [c for _, c in sorted(zip(keys, cases), key=lambda kc: kc[0])]
-
-
 def _shapes(sweep: Sweep, cases: list) -> list[int]:
-    """Each case's shape, as the index of the first case of that shape."""
+    """Each case's shape (:func:`vibrobowl.worker.signature`), as the index of the first
+    case of that shape."""
     first: dict = {}
     signed: dict = {}  # (a seed is shape-free: one config loaded for a case's repeats)
     keys = []
@@ -465,10 +462,10 @@ def _prepare(sweep: Sweep, out: Path, resume: bool) -> None:
         tmp.write_text(resolved)
 
 
-def _run_local(sweep, out, todo, workers, threads, records, progress):
+def _run_local(sweep, out, todo, shapes, workers, threads, records, progress):
     import queue
 
-    plan = _Plan(todo, _shapes(sweep, todo))
+    plan = _Plan(todo, [shapes[c.id] for c in todo])
     finished: queue.Queue = queue.Queue()
 
     def drain(me):  # one worker's cases, one after another
@@ -503,7 +500,6 @@ def _run_local(sweep, out, todo, workers, threads, records, progress):
         plan.stop()
         for thread in pool:
             thread.join()
-        close_workers()
     if errors:
         raise errors[0]
 

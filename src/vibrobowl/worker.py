@@ -126,6 +126,11 @@ class Worker:
             self._live.add(proc)
         try:
             reply = None
+            from .checkpoint import stop_requested  # (h5py and the results: not at import)
+
+            stop = stop_requested()
+            if stop:  # (the sweep's signal came before it could pass it on: run nothing)
+                return Outcome(128 + stop, "", "")
             with contextlib.suppress(BrokenPipeError, OSError):
                 proc.stdin.write(json.dumps(request) + "\n")
                 proc.stdin.flush()
