@@ -219,8 +219,8 @@ def is_complete(out: Path, case: Case) -> bool:
 
 
 def _die_with_parent():  # pragma: no cover - runs in the child
-    """Linux: the case's process is killed when the sweep's is (no orphan writing a result
-    after a kill)."""
+    """Linux: a case worker is killed when the thread of the sweep that started it ends (no
+    orphan writing a result after a kill; close a worker before its thread ends)."""
     try:
         import ctypes
 
@@ -229,7 +229,7 @@ def _die_with_parent():  # pragma: no cover - runs in the child
         pass
 
 
-# The cases' processes running now (local pool), for forward_signal
+# The case workers running a case now (this process's threads'), for forward_signal
 _live: set = set()
 _live_guard = threading.Lock()
 
@@ -300,21 +300,21 @@ def run_case(base: str, out: str, case: Case, threads: int, together: int = 1) -
         return worker.run(str(base), items, str(result), resume, env)
 
     resume = checkpoint.is_file()
-    proc = launch(resume)
+    outcome = launch(resume)
     stale = ("different scenario", "start afresh")  # (checkpoint.load's words)
-    if proc.returncode != 0 and resume and any(w in proc.stderr for w in stale):
+    if outcome.returncode != 0 and resume and any(w in outcome.stderr for w in stale):
         checkpoint.unlink(missing_ok=True)  # a stale or damaged checkpoint: start afresh
-        proc = launch(False)
+        outcome = launch(False)
     stopped = stop_requested()
-    if stopped and proc.returncode in (128 + stopped, -stopped):
+    if stopped and outcome.returncode in (128 + stopped, -stopped):
         return pending  # stopped by the sweep's signal (its checkpoint saved, if it began)
-    if proc.returncode != 0:
-        lines = [line for line in proc.stderr.strip().splitlines() if line.strip()]
-        error = lines[-1] if lines else f"exit status {proc.returncode}"
+    if outcome.returncode != 0:
+        lines = [line for line in outcome.stderr.strip().splitlines() if line.strip()]
+        error = lines[-1] if lines else f"exit status {outcome.returncode}"
         with atomic_path(folder / "error.txt") as tmp:
-            tmp.write_text(proc.stderr)
+            tmp.write_text(outcome.stderr)
         return {"id": case.id, "status": "failed", "error": error, "summary": None}
-    summary = json.loads(proc.stdout)
+    summary = json.loads(outcome.stdout)
     record = {
         "case": case.id,
         "values": case.values,
