@@ -159,6 +159,15 @@ def _wait_for_the_first_case(run, out):
         time.sleep(0.05)
 
 
+def _holder(lock_file) -> int:
+    """The process id a lock file names, once written."""
+    deadline = time.monotonic() + 60
+    while not (text := lock_file.read_text().strip()).isdigit():
+        assert time.monotonic() < deadline, f"{lock_file} names no process"
+        time.sleep(0.02)
+    return int(text)
+
+
 def _resume_completes(spec, out):
     """``vibrobowl sweep SPEC --out OUT --resume`` finishes both cases."""
     done = subprocess.run(
@@ -187,12 +196,19 @@ def test_sigterm_to_a_sweep_stops_its_cases_with_their_checkpoints(tmp_path, sig
     out = tmp_path / "out"
     run = _Run([VIBROBOWL, "sweep", str(spec), "--out", str(out)], group=group)
     _wait_for_the_first_case(run, out)
-    again = subprocess.run(
-        [VIBROBOWL, "sweep", str(spec), "--out", str(out), "--resume"],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    # (the case's worker is held still while the second sweep starts and is refused: on a
+    # loaded machine that took long enough for the case to end before the signal)
+    worker = _holder(out / "cases" / "case_0000" / "results.h5.lock")
+    os.kill(worker, signal.SIGSTOP)
+    try:
+        again = subprocess.run(
+            [VIBROBOWL, "sweep", str(spec), "--out", str(out), "--resume"],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+    finally:
+        os.kill(worker, signal.SIGCONT)
     assert again.returncode == 2 and "is being written by another run" in again.stderr
     time.sleep(1.0)
     if group:
