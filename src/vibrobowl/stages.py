@@ -138,9 +138,11 @@ def machine_every(setup: Setup) -> int:
 def _weight(setup: Setup) -> float:
     """Σ m·g·r of the grains and parts (r: a part's largest member sphere), J: the scale of
     'at rest'."""
+    from .kernels import views
+
     model, g = setup.model, setup.scenario.machine.gravity
     grains, parts = model.n_grains, model.parts
-    radius = model.radius.to_numpy()
+    radius = views.read(model.radius)
     part_size = (
         np.array([t.radii.max() for t in parts.templates])[parts.group]
         if (parts.count)

@@ -3,6 +3,7 @@ machine of a finished scope are handed to the next same-shaped build, which then
 kernel and steps to the same bits as new objects would."""
 
 import numpy as np
+import pytest
 from taichi.lang import impl
 
 from helpers import dem as h
@@ -10,6 +11,21 @@ from vibrobowl.dem import pool
 
 X, V = h.TRIO_X, h.TRIO_V
 _engine, _run = h.trio_engine, h.trio_run
+
+
+# pool.load, pool.read and a reused object's zeroing on the CPU (straight through the
+# fields' memory, vibrobowl.kernels.views) and as off the CPU (by a kernel for the set)
+PATHS = pytest.mark.parametrize("path", ["memory", "kernel"])
+
+
+def _path(path, monkeypatch) -> dict:
+    """The kernels a load or read may compile on ``path``: (first, again)."""
+    from vibrobowl.kernels import views
+
+    if path == "kernel":
+        monkeypatch.setattr(views, "available", lambda: False)
+        return {"first": (1, 1), "again": (1, 1)}
+    return {"first": (0, 1), "again": (0, 0)}  # (the first: a new tree's address)
 
 
 def _compiled() -> int:
@@ -45,7 +61,8 @@ def test_a_second_same_shaped_engine_reuses_the_first_compiles_nothing_and_gives
     np.testing.assert_array_equal(a["x"], b3["x"])
 
 
-def test_a_reused_objects_fields_are_zero_even_where_they_held_nan_or_inf():
+@PATHS
+def test_a_reused_objects_fields_are_zero_even_where_they_held_nan_or_inf(path, monkeypatch):
     """A pooled object handed out again has every field zero, as a new one: vectors and
     matrices too, where the last user left NaN or infinity (a run that diverged), which
     scaling by zero would keep."""
@@ -54,6 +71,7 @@ def test_a_reused_objects_fields_are_zero_even_where_they_held_nan_or_inf():
     from vibrobowl.kernels import runtime
 
     runtime.init(precision="f64", threads=1)
+    _path(path, monkeypatch)
 
     @ti.data_oriented
     class Owner:
@@ -104,16 +122,18 @@ def test_a_new_seed_keeps_taichi_and_another_precision_empties_the_pool():
     assert h.taichi_program() is not program and not pool._free
 
 
-def test_one_load_stores_what_from_numpy_stores_and_compiles_once_for_its_fields():
+@PATHS
+def test_one_load_stores_what_from_numpy_stores(path, monkeypatch):
     """pool.load: each field holds the bits its own ``from_numpy`` gives (f64 values cast
-    to f32 and i8 as Taichi casts them; vectors, matrices, 2-d and 0-d fields), one kernel
-    for the set, compiled on the first load only; a wrong shape writes nothing."""
-    import pytest
+    to f32 and i8 as Taichi casts them; vectors, matrices, 2-d and 0-d fields); through
+    the fields' memory no kernel but one for the fields' tree (its address); by a kernel,
+    one for the set, compiled on the first load only. A wrong shape writes nothing."""
     import taichi as ti
 
     from vibrobowl.kernels import runtime
 
     runtime.init(precision="f64", threads=1)
+    compiles = _path(path, monkeypatch)
     rng = np.random.default_rng(3)
     kinds = [
         (lambda: ti.field(ti.f32, 17), rng.normal(size=17) * 1e3),
@@ -134,7 +154,8 @@ def test_one_load_stores_what_from_numpy_stores_and_compiles_once_for_its_fields
         field.from_numpy(values)
     before = _compiled()
     pool.load([(f, v) for f, (_, v) in zip(loaded, kinds)])
-    assert _compiled() - before == 1  # one kernel for the ten fields
+    lo, hi = compiles["first"]
+    assert lo <= _compiled() - before <= hi  # (by a kernel: one for the ten fields)
     for a, b in zip(loaded, direct):
         assert a.to_numpy().dtype == b.to_numpy().dtype
         np.testing.assert_array_equal(a.to_numpy(), b.to_numpy())
@@ -142,21 +163,24 @@ def test_one_load_stores_what_from_numpy_stores_and_compiles_once_for_its_fields
     before = _compiled()
     pool.load(list(zip(loaded[:4], again)))  # another set of fields: its own kernel
     pool.load(list(zip(loaded[:4], again)))  # the same set: compiled already
-    assert _compiled() - before == 1
+    lo, hi = compiles["again"]
+    assert lo <= _compiled() - before <= hi
     assert loaded[0].to_numpy()[0] == np.float32(again[0][0])
     with pytest.raises(ValueError, match=r"shape \(16,\) for a field of shape \(17,\)"):
         pool.load([(loaded[3], np.zeros(9)), (loaded[0], np.zeros(16))])
     assert loaded[3].to_numpy()[0] == again[3][0]  # (nothing written)
 
 
-def test_one_read_gives_what_to_numpy_gives():
-    """pool.read: each array is its field's ``to_numpy`` (type, shape, bits), one kernel for
-    the set; what load stored, read returns."""
+@PATHS
+def test_one_read_gives_what_to_numpy_gives(path, monkeypatch):
+    """pool.read: each array is its field's ``to_numpy`` (type, shape, bits), a copy; by a
+    kernel, one for the set; through the memory, none; what load stored, read returns."""
     import taichi as ti
 
     from vibrobowl.kernels import runtime
 
     runtime.init(precision="f64", threads=1)
+    _path(path, monkeypatch)
     rng = np.random.default_rng(5)
     fields = [
         ti.field(ti.f32, 11),
@@ -173,9 +197,65 @@ def test_one_read_gives_what_to_numpy_gives():
     pool.load(zip(fields, values))
     before = _compiled()
     arrays = pool.read(fields)
-    assert _compiled() - before == 1
+    assert _compiled() - before == (1 if path == "kernel" else 0)
     for field, array in zip(fields, arrays):
         expected = field.to_numpy()
         assert array.dtype == expected.dtype and array.shape == expected.shape
         np.testing.assert_array_equal(array, expected)
     np.testing.assert_array_equal(arrays[1], values[1])  # (f64: what was loaded, exactly)
+    arrays[1][...] = 0.0  # (a copy: the field keeps its values)
+    np.testing.assert_array_equal(fields[1].to_numpy(), values[1])
+
+
+def test_a_fields_memory_as_numpy_is_the_field():
+    """vibrobowl.kernels.views.array: the field's ``to_numpy`` in shape, type and values,
+    for scalar, vector, matrix and struct fields of 0 to 2 indices in trees made one after
+    the other; a write to it is a write to the field (a kernel reads it)."""
+    import taichi as ti
+    from taichi.lang.matrix import MatrixField
+
+    from vibrobowl.kernels import runtime, views
+
+    runtime.init(precision="f64", threads=1)
+    rng = np.random.default_rng(11)
+
+    @ti.dataclass
+    class Pair:
+        a: ti.f32
+        v: ti.types.vector(3, ti.f64)
+        k: ti.i8
+
+    def made():
+        pairs = Pair.field(shape=9)
+        return [
+            ti.field(ti.f32, 13),
+            ti.Vector.field(3, ti.f64, 7),
+            ti.field(ti.i8, (5, 3)),
+            ti.Matrix.field(2, 3, ti.f32, 4),
+            ti.field(ti.i32, ()),
+            ti.Vector.field(3, ti.f64, (6, 2)),
+            ti.Vector.field(2, ti.f64, ()),
+            *(pairs.get_member_field(k) for k in pairs.keys),
+        ]
+
+    @ti.kernel
+    def total(f: ti.template()) -> ti.f64:
+        s = 0.0
+        for i in ti.grouped(f):
+            if ti.static(isinstance(f, MatrixField)):
+                s += ti.cast(f[i], ti.f64).sum()
+            else:
+                s += f[i]
+        return s
+
+    for tree in range(2):  # (the second tree's fields after the first's kernels ran)
+        fields = made()
+        for field in fields:
+            expected = rng.integers(-50, 50, pool._shape(field))
+            pool.load([(field, expected)])
+            got = views.array(field)
+            assert got.shape == field.to_numpy().shape and got.dtype == field.to_numpy().dtype
+            np.testing.assert_array_equal(got, field.to_numpy(), err_msg=f"{tree}: {field}")
+            np.testing.assert_array_equal(got, expected)
+            got[...] = 1
+            assert total(field) == got.size

@@ -13,7 +13,7 @@ import taichi as ti
 from ..dynamics.motion import BowlMotion, HeldMotion
 from ..dynamics.rotation import rotation_matrix
 from ..errors import ModelError
-from ..kernels import awake, clump, integrate, ledger, status, step, walls
+from ..kernels import awake, clump, integrate, ledger, status, step, views, walls
 from ..kernels.status import STATUS_ESCAPED
 from ..metrics.machine import ROW
 from . import order, pool
@@ -97,8 +97,8 @@ class Workspace:
         self.wall_sum = F.scalar(ti.i64, 6)
         self.trace = F.vector(TRACE, ti.f64, FRAMES)
         F.done()
-        self.culprit[None] = n  # (none yet: past every slot)
-        self.overlap_culprit[None] = n
+        # (none yet: past every slot)
+        pool.load([(self.culprit, np.asarray(n)), (self.overlap_culprit, np.asarray(n))])
         # the step's kernels bound to it (:meth:`kernels`), which a reused one keeps
         self._bound: dict = self.__dict__.get("_bound", {})
 
@@ -143,14 +143,14 @@ class Engine:
         self.sort_every = int(sort_every)
         self.sorts = 0
         order.align(model, state)  # (a state from a checkpoint: the model takes its order)
-        self._ids = state.grain_id.to_numpy()[: model.n_grains]
+        self._ids = views.read(state.grain_id)[: model.n_grains]
         self.machine = Machine.prescribed() if machine is None else machine
         self.coupled = self.machine.coupled
-        self.machine.dt[None] = self.dt
+        pool.load([(self.machine.dt, np.asarray(self.dt))])
         self.work = Workspace(model)
         self._k = self.work.kernels(model, state, self.machine)
         self.rebuilds = 0
-        self._half_skin2 = (0.5 * float(model.skin[None])) ** 2
+        self._half_skin2 = (0.5 * float(views.read(model.skin))) ** 2
         self._frame = 0  # the frame-table slot of the state's time
         self._frame_arrays: list[np.ndarray] | None = None  # (_load_frames)
         self._record: int | None = None  # keep the machine's state every so many steps
@@ -217,7 +217,7 @@ class Engine:
     def bowl_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """(the bowl's centre of mass (3,) m, rotation body → lab (3, 3)) now."""
         if self.coupled:
-            q = self.state.bowl_q.to_numpy()
+            q = views.read(self.state.bowl_q)
             return q[:3].copy(), rotation_matrix(q[3:])
         c, rot, _, _ = self.motion.frames(self.time)
         return c, rot
@@ -225,7 +225,7 @@ class Engine:
     def wall_force(self) -> np.ndarray:
         """The charge's force (N) and moment (N·m, about the bowl's centre of mass) on the
         bowl at the last step, lab frame, (6,)."""
-        return self.state.bowl_wall.to_numpy()
+        return views.read(self.state.bowl_wall)
 
     def record(self, every: int | None) -> None:
         """Keep the machine's state every ``every`` steps (None: stop); :meth:`history`
@@ -245,7 +245,7 @@ class Engine:
         keep = steps % self._record == 0
         if not keep.any():
             return
-        rows = self.work.trace.to_numpy()[:block][keep]
+        rows = views.read(self.work.trace)[:block][keep]
         t = self.state.time_origin + steps[keep] * self.dt
         if not self.coupled:
             q, qd = self.motion.coordinates(t)
@@ -307,7 +307,7 @@ class Engine:
         if np.array_equal(perm, np.arange(len(perm))):
             return  # (in order already: nothing moves, and the lists hold)
         order.permute(self.model, self.state, self.work, perm)
-        self._ids = self.state.grain_id.to_numpy()[: self.model.n_grains]
+        self._ids = views.read(self.state.grain_id)[: self.model.n_grains]
         self._rebuild()
         self.sorts += 1
 
@@ -386,7 +386,7 @@ class Engine:
     @property
     def lost(self) -> int:
         """Free grains that escaped over the rim so far."""
-        status = self.state.status.to_numpy()[: self.model.n_grains]
+        status = views.read(self.state.status)[: self.model.n_grains]
         return int(np.count_nonzero(status == STATUS_ESCAPED))
 
     @property
@@ -395,11 +395,11 @@ class Engine:
         if not self.model.n_clumps:
             return 0
         first = self.model.clump_members_np[:, 0]
-        return int(np.count_nonzero(self.state.status.to_numpy()[first] == STATUS_ESCAPED))
+        return int(np.count_nonzero(views.read(self.state.status)[first] == STATUS_ESCAPED))
 
     def _grains(self, field) -> np.ndarray:
         """The free grains' values of per-particle ``field``, in stable-id order."""
-        return order.stable(self._ids, field.to_numpy()[: self.model.n_grains])
+        return order.stable(self._ids, views.read(field)[: self.model.n_grains])
 
     def grain_positions(self) -> np.ndarray:
         """(grains, 3) m: the free grains' positions, lab frame (stable-id order, as every
@@ -417,26 +417,26 @@ class Engine:
     def escaped(self) -> np.ndarray:
         """(particles,) bool: escaped over the rim (frozen, out of every contact); the free
         grains in stable-id order, then the clump members."""
-        out = self.state.status.to_numpy()[: self.model.n] == STATUS_ESCAPED
+        out = views.read(self.state.status)[: self.model.n] == STATUS_ESCAPED
         g = self.model.n_grains
         out[:g] = order.stable(self._ids, out[:g])
         return out
 
     def clump_positions(self) -> np.ndarray:
         """(clumps, 3) m: the clumps' centres of mass, lab frame."""
-        return self.state.clump_x.to_numpy()[: self.model.n_clumps]
+        return views.read(self.state.clump_x)[: self.model.n_clumps]
 
     def clump_orientations(self) -> np.ndarray:
         """(clumps, 4): the clumps' orientation quaternions (w, x, y, z; body → lab)."""
-        return self.state.clump_q.to_numpy()[: self.model.n_clumps]
+        return views.read(self.state.clump_q)[: self.model.n_clumps]
 
     def translational_kinetic(self) -> float:
         """Σ ½·m·v² of the free grains and the clumps, J (what settling waits on)."""
         m = self.model
-        v = self.state.v.to_numpy()[: m.n_grains]
+        v = views.read(self.state.v)[: m.n_grains]
         kinetic = 0.5 * np.sum(m.mass_np[: m.n_grains] * np.sum(v * v, axis=1))
         if m.n_clumps:
-            vp = self.state.clump_v.to_numpy()[: m.n_clumps]
+            vp = views.read(self.state.clump_v)[: m.n_clumps]
             kinetic += 0.5 * np.sum(m.clump_mass_np * np.sum(vp * vp, axis=1))
         return kinetic
 
@@ -444,17 +444,17 @@ class Engine:
         """The parts' face maps since the start, (faces of all clumps, ``maps.N_MAP``), J (and
         counts; ``vibrobowl.kernels.maps.MAP_*``), clump by clump (``model.clump_faces_np``:
         each clump's first row and count)."""
-        return self.state.part_face.to_numpy()[: self.model.n_part_faces]
+        return views.read(self.state.part_face)[: self.model.n_part_faces]
 
     def part_spectra(self) -> np.ndarray:
         """(clumps, ``maps.SPECTRUM_BINS``) impacts counted on each clump by energy bin."""
-        return self.state.part_spectrum.to_numpy()[: self.model.n_clumps]
+        return views.read(self.state.part_spectrum)[: self.model.n_clumps]
 
     def wall_energy(self):
         """The map of each wall element since the start, J (and counts), shape (elements,
         ``maps.N_MAP``; ``vibrobowl.kernels.maps.MAP_*``), open contacts included."""
         walls.flush_wall_energy(self.model, self.state)
-        return self.state.wall_energy.to_numpy()
+        return views.read(self.state.wall_energy)
 
     def energies(self) -> dict[str, float]:
         """Energy ledger, J: kinetic, potential (gravity, 0 at z = 0), elastic (stored in
@@ -465,7 +465,7 @@ class Engine:
         ledger.energies(self.model, self.state, self.work, self.work.energy, self._frame)
         if self.model.n_clumps:
             clump.energies(self.model, self.state, self.work.energy)
-        e = self.work.energy.to_numpy()
+        e = views.read(self.work.energy)
         out = {name: float(e[k]) for k, name in enumerate(ledger.ENERGY_NAMES)}
         # (summed in slot order, kinetic … rolling, as the totals were always summed)
         out["total"] = float(

@@ -58,7 +58,7 @@ class Machine:
         """Take the numbers of ``model`` (the kernels read them at every step: an engine
         goes on with the new ones, no new compile)."""
         self.model = model
-        self.p[None] = {
+        numbers = {
             "mass": model.mass,
             "stiffness": model.stiffness,
             "damping": model.damping,
@@ -74,6 +74,8 @@ class Machine:
             "shaft_inertia": model.shaft_inertia,
             "tilt_reaction": model.tilt_reaction,
         }
+        # (through the fields' memory: a host write of the struct compiles a kernel a member)
+        pool.load((self.p.get_member_field(k), np.asarray(v)) for k, v in numbers.items())
 
     @classmethod
     def prescribed(cls) -> "Machine":
@@ -91,14 +93,13 @@ class Machine:
         """Set the bowl's coordinates q (6: m, rad), their rates qd (6), the shaft's
         (angle rad, speed rad/s) and the mode bits (``MODE_FREE``, ``MODE_DRIVE``) of
         ``state``; what is None stays."""
-        if q is not None:
-            state.bowl_q[None] = np.asarray(q, dtype=float).reshape(6).tolist()
-        if qd is not None:
-            state.bowl_qd[None] = np.asarray(qd, dtype=float).reshape(6).tolist()
-        if shaft is not None:
-            state.shaft[None] = [float(shaft[0]), float(shaft[1])]
-        if mode is not None:
-            state.bowl_mode[None] = int(mode)
+        given = [
+            (state.bowl_q, None if q is None else np.asarray(q, dtype=float).reshape(6)),
+            (state.bowl_qd, None if qd is None else np.asarray(qd, dtype=float).reshape(6)),
+            (state.shaft, None if shaft is None else np.asarray(shaft, dtype=float).reshape(2)),
+            (state.bowl_mode, None if mode is None else np.asarray(int(mode))),
+        ]
+        pool.load((field, values) for field, values in given if values is not None)
 
     @staticmethod
     def read(state) -> dict[str, np.ndarray]:

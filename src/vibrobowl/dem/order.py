@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..kernels import views
 from . import pool
 from .packing import morton_order
 from .state import PARTICLE_FIELDS
@@ -71,8 +72,8 @@ def spatial_order(model, state) -> np.ndarray:
     """The free grains' slots in Morton order of the grid cells they are in (ties: slot
     order; deterministic, whatever the threads did)."""
     g = model.n_grains
-    x = state.x.to_numpy()[:g]
-    return morton_order(x, float(model.cell_size[None]))
+    x = views.read(state.x)[:g]
+    return morton_order(x, float(views.read(model.cell_size)))
 
 
 def permute(model, state, work, perm: np.ndarray) -> None:
@@ -153,7 +154,7 @@ def _relabel_lists(state, full: np.ndarray) -> None:
 def align(model, state) -> None:
     """Put the model's per-grain slots in the order of ``state`` (a state restored from a
     checkpoint, or a new state over a model that a sorted state had put in its order)."""
-    ids = state.grain_id.to_numpy()[: model.n_grains]
+    ids = views.read(state.grain_id)[: model.n_grains]
     if np.array_equal(ids, model.grain_id[: model.n_grains]):
         return
     g = model.n_grains

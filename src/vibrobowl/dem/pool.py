@@ -12,7 +12,7 @@ with the same sizes (its rows for particles, ``Model.rows``, not the particles i
 list slots, materials, planes, grid, mesh and its grids, clumps and their surfaces), a state
 or a workspace over that same model object, a coupled
 machine (every engine shares the one prescribed machine) — is that object again: its
-fields zeroed (one kernel per object, compiled on its first reuse), then filled as a new
+fields zeroed (see :func:`load`), then filled as a new
 one's would be, so that it holds the same bits as a new object would and every kernel it
 meets is compiled already.
 
@@ -20,10 +20,12 @@ Objects made outside a scope are never handed out again. An object of a scope mu
 used once the scope has ended: the next same-shaped one is the same object. Restarting
 Taichi (another precision or thread count) forgets the pool: its fields are gone.
 
-:func:`load` fills a set of fields from numpy arrays with one kernel, where each field's
-``from_numpy`` would compile one of its own: a new model's, a state's and the motion's
-frames are loaded so; :func:`read` is its mirror (``to_numpy``), for a checkpoint's state
-and a sort.
+:func:`load` fills a set of fields from numpy arrays, where each field's ``from_numpy``
+would compile a kernel of its own: a new model's, a state's and the motion's frames are
+loaded so; :func:`read` is its mirror (``to_numpy``), for a checkpoint's state and a sort.
+On the CPU both go straight through the fields' memory (:mod:`vibrobowl.kernels.views`),
+and so does a reused object's zeroing: no kernel at all; elsewhere each is one kernel for
+the set of fields.
 """
 
 import contextlib
@@ -34,7 +36,7 @@ import numpy as np
 import taichi as ti
 from taichi.lang.matrix import MatrixField
 
-from ..kernels import runtime
+from ..kernels import runtime, views
 
 # shape key → objects free to be handed out again
 _free: dict[tuple, list] = {}
@@ -144,6 +146,11 @@ class Fields:
             owner.__dict__["_pool_shapes"] = [(k, v) for k, v in shapes.items() if k]
             owner.__dict__["_pool_0d"] = shapes.get((), [])
             return
+        if views.available():  # (constant zeros: NaN and infinities go too)
+            for _, group in owner._pool_shapes + [((), owner._pool_0d)]:
+                for field in group:
+                    views.array(field)[...] = 0
+            return
         with warnings.catch_warnings():  # (Taichi's note that the loop over fields unrolls)
             warnings.simplefilter("ignore", SyntaxWarning)
             _zero(owner)
@@ -198,18 +205,25 @@ _NUMPY = (np.float32, np.float64, np.int32, np.int8, np.uint8, np.int64)
 
 def load(items) -> None:
     """Fill fields from arrays, ``items`` (field, array) pairs: what each field's
-    ``from_numpy`` would store, by one kernel for the whole set (compiled once for those
-    fields; ``from_numpy`` compiles one a field, tens of milliseconds each)."""
-    items = list(items)
+    ``from_numpy`` would store. On the CPU straight into the fields' memory
+    (:mod:`vibrobowl.kernels.views`); elsewhere by one kernel for the whole set (compiled
+    once for those fields; ``from_numpy`` compiles one a field, tens of milliseconds each)."""
+    items = [(field, np.asarray(values)) for field, values in items]
+    for field, values in items:
+        if values.shape != _shape(field):
+            raise ValueError(
+                f"an array of shape {values.shape} for a field of shape {_shape(field)}"
+            )
+    if views.available():
+        for field, values in items:
+            np.copyto(views.array(field), values, casting="unsafe")
+        return
     plan, _ = _plan([field for field, _ in items])
-    parts = [[] for _ in _BUFFERS]
-    for (field, b, _), (_, values) in zip(plan, items):
-        values, shape = np.asarray(values), _shape(field)
-        if values.shape != shape:
-            raise ValueError(f"an array of shape {values.shape} for a field of shape {shape}")
-        parts[b].append(values.astype(_NUMPY[b], copy=False).ravel())
     if not plan:
         return
+    parts = [[] for _ in _BUFFERS]
+    for (field, b, _), (_, values) in zip(plan, items):
+        parts[b].append(values.astype(_NUMPY[b], copy=False).ravel())
     buffers = [np.concatenate(a) if a else np.zeros(1, t) for a, t in zip(parts, _NUMPY)]
     with warnings.catch_warnings():  # (Taichi's note that the loop over fields unrolls)
         warnings.simplefilter("ignore", SyntaxWarning)
@@ -217,8 +231,12 @@ def load(items) -> None:
 
 
 def read(fields) -> list[np.ndarray]:
-    """What each field's ``to_numpy`` gives, by one kernel for the set (as :func:`load`)."""
-    plan, sizes = _plan(list(fields))
+    """What each field's ``to_numpy`` gives (copies; as :func:`load`, on the CPU without a
+    kernel)."""
+    fields = list(fields)
+    if views.available():
+        return [views.read(field) for field in fields]
+    plan, sizes = _plan(fields)
     buffers = [np.empty(max(n, 1), t) for n, t in zip(sizes, _NUMPY)]
     if plan:
         with warnings.catch_warnings():
