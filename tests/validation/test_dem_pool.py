@@ -46,9 +46,8 @@ def test_a_second_same_shaped_engine_reuses_the_first_compiles_nothing_and_gives
         again = (id(second.model), id(second.state), id(second.work), id(second.machine))
         b = _run(second)
     assert again == ids  # (the machine: the one prescribed machine every engine shares)
-    # its kernels were the first's; the zeroing of its reused fields is the only new one
-    # of each of the model, state and workspace (one kernel each, on the first reuse)
-    assert _compiled() - before <= 3
+    # its kernels were the first's; its fields are zeroed and loaded through their memory
+    assert _compiled() == before
     for key in a:
         if key == "energy":
             assert a[key] == b[key]
@@ -59,6 +58,27 @@ def test_a_second_same_shaped_engine_reuses_the_first_compiles_nothing_and_gives
         b3 = _run(_engine())
     assert _compiled() == before  # the third compiles nothing at all
     np.testing.assert_array_equal(a["x"], b3["x"])
+
+
+def test_an_engine_whose_fields_move_by_kernels_gives_the_same_bits(monkeypatch):
+    """Off the CPU the fields are loaded, read and zeroed by kernels, and an engine's first
+    mid-step velocities copied by one (vibrobowl.kernels.views.available false): a new
+    engine and a reused one step to the bits of an engine on the CPU's memory path."""
+    from vibrobowl.kernels import views
+
+    runs = []
+    with pool.scope():
+        a = _run(_engine())
+        monkeypatch.setattr(views, "available", lambda: False)
+        runs.append(_run(_engine()))  # (new objects: the first's are still lent)
+    with pool.scope():
+        runs.append(_run(_engine()))  # (reused: zeroed and loaded by kernels)
+    for b in runs:
+        for key in a:
+            if key == "energy":
+                assert a[key] == b[key]
+            else:
+                np.testing.assert_array_equal(a[key], b[key], err_msg=key)
 
 
 @PATHS

@@ -168,7 +168,17 @@ class Engine:
         if self.steps == 0:
             # forces of the initial configuration, for the first half kick (dt = 0: no
             # history change, no velocity change)
-            integrate.start_halves(state, self.work)
+            w = self.work
+            if views.available():  # (no kernel to compile: straight through the memory)
+                for half, own in (
+                    (w.v_half, state.v),
+                    (w.w_half, state.w),
+                    (w.clump_v_half, state.clump_v),
+                    (w.clump_l_half, state.clump_l),
+                ):
+                    np.copyto(views.array(half), views.array(own), casting="unsafe")
+            else:
+                integrate.start_halves(state, w)
             self._k.forces(0.0, 0, 0, 0)
         self._check()
 
