@@ -29,8 +29,9 @@ from taichi.lang.matrix import MatrixField
 
 from . import runtime
 
-# a tree's id → the address of its root cell
+# a tree's id → the address of its root cell, for the Taichi program ``_program[0]``
 _bases: dict[int, int] = {}
+_program: list = [None]
 
 _NUMPY = {
     ti.f32: np.float32,
@@ -48,6 +49,7 @@ _NUMPY = {
 
 def _forget() -> None:
     _bases.clear()
+    _program[0] = None
 
 
 runtime.on_restart(_forget)
@@ -83,6 +85,10 @@ def array(field) -> np.ndarray:
     ):
         raise ValueError("not a field of a dense array under the root")
     dtype = np.dtype(_NUMPY[field.dtype])
+    program = impl.get_runtime().prog
+    if _program[0] is not program:  # (Taichi started anew other than by runtime.init)
+        _bases.clear()
+        _program[0] = program
     tree = first.get_snode_tree_id()
     base = _bases.get(tree)
     if base is None:
