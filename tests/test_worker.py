@@ -55,7 +55,7 @@ def test_a_kept_worker_compiles_nothing_for_a_same_shaped_case_and_gives_its_bit
         assert not first.kept
         second = kept.run(str(QUICK), AT_270, str(tmp_path / "b.h5"), False, {})
         assert second.returncode == 0, second.stderr
-        assert second.kept and second.compiled <= 3, second.compiled
+        assert second.kept and second.compiled == 0, second.compiled
         assert not live  # (a process is in the set only while a case runs)
 
         # a case whose process dies (killed mid-run): a clear failure, and the next case
