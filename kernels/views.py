@@ -11,7 +11,9 @@ root buffer holds one dense array per field (or per struct), cell after cell, ea
 entries' components side by side. :func:`array` is a numpy array over it, with the strides
 that Taichi's own layout numbers give (``offset_bytes_in_parent_cell``,
 ``cell_size_bytes``); only each tree's base address needs a kernel (one tiny one a tree of
-fields, not one a field).
+fields, not one a field). That layout is Taichi's (1.7) and not a documented interface:
+tests/validation/test_dem_pool.py checks these arrays against ``to_numpy`` for every kind
+of field the DEM makes, so that a Taichi that lays fields out otherwise fails there first.
 
 The array is the field's memory, not a copy: a write to it is a write to the field. It is
 valid while Taichi runs: :func:`vibrobowl.kernels.runtime.init` forgets the trees when it
