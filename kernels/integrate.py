@@ -12,8 +12,10 @@ Fields used: model ``m`` (inverse masses and inertias, gravity, skin, owners), s
 velocities, reference positions of the last build).
 """
 
+import numpy as np
 import taichi as ti
 
+from . import views
 from .status import STATUS_ESCAPED, check_finite
 
 
@@ -31,11 +33,21 @@ def kick_drift_one(m: ti.template(), s: ti.template(), ws: ti.template(), i, dt)
     return moved
 
 
-@ti.kernel
-def start_halves(s: ti.template(), ws: ti.template()):
+def start_halves(s, ws) -> None:
     """The mid-step velocities of a state before its first step: its own, which the forces
-    of its initial configuration see. What each field's ``copy_from`` would copy, in one
-    kernel (a compile each costs more than their loops)."""
+    of its initial configuration see. On the CPU copied through the fields' memory (no
+    kernel to compile, :mod:`.views`); elsewhere by one kernel for the four fields."""
+    pairs = ((ws.v_half, s.v), (ws.w_half, s.w), (ws.clump_v_half, s.clump_v))
+    pairs += ((ws.clump_l_half, s.clump_l),)
+    if views.available():
+        for half, own in pairs:
+            np.copyto(views.array(half), views.array(own), casting="unsafe")
+    else:
+        _start_halves(s, ws)
+
+
+@ti.kernel
+def _start_halves(s: ti.template(), ws: ti.template()):
     for i in ws.v_half:
         ws.v_half[i] = s.v[i]
         ws.w_half[i] = s.w[i]

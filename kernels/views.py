@@ -114,9 +114,7 @@ def array(field) -> np.ndarray:
     for extent in reversed(shape):  # (cells in C order of the field's indices)
         strides.insert(0, cell)
         cell *= extent
-    count = int(np.prod(shape)) if shape else 1
-    if count == 0:
-        return np.zeros(shape + inner, dtype)
+    count = int(np.prod(shape)) if shape else 1  # (Taichi makes no field of size 0)
     span = (count - 1) * dense.cell_size_bytes + offsets[-1] - offsets[0] + dtype.itemsize
     memory = (ctypes.c_char * span).from_address(
         base + dense.offset_bytes_in_parent_cell + offsets[0]
@@ -129,8 +127,12 @@ def array(field) -> np.ndarray:
     )
 
 
-def read(field) -> np.ndarray:
-    """A copy of ``field``'s values (what its ``to_numpy`` gives; that, off the CPU)."""
+def read(field, rows: int | None = None) -> np.ndarray:
+    """A copy of ``field``'s values (what its ``to_numpy`` gives; that, off the CPU), or of
+    its first ``rows`` entries only (a model's rows beyond the particles in use: not copied
+    at all)."""
     if not available():
-        return field.to_numpy()
-    return np.array(array(field))
+        values = field.to_numpy()
+        return values if rows is None else values[:rows]
+    values = array(field)
+    return np.array(values if rows is None else values[:rows])

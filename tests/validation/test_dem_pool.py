@@ -18,14 +18,12 @@ _engine, _run = h.trio_engine, h.trio_run
 PATHS = pytest.mark.parametrize("path", ["memory", "kernel"])
 
 
-def _path(path, monkeypatch) -> dict:
-    """The kernels a load or read may compile on ``path``: (first, again)."""
+def _path(path, monkeypatch) -> None:
+    """Fields moved as on ``path``."""
     from vibrobowl.kernels import views
 
     if path == "kernel":
         monkeypatch.setattr(views, "available", lambda: False)
-        return {"first": (1, 1), "again": (1, 1)}
-    return {"first": (0, 1), "again": (0, 0)}  # (the first: a new tree's address)
 
 
 def _compiled() -> int:
@@ -153,7 +151,7 @@ def test_one_load_stores_what_from_numpy_stores(path, monkeypatch):
     from vibrobowl.kernels import runtime
 
     runtime.init(precision="f64", threads=1)
-    compiles = _path(path, monkeypatch)
+    _path(path, monkeypatch)
     rng = np.random.default_rng(3)
     kinds = [
         (lambda: ti.field(ti.f32, 17), rng.normal(size=17) * 1e3),
@@ -174,8 +172,11 @@ def test_one_load_stores_what_from_numpy_stores(path, monkeypatch):
         field.from_numpy(values)
     before = _compiled()
     pool.load([(f, v) for f, (_, v) in zip(loaded, kinds)])
-    lo, hi = compiles["first"]
-    assert lo <= _compiled() - before <= hi  # (by a kernel: one for the ten fields)
+    compiled = _compiled() - before
+    if path == "kernel":
+        assert compiled == 1  # one kernel for the ten fields
+    else:
+        assert compiled <= 1  # at most the fields' tree's address
     for a, b in zip(loaded, direct):
         assert a.to_numpy().dtype == b.to_numpy().dtype
         np.testing.assert_array_equal(a.to_numpy(), b.to_numpy())
@@ -183,8 +184,7 @@ def test_one_load_stores_what_from_numpy_stores(path, monkeypatch):
     before = _compiled()
     pool.load(list(zip(loaded[:4], again)))  # another set of fields: its own kernel
     pool.load(list(zip(loaded[:4], again)))  # the same set: compiled already
-    lo, hi = compiles["again"]
-    assert lo <= _compiled() - before <= hi
+    assert _compiled() - before == (1 if path == "kernel" else 0)
     assert loaded[0].to_numpy()[0] == np.float32(again[0][0])
     with pytest.raises(ValueError, match=r"shape \(16,\) for a field of shape \(17,\)"):
         pool.load([(loaded[3], np.zeros(9)), (loaded[0], np.zeros(16))])

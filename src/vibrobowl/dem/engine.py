@@ -143,7 +143,7 @@ class Engine:
         self.sort_every = int(sort_every)
         self.sorts = 0
         order.align(model, state)  # (a state from a checkpoint: the model takes its order)
-        self._ids = views.read(state.grain_id)[: model.n_grains]
+        self._ids = views.read(state.grain_id, model.n_grains)
         self.machine = Machine.prescribed() if machine is None else machine
         self.coupled = self.machine.coupled
         pool.load([(self.machine.dt, np.asarray(self.dt))])
@@ -168,17 +168,7 @@ class Engine:
         if self.steps == 0:
             # forces of the initial configuration, for the first half kick (dt = 0: no
             # history change, no velocity change)
-            w = self.work
-            if views.available():  # (no kernel to compile: straight through the memory)
-                for half, own in (
-                    (w.v_half, state.v),
-                    (w.w_half, state.w),
-                    (w.clump_v_half, state.clump_v),
-                    (w.clump_l_half, state.clump_l),
-                ):
-                    np.copyto(views.array(half), views.array(own), casting="unsafe")
-            else:
-                integrate.start_halves(state, w)
+            integrate.start_halves(state, self.work)
             self._k.forces(0.0, 0, 0, 0)
         self._check()
 
@@ -255,7 +245,7 @@ class Engine:
         keep = steps % self._record == 0
         if not keep.any():
             return
-        rows = views.read(self.work.trace)[:block][keep]
+        rows = views.read(self.work.trace, block)[keep]
         t = self.state.time_origin + steps[keep] * self.dt
         if not self.coupled:
             q, qd = self.motion.coordinates(t)
@@ -317,7 +307,7 @@ class Engine:
         if np.array_equal(perm, np.arange(len(perm))):
             return  # (in order already: nothing moves, and the lists hold)
         order.permute(self.model, self.state, self.work, perm)
-        self._ids = views.read(self.state.grain_id)[: self.model.n_grains]
+        self._ids = views.read(self.state.grain_id, self.model.n_grains)
         self._rebuild()
         self.sorts += 1
 
@@ -396,7 +386,7 @@ class Engine:
     @property
     def lost(self) -> int:
         """Free grains that escaped over the rim so far."""
-        status = views.read(self.state.status)[: self.model.n_grains]
+        status = views.read(self.state.status, self.model.n_grains)
         return int(np.count_nonzero(status == STATUS_ESCAPED))
 
     @property
@@ -409,7 +399,7 @@ class Engine:
 
     def _grains(self, field) -> np.ndarray:
         """The free grains' values of per-particle ``field``, in stable-id order."""
-        return order.stable(self._ids, views.read(field)[: self.model.n_grains])
+        return order.stable(self._ids, views.read(field, self.model.n_grains))
 
     def grain_positions(self) -> np.ndarray:
         """(grains, 3) m: the free grains' positions, lab frame (stable-id order, as every
@@ -427,26 +417,26 @@ class Engine:
     def escaped(self) -> np.ndarray:
         """(particles,) bool: escaped over the rim (frozen, out of every contact); the free
         grains in stable-id order, then the clump members."""
-        out = views.read(self.state.status)[: self.model.n] == STATUS_ESCAPED
+        out = views.read(self.state.status, self.model.n) == STATUS_ESCAPED
         g = self.model.n_grains
         out[:g] = order.stable(self._ids, out[:g])
         return out
 
     def clump_positions(self) -> np.ndarray:
         """(clumps, 3) m: the clumps' centres of mass, lab frame."""
-        return views.read(self.state.clump_x)[: self.model.n_clumps]
+        return views.read(self.state.clump_x, self.model.n_clumps)
 
     def clump_orientations(self) -> np.ndarray:
         """(clumps, 4): the clumps' orientation quaternions (w, x, y, z; body → lab)."""
-        return views.read(self.state.clump_q)[: self.model.n_clumps]
+        return views.read(self.state.clump_q, self.model.n_clumps)
 
     def translational_kinetic(self) -> float:
         """Σ ½·m·v² of the free grains and the clumps, J (what settling waits on)."""
         m = self.model
-        v = views.read(self.state.v)[: m.n_grains]
+        v = views.read(self.state.v, m.n_grains)
         kinetic = 0.5 * np.sum(m.mass_np[: m.n_grains] * np.sum(v * v, axis=1))
         if m.n_clumps:
-            vp = views.read(self.state.clump_v)[: m.n_clumps]
+            vp = views.read(self.state.clump_v, m.n_clumps)
             kinetic += 0.5 * np.sum(m.clump_mass_np * np.sum(vp * vp, axis=1))
         return kinetic
 
@@ -454,11 +444,11 @@ class Engine:
         """The parts' face maps since the start, (faces of all clumps, ``maps.N_MAP``), J (and
         counts; ``vibrobowl.kernels.maps.MAP_*``), clump by clump (``model.clump_faces_np``:
         each clump's first row and count)."""
-        return views.read(self.state.part_face)[: self.model.n_part_faces]
+        return views.read(self.state.part_face, self.model.n_part_faces)
 
     def part_spectra(self) -> np.ndarray:
         """(clumps, ``maps.SPECTRUM_BINS``) impacts counted on each clump by energy bin."""
-        return views.read(self.state.part_spectrum)[: self.model.n_clumps]
+        return views.read(self.state.part_spectrum, self.model.n_clumps)
 
     def wall_energy(self):
         """The map of each wall element since the start, J (and counts), shape (elements,

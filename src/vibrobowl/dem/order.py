@@ -72,7 +72,7 @@ def spatial_order(model, state) -> np.ndarray:
     """The free grains' slots in Morton order of the grid cells they are in (ties: slot
     order; deterministic, whatever the threads did)."""
     g = model.n_grains
-    x = views.read(state.x)[:g]
+    x = views.read(state.x, g)
     return morton_order(x, float(views.read(model.cell_size)))
 
 
@@ -154,7 +154,7 @@ def _relabel_lists(state, full: np.ndarray) -> None:
 def align(model, state) -> None:
     """Put the model's per-grain slots in the order of ``state`` (a state restored from a
     checkpoint, or a new state over a model that a sorted state had put in its order)."""
-    ids = views.read(state.grain_id)[: model.n_grains]
+    ids = views.read(state.grain_id, model.n_grains)
     if np.array_equal(ids, model.grain_id[: model.n_grains]):
         return
     g = model.n_grains

@@ -157,7 +157,7 @@ class State:
         q = q / np.linalg.norm(q, axis=1, keepdims=True)
         v = np.zeros((k, 3)) if v is None else np.asarray(v, dtype=np.float64).reshape(k, 3)
         w = np.zeros((k, 3)) if w is None else np.asarray(w, dtype=np.float64).reshape(k, 3)
-        inertia = views.read(m.clump_inertia)[:k]
+        inertia = views.read(m.clump_inertia, k)
         rot = quaternion_matrix(q)
         big_l = np.einsum("kij,kj,klj,kl->ki", rot, inertia, rot, w)  # R I Rᵀ ω
         given = [(self.clump_x, x), (self.clump_q, q), (self.clump_v, v), (self.clump_l, big_l)]
