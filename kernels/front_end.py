@@ -24,9 +24,17 @@ depends on nothing that changes within a process:
    a class body by reading the line of the calling frame with ``inspect.getframeinfo``;
    at a module's top level that frame is the import machinery's, whose file does not
    exist, and each such lookup then walks every loaded module. The same line is read here
-   straight from ``linecache``.
+   straight from ``linecache``;
+5. **Taichi's vector and matrix helpers** — ``dot``, ``norm``, ``norm_sqr``, ``sum``,
+   ``cross``, ``transpose`` and ``@`` are ``ti.func``\\ s of Taichi's own (``matrix_ops``),
+   so each use walks their source again, static loops and all: in the step's kernel about
+   half of the front end's time went to them. In a kernel they are built here straight
+   from their elements, as Python: the arguments copied as an inlined function's are, the
+   same operations on the same elements in the same order, so the kernel computes the same
+   bits (outside a kernel, and for any argument they are not written for, Taichi's own
+   runs). :func:`taichis_helpers` switches them back.
 
-Each keeps Taichi's results: :data:`state` ``check`` makes every kept answer be compared
+Each of 1–4 keeps Taichi's results: :data:`state` ``check`` makes every kept answer be compared
 with Taichi's own (tests/test_front_end.py). This module is imported by the kernel modules
 that import no other (``real``, ``status``, ``triangle``, ``machine``), so it is in place
 before any of this package's functions is decorated.
@@ -34,6 +42,8 @@ before any of this package's functions is decorated.
 
 from __future__ import annotations
 
+import contextlib
+import functools
 import linecache
 import sys
 import textwrap
@@ -161,6 +171,173 @@ def _inside_class_from_linecache(module) -> None:
     module._inside_class = inside_class
 
 
+def _shape(value):
+    """The shape of a vector or matrix expression, or None (anything else)."""
+    shape = getattr(value, "get_shape", None)
+    if shape is None:
+        return None
+    try:
+        return tuple(shape())
+    except Exception:  # (an expression that is no tensor: Taichi's own helper says what)
+        return None
+
+
+def _helpers_from_elements(matrix_ops) -> None:
+    from taichi.lang import impl, ops
+    from taichi.lang.matrix import make_matrix
+
+    copy = impl.expr_init_func  # (what an inlined function does to each argument)
+
+    def at(value, *index):
+        return impl.subscript(None, value, *index)
+
+    def reduce(mat, fun):
+        # Taichi's _reduce: the first element, then fun(result, next) in row-major order
+        mat = copy(mat)
+        shape = _shape(mat)
+        if len(shape) == 1:
+            result = at(mat, 0)
+            for i in range(1, shape[0]):
+                result = fun(result, at(mat, i))
+            return result
+        result = at(mat, 0, 0)
+        for i in range(shape[0]):
+            for j in range(shape[1]):
+                if i != 0 or j != 0:
+                    result = fun(result, at(mat, i, j))
+        return result
+
+    def tensor_sum(mat):
+        return reduce(mat, ops.add)
+
+    def norm_sqr(mat):
+        mat = copy(mat)
+        return reduce(mat * mat, ops.add)
+
+    def norm(mat, eps=0.0):
+        mat, eps = copy(mat), copy(eps)
+        return ops.sqrt(norm_sqr(mat) + eps)
+
+    def dot(x, y):
+        x, y = copy(x), copy(y)
+        return reduce(x * y, ops.add)
+
+    def cross(x, y):
+        x, y = copy(x), copy(y)
+        if _shape(x) == (2,):
+            return at(x, 0) * at(y, 1) - at(x, 1) * at(y, 0)
+        return make_matrix(
+            [
+                at(x, 1) * at(y, 2) - at(x, 2) * at(y, 1),
+                at(x, 2) * at(y, 0) - at(x, 0) * at(y, 2),
+                at(x, 0) * at(y, 1) - at(x, 1) * at(y, 0),
+            ]
+        )
+
+    def transpose(mat):
+        mat = copy(mat)
+        rows, cols = _shape(mat)
+        return make_matrix([[at(mat, i, j) for i in range(rows)] for j in range(cols)])
+
+    def product(x, y):
+        # Taichi's _matmul_helper: each entry a zero of the product's type (x[0, 0]·y[0]·0,
+        # a local), then + x[i, k]·y[k] for k in order
+        x, y = copy(x), copy(y)
+        sx, sy = _shape(x), _shape(y)
+        if len(sx) == 1 and len(sy) == 1:
+            return dot(x, y)
+        if len(sy) == 1:
+            zero = impl.expr_init(at(x, 0, 0) * at(y, 0) * 0)
+            entries = []
+            for i in range(sx[0]):
+                entry = zero
+                for j in range(sx[1]):
+                    entry = entry + at(x, i, j) * at(y, j)
+                entries.append(entry)
+            return make_matrix(entries)
+        zero = impl.expr_init(at(x, 0, 0) * at(y, 0, 0) * 0)
+        rows = []
+        for i in range(sx[0]):
+            row = []
+            for j in range(sy[1]):
+                entry = zero
+                for k in range(sx[1]):
+                    entry = entry + at(x, i, k) * at(y, k, j)
+                row.append(entry)
+            rows.append(row)
+        return make_matrix(rows)
+
+    def matmul(x, y):
+        x, y = copy(x), copy(y)
+        if len(_shape(x)) == 1 and len(_shape(y)) == 2:
+            return product(transpose(y), x)
+        return product(x, y)
+
+    def vectors(*shapes):  # (vectors of 2 or 3 of one shape: dot, cross)
+        return len(shapes[0]) == 1 and shapes[0][0] in (2, 3) and shapes.count(shapes[0]) == 2
+
+    def multipliable(sx, sy):
+        inner_x = sx[-1] if len(sx) == 2 else sx[0]
+        return 1 <= len(sx) <= 2 and 1 <= len(sy) <= 2 and inner_x == sy[0]
+
+    # name: (the elementwise version, which arguments it is written for)
+    plain = {
+        "_reduce": (reduce, lambda s: s and len(s) <= 2),
+        "sum": (tensor_sum, lambda s: s and len(s) <= 2),
+        "norm_sqr": (norm_sqr, lambda s: s and len(s) <= 2),
+        "norm": (norm, lambda s: s and len(s) <= 2),
+        "dot": (dot, lambda sx, sy: sx and sy and len(sx) == 1 and sx == sy),
+        "cross": (cross, lambda sx, sy: sx and sy and vectors(sx, sy)),
+        "transpose": (transpose, lambda s: s and len(s) == 2),
+        "_matmul_helper": (product, lambda sx, sy: sx and sy and multipliable(sx, sy)),
+        "matmul": (matmul, lambda sx, sy: sx and sy and multipliable(sx, sy)),
+    }
+    if not all(callable(getattr(matrix_ops, name, None)) for name in plain):
+        return
+    originals = {name: getattr(matrix_ops, name) for name in plain}
+    state["originals"]["matrix_ops"] = originals
+    state["helpers"] = {}
+
+    def elementwise(name, original, build, fits):
+        n_tensors = 2 if fits.__code__.co_argcount == 2 else 1
+
+        @functools.wraps(original)  # (its attributes too: a Taichi function's marks)
+        def helper(*args, **kwargs):
+            if impl.inside_kernel() and fits(*(_shape(a) for a in args[:n_tensors])):
+                state["built"] += 1
+                return build(*args, **kwargs)
+            return original(*args, **kwargs)
+
+        return helper
+
+    state["built"] = 0
+    for name, (build, fits) in plain.items():
+        state["helpers"][name] = elementwise(name, originals[name], build, fits)
+    _use_helpers(matrix_ops, state["helpers"])
+
+
+def _use_helpers(matrix_ops, helpers) -> None:
+    for name, helper in helpers.items():
+        setattr(matrix_ops, name, helper)
+
+
+@contextlib.contextmanager
+def taichis_helpers():
+    """Taichi's own vector and matrix helpers inside (item 5 of the module switched off:
+    tests/test_front_end.py compares the two)."""
+    from taichi.lang import matrix_ops
+
+    originals = state["originals"].get("matrix_ops")
+    if originals is None:
+        yield
+        return
+    _use_helpers(matrix_ops, originals)
+    try:
+        yield
+    finally:
+        _use_helpers(matrix_ops, state["helpers"])
+
+
 def _install() -> None:
     if ti.__version__[:2] != (1, 7):
         return
@@ -186,6 +363,9 @@ def _install() -> None:
     _wrap_positions_quickly(ast_transformer_utils)
     _keep_sources(kernel_impl)
     _inside_class_from_linecache(kernel_impl)
+    from taichi.lang import matrix_ops
+
+    _helpers_from_elements(matrix_ops)
 
 
 _install()

@@ -1,7 +1,8 @@
 """Taichi's front end doing less of the same work again (vibrobowl.kernels.front_end): every
 answer it keeps is Taichi's own — the text each node gets in the IR's debug information and
 in a compile error, a function's source, a line's rewrap, whether a decoration is in a class
-body — and it is in place before any kernel module's function is decorated."""
+body — and it is in place before any kernel module's function is decorated; Taichi's vector
+and matrix helpers built from their elements give the bits of Taichi's own."""
 
 import importlib
 import json
@@ -10,6 +11,7 @@ import sys
 import textwrap
 from pathlib import Path
 
+import numpy as np
 import pytest
 import taichi as ti
 from taichi.lang import kernel_impl
@@ -171,3 +173,77 @@ def test_in_place_before_the_kernel_modules_decorate_anything():
     assert sum(kind == "func" for kind, _, _ in made) > 50
     assert any(kind == "kernel" for kind, _, _ in made)
     assert [name for kind, name, n in made if n < first[kind]] == []
+
+
+def _every_helper():
+    """A kernel that writes, per row, what each vector and matrix helper makes of an f32
+    vector pair ``a``, ``b`` and f64 matrices ``m``, ``n`` (as f64: an f32's cast is exact)."""
+
+    @ti.func
+    def put(out: ti.template(), i, at: ti.template(), v: ti.template()):
+        for q in ti.static(range(len(v))):
+            out[i, at + q] = ti.cast(v[q], ti.f64)
+
+    @ti.kernel
+    def run(
+        a: ti.template(), b: ti.template(), m: ti.template(), n: ti.template(), out: ti.template()
+    ):
+        for i in range(a.shape[0]):
+            x, y, big, other = a[i], b[i], m[i], n[i]
+            flat = big.transpose()
+            put(out, i, 0, [x.dot(y), x.norm(), x.norm_sqr(), x.sum(), big.sum(), big.norm()])
+            put(out, i, 6, x.cross(y))
+            put(out, i, 9, [ti.Vector([x[0], x[1]]).cross(ti.Vector([y[0], y[1]]))])
+            put(out, i, 10, big @ x)
+            put(out, i, 13, x @ big)
+            put(out, i, 16, [x @ y, (x - y).norm(), x.dot(big @ y), (big @ other)[1, 2]])
+            put(out, i, 20, [flat[r, c] for r in ti.static(range(3)) for c in ti.static(range(3))])
+            prod = big @ other
+            put(out, i, 29, [prod[r, c] for r in ti.static(range(3)) for c in ti.static(range(3))])
+
+    return run
+
+
+def test_the_vector_and_matrix_helpers_built_from_elements_give_taichis_bits():
+    """dot, norm, norm_sqr, sum, cross, transpose and @ (vectors and matrices, f32 and f64
+    mixed) compiled from their elements give, bit for bit, what Taichi's own helpers give:
+    on random values and on signed zeros, infinities, NaN, subnormals and overflow."""
+    runtime.init(precision="f32", threads=1)
+    assert front_end.state["originals"].get("matrix_ops")  # (Taichi 1.7: in place)
+    rng = np.random.default_rng(7)
+    rows = 64
+    x = rng.normal(size=(rows, 3)).astype(np.float32)
+    y = rng.normal(size=(rows, 3)).astype(np.float32)
+    big = rng.normal(size=(rows, 3, 3))
+    other = rng.normal(size=(rows, 3, 3))
+    odd = [-0.0, 0.0, np.inf, -np.inf, np.nan, 1e-40, 3e38, -2.5]
+    for k, v in enumerate(odd):
+        x[k, k % 3], y[k, (k + 1) % 3] = v, -v
+        big[k, k % 3, (k + 2) % 3], other[k, 1, k % 3] = v, v
+    x[20], y[21], big[22] = -0.0, 0.0, -0.0  # (whole zero vectors and matrices)
+    fields = [ti.Vector.field(3, ti.f32, rows) for _ in range(2)]
+    fields += [ti.Matrix.field(3, 3, ti.f64, rows) for _ in range(2)]
+    for f, values in zip(fields, (x, y, big, other)):
+        f.from_numpy(values)
+    built = front_end.state["built"]
+    elementwise = ti.field(ti.f64, (rows, 38))
+    _every_helper()(*fields, elementwise)
+    assert front_end.state["built"] > built + 10
+    built = front_end.state["built"]
+    taichis = ti.field(ti.f64, (rows, 38))
+    with front_end.taichis_helpers():
+        _every_helper()(*fields, taichis)
+    assert front_end.state["built"] == built  # (Taichi's own, all of them)
+    ours, theirs = elementwise.to_numpy(), taichis.to_numpy()
+    assert (
+        np.isnan(theirs).any()
+        and np.isinf(theirs).any()
+        and (np.signbit(theirs) & (theirs == 0)).any()
+    )
+    differ = ours.view(np.uint64) != theirs.view(np.uint64)
+    assert not differ.any(), (
+        f"{differ.sum()} of {differ.size} values differ, the first at {np.argwhere(differ)[0]}"
+    )
+    # outside a kernel, Taichi's own
+    assert ti.Vector([1.0, 2.0, 3.0]).dot(ti.Vector([4.0, 5.0, 6.0])) == 32.0
+    assert front_end.state["built"] == built
