@@ -5,7 +5,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from ..errors import ModelError
 from .model import MachineModel
@@ -37,6 +36,10 @@ def solve_startup(
     Uses an explicit 8th-order Runge–Kutta (DOP853): the system is not stiff (its fastest
     time scale, the motor's slip response J / (dM_d/dα̇), is milliseconds).
     """
+    # (SciPy's integrators imported here: a run of the DEM in the steady motion needs none,
+    # and their import took a fifth of a command's imports)
+    from scipy.integrate import solve_ivp
+
     revolution = 2.0 * np.pi / model.synchronous_speed
     atol = np.concatenate([np.full(6, 1e-10), np.full(6, 1e-8), [1e-8, 1e-8]])
     sol = solve_ivp(
