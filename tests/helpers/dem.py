@@ -9,7 +9,7 @@ from vibrobowl.dem.engine import Engine
 from vibrobowl.dem.materials import scenario_tables
 from vibrobowl.dem.model import Model, Plane
 from vibrobowl.dem.state import State
-from vibrobowl.kernels import runtime
+from vibrobowl.kernels import runtime, views
 
 R = 0.003  # m
 RHO = 2500.0  # kg/m³
@@ -186,7 +186,7 @@ def collide(kind, v0, dt, radius=R, plane=FLOOR, gap=1e-6, **options):
         eng = engine([x], [-v0 * up], radius=radius, planes=[plane], dt=dt, **options)
 
     def overlap():
-        x = eng.state.x.to_numpy()
+        x = views.read(eng.state.x)
         if kind == "pair":
             return 2 * radius - (x[1, 0] - x[0, 0])
         return radius - (x[0] - plane.point) @ up
@@ -201,7 +201,7 @@ def collide(kind, v0, dt, radius=R, plane=FLOOR, gap=1e-6, **options):
 
 def rebound(kind, eng, plane=FLOOR):
     """Separation speed after :func:`collide` (m/s): of the pair, or off the plane."""
-    v = eng.state.v.to_numpy()
+    v = views.read(eng.state.v)
     if kind == "pair":
         return v[1, 0] - v[0, 0]
     return v[0] @ np.asarray(plane.normal, dtype=float)

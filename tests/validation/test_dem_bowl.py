@@ -14,6 +14,7 @@ from vibrobowl.dem.setup import media_in_bowl
 from vibrobowl.dem.state import State
 from vibrobowl.dynamics import HarmonicMotion, HeldMotion, solve
 from vibrobowl.errors import ModelError
+from vibrobowl.kernels import views
 from vibrobowl.kernels.status import STATUS_ESCAPED, STATUS_IN
 
 
@@ -43,7 +44,11 @@ def test_wall_velocity_seen_by_a_grain_is_the_pose_derivative():
     grain, wall = [], []
     for _ in range(100):
         eng.run(40)
-        x, v, w = (eng.state.x.to_numpy()[0], eng.state.v.to_numpy()[0], eng.state.w.to_numpy()[0])
+        x, v, w = (
+            views.read(eng.state.x)[0],
+            views.read(eng.state.v)[0],
+            views.read(eng.state.w)[0],
+        )
         c, rot = motion.pose(eng.time)
         foot = rot.T @ (x - c) - [0.0, 0.0, R]  # the contact point in the body frame
         n = rot @ [0.0, 0.0, 1.0]
@@ -112,12 +117,12 @@ def test_an_engine_started_from_a_checkpoint_goes_on_bit_for_bit():
     saved = state.to_numpy()  # (with its clock: the steps taken)
     eng.set_motion(motion, 0.0)
     eng.run(300)
-    going_on = state.x.to_numpy()
+    going_on = views.read(state.x)
     state.from_numpy(saved)
     fresh = Engine(model, state, dt, HeldMotion.at(motion, 0.0))
     fresh.set_motion(motion, 0.0)
     fresh.run(300)
-    np.testing.assert_array_equal(state.x.to_numpy(), going_on)
+    np.testing.assert_array_equal(views.read(state.x), going_on)
 
 
 @pytest.mark.slow
@@ -141,7 +146,7 @@ def test_paper_vibration_at_90_degrees_loses_no_grain():
         highest = max(highest, eng.grain_positions()[:, 2].max())
     e1 = eng.energies()
     assert eng.lost == 0
-    assert np.all(eng.state.status.to_numpy()[: eng.model.n] == STATUS_IN)
+    assert np.all(views.read(eng.state.status)[: eng.model.n] == STATUS_IN)
     assert highest > z_rest + 0.005  # grains were thrown at least 5 mm above the rest bed
     rim_top = scenario.bowl.center_height + scenario.bowl.rim_height
     assert highest < rim_top
@@ -187,12 +192,12 @@ def test_a_grain_thrown_over_the_rim_escapes_and_one_falling_back_does_not():
     eng = _bowl_engine(x, v)
     e0 = eng.energies()
     eng.run(int(0.5 / eng.dt))  # the flight over the rim takes 0.42 s
-    status = eng.state.status.to_numpy()
+    status = views.read(eng.state.status)
     assert eng.lost == 1
     assert status[0] == STATUS_ESCAPED and status[1] == STATUS_IN
-    x_out = eng.state.x.to_numpy()[0]
+    x_out = views.read(eng.state.x)[0]
     assert np.hypot(x_out[0], x_out[1]) > rt + a and x_out[2] < h
-    assert not eng.state.v.to_numpy()[0].any()  # frozen where it left
+    assert not views.read(eng.state.v)[0].any()  # frozen where it left
     e1 = eng.energies()
     # ballistic: at its escape the grain had its launch energy less the potential it lost
     m = eng.model.mass_np[0]
@@ -215,19 +220,19 @@ def test_the_wall_slot_mask_follows_the_contacts_as_they_open_and_close(one_grai
     q = eng.model.wall_slots
 
     def mask_from_ids():
-        ids = eng.state.wall_id.to_numpy()
+        ids = views.read(eng.state.wall_id)
         return ((ids >= 0) * (1 << np.arange(q))).sum(axis=1)
 
     seen = set()
     for _ in range(300):  # 0.7 s: up, down, rolling in the channel, at rest
         eng.run(100)
-        assert eng.work.wall_open.to_numpy()[0] == mask_from_ids()[0]
+        assert views.read(eng.work.wall_open)[0] == mask_from_ids()[0]
         seen.add(int(mask_from_ids()[0] != 0))
     assert seen == {0, 1}  # it was on the floor and off it
     assert mask_from_ids()[0] != 0  # at rest on the floor by now
     eng.work.wall_open.fill(0)  # a state from outside: rebuild() reads the slots again
     eng.rebuild()
-    assert eng.work.wall_open.to_numpy()[0] == mask_from_ids()[0]
+    assert views.read(eng.work.wall_open)[0] == mask_from_ids()[0]
 
 
 @pytest.mark.parametrize("where", ["floor", "rim"])
@@ -293,17 +298,17 @@ def test_cells_marked_inside_the_bowl_are_inside_it_away_from_the_wall():
     scenario = config.load(PAPER, ["simulation.threads=0"])
     model, _, _, mesh = media_in_bowl(scenario, count=200)
     assert model.n_clumps > 0  # (the members' grid too)
-    inside = model.mesh_inside.to_numpy().astype(bool)
-    start = model.face_cell_start.to_numpy()
+    inside = views.read(model.mesh_inside).astype(bool)
+    start = views.read(model.face_cell_start)
     assert inside.shape == start.shape
     assert not np.any(inside[:-1] & (np.diff(start) > 0))
     rng = np.random.default_rng(3)
     top = model.mesh_top[None]
-    radius = model.radius.to_numpy()[: model.n]  # (the model's rows: those in use)
+    radius = views.read(model.radius)[: model.n]  # (the model's rows: those in use)
     cells = int(np.prod(model.mesh_dims))
     marked = _cells_marked_inside(
         inside[:cells],
-        model.mesh_lo.to_numpy(),
+        views.read(model.mesh_lo),
         model.mesh_cell[None],
         model.mesh_dims,
         mesh,
@@ -317,7 +322,7 @@ def test_cells_marked_inside_the_bowl_are_inside_it_away_from_the_wall():
     members = inside[base : base + int(np.prod(model.member_mesh_dims))]
     marked_b = _cells_marked_inside(
         members,
-        model.member_mesh_lo.to_numpy(),
+        views.read(model.member_mesh_lo),
         model.member_mesh_cell[None],
         model.member_mesh_dims,
         mesh,

@@ -12,11 +12,12 @@ from helpers.dem import FLOOR, clump_engine
 from vibrobowl.dem.model import ClumpSpec
 from vibrobowl.dem.state import quaternion_matrix
 from vibrobowl.geometry.parts import template
+from vibrobowl.kernels import views
 
 
 def body_omega(eng):
-    rot = quaternion_matrix(eng.state.clump_q.to_numpy())
-    return np.einsum("kji,kj->ki", rot, eng.state.clump_w.to_numpy())
+    rot = quaternion_matrix(views.read(eng.state.clump_q))
+    return np.einsum("kji,kj->ki", rot, views.read(eng.state.clump_w))
 
 
 def lab_momentum(eng):
@@ -24,10 +25,10 @@ def lab_momentum(eng):
     velocities, angular velocities and orientations (L = R I Rᵀ ω + X × M V)."""
     m = eng.model
     mass = m.clump_mass_np[:, None]
-    x, v = eng.state.clump_x.to_numpy(), eng.state.clump_v.to_numpy()
-    rot = quaternion_matrix(eng.state.clump_q.to_numpy())
-    inertia = m.clump_inertia.to_numpy()
-    spin = np.einsum("kij,kj,klj,kl->ki", rot, inertia, rot, eng.state.clump_w.to_numpy())
+    x, v = views.read(eng.state.clump_x), views.read(eng.state.clump_v)
+    rot = quaternion_matrix(views.read(eng.state.clump_q))
+    inertia = views.read(m.clump_inertia)
+    spin = np.einsum("kij,kj,klj,kl->ki", rot, inertia, rot, views.read(eng.state.clump_w))
     return (mass * v).sum(axis=0), (spin + np.cross(x, mass * v)).sum(axis=0)
 
 
@@ -155,10 +156,10 @@ def test_capsule_rebounds_on_end_with_the_pair_restitution(capsule):
         friction=0.3,
     )
     eng.run(5000)
-    v = eng.state.clump_v.to_numpy()[0]
+    v = views.read(eng.state.clump_v)[0]
     assert eng.energies()["elastic"] == 0.0  # left the floor
     assert abs(v[2] / v0 - 0.5) < 0.02 * 0.5
-    spin = np.linalg.norm(eng.state.clump_w.to_numpy()[0])
+    spin = np.linalg.norm(views.read(eng.state.clump_w)[0])
     assert spin * 0.015 < 0.02 * 0.5 * v0  # the ends move < 2 % of the rebound speed
 
 
@@ -182,10 +183,10 @@ def test_capsule_settles_lying_on_a_plane(capsule):
         model="epsd2",
     )
     eng.run(40_000)  # 0.8 s
-    x0 = eng.state.clump_x.to_numpy()[0].copy()
+    x0 = views.read(eng.state.clump_x)[0].copy()
     eng.run(10_000)
-    x1 = eng.state.clump_x.to_numpy()[0]
-    rot = quaternion_matrix(eng.state.clump_q.to_numpy()[0])
+    x1 = views.read(eng.state.clump_x)[0]
+    rot = quaternion_matrix(views.read(eng.state.clump_q)[0])
     axis = rot[:, 0]
     assert abs(axis[2]) < math.sin(math.radians(1.0))  # lying flat
     radius = 0.005

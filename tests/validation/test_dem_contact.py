@@ -14,6 +14,7 @@ from helpers.dem import (
     rebound,
     sphere_mass,
 )
+from vibrobowl.kernels import views
 
 V0 = 0.5  # m/s
 
@@ -64,8 +65,8 @@ def test_sliding_sphere_ends_rolling_at_five_sevenths():
         friction=0.3,
     )
     eng.run(int(0.2 / 1e-5))  # slip ends after 2·v0/(7·μ·g) ≈ 0.1 s
-    v = eng.state.v.to_numpy()[0]
-    w = eng.state.w.to_numpy()[0]
+    v = views.read(eng.state.v)[0]
+    w = views.read(eng.state.w)[0]
     assert abs(v[0] - 5 / 7) / (5 / 7) < 0.02
     assert abs(w[1] * R - v[0]) / v[0] < 0.01  # rolling: contact point at rest, v = ω_y·R
 
@@ -92,9 +93,9 @@ def test_rolling_resistance_decelerates_as_predicted(model):
         model=model,
     )
     eng.run(5000)  # 10 ms: contact settled, EPSD2 spring saturated
-    v1 = eng.state.v.to_numpy()[0, 0]
+    v1 = views.read(eng.state.v)[0, 0]
     span = 0.1
     eng.run(int(span / 2e-6))
-    v2 = eng.state.v.to_numpy()[0, 0]
+    v2 = views.read(eng.state.v)[0, 0]
     decel = (v1 - v2) / span
     assert abs(decel - 5 / 7 * mu_r * g) / (5 / 7 * mu_r * g) < 0.02

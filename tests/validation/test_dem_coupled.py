@@ -13,6 +13,7 @@ from vibrobowl.dem.engine import Engine
 from vibrobowl.dem.machine import MODE_DRIVE, MODE_FREE, Machine, sagged_pose
 from vibrobowl.dem.setup import media_in_bowl
 from vibrobowl.dynamics import MachineModel, solve_startup, steady_state
+from vibrobowl.kernels import views
 
 
 def _scenario(*sets):
@@ -136,7 +137,7 @@ def _charge_momentum(eng):
     m = eng.model
     p = np.sum(m.mass_np[: m.n_grains, None] * eng.grain_velocities(), axis=0)
     if m.n_clumps:
-        p += np.sum(m.clump_mass_np[:, None] * eng.state.clump_v.to_numpy()[: m.n_clumps], axis=0)
+        p += np.sum(m.clump_mass_np[:, None] * views.read(eng.state.clump_v)[: m.n_clumps], axis=0)
     return p
 
 
@@ -149,7 +150,7 @@ def _charge(scenario, count=300):
     q = sagged_pose(None, mass, mm.stiffness[2], scenario.machine.gravity)
     Machine.set_state(state, q, np.zeros(6), (0.0, 0.0), MODE_FREE)
     # the charge was placed in the bowl at rest: lower it with the bowl
-    state.set(state.x.to_numpy()[: model.n] + [0.0, 0.0, q[2]])
+    state.set(views.read(state.x)[: model.n] + [0.0, 0.0, q[2]])
     return Engine(model, state, dt, machine=machine), mm, mass
 
 
@@ -165,7 +166,10 @@ def test_the_suspension_sags_under_the_charge_and_momentum_is_balanced():
     eng, mm, mass = _charge(scenario, count=400)
     for _ in range(20):  # settle (the bowl too), at most 0.6 s
         eng.run(int(0.03 / eng.dt))
-        if np.abs(eng.state.bowl_qd.to_numpy()).max() < 1e-5 and eng.translational_kinetic() < 1e-9:
+        if (
+            np.abs(views.read(eng.state.bowl_qd)).max() < 1e-5
+            and eng.translational_kinetic() < 1e-9
+        ):
             break
     q = Machine.read(eng.state)["q"]
     assert q[2] == pytest.approx(-mass * 9.81 / mm.stiffness[2], rel=0.01)
@@ -188,7 +192,7 @@ def test_the_suspension_sags_under_the_charge_and_momentum_is_balanced():
     # the force and moment the bowl feels are what the wall puts on the charge, reversed
     # (the pairs' forces and torques cancel in these sums)
     st = eng.state
-    f, tau, x = st.f.to_numpy(), st.tau.to_numpy(), st.x.to_numpy()
+    f, tau, x = views.read(st.f), views.read(st.tau), views.read(st.x)
     c, _ = eng.bowl_pose()
     expected = -np.concatenate([f.sum(axis=0), (np.cross(x - c, f) + tau).sum(axis=0)])
     np.testing.assert_allclose(eng.wall_force(), expected, atol=1e-9 * np.abs(expected).max())

@@ -6,6 +6,7 @@ import pytest
 from helpers.dem import FLOOR, R, box_planes, engine, lattice
 from vibrobowl.dem.model import SKIN
 from vibrobowl.errors import ModelError
+from vibrobowl.kernels import views
 
 
 def _gas(n=40, side=0.03, seed=3, **law):
@@ -69,16 +70,16 @@ def test_settled_pile_stays_at_rest():
     # settled = translational KE below 1e-9 of m·g·R; how long it takes to rearrange depends
     # on round-off (the pile is chaotic until it is jammed), within 1.5 s
     for _ in range(24):
-        if 0.5 * np.sum(m * np.sum(eng.state.v.to_numpy() ** 2, axis=1)) < 1e-9 * weight_energy:
+        if 0.5 * np.sum(m * np.sum(views.read(eng.state.v) ** 2, axis=1)) < 1e-9 * weight_energy:
             break
         eng.run(2500)
-    x0 = eng.state.x.to_numpy()
+    x0 = views.read(eng.state.x)
     kes, translational = [], []
     for _ in range(5):
         eng.run(2500)  # 5 × 0.05 s
         kes.append(eng.energies()["kinetic"])
-        translational.append(0.5 * np.sum(m * np.sum(eng.state.v.to_numpy() ** 2, axis=1)))
-    drift = np.linalg.norm(eng.state.x.to_numpy() - x0, axis=1)
+        translational.append(0.5 * np.sum(m * np.sum(views.read(eng.state.v) ** 2, axis=1)))
+    drift = np.linalg.norm(views.read(eng.state.x) - x0, axis=1)
     assert np.median(drift) < 1e-4 * R  # the bed does not creep
     assert drift.max() < 1e-2 * R  # nor does any grain wander
     assert max(translational) < 1e-9 * weight_energy
@@ -99,7 +100,7 @@ def test_slow_grain_moves_correctly_in_f32():
     x0 = np.array([[0.1, 0.1, 0.1]])
     eng = engine(x0, [[1e-3, 0, 0]], dt=2e-5, precision="f32", box=0.2)
     eng.run(10000)  # 0.2 s
-    x = eng.state.x.to_numpy()[0]
+    x = views.read(eng.state.x)[0]
     assert x[0] - 0.1 == pytest.approx(2e-4, rel=1e-6)
     assert x[1] == 0.1 and x[2] == 0.1
 
@@ -127,7 +128,7 @@ def test_wall_elements_get_all_the_work_done_against_them():
     for _ in range(3):  # the floor's ledger is read with contacts open and after they end
         eng.run(10000)
         floor = eng.wall_energy()[0, :3]  # (the dissipated works; then shear, Archard, impacts)
-        grains = eng.state.dissipated.to_numpy().sum(axis=0)
+        grains = views.read(eng.state.dissipated).sum(axis=0)
         np.testing.assert_allclose(floor, grains, rtol=1e-9, atol=1e-15)
     assert floor[0] > 0 and floor[1] > 0 and floor[2] > 0
 
@@ -143,7 +144,7 @@ def test_an_excessive_overlap_stops_the_run_with_a_message():
         engine([[0, 0, 0], [2 * R - 0.3 * R, 0, 0]])
     eng = engine([[0, 0, 0], [2 * R - 0.1 * R, 0, 0]], dt=1e-7)
     eng.run(10)
-    assert eng.state.v.to_numpy()[1, 0] > 0  # pushed apart
+    assert views.read(eng.state.v)[1, 0] > 0  # pushed apart
 
 
 def test_neighbour_lists_are_symmetric_at_the_edge_of_reach():
@@ -170,8 +171,8 @@ def test_neighbour_lists_are_symmetric_at_the_edge_of_reach():
     x[0::2], x[1::2] = centre, centre + d[:, None] * direction
     eng = engine(x, radius=radius, precision="f32", box=0.05, slots=8)
     assert np.float32(eng.model.skin[None]) == skin
-    start, count = eng.state.nbr_start.to_numpy(), eng.state.nbr_count.to_numpy()
-    nbr = eng.state.nbr.to_numpy()
+    start, count = views.read(eng.state.nbr_start), views.read(eng.state.nbr_count)
+    nbr = views.read(eng.state.nbr)
     pairs = {(i, int(j)) for i in range(2 * k) for j in nbr[start[i] : start[i] + count[i]]}
     assert np.count_nonzero(one != other) > 100  # (a band to fall in)
     assert pairs == {(j, i) for i, j in pairs}
@@ -189,9 +190,9 @@ def test_parked_pair_marks_follow_the_contacts_as_they_open_and_close():
     seen, rebuilds = set(), eng.rebuilds
     for _ in range(60):
         eng.run(250)
-        start, count, nbr = s.nbr_start.to_numpy(), s.nbr_count.to_numpy(), s.nbr.to_numpy()
-        hist, upper = s.hist_st.to_numpy(), w.first_upper.to_numpy()
-        mirror, on, touching = w.mirror.to_numpy(), w.low_on.to_numpy(), w.low_count.to_numpy()
+        start, count, nbr = views.read(s.nbr_start), views.read(s.nbr_count), views.read(s.nbr)
+        hist, upper = views.read(s.hist_st), views.read(w.first_upper)
+        mirror, on, touching = views.read(w.mirror), views.read(w.low_on), views.read(w.low_count)
         for i in range(eng.model.n):
             lower = range(start[i], start[i] + upper[i])
             for e in lower:

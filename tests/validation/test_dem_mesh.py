@@ -18,6 +18,7 @@ from helpers.dem import (
     sphere_mass,
 )
 from vibrobowl.dem.model import _face_grid
+from vibrobowl.kernels import views
 
 
 @pytest.mark.parametrize("e", [0.3, 0.8])
@@ -34,7 +35,7 @@ def test_restitution_on_a_mesh_equals_the_plane(e):
     for name, walls in (("plane", {"planes": [FLOOR]}), ("mesh", {"mesh": floor_mesh(8)})):
         eng = engine(drops, [[0, 0, -0.5]] * 3, dt=t_c / 400, restitution=e, friction=0.3, **walls)
         eng.run(int(1.5 * t_c / (t_c / 400)))
-        rebounds[name] = eng.state.v.to_numpy()[:, 2] / 0.5
+        rebounds[name] = views.read(eng.state.v)[:, 2] / 0.5
     plane, mesh = rebounds["plane"], rebounds["mesh"]
     assert abs(plane[0] - e) / e < 0.02
     np.testing.assert_allclose(mesh, plane, rtol=0.01)
@@ -66,8 +67,8 @@ def test_rolling_across_a_tessellated_plane_matches_one_triangle():
         path, normal = [], []
         for _ in range(40):  # 0.2 s: 4 cm across the 5 mm tessellation, 8 edges or more
             eng.run(500)
-            path.append(eng.state.x.to_numpy()[0].copy())
-            normal.append(eng.state.f.to_numpy()[0, 2])
+            path.append(views.read(eng.state.x)[0].copy())
+            normal.append(views.read(eng.state.f)[0, 2])
         runs[name] = (np.array(path), np.array(normal))
     (p1, n1), (p2, n2) = runs["one"], runs["many"]
     travelled = np.linalg.norm(p1[-1] - p1[0])

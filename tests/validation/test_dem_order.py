@@ -9,6 +9,7 @@ from helpers.dem import R, box_planes, engine, lattice
 from vibrobowl.dem import order
 from vibrobowl.dem.engine import Engine
 from vibrobowl.dem.state import State
+from vibrobowl.kernels import views
 
 SIDE = 0.03
 DT = 2e-5
@@ -40,8 +41,8 @@ def _pairs(eng) -> dict:
     """Every touching pair's history, keyed by the stable ids (lower first) and oriented
     as the lower id's springs."""
     s = eng.state
-    start, count, nbr = (a.to_numpy() for a in (s.nbr_start, s.nbr_count, s.nbr))
-    xi, mr, st = (a.to_numpy() for a in (s.hist_xi, s.hist_mr, s.hist_st))
+    start, count, nbr = (views.read(a) for a in (s.nbr_start, s.nbr_count, s.nbr))
+    xi, mr, st = (views.read(a) for a in (s.hist_xi, s.hist_mr, s.hist_st))
     out = {}
     for i in range(eng.model.n):
         for e in range(start[i], start[i] + count[i]):
@@ -56,7 +57,7 @@ def _pairs(eng) -> dict:
 def _per_grain(eng, name):
     """State field ``name`` of the free grains in stable-id order."""
     g = eng.model.n_grains
-    return order.stable(eng.state.grain_id.to_numpy()[:g], getattr(eng.state, name).to_numpy()[:g])
+    return order.stable(views.read(eng.state.grain_id)[:g], getattr(eng.state, name).to_numpy()[:g])
 
 
 def test_a_sort_moves_each_grain_with_its_contacts_and_constants():
@@ -91,7 +92,7 @@ def test_a_sort_moves_each_grain_with_its_contacts_and_constants():
     for name, value in eng.energies().items():
         assert value == pytest.approx(before["energies"][name], rel=1e-12, abs=1e-15), name
     m = eng.model  # the host copy of the masses follows the slots
-    np.testing.assert_allclose(m.mass_np[: m.n_grains], m.mass.to_numpy()[: m.n_grains])
+    np.testing.assert_allclose(m.mass_np[: m.n_grains], views.read(m.mass)[: m.n_grains])
 
 
 def test_sorted_and_unsorted_runs_follow_the_same_trajectories():
@@ -132,7 +133,7 @@ def test_a_sorted_run_resumes_bit_for_bit_from_its_state():
     for name in ("x", "v", "w", "hist_xi", "wall_xi", "dissipated", "grain_id"):
         np.testing.assert_array_equal(a[name], b[name], err_msg=name)
     np.testing.assert_array_equal(whole.grain_positions(), resumed.grain_positions())
-    np.testing.assert_array_equal(again.model.radius.to_numpy(), whole.model.radius.to_numpy())
+    np.testing.assert_array_equal(views.read(again.model.radius), views.read(whole.model.radius))
     # a checkpoint whose ids are not a permutation is refused (the resume's "damaged")
     bad = dict(saved, grain_id=np.zeros_like(saved["grain_id"]))
     with pytest.raises(ValueError, match="grain_id"):
@@ -154,7 +155,7 @@ def test_spatial_order_puts_neighbours_near_in_memory():
 
     def spread():
         s = eng.state
-        start, count, nbr = (a.to_numpy() for a in (s.nbr_start, s.nbr_count, s.nbr))
+        start, count, nbr = (views.read(a) for a in (s.nbr_start, s.nbr_count, s.nbr))
         rows = np.repeat(np.arange(eng.model.n), count)
         entries = np.concatenate([np.arange(a, a + c) for a, c in zip(start, count)])
         return np.mean(np.abs(nbr[entries] - rows))

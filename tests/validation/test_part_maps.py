@@ -11,7 +11,7 @@ from helpers.dem import FLOOR, clump_engine, tables
 from vibrobowl.dem.model import ClumpSpec, Model
 from vibrobowl.dem.state import State, quaternion_matrix
 from vibrobowl.geometry.parts import closest_on_triangles, phalanx_mesh, template
-from vibrobowl.kernels import maps, runtime
+from vibrobowl.kernels import maps, runtime, views
 from vibrobowl.metrics.energy_maps import uniformity
 from vibrobowl.metrics.exposure import named
 
@@ -98,7 +98,7 @@ def test_an_even_exposure_maps_evenly(proximal):
     rot = quaternion_matrix(q)
 
     def shear_map():
-        return named(state.part_face.to_numpy()[: model.n_part_faces])["shear_work"]
+        return named(views.read(state.part_face)[: model.n_part_faces])["shear_work"]
 
     rng = np.random.default_rng(1)
     area = np.asarray(proximal.mesh.area_faces)
@@ -146,9 +146,9 @@ def test_a_part_sliding_on_a_floor_books_mu_fn_distance_on_its_bottom():
         restitution=0.5,
         friction=mu,
     )
-    x0 = eng.state.clump_x.to_numpy()[0].copy()
+    x0 = views.read(eng.state.clump_x)[0].copy()
     eng.run(10_000)
-    x1 = eng.state.clump_x.to_numpy()[0]
+    x1 = views.read(eng.state.clump_x)[0]
     slid = x1[0] - x0[0]
     assert 0.02 < slid < 0.05  # (still sliding: v0·t − ½μg·t² = 0.035 m)
     shear = named(eng.part_maps())["shear_work"]

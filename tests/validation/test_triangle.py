@@ -3,7 +3,7 @@
 import numpy as np
 import taichi as ti
 
-from vibrobowl.kernels import runtime, triangle
+from vibrobowl.kernels import runtime, triangle, views
 
 
 def _segment(p, a, b):
@@ -59,7 +59,7 @@ def test_closest_point_and_region_match_the_construction():
             r_f[i] = r
 
     run()
-    q, r = q_f.to_numpy(), r_f.to_numpy()
+    q, r = views.read(q_f), views.read(r_f)
     regions = set()
     for i in range(n):
         q_ref, r_ref = _reference(pts[i], *tri[i])
