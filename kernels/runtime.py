@@ -23,6 +23,8 @@ OFFLINE_CACHE_BYTES = 1 << 30
 # optimisations on or off; see init)
 COMPILE_ENV = "VIBROBOWL_COMPILE"
 COMPILE_MODES = ("full", "fast")
+# Taichi's own switch of its version check at every start (see init)
+VERSION_CHECK_ENV = "TI_SKIP_VERSION_CHECK"
 # called after Taichi restarts (every field made before is gone): vibrobowl.dem.pool's forget
 _restart_hooks: list = []
 
@@ -97,6 +99,12 @@ def init(
     )
     if arch == "cpu":
         kwargs["cpu_max_num_threads"] = n_threads
+    # Taichi asks its server for a newer version at every start, in a thread of its own
+    # (sending a random id of the machine), until a day's answer came: without a network,
+    # at every start of every run, 0.1–0.3 s of CPU a start measured (benchmarks/HISTORY.md).
+    # A simulation has no business on the network; TI_SKIP_VERSION_CHECK=OFF in the
+    # environment lets Taichi ask
+    os.environ.setdefault(VERSION_CHECK_ENV, "ON")
     with contextlib.redirect_stdout(sys.stderr):
         ti.init(**kwargs)
     real.retype(fp)  # (the structs made at import took the default real type then)
