@@ -37,23 +37,26 @@ depends on nothing that changes within a process:
 Each of 1–4 keeps Taichi's results: :data:`state` ``check`` makes every kept answer be compared
 with Taichi's own (tests/test_front_end.py). This module is imported by the kernel modules
 that import no other (``real``, ``status``, ``triangle``, ``machine``), so it is in place
-before any of this package's functions is decorated.
+before any of this package's functions is decorated. Imported before Taichi is (by
+``vibrobowl/__init__.py``), it imports no Taichi itself: it waits for Taichi's import, and
+4 is in place before Taichi's own 93 decorations at its import too (a fifth of its import's
+time went to their class-body test).
 """
 
 from __future__ import annotations
 
 import contextlib
 import functools
+import importlib.abc
+import importlib.machinery
 import linecache
 import sys
 import textwrap
 
-import taichi as ti
-
 # Taichi's originals of what is replaced (none where this Taichi is not the one they are
 # known for: nothing is replaced then), how often a kept answer was handed out again, and
 # whether to compare each with Taichi's own
-state: dict = {"originals": {}, "hits": 0, "check": False}
+state: dict = {"originals": {}, "hits": 0, "check": False, "class_tests": 0}
 _kept: dict = {"positions": {}, "lines": {}, "files": {}, "fills": {}}
 
 
@@ -147,11 +150,18 @@ def _keep_sources(module) -> None:
 
 
 def _inside_class_from_linecache(module) -> None:
+    if "_inside_class" in state["originals"]:  # (in place since Taichi's import)
+        return
+    if not hasattr(module, "_inside_class") or not hasattr(
+        module, "_KERNEL_CLASS_STACKFRAME_STMT_RES"
+    ):
+        return
     original = module._inside_class
     patterns = module._KERNEL_CLASS_STACKFRAME_STMT_RES
     state["originals"]["_inside_class"] = original
 
     def inside_class(level_of_class_stackframe):
+        state["class_tests"] += 1
         # Taichi's test: the first statement at the frame's line starts a class (or is a
         # data_oriented decorator); a frame with no source (the import machinery's) is not
         try:
@@ -339,6 +349,8 @@ def taichis_helpers():
 
 
 def _install() -> None:
+    import taichi as ti
+
     if ti.__version__[:2] != (1, 7):
         return
     try:
@@ -368,4 +380,41 @@ def _install() -> None:
     _helpers_from_elements(matrix_ops)
 
 
-_install()
+class _AfterTaichisImport(importlib.abc.MetaPathFinder):
+    """Taichi imported after this module: its kernel module's class-body test replaced as
+    soon as that module has run (before Taichi's own decorations), the rest once Taichi's
+    package has."""
+
+    def find_spec(self, name, path, target=None):
+        if name not in ("taichi", "taichi.lang.kernel_impl"):
+            return None
+        spec = importlib.machinery.PathFinder.find_spec(name, path)
+        if spec is None or spec.loader is None or not hasattr(spec.loader, "exec_module"):
+            return spec
+        run = spec.loader.exec_module
+
+        def exec_module(module):
+            run(module)
+            if name == "taichi":
+                sys.meta_path.remove(self)
+                _install()
+            elif _version_is_17():
+                _inside_class_from_linecache(module)
+
+        spec.loader.exec_module = exec_module
+        return spec
+
+
+def _version_is_17() -> bool:
+    try:
+        from importlib.metadata import version
+
+        return version("taichi").startswith("1.7.")
+    except Exception:  # (no metadata: not known to be 1.7, nothing replaced this early)
+        return False
+
+
+if "taichi" in sys.modules:
+    _install()
+else:
+    sys.meta_path.insert(0, _AfterTaichisImport())

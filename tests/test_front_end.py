@@ -247,3 +247,27 @@ def test_the_vector_and_matrix_helpers_built_from_elements_give_taichis_bits():
     # outside a kernel, Taichi's own
     assert ti.Vector([1.0, 2.0, 3.0]).dot(ti.Vector([4.0, 5.0, 6.0])) == 32.0
     assert front_end.state["built"] == built
+
+
+_TAICHI_AFTER = """
+import json, sys
+import vibrobowl
+assert "taichi" not in sys.modules and "vibrobowl.kernels.front_end" in sys.modules
+from vibrobowl.kernels import front_end
+import taichi
+from taichi.lang import kernel_impl
+counts = {"tests": front_end.state["class_tests"], "funcs": kernel_impl.Func.function_counter}
+print(json.dumps(dict(counts, kept=sorted(front_end.state["originals"]))))
+"""
+
+
+def test_imported_before_taichi_it_eases_taichis_own_import():
+    """vibrobowl imports no Taichi, and a Taichi imported after it finds every part of the
+    front end in place, the class-body test from Taichi's own first decoration on."""
+    out = subprocess.run(
+        [sys.executable, "-c", _TAICHI_AFTER], capture_output=True, text=True, timeout=120
+    )
+    assert out.returncode == 0, out.stderr
+    found = json.loads(out.stdout.strip().splitlines()[-1])
+    assert found["funcs"] > 50 and found["tests"] >= found["funcs"]
+    assert set(found["kept"]) >= {"_inside_class", "get_pos_info", "getsourcelines", "matrix_ops"}
