@@ -19,7 +19,7 @@ depends on nothing that changes within a process:
    source line and its caret line at 80 columns with ``textwrap``, whose chunking is most
    of that text's cost; a line that fits in the width and holds no whitespace but spaces
    comes out of it as itself less its trailing spaces, so such a line is given that way
-   (any other goes to ``textwrap``);
+   (any other goes to ``textwrap`` once, its answer kept for the line's other nodes);
 4. **class or not** — each ``@ti.func`` and ``@ti.kernel`` asks whether it is applied in
    a class body by reading the line of the calling frame with ``inspect.getframeinfo``;
    at a module's top level that frame is the import machinery's, whose file does not
@@ -57,7 +57,7 @@ import textwrap
 # known for: nothing is replaced then), how often a kept answer was handed out again, and
 # whether to compare each with Taichi's own
 state: dict = {"originals": {}, "hits": 0, "check": False, "class_tests": 0}
-_kept: dict = {"positions": {}, "lines": {}, "files": {}, "fills": {}}
+_kept: dict = {"positions": {}, "lines": {}, "files": {}, "fills": {}, "wraps": {}}
 
 
 def _reuse(table: str, key, compute):
@@ -120,7 +120,9 @@ class _Wrapper(textwrap.TextWrapper):
             if state["check"] and lines != super().wrap(text):
                 raise AssertionError(f"a quick wrap differs from textwrap's: {text!r}")
             return lines
-        return super().wrap(text)
+        # (a longer line, as many times as it has nodes: textwrap's answer kept)
+        key = (self.width, text)
+        return list(_reuse("wraps", key, lambda: tuple(super(_Wrapper, self).wrap(text))))
 
 
 def _wrap_positions_quickly(module) -> None:
