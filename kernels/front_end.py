@@ -400,19 +400,19 @@ class _AfterTaichisImport(importlib.abc.MetaPathFinder):
             if name == "taichi":
                 sys.meta_path.remove(self)
                 _install()
-            elif _version_is_17():
+            elif _version_is_17(module):
                 _inside_class_from_linecache(module)
 
         spec.loader.exec_module = exec_module
         return spec
 
 
-def _version_is_17() -> bool:
+def _version_is_17(kernel_impl) -> bool:
+    """Whether the Taichi whose kernel module this is is 1.7 (its version in its core)."""
+    core = getattr(kernel_impl, "_ti_core", None)
     try:
-        from importlib.metadata import version
-
-        return version("taichi").startswith("1.7.")
-    except Exception:  # (no metadata: not known to be 1.7, nothing replaced this early)
+        return (core.get_version_major(), core.get_version_minor()) == (1, 7)
+    except Exception:  # (not known to be 1.7: nothing replaced this early)
         return False
 
 
