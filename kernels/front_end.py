@@ -39,8 +39,8 @@ with Taichi's own (tests/test_front_end.py). This module is imported by the kern
 that import no other (``real``, ``status``, ``triangle``, ``machine``), so it is in place
 before any of this package's functions is decorated. Imported before Taichi is (by
 ``vibrobowl/__init__.py``), it imports no Taichi itself: it waits for Taichi's import, and
-4 is in place before Taichi's own 93 decorations at its import too (a fifth of its import's
-time went to their class-body test).
+4 is in place before Taichi's own 93 decorations at its import too (their class-body test
+was about a quarter of Taichi's import).
 """
 
 from __future__ import annotations
@@ -292,30 +292,28 @@ def _helpers_from_elements(matrix_ops) -> None:
         inner_x = sx[-1] if len(sx) == 2 else sx[0]
         return 1 <= len(sx) <= 2 and 1 <= len(sy) <= 2 and inner_x == sy[0]
 
-    # name: (the elementwise version, which arguments it is written for)
+    # name: (the elementwise version, how many of its arguments are tensors, whether it is
+    # written for their shapes)
     plain = {
-        "_reduce": (reduce, lambda s: s and len(s) <= 2),
-        "sum": (tensor_sum, lambda s: s and len(s) <= 2),
-        "norm_sqr": (norm_sqr, lambda s: s and len(s) <= 2),
-        "norm": (norm, lambda s: s and len(s) <= 2),
-        "dot": (dot, lambda sx, sy: sx and sy and len(sx) == 1 and sx == sy),
-        "cross": (cross, lambda sx, sy: sx and sy and vectors(sx, sy)),
-        "transpose": (transpose, lambda s: s and len(s) == 2),
-        "_matmul_helper": (product, lambda sx, sy: sx and sy and multipliable(sx, sy)),
-        "matmul": (matmul, lambda sx, sy: sx and sy and multipliable(sx, sy)),
+        "_reduce": (reduce, 1, lambda s: s and len(s) <= 2),
+        "sum": (tensor_sum, 1, lambda s: s and len(s) <= 2),
+        "norm_sqr": (norm_sqr, 1, lambda s: s and len(s) <= 2),
+        "norm": (norm, 1, lambda s: s and len(s) <= 2),
+        "dot": (dot, 2, lambda sx, sy: sx and sy and len(sx) == 1 and sx == sy),
+        "cross": (cross, 2, lambda sx, sy: sx and sy and vectors(sx, sy)),
+        "transpose": (transpose, 1, lambda s: s and len(s) == 2),
+        "_matmul_helper": (product, 2, lambda sx, sy: sx and sy and multipliable(sx, sy)),
+        "matmul": (matmul, 2, lambda sx, sy: sx and sy and multipliable(sx, sy)),
     }
     if not all(callable(getattr(matrix_ops, name, None)) for name in plain):
         return
     originals = {name: getattr(matrix_ops, name) for name in plain}
     state["originals"]["matrix_ops"] = originals
-    state["helpers"] = {}
 
-    def elementwise(name, original, build, fits):
-        n_tensors = 2 if fits.__code__.co_argcount == 2 else 1
-
+    def elementwise(original, build, tensors, fits):
         @functools.wraps(original)  # (its attributes too: a Taichi function's marks)
         def helper(*args, **kwargs):
-            if impl.inside_kernel() and fits(*(_shape(a) for a in args[:n_tensors])):
+            if impl.inside_kernel() and fits(*(_shape(a) for a in args[:tensors])):
                 state["built"] += 1
                 return build(*args, **kwargs)
             return original(*args, **kwargs)
@@ -323,8 +321,7 @@ def _helpers_from_elements(matrix_ops) -> None:
         return helper
 
     state["built"] = 0
-    for name, (build, fits) in plain.items():
-        state["helpers"][name] = elementwise(name, originals[name], build, fits)
+    state["helpers"] = {name: elementwise(originals[name], *how) for name, how in plain.items()}
     _use_helpers(matrix_ops, state["helpers"])
 
 

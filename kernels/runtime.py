@@ -101,9 +101,9 @@ def init(
         kwargs["cpu_max_num_threads"] = n_threads
     # Taichi asks its server for a newer version at every start, in a thread of its own
     # (sending a random id of the machine), until a day's answer came: without a network,
-    # at every start of every run, 0.1–0.3 s of CPU a start measured (benchmarks/HISTORY.md).
-    # A simulation has no business on the network; TI_SKIP_VERSION_CHECK=OFF in the
-    # environment lets Taichi ask
+    # at every start of every run, at a cost in CPU (benchmarks/HISTORY.md). A simulation
+    # has no business on the network; TI_SKIP_VERSION_CHECK=OFF in the environment lets
+    # Taichi ask
     os.environ.setdefault(VERSION_CHECK_ENV, "ON")
     with contextlib.redirect_stdout(sys.stderr):
         ti.init(**kwargs)

@@ -1,6 +1,7 @@
 """Taichi as vibrobowl.kernels.runtime starts it: without Taichi's check for a newer version
 (a thread that posts a random id of the machine to Taichi's server at every start until a
-day's answer comes), unless the environment asks for it."""
+day's answer comes). (``TI_SKIP_VERSION_CHECK=OFF`` lets Taichi ask; not tested: it would
+go to the network.)"""
 
 import os
 import subprocess
@@ -20,7 +21,7 @@ from vibrobowl.kernels import runtime
 runtime.init(threads=1)
 runtime.restart_at_next_init()
 runtime.init(threads=1, precision="f64")
-print(sum("check_version" in n for n in started), len(started))
+print(sum("check_version" in n for n in started))
 """
 
 
@@ -30,5 +31,4 @@ def test_taichi_starts_without_asking_for_a_newer_version():
         [sys.executable, "-c", _START], capture_output=True, text=True, timeout=120, env=env
     )
     assert out.returncode == 0, out.stderr
-    checks, _ = (int(v) for v in out.stdout.split()[-2:])
-    assert checks == 0
+    assert int(out.stdout.split()[-1]) == 0  # (version checks started)

@@ -37,7 +37,7 @@ def solve_startup(
     time scale, the motor's slip response J / (dM_d/dα̇), is milliseconds).
     """
     # (SciPy's integrators imported here: a run of the DEM in the steady motion needs none,
-    # and their import took a fifth of a command's imports)
+    # and their import is a good part of a command's start)
     from scipy.integrate import solve_ivp
 
     revolution = 2.0 * np.pi / model.synchronous_speed
