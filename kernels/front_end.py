@@ -292,18 +292,27 @@ def _helpers_from_elements(matrix_ops) -> None:
         inner_x = sx[-1] if len(sx) == 2 else sx[0]
         return 1 <= len(sx) <= 2 and 1 <= len(sy) <= 2 and inner_x == sy[0]
 
+    def tensor(s):  # (a vector or a matrix)
+        return bool(s) and len(s) <= 2
+
+    def same_vectors(sx, sy):
+        return bool(sx) and len(sx) == 1 and sx == sy
+
+    def pair(test):  # (both arguments tensors, and test of their shapes)
+        return lambda sx, sy: bool(sx) and bool(sy) and test(sx, sy)
+
     # name: (the elementwise version, how many of its arguments are tensors, whether it is
     # written for their shapes)
     plain = {
-        "_reduce": (reduce, 1, lambda s: s and len(s) <= 2),
-        "sum": (tensor_sum, 1, lambda s: s and len(s) <= 2),
-        "norm_sqr": (norm_sqr, 1, lambda s: s and len(s) <= 2),
-        "norm": (norm, 1, lambda s: s and len(s) <= 2),
-        "dot": (dot, 2, lambda sx, sy: sx and sy and len(sx) == 1 and sx == sy),
-        "cross": (cross, 2, lambda sx, sy: sx and sy and vectors(sx, sy)),
-        "transpose": (transpose, 1, lambda s: s and len(s) == 2),
-        "_matmul_helper": (product, 2, lambda sx, sy: sx and sy and multipliable(sx, sy)),
-        "matmul": (matmul, 2, lambda sx, sy: sx and sy and multipliable(sx, sy)),
+        "_reduce": (reduce, 1, tensor),
+        "sum": (tensor_sum, 1, tensor),
+        "norm_sqr": (norm_sqr, 1, tensor),
+        "norm": (norm, 1, tensor),
+        "dot": (dot, 2, same_vectors),
+        "cross": (cross, 2, pair(vectors)),
+        "transpose": (transpose, 1, lambda s: bool(s) and len(s) == 2),
+        "_matmul_helper": (product, 2, pair(multipliable)),
+        "matmul": (matmul, 2, pair(multipliable)),
     }
     if not all(callable(getattr(matrix_ops, name, None)) for name in plain):
         return

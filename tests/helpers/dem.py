@@ -279,4 +279,4 @@ def trio_run(eng, steps=4000):
     eng.run(steps)
     s = eng.state
     names = ("x", "v", "w", "hist_xi", "wall_xi", "dissipated")
-    return {k: getattr(s, k).to_numpy() for k in names} | {"energy": eng.energies()}
+    return {k: views.read(getattr(s, k)) for k in names} | {"energy": eng.energies()}

@@ -57,7 +57,7 @@ def _pairs(eng) -> dict:
 def _per_grain(eng, name):
     """State field ``name`` of the free grains in stable-id order."""
     g = eng.model.n_grains
-    return order.stable(views.read(eng.state.grain_id)[:g], getattr(eng.state, name).to_numpy()[:g])
+    return order.stable(views.read(eng.state.grain_id, g), views.read(getattr(eng.state, name), g))
 
 
 def test_a_sort_moves_each_grain_with_its_contacts_and_constants():
