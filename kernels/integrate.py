@@ -25,12 +25,20 @@ def kick_drift_one(m: ti.template(), s: ti.template(), ws: ti.template(), i, dt)
     (escaped grains stay where they are)."""
     moved = ti.cast(0.0, ti.f64)
     if s.status[i] != STATUS_ESCAPED and is_free(m, i):  # (members move with their clump)
-        acc = s.f[i] * m.inv_mass[i] + m.gravity[None]
-        ws.v_half[i] = s.v[i] + 0.5 * dt * acc
-        ws.w_half[i] = s.w[i] + 0.5 * dt * s.tau[i] * m.inv_inertia[i]
-        s.x[i] += ti.cast(dt * ws.v_half[i], ti.f64)
-        moved = (s.x[i] - ws.x_ref[i]).norm_sqr()
+        moved = kick_drift_with(m, s, ws, i, dt, s.f[i], s.tau[i])
     return moved
+
+
+@ti.func
+def kick_drift_with(m: ti.template(), s: ti.template(), ws: ti.template(), i, dt, force, torque):
+    """Half kick and drift of free grain i under the last step's contact ``force`` and
+    ``torque`` (as :func:`kick_drift_one`, which reads them from the state; the step hands
+    over the values it has just computed); its squared displacement since the last build."""
+    acc = force * m.inv_mass[i] + m.gravity[None]
+    ws.v_half[i] = s.v[i] + 0.5 * dt * acc
+    ws.w_half[i] = s.w[i] + 0.5 * dt * torque * m.inv_inertia[i]
+    s.x[i] += ti.cast(dt * ws.v_half[i], ti.f64)
+    return (s.x[i] - ws.x_ref[i]).norm_sqr()
 
 
 def start_halves(s, ws) -> None:

@@ -7,15 +7,18 @@ inside a run, begins the next one with the kick and drift — so a step is one l
 Its passes are the kernel's top-level loops (each runs in parallel):
 
 1. **pairs** — each pair once, by its lower id "a" (:mod:`.pairs`), which keeps its own
-   share and parks the force and the partner's torque in the pair's entry of the higher
-   id "b"'s row (pairs in contact only, which a positive ``hist_st`` marks;
+   share (``part_f``, ``part_t``, written only while one of its pairs touches, which
+   ``up_on`` says) and parks the force and the partner's torque in the pair's entry of
+   the higher id "b"'s row (pairs in contact only, which a positive ``hist_st`` marks;
    ``Workspace.mirror`` says where), marking that entry (``low_on``) and counting it
    (``low_count``) as the contact opens and closes. The pair's dissipated work goes to
    a's ledger; a contact of a clump member is booked on its part's face map at the
    contact point (:mod:`.maps`), for each side that is a member.
 2. **gather** — each particle adds what its lower partners parked in its row, its wall
    contacts (:mod:`.walls`, which also follow its status), and finishes its step
-   (:mod:`.integrate`); a grain that escaped over the rim is frozen.
+   (:mod:`.integrate`); a grain that escaped over the rim is frozen. The state's force
+   and torque (``s.f``, ``s.tau``) are written for clump members and at a run's last
+   step: inside a run a free grain's next half kick takes them as computed.
 3. **clumps** — each clump sums its members and ends its step (:mod:`.clump`).
 4. **the bowl** — one thread takes the charge's force and moment on the bowl, which
    pass 2 summed in fixed point (``s.bowl_wall``), and, in coupled mode, ends the bowl's
@@ -35,7 +38,7 @@ from typing import NamedTuple
 import taichi as ti
 
 from . import broadphase, clump, machine
-from .integrate import finish_one, freeze, is_free, kick_drift_one, rebuild_gate
+from .integrate import finish_one, freeze, is_free, kick_drift_one, kick_drift_with, rebuild_gate
 from .launch import Quick
 from .ledger import EXCHANGE_ESCAPED, EXCHANGE_WALL_WORK, kinetic, nonzero
 from .maps import book_part
@@ -128,12 +131,15 @@ def _forces(
         force = ti.Vector([0.0, 0.0, 0.0])
         torque = ti.Vector([0.0, 0.0, 0.0])
         works = ti.Vector([0.0, 0.0, 0.0])
+        touching = 0  # 1: an upper entry touches now
         start = s.nbr_start[i]
         for e in range(start + ws.first_upper[i], start + s.nbr_count[i]):
             j = s.nbr[e]
             was = s.hist_st[e] > 0.0
             f_a, t_a, t_b, wk, wear = pair(m, s, ws, i, j, e, dt)
             now = s.hist_st[e] > 0.0
+            if now:
+                touching = 1
             if ti.static(m.clump_rows > 0):
                 if now or was:  # (in contact, or just ended: the springs' release)
                     for side in range(2):  # (a loop: one inlined copy of the booking)
@@ -157,8 +163,14 @@ def _forces(
             force += f_a
             torque += t_a
             works += wk
-        ws.part_f[i] = force
-        ws.part_t[i] = torque
+        # i's own share for pass 2, written only while an upper pair touches (else it is
+        # zero, and most grains of a vibrated bed touch none: 24 B of writes and reads
+        # saved for each, against a byte a grain that stays in cache)
+        if touching != 0:
+            ws.part_f[i] = force
+            ws.part_t[i] = torque
+        if ws.up_on[i] != touching:
+            ws.up_on[i] = ti.cast(touching, ti.i8)
         if nonzero(works):  # (most grains of a vibrated bed are in flight: no read and
             # write of the f64 ledger for them)
             s.dissipated[i] += ti.cast(works, ti.f64)
@@ -166,17 +178,19 @@ def _forces(
     ti.loop_config(serialize=m.serial)
     for i in range(m.count[None]):
         if s.status[i] != STATUS_ESCAPED:
-            force = ws.part_f[i]
-            torque = ws.part_t[i]
-            start = s.nbr_start[i]
+            force = ti.Vector([0.0, 0.0, 0.0])
+            torque = ti.Vector([0.0, 0.0, 0.0])
+            if ws.up_on[i] != 0:
+                force = ws.part_f[i]
+                torque = ws.part_t[i]
             free = is_free(m, i)
-            lower = 0  # (most grains of a vibrated bed touch no lower partner: no loop)
+            # (most grains of a vibrated bed touch no lower partner: no loop, no row read)
             if ws.low_count[i] > 0:
-                lower = ws.first_upper[i]
-            for e in range(start, start + lower):
-                if ws.low_on[e] != 0:  # (a pair not in contact parks nothing)
-                    force -= ws.pair_f[e]
-                    torque += ws.pair_tb[e]
+                start = s.nbr_start[i]
+                for e in range(start, start + ws.first_upper[i]):
+                    if ws.low_on[e] != 0:  # (a pair not in contact parks nothing)
+                        force -= ws.pair_f[e]
+                        torque += ws.pair_tb[e]
             tot, gone = walls(m, s, ws, i, dt, frame, step)
             force += tot.force
             torque += tot.torque
@@ -188,8 +202,13 @@ def _forces(
             if nonzero(ww) or tot.power != 0.0:  # (in flight: no ledger traffic)
                 s.dissipated[i] += ti.cast(ww, ti.f64)
                 s.exchange[i][EXCHANGE_WALL_WORK] += ti.cast(dt * tot.power, ti.f64)
-            s.f[i] = force
-            s.tau[i] = torque
+            # the state's force and torque: a member's for its clump (pass 3), and every
+            # particle's at a run's last step (the state is whole between runs); inside a
+            # run a free grain's next half kick takes them from here, and no one else reads
+            # them (24 B of writes a grain saved)
+            if not free or drift == 0:
+                s.f[i] = force
+                s.tau[i] = torque
             if not free:  # a member: its clump ends the step (pass 3)
                 continue
             finish_one(m, s, ws, i, force, torque, dt)
@@ -198,7 +217,7 @@ def _forces(
                 freeze(s, ws, i)
                 ti.atomic_max(worst, 1e30)
             elif drift != 0:  # no other particle reads i's x or v½ in this pass
-                moved = kick_drift_one(m, s, ws, i, dt)
+                moved = kick_drift_with(m, s, ws, i, dt, force, torque)
                 if moved > gate:
                     ti.atomic_max(worst, moved)
     if ti.static(m.clump_rows > 0):  # pass 3: the clumps end their step from their members'

@@ -62,8 +62,9 @@ class Workspace:
         self.low_count = F.scalar(ti.i32, n)  # a particle's lower entries that touch
         self.pair_f = F.vector(3, fp, c)  # force on the lower id of the pair
         self.pair_tb = F.vector(3, fp, c)  # torque on the higher id
-        self.part_f = F.vector(3, fp, n)
+        self.part_f = F.vector(3, fp, n)  # a particle's share of its upper pairs (pass 1)
         self.part_t = F.vector(3, fp, n)
+        self.up_on = F.scalar(ti.i8, n)  # 1 while an upper pair touches (part_f, part_t set)
         self.x_ref = F.vector(3, ti.f64, n)
         # each particle's last scan of its wall cell's faces: the cell (−1: none yet), its
         # body-frame position then, and how much farther than its radius the faces were

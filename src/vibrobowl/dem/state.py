@@ -80,8 +80,10 @@ class State:
         self.x = F.vector(3, ti.f64, n)  # m, lab frame
         self.v = F.vector(3, fp, n)  # m/s
         self.w = F.vector(3, fp, n)  # rad/s
-        self.f = F.vector(3, fp, n)  # N, contact force of the last step
-        self.tau = F.vector(3, fp, n)  # N·m, contact torque of the last step
+        # contact force (N) and torque (N·m) of the last step: as of a run's end (a free
+        # grain's are not written inside a run, kernels/step.py)
+        self.f = F.vector(3, fp, n)
+        self.tau = F.vector(3, fp, n)
         c = model.capacity  # list entries, all rows back to back (kernels/broadphase.py)
         self.nbr_start = F.scalar(ti.i32, n)  # row i: entries nbr_start[i] … + nbr_count[i]
         self.nbr_count = F.scalar(ti.i32, n)
