@@ -290,6 +290,39 @@ def _cells_marked_inside(inside, lo, cell, dims, mesh, reach, top, rng, per_cell
     return len(ix)
 
 
+def test_a_grain_over_its_cells_floor_is_one_the_footprint_check_leaves_alone():
+    """The staggered footprint check skips the raster for a grain of the bowl below the top
+    in a cell with a floor (Model.cell_floor) whose height is at least that floor less its
+    radius: anywhere in such a cell, at any such height, the raster must say over the floor
+    and not through it (kernels/status.follow: status kept, nothing flagged)."""
+    scenario = config.load(PAPER, ["simulation.threads=0"])
+    model, _, _, mesh = media_in_bowl(scenario, count=200)
+    nx, ny, nz = model.mesh_dims
+    floors = views.read(model.cell_floor)[: nx * ny * nz]
+    has = floors < 1e38
+    # not vacuous: most of the channel (and never the grid's outer columns, into which a
+    # grain beyond the grid is clamped)
+    assert has.sum() > 0.2 * has.size
+    cols = has.reshape(nz, ny, nx)
+    assert not (
+        cols[:, 0].any() or cols[:, -1].any() or cols[:, :, 0].any() or cols[:, :, -1].any()
+    )
+    rng = np.random.default_rng(5)
+    g = np.repeat(np.flatnonzero(has), 20)
+    iz, iy, ix = np.unravel_index(g, (nz, ny, nx))
+    lo, cell = views.read(model.mesh_lo), model.mesh_cell[None]
+    xy = lo[:2] + cell * (np.column_stack([ix, iy]) + rng.random((len(g), 2)))
+    r = float(views.read(model.radius)[: model.n_grains].max())
+    top = model.mesh_top[None]
+    z = floors[g].astype(np.float64) - r + rng.random(len(g)) * (top - floors[g] + r)
+    raster = views.read(model.foot_floor)
+    k = np.floor((xy - views.read(model.foot_lo)) / model.foot_cell[None]).astype(np.int64)
+    assert np.all((k >= 0) & (k < raster.shape))
+    low = raster[k[:, 0], k[:, 1]]
+    assert np.all(low < 1e38)  # over the floor
+    assert np.all(z >= low.astype(np.float64) - r)  # not through it
+
+
 def test_cells_marked_inside_the_bowl_are_inside_it_away_from_the_wall():
     """The footprint check skips grains in the cells Model.mesh_inside marks (a grain there
     cannot have left the bowl): those cells, of the grains' face grid and the larger parts'

@@ -51,6 +51,32 @@ def _floor_raster(mask: np.ndarray, floor: np.ndarray) -> np.ndarray:
     return np.where(mask, f32, np.float32(FOOT_NONE)).astype(np.float32)
 
 
+def _cell_floors(lo, cell: float, dims, foot, floor: np.ndarray) -> np.ndarray:
+    """Per cell of a face grid (origin ``lo``, size ``cell``, ``dims``; numbered as the
+    grid's, one entry a cell): the highest floor of the footprint raster ``floor``
+    (``_floor_raster`` of ``foot``) under the cell's extent in x and y, padded by a raster
+    cell, where the raster has a floor under all of it; elsewhere, and in the grid's outer
+    columns (a grain beyond the grid is clamped into them), FOOT_NONE. A grain in the bowl
+    below the mesh's top, in a cell whose floor this is, over it less its radius, is where
+    the footprint check (kernels/status.follow) would leave it, flagging nothing."""
+    nx, ny, nz = (int(d) for d in dims)
+    out = np.full((nx, ny), np.float32(FOOT_NONE), dtype=np.float32)
+    pad = foot.cell
+    for ix in range(1, nx - 1):
+        x0, x1 = lo[0] + ix * cell - pad, lo[0] + (ix + 1) * cell + pad
+        kx0, kx1 = (int(np.floor((v - foot.lo[0]) / foot.cell)) for v in (x0, x1))
+        if kx0 < 0 or kx1 >= floor.shape[0]:
+            continue
+        for iy in range(1, ny - 1):
+            y0, y1 = lo[1] + iy * cell - pad, lo[1] + (iy + 1) * cell + pad
+            ky0, ky1 = (int(np.floor((v - foot.lo[1]) / foot.cell)) for v in (y0, y1))
+            if ky0 < 0 or ky1 >= floor.shape[1]:
+                continue
+            out[ix, iy] = floor[kx0 : kx1 + 1, ky0 : ky1 + 1].max()  # (FOOT_NONE if any has none)
+    # cell (ix, iy, iz) is entry (iz·ny + iy)·nx + ix
+    return np.broadcast_to(out.T[None, :, :], (nz, ny, nx)).reshape(-1)
+
+
 def _interior_cells(
     lo, cell: float, dims, start: np.ndarray, foot, floor: np.ndarray, samples: int = 3
 ) -> np.ndarray:
@@ -293,6 +319,9 @@ class Model:
         # 1 where a cell lists no face and lies inside the bowl, over the floor and below
         # the top: a grain there cannot be out of the footprint (no footprint check)
         self.mesh_inside = F.scalar(ti.i8, starts)
+        # per cell: the highest floor under it where it is wholly over the footprint, else
+        # FOOT_NONE (_cell_floors): a grain in the bowl over it skips the raster's read
+        self.cell_floor = F.scalar(ti.f32, starts)
         self.face_cell_ids = F.scalar(ti.i32, max(entries, 1))
         self.member_mesh_lo = F.vector(3, ti.f64, ())
         self.member_mesh_cell = F.scalar(ti.f64, ())
@@ -496,6 +525,14 @@ class Model:
                     [False],
                 ]
             fill.append((model.mesh_inside, np.concatenate(inside)))
+            none = np.float32(FOOT_NONE)
+            floors = [
+                _cell_floors(wall.lo, wall.cell, wall.dims, wall.footprint, floor),
+                [none],
+            ]
+            if wall.member_grid is not None:  # (members: the raster's read, as before)
+                floors.append(np.full(len(start_b), none, dtype=np.float32))
+            fill.append((model.cell_floor, np.concatenate(floors).astype(np.float32)))
             if len(ids):
                 fill.append((model.face_cell_ids, ids))
         mass, inertia = np.concatenate(mass), np.concatenate(inertia)
