@@ -196,14 +196,14 @@ def walls(m: ti.template(), s: ti.template(), ws: ti.template(), i, dt, k, step)
         # wall: that check (the footprint raster) runs on every FOLLOW_EVERY-th step of
         # it, staggered, and not at all in a cell inside the bowl away from the faces
         # (m.mesh_inside); grains above the top or out of the bowl are followed every step
-        if status != STATUS_IN or x[2] > m.mesh_top[None]:
-            status = follow(m, s, ws, i, x)
-        elif (step + i) % FOLLOW_EVERY == 0 and m.mesh_inside[c] == 0:
+        check = status != STATUS_IN or x[2] > m.mesh_top[None]
+        if not check and (step + i) % FOLLOW_EVERY == 0 and m.mesh_inside[c] == 0:
             # over its cell's highest floor, less its radius, in a cell wholly over the
             # floor (m.cell_floor), the check would leave the grain as it is and flag
             # nothing: the raster (megabytes, read at random) is not read
-            if x[2] < ti.cast(m.cell_floor[c], ti.f64) - m.radius[i]:
-                status = follow(m, s, ws, i, x)
+            check = x[2] < ti.cast(m.cell_floor[c], ti.f64) - m.radius[i]
+        if check:  # (one inlined copy of the check)
+            status = follow(m, s, ws, i, x)
         escaped = status == STATUS_ESCAPED
         first = m.face_cell_start[c]
         if not escaped:
