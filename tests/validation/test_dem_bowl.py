@@ -296,7 +296,7 @@ def test_a_grain_over_its_cells_floor_is_one_the_footprint_check_leaves_alone():
     radius: anywhere in such a cell, at any such height, the raster must say over the floor
     and not through it (kernels/status.follow: status kept, nothing flagged)."""
     scenario = config.load(PAPER, ["simulation.threads=0"])
-    model, _, _, mesh = media_in_bowl(scenario, count=200)
+    model = media_in_bowl(scenario, count=200)[0]
     nx, ny, nz = model.mesh_dims
     floors = views.read(model.cell_floor)[: nx * ny * nz]
     has = floors < 1e38
