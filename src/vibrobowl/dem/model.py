@@ -61,17 +61,21 @@ def _cell_floors(lo, cell: float, dims, foot, floor: np.ndarray) -> np.ndarray:
     the footprint check (kernels/status.follow) would leave it, flagging nothing."""
     nx, ny, nz = (int(d) for d in dims)
     out = np.full((nx, ny), np.float32(FOOT_NONE), dtype=np.float32)
-    pad = foot.cell
-    for ix in range(1, nx - 1):
-        x0, x1 = lo[0] + ix * cell - pad, lo[0] + (ix + 1) * cell + pad
-        kx0, kx1 = (int(np.floor((v - foot.lo[0]) / foot.cell)) for v in (x0, x1))
-        if kx0 < 0 or kx1 >= floor.shape[0]:
-            continue
-        for iy in range(1, ny - 1):
-            y0, y1 = lo[1] + iy * cell - pad, lo[1] + (iy + 1) * cell + pad
-            ky0, ky1 = (int(np.floor((v - foot.lo[1]) / foot.cell)) for v in (y0, y1))
-            if ky0 < 0 or ky1 >= floor.shape[1]:
-                continue
+
+    def spans(axis: int, count: int) -> list[tuple[int, int, int]]:
+        """(grid index, first and last raster index) of the inner cells along ``axis``
+        whose padded extent lies within the raster."""
+        found = []
+        for i in range(1, count - 1):
+            ends = (lo[axis] + i * cell - foot.cell, lo[axis] + (i + 1) * cell + foot.cell)
+            k0, k1 = (int(np.floor((v - foot.lo[axis]) / foot.cell)) for v in ends)
+            if k0 >= 0 and k1 < floor.shape[axis]:
+                found.append((i, k0, k1))
+        return found
+
+    ys = spans(1, ny)
+    for ix, kx0, kx1 in spans(0, nx):
+        for iy, ky0, ky1 in ys:
             out[ix, iy] = floor[kx0 : kx1 + 1, ky0 : ky1 + 1].max()  # (FOOT_NONE if any has none)
     # cell (ix, iy, iz) is entry (iz·ny + iy)·nx + ix
     return np.broadcast_to(out.T[None, :, :], (nz, ny, nx)).reshape(-1)
