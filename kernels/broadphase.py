@@ -122,8 +122,8 @@ def fill_neighbours(m: ti.template(), s: ti.template(), ws: ti.template(), forge
             ws.wall_open[i] = bits
     ti.loop_config(serialize=m.serial)
     for i in range(m.count[None]):  # each pair with a lower partner j: its entry in j's row
-        # (rows are sorted), where the step computes it and from where it parks the results in i's
-        # entry; whether it touches (its history, in j's row), how many such pairs do
+        # (rows are sorted), where the step computes it and keeps the results, and i's entry,
+        # each the other's mirror; whether it touches (its history, in j's row), how many do
         start, count = s.nbr_start[i], s.nbr_count[i]
         upper = count
         touching = 0
@@ -140,6 +140,7 @@ def fill_neighbours(m: ti.template(), s: ti.template(), ws: ti.template(), forge
                 else:
                     hi = mid
             ws.mirror[lo] = start + k
+            ws.mirror[start + k] = lo
             on = 0
             if s.hist_st[lo] > 0.0:
                 on = 1

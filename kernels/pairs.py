@@ -2,7 +2,7 @@
 
 The pair's history lives in that entry of the neighbour lists (``s.hist_*``; see
 :mod:`.broadphase`). The step (:mod:`.step`) evaluates each pair once, in its lower id's
-row, and parks the partner's share in the higher id's row.
+row, and parks the partner's share there for the higher id to gather.
 
 Fields used: model ``m`` (radii, masses, materials, the law's tables), state ``s``
 (positions, velocities, the lists' histories), workspace ``ws`` (mid-step velocities,

@@ -8,13 +8,14 @@ Its passes are the kernel's top-level loops (each runs in parallel):
 
 1. **pairs** — each pair once, by its lower id "a" (:mod:`.pairs`), which keeps its own
    share (``part_f``, ``part_t``, written only while one of its pairs touches, which
-   ``up_on`` says) and parks the force and the partner's torque in the pair's entry of
-   the higher id "b"'s row (pairs in contact only, which a positive ``hist_st`` marks;
-   ``Workspace.mirror`` says where), marking that entry (``low_on``) and counting it
-   (``low_count``) as the contact opens and closes. The pair's dissipated work goes to
+   ``up_on`` says) and parks the force and the partner's torque in the pair's own entry
+   (pairs in contact only, which a positive ``hist_st`` marks), marking the pair's entry
+   in the higher id "b"'s row (``low_on``; ``Workspace.mirror`` says where) and counting
+   it (``low_count``) as the contact opens and closes. The pair's dissipated work goes to
    a's ledger; a contact of a clump member is booked on its part's face map at the
    contact point (:mod:`.maps`), for each side that is a member.
-2. **gather** — each particle adds what its lower partners parked in its row, its wall
+2. **gather** — each particle adds what its lower partners parked for it (through the
+   mirrors of its marked entries), its wall
    contacts (:mod:`.walls`, which also follow its status), and finishes its step
    (:mod:`.integrate`); a grain that escaped over the rim is frozen. The state's force
    and torque (``s.f``, ``s.tau``) are written for clump members and at a run's last
@@ -146,20 +147,21 @@ def _forces(
                         c = ti.select(side == 0, m.owner[i], m.owner[j])
                         if c >= 0:
                             book_part(m, s, c, contact_point(m, s, i, j), wk, wear)
-            # parked in j's row in contact only (else f_a = t_b = 0; most entries of a
-            # vibrated bed are not touching, and each would cost 48 B of writes and reads)
-            if now or was != now:
+            # parked in contact only (else f_a = t_b = 0; most entries of a vibrated bed are
+            # not touching, and each would cost 48 B of writes and reads), in the pair's own
+            # entry: next to the history just written, where j's entry would be a line
+            # fetched from memory for the write and written back
+            if now:
+                ws.pair_f[e] = f_a
+                ws.pair_tb[e] = t_b
+            if was != now:  # opened or closed: j's mark and count follow
                 low = ws.mirror[e]  # the pair's entry in j's row
                 if now:
-                    ws.pair_f[low] = f_a
-                    ws.pair_tb[low] = t_b
-                if was != now:  # opened or closed: j's mark and count follow
-                    if now:
-                        ws.low_on[low] = ti.cast(1, ti.i8)
-                        ti.atomic_add(ws.low_count[j], 1)
-                    else:
-                        ws.low_on[low] = ti.cast(0, ti.i8)
-                        ti.atomic_sub(ws.low_count[j], 1)
+                    ws.low_on[low] = ti.cast(1, ti.i8)
+                    ti.atomic_add(ws.low_count[j], 1)
+                else:
+                    ws.low_on[low] = ti.cast(0, ti.i8)
+                    ti.atomic_sub(ws.low_count[j], 1)
             force += f_a
             torque += t_a
             works += wk
@@ -189,8 +191,9 @@ def _forces(
                 start = s.nbr_start[i]
                 for e in range(start, start + ws.first_upper[i]):
                     if ws.low_on[e] != 0:  # (a pair not in contact parks nothing)
-                        force -= ws.pair_f[e]
-                        torque += ws.pair_tb[e]
+                        up = ws.mirror[e]  # the pair's entry in the lower partner's row
+                        force -= ws.pair_f[up]
+                        torque += ws.pair_tb[up]
             tot, gone = walls(m, s, ws, i, dt, frame, step)
             force += tot.force
             torque += tot.torque

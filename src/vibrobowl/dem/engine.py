@@ -54,14 +54,17 @@ class Workspace:
         self.mr_new = F.vector(3, fp, c)
         self.st_new = F.scalar(fp, c)
         self.first_upper = F.scalar(ti.i32, n)  # first entry of i's row with partner > i
-        # a pair is computed in its lower id's row (an upper entry there) and parks its
-        # results in the higher id's row (a lower entry): for an upper entry, that entry
+        # a pair is computed in its lower id's row (an upper entry there) and keeps its
+        # results there; the higher id's row has an entry for it too (a lower entry): each
+        # entry's mirror is the other
         self.mirror = F.scalar(ti.i32, c)
-        # for a lower entry: 1 while the pair touches (its force and torque parked here)
+        # for a lower entry: 1 while the pair touches (its force and torque parked)
         self.low_on = F.scalar(ti.i8, c)
         self.low_count = F.scalar(ti.i32, n)  # a particle's lower entries that touch
-        self.pair_f = F.vector(3, fp, c)  # force on the lower id of the pair
-        self.pair_tb = F.vector(3, fp, c)  # torque on the higher id
+        # at an upper entry while its pair touches: the force on the lower id of the pair,
+        # the torque on the higher
+        self.pair_f = F.vector(3, fp, c)
+        self.pair_tb = F.vector(3, fp, c)
         self.part_f = F.vector(3, fp, n)  # a particle's share of its upper pairs (pass 1)
         self.part_t = F.vector(3, fp, n)
         self.up_on = F.scalar(ti.i8, n)  # 1 while an upper pair touches (part_f, part_t set)
