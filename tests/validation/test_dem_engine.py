@@ -148,9 +148,9 @@ def test_an_excessive_overlap_stops_the_run_with_a_message():
 
 
 def test_neighbour_lists_are_symmetric_at_the_edge_of_reach():
-    """j is in i's list exactly when i is in j's: the step parks a pair's results in the
-    higher id's row at the entry the lower id's row points to (Workspace.mirror), so a pair
-    listed on one side only would hand a grain another pair's force. Pairs of unequal f32
+    """j is in i's list exactly when i is in j's: the higher id of a pair gathers its
+    results from the lower id's entry that its own entry points to (Workspace.mirror), so a
+    pair listed on one side only would hand a grain another pair's force. Pairs of unequal f32
     radii placed at the edge of the reach r_i + r_j + skin — within the rounding of that
     sum, where (r_i + skin) + r_j and (r_j + skin) + r_i can differ — must be listed on both
     sides or on neither."""
@@ -181,10 +181,11 @@ def test_neighbour_lists_are_symmetric_at_the_edge_of_reach():
 
 def test_parked_pair_marks_follow_the_contacts_as_they_open_and_close():
     """The higher id of a pair gathers the parked force from its lower entries marked in
-    contact (Workspace.low_on), and skips them all while it counts none (low_count): after
-    every stretch of steps of a colliding gas — contacts opening and closing, lists rebuilt
-    — each lower entry's mark must equal "the pair's history (in the lower id's row, at the
-    entry mirror points back from) is in contact", and the counts the marks."""
+    contact (Workspace.low_on), through each one's mirror, and skips them all while it
+    counts none (low_count): after every stretch of steps of a colliding gas — contacts
+    opening and closing, lists rebuilt — each lower entry and the pair's entry in the lower
+    id's row must be each other's mirror, each lower entry's mark must equal "the pair's
+    history (at that entry of the lower id's row) is in contact", and the counts the marks."""
     eng = _gas(restitution=0.9)
     s, w = eng.state, eng.work
     seen, rebuilds = set(), eng.rebuilds
@@ -198,7 +199,7 @@ def test_parked_pair_marks_follow_the_contacts_as_they_open_and_close():
             for e in lower:
                 j = nbr[e]
                 k = start[j] + int(np.searchsorted(nbr[start[j] : start[j] + count[j]], i))
-                assert nbr[k] == i and mirror[k] == e
+                assert nbr[k] == i and mirror[k] == e and mirror[e] == k
                 assert on[e] == (hist[k] > 0)
             assert touching[i] == sum(int(on[e]) for e in lower)
         seen.add(int(touching.sum()))
