@@ -180,8 +180,15 @@ def _scan_neighbours(
     # so their grains are one range of the cell-sorted arrays
     x_lo = ti.max(home[0] - half, 0)
     x_hi = ti.min(home[0] + half, m.grid_dims[0] - 1)
-    for k in range(n_rows):  # looped dynamically (static unrolling compiles slowly)
-        cy, cz = home[1] + k % side - half, home[2] + k // side - half
+    # the row's offsets in the stencil, counted: in a model with clumps the side is known
+    # at run time only (a member's stencil is wider), and k % side, k // side were two
+    # integer divisions a row
+    dy, dz = 0, 0
+    for _ in range(n_rows):  # looped dynamically (static unrolling compiles slowly)
+        cy, cz = home[1] + dy - half, home[2] + dz - half
+        dy += 1
+        if dy == side:
+            dy, dz = 0, dz + 1
         if 0 <= cy < m.grid_dims[1] and 0 <= cz < m.grid_dims[2]:
             row_cell = (cz * m.grid_dims[1] + cy) * m.grid_dims[0]
             first, last = row_cell + x_lo, row_cell + x_hi
