@@ -15,11 +15,11 @@ Its passes are the kernel's top-level loops (each runs in parallel):
    a's ledger; a contact of a clump member is booked on its part's face map at the
    contact point (:mod:`.maps`), for each side that is a member.
 2. **gather** — each particle adds what its lower partners parked for it (through the
-   mirrors of its marked entries), its wall
-   contacts (:mod:`.walls`, which also follow its status), and finishes its step
-   (:mod:`.integrate`); a grain that escaped over the rim is frozen. The state's force
-   and torque (``s.f``, ``s.tau``) are written for clump members and at a run's last
-   step: inside a run a free grain's next half kick takes them as computed.
+   mirrors of its marked entries), its wall contacts (:mod:`.walls`, which also follow
+   its status), and finishes its step (:mod:`.integrate`); a grain that escaped over the
+   rim is frozen. The state's force and torque (``s.f``, ``s.tau``) are written for clump
+   members and at a run's last step: inside a run a free grain's next half kick takes
+   them as computed.
 3. **clumps** — each clump sums its members and ends its step (:mod:`.clump`).
 4. **the bowl** — one thread takes the charge's force and moment on the bowl, which
    pass 2 summed in fixed point (``s.bowl_wall``), and, in coupled mode, ends the bowl's
