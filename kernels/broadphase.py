@@ -173,40 +173,37 @@ def _scan_neighbours(
                 ti.cast(ti.ceil((ri + m.grain_reach[None]) / m.cell_size[None]), ti.i32), 1
             )
     side = 2 * half + 1
-    n_rows = side * side
+    layers = side  # (z layers of the stencil)
     if s.status[i] == STATUS_ESCAPED:  # lost grains touch nothing
-        n_rows = 0
+        layers = 0
     # the stencil row by row: the cells of a row (same y, z) are consecutive in the grid,
     # so their grains are one range of the cell-sorted arrays
     x_lo = ti.max(home[0] - half, 0)
     x_hi = ti.min(home[0] + half, m.grid_dims[0] - 1)
-    # the row's offsets in the stencil, counted: in a model with clumps the side is known
-    # at run time only (a member's stencil is wider), and k % side, k // side were two
-    # integer divisions a row
-    dy, dz = 0, 0
-    for _ in range(n_rows):  # looped dynamically (static unrolling compiles slowly)
-        cy, cz = home[1] + dy - half, home[2] + dz - half
-        dy += 1
-        if dy == side:
-            dy, dz = 0, dz + 1
-        if 0 <= cy < m.grid_dims[1] and 0 <= cz < m.grid_dims[2]:
-            row_cell = (cz * m.grid_dims[1] + cy) * m.grid_dims[0]
-            first, last = row_cell + x_lo, row_cell + x_hi
-            for idx in range(ws.cell_start[first], ws.cell_start[last] + ws.cell_count[last]):
-                count = _consider(
-                    s,
-                    i,
-                    xi,
-                    ri,
-                    skin,
-                    ws.sorted_ids[idx],
-                    ws.sorted_x[idx],
-                    ws.sorted_r[idx],
-                    start,
-                    count,
-                    row,
-                    limit,
-                )
+    # (looped dynamically: static unrolling compiles slowly; and two loops, not one over
+    # side² rows split by k % side and k // side: in a model with clumps the side is known
+    # at run time only, and those were two integer divisions a row)
+    for dz in range(layers):
+        for dy in range(side):
+            cy, cz = home[1] + dy - half, home[2] + dz - half
+            if 0 <= cy < m.grid_dims[1] and 0 <= cz < m.grid_dims[2]:
+                row_cell = (cz * m.grid_dims[1] + cy) * m.grid_dims[0]
+                first, last = row_cell + x_lo, row_cell + x_hi
+                for idx in range(ws.cell_start[first], ws.cell_start[last] + ws.cell_count[last]):
+                    count = _consider(
+                        s,
+                        i,
+                        xi,
+                        ri,
+                        skin,
+                        ws.sorted_ids[idx],
+                        ws.sorted_x[idx],
+                        ws.sorted_r[idx],
+                        start,
+                        count,
+                        row,
+                        limit,
+                    )
     if ti.static(m.clump_rows > 0):
         if s.status[i] != STATUS_ESCAPED:
             for c in range(m.clumps[None]):
