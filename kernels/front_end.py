@@ -32,15 +32,21 @@ depends on nothing that changes within a process:
    from their elements, as Python: the arguments copied as an inlined function's are, the
    same operations on the same elements in the same order, so the kernel computes the same
    bits (outside a kernel, and for any argument they are not written for, Taichi's own
-   runs). :func:`taichis_helpers` switches them back.
+   runs). :func:`taichis_helpers` switches them back;
+6. **a declaration's stack** — every field Taichi makes (its gradient's too, every
+   ``dense`` of its layout, every ndarray) keeps the text of the stack that made it, for an
+   error that names where a field was declared: ``traceback.extract_stack`` looks up and
+   formats every frame's line again, at each of hundreds of fields a model. A frame's text
+   is a function of its code and line alone, so each is kept and the stack's text joined
+   from them (a stack with a recursion that ``traceback`` would fold goes to Taichi's own).
 
-Each of 1–4 keeps Taichi's results: :data:`state` ``check`` makes every kept answer be compared
-with Taichi's own (tests/test_front_end.py). This module is imported by the kernel modules
-that import no other (``real``, ``status``, ``triangle``, ``machine``), so it is in place
-before any of this package's functions is decorated. Imported before Taichi is (by
-``vibrobowl/__init__.py``), it imports no Taichi itself: it waits for Taichi's import, and
-4 is in place before Taichi's own 93 decorations at its import too (their class-body test
-was about a quarter of Taichi's import).
+Each of 1–4 and 6 keeps Taichi's results: :data:`state` ``check`` makes every kept answer
+be compared with Taichi's own (tests/test_front_end.py). This module is imported by the
+kernel modules that import no other (``real``, ``status``, ``triangle``, ``machine``), so it
+is in place before any of this package's functions is decorated. Imported before Taichi is
+(by ``vibrobowl/__init__.py``), it imports no Taichi itself: it waits for Taichi's import,
+and 4 is in place before Taichi's own 93 decorations at its import too (their class-body
+test was about a quarter of Taichi's import).
 """
 
 from __future__ import annotations
@@ -52,12 +58,13 @@ import importlib.machinery
 import linecache
 import sys
 import textwrap
+import traceback
 
 # Taichi's originals of what is replaced (none where this Taichi is not the one they are
 # known for: nothing is replaced then), how often a kept answer was handed out again, and
 # whether to compare each with Taichi's own
 state: dict = {"originals": {}, "hits": 0, "check": False, "class_tests": 0}
-_kept: dict = {"positions": {}, "lines": {}, "files": {}, "fills": {}, "wraps": {}}
+_kept: dict = {"positions": {}, "lines": {}, "files": {}, "fills": {}, "wraps": {}, "frames": {}}
 
 
 def _reuse(table: str, key, compute):
@@ -181,6 +188,47 @@ def _inside_class_from_linecache(module) -> None:
         return found
 
     module._inside_class = inside_class
+
+
+def _frame_text(frame, lineno) -> str:
+    """``traceback``'s text of one frame stopped at ``lineno``."""
+    return "".join(traceback.format_list(traceback.StackSummary.extract([(frame, lineno)])))
+
+
+def _keep_declaration_stacks(util, owners) -> None:
+    original = util.get_traceback
+    state["originals"]["get_traceback"] = original
+    frames = _kept["frames"]
+
+    def get_traceback(stacklevel=1):
+        # (Taichi's: traceback.extract_stack() from its own frame, less that frame and
+        # stacklevel more, oldest first)
+        stack = []
+        frame = sys._getframe()
+        while frame is not None:
+            stack.append((frame, frame.f_lineno))
+            frame = frame.f_back
+        stack.reverse()
+        stack = stack[: -1 - stacklevel]
+        keys = [(f.f_code, line) for f, line in stack]
+        run = 1
+        for before, key in zip(keys, keys[1:]):
+            run = run + 1 if key == before else 1
+            if run > 3:  # (traceback folds a recursion's repeats: its own text then)
+                return original(stacklevel + 1)
+        parts = []
+        for (f, line), key in zip(stack, keys):
+            text = frames.get(key)
+            if text is None:
+                text = frames[key] = _frame_text(f, line)
+            parts.append(text)
+        text = "".join(parts)
+        if state["check"] and text != original(stacklevel + 1):
+            raise AssertionError("a kept declaration stack differs from Taichi's")
+        return text
+
+    for owner in (util, *owners):
+        owner.get_traceback = get_traceback
 
 
 def _shape(value):
@@ -383,9 +431,12 @@ def _install() -> None:
     _wrap_positions_quickly(ast_transformer_utils)
     _keep_sources(kernel_impl)
     _inside_class_from_linecache(kernel_impl)
-    from taichi.lang import matrix_ops
+    from taichi.lang import _ndarray, impl, matrix, matrix_ops, snode, util
 
     _helpers_from_elements(matrix_ops)
+    users = (impl, snode, matrix, _ndarray)  # (each imported Taichi's function by name)
+    if all(getattr(m, "get_traceback", None) is util.get_traceback for m in users):
+        _keep_declaration_stacks(util, users)
 
 
 class _AfterTaichisImport(importlib.abc.MetaPathFinder):

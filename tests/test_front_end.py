@@ -139,6 +139,32 @@ def test_class_bodies_are_told_from_module_level_as_taichi_tells_them(checked, t
     assert probe.k(1.0) == 2.0
 
 
+def _declared(depth):
+    """Fields and an ndarray made ``depth`` calls deep (a recursion past 3 repeats: the
+    stack text that traceback folds)."""
+    if depth > 0:
+        return _declared(depth - 1)
+    return ti.field(ti.f64, shape=3), ti.Vector.field(3, ti.f32, shape=2), ti.ndarray(ti.i32, 4)
+
+
+def test_a_declaration_stack_reads_as_taichis(checked):
+    """Each field's, gradient's, layout's and ndarray's stack text is Taichi's own (the
+    check compares every one), from kept frames when a stack is made again."""
+    from taichi.lang import _ndarray, impl, matrix, snode, util
+
+    original = front_end.state["originals"]["get_traceback"]
+    assert all(m.get_traceback is not original for m in (util, impl, snode, matrix, _ndarray))
+    kept = len(front_end._kept["frames"])
+    for depth in (0, 2, 0, 6):  # (6: a folded recursion, Taichi's own text)
+        made = _declared(depth)
+    assert len(front_end._kept["frames"]) > kept
+    assert made[0].to_numpy().shape == (3,)
+    # the text itself as Taichi gives it, down to this test's frame and line (stacklevel 0)
+    text, taichis = util.get_traceback(0), original(0)
+    assert text == taichis
+    assert "test_a_declaration_stack_reads_as_taichis" in text and "get_traceback(0)" in text
+
+
 # in a fresh interpreter, by the imports a run makes (vibrobowl.dem.engine imports the
 # kernel modules; the HDF5 writer's exposure maps import kernels.maps), the functions and
 # kernels of every vibrobowl.kernels module with their counters, and the counters at which
