@@ -241,8 +241,16 @@ def test_sigterm_to_a_dask_sweep_stops_the_cases_in_its_workers(tmp_path):
     )
     saved = checkpoint.path_for(out / "cases" / "case_0000" / "results.h5")
     _wait_for_the_first_case(run, out)
-    time.sleep(3.0)  # (into the case's steps: its first chunks)
-    run.proc.send_signal(signal.SIGTERM)
+    # the case's process held still until the signal has come down to it through the
+    # sweep, the Dask worker and the case worker: a short case on a fast machine with its
+    # kernels on disk ended within the seconds that took (seen with a warm Taichi cache)
+    case = _holder(out / "cases" / "case_0000" / "results.h5.lock")
+    os.kill(case, signal.SIGSTOP)
+    try:
+        run.proc.send_signal(signal.SIGTERM)
+        time.sleep(3.0)
+    finally:
+        os.kill(case, signal.SIGCONT)
     code, _, stderr = run.finish()
     assert code == 143, stderr
     assert "interrupted by SIGTERM; 0 of 2 cases done" in stderr.strip().splitlines()[-1]
