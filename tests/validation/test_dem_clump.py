@@ -15,20 +15,26 @@ from vibrobowl.geometry.parts import template
 from vibrobowl.kernels import views
 
 
+def clumps_in_use(eng, field):
+    """A per-clump field's rows of the clumps in use (a model may have more rows: one made
+    with more, handed out again by the pool)."""
+    return views.read(field)[: eng.model.n_clumps]
+
+
 def body_omega(eng):
-    rot = quaternion_matrix(views.read(eng.state.clump_q))
-    return np.einsum("kji,kj->ki", rot, views.read(eng.state.clump_w))
+    rot = quaternion_matrix(clumps_in_use(eng, eng.state.clump_q))
+    return np.einsum("kji,kj->ki", rot, clumps_in_use(eng, eng.state.clump_w))
 
 
 def lab_momentum(eng):
     """Total linear and angular momentum (about the origin) of the clumps, from their
     velocities, angular velocities and orientations (L = R I Rᵀ ω + X × M V)."""
-    m = eng.model
+    m, s = eng.model, eng.state
     mass = m.clump_mass_np[:, None]
-    x, v = views.read(eng.state.clump_x), views.read(eng.state.clump_v)
-    rot = quaternion_matrix(views.read(eng.state.clump_q))
-    inertia = views.read(m.clump_inertia)
-    spin = np.einsum("kij,kj,klj,kl->ki", rot, inertia, rot, views.read(eng.state.clump_w))
+    x, v = clumps_in_use(eng, s.clump_x), clumps_in_use(eng, s.clump_v)
+    rot = quaternion_matrix(clumps_in_use(eng, s.clump_q))
+    inertia = clumps_in_use(eng, m.clump_inertia)
+    spin = np.einsum("kij,kj,klj,kl->ki", rot, inertia, rot, clumps_in_use(eng, s.clump_w))
     return (mass * v).sum(axis=0), (spin + np.cross(x, mass * v)).sum(axis=0)
 
 

@@ -2,7 +2,8 @@
 (``Model.rows``, ``clump_rows``, ``face_rows``: vibrobowl.budget.spare_rows), so that runs of
 nearby counts share their kernels: such a model steps to the same bits as one of exactly
 its particles, and a model of another count of grains or parts with the same rows compiles
-no kernel — no kernel compiles a count in."""
+no kernel — no kernel compiles a count in. So a free model with more rows serves a model
+asked for fewer (the pool: vibrobowl.dem.model.Model.__new__), with the bits of a new one."""
 
 import numpy as np
 import pytest
@@ -44,14 +45,17 @@ def _compiled() -> int:
     return sum(len(k.compiled_kernels) for k in impl.get_runtime().kernels)
 
 
-def _run(sets: list, exact: bool, monkeypatch) -> dict:
+def _run(sets: list, exact: bool, monkeypatch, served: bool = False) -> dict:
     """The grains and parts of quick.yaml with ``sets``, fallen into the bowl and shaken
     (spatial sorts every 200 steps, lists rebuilt), in rows for exactly its particles and
-    parts (``exact``) or in the run's rows; what came out."""
+    parts (``exact``) or in the run's rows; what came out. An exact model is a new one of
+    those rows unless ``served``: then the pool may hand out a free one with more."""
     scenario = config.load(QUICK, [*sets, "simulation.threads=1"])
     with monkeypatch.context() as patch:
         if exact:  # (the rows of exactly what it holds, as Model.build gives by default)
             patch.setattr(model_module, "_spare_rows", lambda *_: (None, None, None))
+            if not served:
+                patch.setattr(model_module, "_fits", lambda *_: False)
         model, state, dt, mesh = media_in_bowl(scenario, motion=MOTION)
     if not exact:  # (what the budget counted before Taichi started: the same rows)
         est = budget.estimate(scenario, model.n_grains, mesh, model.parts.templates)
@@ -119,6 +123,27 @@ def test_another_count_in_the_same_rows_compiles_nothing_and_steps_to_its_own_bi
         assert run["particles"] == particles
     # what it computed is its own: the bits of a model of exactly its particles and parts
     _same(run, _run(sets, True, monkeypatch))
+
+
+@pytest.mark.slow
+def test_a_free_model_with_more_rows_serves_fewer_compiles_nothing_and_steps_to_its_bits(
+    monkeypatch,
+):
+    """A model asked for exactly 344 particles and 3 parts (no spare rows) is handed a free
+    model with more rows made before — this test's run model of 384 and 16 rows, or one
+    that an earlier test of the file left, whichever has the fewest rows: its kernels, and
+    the bits of a new model of exactly those rows."""
+    with pool.scope():
+        assert _run(FIRST, False, monkeypatch)["rows"] == (ROWS, 16)
+    before = _compiled()
+    with pool.scope():
+        served = _run(["media.count=250"], True, monkeypatch, served=True)
+    assert _compiled() - before <= 3  # (the reused objects' zeroing, as above)
+    assert served["particles"] == 344 and served["parts"] == 3
+    assert served["rows"][0] > 344 and served["rows"][1] >= 3
+    exact = _run(["media.count=250"], True, monkeypatch)
+    assert exact["rows"] == (344, 3)
+    _same(served, exact)
 
 
 @pytest.mark.parametrize("n", [1, 2, 3, 5, 7, 100, 257, 384, 385, 2192, 50_000, 200_001])

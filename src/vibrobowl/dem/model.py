@@ -263,6 +263,8 @@ class Model:
         # never read. The same for the clumps (``rows[1]``, ``clumps``) and the faces of
         # their maps (``rows[2]``). ``n``, ``n_grains``, ``n_clumps`` and ``n_part_faces``
         # are for the host only.
+        if "_pool_rows" in self.__dict__:  # (the rows of the key it was made with)
+            rows = self.__dict__.pop("_pool_rows")
         used, (self.rows, self.clump_rows, self.face_rows) = _rows(
             n, n_clumps, surfaces, clump_kinds, rows
         )
@@ -390,7 +392,17 @@ class Model:
         F.done()
 
     def __new__(cls, *args, **kwargs):
-        return pool.take(cls, _shape_key(*args, **kwargs))
+        # A free model with more rows than this one asks for (particles, clumps, part faces)
+        # but the same in every other size serves as well: no kernel compiles the rows in,
+        # and the rows from the counts on are never read (tests/validation/test_dem_rows.py:
+        # the same bits). What the rows do decide must come out the same: whether the
+        # particles' and the clumps' loops run serial, and whether there are clumps and
+        # part faces at all. So a test or a session that builds models of several counts
+        # compiles for the largest it made first, not for each.
+        key = _shape_key(*args, **kwargs)
+        model = pool.take(cls, key, fits=lambda free: _fits(free, key))
+        model.__dict__["_pool_rows"] = model._pool_key[1]
+        return model
 
     @classmethod
     def build(
@@ -424,7 +436,8 @@ class Model:
         a :class:`vibrobowl.dem.setup.Parts`); ``spare``: fields with room for more particles,
         clumps and part faces than the model has (:func:`vibrobowl.budget.spare_rows`), so
         that models of other counts in the same rows share their kernels; else exactly as
-        many.
+        many — or, handed out again by the pool, a model's with more (:meth:`__new__`): the
+        rows in use are ``n``, ``n_clumps`` and ``n_part_faces``.
         """
         radius = np.asarray(radius, dtype=float).ravel()
         n_grains = radius.size
@@ -644,6 +657,24 @@ def _shape_key(
         fp,
         wall,
         shapes,
+    )
+
+
+def _fits(free: tuple, wanted: tuple) -> bool:
+    """Whether a model of shape key ``free`` serves one that asks for ``wanted``
+    (:meth:`Model.__new__`): the same but for rows, at least as many of each, and the
+    same loops (serial or not, clumps and part faces or none)."""
+    if free[1:] != wanted[1:]:
+        return False
+    (n, clumps, faces), (n_w, clumps_w, faces_w) = free[0], wanted[0]
+    return (
+        n >= n_w
+        and clumps >= clumps_w
+        and faces >= faces_w
+        and (n < SERIAL_BELOW) == (n_w < SERIAL_BELOW)
+        and (clumps < SERIAL_CLUMPS_BELOW) == (clumps_w < SERIAL_CLUMPS_BELOW)
+        and (clumps > 0) == (clumps_w > 0)
+        and (faces > 0) == (faces_w > 0)
     )
 
 

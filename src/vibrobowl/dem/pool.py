@@ -9,7 +9,8 @@ a :func:`scope`, a :class:`~vibrobowl.dem.model.Model`, its
 :class:`~vibrobowl.dem.engine.Workspace` and a :class:`~vibrobowl.dem.machine.Machine` go
 back to the pool when the scope ends. The next one made with the same shape — a model built
 with the same sizes (its rows for particles, ``Model.rows``, not the particles it holds;
-list slots, materials, planes, grid, mesh and its grids, clumps and their surfaces), a state
+list slots, materials, planes, grid, mesh and its grids, clumps and their surfaces; or with
+more rows than it asks for, :meth:`~vibrobowl.dem.model.Model.__new__`), a state
 or a workspace over that same model object, a coupled
 machine (every engine shares the one prescribed machine) — is that object again: its
 fields zeroed (see :func:`load`), then filled as a new
@@ -57,10 +58,19 @@ def scope():
             _free.setdefault(obj.__dict__["_pool_key"], []).append(obj)
 
 
-def take(cls, key: tuple):
-    """A new ``cls`` (not initialised: for ``__new__``) or a free one made with ``key``."""
+def take(cls, key: tuple, fits=None):
+    """A new ``cls`` (not initialised: for ``__new__``) or a free one made with ``key`` —
+    or, with ``fits`` (a test of a free object's key, less the class), one made with a key
+    that fits, the least such key first, when none was made with ``key`` itself. The
+    object's ``_pool_key`` is the key it was made with."""
     key = (cls, *key)
     free = _free.get(key)
+    if not free and fits is not None:
+        fitting = [k for k, objs in _free.items() if objs and k[0] is cls and fits(k[1:])]
+        fitting.sort(key=lambda k: k[1])  # (the fitting keys differ in their first part only)
+        if fitting:
+            key = fitting[0]
+            free = _free[key]
     # (first made, first handed out: a run that makes two same-shaped objects gets them in
     # the same roles as the run before, and the kernels bound to the pair are the same)
     obj = free.pop(0) if free else object.__new__(cls)
