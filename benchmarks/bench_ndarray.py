@@ -67,6 +67,25 @@ def law(d, ra, rb, va, vb, xi, dt):
         f = fn * n + ft
         touching = 1
     return f, xi_new, touching
+
+
+@ti.func
+def row(i, x: ti.template(), v: ti.template(), rad: ti.template(), start: ti.template(),
+        count: ti.template(), nbr: ti.template(), hist: ti.template(), f: ti.template(), dt):
+    """Grain i's pairs with its upper neighbours (fields or ndarrays alike): its force
+    into f[i], each touching pair's spring into hist; how many touch."""
+    acc = ti.Vector([0.0, 0.0, 0.0])
+    touched = 0
+    for e in range(start[i], start[i] + count[i]):
+        j = nbr[e]
+        d = ti.cast(x[i] - x[j], ti.f32)
+        fij, xi, t = law(d, rad[i], rad[j], v[i], v[j], hist[e], dt)
+        if t != 0:
+            hist[e] = xi
+        acc += fij
+        touched += t
+    f[i] = acc
+    return touched
 '''
 
 _CACHE_CHILD = r"""
@@ -141,6 +160,7 @@ def kernels(law):
     vec3, pos3 = law.vec3, law.pos3
 
     def over_fields(n, m):
+        # (the same fields, one kernel for each N: the engine's kind)
         x, v = ti.Vector.field(3, ti.f64, n), ti.Vector.field(3, ti.f32, n)
         f = ti.Vector.field(3, ti.f32, n)
         rad, start, count = ti.field(ti.f32, n), ti.field(ti.i32, n), ti.field(ti.i32, n)
@@ -150,16 +170,7 @@ def kernels(law):
         def step(dt: ti.f32) -> ti.i32:
             total = 0
             for i in range(n):
-                acc = ti.Vector([0.0, 0.0, 0.0])
-                for e in range(start[i], start[i] + count[i]):
-                    j = nbr[e]
-                    d = ti.cast(x[i] - x[j], ti.f32)
-                    fij, xi, t = law.law(d, rad[i], rad[j], v[i], v[j], hist[e], dt)
-                    if t != 0:
-                        hist[e] = xi
-                    acc += fij
-                    total += t
-                f[i] = acc
+                total += law.row(i, x, v, rad, start, count, nbr, hist, f, dt)
             return total
 
         return step, (x, v, rad, start, count, nbr), f
@@ -180,16 +191,7 @@ def kernels(law):
     ) -> ti.i32:
         total = 0
         for i in range(x.shape[0]):
-            acc = ti.Vector([0.0, 0.0, 0.0])
-            for e in range(start[i], start[i] + count[i]):
-                j = nbr[e]
-                d = ti.cast(x[i] - x[j], ti.f32)
-                fij, xi, t = law.law(d, rad[i], rad[j], v[i], v[j], hist[e], dt)
-                if t != 0:
-                    hist[e] = xi
-                acc += fij
-                total += t
-            f[i] = acc
+            total += law.row(i, x, v, rad, start, count, nbr, hist, f, dt)
         return total
 
     return over_fields, over_ndarrays
