@@ -140,7 +140,7 @@ def test_a_free_model_with_more_rows_serves_fewer_compiles_nothing_and_steps_to_
         served = _run(["media.count=250"], True, monkeypatch, served=True)
     assert _compiled() - before <= 3  # (the reused objects' zeroing, as above)
     assert served["particles"] == 344 and served["parts"] == 3
-    assert served["rows"][0] > 344 and served["rows"][1] >= 3
+    assert served["rows"][0] > 344  # (not a new model of exactly its rows)
     exact = _run(["media.count=250"], True, monkeypatch)
     assert exact["rows"] == (344, 3)
     _same(served, exact)

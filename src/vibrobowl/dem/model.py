@@ -282,7 +282,8 @@ class Model:
         # it stepped slower than the same loop serialised; on two threads, below about 768
         # rows a serial loop was faster too (benchmarks/HISTORY.md, the eleventh part of
         # issue 23). So: serial on one thread, and below SERIAL_BELOW rows.
-        self.serial = n < SERIAL_BELOW or runtime.threads() == 1
+        loops = _loops((self.rows, self.clump_rows, self.face_rows))
+        self.serial = loops[0] or runtime.threads() == 1
         self.radius = F.scalar(fp, n)
         self.mass = F.scalar(fp, n)
         self.inv_mass = F.scalar(fp, n)
@@ -357,7 +358,7 @@ class Model:
         # effective mass)
         self.n_clumps = int(n_clumps)
         self.parts = None  # vibrobowl.dem.setup.Parts, when the clumps are a run's parts
-        self.serial_clumps = self.clump_rows < SERIAL_CLUMPS_BELOW or runtime.threads() == 1
+        self.serial_clumps = loops[1] or runtime.threads() == 1
         self.n_grains = self.n if n_grains is None else int(n_grains)
         self.clumps = F.scalar(ti.i32, ())  # clumps in use (the kernels' count)
         clumps = max(self.clump_rows, 1)
@@ -660,21 +661,22 @@ def _shape_key(
     )
 
 
+def _loops(rows: tuple) -> tuple[bool, bool, bool, bool]:
+    """What a model's rows (particles, clumps, part faces) decide of its kernels: the
+    particles' loops serial (on two threads or more), the clumps' loops serial, clumps at
+    all, part faces at all."""
+    n, clumps, faces = rows
+    return n < SERIAL_BELOW, clumps < SERIAL_CLUMPS_BELOW, clumps > 0, faces > 0
+
+
 def _fits(free: tuple, wanted: tuple) -> bool:
     """Whether a model of shape key ``free`` serves one that asks for ``wanted``
-    (:meth:`Model.__new__`): the same but for rows, at least as many of each, and the
-    same loops (serial or not, clumps and part faces or none)."""
-    if free[1:] != wanted[1:]:
-        return False
-    (n, clumps, faces), (n_w, clumps_w, faces_w) = free[0], wanted[0]
+    (:meth:`Model.__new__`): the same but for rows, at least as many of each, and rows
+    that decide the same loops."""
     return (
-        n >= n_w
-        and clumps >= clumps_w
-        and faces >= faces_w
-        and (n < SERIAL_BELOW) == (n_w < SERIAL_BELOW)
-        and (clumps < SERIAL_CLUMPS_BELOW) == (clumps_w < SERIAL_CLUMPS_BELOW)
-        and (clumps > 0) == (clumps_w > 0)
-        and (faces > 0) == (faces_w > 0)
+        free[1:] == wanted[1:]
+        and all(have >= asked for have, asked in zip(free[0], wanted[0]))
+        and _loops(free[0]) == _loops(wanted[0])
     )
 
 
