@@ -13,10 +13,11 @@ engine's compile settings):
 
 1. **speed** — the same loop over the same random bed of N grains (a packing fraction of
    0.55, lists to 1.25 diameters), once as a kernel over fields (one kernel for each N, as
-   the engine's are) and once over ndarrays (one kernel for every N): the median of
-   ``--calls`` calls, in ``--rounds`` rounds that alternate the order, the ratio of each
-   round's medians, the compiled instances each N added, and whether the forces are the
-   same bits;
+   the engine's are) and once over ndarrays (one kernel for every N): in ``--rounds``
+   rounds that alternate the order, ``--calls`` calls of each, timed as the kernel's own
+   tasks (Taichi's kernel profiler, their mean) and as a call from Python (the median);
+   the ratio ndarray/field of each round's figures, the compiled instances each N added,
+   and whether the forces are the same bits;
 2. **the offline cache** — in fresh interpreters sharing an empty cache folder: a field
    kernel alone, again, and after one other field was made first; an ndarray kernel alone,
    at another size, and after another field. Each run's first launch is timed and the
@@ -226,70 +227,76 @@ def speed(ns, rounds: int, calls: int, threads: int) -> list[dict]:
         log_level=ti.WARN,
         kernel_profiler=True,
     )
-    # (the law in a module file of its own: Taichi reads a function's source from its file)
-    folder = tempfile.mkdtemp(prefix="bench-ndarray-")
-    path = os.path.join(folder, "bench_ndarray_law.py")
-    with open(path, "w") as fh:
-        fh.write(_LAW)
-    spec = importlib.util.spec_from_file_location("bench_ndarray_law", path)
-    law = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(law)
-    over_fields, over_ndarrays = kernels(law)
-    rows = []
-    for n in ns:
-        x, v, rad, start, count, nbr = bed(n)
-        m = len(nbr)
-        step, fields, f_field = over_fields(n, m)
-        for field, values in zip(fields, (x, v, rad, start, count, nbr)):
-            field.from_numpy(values)
-        arrays = []
-        for dtype, values in zip(
-            (law.pos3, law.vec3, ti.f32, ti.i32, ti.i32, ti.i32), (x, v, rad, start, count, nbr)
-        ):
-            a = ti.ndarray(dtype, values.shape[0])
-            a.from_numpy(values)
-            arrays.append(a)
-        hist, f_nd = ti.ndarray(law.vec3, m), ti.ndarray(law.vec3, n)
-        known = len(over_ndarrays._primal.compiled_kernels)
-        t = time.perf_counter()
-        touching = step(1e-6)
-        first_field = time.perf_counter() - t
-        t = time.perf_counter()
-        touching_nd = over_ndarrays(*arrays, hist, f_nd, 1e-6)
-        first_nd = time.perf_counter() - t
-        instances = len(over_ndarrays._primal.compiled_kernels) - known
-        same = touching == touching_nd and np.array_equal(f_field.to_numpy(), f_nd.to_numpy())
-        run = {
-            "field": lambda: step(1e-6),
-            "ndarray": lambda: over_ndarrays(*arrays, hist, f_nd, 1e-6),
-        }
-        wall = {k: [] for k in run}
-        own = {k: [] for k in run}
-        for r in range(rounds):
-            for k in run if r % 2 == 0 else reversed(run):
-                w, o = timed_calls(run[k], calls)
-                wall[k].append(w)
-                own[k].append(o)
-        row = {
-            "kind": "speed",
-            "n": n,
-            "entries": m,
-            "touching": int(touching),
-            "same_forces": bool(same),
-            "first_call_field_s": round(first_field, 3),
-            "first_call_ndarray_s": round(first_nd, 3),
-            "ndarray_instances_added": instances,
-        }
-        for label, times in (("kernel", own), ("call", wall)):
-            ratios = np.array(times["ndarray"]) / np.array(times["field"])
-            row[f"{label}_field_ms"] = round(1e3 * float(np.median(times["field"])), 3)
-            row[f"{label}_ndarray_ms"] = round(1e3 * float(np.median(times["ndarray"])), 3)
-            row[f"{label}_ratio_median"] = round(float(np.median(ratios)), 3)
-            row[f"{label}_ratio_min"] = round(float(ratios.min()), 3)
-            row[f"{label}_ratio_max"] = round(float(ratios.max()), 3)
-        rows.append(row)
-        print(f"  N = {n}: kernel time ratio {row['kernel_ratio_median']}", file=sys.stderr)
-    return rows
+    # (the law in a module file of its own, there while kernels compile: Taichi reads a
+    # function's source from its file)
+    with tempfile.TemporaryDirectory(prefix="bench-ndarray-") as folder:
+        path = os.path.join(folder, "bench_ndarray_law.py")
+        with open(path, "w") as fh:
+            fh.write(_LAW)
+        spec = importlib.util.spec_from_file_location("bench_ndarray_law", path)
+        law = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(law)
+        made = kernels(law)  # (the ndarray kernel one for every N)
+        return [one_size(n, law, made, rounds, calls) for n in ns]
+
+
+def one_size(n: int, law, made, rounds: int, calls: int) -> dict:
+    """The speed row of N grains (:func:`speed`)."""
+    import taichi as ti
+
+    over_fields, over_ndarrays = made
+    x, v, rad, start, count, nbr = bed(n)
+    m = len(nbr)
+    step, fields, f_field = over_fields(n, m)
+    for field, values in zip(fields, (x, v, rad, start, count, nbr)):
+        field.from_numpy(values)
+    arrays = []
+    for dtype, values in zip(
+        (law.pos3, law.vec3, ti.f32, ti.i32, ti.i32, ti.i32), (x, v, rad, start, count, nbr)
+    ):
+        a = ti.ndarray(dtype, values.shape[0])
+        a.from_numpy(values)
+        arrays.append(a)
+    hist, f_nd = ti.ndarray(law.vec3, m), ti.ndarray(law.vec3, n)
+    known = len(over_ndarrays._primal.compiled_kernels)
+    t = time.perf_counter()
+    touching = step(1e-6)
+    first_field = time.perf_counter() - t
+    t = time.perf_counter()
+    touching_nd = over_ndarrays(*arrays, hist, f_nd, 1e-6)
+    first_nd = time.perf_counter() - t
+    instances = len(over_ndarrays._primal.compiled_kernels) - known
+    same = touching == touching_nd and np.array_equal(f_field.to_numpy(), f_nd.to_numpy())
+    run = {
+        "field": lambda: step(1e-6),
+        "ndarray": lambda: over_ndarrays(*arrays, hist, f_nd, 1e-6),
+    }
+    wall = {k: [] for k in run}
+    own = {k: [] for k in run}
+    for r in range(rounds):
+        for k in run if r % 2 == 0 else reversed(run):
+            w, o = timed_calls(run[k], calls)
+            wall[k].append(w)
+            own[k].append(o)
+    row = {
+        "kind": "speed",
+        "n": n,
+        "entries": m,
+        "touching": int(touching),
+        "same_forces": bool(same),
+        "first_call_field_s": round(first_field, 3),
+        "first_call_ndarray_s": round(first_nd, 3),
+        "ndarray_instances_added": instances,
+    }
+    for label, times in (("kernel", own), ("call", wall)):
+        ratios = np.array(times["ndarray"]) / np.array(times["field"])
+        row[f"{label}_field_ms"] = round(1e3 * float(np.median(times["field"])), 3)
+        row[f"{label}_ndarray_ms"] = round(1e3 * float(np.median(times["ndarray"])), 3)
+        row[f"{label}_ratio_median"] = round(float(np.median(ratios)), 3)
+        row[f"{label}_ratio_min"] = round(float(ratios.min()), 3)
+        row[f"{label}_ratio_max"] = round(float(ratios.max()), 3)
+    print(f"  N = {n}: kernel time ratio {row['kernel_ratio_median']}", file=sys.stderr)
+    return row
 
 
 def offline_cache() -> list[dict]:
