@@ -49,8 +49,9 @@ def _a_new_taichi_program_for_each_file():
     from the program's start (taichi/analysis/gen_offline_cache_key.cpp emits each SNode's
     id): a model made after other files' fields would miss the cache on disk that the same
     model made first would hit. So a file's kernels are found on disk whichever files ran
-    before it in the worker (the suite's second run on a machine). The pool loses nothing:
-    no object of the suite is reused across files (benchmarks/HISTORY.md counted them)."""
+    before it in the worker (the suite's second run on a machine). The pool loses little:
+    of the suite's 87 new models, 6 had a key that an earlier file of their process had
+    made (benchmarks/HISTORY.md, issue 23's eighteenth part)."""
     from vibrobowl.kernels import runtime
 
     runtime.restart_at_next_init()
