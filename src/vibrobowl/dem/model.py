@@ -263,8 +263,7 @@ class Model:
         # never read. The same for the clumps (``rows[1]``, ``clumps``) and the faces of
         # their maps (``rows[2]``). ``n``, ``n_grains``, ``n_clumps`` and ``n_part_faces``
         # are for the host only.
-        if "_pool_rows" in self.__dict__:  # (the rows of the key it was made with)
-            rows = self.__dict__.pop("_pool_rows")
+        rows = self._pool_key[1]  # (the rows of the key it was made with: Model.__new__)
         used, (self.rows, self.clump_rows, self.face_rows) = _rows(
             n, n_clumps, surfaces, clump_kinds, rows
         )
@@ -401,9 +400,7 @@ class Model:
         # part faces at all. So a test or a session that builds models of several counts
         # compiles for the largest it made first, not for each.
         key = _shape_key(*args, **kwargs)
-        model = pool.take(cls, key, fits=lambda free: _fits(free, key))
-        model.__dict__["_pool_rows"] = model._pool_key[1]
-        return model
+        return pool.take(cls, key, fits=lambda free: _fits(free, key))
 
     @classmethod
     def build(
