@@ -279,33 +279,32 @@ def end(p: ti.template(), s: ti.template(), dt):
 
 
 @ti.func
-def book(ws: ti.template(), f, t, lever):
-    """Add to the step's sums what a particle's contacts with the bowl's mesh, which put
-    force f and torque t (about the particle's centre) on it, put on the bowl: force −f and
-    moment −(lever × f + t) about the bowl's centre of mass (``lever`` = the particle's
-    centre − the centre of mass, lab). Each contact puts −f_c at its wall point p_c and the
-    couple −τ_c on the bowl, and its torque on the particle is t_c = (p_c − x) × f_c + τ_c
-    (the wall point is the particle's contact point): one cross product a particle, none a
-    contact.
+def booked(f, t, lever):
+    """What a particle's contacts with the bowl's mesh, which put force f and torque t (about
+    the particle's centre) on it, put on the bowl, in fixed point (``WALL_SCALE``): force −f
+    and moment −(lever × f + t) about the bowl's centre of mass (``lever`` = the particle's
+    centre − the centre of mass, lab), six integers. Each contact puts −f_c at its wall point
+    p_c and the couple −τ_c on the bowl, and its torque on the particle is
+    t_c = (p_c − x) × f_c + τ_c (the wall point is the particle's contact point): one cross
+    product a particle, none a contact.
 
-    The sums are in fixed point (``WALL_SCALE``): integer sums do not depend on the order
-    of the additions, so the total does not depend on the thread count — and Taichi keeps
-    such a sum per thread in the loop, adding each thread's once at the end (no
-    contention)."""
+    Integer sums do not depend on the order of the additions, so the charge's total does not
+    depend on the thread count (the step sums them: kernels/step.py, pass 2)."""
     force = -ti.cast(f, ti.f64)
     moment = ti.cast(lever, ti.f64).cross(force) - ti.cast(t, ti.f64)
+    out = ti.Vector([0, 0, 0, 0, 0, 0], ti.i64)
     for j in ti.static(range(3)):
-        ti.atomic_add(ws.wall_sum[j], ti.cast(ti.round(force[j] * WALL_SCALE), ti.i64))
-        ti.atomic_add(ws.wall_sum[3 + j], ti.cast(ti.round(moment[j] * WALL_SCALE), ti.i64))
+        out[j] = ti.cast(ti.round(force[j] * WALL_SCALE), ti.i64)
+        out[3 + j] = ti.cast(ti.round(moment[j] * WALL_SCALE), ti.i64)
+    return out
 
 
 @ti.func
-def take(ws: ti.template()):
-    """The step's sums (F_w, M_w) of the whole charge on the wall; the sums start again."""
+def taken(sums):
+    """The charge's (F_w, M_w) on the bowl from its six fixed-point sums."""
     out = vec6(0.0)
     for j in ti.static(range(6)):
-        out[j] = ti.cast(ws.wall_sum[j], ti.f64) / WALL_SCALE
-        ws.wall_sum[j] = 0
+        out[j] = ti.cast(sums[j], ti.f64) / WALL_SCALE
     return out
 
 

@@ -176,6 +176,12 @@ def _forces(
         if nonzero(works):  # (most grains of a vibrated bed are in flight: no read and
             # write of the f64 ledger for them)
             s.dissipated[i] += ti.cast(works, ti.f64)
+    # the charge's force and moment on the bowl (machine.booked), summed by pass 2 in six
+    # scalars: Taichi keeps such a sum per thread and adds each thread's once at the end of
+    # the loop, where the elements of a field or a vector take an atomic addition at every
+    # grain on the wall, both threads on one cache line
+    w0, w1, w2 = ti.cast(0, ti.i64), ti.cast(0, ti.i64), ti.cast(0, ti.i64)
+    w3, w4, w5 = ti.cast(0, ti.i64), ti.cast(0, ti.i64), ti.cast(0, ti.i64)
     # pass 2: gather the pairs computed by lower partners, the walls; finish the step
     ti.loop_config(serialize=m.serial)
     for i in range(m.count[None]):
@@ -201,7 +207,13 @@ def _forces(
             if ti.static(m.n_faces > 0):
                 if tot.touched != 0:  # (the charge's force and moment on the bowl)
                     lever = s.x[i] - ws.frame_c[frame]
-                    machine.book(ws, tot.force - tot.lab_f, tot.torque - tot.lab_t, lever)
+                    on = machine.booked(tot.force - tot.lab_f, tot.torque - tot.lab_t, lever)
+                    ti.atomic_add(w0, on[0])
+                    ti.atomic_add(w1, on[1])
+                    ti.atomic_add(w2, on[2])
+                    ti.atomic_add(w3, on[3])
+                    ti.atomic_add(w4, on[4])
+                    ti.atomic_add(w5, on[5])
             if nonzero(ww) or tot.power != 0.0:  # (in flight: no ledger traffic)
                 s.dissipated[i] += ti.cast(ww, ti.f64)
                 s.exchange[i][EXCHANGE_WALL_WORK] += ti.cast(dt * tot.power, ti.f64)
@@ -230,7 +242,7 @@ def _forces(
     # pass 4: the charge's force and moment on the bowl (summed in pass 2), the bowl's step
     ti.loop_config(serialize=True)
     for _ in range(1):
-        s.bowl_wall[None] = machine.take(ws)
+        s.bowl_wall[None] = machine.taken(ti.Vector([w0, w1, w2, w3, w4, w5]))
         if ti.static(mc.coupled):
             machine.end(mc.p, s, machine.time_step(mc, dt))
         machine.trace(s, ws, k)  # (the step's end: the bowl's state at t_{n+1})

@@ -47,7 +47,7 @@ class Totals:
     dissipated works (J, ``contact.WORK_*``), the power the moving wall puts in (W),
     ``touched``, bit q set for each wall slot q in contact, and of force and torque the
     share of the lab's planes (summed only in a model with planes): the rest is the
-    bowl's mesh's, whose reaction on the bowl :func:`.machine.book` sums."""
+    bowl's mesh's, whose reaction on the bowl :func:`.machine.booked` gives."""
 
     force: vec3
     torque: vec3
@@ -132,7 +132,10 @@ def wall_contact(
             if element < m.n_planes:  # (a plane fixed in the lab, not the bowl)
                 tot.lab_f += f
                 tot.lab_t += t
-        s.wall_work[i, slot] += maps.entry(work, wear)
+        # (i's own slot, written by i's thread alone: a plain add. Taichi makes `+=` on a
+        # field atomic unless every index is the loop's, and an atomic f64 add is a
+        # compare-and-swap loop, seven of them a wall contact)
+        s.wall_work[i, slot] = s.wall_work[i, slot] + maps.entry(work, wear)
         if ti.static(m.clump_rows > 0):
             if m.owner[i] >= 0:  # at the contact point, on the wall's surface
                 maps.book_part(m, s, m.owner[i], s.x[i] - ti.cast(arm * n, ti.f64), work, wear)
@@ -301,7 +304,7 @@ def walls(m: ti.template(), s: ti.template(), ws: ti.template(), i, dt, k, step)
                 work = released_energy(m.radius[i], wall_history(s, i, q))
                 tot.works += work
                 none = ti.Vector([0.0, 0.0, 0.0, 0.0])
-                s.wall_work[i, q] += maps.entry(work, none)
+                s.wall_work[i, q] = s.wall_work[i, q] + maps.entry(work, none)  # (as above)
                 if ti.static(m.clump_rows > 0):
                     if m.owner[i] >= 0:  # (where the contact was is gone: nearest the member)
                         maps.book_part(m, s, m.owner[i], s.x[i], work, none)

@@ -95,10 +95,8 @@ class Workspace:
         self.frame_w = F.vector(3, fp, FRAMES)
         self.frame_v_end = F.vector(3, fp, FRAMES)  # at the end (the work's)
         self.frame_w_end = F.vector(3, fp, FRAMES)
-        # the charge's force (N) and moment (N·m, about the bowl's centre of mass, lab) on
-        # the bowl this step, in fixed point (kernels/machine.py), and per step of a block
-        # the machine's q, q̇, α, α̇ and that force and moment
-        self.wall_sum = F.scalar(ti.i64, 6)
+        # per step of a block the machine's q, q̇, α, α̇ and the charge's force (N) and
+        # moment (N·m, about the bowl's centre of mass, lab) on the bowl
         self.trace = F.vector(TRACE, ti.f64, FRAMES)
         F.done()
         # (none yet: past every slot)
