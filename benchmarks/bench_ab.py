@@ -8,7 +8,8 @@
 One bed of ``--n`` grains in the paper's vibrating bowl (bench_bowl.py's: settled
 ``--settle`` s, vibrated ``--warm`` s) is the start of every engine here: each is built
 from that state with the overrides ``--a`` or ``--b`` (settings that leave the grains, the
-time step and the motion as they are: the neighbour skin, list slots, the spatial sort).
+time step, the motion and the state's arrays as they are: the neighbour skin, the spatial
+sort; not the list slots, which size the lists).
 A comparison is a pair of engines run in turns, ``--rounds`` rounds of one ``--steps``-step
 window each (A B, then B A, …), in one process, so that both see the same minutes of a VM
 whose speed wanders; its figure is the median of the rounds' ratios B/A, with their range
@@ -44,7 +45,10 @@ def engine(n: int, sets: tuple[str, ...], a, snapshot: dict):
     scenario = scenario_for(n, RESOLUTION, a.gamma, a.threads, a.bed_of, sets)
     motion = solve(scenario)
     model, state, dt, _ = media_in_bowl(scenario, count=n, motion=motion)
-    state.from_numpy(snapshot)
+    try:
+        state.from_numpy(snapshot)
+    except ValueError as e:  # (another number of grains or list slots than the bed's)
+        raise SystemExit(f"bench_ab.py: {' '.join(sets)} does not fit the bed's state: {e}")
     every = sort_every(scenario.simulation.sort_every, model.n_grains)
     eng = Engine(model, state, dt, motion, sort_every=every)
     eng.rebuild()
