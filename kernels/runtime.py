@@ -40,6 +40,33 @@ def restart_at_next_init() -> None:
     _state.pop("key", None)
 
 
+def restart_unless_reused() -> None:
+    """Let the next model built (vibrobowl.dem.model.Model) start Taichi anew, with the
+    settings it runs with, if no free model serves it: a sweep's case worker keeps Taichi
+    for a case of fewer grains or parts than the one before, which finds its kernels
+    compiled in the model it leaves, and starts anew for one that does not, as a process
+    of its own would (vibrobowl.worker)."""
+    _state["restart_unless_reused"] = True
+
+
+def take_restart_unless_reused() -> bool:
+    """Whether :func:`restart_unless_reused` was called since the last model was built
+    (and no longer: it holds for one model)."""
+    return _state.pop("restart_unless_reused", False)
+
+
+def restart() -> None:
+    """Start Taichi anew now, with the settings of the last :func:`init` (every field made
+    before is gone)."""
+    restart_at_next_init()
+    init(**_state["settings"])
+
+
+def starts() -> int:
+    """How many times :func:`init` has started Taichi in this process."""
+    return _state.get("starts", 0)
+
+
 def init(
     arch: str = "cpu",
     threads: int = 0,
@@ -57,6 +84,9 @@ def init(
     "auto" chose and why).
     """
     fp = ti.f64 if precision == "f64" else ti.f32
+    _state["settings"] = dict(
+        arch=arch, threads=threads, precision=precision, seed=seed, keep_awake=keep_awake
+    )
     mode = compile_mode()
     n_threads = (threads if threads > 0 else len(awake.usable_cpus())) if arch == "cpu" else 0
     count, why = awake.decide(keep_awake, n_threads)
@@ -109,6 +139,7 @@ def init(
         ti.init(**kwargs)
     real.retype(fp)  # (the structs made at import took the default real type then)
     _state["key"] = key
+    _state["starts"] = starts() + 1
     for hook in _restart_hooks:
         hook()
     return fp

@@ -13,7 +13,7 @@ import pytest
 import yaml
 
 from helpers import QUICK, run_cli
-from vibrobowl import sweep, worker
+from vibrobowl import budget, sweep, worker
 from vibrobowl.errors import ConfigError
 from vibrobowl.kernels import awake
 
@@ -211,6 +211,28 @@ def test_cases_are_told_how_many_run_at_once(tmp_path, monkeypatch):
     assert seen == ["2", "2"]
     sweep.run(s, tmp_path / "one", workers=1)
     assert seen[2:] == ["1", "1"]
+
+
+def test_a_shape_s_cases_run_the_most_grains_first_in_models_of_its_largest(
+    tmp_path, monkeypatch
+):
+    """A kept case worker serves a case of fewer grains from the model the case before left
+    (vibrobowl.worker): so the cases of a shape (here a grain radius) run from the largest
+    down, one shape after the other in the sweep's order, and each builds its model with
+    the rows of its shape's largest (vibrobowl.dem.setup.rows_as)."""
+    seen = []
+
+    def run(self, config, items, out, resume, env):
+        values = dict(i.split("=", 1) for i in items)
+        rows_as = json.loads(env[budget.ROWS_AS_ENV])
+        seen.append((float(values["media.radius"]), int(values["media.count"]), rows_as))
+        return worker.Outcome(0, "{}", "")
+
+    monkeypatch.setattr(worker.Worker, "run", run)
+    axes = {"media.radius": [0.003, 0.002], "media.count": [300, 500, 400]}
+    sweep.run(sweep.load(_write(tmp_path, axes=axes)), tmp_path / "out", workers=1)
+    largest = {"media": {"count": 500, "fill_level": None}, "parts": []}
+    assert seen == [(r, n, largest) for r in (0.003, 0.002) for n in (500, 400, 300)]
 
 
 class _Recorder:

@@ -35,14 +35,80 @@ def _datasets(path) -> dict:
     return found
 
 
-def test_signatures_follow_the_shape_not_the_angle_or_the_seed():
+def test_signatures_follow_the_shape_not_the_angle_the_seed_or_the_counts():
     base = worker.signature(QUICK, TINY)
     assert base is not None
-    for same in ("machine.unbalance.separation_deg=270", "simulation.seed=7"):
+    for same in ("machine.unbalance.separation_deg=270", "simulation.seed=7", "media.count=3000"):
         assert worker.signature(QUICK, TINY + [same]) == base, same
-    for other in ("media.radius=0.002", "media.count=3000", "simulation.precision=f64"):
+    for other in ("media.radius=0.002", "simulation.precision=f64", "simulation.neighbor_slots=40"):
         assert worker.signature(QUICK, TINY + [other]) != base, other
     assert worker.signature(QUICK, TINY + ["media.count=-1"]) is None  # (the run says why)
+    # the parts' counts alone do not change it, their kinds do; the size orders the cases
+    parts = worker.shape(QUICK, [])
+    more = worker.shape(QUICK, ["parts.0.count=2"])
+    assert more[0] == parts[0] and (more[1], parts[1]) == ((2000, 4), (2000, 3))
+    assert worker.signature(QUICK, ["parts.0.shape=distal_phalanx"]) != parts[0]
+    filled = worker.shape(QUICK, TINY + ["media.count=null", "media.fill_level=0.2"])
+    assert filled[0] == base and filled[1][0] > 300
+
+
+def test_a_case_takes_the_rows_of_the_counts_it_is_given():
+    """vibrobowl.dem.setup.rows_as: a sweep's counts of the largest case of a shape as the
+    (particles, clumps) a case's model has rows for; none given, or for other part groups,
+    the case's own (True)."""
+    from types import SimpleNamespace
+
+    from vibrobowl import config
+    from vibrobowl.dem.setup import rows_as
+
+    s = config.load(QUICK, [])
+    templates = [SimpleNamespace(radii=np.ones(k)) for k in (40, 30, 20)]
+    counts = {"media": {"count": 5000, "fill_level": None}, "parts": [2, 1, 3]}
+    got = rows_as(json.dumps(counts), s.bowl, s.media, None, templates)
+    assert got == (5000 + 80 + 30 + 60, 6)
+    counts["media"] = {"count": None, "fill_level": 0.2}
+    grains = rows_as(json.dumps(counts), s.bowl, s.media, None, templates)[0] - 170
+    assert grains == worker.shape(QUICK, ["media.count=null", "media.fill_level=0.2"])[1][0]
+    assert rows_as("", s.bowl, s.media, None, templates) is True
+    assert rows_as(json.dumps(counts), s.bowl, s.media, None, templates[:2]) is True
+
+
+def _equal_results(a, b) -> None:
+    x, y = _datasets(a), _datasets(b)
+    assert sorted(x) == sorted(y) and len(x) > 20
+    for name in x:
+        assert np.array_equal(x[name], y[name], equal_nan=True), name
+
+
+@pytest.mark.slow
+def test_a_kept_worker_serves_fewer_grains_from_its_model_and_starts_anew_for_more(tmp_path):
+    """A case of fewer grains than the one before runs in the model that case left (its
+    rows to spare) and compiles nothing; one that model cannot serve starts Taichi anew, as
+    a process of its own would; each gives the bits of a worker that ran it first. (Rows:
+    500 grains 512, 300 grains 384 — both of serial loops —, 600 grains 768, of parallel
+    ones: vibrobowl.budget.rows_for, vibrobowl.dem.model.SERIAL_BELOW.)"""
+    cases = {n: TINY + [f"media.count={n}"] for n in (500, 300, 600)}
+    one, two = (worker.Worker(set(), threading.Lock()) for _ in range(2))
+    out = {}
+
+    def run(w, n, name):
+        out[name] = tmp_path / f"{name}.h5"
+        got = w.run(str(QUICK), cases[n], str(out[name]), False, {})
+        assert got.returncode == 0, got.stderr
+        return got
+
+    try:
+        assert not run(one, 500, "a").kept
+        fewer = run(one, 300, "b")
+        assert fewer.kept and fewer.compiled == 0, fewer.compiled
+        assert not run(one, 600, "c").kept  # (768 rows: more, and parallel loops)
+        assert not run(two, 600, "d").kept
+        assert not run(two, 300, "e").kept  # (a model of parallel loops cannot serve it)
+    finally:
+        one.close()
+        two.close()
+    _equal_results(out["c"], out["d"])
+    _equal_results(out["b"], out["e"])
 
 
 @pytest.mark.slow
@@ -81,10 +147,7 @@ def test_a_kept_worker_compiles_nothing_for_a_same_shaped_case_and_gives_its_bit
     assert {k: v for k, v in a.items() if k not in TIMINGS} == {
         k: v for k, v in b.items() if k not in TIMINGS
     }
-    x, y = _datasets(tmp_path / "b.h5"), _datasets(tmp_path / "alone.h5")
-    assert sorted(x) == sorted(y) and len(x) > 20
-    for name in x:
-        assert np.array_equal(x[name], y[name], equal_nan=True), name
+    _equal_results(tmp_path / "b.h5", tmp_path / "alone.h5")
 
 
 def test_a_failed_case_ends_its_worker_with_the_message_a_run_prints(tmp_path):

@@ -112,6 +112,11 @@ class Estimate:
         )
 
 
+# a sweep's case: the counts of the largest case of its shape, whose rows its model takes
+# (vibrobowl.sweep, vibrobowl.dem.setup.rows_as), as JSON
+ROWS_AS_ENV = "VIBROBOWL_ROWS_AS"
+
+
 def rows_for(n: int) -> int:
     """The rows a run's model of ``n`` particles gets: the least 2^k or 3·2^k that is at
     least n (less than 1.5 times n), so that runs of nearby counts — the cases of a sweep

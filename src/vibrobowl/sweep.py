@@ -54,6 +54,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from . import config
 from . import worker as worker_process
+from .budget import ROWS_AS_ENV
 from .errors import ConfigError, UserError
 from .kernels.awake import CASES_AT_ONCE
 from .summary import RunSummary
@@ -273,11 +274,14 @@ def _stop_workers_on_signal(client, done: threading.Event) -> threading.Thread:
     return thread
 
 
-def run_case(base: str, out: str, case: Case, threads: int, together: int = 1) -> dict:
+def run_case(
+    base: str, out: str, case: Case, threads: int, together: int = 1, rows_as: str = ""
+) -> dict:
     """Run one case as ``vibrobowl run`` would, in this thread's case worker
     (:mod:`vibrobowl.worker`: a process kept from one case to the next); write its
     summary.json (atomically, last) or error.txt. ``together``: how many cases run at once
-    on this machine (``keep_awake: auto`` keeps no cores awake when more than one does).
+    on this machine (``keep_awake: auto`` keeps no cores awake when more than one does);
+    ``rows_as``: the counts its model has rows for (:func:`vibrobowl.dem.setup.rows_as`).
     Returns {"id", "status", "error", "summary"}; status "pending" for a case a signal
     stopped (or kept from starting), its checkpoint kept."""
     from .checkpoint import path_for, stop_requested
@@ -293,7 +297,7 @@ def run_case(base: str, out: str, case: Case, threads: int, together: int = 1) -
     items = list(case.overrides)
     if not any(i.startswith("simulation.threads=") for i in items):  # the sweep's own wins
         items.append(_item("simulation.threads", threads))
-    env = {CASES_AT_ONCE: str(together)}
+    env = {CASES_AT_ONCE: str(together), ROWS_AS_ENV: rows_as}
     worker = _thread_worker()
 
     def launch(resume):
@@ -381,33 +385,43 @@ def run(
     _prepare(sweep, out, resume)
     with lock.holding(out / ".lock", str(out)):  # one sweep at a time in this folder
         todo = [c for c in sweep.cases if not is_complete(out, c)]
-        # the cases of a shape next to each other, in their order otherwise: a case worker
-        # keeps its compiled kernels from one case to the next only within a shape
-        shapes = dict(zip((c.id for c in todo), _shapes(sweep, todo)))
-        todo.sort(key=lambda c: shapes[c.id])
+        # the cases of a shape next to each other, the most grains and parts first, in
+        # their order otherwise: a case worker keeps its compiled kernels from one case to
+        # the next only within a shape, and for a case no larger than the one before
+        shapes, sizes, counts = _shapes(sweep, todo)
+        todo.sort(key=lambda c: (shapes[c.id], -sizes[c.id][0], -sizes[c.id][1]))
+        # and each case's model sized as its shape's largest (vibrobowl.dem.setup.rows_as):
+        # one model shape a case shape, served by the one before in a worker, and found in
+        # Taichi's cache on disk by a fresh worker whichever of the cases it starts with
+        largest: dict = {}
+        for c in todo:
+            largest.setdefault(shapes[c.id], counts[c.id])
+        rows_as = {c.id: largest[shapes[c.id]] for c in todo}
         records: dict[str, dict] = {}
         if dask is None:
             workers = max(1, min(workers or 1, len(todo) or 1))
             threads = max(1, _cores() // workers)
-            _run_local(sweep, out, todo, shapes, workers, threads, records, progress)
+            _run_local(sweep, out, todo, shapes, rows_as, workers, threads, records, progress)
         else:
-            _run_dask(sweep, out, todo, dask, workers, records, progress)
+            _run_dask(sweep, out, todo, rows_as, dask, workers, records, progress)
         rows = write_table(sweep, out, records)
     return rows
 
 
-def _shapes(sweep: Sweep, cases: list) -> list[int]:
+def _shapes(sweep: Sweep, cases: list) -> tuple[dict, dict, dict]:
     """Each case's shape (:func:`vibrobowl.worker.signature`), as the index of the first
-    case of that shape."""
+    case of that shape, its size (grains, parts) and its counts
+    (:func:`vibrobowl.worker.shape`), by case id."""
     first: dict = {}
     signed: dict = {}  # (a seed is shape-free: one config loaded for a case's repeats)
-    keys = []
+    shapes, sizes, counts = {}, {}, {}
     for i, c in enumerate(cases):
         items = tuple(o for o in c.overrides if not o.startswith("simulation.seed="))
         if items not in signed:
-            signed[items] = worker_process.signature(sweep.base, items)
-        keys.append(first.setdefault(signed[items], i))
-    return keys
+            signed[items] = worker_process.shape(sweep.base, items) or (None, (0, 0), "")
+        key, sizes[c.id], counts[c.id] = signed[items]
+        shapes[c.id] = first.setdefault(key, i)
+    return shapes, sizes, counts
 
 
 class _Plan:
@@ -462,7 +476,7 @@ def _prepare(sweep: Sweep, out: Path, resume: bool) -> None:
         tmp.write_text(resolved)
 
 
-def _run_local(sweep, out, todo, shapes, workers, threads, records, progress):
+def _run_local(sweep, out, todo, shapes, rows_as, workers, threads, records, progress):
     import queue
 
     plan = _Plan(todo, [shapes[c.id] for c in todo])
@@ -471,7 +485,8 @@ def _run_local(sweep, out, todo, shapes, workers, threads, records, progress):
     def drain(me):  # one worker's cases, one after another
         try:
             while (case := plan.take(me)) is not None:
-                finished.put(run_case(str(sweep.base), str(out), case, threads, workers))
+                base = str(sweep.base)
+                finished.put(run_case(base, str(out), case, threads, workers, rows_as[case.id]))
         except BaseException as exc:  # (reported by the sweep's thread, once all are done)
             plan.stop()
             finished.put(exc)
@@ -510,7 +525,7 @@ def _record(rec: dict, records: dict, total: int, progress) -> None:
         progress(len(records), total, rec)
 
 
-def _run_dask(sweep, out, todo, address, workers, records, progress):
+def _run_dask(sweep, out, todo, rows_as, address, workers, records, progress):
     try:
         from dask.distributed import Client, LocalCluster, as_completed
     except ImportError:
@@ -545,6 +560,7 @@ def _run_dask(sweep, out, todo, address, workers, records, progress):
                     threads,
                     # a LocalCluster's workers share this machine; a remote cluster's may
                     n_workers,
+                    rows_as[c.id],
                     key=f"vibrobowl-{out.resolve()}-{c.id}",
                     pure=False,
                 )

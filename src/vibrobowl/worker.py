@@ -9,12 +9,18 @@ one before compiles nothing. Each case is ``vibrobowl run`` itself (:func:`vibro
 files of its own, as a process's would.
 
 Taichi is kept only between cases whose configs differ in nothing but :data:`SHAPE_FREE`
-(the machine, the seed, the durations …): those build models of the same shape. Before any
-other case Taichi starts anew, as in a fresh process: Taichi's cache on disk keys a kernel
-by its fields' ids, which count from Taichi's start, so a process that had made other
-fields first would miss the cache and compile everything. Which keys are listed changes the
-speed only: a case that could have kept Taichi restarts it, one that keeps it and needs
-other shapes compiles them; the pool gives a reused object the bits of a new one.
+(the machine, the seed, the durations …) and the counts of :data:`COUNTS` (the grains, the
+fill level, the parts of each kind). The first build models of the same shape. A model
+with rows for more particles and parts serves a case of fewer (vibrobowl.dem.model), so
+a case of fewer grains or parts than the one before finds its kernels compiled too
+(:func:`vibrobowl.sweep.run` orders a sweep's cases so, the largest first); one that the
+model left by the case before cannot serve starts Taichi anew when it builds its model
+(:func:`vibrobowl.kernels.runtime.restart_unless_reused`), as before any other case:
+Taichi's cache on disk keys a kernel by its fields' ids, which count from Taichi's start,
+so a process that had made other fields first would miss the cache and compile
+everything. Which keys are listed changes the speed only: a case that could have kept
+Taichi restarts it, one that keeps it and needs other shapes compiles them; the pool gives
+a reused object the bits of a new one.
 
 A worker stops after a case that did not end well (an error, a signal: the process may be
 left in any state) and when its input closes. A signal while no case runs stops it too.
@@ -53,6 +59,10 @@ SHAPE_FREE = (
     "output.snapshot_interval",
     "output.checkpoint_interval",
 )
+# the counts a case worker keeps Taichi across as well (a kept model's rows serve fewer):
+# the grains (or the fill level) and each kind of part's
+COUNTS = ("media.count", "media.fill_level")
+PART_COUNT = "count"
 
 
 # --------------------------------------------------------------------------------------
@@ -228,9 +238,20 @@ def _without(data: dict, paths) -> dict:
 
 
 def signature(config: str, items) -> str | None:
-    """What decides a case's shapes: its config without :data:`SHAPE_FREE`, as text (None:
-    the config does not load; the run will say why)."""
+    """Which cases a worker keeps Taichi between: the config without :data:`SHAPE_FREE`
+    and the counts (:data:`COUNTS`, each part's), as text (None: the config does not load;
+    the run will say why)."""
+    found = shape(config, items)
+    return None if found is None else found[0]
+
+
+def shape(config: str, items) -> tuple[str, tuple[int, int], str] | None:
+    """(:func:`signature`, the case's size: its grains — as the parametric channel's fill
+    level gives them for a mesh bowl, in the order of the fill levels — and its parts, its
+    counts as :func:`vibrobowl.dem.setup.rows_as` takes them), or None where the config
+    does not load."""
     from . import config as configs
+    from .dem.packing import fill_count
     from .errors import UserError
 
     try:
@@ -240,7 +261,12 @@ def signature(config: str, items) -> str | None:
     data = scenario.model_dump(mode="json")
     # (a relative path in the config resolves against its folder)
     data["_folder"] = str(Path(config).resolve().parent)
-    return json.dumps(_without(data, SHAPE_FREE), sort_keys=True)
+    data = _without(data, SHAPE_FREE + COUNTS)
+    data["parts"] = [{k: v for k, v in g.items() if k != PART_COUNT} for g in data["parts"]]
+    media, parts = scenario.media, [g.count for g in scenario.parts]
+    size = fill_count(scenario.bowl, media), sum(parts)
+    counts = {"media": {"count": media.count, "fill_level": media.fill_level}, "parts": parts}
+    return json.dumps(data, sort_keys=True), size, json.dumps(counts)
 
 
 def _compiled() -> int:
@@ -287,13 +313,15 @@ def _case(request: dict, previous: str | None) -> tuple[dict, str | None]:
     with _output_to(request["stdout"], request["stderr"]):
         mine = signature(request["config"], request["set"])
         kept = mine is not None and mine == previous
-        if not kept:
+        if kept:  # (unless the model left by the case before cannot serve this one)
+            runtime.restart_unless_reused()
+        else:
             runtime.restart_at_next_init()  # (its fields' ids count from zero: see the module)
         argv = ["run", request["config"], "--out", request["out"], "--json"]
         for item in request["set"]:
             argv += ["--set", item]
         argv += ["--resume"] if request["resume"] else []
-        before = _compiled() if kept else 0  # (a restart forgets what was compiled)
+        starts, before = runtime.starts(), _compiled()
         try:
             code = cli.main(argv)
         except SystemExit as exc:  # (argparse)
@@ -301,6 +329,10 @@ def _case(request: dict, previous: str | None) -> tuple[dict, str | None]:
         except BaseException:  # a defect: what a process of its own would have printed
             traceback.print_exc()
             code = 1
+        finally:
+            runtime.take_restart_unless_reused()  # (a case that built no model)
+        if runtime.starts() != starts:  # (a restart forgets what was compiled)
+            kept, before = False, 0
         compiled = _compiled() - before
     return {"code": code, "compiled": compiled, "kept": kept}, mine
 

@@ -400,7 +400,13 @@ class Model:
         # part faces at all. So a test or a session that builds models of several counts
         # compiles for the largest it made first, not for each.
         key = _shape_key(*args, **kwargs)
-        return pool.take(cls, key, fits=lambda free: _fits(free, key))
+        fits = lambda free: _fits(free, key)  # noqa: E731
+        if runtime.take_restart_unless_reused() and not pool.has(cls, key, fits):
+            # (a case worker's case that its kept Taichi cannot serve: as a process of its
+            # own would, from fields whose ids count from zero, which Taichi's cache on disk
+            # keys its kernels by; vibrobowl.worker)
+            runtime.restart()
+        return pool.take(cls, key, fits=fits)
 
     @classmethod
     def build(
@@ -421,7 +427,7 @@ class Model:
         clumps=(),
         max_overlap: float = 0.2,
         parts=None,
-        spare: bool = False,
+        spare: bool | tuple[int, int] = False,
     ) -> "Model":
         """A model of spheres and rigid clumps of spheres.
 
@@ -433,9 +439,11 @@ class Model:
         ``parts``: what the clumps are, when they are a run's parts (kept as ``model.parts``,
         a :class:`vibrobowl.dem.setup.Parts`); ``spare``: fields with room for more particles,
         clumps and part faces than the model has (:func:`vibrobowl.budget.spare_rows`), so
-        that models of other counts in the same rows share their kernels; else exactly as
-        many — or, handed out again by the pool, a model's with more (:meth:`__new__`): the
-        rows in use are ``n``, ``n_clumps`` and ``n_part_faces``.
+        that models of other counts in the same rows share their kernels (``spare`` =
+        (particles, clumps): room for at least that many too — a sweep's cases of one
+        shape, sized as its largest: vibrobowl.sweep); else exactly as many — or, handed
+        out again by the pool, a model's with more (:meth:`__new__`): the rows in use are
+        ``n``, ``n_clumps`` and ``n_part_faces``.
         """
         radius = np.asarray(radius, dtype=float).ravel()
         n_grains = radius.size
@@ -496,7 +504,7 @@ class Model:
             surfaces=tuple(surfaces),
             n_grains=n_grains,
             clump_kinds=tuple(kind),
-            rows=_spare_rows(n, clumps, surfaces) if spare else (None, None, None),
+            rows=_spare_rows(n, len(clumps), surfaces, spare) if spare else (None, None, None),
         )
         # (the arrays for the fields, loaded by one kernel: pool.load)
         fill = _fill_surfaces(model, surfaces, np.asarray(kind, dtype=np.int32)) if clumps else []
@@ -686,11 +694,14 @@ def _rows(n, n_clumps, surfaces, clump_kinds, rows) -> tuple[tuple, tuple]:
     return used, tuple(u if r is None else int(r) for u, r in zip(used, rows))
 
 
-def _spare_rows(n: int, clumps, surfaces) -> tuple:
+def _spare_rows(n: int, n_clumps: int, surfaces, at_least=True) -> tuple:
     """The rows of a model with spare room (``Model.build``'s ``spare``):
-    :func:`vibrobowl.budget.spare_rows` of its particles, clumps and largest surface."""
+    :func:`vibrobowl.budget.spare_rows` of its particles, clumps and largest surface, or
+    of ``at_least`` = (particles, clumps) where that is more."""
+    if at_least is not True:
+        n, n_clumps = max(n, int(at_least[0])), max(n_clumps, int(at_least[1]))
     largest = max((len(u.triangles) for u in surfaces), default=0)
-    return spare_rows(n, len(clumps), largest)
+    return spare_rows(n, n_clumps, largest)
 
 
 def _fill_surfaces(model: Model, surfaces: list, kind: np.ndarray) -> list:

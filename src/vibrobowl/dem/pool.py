@@ -58,12 +58,9 @@ def scope():
             _free.setdefault(obj.__dict__["_pool_key"], []).append(obj)
 
 
-def take(cls, key: tuple, fits=None):
-    """A new ``cls`` (not initialised: for ``__new__``) or a free one made with ``key`` —
-    or, with ``fits`` (a test of a free object's key, less the class), one made with a key
-    that fits, the least such key first, when none was made with ``key`` itself. The
-    object's ``_pool_key`` is the key it was made with."""
-    key = (cls, *key)
+def _served(cls, key: tuple, fits=None) -> tuple:
+    """(the key of the free objects :func:`take` would hand one of out, or ``key``;
+    those objects, possibly none)."""
     free = _free.get(key)
     if not free and fits is not None:
         fitting = [k for k, objs in _free.items() if objs and k[0] is cls and fits(k[1:])]
@@ -71,6 +68,20 @@ def take(cls, key: tuple, fits=None):
         if fitting:
             key = fitting[0]
             free = _free[key]
+    return key, free
+
+
+def has(cls, key: tuple, fits=None) -> bool:
+    """Whether :func:`take` would hand out a free object (not make a new one)."""
+    return bool(_served(cls, (cls, *key), fits)[1])
+
+
+def take(cls, key: tuple, fits=None):
+    """A new ``cls`` (not initialised: for ``__new__``) or a free one made with ``key`` —
+    or, with ``fits`` (a test of a free object's key, less the class), one made with a key
+    that fits, the least such key first, when none was made with ``key`` itself. The
+    object's ``_pool_key`` is the key it was made with."""
+    key, free = _served(cls, (cls, *key), fits)
     # (first made, first handed out: a run that makes two same-shaped objects gets them in
     # the same roles as the run before, and the kernels bound to the pair are the same)
     obj = free.pop(0) if free else object.__new__(cls)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -54,6 +56,25 @@ class Parts:
     @property
     def count(self) -> int:
         return len(self.group)
+
+
+def rows_as(counts: str, bowl, media, channel, templates) -> bool | tuple[int, int]:
+    """``Model.build``'s ``spare`` for a run: True (rows to spare for its own counts), or
+    (particles, clumps) of ``counts`` — JSON of ``{"media": {"count": …, "fill_level": …},
+    "parts": [a count a parts group]}``, a sweep's largest case of this run's shape — so
+    that the sweep's cases of one shape build models of one shape (each served by the one
+    before in a case worker, each found in Taichi's cache on disk by a fresh one). Counts
+    that do not fit this run (another number of part groups) are not used."""
+    from .packing import fill_count
+
+    if not counts:
+        return True
+    c = json.loads(counts)
+    if len(c["parts"]) != len(templates):
+        return True
+    grains = fill_count(bowl, media.model_copy(update=c["media"]), channel)
+    members = sum(k * len(t.radii) for k, t in zip(c["parts"], templates))
+    return grains + members, sum(c["parts"])
 
 
 def part_templates(scenario: Scenario, base: Path | None = None) -> tuple:
@@ -169,7 +190,9 @@ def media_in_bowl(
         mesh_material=bowl.material,
         clumps=specs,
         parts=Parts(templates, np.asarray(group, dtype=int)),
-        spare=True,  # (rows to spare: kernels shared with runs of nearby counts)
+        # (rows to spare: kernels shared with runs of nearby counts, and a sweep's case
+        # with the other cases of its shape)
+        spare=rows_as(os.environ.get(budget.ROWS_AS_ENV, ""), bowl, media, channel, templates),
         **model_options(sim, all_r),
     )
     state = State(model)
