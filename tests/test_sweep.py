@@ -213,9 +213,7 @@ def test_cases_are_told_how_many_run_at_once(tmp_path, monkeypatch):
     assert seen[2:] == ["1", "1"]
 
 
-def test_a_shape_s_cases_run_the_most_grains_first_in_models_of_its_largest(
-    tmp_path, monkeypatch
-):
+def test_cases_of_a_shape_run_largest_first_with_its_rows(tmp_path, monkeypatch):
     """A kept case worker serves a case of fewer grains from the model the case before left
     (vibrobowl.worker): so the cases of a shape (here a grain radius) run from the largest
     down, one shape after the other in the sweep's order, and each builds its model with
