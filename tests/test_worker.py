@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from helpers import QUICK
-from vibrobowl import worker
+from vibrobowl import budget, worker
 
 # test_sweep.py's tiny case (300 grains, no parts, 0.05 s of vibration, one thread)
 TINY = [
@@ -71,6 +71,23 @@ def test_a_case_takes_the_rows_of_the_counts_it_is_given():
     assert grains == worker.shape(QUICK, ["media.count=null", "media.fill_level=0.2"])[1][0]
     assert rows_as("", s.bowl, s.media, None, templates) is True
     assert rows_as(json.dumps(counts), s.bowl, s.media, None, templates[:2]) is True
+    for junk in ("{", "[]", '{"media": {}, "parts": []}', '{"media": 3, "parts": [1]}'):
+        assert rows_as(junk, s.bowl, s.media, None, templates) is True, junk
+    # with the run's own estimate: not for 8 times its particles or more, nor for rows the
+    # machine has no memory for, as many runs at once as the sweep runs
+    counts["media"] = {"count": 5000, "fill_level": None}
+    own = SimpleNamespace(grains=900, members=100, rows=1536, particle_bytes=3000, bytes=10**7)
+    assert rows_as(json.dumps(counts), s.bowl, s.media, None, templates, own) == (5170, 6)
+    small = SimpleNamespace(**{**vars(own), "grains": 500})
+    assert rows_as(json.dumps(counts), s.bowl, s.media, None, templates, small) is True
+    big = SimpleNamespace(**{**vars(own), "bytes": 10**15})
+    assert rows_as(json.dumps(counts), s.bowl, s.media, None, templates, big) is True
+    memory = budget.machine_memory()
+    assert memory is not None  # (Linux: /proc/meminfo)
+    half = (memory - 2**20) // 2 - (budget.rows_for(5170) - 1536) * 3000
+    twice = SimpleNamespace(**{**vars(own), "bytes": half})
+    assert rows_as(json.dumps(counts), s.bowl, s.media, None, templates, twice, 2) == (5170, 6)
+    assert rows_as(json.dumps(counts), s.bowl, s.media, None, templates, twice, 3) is True
 
 
 def _equal_results(a, b) -> None:

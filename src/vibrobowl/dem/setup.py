@@ -11,6 +11,7 @@ import numpy as np
 
 from ..config import Material, Scenario, Simulation
 from ..kernels import runtime
+from ..kernels.awake import CASES_AT_ONCE
 from .materials import auto_time_step
 
 
@@ -58,23 +59,52 @@ class Parts:
         return len(self.group)
 
 
-def rows_as(counts: str, bowl, media, channel, templates) -> bool | tuple[int, int]:
+# the most rows a sweep's case takes for the largest case of its shape, over its own
+# (configs/fill_study.yaml's fill levels span 8×): beyond, a case far smaller than the
+# largest (or than one too large to run at all) keeps to its own
+ROWS_AS_MAX_FACTOR = 8
+
+
+def rows_as(
+    counts: str, bowl, media, channel, templates, own=None, at_once: int = 1
+) -> bool | tuple[int, int]:
     """``Model.build``'s ``spare`` for a run: True (rows to spare for its own counts), or
     (particles, clumps) of ``counts`` — JSON of ``{"media": {"count": …, "fill_level": …},
     "parts": [a count a parts group]}``, a sweep's largest case of this run's shape — so
     that the sweep's cases of one shape build models of one shape (each served by the one
-    before in a case worker, each found in Taichi's cache on disk by a fresh one). Counts
-    that do not fit this run (another number of part groups) are not used."""
+    before in a case worker, each found in Taichi's cache on disk by a fresh one). Not
+    used for counts that do not fit this run (another number of part groups), nor, given
+    the run's own :class:`vibrobowl.budget.Estimate` ``own``, for more than
+    :data:`ROWS_AS_MAX_FACTOR` times its particles or for rows whose memory ``at_once``
+    such runs at once would not find on this machine."""
+    from .. import budget
     from .packing import fill_count
 
-    if not counts:
+    try:  # (a hint of the sweep's, for speed alone: one that does not read is not used)
+        c = json.loads(counts)
+        parts = [int(k) for k in c["parts"]]
+        hint = media.model_copy(update={k: c["media"][k] for k in ("count", "fill_level")})
+        grains = fill_count(bowl, hint, channel)
+    except (ValueError, TypeError, KeyError, AttributeError):
         return True
-    c = json.loads(counts)
-    if len(c["parts"]) != len(templates):
+    if len(parts) != len(templates):
         return True
-    grains = fill_count(bowl, media.model_copy(update=c["media"]), channel)
-    members = sum(k * len(t.radii) for k, t in zip(c["parts"], templates))
-    return grains + members, sum(c["parts"])
+    wanted = grains + sum(k * len(t.radii) for k, t in zip(parts, templates))
+    if own is not None:
+        mine = own.grains + own.members
+        if wanted > ROWS_AS_MAX_FACTOR * mine:
+            return True
+        extra = max(budget.rows_for(wanted) - own.rows, 0) * own.particle_bytes
+        memory = budget.machine_memory()
+        if memory is not None and (own.bytes + extra) * max(at_once, 1) > memory:
+            return True
+    return wanted, sum(parts)
+
+
+def _cases_at_once() -> int:
+    """How many cases the sweep that runs this one runs at once (1 outside a sweep)."""
+    together = os.environ.get(CASES_AT_ONCE, "")
+    return int(together) if together.isdigit() and int(together) > 0 else 1
 
 
 def part_templates(scenario: Scenario, base: Path | None = None) -> tuple:
@@ -129,7 +159,7 @@ def media_in_bowl(
         n = fill_count(bowl, media, channel) if count is None else int(count)
         check_capacity(bowl, media.model_copy(update={"count": n, "fill_level": None}), channel)
     templates = part_templates(scenario, base)
-    budget.check(budget.estimate(scenario, n, mesh, templates))  # as built, before Taichi
+    est = budget.check(budget.estimate(scenario, n, mesh, templates))  # as built, before Taichi
     fp = start(sim)
     rng = np.random.default_rng(sim.seed)
     counts = [g.count for g in scenario.parts]
@@ -192,7 +222,15 @@ def media_in_bowl(
         parts=Parts(templates, np.asarray(group, dtype=int)),
         # (rows to spare: kernels shared with runs of nearby counts, and a sweep's case
         # with the other cases of its shape)
-        spare=rows_as(os.environ.get(budget.ROWS_AS_ENV, ""), bowl, media, channel, templates),
+        spare=rows_as(
+            os.environ.get(budget.ROWS_AS_ENV, ""),
+            bowl,
+            media,
+            channel,
+            templates,
+            est,
+            _cases_at_once(),
+        ),
         **model_options(sim, all_r),
     )
     state = State(model)
