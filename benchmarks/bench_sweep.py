@@ -16,6 +16,11 @@ filled by a first run of each shape beforehand (so that neither pays a cold comp
 ``--shapes 2`` makes every other angle a case of another grain radius (another grid: a
 shape of its own), as in a sweep over two axes. Each row gives the wall seconds of all the
 cases and per case.
+
+``--spec SWEEP.yaml`` times that sweep file instead (its cases cut to the same few
+milliseconds, ``--workers`` at a time): ``vibrobowl sweep`` from an empty Taichi cache
+(**cold**: what its compiles cost) and again on the cache it filled (**warm**), e.g.
+``--spec configs/fill_study.yaml --workers 2``.
 """
 
 from __future__ import annotations
@@ -59,6 +64,7 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--shapes", type=int, choices=(1, 2), default=1)
     ap.add_argument("--set", action="append", default=[], metavar="K=V")
+    ap.add_argument("--spec", metavar="SWEEP.yaml", help="time this sweep file, cold and warm")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
     print_machine(a.json)
@@ -67,6 +73,53 @@ def main() -> None:
     for item in a.set:
         key, _, value = item.partition("=")
         common[key] = yaml.safe_load(value)
+    rows = _spec(a, common) if a.spec else _angles(a, common, threads)
+    for r in rows:
+        r.update(workers=a.workers, threads=threads)
+        r["per_case_s"] = r["seconds"] / r["cases"]
+    emit(
+        rows,
+        a.json,
+        [
+            ("how", 6, lambda r: r["how"]),
+            ("cases", 6, lambda r: str(r["cases"])),
+            ("shapes", 7, lambda r: str(r["shapes"])),
+            ("workers", 8, lambda r: str(r["workers"])),
+            ("threads", 8, lambda r: str(r["threads"])),
+            ("wall s", 8, lambda r: f"{r['seconds']:.2f}"),
+            ("s a case", 9, lambda r: f"{r['per_case_s']:.2f}"),
+        ],
+    )
+
+
+def _spec(a, common: dict) -> list[dict]:
+    """``--spec``: the sweep file's cases (its own ``set``, then ``common``), cold and warm."""
+    path = Path(a.spec).resolve()
+    spec = yaml.safe_load(path.read_text())
+    spec["base"] = str((path.parent / spec["base"]).resolve())
+    # (the threads the sweep's own, cores // workers, unless --set says)
+    told = any(i.startswith("simulation.threads=") for i in a.set)
+    ours = {k: v for k, v in common.items() if told or k != "simulation.threads"}
+    spec["set"] = {**(spec.get("set") or {}), **ours}
+    from vibrobowl import sweep
+
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="vibrobowl-bench-sweep-") as tmp:
+        tmp = Path(tmp)
+        (tmp / "s.yaml").write_text(yaml.safe_dump(spec))
+        cases = len(sweep.load(tmp / "s.yaml").cases)
+        env = dict(os.environ, TI_OFFLINE_CACHE_FILE_PATH=str(tmp / "ticache"))
+        for how in ("cold", "warm"):
+            t = time.perf_counter()
+            _cli(["sweep", str(tmp / "s.yaml"), "--out", str(tmp / how), "--workers",
+                  str(a.workers)], env)  # fmt: skip
+            rows.append({"how": how, "seconds": time.perf_counter() - t, "cases": cases,
+                         "shapes": "-"})  # fmt: skip
+    return rows
+
+
+def _angles(a, common: dict, threads: int) -> list[dict]:
+    """The sweep over ``--cases`` angles against a fresh process a case (the module)."""
     gammas = [(90.0 + 360.0 * k / a.cases) % 360.0 for k in range(a.cases)]
     from vibrobowl import config
 
@@ -109,21 +162,8 @@ def main() -> None:
             list(pool.map(lambda k: fresh(k, tmp / "fr"), range(a.cases)))
         rows.append({"how": "fresh", "seconds": time.perf_counter() - t})
     for r in rows:
-        r.update(cases=a.cases, workers=a.workers, threads=threads, shapes=a.shapes)
-        r["per_case_s"] = r["seconds"] / a.cases
-    emit(
-        rows,
-        a.json,
-        [
-            ("how", 6, lambda r: r["how"]),
-            ("cases", 6, lambda r: str(r["cases"])),
-            ("shapes", 7, lambda r: str(r["shapes"])),
-            ("workers", 8, lambda r: str(r["workers"])),
-            ("threads", 8, lambda r: str(r["threads"])),
-            ("wall s", 8, lambda r: f"{r['seconds']:.2f}"),
-            ("s a case", 9, lambda r: f"{r['per_case_s']:.2f}"),
-        ],
-    )
+        r.update(cases=a.cases, shapes=a.shapes)
+    return rows
 
 
 if __name__ == "__main__":
