@@ -73,12 +73,12 @@ def test_a_case_takes_the_rows_of_the_counts_it_is_given():
     assert rows_as(json.dumps(counts), s.bowl, s.media, None, templates[:2]) is True
     for junk in ("{", "[]", '{"media": {}, "parts": []}', '{"media": 3, "parts": [1]}'):
         assert rows_as(junk, s.bowl, s.media, None, templates) is True, junk
-    # with the run's own estimate: not for 8 times its particles or more, nor for rows the
+    # with the run's own estimate: not for 10 times its particles or more, nor for rows the
     # machine has no memory for, as many runs at once as the sweep runs
     counts["media"] = {"count": 5000, "fill_level": None}
     own = SimpleNamespace(grains=900, members=100, rows=1536, particle_bytes=3000, bytes=10**7)
     assert rows_as(json.dumps(counts), s.bowl, s.media, None, templates, own) == (5170, 6)
-    small = SimpleNamespace(**{**vars(own), "grains": 500})
+    small = SimpleNamespace(**{**vars(own), "grains": 400})  # (5 170 > 10 × 500)
     assert rows_as(json.dumps(counts), s.bowl, s.media, None, templates, small) is True
     big = SimpleNamespace(**{**vars(own), "bytes": 10**15})
     assert rows_as(json.dumps(counts), s.bowl, s.media, None, templates, big) is True

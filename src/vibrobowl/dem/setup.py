@@ -60,9 +60,9 @@ class Parts:
 
 
 # the most rows a sweep's case takes for the largest case of its shape, over its own
-# (configs/fill_study.yaml's fill levels span 8×): beyond, a case far smaller than the
-# largest (or than one too large to run at all) keeps to its own
-ROWS_AS_MAX_FACTOR = 8
+# (configs/fill_study.yaml's fill levels span 8×, its grains alone 8.005×): beyond, a case
+# far smaller than the largest (or than one too large to run at all) keeps to its own
+ROWS_AS_MAX_FACTOR = 10
 
 
 def rows_as(
