@@ -10,8 +10,9 @@ files of its own, as a process's would.
 
 Taichi is kept only between cases whose configs differ in nothing but :data:`SHAPE_FREE`
 (the machine, the seed, the durations …) and the counts of :data:`COUNTS` (the grains, the
-fill level, the parts of each kind). The first build models of the same shape. A model
-with rows for more particles and parts serves a case of fewer (vibrobowl.dem.model), so
+fill level, the parts of each kind). Cases that differ in shape-free keys alone build
+models of the same shape; a model with rows for more particles and parts serves a case of
+fewer (vibrobowl.dem.model), so
 a case of fewer grains or parts than the one before finds its kernels compiled too
 (:func:`vibrobowl.sweep.run` orders a sweep's cases so, the largest first); one that the
 model left by the case before cannot serve starts Taichi anew when it builds its model

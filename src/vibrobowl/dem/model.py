@@ -400,7 +400,10 @@ class Model:
         # part faces at all. So a test or a session that builds models of several counts
         # compiles for the largest it made first, not for each.
         key = _shape_key(*args, **kwargs)
-        fits = lambda free: _fits(free, key)  # noqa: E731
+
+        def fits(free):
+            return _fits(free, key)
+
         if runtime.take_restart_unless_reused() and not pool.has(cls, key, fits):
             # (a case worker's case that its kept Taichi cannot serve: as a process of its
             # own would, from fields whose ids count from zero, which Taichi's cache on disk
