@@ -73,7 +73,7 @@ def main() -> None:
     for item in a.set:
         key, _, value = item.partition("=")
         common[key] = yaml.safe_load(value)
-    rows = _spec(a, common) if a.spec else _angles(a, common, threads)
+    rows = _spec(a, common) if a.spec else _angles(a, common)
     for r in rows:
         r.update(workers=a.workers, threads=threads)
         r["per_case_s"] = r["seconds"] / r["cases"]
@@ -118,7 +118,7 @@ def _spec(a, common: dict) -> list[dict]:
     return rows
 
 
-def _angles(a, common: dict, threads: int) -> list[dict]:
+def _angles(a, common: dict) -> list[dict]:
     """The sweep over ``--cases`` angles against a fresh process a case (the module)."""
     gammas = [(90.0 + 360.0 * k / a.cases) % 360.0 for k in range(a.cases)]
     from vibrobowl import config

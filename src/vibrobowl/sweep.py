@@ -482,10 +482,11 @@ def _run_local(sweep, out, todo, shapes, rows_as, workers, threads, records, pro
     plan = _Plan(todo, [shapes[c.id] for c in todo])
     finished: queue.Queue = queue.Queue()
 
+    base = str(sweep.base)
+
     def drain(me):  # one worker's cases, one after another
         try:
             while (case := plan.take(me)) is not None:
-                base = str(sweep.base)
                 finished.put(run_case(base, str(out), case, threads, workers, rows_as[case.id]))
         except BaseException as exc:  # (reported by the sweep's thread, once all are done)
             plan.stop()
