@@ -15,7 +15,7 @@ history), workspace ``ws`` (cells, sorted ids, new lists, reference positions, f
 
 import taichi as ti
 
-from .status import FLAG_NEIGHBOUR_OVERFLOW, STATUS_ESCAPED
+from .status import FLAG_LONG_ROW, FLAG_NEIGHBOUR_OVERFLOW, STATUS_ESCAPED
 
 
 @ti.func
@@ -48,7 +48,8 @@ def cell_index(m: ti.template(), c):
 @ti.func
 def count_neighbours(m: ti.template(), s: ti.template(), ws: ti.template()):
     """Bin the particles, count every new row and place the rows back to back (flags an
-    overflow of the capacity; then :func:`fill_neighbours` must not run). The rebuild's
+    overflow of the capacity; then :func:`fill_neighbours` must not run; and a row longer
+    than the slots, which :func:`fill_long_rows` must write before it). The rebuild's
     first kernel (:func:`.step.bind`)."""
     ti.loop_config(serialize=m.serial)
     for c in range(m.n_cells):
@@ -79,7 +80,11 @@ def count_neighbours(m: ti.template(), s: ti.template(), ws: ti.template()):
         start = 0
         if i > 0:
             start = ws.new_start[i - 1] + ws.new_count[i - 1]
+        else:
+            ws.flags[None] &= ~FLAG_LONG_ROW
         ws.new_start[i] = start
+        if ws.new_count[i] > m.slots:  # (its partners are searched again: fill_long_rows)
+            ws.flags[None] |= FLAG_LONG_ROW
         # (the limit of the particles in use, not of the fields' rows: a run stops where it
         # would with rows for exactly its particles)
         if i == m.count[None] - 1 and start + ws.new_count[i] > m.count[None] * m.slots:
@@ -92,16 +97,15 @@ def fill_neighbours(m: ti.template(), s: ti.template(), ws: ti.template(), forge
     """Write the new rows counted by :func:`count_neighbours`, carrying the histories; with
     ``forget`` (the state was set from outside) also drop every grain's wall-scan memory and
     read its wall slots in use from ``s.wall_id`` (here, not in kernels of their own: each
-    kernel compiles once per engine). The rebuild's second kernel (:func:`.step.bind`)."""
+    kernel compiles once per engine). The rebuild's second kernel (:func:`.step.bind`),
+    after :func:`fill_long_rows` where the count flagged a long row."""
     ti.loop_config(serialize=m.serial)
     for i in range(m.count[None]):  # the new rows, with the history carried from the old ones
         start, count = ws.new_start[i], ws.new_count[i]
-        if count <= m.slots:  # found by the count pass already
+        if count <= m.slots:  # found by the count pass already (a longer one: fill_long_rows)
             for e in range(count):
                 ws.nbr_new[start + e] = ws.cand[i * m.slots + e]
-        else:  # a long row: found again
-            _scan_neighbours(m, s, ws, i, start, ws.nbr_new, count)
-        _carry_history(s, ws, i)
+            _carry_history(s, ws, i)
     ti.loop_config(serialize=m.serial)
     for i in range(m.count[None]):  # the old rows are read; now the new ones replace them
         start, count = ws.new_start[i], ws.new_count[i]
@@ -148,6 +152,24 @@ def fill_neighbours(m: ti.template(), s: ti.template(), ws: ti.template(), forge
             touching += on
         ws.first_upper[i] = upper
         ws.low_count[i] = touching
+
+
+@ti.func
+def fill_long_rows(m: ti.template(), s: ti.template(), ws: ti.template()):
+    """Write the new rows that :func:`count_neighbours` found longer than the slots (it
+    kept only their length), searching their partners again, and carry their histories;
+    the rest of the rows are :func:`fill_neighbours`'s, which runs next.
+
+    A kernel of its own (:func:`.step.bind`), launched only after a count that flagged such
+    a row (``FLAG_LONG_ROW``): most beds of grains alone never have one, and so never
+    compile or load this second copy of the stencil's search, about half of what the
+    fill's kernel was to compile and load at every start."""
+    ti.loop_config(serialize=m.serial)
+    for i in range(m.count[None]):
+        start, count = ws.new_start[i], ws.new_count[i]
+        if count > m.slots:
+            _scan_neighbours(m, s, ws, i, start, ws.nbr_new, count)
+            _carry_history(s, ws, i)
 
 
 @ti.func

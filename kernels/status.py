@@ -2,7 +2,8 @@
 
 Flags (``ws.flags``, bits, read by the engine between launches): a neighbour row or a
 grain's wall slots overflowed, a force or velocity is not finite, a grain went through the
-wall, a contact overlaps beyond the model's limit.
+wall, a contact overlaps beyond the model's limit; and one that stops nothing, a row too
+long for the rebuild's scratch (``FLAG_LONG_ROW``).
 
 Status (``s.status``) follows each grain's place relative to the mesh's footprint
 (``vibrobowl.geometry.footprint``): over the floor it is in the bowl; beyond the footprint
@@ -21,6 +22,9 @@ FLAG_WALL_OVERFLOW = 2
 FLAG_NOT_FINITE = 4
 FLAG_PENETRATION = 8
 FLAG_OVERLAP = 16  # a contact's overlap beyond the model's max_overlap
+# not a stop: the last rebuild's count found a row longer than the model's slots, which the
+# rebuild's own kernel for long rows then writes (cleared at every count)
+FLAG_LONG_ROW = 32
 
 STATUS_IN = 0  # over the mesh's floor (in the bowl, or flying above it)
 STATUS_ABOVE = 1  # beyond the footprint but above the mesh's top: going over a rim

@@ -79,6 +79,7 @@ class Kernels(NamedTuple):
     flags: Quick  # () -> ws.flags
     count: Quick  # () -> None: the rebuild's binning and counting (broadphase)
     fill: Quick  # (forget) -> None: and its new rows
+    fill_long: Quick  # () -> None: before fill, the rows longer than the slots, if any
 
 
 def bind(m, s, ws, mc) -> Kernels:
@@ -109,7 +110,11 @@ def bind(m, s, ws, mc) -> Kernels:
     def fill(forget: ti.i32):
         broadphase.fill_neighbours(m, s, ws, forget)
 
-    return Kernels(*(Quick(k) for k in (forces, begin, flags, count, fill)))
+    @ti.kernel
+    def fill_long():
+        broadphase.fill_long_rows(m, s, ws)
+
+    return Kernels(*(Quick(k) for k in (forces, begin, flags, count, fill, fill_long)))
 
 
 @ti.func

@@ -102,11 +102,13 @@ def test_an_engine_steps_to_the_same_bits_launched_quickly_or_by_taichi():
         eng = h.trio_engine()
         assert all(isinstance(k, Quick) for k in eng._k)
         quick = h.trio_run(eng, 3000)
-        assert all(k._bound is not None for k in eng._k)  # (they did launch quickly)
+        # (they did launch quickly; all but the long rows' fill, which this bed never needs)
+        assert all(k._bound is not None for k in eng._k[:-1])
+        assert eng._k.fill_long._bound is None
     del eng
     with pool.scope():  # (the same objects again, compiled: only the launch differs)
         eng = h.trio_engine()
-        eng._k = type(eng._k)(*(k._kernel for k in eng._k))  # (Taichi's launch, all five)
+        eng._k = type(eng._k)(*(k._kernel for k in eng._k))  # (Taichi's launch, all six)
         taichi = h.trio_run(eng, 3000)
     assert np.all(quick["dissipated"].sum(axis=0) > 0.0)
     for key, value in quick.items():

@@ -205,3 +205,60 @@ def test_parked_pair_marks_follow_the_contacts_as_they_open_and_close():
         seen.add(int(touching.sum()))
     assert eng.rebuilds > rebuilds + 5
     assert 0 in seen and len(seen) > 2  # contacts came and went
+
+
+def _poured_around_boulders(slots):
+    """Four grains of 3 r on a box's floor and 150 of r poured over them, in f64: the large
+    grains' rows, and some of the small ones', hold more partners than 8 slots take (and
+    the bed fewer than 8 a grain: the lists' capacity, slots × grains, holds them)."""
+    big = 3 * R
+    boulders = np.array([[x, y, big * 1.01] for x in (0.01, 0.03) for y in (0.01, 0.03)])
+    small = lattice(150, 0.04, z0=2.2 * big, jitter=0.2)
+    x = np.vstack([boulders, small])
+    radius = np.r_[np.full(len(boulders), big), np.full(len(small), R)]
+    return engine(
+        x,
+        radius=radius,
+        planes=box_planes(0.04),
+        gravity=(0, 0, -9.81),
+        dt=5e-6,
+        box=0.06,
+        slots=slots,
+        friction=0.5,
+        rolling=0.05,
+        model="epsd2",
+    )
+
+
+def test_rows_longer_than_the_slots_hold_every_partner_and_carry_their_histories():
+    """A rebuild keeps rows of up to ``slots`` partners from its count and searches the
+    longer ones again (``fill_long_rows``, a kernel launched only then). Poured around
+    four large grains, the rows must hold exactly the partners within reach of the
+    rebuild's positions (a search over all pairs), sorted, however long; and an engine whose
+    slots hold every row (the long-row search never runs) must step to the same bits,
+    contact histories included, through the rebuilds of the pour."""
+    long, wide = _poured_around_boulders(8), _poured_around_boulders(64)
+    for eng in (long, wide):
+        eng.run(20000)  # 0.1 s: the small grains fall and come to rest around the large
+    assert long.rebuilds > 10
+    count = views.read(long.state.nbr_count)
+    assert np.count_nonzero(count > 8) > 4  # (long rows: the boulders' and more)
+    assert views.read(wide.state.nbr_count).max() == count.max()
+    for name in ("x", "v", "w"):
+        np.testing.assert_array_equal(
+            views.read(getattr(long.state, name)), views.read(getattr(wide.state, name))
+        )
+    for name in ("nbr", "hist_xi", "hist_mr", "hist_st"):
+        a, b = views.read(getattr(long.state, name)), views.read(getattr(wide.state, name))
+        used = int(count.sum())
+        np.testing.assert_array_equal(a[:used], b[:used])
+    assert np.count_nonzero(views.read(long.state.hist_st)[: int(count.sum())] > 0) > 150
+    # the rows against every pair, at the positions of the last rebuild
+    x, r = views.read(long.work.x_ref), views.read(long.model.radius)
+    skin = long.model.skin[None]
+    reach = (np.maximum.outer(r, r) + np.minimum.outer(r, r)) + skin
+    d2 = ((x[:, None, :] - x[None, :, :]) ** 2).sum(axis=2)
+    start, nbr = views.read(long.state.nbr_start), views.read(long.state.nbr)
+    for i in range(len(x)):
+        expected = [j for j in np.flatnonzero(d2[i] < reach[i] ** 2) if j != i]
+        assert list(nbr[start[i] : start[i] + count[i]]) == expected, i

@@ -290,13 +290,16 @@ class Engine:
         not all scan again after every rebuild (otherwise the rescans after a rebuild would
         be most of a step's face scans)."""
         self._k.count()
-        if self._k.flags() & status.FLAG_NEIGHBOUR_OVERFLOW:
+        flags = self._k.flags()
+        if flags & status.FLAG_NEIGHBOUR_OVERFLOW:
             m = self.model
             raise ModelError(
                 f"the neighbour lists need {self.work.worst_count[None]} entries, more than "
                 f"the {m.n * m.slots} of simulation.neighbor_slots = {m.slots} a grain × {m.n} "
                 f"grains: raise simulation.neighbor_slots (or lower simulation.skin)"
             )
+        if flags & status.FLAG_LONG_ROW:  # (compiled and loaded only by models that need it)
+            self._k.fill_long()
         self._k.fill(int(forget))
         self.rebuilds += 1
 
