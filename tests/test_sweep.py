@@ -233,6 +233,31 @@ def test_cases_of_a_shape_run_largest_first_with_its_rows(tmp_path, monkeypatch)
     assert seen == [(r, n, largest) for r in (0.003, 0.002) for n in (500, 400, 300)]
 
 
+def test_a_resumed_sweep_sizes_its_cases_as_the_whole_sweep_did(tmp_path, monkeypatch):
+    """The rows a case's model takes are those of its shape's largest case in the whole
+    sweep, a case done before a --resume included: the resumed cases build the model shape
+    the first run built, which Taichi's cache on disk holds, not a smaller one to compile."""
+    seen = []
+
+    def run(self, config, items, out, resume, env):
+        values = dict(i.split("=", 1) for i in items)
+        seen.append((int(values["media.count"]), json.loads(env[budget.ROWS_AS_ENV])))
+        return worker.Outcome(0, "{}", "")
+
+    monkeypatch.setattr(worker.Worker, "run", run)
+    spec = sweep.load(_write(tmp_path, axes={"media.count": [300, 500, 400]}))
+    out = tmp_path / "out"
+    sweep.run(spec, out, workers=1)
+    largest = {"media": {"count": 500, "fill_level": None}, "parts": []}
+    assert seen == [(n, largest) for n in (500, 400, 300)]
+    for case in spec.cases:  # (as if stopped after the largest: the others not done)
+        if "media.count=500" not in case.overrides:
+            (sweep.case_dir(out, case) / "summary.json").unlink()
+    seen.clear()
+    sweep.run(spec, out, workers=1, resume=True)
+    assert seen == [(n, largest) for n in (400, 300)]
+
+
 class _Recorder:
     """A case worker that runs nothing (each case "prints" an empty summary) and notes which
     thread ran and closed it, and each case's grain radius."""

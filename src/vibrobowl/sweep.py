@@ -388,13 +388,19 @@ def run(
         # the cases of a shape next to each other, the most grains and parts first, in
         # their order otherwise: a case worker keeps its compiled kernels from one case to
         # the next only within a shape, and for a case no larger than the one before
-        shapes, sizes, counts = _shapes(sweep, todo)
-        todo.sort(key=lambda c: (shapes[c.id], -sizes[c.id][0], -sizes[c.id][1]))
+        shapes, sizes, counts = _shapes(sweep, sweep.cases)
+
+        def order(c):
+            return shapes[c.id], -sizes[c.id][0], -sizes[c.id][1]
+
+        todo.sort(key=order)
         # and each case's model sized as its shape's largest (vibrobowl.dem.setup.rows_as):
         # one model shape a case shape, served by the one before in a worker, and found in
-        # Taichi's cache on disk by a fresh worker whichever of the cases it starts with
+        # Taichi's cache on disk by a fresh worker whichever of the cases it starts with —
+        # the largest of the whole sweep, done cases included, so that a resumed sweep
+        # builds the model shapes its first run built (and compiled)
         largest: dict = {}
-        for c in todo:
+        for c in sorted(sweep.cases, key=order):
             largest.setdefault(shapes[c.id], counts[c.id])
         rows_as = {c.id: largest[shapes[c.id]] for c in todo}
         records: dict[str, dict] = {}
