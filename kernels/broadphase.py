@@ -162,8 +162,8 @@ def fill_long_rows(m: ti.template(), s: ti.template(), ws: ti.template()):
 
     A kernel of its own (:func:`.step.bind`), launched only after a count that flagged such
     a row (``FLAG_LONG_ROW``): most beds of grains alone never have one, and so never
-    compile or load this second copy of the stencil's search, about half of what the
-    fill's kernel was to compile and load at every start."""
+    compile or load this second copy of the stencil's search, which was about half of
+    what the fill's kernel compiled and loaded at every start."""
     ti.loop_config(serialize=m.serial)
     for i in range(m.count[None]):
         start, count = ws.new_start[i], ws.new_count[i]
