@@ -243,16 +243,15 @@ def test_rows_longer_than_the_slots_hold_every_partner_and_carry_their_histories
     assert long.rebuilds > 10
     count = views.read(long.state.nbr_count)
     assert np.count_nonzero(count > 8) > 4  # (long rows: the boulders' and more)
-    assert views.read(wide.state.nbr_count).max() == count.max()
-    for name in ("x", "v", "w"):
+    for name in ("x", "v", "w", "nbr_start", "nbr_count"):
         np.testing.assert_array_equal(
             views.read(getattr(long.state, name)), views.read(getattr(wide.state, name))
         )
+    used = int(count.sum())  # (the entries in use; the rest of each engine's capacity differs)
     for name in ("nbr", "hist_xi", "hist_mr", "hist_st"):
         a, b = views.read(getattr(long.state, name)), views.read(getattr(wide.state, name))
-        used = int(count.sum())
         np.testing.assert_array_equal(a[:used], b[:used])
-    assert np.count_nonzero(views.read(long.state.hist_st)[: int(count.sum())] > 0) > 150
+    assert np.count_nonzero(views.read(long.state.hist_st)[:used] > 0) > 150
     # the rows against every pair, at the positions of the last rebuild
     x, r = views.read(long.work.x_ref), views.read(long.model.radius)
     skin = long.model.skin[None]
