@@ -150,10 +150,17 @@ def decide(setting: bool | str, threads: int) -> tuple[int, str]:
     quota = cpu_quota()
     if quota is not None:
         return 0, f"auto: off, a cgroup CPU quota of {quota:g} CPUs applies"
-    together = os.environ.get(CASES_AT_ONCE, "")
-    if together.isdigit() and int(together) > 1:
+    together = cases_at_once()
+    if together > 1:
         return 0, f"auto: off, {together} sweep cases run at once"
     return threads, f"auto: on, {threads} threads on all {len(cpus)} usable CPUs"
+
+
+def cases_at_once() -> int:
+    """How many cases the sweep that runs this process's case runs at once, as it says in
+    ``VIBROBOWL_CASES_AT_ONCE`` (1 outside a sweep, or for a value that does not read)."""
+    together = os.environ.get(CASES_AT_ONCE, "")
+    return int(together) if together.isdigit() and int(together) > 0 else 1
 
 
 def configure(count: int, cpus=None) -> None:

@@ -11,7 +11,7 @@ import numpy as np
 
 from ..config import Material, Scenario, Simulation
 from ..kernels import runtime
-from ..kernels.awake import CASES_AT_ONCE
+from ..kernels.awake import cases_at_once
 from .materials import auto_time_step
 
 
@@ -99,12 +99,6 @@ def rows_as(
         if memory is not None and (own.bytes + extra) * max(at_once, 1) > memory:
             return True
     return wanted, sum(parts)
-
-
-def _cases_at_once() -> int:
-    """How many cases the sweep that runs this one runs at once (1 outside a sweep)."""
-    together = os.environ.get(CASES_AT_ONCE, "")
-    return int(together) if together.isdigit() and int(together) > 0 else 1
 
 
 def part_templates(scenario: Scenario, base: Path | None = None) -> tuple:
@@ -229,7 +223,7 @@ def media_in_bowl(
             channel,
             templates,
             est,
-            _cases_at_once(),
+            cases_at_once(),
         ),
         **model_options(sim, all_r),
     )
