@@ -54,6 +54,20 @@ def _pairs(eng) -> dict:
     return out
 
 
+def _histories_off_their_owners(eng) -> int:
+    """Entries in the rows in use that hold a history where the pair's lower id is the
+    partner (a pair's history lives in its lower id's entry only)."""
+    s = eng.state
+    start, count, nbr = (views.read(a) for a in (s.nbr_start, s.nbr_count, s.nbr))
+    xi, mr, st = (views.read(a) for a in (s.hist_xi, s.hist_mr, s.hist_st))
+    held = 0
+    for i in range(eng.model.n):
+        for e in range(start[i], start[i] + count[i]):
+            if nbr[e] < i and (st[e] != 0.0 or xi[e].any() or mr[e].any()):
+                held += 1
+    return held
+
+
 def _per_grain(eng, name):
     """State field ``name`` of the free grains in stable-id order."""
     g = eng.model.n_grains
@@ -85,6 +99,7 @@ def test_a_sort_moves_each_grain_with_its_contacts_and_constants():
     np.testing.assert_array_equal(_per_grain(eng, "wall_xi"), before["wall_xi"])
     after = _pairs(eng)
     assert after.keys() == before["pairs"].keys()
+    assert _histories_off_their_owners(eng) == 0  # (not a stale copy in the mirror entry)
     for key, (xi, mr, st) in before["pairs"].items():
         np.testing.assert_array_equal(after[key][0], xi)
         np.testing.assert_array_equal(after[key][1], mr)

@@ -124,9 +124,13 @@ def _relabel_lists(state, full: np.ndarray) -> None:
     at = np.minimum(np.searchsorted(key, partner * n + row, sorter=by_key), max(total - 1, 0))
     mirror = by_key[at] if total else at
     lower = row < partner
+    new_row, new_partner = inv[row], inv[partner]
     # (lists are symmetric: j in i's row exactly when i is in j's; an entry without its
-    # mirror would get no history rather than another pair's)
+    # mirror would get no history rather than another pair's). Only the entry in the new
+    # lower id's row keeps it: the other would be a copy that no step updates, carried by
+    # every rebuild after, and read by anything that counts the lists' contacts.
     known = lower | (key[mirror] == partner * n + row) if total else lower
+    known &= new_row < new_partner
     owner = np.where(lower, np.arange(total), mirror)
     sign = np.where(lower, 1.0, -1.0)[:, None]
     old = dict(zip(HISTORY_FIELDS, pool.read(getattr(state, k) for k in HISTORY_FIELDS)))
@@ -134,7 +138,6 @@ def _relabel_lists(state, full: np.ndarray) -> None:
     for name in ("hist_xi", "hist_mr"):
         seen[name] = old[name][pos[owner]] * (sign * known[:, None])
     # the new rows: grain by grain in its new slot, entries sorted by the partners' new ids
-    new_row, new_partner = inv[row], inv[partner]
     order_new = np.lexsort((new_partner, new_row))
     count_new = count[full]
     start_new = np.concatenate([[0], np.cumsum(count_new)[:-1]])
