@@ -5,6 +5,7 @@
                                     [--precision f32 f64] [--gamma 90] [--threads 2]
                                     [--steps 500] [--repeat 3]
                                     [--settle 0.3] [--warm 0.1] [--startup] [--set K=V ...]
+                                    [--alternate [--passes]] [--json]
 
 The paper's machine (configs/paper.yaml, media only) at separation angle ``--gamma`` in its
 steady state; ``--n`` grains filled into the channel, settled for ``--settle`` s in the
@@ -22,7 +23,11 @@ and with the spinners that keep cores awake (``simulation.keep_awake``; compare
 ``--alternate``: every N in one process, the timed windows in turn (round k times each N
 once), so that a machine whose speed wanders over the minutes one N takes does not bend the
 curve; each row then also gives its cost per particle-step over the first N's, of the best
-windows and as the median of the rounds' own ratios.
+windows and as the median of the rounds' own ratios, and the load of its windows: list
+entries, touching pairs and wall contacts a grain (a finer bed is not the same work a
+grain). ``--passes`` (with ``--alternate``) also times the step's passes with Taichi's
+kernel profiler: the pairs' pass, the gather (walls, the step's end) and the rebuilds, ns a
+particle-step, and the pairs' pass a touching pair-step — the cost of the work itself.
 ``--startup``: seconds from a fresh interpreter to the end of the first vibrating step of
 the first N, with an empty Taichi offline cache (cold) and with it filled (warm).
 """
@@ -135,6 +140,39 @@ def measure(
     }
 
 
+def pass_times() -> dict:
+    """Seconds in each task of the kernels since the profiler was last cleared, by task
+    name (Taichi's kernel profiler, ``TI_KERNEL_PROFILER=1``; its public API prints the
+    table but returns no totals a task)."""
+    import taichi as ti
+
+    profiler = ti.profiler.kernel_profiler.get_default_kernel_profiler()
+    profiler._update_records()
+    out: dict[str, float] = {}
+    for record in profiler._traced_records:
+        out[record.name] = out.get(record.name, 0.0) + 1e-3 * record.kernel_time
+    return out
+
+
+def passes_of(times: dict) -> dict:
+    """The step's passes in :func:`pass_times`: the step kernel's first two parallel loops
+    (the pairs, then the gather with the walls and the step's end; kernels/step.py) and the
+    rebuild's two kernels (its count and fill), s."""
+    import re
+
+    loops = sorted(
+        (int(m.group(1)), t)
+        for name, t in times.items()
+        if (m := re.match(r"forces_c\d+_\d+_kernel_(\d+)_range_for", name))
+    )
+    rebuild = sum(t for name, t in times.items() if re.match(r"(count|fill|fill_long)_c\d+_", name))
+    return {
+        "pairs": loops[0][1] if loops else 0.0,
+        "gather": loops[1][1] if len(loops) > 1 else 0.0,
+        "rebuild": rebuild,
+    }
+
+
 def alternate(
     ns: list[int],
     resolution: str,
@@ -146,10 +184,17 @@ def alternate(
     repeat: int,
     sets: tuple[str, ...] = (),
     bed_of: int | None = None,
+    passes: bool = False,
 ) -> list[dict]:
     """Every N of ``ns`` settled and vibrated in this process, then ``repeat`` rounds of one
-    ``steps``-step window of each in turn: rows of the best and median rates, and the cost
-    per particle-step over the first N's (best windows, and the median of the rounds')."""
+    ``steps``-step window of each in turn: rows of the best and median rates, the cost per
+    particle-step over the first N's (best windows, and the median of the rounds'), and the
+    load of the windows (:func:`common.contacts`, the mean of each window's start and end).
+    With ``passes`` (Taichi's kernel profiler on: it times every task, which slows a step)
+    also the step's passes a particle-step, and the pairs' pass a touching pair-step."""
+    import taichi as ti
+    from common import contacts
+
     engines = []
     for n in ns:
         scenario, model, eng, dt, _, _ = vibrating(
@@ -157,33 +202,61 @@ def alternate(
         )
         engines.append((n, model, eng, dt, scenario.simulation.precision))
     cost = np.zeros((repeat, len(ns)))  # s a particle-step
+    load = np.zeros((repeat, len(ns), 3))  # entries, touching pairs, wall contacts a grain
+    spent = np.zeros((repeat, len(ns), 3))  # s a particle-step: pairs, gather, rebuild
     rebuilds = np.zeros(len(ns))
     for k in range(repeat):
         for j, (n, _, eng, _, _) in enumerate(engines):
             before = eng.rebuilds
+            start = contacts(eng)
+            if passes:
+                ti.sync()
+                ti.profiler.clear_kernel_profiler_info()
             t = time.perf_counter()
             eng.run(steps)
             cost[k, j] = (time.perf_counter() - t) / (n * steps)
+            if passes:
+                spent[k, j] = list(passes_of(pass_times()).values())
+                spent[k, j] /= n * steps
             rebuilds[j] += eng.rebuilds - before
+            end = contacts(eng)
+            load[k, j] = [0.5 * (start[key] + end[key]) for key in start]
     rows = []
     for j, (n, model, eng, dt, precision) in enumerate(engines):
-        rows.append(
-            {
-                "n": n,
-                "precision": precision,
-                "threads": threads,
-                "dt_s": dt,
-                "radius_mm": float(model.radius.to_numpy()[0]) * 1e3,
-                "particle_steps_per_s": float(1.0 / cost[:, j].min()),
-                "median_particle_steps_per_s": float(1.0 / np.median(cost[:, j])),
-                "us_per_particle_step": float(1e6 * cost[:, j].min()),
-                "cost_over_first_best": float(cost[:, j].min() / cost[:, 0].min()),
-                "cost_over_first_median_round": float(np.median(cost[:, j] / cost[:, 0])),
-                "rebuilds_per_window": float(rebuilds[j] / repeat),
-                "sorts": eng.sorts,
-                "lost": eng.lost,
-            }
-        )
+        entries, touching, walls = load[:, j].mean(axis=0)
+        row = {
+            "n": n,
+            "precision": precision,
+            "threads": threads,
+            "dt_s": dt,
+            "radius_mm": float(model.radius.to_numpy()[0]) * 1e3,
+            "particle_steps_per_s": float(1.0 / cost[:, j].min()),
+            "median_particle_steps_per_s": float(1.0 / np.median(cost[:, j])),
+            "us_per_particle_step": float(1e6 * cost[:, j].min()),
+            "cost_over_first_best": float(cost[:, j].min() / cost[:, 0].min()),
+            "cost_over_first_median_round": float(np.median(cost[:, j] / cost[:, 0])),
+            "rebuilds_per_window": float(rebuilds[j] / repeat),
+            "sorts": eng.sorts,
+            "lost": eng.lost,
+            "entries_per_grain": float(entries),
+            "touching_pairs_per_grain": float(touching),
+            "wall_contacts_per_grain": float(walls),
+            "kernel_profiler": passes,
+        }
+        if passes:
+            pairs, gather, rebuild = (1e9 * np.median(spent[:, j, c]) for c in range(3))
+            row.update(
+                {
+                    "pairs_ns_per_particle_step": float(pairs),
+                    "gather_ns_per_particle_step": float(gather),
+                    "rebuild_ns_per_particle_step": float(rebuild),
+                    # the rounds' own ratios: a window's pairs' time over its touching pairs
+                    "pairs_ns_per_touching_pair_step": float(
+                        1e9 * np.median(spent[:, j, 0] / np.maximum(load[:, j, 1], 1e-12))
+                    ),
+                }
+            )
+        rows.append(row)
     return rows
 
 
@@ -260,14 +333,25 @@ def main() -> None:
         action="store_true",
         help="every N in one process, timed in turns (see above; one --precision)",
     )
+    p.add_argument(
+        "--passes",
+        action="store_true",
+        help="with --alternate: also time the step's passes (Taichi's kernel profiler, "
+        "which slows the step: compare rates without it)",
+    )
     p.add_argument("--json", action="store_true", help="one JSON object per line")
     a = p.parse_args()
+    if a.passes and not a.alternate:
+        p.error("--passes needs --alternate")
     print_machine(a.json)
     if a.alternate:
         if len(a.precision) != 1 or len(a.resolution) != 1:
             p.error("--alternate takes one --precision and one --resolution")
+        if a.passes:  # (read by ti.init in the worker, which inherits the environment)
+            os.environ["TI_KERNEL_PROFILER"] = "1"
+        args = (a.n, a.resolution[0], *timing(a, a.precision[0]), a.passes)
         with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
-            rows = pool.submit(alternate, a.n, a.resolution[0], *timing(a, a.precision[0])).result()
+            rows = pool.submit(alternate, *args).result()
         emit(
             rows,
             a.json,
@@ -283,7 +367,20 @@ def main() -> None:
                 ("rebuilds", 8, lambda r: f"{r['rebuilds_per_window']:.1f}"),
                 ("sorts", 5, lambda r: r["sorts"]),
                 ("lost", 5, lambda r: r["lost"]),
-            ],
+                ("entries", 7, lambda r: f"{r['entries_per_grain']:.2f}"),
+                ("touching", 8, lambda r: f"{r['touching_pairs_per_grain']:.3f}"),
+                ("walls", 6, lambda r: f"{r['wall_contacts_per_grain']:.3f}"),
+            ]
+            + (
+                [
+                    ("pairs ns", 8, lambda r: f"{r['pairs_ns_per_particle_step']:.1f}"),
+                    ("gather ns", 9, lambda r: f"{r['gather_ns_per_particle_step']:.1f}"),
+                    ("rebuild ns", 10, lambda r: f"{r['rebuild_ns_per_particle_step']:.1f}"),
+                    ("ns/touching", 11, lambda r: f"{r['pairs_ns_per_touching_pair_step']:.0f}"),
+                ]
+                if a.passes
+                else []
+            ),
         )
         return
     rows = []

@@ -26,7 +26,7 @@ import tempfile
 import time
 
 import numpy as np
-from common import print_machine
+from common import contacts, print_machine
 
 
 def build(n: int, precision: str, threads: int, poured: bool = False):
@@ -97,12 +97,6 @@ def field_bytes(*holders) -> int:
     return total
 
 
-def contacts(eng) -> tuple[float, float]:
-    """(neighbour-list entries, touching pairs) a grain: the load of a step."""
-    s, n = eng.state, eng.model.n
-    return float(s.nbr_count.to_numpy().sum()) / n, float((s.hist_st.to_numpy() > 0).sum()) / n
-
-
 def measure(n, precision, threads, steps, relax, repeat=3, poured=False, settle=0.2) -> dict:
     t0 = time.perf_counter()
     eng = build(n, precision, threads, poured)
@@ -128,7 +122,7 @@ def measure(n, precision, threads, steps, relax, repeat=3, poured=False, settle=
         "rebuilds_per_100_steps": 100 * eng.rebuilds / (repeat * steps + relax + 1),
         "bytes_per_grain": field_bytes(eng.model, eng.state, eng.work) / n,
         "bed": "poured" if poured else "lattice",
-        **dict(zip(("entries_per_grain", "touching_pairs_per_grain"), contacts(eng))),
+        **contacts(eng),
         "build_and_first_step_s": first,
         "dt": eng.dt,
     }

@@ -24,8 +24,8 @@ import time
 
 import numpy as np
 from bench_bowl import scenario_for
-from bench_dem_bed import build, contacts
-from common import emit, print_machine, settled_bed
+from bench_dem_bed import build
+from common import contacts, emit, print_machine, settled_bed
 
 
 def beds(n: int, unbalance: float, settle: float, warm: float, threads: int) -> dict:
@@ -72,7 +72,7 @@ def main() -> None:
     bowl = np.array(rates["bowl"])
     rows = []
     for name, eng in engines.items():
-        entries, touching = contacts(eng)
+        load = contacts(eng)
         mine = np.array(rates[name])
         rows.append(
             {
@@ -87,8 +87,7 @@ def main() -> None:
                 "bowl_over_this_best": float(bowl.max() / mine.max()),
                 "bowl_over_this_median_pair": float(np.median(bowl / mine)),
                 "rebuilds_per_window": rebuilds[name] / a.rounds,
-                "entries_per_grain": entries,
-                "touching_pairs_per_grain": touching,
+                **load,
                 "grains_on_the_mesh": int((eng.state.wall_id.to_numpy() >= 0).any(axis=1).sum())
                 if name == "bowl"
                 else None,

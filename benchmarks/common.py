@@ -54,6 +54,32 @@ def settled_bed(scenario, n: int, settle: float):
     return motion, model, eng, dt, mesh, time.perf_counter() - t0
 
 
+def contacts(eng) -> dict:
+    """The load of a step, a grain: neighbour-list entries, touching pairs (each once, by
+    the history in its lower id's entry; only the rows in use are read) and wall contacts
+    (a grain's wall slots in use with a history)."""
+    import numpy as np
+
+    from vibrobowl.kernels import views
+
+    s, w, n = eng.state, eng.work, eng.model.n
+    start, count, first = (
+        views.read(f, n).astype(np.int64) for f in (s.nbr_start, s.nbr_count, w.first_upper)
+    )
+    upper = count - first  # (a row's entries with a higher partner are its last ones)
+    total = int(upper.sum())
+    at = (
+        np.repeat(start + first, upper)
+        + np.arange(total)
+        - np.repeat(np.cumsum(upper) - upper, upper)
+    )
+    return {
+        "entries_per_grain": float(count.sum()) / n,
+        "touching_pairs_per_grain": float((views.read(s.hist_st)[at] > 0.0).sum()) / n,
+        "wall_contacts_per_grain": float((views.read(s.wall_st, n) > 0.0).sum()) / n,
+    }
+
+
 def cpu() -> dict:
     """The CPU model, its logical CPUs and L3 as ``lscpu`` gives them."""
     try:

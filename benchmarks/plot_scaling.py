@@ -32,6 +32,37 @@ def rows_of(path: Path) -> list[dict]:
     return out
 
 
+def load_panel(ax, rows: list[dict]) -> None:
+    """The windows' load a grain against N and, where timed, the pairs' pass a touching
+    pair-step (right axis)."""
+    rows = sorted(rows, key=lambda r: r["n"])
+    ns = [r["n"] for r in rows]
+    ax.plot(ns, [r["touching_pairs_per_grain"] for r in rows], marker="o", label="touching pairs")
+    ax.plot(ns, [r["wall_contacts_per_grain"] for r in rows], marker="^", label="wall contacts")
+    ax.set_xscale("log")
+    ax.set_ylim(bottom=0)
+    ax.set_xlabel("grains N")
+    ax.set_ylabel("a grain, mean over the windows")
+    ax.grid(True, which="both", alpha=0.3)
+    timed = [r for r in rows if "pairs_ns_per_touching_pair_step" in r]
+    if timed:
+        right = ax.twinx()
+        right.plot(
+            [r["n"] for r in timed],
+            [r["pairs_ns_per_touching_pair_step"] for r in timed],
+            marker="s",
+            color="k",
+            label="pairs' pass, ns a touching pair-step (right)",
+        )
+        right.set_ylim(bottom=0)
+        right.set_ylabel("ns a touching pair-step (kernel profiler)")
+        lines = ax.get_legend_handles_labels()
+        more = right.get_legend_handles_labels()
+        ax.legend(lines[0] + more[0], lines[1] + more[1], fontsize=8, loc="lower right")
+    else:
+        ax.legend(fontsize=8)
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("inputs", nargs="+", type=Path)
@@ -44,7 +75,12 @@ def main() -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6.4, 4.0), layout="constrained")
+    loaded = [r for path in a.inputs for r in rows_of(path) if "touching_pairs_per_grain" in r]
+    if loaded:
+        fig, (ax, ax_load) = plt.subplots(1, 2, figsize=(11.0, 4.0), layout="constrained")
+        load_panel(ax_load, loaded)
+    else:
+        fig, ax = plt.subplots(figsize=(6.4, 4.0), layout="constrained")
     for path in a.inputs:
         lines = defaultdict(dict)
         for row in rows_of(path):
@@ -76,7 +112,7 @@ def main() -> None:
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
     if a.title:
-        ax.set_title(a.title, fontsize=9)
+        fig.suptitle(a.title, fontsize=9)
     a.out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(a.out, dpi=120)
     print(a.out)
