@@ -10,11 +10,12 @@ The charge: ``--n`` grains of configs/paper.yaml's media filled into its bowl an
 ``--unbalance`` kg, so that the bed rides with the bowl, for ``--warm`` s. The beds in a
 box (``bench_dem_bed.py``): the same grains, material and time step, poured at random and
 settled as long (about the charge's contact density), and the lattice (a lighter load: one
-touching pair a grain where a random bed has four). The three engines run ``--steps``-step
+touching pair a grain where a random bed has two). The three engines run ``--steps``-step
 windows in turn, ``--rounds`` times, so that a machine whose speed wanders does not favour
 one of them; a ratio is of the best windows and, beside it, the median of the ratios of
-windows timed one after the other. Each row also gives the load: neighbour-list entries
-and touching pairs a grain, and the grains touching the bowl's mesh.
+windows timed one after the other. Each row also gives the load (``common.contacts``):
+neighbour-list entries, touching pairs and wall contacts a grain, and the grains touching
+the bowl's mesh.
 """
 
 from __future__ import annotations

@@ -35,7 +35,11 @@ def rows_of(path: Path) -> list[dict]:
 def load_panel(ax, rows: list[dict]) -> None:
     """The windows' load a grain against N and, where timed, the pairs' pass a touching
     pair-step (right axis)."""
-    rows = sorted(rows, key=lambda r: r["n"])
+    by_n: dict[int, dict] = {}
+    for r in rows:  # (one row an N: a timed one where there is one; the load is the same)
+        if r["n"] not in by_n or "pairs_ns_per_touching_pair_step" in r:
+            by_n[r["n"]] = r
+    rows = [by_n[n] for n in sorted(by_n)]
     ns = [r["n"] for r in rows]
     ax.plot(ns, [r["touching_pairs_per_grain"] for r in rows], marker="o", label="touching pairs")
     ax.plot(ns, [r["wall_contacts_per_grain"] for r in rows], marker="^", label="wall contacts")
@@ -97,6 +101,14 @@ def main() -> None:
                 marker="o",
                 label=f"vibrobowl {precision}, {path.stem}",
             )
+            if path == a.inputs[0] and precision == min(lines):  # (the first line's goal)
+                ax.axhline(
+                    1.25e6 / points[ns[0]],
+                    color="grey",
+                    linestyle="--",
+                    linewidth=1,
+                    label=f"1.25 × its cost at {ns[0]:,}: the goal",
+                )
     peer = defaultdict(float)
     for path in a.peer:
         for row in rows_of(path):
