@@ -166,11 +166,12 @@ def passes_of(times: dict) -> dict:
         if (m := re.match(r"forces_c\d+_\d+_kernel_(\d+)_range_for", name))
     )
     rebuild = sum(t for name, t in times.items() if re.match(r"(count|fill|fill_long)_c\d+_", name))
-    return {
-        "pairs": loops[0][1] if loops else 0.0,
-        "gather": loops[1][1] if len(loops) > 1 else 0.0,
-        "rebuild": rebuild,
-    }
+    if len(loops) < 2:  # (serial loops, a model too small, or Taichi naming its tasks anew)
+        raise SystemExit(
+            "--passes: the kernel profiler shows no two parallel loops of the step kernel "
+            f"(tasks: {sorted(times)[:8]})"
+        )
+    return {"pairs": loops[0][1], "gather": loops[1][1], "rebuild": rebuild}
 
 
 def alternate(
@@ -190,8 +191,9 @@ def alternate(
     ``steps``-step window of each in turn: rows of the best and median rates, the cost per
     particle-step over the first N's (best windows, and the median of the rounds'), and the
     load of the windows (:func:`common.contacts`, the mean of each window's start and end).
-    With ``passes`` (Taichi's kernel profiler on: it times every task, which slows a step)
-    also the step's passes a particle-step, and the pairs' pass a touching pair-step."""
+    With ``passes`` (Taichi's kernel profiler on: a timer around every task, so quote rates
+    from a run without it) also the step's passes a particle-step, and the pairs' pass a
+    touching pair-step."""
     import taichi as ti
     from common import contacts
 
@@ -205,10 +207,10 @@ def alternate(
     load = np.zeros((repeat, len(ns), 3))  # entries, touching pairs, wall contacts a grain
     spent = np.zeros((repeat, len(ns), 3))  # s a particle-step: pairs, gather, rebuild
     rebuilds = np.zeros(len(ns))
+    last = [contacts(eng) for _, _, eng, _, _ in engines]  # (each window's start: the last end)
     for k in range(repeat):
         for j, (n, _, eng, _, _) in enumerate(engines):
             before = eng.rebuilds
-            start = contacts(eng)
             if passes:
                 ti.sync()
                 ti.profiler.clear_kernel_profiler_info()
@@ -220,7 +222,8 @@ def alternate(
                 spent[k, j] /= n * steps
             rebuilds[j] += eng.rebuilds - before
             end = contacts(eng)
-            load[k, j] = [0.5 * (start[key] + end[key]) for key in start]
+            load[k, j] = [0.5 * (last[j][key] + end[key]) for key in end]
+            last[j] = end
     rows = []
     for j, (n, model, eng, dt, precision) in enumerate(engines):
         entries, touching, walls = load[:, j].mean(axis=0)
@@ -337,7 +340,7 @@ def main() -> None:
         "--passes",
         action="store_true",
         help="with --alternate: also time the step's passes (Taichi's kernel profiler, "
-        "which slows the step: compare rates without it)",
+        "a timer around every task: quote rates from a run without it)",
     )
     p.add_argument("--json", action="store_true", help="one JSON object per line")
     a = p.parse_args()
