@@ -79,7 +79,8 @@ def main() -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    loaded = [r for path in a.inputs for r in rows_of(path) if "touching_pairs_per_grain" in r]
+    rows = {path: rows_of(path) for path in a.inputs}  # (each file read once)
+    loaded = [r for path in a.inputs for r in rows[path] if "touching_pairs_per_grain" in r]
     if loaded:
         fig, (ax, ax_load) = plt.subplots(1, 2, figsize=(11.0, 4.0), layout="constrained")
         load_panel(ax_load, loaded)
@@ -87,7 +88,7 @@ def main() -> None:
         fig, ax = plt.subplots(figsize=(6.4, 4.0), layout="constrained")
     for path in a.inputs:
         lines = defaultdict(dict)
-        for row in rows_of(path):
+        for row in rows[path]:
             if row.get("code", "vibrobowl").startswith("LIGGGHTS"):
                 continue
             best = lines[row.get("precision", "f32")]

@@ -37,35 +37,35 @@ def _pile(sort_every=0, n=150, settle_steps=5000):
     return eng
 
 
+def _entries(eng):
+    """(row i, entry e, partner j) of every entry in the rows in use, and the lists'
+    histories (xi, mr, st), as arrays indexed by entry."""
+    s = eng.state
+    start, count, nbr = (views.read(a) for a in (s.nbr_start, s.nbr_count, s.nbr))
+    rows = [
+        (i, e, nbr[e]) for i in range(eng.model.n) for e in range(start[i], start[i] + count[i])
+    ]
+    return rows, tuple(views.read(a) for a in (s.hist_xi, s.hist_mr, s.hist_st))
+
+
 def _pairs(eng) -> dict:
     """Every touching pair's history, keyed by the stable ids (lower first) and oriented
     as the lower id's springs."""
-    s = eng.state
-    start, count, nbr = (views.read(a) for a in (s.nbr_start, s.nbr_count, s.nbr))
-    xi, mr, st = (views.read(a) for a in (s.hist_xi, s.hist_mr, s.hist_st))
+    rows, (xi, mr, st) = _entries(eng)
     out = {}
-    for i in range(eng.model.n):
-        for e in range(start[i], start[i] + count[i]):
-            j = nbr[e]
-            if j > i and st[e] > 0.0:
-                a, b = eng.grain_of(i), eng.grain_of(j)
-                sign = 1.0 if a < b else -1.0
-                out[(min(a, b), max(a, b))] = (sign * xi[e], sign * mr[e], st[e])
+    for i, e, j in rows:
+        if j > i and st[e] > 0.0:
+            a, b = eng.grain_of(i), eng.grain_of(j)
+            sign = 1.0 if a < b else -1.0
+            out[(min(a, b), max(a, b))] = (sign * xi[e], sign * mr[e], st[e])
     return out
 
 
 def _histories_off_their_owners(eng) -> int:
     """Entries in the rows in use that hold a history where the pair's lower id is the
     partner (a pair's history lives in its lower id's entry only)."""
-    s = eng.state
-    start, count, nbr = (views.read(a) for a in (s.nbr_start, s.nbr_count, s.nbr))
-    xi, mr, st = (views.read(a) for a in (s.hist_xi, s.hist_mr, s.hist_st))
-    held = 0
-    for i in range(eng.model.n):
-        for e in range(start[i], start[i] + count[i]):
-            if nbr[e] < i and (st[e] != 0.0 or xi[e].any() or mr[e].any()):
-                held += 1
-    return held
+    rows, (xi, mr, st) = _entries(eng)
+    return sum(1 for i, e, j in rows if j < i and (st[e] != 0.0 or xi[e].any() or mr[e].any()))
 
 
 def _per_grain(eng, name):
