@@ -40,6 +40,14 @@ from .status import (
 )
 from .triangle import REGION_FACE, closest_point
 
+# A full scan of a grain's cell lists (up to WALL_LIST of them, in the cell's order) the
+# faces nearer than its radius and WALL_MARGIN radii: while the grain stays in the cell and
+# within the unlisted faces' gap of where it was scanned, only those can touch it, and only
+# those are tested. A grain resting on the wall so tests the one or two faces it sits on,
+# not its cell's dozen; the margin is what it may slide before the next full scan.
+WALL_LIST = 6
+WALL_MARGIN = 0.25
+
 
 @real.dataclass
 class Totals:
@@ -170,6 +178,7 @@ def walls(m: ti.template(), s: ti.template(), ws: ti.template(), i, dt, k, step)
     flags a penetration.
     """
     still = ti.Vector([0.0, 0.0, 0.0])
+    from_list = 0  # 1: the faces to test are the last full scan's list (ws.wall_faces)
     tot = Totals(
         force=still, torque=still, works=still, power=0.0, touched=0, lab_f=still, lab_t=still
     )
@@ -213,12 +222,17 @@ def walls(m: ti.template(), s: ti.template(), ws: ti.template(), i, dt, k, step)
             faces = m.face_cell_start[c + 1] - first
         if faces > 0:  # (most cells list none: nothing to scan, skip or remember)
             feature = 1
-            # the last scan of this cell's faces found them all at least r + gap away:
-            # within gap of where it was, none can touch (no face, edge or vertex contact)
+            # the last scan of this cell's faces found those it did not list at least
+            # r + gap away: within gap of where it was, none of them can touch (no face,
+            # edge or vertex contact), and the listed ones are all there is to test
             gap = ws.wall_gap[i]
             if ws.wall_cell[i] == c and gap > 0.0 and (x - ws.wall_ref[i]).norm_sqr() < gap * gap:
-                faces, feature = 0, 0
-    nearest = ti.cast(1e30, ti.f64)  # a lower bound on the distance to the scanned faces
+                listed = ti.cast(ws.wall_listed[i], ti.i32)
+                faces, feature, from_list = listed, ti.select(listed > 0, 1, 0), 1
+    nearest = ti.cast(1e30, ti.f64)  # a lower bound on the distance to the unlisted faces
+    listing = 0  # a full scan: the faces it lists so far
+    radius = ti.cast(m.radius[i], ti.f64)
+    near = radius * (1.0 + WALL_MARGIN)  # (a face nearer is listed)
     faces_touched = 0
     best_active, best_inactive = -1, -1
     depth_active, depth_inactive = 0.0, 0.0
@@ -240,10 +254,20 @@ def walls(m: ti.template(), s: ti.template(), ws: ti.template(), i, dt, k, step)
                 element, normal = j, m.plane_normal[j]
         elif ti.static(m.n_faces > 0):  # (not compiled for a model without a mesh)
             if j < m.n_planes + faces:
-                face = m.face_cell_ids[first + j - m.n_planes]
+                at = j - m.n_planes
+                face = 0
+                if from_list != 0:
+                    face = ws.wall_faces[i, at]
+                else:
+                    face = m.face_cell_ids[first + at]
                 # cheap rejections first: the face's bounding sphere, then its plane (each
-                # a lower bound on the distance, for the skip above)
-                reach = m.radius[i] + m.face_bound[face]
+                # a lower bound on the distance, for the skip above); a full scan rejects
+                # only the faces farther than the list's reach, so that it lists by their
+                # distance
+                test = radius
+                if from_list == 0:
+                    test = near
+                reach = test + m.face_bound[face]
                 rel = x - m.face_centre[face]
                 height = ti.abs(rel.dot(m.face_normal[face]))
                 q = x
@@ -251,18 +275,24 @@ def walls(m: ti.template(), s: ti.template(), ws: ti.template(), i, dt, k, step)
                 d = ti.Vector([0.0, 0.0, 0.0], ti.f64)
                 dist = ti.cast(0.0, ti.f64)
                 depth = 0.0
+                lower = height  # a lower bound on the distance to the face
                 if rel.norm_sqr() >= reach * reach:
-                    nearest = ti.min(nearest, rel.norm() - m.face_bound[face])
-                elif height >= m.radius[i]:
-                    nearest = ti.min(nearest, height)
-                else:  # (only here a distance: no square root for the rejected faces)
+                    lower = rel.norm() - m.face_bound[face]
+                elif height < test:  # (only here a distance: no square root for the
+                    # rejected faces)
                     q, region = closest_point(
                         x, m.face_vertex[face, 0], m.face_vertex[face, 1], m.face_vertex[face, 2]
                     )
                     d = x - q
                     dist = d.norm()
-                    nearest = ti.min(nearest, dist)
+                    lower = dist
                     depth = m.radius[i] - ti.cast(dist, float)
+                if from_list == 0:  # a full scan: listed if near, else it bounds the gap
+                    if lower < near and listing < WALL_LIST:
+                        ws.wall_faces[i, listing] = face
+                        listing += 1
+                    else:
+                        nearest = ti.min(nearest, lower)
                 if depth > 0.0 and dist > 0.0:
                     n = d * (1.0 / dist)
                     if region == REGION_FACE:
@@ -288,10 +318,12 @@ def walls(m: ti.template(), s: ti.template(), ws: ti.template(), i, dt, k, step)
                 normal, wall = wall_point(ws, rot, n_body, q_body, k)
             tot = wall_contact(m, s, ws, i, element, normal, delta, material, wall, dt, tot, fresh)
     if ti.static(m.n_faces > 0):
-        if feature == 1:  # scanned: remember where, and how far the faces were
+        if feature == 1 and from_list == 0:  # scanned: remember where, which faces were
+            # near, and how far the others were
             ws.wall_cell[i] = c
             ws.wall_ref[i] = x
             ws.wall_gap[i] = nearest - m.radius[i]
+            ws.wall_listed[i] = ti.cast(listing, ti.i8)
     # contacts that ended release their springs' energy (the slots in use are the bits
     # of ws.wall_open, set from the ids by the rebuild that follows a state set from outside:
     # a grain in flight reads one word, not its wall_slots ids)

@@ -105,3 +105,51 @@ def test_each_cell_lists_every_face_within_reach_of_its_points_once_in_id_order(
         slack = 1e-12 * cell
         assert np.all((box_lo[listed] <= c_hi + slack) & (box_hi[listed] >= c_lo - slack))
     assert near > 50  # (not vacuous: points near the sphere's faces)
+
+
+def _fan_floor(sectors, half=0.05):
+    """The plane z = 0 as ``sectors`` triangles around the origin (every one of them meets
+    there), normals up."""
+    angles = 2 * np.pi * np.arange(sectors) / sectors
+    rim = half * np.stack([np.cos(angles), np.sin(angles), np.zeros(sectors)], axis=1)
+    faces = [[0, 1 + k, 1 + (k + 1) % sectors] for k in range(sectors)]
+    return trimesh.Trimesh(np.vstack([[0.0, 0.0, 0.0], rim]), faces, process=False)
+
+
+def test_a_grain_sliding_off_a_vertex_of_many_faces_rides_as_on_the_plane():
+    """A grain at rest on the vertex where 16 faces meet (more than a scan lists,
+    kernels.walls.WALL_LIST) slides, frictionless, over the 13th face's interior: the
+    faces a full scan did not list bound when it must scan again, so it finds every face it
+    comes to and rides at the plane's height, with the plane's normal force, all the way."""
+    from vibrobowl.kernels import walls
+
+    sectors = 16
+    assert sectors > walls.WALL_LIST
+    g = 9.81
+    m = sphere_mass()
+    delta = (3 * m * g / (4 * e_star_same() * math.sqrt(R))) ** (2 / 3)
+    heading = 2 * np.pi * 12.5 / sectors  # the bisector of face 12 (ids in scan order)
+    v0 = 0.1 * np.array([math.cos(heading), math.sin(heading), 0.0])
+    runs = {}
+    for name, walls_ in (("plane", {"planes": [FLOOR]}), ("fan", {"mesh": _fan_floor(sectors)})):
+        eng = engine(
+            [[0.0, 0.0, R - delta]],
+            gravity=(0, 0, -g),
+            dt=1e-5,
+            restitution=0.5,
+            friction=0.0,
+            **walls_,
+        )
+        eng.run(300)  # at rest on the vertex
+        eng.state.v.from_numpy(np.array([v0]))
+        path, normal = [], []
+        for _ in range(30):  # 0.15 s: 15 mm out along the face, five radii
+            eng.run(500)
+            path.append(views.read(eng.state.x)[0].copy())
+            normal.append(views.read(eng.state.f)[0, 2])
+        runs[name] = (np.array(path), np.array(normal))
+    (p1, n1), (p2, n2) = runs["plane"], runs["fan"]
+    assert np.linalg.norm(p1[-1, :2]) > 0.014
+    np.testing.assert_allclose(p2, p1, rtol=0, atol=1e-4 * delta)
+    np.testing.assert_allclose(n2, n1, rtol=1e-4)
+    np.testing.assert_allclose(n1, m * g, rtol=1e-3)  # the floor carries the weight

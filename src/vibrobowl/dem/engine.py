@@ -69,11 +69,14 @@ class Workspace:
         self.part_t = F.vector(3, fp, n)
         self.up_on = F.scalar(ti.i8, n)  # 1 while an upper pair touches (part_f, part_t set)
         self.x_ref = F.vector(3, ti.f64, n)
-        # each particle's last scan of its wall cell's faces: the cell (−1: none yet), its
-        # body-frame position then, and how much farther than its radius the faces were
+        # each particle's last full scan of its wall cell's faces: the cell (−1: none yet),
+        # its body-frame position then, the faces it found near (kernels.walls.WALL_LIST at
+        # most, in the cell's order) and how much farther than its radius the others were
         self.wall_cell = F.scalar(ti.i32, n)
         self.wall_ref = F.vector(3, ti.f64, n)
         self.wall_gap = F.scalar(ti.f64, n)
+        self.wall_listed = F.scalar(ti.i8, n)
+        self.wall_faces = F.scalar(ti.i32, (n, walls.WALL_LIST))
         self.wall_open = F.scalar(ti.i32, n)  # bit q: wall slot q holds a contact
         self.v_half = F.vector(3, fp, n)
         self.w_half = F.vector(3, fp, n)

@@ -44,7 +44,16 @@ AUTO_FROM = 4096
 
 # the model's per-grain constants, and the workspace's per-grain memory between steps
 MODEL_FIELDS = ("radius", "mass", "inv_mass", "inv_inertia", "material")
-WORK_FIELDS = ("wall_cell", "wall_ref", "wall_gap", "wall_open", "v_half", "w_half")
+WORK_FIELDS = (
+    "wall_cell",
+    "wall_ref",
+    "wall_gap",
+    "wall_listed",
+    "wall_faces",
+    "wall_open",
+    "v_half",
+    "w_half",
+)
 # a pair's contact history, which moves with its neighbour-list entry
 HISTORY_FIELDS = ("hist_xi", "hist_mr", "hist_st")
 
