@@ -126,6 +126,12 @@ def init(
         # bowl stepped up to a fifth slower in some of the measurements (docs/performance.md),
         # a cost a long run would pay for seconds saved at its start
         advanced_optimization=mode == "full",
+        # and of those passes not the CFG pass (store-to-load forwarding and dead-store
+        # removal over the whole kernel, run only with the others): it was most of a full
+        # compile of the step's kernel (15-19 s of configs/quick.yaml's first launches
+        # against 5 s without it), and without it the step ran as fast (2-3 % faster in the
+        # 10k and 50k bowls) and configs/quick.yaml gave the same bits (benchmarks/HISTORY.md)
+        cfg_optimization=False,
     )
     if arch == "cpu":
         kwargs["cpu_max_num_threads"] = n_threads

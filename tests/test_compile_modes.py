@@ -81,3 +81,5 @@ def test_the_mode_sets_taichis_ir_optimisation(monkeypatch, mode, advanced):
     monkeypatch.setenv("VIBROBOWL_COMPILE", mode)
     runtime.init(threads=1)
     assert impl.current_cfg().advanced_optimization is advanced
+    # (the CFG pass is off in both: it was most of a full compile, for no speed measured)
+    assert impl.current_cfg().cfg_optimization is False
