@@ -16,7 +16,7 @@ dissipation. The same pass follows every grain's status (:mod:`.status`).
 Fields used: model ``m`` (radii, masses, materials, planes, the mesh and its grids, the
 footprint), state ``s`` (positions, velocities, wall slots, statuses, the wall elements'
 energy), workspace ``ws`` (mid-step velocities, the frame table, each grain's last face
-scan, flags).
+scan and the faces it listed, flags).
 """
 
 import taichi as ti
@@ -170,7 +170,8 @@ def walls(m: ti.template(), s: ti.template(), ws: ti.template(), i, dt, k, step)
     (a real ridge or a free edge) always, of an inactive one only if no face touches it
     (``vibrobowl.geometry.features``).
 
-    One loop visits the planes, the faces of the grain's cell, then that edge/vertex
+    One loop visits the planes, the faces of the grain's cell (or, while none of the others
+    can reach it, those its last full scan listed: ``WALL_LIST``), then that edge/vertex
     contact, and evaluates each contact at one place: the contact law is inlined once
     (each inlined copy costs seconds of compile time).
 
@@ -264,9 +265,7 @@ def walls(m: ti.template(), s: ti.template(), ws: ti.template(), i, dt, k, step)
                 # a lower bound on the distance, for the skip above); a full scan rejects
                 # only the faces farther than the list's reach, so that it lists by their
                 # distance
-                test = radius
-                if from_list == 0:
-                    test = near
+                test = ti.select(from_list == 0, near, radius)
                 reach = test + m.face_bound[face]
                 rel = x - m.face_centre[face]
                 height = ti.abs(rel.dot(m.face_normal[face]))

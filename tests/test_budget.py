@@ -96,7 +96,8 @@ def test_check_refuses_what_does_not_fit_with_the_figures():
     with pytest.raises(ModelError) as err:
         budget.check(est, memory=est.bytes - 1)
     assert "needs about" in str(err.value)
-    assert "2,192 particles in fields for 3,072 × 2,361 B" in str(err.value)
+    # (the bytes a particle: the table's, which test_the_estimate_is_the_model_as_built checks)
+    assert f"2,192 particles in fields for 3,072 × {est.particle_bytes:,} B" in str(err.value)
     many = budget.estimate(config.load(QUICK, ["simulation.duration=1e5"]))
     assert many.steps > budget.MAX_STEPS
     with pytest.raises(ModelError, match="steps of"):

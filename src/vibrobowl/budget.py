@@ -26,7 +26,9 @@ from .config import Scenario
 from .errors import ModelError
 
 # bytes per particle: base + per neighbour slot · slots + per wall slot · wall slots
-_PARTICLE_BYTES = {"f32": (361, 97, 56), "f64": (477, 177, 84)}
+# (the base with the wall face list's 25 bytes added by their sizes: an i8 count and
+# kernels.walls.WALL_LIST int32 face ids a particle)
+_PARTICLE_BYTES = {"f32": (386, 97, 56), "f64": (502, 177, 84)}
 FACE_BYTES = 242
 CELL_BYTES = 12  # count, start and cursor per broad-phase cell (int32 each)
 RASTER_BYTES = 4  # the footprint raster's floor, f32 a cell (geometry.footprint)
