@@ -13,7 +13,8 @@ Forms (as EDEM and LIGGGHTS ``model hertz tangential history``):
   F_t = −S_t·ξ − γ_t·v_t while S_t·|ξ| ≤ μ·|F_n|; beyond, the spring is rescaled to
   S_t·|ξ| = μ·|F_n| and F_t = −S_t·ξ (sliding, no damping) — LIGGGHTS's ``tangential
   history``;
-- damping: γ = −2·√(5/6)·β·√(S·m*), β = ln e / √(ln²e + π²);
+- damping: γ = −2·√(5/6)·β·√(S·m*), β = ln e / √(ln²e + π²), on the relative velocity
+  predicted for the end of the step (``v_end``; the springs load with the mid-step one);
 - rolling: EPSD2 (LIGGGHTS ``rolling_friction epsd2``): a torque spring of stiffness
   k_r = S_t·R*² on the relative rolling rotation, limited by μ_r·R*·|F_n|, no damping;
   or CDT, a constant torque μ_r·R*·F_n,el against the relative rolling velocity.
@@ -71,8 +72,8 @@ class Law:
 @real.dataclass
 class Contact:
     """One contact in one step: unit normal ``n`` (towards a), overlap ``delta`` > 0 (m),
-    relative velocity ``v_rel`` at mid-step (m/s; what the force sees), the relative
-    velocity ``v_end`` predicted for the end of the step (for the damping's work), relative
+    relative velocity ``v_rel`` at mid-step (m/s; what the springs' increments see), the
+    relative velocity ``v_end`` predicted for the end of the step (the damping's), relative
     angular velocity ``w_rel`` (rad/s), effective radius ``r_eff`` (m) and mass ``m_eff``
     (kg)."""
 
@@ -114,11 +115,10 @@ def hertz_mindlin(c: Contact, law: Law, hist: History, dt):
 
     Returns (force on a, its tangential part, rolling torque on a, the new history,
     dissipated work [normal, tangential, rolling] in J, wear [slip work, F_n·|v_t|·dt] in
-    J). The work is booked by
-    mechanism — damping γ·v²·dt, the limit force (torque) times the distance (angle) slipped,
-    and the energy a history spring loses or gains when its stiffness changes with the
-    overlap — so that kinetic + stored + dissipated energy is conserved up to the
-    integrator's own error.
+    J). The work is booked by mechanism — damping γ·v'²·dt (v' the end-of-step velocity),
+    the limit force (torque) times the distance (angle) slipped, and the energy a history
+    spring loses or gains when its stiffness changes with the overlap — so that kinetic +
+    stored + dissipated energy is conserved up to the integrator's own error.
 
     The kernels run without fast math, so every square root and division is a real one:
     the slip tests compare squares, and a root or a division is taken only where its result
@@ -137,14 +137,15 @@ def hertz_mindlin(c: Contact, law: Law, hist: History, dt):
     gamma_t = damp_t * root  # = −2·√(5/6)·β·√(S_t·m*)
 
     vn = v_rel.dot(n)  # < 0 while approaching
-    fn_elastic = (2.0 / 3.0) * s_n * delta  # = 4/3·E*·√R*·δ^{3/2}
-    fn = fn_elastic - gamma_n * vn
-    # The damping force of the step acts from its end: velocity Verlet gives the bodies
-    # ½(F_k + F_k+1)·Δx, which is F_k+1 times the end-of-step velocity summed over steps;
-    # with the mid-step velocity instead, an impact's damping work comes out O(dt) high
-    # (3 % at the default dt on a vibrating wall).
     vn_end = v_end.dot(n)
-    work_n = gamma_n * vn * vn_end * dt
+    fn_elastic = (2.0 / 3.0) * s_n * delta  # = 4/3·E*·√R*·δ^{3/2}
+    fn = fn_elastic - gamma_n * vn_end
+    # The damping force F_k+1 is that of the velocity at t_k+1, predicted (v_end); with the
+    # mid-step velocity it lags by dt/2, which acts as a mass lowered by γ·dt/2 and shortens
+    # a damped impact by an error of first order in dt (2 % at the default dt). Its work:
+    # velocity Verlet gives the bodies ½(F_k + F_k+1)·Δx, which is F_k+1 times the
+    # end-of-step velocity summed over steps.
+    work_n = gamma_n * vn_end * vn_end * dt
 
     # tangential spring: carried history turned into today's tangent plane, then loaded
     vt = v_rel - vn * n
@@ -166,8 +167,9 @@ def hertz_mindlin(c: Contact, law: Law, hist: History, dt):
         slip = ft_max * xi_mag * (1.0 - scale)
         work_t += slip
     else:
-        ft -= gamma_t * vt
-        work_t += gamma_t * vt.dot(v_end - vn_end * n) * dt
+        vt_end = v_end - vn_end * n  # (as the normal damping: the end of the step's)
+        ft -= gamma_t * vt_end
+        work_t += gamma_t * vt_end.norm_sqr() * dt
 
     # rolling resistance on the tangential part of the relative rotation
     wt = w_rel - w_rel.dot(n) * n

@@ -239,7 +239,7 @@ def test_rows_longer_than_the_slots_hold_every_partner_and_carry_their_histories
     contact histories included, through the rebuilds of the pour."""
     long, wide = _poured_around_boulders(8), _poured_around_boulders(64)
     for eng in (long, wide):
-        eng.run(20000)  # 0.1 s: the small grains fall and come to rest around the large
+        eng.run(25000)  # 0.125 s: the small grains fall and pile up around the large
     assert long.rebuilds > 10
     count = views.read(long.state.nbr_count)
     assert np.count_nonzero(count > 8) > 4  # (long rows: the boulders' and more)

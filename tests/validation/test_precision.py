@@ -7,31 +7,29 @@ law's other validations (test_dem_contact.py) run in f64 at t_c/400–t_c/2000; 
 run steps at ``simulation.rayleigh_fraction`` (0.2) of the Rayleigh time, 16–20 steps a
 0.5 m/s impact of configs/quick.yaml's grains. Here:
 
-1. single impacts of quick.yaml's media (ceramic, 3 mm, e = 0.5, onto the bowl's steel and
-   onto each other) at the time step the runs use, in f32, against the law's continuous
-   solution: restitution and contact duration within 2 %;
+1. single impacts of quick.yaml's media (ceramic, 3 mm, e = 0.5 and others from 0.05 to 1,
+   onto the bowl's steel and onto each other) at the time step the runs use, in f32,
+   against the law's continuous solution: restitution and contact duration within 2 %;
 2. quick.yaml's scene (the seed paper's bowl at γ = 90°, media and its three parts), shrunk
    to what a test affords, 3 seeds in f32 and 3 in f64: the circulation rate, the parts'
    shear CoV and the energy ledger agree within the seeds' spread.
 
-Measured (2026-12-17, AMD EPYC VM, one thread), at the production step 2.297e-5 s:
+Measured (2026-12-25, AMD EPYC VM, one thread), at the production step 2.297e-5 s, 0.5 m/s:
 
-======================  ===========  ==============  ====================
-impact at 0.5 m/s       restitution  damped t_c      elastic t_c (e = 1)
-======================  ===========  ==============  ====================
-grain onto the plane    +0.19 %      −1.83 %         −0.15 %
-grain onto grain        +0.03 %      **−2.02 %**     −0.19 %
-======================  ===========  ==============  ====================
+==========  ================  ================  ================  ===============
+e           0.05              0.2               0.5 (quick.yaml)  0.8
+==========  ================  ================  ================  ===============
+plane       +0.41 %, +0.41 %  −0.58 %, +0.15 %  −0.24 %, −0.15 %  −0.15 %, −0.19 %
+grains      −0.94 %, +0.93 %  −1.58 %, +0.46 %  +1.19 %, −0.09 %  +0.26 %, −0.20 %
+==========  ================  ================  ================  ===============
 
-f64 gives the same figures to the digits shown (measured again after e7b4262, which made
-an f64 run's contact scalars f64: +0.190 % and −1.833 % onto the plane, +0.027 % and
-−2.023 % grain on grain, in both precisions): what the contact time misses is the time
-step's, not the precision's. The damped contact comes out short by an error of first order
-in dt (the plane: −1.83, −0.81, −0.36, −0.16, −0.09 % at dt, dt/2, dt/4, dt/8, dt/16 in
-f64), where the same impact at e = 1 misses Hertz's time by 0.2 % only: the shortfall is
-the damping term's. The grain-grain contact misses the 2 % bound at the production step,
-and that test is marked as an expected failure (strict: it fails the suite once it
-passes, so that the mark goes).
+(restitution, damped contact time), and at e = 1 the contact time −0.15 % and −0.19 %
+against Hertz's; f64 gives the same figures to the digits shown. The damping force takes
+the velocity predicted for the end of the step (kernels/contact.py). With the mid-step
+velocity instead (to 2026-12-24) the damping lagged by half a step, an error of first
+order in dt: at e = 0.5 the contact came out −1.83 % and −2.02 % short (the plane: −1.83,
+−0.81, −0.36, −0.16, −0.09 % at dt, dt/2, dt/4, dt/8, dt/16), at e = 0.2 −2.51 % and −2.75 %,
+and an e = 0.05 contact rebounded 19–23 % too slowly; seven of these cases failed then.
 
 The step is the grains' own by the runs' rule (:func:`vibrobowl.dem.setup.time_step`),
 what a run of media alone takes; with quick.yaml's parts a run steps at 1.885e-5 s, set by
@@ -60,19 +58,20 @@ TOLERANCE = 0.02  # relative, on the restitution and on the contact duration
 
 
 @functools.cache
-def _impact(kind, elastic=False):
+def _impact(kind, restitution=None):
     """One head-on impact of quick.yaml's media at V0 and the time step its runs take, in
     its precision: (measured restitution, its reference, measured duration in s, the
     reference duration in s). The reference is the law's own impact in continuous time
-    (the configured e, and :func:`helpers.dem.damped_hertz_impact`'s duration); with
-    ``elastic``, the same impact at e = 1 against Hertz's contact time."""
-    scenario = config.load(QUICK, ["contacts.default.restitution=1.0"] if elastic else [])
+    (the configured e, and :func:`helpers.dem.damped_hertz_impact`'s duration); at
+    ``restitution`` 1 (else quick.yaml's e, or the one given), Hertz's contact time."""
+    sets = [] if restitution is None else [f"contacts.default.restitution={restitution}"]
+    scenario = config.load(QUICK, sets)
     sim, media = scenario.simulation, scenario.media
     assert sim.precision == config.Simulation().precision == "f32"  # the default precision
     r, mat = float(media.radius), scenario.materials[media.material]
     other = media.material if kind == "pair" else scenario.bowl.material
-    restitution = scenario.contact(media.material, other).restitution
-    assert (restitution == 1.0) == elastic
+    e = scenario.contact(media.material, other).restitution
+    assert restitution is None or e == restitution
     dt = time_step(sim, [r], [media.material], scenario.materials)  # the runs' own rule
     m = mat.density * 4.0 / 3.0 * math.pi * r**3
     m_eff, r_eff = (m / 2, r / 2) if kind == "pair" else (m, r)
@@ -81,50 +80,46 @@ def _impact(kind, elastic=False):
     eng, overlaps = collide(
         kind, V0, dt, radius=r, plane=plane, precision=sim.precision, scenario=scenario
     )
-    if elastic:
+    if e == 1.0:
         _, t_ref = hertz_impact(V0, m_eff, r_eff, e_star)
     else:
-        _, t_ref = damped_hertz_impact(V0, m_eff, r_eff, e_star, damping_beta(restitution))
+        _, t_ref = damped_hertz_impact(V0, m_eff, r_eff, e_star, damping_beta(e))
     measured = rebound(kind, eng, plane) / V0, contact_duration(overlaps, dt)
     print(
-        f"{kind}, e = {restitution}, dt = {dt:.4g} s = t_c/{t_ref / dt:.1f}: restitution "
-        f"{measured[0]:.5f} ({measured[0] / restitution - 1:+.2%}), duration "
+        f"{kind}, e = {e}, dt = {dt:.4g} s = t_c/{t_ref / dt:.1f}: restitution "
+        f"{measured[0]:.5f} ({measured[0] / e - 1:+.2%}), duration "
         f"{measured[1]:.5g} s ({measured[1] / t_ref - 1:+.2%} against {t_ref:.5g} s)"
     )
-    return measured[0], restitution, measured[1], t_ref
+    return measured[0], e, measured[1], t_ref
 
 
-@pytest.mark.parametrize("kind", ["plane", "pair"])
-def test_restitution_at_the_production_time_step(kind):
-    e, e_ref, _, _ = _impact(kind)
+KINDS = ("plane", "pair")
+# quick.yaml's e (0.5) and others across the range a finisher's media take, down to a
+# nearly plastic contact (with the damping of the mid-step velocity, e = 0.05 came out
+# 19–23 % low at this step, and e = 0.2 2.5–2.8 % short in time)
+DAMPED = (None, 0.05, 0.2, 0.8)
+
+
+@pytest.mark.parametrize("restitution", DAMPED)
+@pytest.mark.parametrize("kind", KINDS)
+def test_restitution_at_the_production_time_step(kind, restitution):
+    e, e_ref, _, _ = _impact(kind, restitution)
     assert abs(e / e_ref - 1) < TOLERANCE
 
 
-@pytest.mark.parametrize(
-    "kind",
-    [
-        "plane",
-        pytest.param(
-            "pair",
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="−2.02 % at the production time step (2026-12-17): the damping "
-                "term's first-order error in dt, see the module docstring",
-            ),
-        ),
-    ],
-)
-def test_damped_contact_time_at_the_production_time_step(kind):
+@pytest.mark.parametrize("restitution", DAMPED)
+@pytest.mark.parametrize("kind", KINDS)
+def test_damped_contact_time_at_the_production_time_step(kind, restitution):
     """The configured law's contact duration (e = 0.5: 9 % longer than Hertz's elastic
     one) against its continuous solution."""
-    _, _, t, t_ref = _impact(kind)
+    _, _, t, t_ref = _impact(kind, restitution)
     assert abs(t / t_ref - 1) < TOLERANCE
 
 
-@pytest.mark.parametrize("kind", ["plane", "pair"])
+@pytest.mark.parametrize("kind", KINDS)
 def test_elastic_contact_time_at_the_production_time_step(kind):
     """The same impact at e = 1 against Hertz's contact time: the spring alone."""
-    e, _, t, t_ref = _impact(kind, elastic=True)
+    e, _, t, t_ref = _impact(kind, 1.0)
     assert abs(e - 1) < TOLERANCE and abs(t / t_ref - 1) < TOLERANCE
 
 
