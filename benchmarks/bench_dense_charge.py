@@ -2,7 +2,7 @@
 process (not a test: prints figures).
 
     python benchmarks/bench_dense_charge.py [--n 12000] [--unbalance 0.02] [--settle 0.2]
-                                            [--warm 0.02] [--steps 500] [--rounds 4]
+                                            [--warm 0.02] [--steps 500] [--rounds 8]
                                             [--threads 2] [--json]
 
 The charge: ``--n`` grains of configs/paper.yaml's media filled into its bowl and settled
@@ -12,8 +12,9 @@ box (``bench_dem_bed.py``): the same grains, material and time step, poured at r
 settled as long (about the charge's contact density), and the lattice (a lighter load: one
 touching pair a grain where a random bed has two). The three engines run ``--steps``-step
 windows in turn, ``--rounds`` times, so that a machine whose speed wanders does not favour
-one of them; a ratio is of the best windows and, beside it, the median of the ratios of
-windows timed one after the other. Each row also gives the load (``common.contacts``):
+one of them (the charge and the poured box go first in turns, the lattice last); a ratio
+is of the best windows and, beside it, the median of the ratios of windows timed one after
+the other. Each row also gives the load (``common.contacts``):
 neighbour-list entries, touching pairs and wall contacts a grain, and the grains touching
 the bowl's mesh.
 """
@@ -55,7 +56,7 @@ def main() -> None:
     p.add_argument("--settle", type=float, default=0.2, help="s of settling")
     p.add_argument("--warm", type=float, default=0.02, help="s of the bowl's motion before timing")
     p.add_argument("--steps", type=int, default=500)
-    p.add_argument("--rounds", type=int, default=4)
+    p.add_argument("--rounds", type=int, default=8)
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--json", action="store_true", help="one JSON object per line")
     a = p.parse_args()
@@ -63,8 +64,15 @@ def main() -> None:
     engines = beds(a.n, a.unbalance, a.settle, a.warm, a.threads)
     rates = {name: [] for name in engines}
     rebuilds = {name: 0 for name in engines}
-    for _ in range(a.rounds):
-        for name, eng in engines.items():
+    order = list(engines)
+    swapped = [order[1], order[0], *order[2:]]
+    for k in range(a.rounds):
+        # the charge and the poured box take turns at going first, the lattice last: each
+        # of the two follows the lattice in half the rounds and the other in the rest, and
+        # no engine runs twice in a row (a reversed round would let the first and the last
+        # run twice, on caches holding their own data)
+        for name in order if k % 2 == 0 else swapped:
+            eng = engines[name]
             before = eng.rebuilds
             t = time.perf_counter()
             eng.run(a.steps)
