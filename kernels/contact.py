@@ -13,8 +13,9 @@ Forms (as EDEM and LIGGGHTS ``model hertz tangential history``):
   F_t = −S_t·ξ − γ_t·v_t while S_t·|ξ| ≤ μ·|F_n|; beyond, the spring is rescaled to
   S_t·|ξ| = μ·|F_n| and F_t = −S_t·ξ (sliding, no damping) — LIGGGHTS's ``tangential
   history``;
-- damping: γ = −2·√(5/6)·β·√(S·m*), β = ln e / √(ln²e + π²), on the relative velocity
-  predicted for the end of the step (``v_end``; the springs load with the mid-step one);
+- damping: γ = −2·√(5/6)·β·√(S·m*), β = ln e / √(ln²e + π²); the normal dashpot on the
+  relative velocity predicted for the end of the step (``v_end``), γ_n at most 0.5·m*/dt;
+  the tangential one, and the springs' loading, on the mid-step one;
 - rolling: EPSD2 (LIGGGHTS ``rolling_friction epsd2``): a torque spring of stiffness
   k_r = S_t·R*² on the relative rolling rotation, limited by μ_r·R*·|F_n|, no damping;
   or CDT, a constant torque μ_r·R*·F_n,el against the relative rolling velocity.
@@ -41,6 +42,8 @@ ROLLING_CDT = 2
 
 # 2·√(5/6): the Hertz damping prefactor of Tsuji et al. (1992) as written by EDEM/LIGGGHTS
 DAMPING_PREFACTOR = 2.0 * math.sqrt(5.0 / 6.0)
+# the normal dashpot's largest γ_n·dt/m* (hertz_mindlin)
+DAMPING_CAP = 0.5
 
 # The dissipated-work vector a contact returns: one slot a mechanism, J.
 WORK_NORMAL, WORK_TANGENTIAL, WORK_ROLLING = 0, 1, 2
@@ -72,10 +75,10 @@ class Law:
 @real.dataclass
 class Contact:
     """One contact in one step: unit normal ``n`` (towards a), overlap ``delta`` > 0 (m),
-    relative velocity ``v_rel`` at mid-step (m/s; what the springs' increments see), the
-    relative velocity ``v_end`` predicted for the end of the step (the damping's), relative
-    angular velocity ``w_rel`` (rad/s), effective radius ``r_eff`` (m) and mass ``m_eff``
-    (kg)."""
+    relative velocity ``v_rel`` at mid-step (m/s; what the springs' increments and the
+    tangential dashpot see), the relative velocity ``v_end`` predicted for the end of the
+    step (the normal dashpot's, and the damping's work), relative angular velocity
+    ``w_rel`` (rad/s), effective radius ``r_eff`` (m) and mass ``m_eff`` (kg)."""
 
     n: vec3
     delta: float
@@ -133,17 +136,21 @@ def hertz_mindlin(c: Contact, law: Law, hist: History, dt):
     s_n = 2.0 * e_star * sqrt_rd
     s_t = 8.0 * g_star * sqrt_rd
     root = ti.sqrt(sqrt_rd * m_eff)
-    gamma_n = damp_n * root  # = −2·√(5/6)·β·√(S_n·m*)
+    # = −2·√(5/6)·β·√(S_n·m*), at most DAMPING_CAP·m*/dt: a dashpot on the predicted
+    # velocity (below) is unstable at any stiffness once γ·dt/m* reaches 1, and at 0.5 it
+    # stays stable to ω·dt = 1.41 (a contact of two steps). At the steps the runs take it
+    # does not bind (about 0.3 for e = 0.01 at 10 m/s)
+    gamma_n = ti.min(damp_n * root, DAMPING_CAP * m_eff / dt)
     gamma_t = damp_t * root  # = −2·√(5/6)·β·√(S_t·m*)
 
     vn = v_rel.dot(n)  # < 0 while approaching
     vn_end = v_end.dot(n)
     fn_elastic = (2.0 / 3.0) * s_n * delta  # = 4/3·E*·√R*·δ^{3/2}
     fn = fn_elastic - gamma_n * vn_end
-    # The damping force F_k+1 is that of the velocity at t_k+1, predicted (v_end); with the
-    # mid-step velocity it lags by dt/2, which acts as a mass lowered by γ·dt/2 and shortens
-    # a damped impact by an error of first order in dt (2 % at the default dt). Its work:
-    # velocity Verlet gives the bodies ½(F_k + F_k+1)·Δx, which is F_k+1 times the
+    # The normal damping force F_k+1 is that of the velocity at t_k+1, predicted (v_end);
+    # with the mid-step velocity it lags by dt/2, which acts as a mass lowered by γ·dt/2 and
+    # shortens a damped impact by an error of first order in dt (2 % at the default dt).
+    # Its work: velocity Verlet gives the bodies ½(F_k + F_k+1)·Δx, which is F_k+1 times the
     # end-of-step velocity summed over steps.
     work_n = gamma_n * vn_end * vn_end * dt
 
@@ -167,9 +174,12 @@ def hertz_mindlin(c: Contact, law: Law, hist: History, dt):
         slip = ft_max * xi_mag * (1.0 - scale)
         work_t += slip
     else:
-        vt_end = v_end - vn_end * n  # (as the normal damping: the end of the step's)
-        ft -= gamma_t * vt_end
-        work_t += gamma_t * vt_end.norm_sqr() * dt
+        # the tangential dashpot keeps the mid-step velocity: the contact's tangential mass
+        # is 2/7 of m* (the spheres' rotation takes the rest), so γ_t·dt over it is 3.5 times
+        # the normal's, and on the predicted velocity an e = 0.01 grain hitting a rough
+        # plane at 45° and 10 m/s came off with a third of its spin at the default step
+        ft -= gamma_t * vt
+        work_t += gamma_t * vt.dot(v_end - vn_end * n) * dt
 
     # rolling resistance on the tangential part of the relative rotation
     wt = w_rel - w_rel.dot(n) * n

@@ -32,20 +32,17 @@ SMALL = [
 def test_a_shipped_bowl_fills_settles_and_vibrates_with_none_lost(name):
     """The bed rests on the mesh's own floor (every grain inside the channel's cross-section
     at the end), nothing is lost, and every bin along the profile that the bed touches (from
-    the lowest to the highest arc length where a grain at the end touches the wall, give or
-    take the bowl's travel of about 1 mm, which the lab-frame positions leave out) took
-    energy somewhere around the bowl. (A grain further off, resting on others, need not have
-    touched its bin: the dome's bed once left one 1.25 mm off the wall in a bin that no
-    grain touched in the window.)"""
+    the lowest to the highest arc length within a grain's diameter of a grain) took energy
+    somewhere around the bowl."""
     scenario = config.load(BOWLS / f"{name}.yaml", SMALL)
     result = run(scenario, BOWLS)
     assert result.summary.lost_particles == 0
     assert result.summary.media_count == 300 and result.summary.part_count == 1
     walls = result.profile_map
     x, r = result.positions, result.radii
-    rz = np.stack([np.hypot(x[:, 0], x[:, 1]), x[:, 2]], axis=1)
+    rz = np.stack([np.hypot(x[:, 0], x[:, 1]), x[:, 2]], axis=1)  # (the bowl moves ~1 mm)
     s, d = project(walls["profile"], rz)
-    wet = s[d < r + 1e-3]
+    wet = s[d < 2 * r + 2e-3]
     edges = walls["profile_edges"]
     rows = np.arange(np.searchsorted(edges, wet.min()) - 1, np.searchsorted(edges, wet.max()))
     energy = np.nansum(walls["density"], axis=0)

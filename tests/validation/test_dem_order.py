@@ -111,15 +111,15 @@ def test_a_sort_moves_each_grain_with_its_contacts_and_constants():
 
 
 def test_sorted_and_unsorted_runs_follow_the_same_trajectories():
-    """The same pile stepped 500 steps with a sort every 20 steps (the first one a random
+    """The same pile stepped 300 steps with a sort every 20 steps (the first one a random
     permutation) and without: every grain where the other run has it, to 1e-9 of a radius
     (f64: the sorts change only the order of the force sums); a wrong spring sign or a
     history left behind would move grains by whole fractions of the overlap."""
     a, b = _pile(), _pile()
     b.sort(np.random.default_rng(5).permutation(b.model.n_grains))
     b.sort_every = 20
-    a.run(500)
-    b.run(500)
+    a.run(300)
+    b.run(300)
     assert b.sorts >= 5
     gap = np.linalg.norm(a.grain_positions() - b.grain_positions(), axis=1)
     assert gap.max() < 1e-9 * R

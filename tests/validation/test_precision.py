@@ -51,6 +51,7 @@ from vibrobowl import config
 from vibrobowl.dem.materials import damping_beta, effective_moduli
 from vibrobowl.dem.model import Plane
 from vibrobowl.dem.setup import time_step
+from vibrobowl.kernels import views
 from vibrobowl.simulate import run
 
 V0 = 0.5  # m/s, approach speed (test_dem_contact.py's)
@@ -121,6 +122,68 @@ def test_elastic_contact_time_at_the_production_time_step(kind):
     """The same impact at e = 1 against Hertz's contact time: the spring alone."""
     e, _, t, t_ref = _impact(kind, 1.0)
     assert abs(e - 1) < TOLERANCE and abs(t / t_ref - 1) < TOLERANCE
+
+
+@pytest.mark.parametrize("fraction", [0.8, 1.0])
+@pytest.mark.parametrize("restitution", [0.01, 0.1])
+@pytest.mark.parametrize("kind", KINDS)
+def test_no_impact_gains_energy_at_the_coarsest_time_step(kind, restitution, fraction):
+    """At the coarsest steps the configuration allows (``rayleigh_fraction`` up to 1: three
+    to six steps a contact), a nearly plastic impact is far from its e, but it rebounds
+    slower than it came. The normal dashpot on the predicted velocity is unstable once
+    γ_n·dt/m* reaches 1, whatever the stiffness, and is held below it
+    (``contact.DAMPING_CAP``): without that, four of these eight came out faster than they
+    came in (1.18–1.73 of the approach speed; the dashpot on the mid-step velocity, before,
+    three: 1.22, 1.73 and 1.22 at 1.0)."""
+    scenario = config.load(
+        QUICK,
+        [
+            f"contacts.default.restitution={restitution}",
+            f"simulation.rayleigh_fraction={fraction}",
+        ],
+    )
+    r = float(scenario.media.radius)
+    dt = time_step(scenario.simulation, [r], [scenario.media.material], scenario.materials)
+    plane = Plane((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), scenario.bowl.material)
+    eng, _ = collide(kind, V0, dt, radius=r, plane=plane, precision="f32", scenario=scenario)
+    assert 0.0 < rebound(kind, eng, plane) / V0 < 1.0
+
+
+@pytest.mark.parametrize("speed", [1.0, 10.0])
+def test_a_nearly_plastic_grain_thrown_at_a_rough_plane_comes_off_rolling(speed):
+    """quick.yaml's grain (e = 0.01, μ = 1, no rolling resistance) onto the bowl's steel at
+    45° and the default step: it sticks, and leaves rolling at 5/7 of its tangential speed
+    (the tangential impulse that makes v_t = ω·r) within 3 % (−0.2 % and −1.3 %). The
+    tangential dashpot keeps the mid-step velocity: on the predicted one (its γ_t·dt over
+    the contact's tangential mass, 2/7 of m*, is 3.5 times the normal's) this fails at 10
+    m/s (tests/helpers/dem.py's softer grain left with 1.33 of that speed and 0.28 of the
+    spin)."""
+    from helpers.dem import engine
+
+    sets = ["restitution=0.01", "friction=1.0", "rolling_friction=0.0"]
+    scenario = config.load(QUICK, [f"contacts.default.{s}" for s in sets])
+    r = float(scenario.media.radius)
+    dt = time_step(scenario.simulation, [r], [scenario.media.material], scenario.materials)
+    plane = Plane((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), scenario.bowl.material)
+    along = speed / math.sqrt(2.0)
+    eng = engine(
+        [[0.0, 0.0, r + 1e-6]],
+        [[along, 0.0, -along]],
+        radius=r,
+        planes=[plane],
+        dt=dt,
+        precision="f32",
+        scenario=scenario,
+    )
+    for _ in range(2000):  # (10 steps at a time, until it is off the plane)
+        eng.run(10)
+        if views.read(eng.state.x)[0, 2] > r + 1e-5:
+            break
+    v, w = views.read(eng.state.v)[0], views.read(eng.state.w)[0]
+    rolling = 5.0 / 7.0 * along
+    assert v[2] > 0.0  # off the plane, upwards
+    assert abs(v[0] / rolling - 1) < 0.03, v
+    assert abs(w[1] * r / rolling - 1) < 0.03, w
 
 
 @pytest.mark.parametrize("precision", ["f64", "f32"])
