@@ -2,11 +2,12 @@
 
 A contact has two sides, a (the body the force acts on) and b (a particle, or a wall).
 Each side brings its :class:`Side` — velocity and angular velocity at mid-step (what the
-springs' increments see) and predicted for the end of the step (what the damping sees) — and
-its arm: the distance from its centre to the contact point along the normal. The relative
-motion at the contact point, the material pair's :class:`~.contact.Law` and the law itself
-are then one code path for sphere–sphere, sphere–plane and sphere–triangle contacts (a
-wall's side is given at the contact point already).
+springs and the tangential dashpot see) and predicted for the end of the step (what the
+normal dashpot and the damping's work take) — and its arm: the distance from its centre
+to the contact point along the normal. The relative motion at the contact point, the
+material pair's :class:`~.contact.Law` and the law itself are then one code path for
+sphere–sphere, sphere–plane and sphere–triangle contacts (a wall's side is given at the
+contact point already).
 
 Fields used: model ``m`` (the material-pair tables).
 """

@@ -138,9 +138,10 @@ def hertz_mindlin(c: Contact, law: Law, hist: History, dt):
     root = ti.sqrt(sqrt_rd * m_eff)
     # = −2·√(5/6)·β·√(S_n·m*), at most DAMPING_CAP·m*/dt: a dashpot on the predicted
     # velocity (below) is unstable at any stiffness once γ·dt/m* reaches 1, and at 0.5 it
-    # stays stable to ω·dt = 1.41 (a contact of two steps). At the steps the runs take it
-    # does not bind (about 0.3 for e = 0.01 at 10 m/s)
-    gamma_n = ti.min(damp_n * root, DAMPING_CAP * m_eff / dt)
+    # stays stable to ω·dt = 1.41 (a contact of two steps). At the default step it binds
+    # only for nearly plastic, fast contacts (e = 0.01 grain on grain at 10 m/s). (1/dt is
+    # the same for every contact of a launch: a product here, not a division.)
+    gamma_n = ti.min(damp_n * root, DAMPING_CAP * m_eff * (1.0 / dt))
     gamma_t = damp_t * root  # = −2·√(5/6)·β·√(S_t·m*)
 
     vn = v_rel.dot(n)  # < 0 while approaching
@@ -177,7 +178,8 @@ def hertz_mindlin(c: Contact, law: Law, hist: History, dt):
         # the tangential dashpot keeps the mid-step velocity: the contact's tangential mass
         # is 2/7 of m* (the spheres' rotation takes the rest), so γ_t·dt over it is 3.5 times
         # the normal's, and on the predicted velocity an e = 0.01 grain hitting a rough
-        # plane at 45° and 10 m/s came off with a third of its spin at the default step
+        # plane at 45° and 10 m/s at the default step came off with 1.33 of the rolling
+        # speed and 0.28 of its spin
         ft -= gamma_t * vt
         work_t += gamma_t * vt.dot(v_end - vn_end * n) * dt
 

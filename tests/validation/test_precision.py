@@ -24,9 +24,9 @@ grains      −0.94 %, +0.93 %  −1.58 %, +0.46 %  +1.19 %, −0.09 %  +0.26 %,
 ==========  ================  ================  ================  ===============
 
 (restitution, damped contact time), and at e = 1 the contact time −0.15 % and −0.19 %
-against Hertz's; f64 gives the same figures to the digits shown. The damping force takes
-the velocity predicted for the end of the step (kernels/contact.py). With the mid-step
-velocity instead (to 2026-12-24) the damping lagged by half a step, an error of first
+against Hertz's; f64 gives the same figures to the digits shown. The normal damping force
+takes the velocity predicted for the end of the step (kernels/contact.py). With the
+mid-step velocity instead (to 2026-12-24) the damping lagged by half a step, an error of first
 order in dt: at e = 0.5 the contact came out −1.83 % and −2.02 % short (the plane: −1.83,
 −0.81, −0.36, −0.16, −0.09 % at dt, dt/2, dt/4, dt/8, dt/16), at e = 0.2 −2.51 % and −2.75 %,
 and an e = 0.05 contact rebounded 19–23 % too slowly; seven of these cases failed then.
