@@ -266,19 +266,22 @@ def bowl_runs():
     """The scene (SCENE) for each seed in each precision, through the run the CLI makes:
     {precision: [observables per seed]}; prints them with each precision's mean and range.
 
-    Measured (2026-12-17, one thread; mean and range over seeds 1–3, the dissipated
+    Measured (2026-12-25, one thread; mean and range over seeds 1–3, the dissipated
     energies over the 0.4 s of vibration):
 
     ========================  ============================  ============================
     observable                f32                           f64
     ========================  ============================  ============================
-    circulation, rad/s        −0.472 (−0.502 – −0.447)      −0.491 (−0.585 – −0.430)
-    parts' shear CoV          40.7 (28.4 – 55.1)            30.7 (25.4 – 36.6)
-    energy balance error      0.0131 (0.0129 – 0.0135)      0.0135 (0.0125 – 0.0145)
-    dissipated, normal, J     0.0857 (0.0852 – 0.0864)      0.0857 (0.0844 – 0.0874)
-    dissipated, tangential    0.01775 (0.01755 – 0.0179)    0.01698 (0.01595 – 0.01763)
-    dissipated, rolling       0.00500 (0.00492 – 0.00509)   0.00485 (0.00470 – 0.00503)
+    circulation, rad/s        −0.470 (−0.485 – −0.445)      −0.479 (−0.513 – −0.445)
+    parts' shear CoV          27.3 (21.3 – 36.0)            30.2 (23.0 – 38.7)
+    energy balance error      0.0140 (0.0134 – 0.0144)      0.0144 (0.0142 – 0.0145)
+    dissipated, normal, J     0.0863 (0.0844 – 0.0882)      0.0863 (0.0830 – 0.0888)
+    dissipated, tangential    0.01765 (0.01658 – 0.01845)   0.01786 (0.01772 – 0.01797)
+    dissipated, rolling       0.00506 (0.00484 – 0.00526)   0.00501 (0.00483 – 0.00511)
     ========================  ============================  ============================
+
+    (With the lagging normal dashpot, 2026-12-17: circulation −0.472 and −0.491, shear CoV
+    40.7 and 30.7, balance error 0.0131 and 0.0135, dissipated normal 0.0857 and 0.0857 J.)
 
     Five seeds of each (a probe before this test was written): circulation −0.472
     (sd 0.023) against −0.484 (sd 0.060) rad/s, shear CoV 36.1 (sd 11.5) against 29.6
