@@ -234,6 +234,9 @@ def walls(m: ti.template(), s: ti.template(), ws: ti.template(), i, dt, k, step)
     listing = 0  # a full scan: the faces it lists so far
     radius = ti.cast(m.radius[i], ti.f64)
     near = radius * (1.0 + WALL_MARGIN)  # (a face nearer is listed)
+    # a full scan rejects only the faces farther than the list's reach, so that it lists by
+    # their distance; a listed face is tested for contact alone
+    test = ti.select(from_list == 0, near, radius)
     faces_touched = 0
     best_active, best_inactive = -1, -1
     depth_active, depth_inactive = 0.0, 0.0
@@ -262,10 +265,7 @@ def walls(m: ti.template(), s: ti.template(), ws: ti.template(), i, dt, k, step)
                 else:
                     face = m.face_cell_ids[first + at]
                 # cheap rejections first: the face's bounding sphere, then its plane (each
-                # a lower bound on the distance, for the skip above); a full scan rejects
-                # only the faces farther than the list's reach, so that it lists by their
-                # distance
-                test = ti.select(from_list == 0, near, radius)
+                # a lower bound on the distance, for the skip above), both at ``test``
                 reach = test + m.face_bound[face]
                 rel = x - m.face_centre[face]
                 height = ti.abs(rel.dot(m.face_normal[face]))

@@ -58,6 +58,17 @@ V0 = 0.5  # m/s, approach speed (test_dem_contact.py's)
 TOLERANCE = 0.02  # relative, on the restitution and on the contact duration
 
 
+def _quick(sets):
+    """quick.yaml with the overrides ``sets``: (scenario, its grains' radius in m, the time
+    step its runs take, the bowl's steel as the plane z = 0)."""
+    scenario = config.load(QUICK, sets)
+    media = scenario.media
+    r = float(media.radius)
+    dt = time_step(scenario.simulation, [r], [media.material], scenario.materials)
+    plane = Plane((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), scenario.bowl.material)
+    return scenario, r, dt, plane
+
+
 @functools.cache
 def _impact(kind, restitution=None):
     """One head-on impact of quick.yaml's media at V0 and the time step its runs take, in
@@ -66,18 +77,16 @@ def _impact(kind, restitution=None):
     (the configured e, and :func:`helpers.dem.damped_hertz_impact`'s duration); at
     ``restitution`` 1 (else quick.yaml's e, or the one given), Hertz's contact time."""
     sets = [] if restitution is None else [f"contacts.default.restitution={restitution}"]
-    scenario = config.load(QUICK, sets)
+    scenario, r, dt, plane = _quick(sets)  # (dt: the runs' own rule)
     sim, media = scenario.simulation, scenario.media
     assert sim.precision == config.Simulation().precision == "f32"  # the default precision
-    r, mat = float(media.radius), scenario.materials[media.material]
+    mat = scenario.materials[media.material]
     other = media.material if kind == "pair" else scenario.bowl.material
     e = scenario.contact(media.material, other).restitution
     assert restitution is None or e == restitution
-    dt = time_step(sim, [r], [media.material], scenario.materials)  # the runs' own rule
     m = mat.density * 4.0 / 3.0 * math.pi * r**3
     m_eff, r_eff = (m / 2, r / 2) if kind == "pair" else (m, r)
     e_star, _ = effective_moduli(mat, scenario.materials[other])
-    plane = Plane((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), scenario.bowl.material)
     eng, overlaps = collide(
         kind, V0, dt, radius=r, plane=plane, precision=sim.precision, scenario=scenario
     )
@@ -135,16 +144,8 @@ def test_no_impact_gains_energy_at_the_coarsest_time_step(kind, restitution, fra
     (``contact.DAMPING_CAP``): without that, four of these eight came out faster than they
     came in (1.18–1.73 of the approach speed; the dashpot on the mid-step velocity, before,
     three: 1.22, 1.73 and 1.22 at 1.0)."""
-    scenario = config.load(
-        QUICK,
-        [
-            f"contacts.default.restitution={restitution}",
-            f"simulation.rayleigh_fraction={fraction}",
-        ],
-    )
-    r = float(scenario.media.radius)
-    dt = time_step(scenario.simulation, [r], [scenario.media.material], scenario.materials)
-    plane = Plane((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), scenario.bowl.material)
+    sets = [f"contacts.default.restitution={restitution}"]
+    scenario, r, dt, plane = _quick([*sets, f"simulation.rayleigh_fraction={fraction}"])
     eng, _ = collide(kind, V0, dt, radius=r, plane=plane, precision="f32", scenario=scenario)
     assert 0.0 < rebound(kind, eng, plane) / V0 < 1.0
 
@@ -161,10 +162,7 @@ def test_a_nearly_plastic_grain_thrown_at_a_rough_plane_comes_off_rolling(speed)
     from helpers.dem import engine
 
     sets = ["restitution=0.01", "friction=1.0", "rolling_friction=0.0"]
-    scenario = config.load(QUICK, [f"contacts.default.{s}" for s in sets])
-    r = float(scenario.media.radius)
-    dt = time_step(scenario.simulation, [r], [scenario.media.material], scenario.materials)
-    plane = Plane((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), scenario.bowl.material)
+    scenario, r, dt, plane = _quick([f"contacts.default.{s}" for s in sets])
     along = speed / math.sqrt(2.0)
     eng = engine(
         [[0.0, 0.0, r + 1e-6]],
