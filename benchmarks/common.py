@@ -57,7 +57,8 @@ def settled_bed(scenario, n: int, settle: float):
 def contacts(eng) -> dict:
     """The load of a step, a grain: neighbour-list entries, touching pairs (each once, by
     the history in its lower id's entry; only the rows in use are read) and wall contacts
-    (a grain's wall slots in use with a history)."""
+    (a grain's wall slots in use: keyed by an element; a slot whose contact ended keeps its
+    last history, so the history alone counts every slot a grain has used)."""
     import numpy as np
 
     from vibrobowl.kernels import views
@@ -76,7 +77,7 @@ def contacts(eng) -> dict:
     return {
         "entries_per_grain": float(count.sum()) / n,
         "touching_pairs_per_grain": float((views.read(s.hist_st)[at] > 0.0).sum()) / n,
-        "wall_contacts_per_grain": float((views.read(s.wall_st, n) > 0.0).sum()) / n,
+        "wall_contacts_per_grain": float((views.read(s.wall_id, n) >= 0).sum()) / n,
     }
 
 
