@@ -46,7 +46,14 @@ import numpy as np
 import pytest
 
 from helpers import QUICK
-from helpers.dem import collide, contact_duration, damped_hertz_impact, hertz_impact, rebound
+from helpers.dem import (
+    collide,
+    contact_duration,
+    damped_hertz_impact,
+    engine,
+    hertz_impact,
+    rebound,
+)
 from vibrobowl import config
 from vibrobowl.dem.materials import damping_beta, effective_moduli
 from vibrobowl.dem.model import Plane
@@ -159,8 +166,6 @@ def test_a_nearly_plastic_grain_thrown_at_a_rough_plane_comes_off_rolling(speed)
     the contact's tangential mass, 2/7 of m*, is 3.5 times the normal's) this fails at 10
     m/s (tests/helpers/dem.py's softer grain left with 1.33 of that speed and 0.28 of the
     spin)."""
-    from helpers.dem import engine
-
     sets = ["restitution=0.01", "friction=1.0", "rolling_friction=0.0"]
     scenario, r, dt, plane = _quick([f"contacts.default.{s}" for s in sets])
     along = speed / math.sqrt(2.0)
