@@ -19,7 +19,7 @@ from .status import FLAG_LONG_ROW, FLAG_NEIGHBOUR_OVERFLOW, STATUS_ESCAPED
 
 
 @ti.func
-def clamped_cell(x, lo, size, dims: ti.template()):
+def clamped_cell(x, lo, size, dims):
     """Integer coordinates of the cell of a grid (origin ``lo``, cell ``size``, ``dims``
     cells) holding position ``x``, clamped into the grid."""
     # one division, not one a coordinate (no fast-math: each is a real f64 division, in
@@ -37,12 +37,13 @@ def clamped_cell(x, lo, size, dims: ti.template()):
 @ti.func
 def cell_coords(m: ti.template(), x):
     """Cell coordinates of position ``x`` (f64) in the particles' grid."""
-    return clamped_cell(x, m.domain_lo[None], m.cell_size[None], m.grid_dims)
+    return clamped_cell(x, m.domain_lo[None], m.cell_size[None], m.grid_n[None])
 
 
 @ti.func
 def cell_index(m: ti.template(), c):
-    return (c[2] * m.grid_dims[1] + c[1]) * m.grid_dims[0] + c[0]
+    dims = m.grid_n[None]
+    return (c[2] * dims[1] + c[1]) * dims[0] + c[0]
 
 
 @ti.func
@@ -52,7 +53,7 @@ def count_neighbours(m: ti.template(), s: ti.template(), ws: ti.template()):
     than the slots, which :func:`fill_long_rows` must write before it). The rebuild's
     first kernel (:func:`.step.bind`)."""
     ti.loop_config(serialize=m.serial)
-    for c in range(m.n_cells):
+    for c in range(m.cells[None]):
         ws.cell_count[c] = 0
     ti.loop_config(serialize=m.serial)
     for i in range(m.grains[None]):  # (clump members are not binned)
@@ -60,7 +61,7 @@ def count_neighbours(m: ti.template(), s: ti.template(), ws: ti.template()):
         ws.particle_cell[i] = c
         ti.atomic_add(ws.cell_count[c], 1)
     ti.loop_config(serialize=True)  # prefix sum (ti.algorithms' scans fail on the CPU backend)
-    for c in range(m.n_cells):
+    for c in range(m.cells[None]):
         start = 0
         if c > 0:
             start = ws.cell_start[c - 1] + ws.cell_count[c - 1]
@@ -201,15 +202,16 @@ def _scan_neighbours(
     # the stencil row by row: the cells of a row (same y, z) are consecutive in the grid,
     # so their grains are one range of the cell-sorted arrays
     x_lo = ti.max(home[0] - half, 0)
-    x_hi = ti.min(home[0] + half, m.grid_dims[0] - 1)
+    dims = m.grid_n[None]
+    x_hi = ti.min(home[0] + half, dims[0] - 1)
     # (looped dynamically: static unrolling compiles slowly; and two loops, not one over
     # side² rows split by k % side and k // side: in a model with clumps the side is known
     # at run time only, and those were two integer divisions a row)
     for dz in range(layers):
         for dy in range(side):
             cy, cz = home[1] + dy - half, home[2] + dz - half
-            if 0 <= cy < m.grid_dims[1] and 0 <= cz < m.grid_dims[2]:
-                row_cell = (cz * m.grid_dims[1] + cy) * m.grid_dims[0]
+            if 0 <= cy < dims[1] and 0 <= cz < dims[2]:
+                row_cell = (cz * dims[1] + cy) * dims[0]
                 first, last = row_cell + x_lo, row_cell + x_hi
                 for idx in range(ws.cell_start[first], ws.cell_start[last] + ws.cell_count[last]):
                     count = _consider(

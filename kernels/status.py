@@ -51,7 +51,8 @@ def over_floor(m: ti.template(), x):
     ix, iy = ti.cast(ti.floor(rel[0]), ti.i32), ti.cast(ti.floor(rel[1]), ti.i32)
     over = False
     floor = ti.cast(0.0, ti.f64)
-    if 0 <= ix < m.foot_dims[0] and 0 <= iy < m.foot_dims[1]:
+    dims = m.foot_n[None]
+    if 0 <= ix < dims[0] and 0 <= iy < dims[1]:
         low = m.foot_floor[ix, iy]
         over = low < 1.0e38  # (src/vibrobowl/dem/model.py FOOT_NONE where no floor)
         floor = ti.cast(low, ti.f64)
@@ -82,7 +83,7 @@ def follow(m: ti.template(), s: ti.template(), ws: ti.template(), i, x):
 def classify(m: ti.template(), s: ti.template(), ws: ti.template(), k: ti.i32):
     """Initial statuses in frame k: over the footprint, in the bowl; elsewhere, outside."""
     for i in range(m.count[None]):
-        if ti.static(m.n_faces > 0):
+        if ti.static(m.has_mesh):
             if s.status[i] != STATUS_ESCAPED:
                 s.status[i] = STATUS_OUTSIDE
                 over, _ = over_floor(m, to_body(ws, s.x[i], k))

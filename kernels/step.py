@@ -209,7 +209,7 @@ def _forces(
             force += tot.force
             torque += tot.torque
             ww = tot.works
-            if ti.static(m.n_faces > 0):
+            if ti.static(m.has_mesh):
                 if tot.touched != 0:  # (the charge's force and moment on the bowl)
                     lever = s.x[i] - ws.frame_c[frame]
                     on = machine.booked(tot.force - tot.lab_f, tot.torque - tot.lab_t, lever)

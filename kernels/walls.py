@@ -190,21 +190,16 @@ def walls(m: ti.template(), s: ti.template(), ws: ti.template(), i, dt, k, step)
     first, faces = 0, 0  # the grain's cell's entries in the face grid
     feature = 0  # 1: the edge/vertex contact's turn (after the faces)
     c = -1
-    if ti.static(m.n_faces > 0):
+    if ti.static(m.has_mesh):
         rot = ws.frame_R[k]
         x = to_body(ws, s.x[i], k)
         status = s.status[i]
         c = _mesh_cell(m, x)
         if ti.static(m.clump_rows > 0):
             if m.owner[i] >= 0:  # a member: the grid of the members' reach
-                cb = clamped_cell(
-                    x, m.member_mesh_lo[None], m.member_mesh_cell[None], m.member_mesh_dims
-                )
-                c = (
-                    m.member_mesh_base
-                    + (cb[2] * m.member_mesh_dims[1] + cb[1]) * (m.member_mesh_dims[0])
-                    + cb[0]
-                )
+                nb = m.member_n[None]
+                cb = clamped_cell(x, m.member_mesh_lo[None], m.member_mesh_cell[None], nb)
+                c = m.member_base[None] + (cb[2] * nb[1] + cb[1]) * nb[0] + cb[0]
         # a grain in the bowl below the mesh's top stays in it unless it goes through a
         # wall: that check (the footprint raster) runs on every FOLLOW_EVERY-th step of
         # it, staggered, and not at all in a cell inside the bowl away from the faces
@@ -256,7 +251,7 @@ def walls(m: ti.template(), s: ti.template(), ws: ti.template(), i, dt, k, step)
             delta, material = plane_overlap(m, s, i, j)
             if delta > 0.0:
                 element, normal = j, m.plane_normal[j]
-        elif ti.static(m.n_faces > 0):  # (not compiled for a model without a mesh)
+        elif ti.static(m.has_mesh):  # (not compiled for a model without a mesh)
             if j < m.n_planes + faces:
                 at = j - m.n_planes
                 face = 0
@@ -316,7 +311,7 @@ def walls(m: ti.template(), s: ti.template(), ws: ti.template(), i, dt, k, step)
             if element >= m.n_planes:
                 normal, wall = wall_point(ws, rot, n_body, q_body, k)
             tot = wall_contact(m, s, ws, i, element, normal, delta, material, wall, dt, tot, fresh)
-    if ti.static(m.n_faces > 0):
+    if ti.static(m.has_mesh):
         if feature == 1 and from_list == 0:  # scanned: remember where, which faces were
             # near, and how far the others were
             ws.wall_cell[i] = c
@@ -367,7 +362,7 @@ def wall_overlap(m: ti.template(), s: ti.template(), ws: ti.template(), i, eleme
     material = m.mesh_material
     if element < m.n_planes:
         delta, material = plane_overlap(m, s, i, element)
-    elif ti.static(m.n_faces > 0):
+    elif ti.static(m.has_mesh):
         face = element - m.n_planes
         x = to_body(ws, s.x[i], k)
         q, _ = closest_point(
@@ -388,8 +383,9 @@ def plane_overlap(m: ti.template(), s: ti.template(), i, p):
 @ti.func
 def _mesh_cell(m: ti.template(), x):
     """Index of the wall mesh's grid cell holding position x (clamped into the grid)."""
-    c = clamped_cell(x, m.mesh_lo[None], m.mesh_cell[None], m.mesh_dims)
-    return (c[2] * m.mesh_dims[1] + c[1]) * m.mesh_dims[0] + c[0]
+    dims = m.mesh_n[None]
+    c = clamped_cell(x, m.mesh_lo[None], m.mesh_cell[None], dims)
+    return (c[2] * dims[1] + c[1]) * dims[0] + c[0]
 
 
 @ti.func

@@ -235,7 +235,8 @@ def estimate(scenario: Scenario, count: int | None = None, mesh=None, templates=
     # the footprint raster at a quarter of the smallest radius, at most _MAX_CELLS a side
     span = max(float(hi[0]) - float(lo[0]), float(hi[1]) - float(lo[1]))
     pixel = max(0.25 * r_small, span / (_MAX_CELLS - 4))
-    raster = (math.ceil(span / pixel + 4.0) + 1) ** 2
+    side = math.ceil(span / pixel + 4.0) + 1
+    raster = side**2
     snapshots = math.floor(sim.longest / scenario.output.snapshot_interval) + 1
     base, per_slot, per_wall = _PARTICLE_BYTES[sim.precision]
     particle = base + per_slot * sim.neighbor_slots + per_wall * sim.wall_slots
@@ -254,9 +255,11 @@ def estimate(scenario: Scenario, count: int | None = None, mesh=None, templates=
     total = (
         rows * particle
         + part_faces * PART_FACE_BYTES
-        + faces * FACE_BYTES
-        + cells * CELL_BYTES
-        + raster * RASTER_BYTES
+        # (the mesh's and the grid's fields are as long as their need rounded up as the
+        # rows are: dem.model._rounded)
+        + (rows_for(faces) if faces else 0) * FACE_BYTES
+        + rows_for(cells) * CELL_BYTES
+        + rows_for(side) ** 2 * RASTER_BYTES
         + snapshots * grains * SNAPSHOT_BYTES
         + bins * MAP_BYTES_PER_BIN
         + ode_bytes

@@ -3,7 +3,12 @@
 nearby counts share their kernels: such a model steps to the same bits as one of exactly
 its particles, and a model of another count of grains or parts with the same rows compiles
 no kernel — no kernel compiles a count in. So a free model with more rows serves a model
-asked for fewer (the pool: vibrobowl.dem.model.Model.__new__), with the bits of a new one."""
+asked for fewer (the pool: vibrobowl.dem.model.Model.__new__), with the bits of a new one.
+
+The same holds for the grids' and the wall mesh's fields (vibrobowl.dem.model._rounded):
+their lengths are rounded up and the sizes in use (grid dimensions, cells, faces) are read
+at run time, so a free model serves a run of another grain size or bowl — other grids and footprint
+raster — when its fields are long enough."""
 
 import numpy as np
 import pytest
@@ -52,8 +57,9 @@ def _run(sets: list, exact: bool, monkeypatch, served: bool = False) -> dict:
     those rows unless ``served``: then the pool may hand out a free one with more."""
     scenario = config.load(QUICK, [*sets, "simulation.threads=1"])
     with monkeypatch.context() as patch:
-        if exact:  # (the rows of exactly what it holds, as Model.build gives by default)
+        if exact:  # (the rows of exactly what it holds, fields exactly as long as it needs)
             patch.setattr(model_module, "_spare_rows", lambda *_: (None, None, None))
+            patch.setattr(model_module, "_rounded", lambda lengths: lengths)
             if not served:
                 patch.setattr(model_module, "_fits", lambda *_: False)
         model, state, dt, mesh = media_in_bowl(scenario, motion=MOTION)
@@ -67,6 +73,8 @@ def _run(sets: list, exact: bool, monkeypatch, served: bool = False) -> dict:
     saved = state.to_numpy()
     return {
         "rows": (model.rows, model.clump_rows),
+        "lengths": model._pool_key[2],
+        "grid": (model.grid_dims, model.mesh_dims, model.member_mesh_dims, model.foot_dims),
         "particles": model.n,
         "parts": model.n_clumps,
         "x": eng.grain_positions(),
@@ -143,6 +151,32 @@ def test_a_free_model_with_more_rows_serves_fewer_compiles_nothing_and_steps_to_
     assert served["rows"][0] > 344  # (not a new model of exactly its rows)
     exact = _run(["media.count=250"], True, monkeypatch)
     assert exact["rows"] == (344, 3)
+    _same(served, exact)
+
+
+@pytest.mark.slow
+def test_a_free_model_serves_another_grain_size_compiles_nothing_and_steps_to_its_bits(
+    monkeypatch,
+):
+    """Grains of 3.3 mm instead of 3 mm in a bowl of a 47 mm tube instead of 50 mm: another
+    broad-phase grid, wall grid (the grains' and the parts' members') and footprint raster,
+    whose fields the first run's model (or a longer one an earlier test left) holds. Served
+    that model, the run compiles nothing and gives the bits of a model whose every field is
+    exactly as long as it needs."""
+    with pool.scope():
+        first = _run(FIRST, False, monkeypatch)
+    before = _compiled()
+    coarse = [*FIRST, "media.radius=0.0033", "bowl.tube_radius=0.047"]
+    with pool.scope():
+        served = _run(coarse, False, monkeypatch)
+    assert _compiled() - before <= 3  # (the reused objects' zeroing, as above)
+    exact = _run(coarse, True, monkeypatch)
+    # (other grids and raster, served by longer fields than its own)
+    assert all(a != b for a, b in zip(exact["grid"], first["grid"]))
+    assert served["grid"] == exact["grid"]
+    assert all(s >= e for s, e in zip(served["lengths"], exact["lengths"]))
+    assert served["lengths"] != exact["lengths"]
+    assert served["walls"][:, IMPACTS].sum() > 100
     _same(served, exact)
 
 

@@ -39,9 +39,9 @@ class Workspace:
     def __init__(self, model: Model):
         F = pool.Fields(self)  # (a reused one, vibrobowl.dem.pool: its own fields, zeroed)
         n, c, fp = model.rows, model.capacity, model.fp
-        self.cell_count = F.scalar(ti.i32, model.n_cells)
-        self.cell_start = F.scalar(ti.i32, model.n_cells)
-        self.cell_cursor = F.scalar(ti.i32, model.n_cells)
+        self.cell_count = F.scalar(ti.i32, model.cell_rows)  # (model.cells in use)
+        self.cell_start = F.scalar(ti.i32, model.cell_rows)
+        self.cell_cursor = F.scalar(ti.i32, model.cell_rows)
         self.particle_cell = F.scalar(ti.i32, n)
         self.sorted_ids = F.scalar(ti.i32, n)
         self.sorted_x = F.vector(3, ti.f64, n)  # positions in cell order
@@ -462,7 +462,8 @@ class Engine:
         """The map of each wall element since the start, J (and counts), shape (elements,
         ``maps.N_MAP``; ``vibrobowl.kernels.maps.MAP_*``), open contacts included."""
         walls.flush_wall_energy(self.model, self.state)
-        return views.read(self.state.wall_energy)
+        m = self.model  # (the mesh's faces in use: its field may be longer)
+        return views.read(self.state.wall_energy, m.n_planes + m.n_faces if m.has_mesh else None)
 
     def energies(self) -> dict[str, float]:
         """Energy ledger, J: kinetic, potential (gravity, 0 at z = 0), elastic (stored in

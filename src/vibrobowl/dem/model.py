@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import taichi as ti
 
-from ..budget import spare_rows
+from ..budget import rows_for, spare_rows
 from ..config import Machine, Simulation
 from ..geometry.footprint import Footprint
 from ..kernels import runtime
@@ -267,6 +267,27 @@ class Model:
         used, (self.rows, self.clump_rows, self.face_rows) = _rows(
             n, n_clumps, surfaces, clump_kinds, rows
         )
+        # The same for every other length: the grids' and the meshes' fields are as long as
+        # those of the key the model was made with (at least this model's, _lengths), and
+        # their sizes in use — grid dimensions, cells, the mesh's faces — are read at run
+        # time from fields (grid_n, cells, mesh_n, member_n, member_base, foot_n): a model
+        # of another bowl or grid whose lengths fit shares the kernels. The plain sizes
+        # below (grid_dims, n_cells, n_faces, mesh_dims, …) are for the host only.
+        lengths = self._pool_key[2]
+        if min(h - w for h, w in zip(lengths, _lengths(grid_dims, mesh, surfaces))) < 0:
+            raise ValueError(f"lengths {lengths} too short for this model's")
+        (
+            self.cell_rows,
+            self.mesh_face_rows,
+            starts,
+            entries,
+            foot_x,
+            foot_y,
+            tri,
+            kinds,
+            surf_cells,
+            surf_ids,
+        ) = lengths
         self.n_part_faces = used[2]
         if min(r - u for r, u in zip((self.rows, self.clump_rows, self.face_rows), used)) < 0:
             raise ValueError(f"rows {rows} for {used} particles, clumps and part faces")
@@ -276,6 +297,8 @@ class Model:
         self.grains = F.scalar(ti.i32, ())  # free grains in use, slots 0 … grains − 1
         self.grid_dims = tuple(int(g) for g in grid_dims)
         self.n_cells = int(np.prod(self.grid_dims))
+        self.grid_n = F.vector(3, ti.i32, ())  # the broad-phase grid's cells along x, y, z
+        self.cells = F.scalar(ti.i32, ())  # and in all
         self.fp = fp
         # A parallel loop on the CPU backend costs tens of µs to dispatch, and on one thread
         # it stepped slower than the same loop serialised; on two threads, below about 768
@@ -301,9 +324,11 @@ class Model:
         # the wall mesh: triangles (body frame), active-feature bits (edges 0–2, vertices
         # 3–5), and a static grid listing, per cell, the faces within reach of a grain there
         self.n_faces = 0 if mesh is None else len(mesh.faces)
+        self.has_mesh = mesh is not None  # (the kernels' test; n_faces is the host's)
         self.mesh_material = 0 if mesh is None else mesh.material_index
-        self.mesh_dims = (1, 1, 1) if mesh is None else mesh.dims
-        faces = max(self.n_faces, 1)
+        self.mesh_dims = (1, 1, 1) if mesh is None else tuple(int(d) for d in mesh.dims)
+        self.mesh_n = F.vector(3, ti.i32, ())  # its grid's cells along x, y, z
+        faces = self.mesh_face_rows
         self.face_vertex = F.vector(3, ti.f64, (faces, 3))
         self.face_normal = F.vector(3, ti.f64, faces)
         # each face's bounding sphere (centroid, largest vertex distance): a grain farther
@@ -315,12 +340,10 @@ class Model:
         self.mesh_cell = F.scalar(ti.f64, ())
         # the members' grid (MeshWall.member_grid) follows the grains' in the same arrays
         grid_b = None if mesh is None else mesh.member_grid
-        self.member_mesh_dims = (1, 1, 1) if grid_b is None else grid_b[2]
+        self.member_mesh_dims = (1, 1, 1) if grid_b is None else tuple(int(d) for d in grid_b[2])
         self.member_mesh_base = int(np.prod(self.mesh_dims)) + 1  # its first start entry
-        starts = self.member_mesh_base + (0 if grid_b is None else len(grid_b[3]))
-        entries = (
-            0 if mesh is None else len(mesh.cell_ids) + (0 if grid_b is None else len(grid_b[4]))
-        )
+        self.member_n = F.vector(3, ti.i32, ())
+        self.member_base = F.scalar(ti.i32, ())
         self.face_cell_start = F.scalar(ti.i32, starts)
         # 1 where a cell lists no face and lies inside the bowl, over the floor and below
         # the top: a grain there cannot be out of the footprint (no footprint check)
@@ -328,7 +351,7 @@ class Model:
         # per cell: the highest floor under it where it is wholly over the footprint, else
         # FOOT_NONE (_cell_floors): a grain in the bowl over it skips the raster's read
         self.cell_floor = F.scalar(ti.f32, starts)
-        self.face_cell_ids = F.scalar(ti.i32, max(entries, 1))
+        self.face_cell_ids = F.scalar(ti.i32, entries)
         self.member_mesh_lo = F.vector(3, ti.f64, ())
         self.member_mesh_cell = F.scalar(ti.f64, ())
         # the mesh's footprint (vibrobowl.geometry.footprint) and top, body frame
@@ -338,7 +361,8 @@ class Model:
         # one f32 per cell (every grain reads it every step; two arrays, a mask and an f64
         # floor, cost two cache lines a grain and 6 MB at 50k grains of 1.75 mm): the floor's
         # lowest z rounded down, or FOOT_NONE where the mesh has no floor
-        self.foot_floor = F.scalar(ti.f32, self.foot_dims)
+        self.foot_floor = F.scalar(ti.f32, (foot_x, foot_y))
+        self.foot_n = F.vector(2, ti.i32, ())  # the raster's cells in use along x, y
         self.foot_lo = F.vector(2, ti.f64, ())
         self.foot_cell = F.scalar(ti.f64, ())
         self.mesh_top = F.scalar(ti.f64, ())
@@ -375,16 +399,14 @@ class Model:
         # triangles (body frame) and lookup grid, back to back; per clump its template (−1:
         # none) and its faces' first entry in the state's ``part_face``
         self.n_surfaces = len(surfaces)
-        kinds = max(self.n_surfaces, 1)
-        tri = max(sum(len(u.triangles) for u in surfaces), 1)
         self.surf_vertex = F.vector(3, ti.f64, (tri, 3))
         self.surf_lo = F.vector(3, ti.f64, kinds)
         self.surf_h = F.scalar(ti.f64, kinds)
         self.surf_dims = F.vector(3, ti.i32, kinds)
         self.surf_cell_base = F.scalar(ti.i32, kinds)
         self.surf_face_base = F.scalar(ti.i32, kinds)
-        self.surf_start = F.scalar(ti.i32, max(sum(len(u.start) for u in surfaces), 1))
-        self.surf_ids = F.scalar(ti.i32, max(sum(len(u.ids) for u in surfaces), 1))
+        self.surf_start = F.scalar(ti.i32, surf_cells)
+        self.surf_ids = F.scalar(ti.i32, surf_ids)
         self.clump_template = F.scalar(ti.i32, clumps)
         self.clump_face_base = F.scalar(ti.i32, clumps)
         # (n_part_faces, above: the faces of all clumps' maps)
@@ -513,16 +535,28 @@ class Model:
         fill = _fill_surfaces(model, surfaces, np.asarray(kind, dtype=np.int32)) if clumps else []
         fill += [(model.count, np.array(n)), (model.grains, np.array(n_grains))]
         fill.append((model.clumps, np.array(len(clumps))))
+        # the sizes in use, which the kernels read at run time (the fields may be longer)
+        fill += [
+            (model.grid_n, np.array(model.grid_dims)),
+            (model.cells, np.array(model.n_cells)),
+            (model.mesh_n, np.array(model.mesh_dims)),
+            (model.member_n, np.array(model.member_mesh_dims)),
+            (model.member_base, np.array(model.member_mesh_base)),
+            (model.foot_n, np.array(model.foot_dims)),
+        ]
         if wall is not None:
-            fill.append((model.face_vertex, wall.triangles))
-            fill.append((model.face_normal, wall.normals))
+            faces = model.mesh_face_rows
+            fill.append((model.face_vertex, _padded(wall.triangles, faces)))
+            fill.append((model.face_normal, _padded(wall.normals, faces)))
             centre = wall.triangles.mean(axis=1)
-            fill.append((model.face_centre, centre))
+            fill.append((model.face_centre, _padded(centre, faces)))
             bound = np.linalg.norm(wall.triangles - centre[:, None], axis=2).max(axis=1)
-            fill.append((model.face_bound, bound * (1 + 1e-9)))
-            fill.append((model.face_flags, wall.flags))
+            fill.append((model.face_bound, _padded(bound * (1 + 1e-9), faces)))
+            fill.append((model.face_flags, _padded(wall.flags, faces)))
             floor = _floor_raster(wall.footprint.mask, wall.footprint.floor)
-            fill.append((model.foot_floor, floor))
+            foot = np.full(model.foot_floor.shape, FOOT_NONE, dtype=np.float32)
+            foot[: floor.shape[0], : floor.shape[1]] = floor
+            fill.append((model.foot_floor, foot))
             fill += [
                 (model.foot_lo, wall.footprint.lo),
                 (model.foot_cell, wall.footprint.cell),
@@ -536,7 +570,8 @@ class Model:
                 fill += [(model.member_mesh_lo, lo_b), (model.member_mesh_cell, cell_b)]
                 start = np.concatenate([start, start_b + len(ids)]).astype(np.int32)
                 ids = np.concatenate([ids, ids_b]).astype(np.int32)
-            fill.append((model.face_cell_start, start))
+            starts = model.face_cell_start.shape[0]
+            fill.append((model.face_cell_start, _padded(start, starts, start[-1])))
             inside = [
                 _interior_cells(
                     wall.lo, wall.cell, wall.dims, wall.cell_start, wall.footprint, floor
@@ -550,7 +585,7 @@ class Model:
                     ),
                     [False],
                 ]
-            fill.append((model.mesh_inside, np.concatenate(inside)))
+            fill.append((model.mesh_inside, _padded(np.concatenate(inside), starts)))
             none = np.float32(FOOT_NONE)
             floors = [
                 _cell_floors(wall.lo, wall.cell, wall.dims, wall.footprint, floor),
@@ -558,9 +593,10 @@ class Model:
             ]
             if wall.member_grid is not None:  # (members: the raster's read, as before)
                 floors.append(np.full(len(start_b), none, dtype=np.float32))
-            fill.append((model.cell_floor, np.concatenate(floors).astype(np.float32)))
+            floors = np.concatenate(floors).astype(np.float32)
+            fill.append((model.cell_floor, _padded(floors, starts, FOOT_NONE)))
             if len(ids):
-                fill.append((model.face_cell_ids, ids))
+                fill.append((model.face_cell_ids, _padded(ids, model.face_cell_ids.shape[0])))
         mass, inertia = np.concatenate(mass), np.concatenate(inertia)
         fill.append((model.owner, model.padded(owner)))
         fill.append((model.member_offset, model.padded(np.concatenate(offsets))))
@@ -611,7 +647,7 @@ class Model:
         model.mass_np = mass
         model.parts = parts
         model._frozen = True
-        pool.seal(model, run_time=("n", "n_grains", "n_clumps", "n_part_faces"))
+        pool.seal(model, run_time=_RUN_TIME)
         return model
 
     def padded(self, a, rows: int | None = None) -> np.ndarray:
@@ -623,6 +659,31 @@ class Model:
         if len(a) == rows:
             return a
         return np.pad(a, ((0, rows - len(a)),) + ((0, 0),) * (a.ndim - 1))
+
+
+# a model's plain sizes that no kernel reads (the host's; the kernels read them from fields,
+# or loop over the counts in use): a model handed out again may differ in them (pool.seal)
+_RUN_TIME = (
+    "n",
+    "n_grains",
+    "n_clumps",
+    "n_part_faces",
+    "grid_dims",
+    "n_cells",
+    "n_faces",
+    "mesh_dims",
+    "member_mesh_dims",
+    "member_mesh_base",
+    "foot_dims",
+    "n_surfaces",
+)
+
+
+def _padded(a, length: int, value=0) -> np.ndarray:
+    """Array ``a`` lengthened along its first axis to ``length`` with ``value``."""
+    a = np.asarray(a)
+    pad = np.full((length - len(a),) + a.shape[1:], value, dtype=a.dtype)
+    return np.concatenate([a, pad])
 
 
 def _shape_key(
@@ -641,31 +702,58 @@ def _shape_key(
     rows=(None, None, None),
 ) -> tuple:
     """What :class:`Model`'s fields' shapes and compile-time numbers follow from: a model
-    built with the same is reused whole (vibrobowl.dem.pool). Not the particles, clumps and
-    part faces in use, which the kernels read at run time: their rows."""
-    wall = None
-    if mesh is not None:
-        grid_b = mesh.member_grid
-        wall = (
-            len(mesh.faces),
-            mesh.material_index,
-            tuple(mesh.dims),
-            len(mesh.cell_start),
-            len(mesh.cell_ids),
-            mesh.footprint.mask.shape,
-            None if grid_b is None else (tuple(grid_b[2]), len(grid_b[3]), len(grid_b[4])),
-        )
-    shapes = tuple((len(u.triangles), len(u.start), len(u.ids)) for u in surfaces)
-    return (
-        _rows(n, n_clumps, surfaces, clump_kinds, rows)[1],
+    built with the same is reused whole (vibrobowl.dem.pool). (rows, lengths, the rest):
+    the rows of the particles, clumps and part faces; the grids' and meshes' field
+    lengths, each its need rounded up (:func:`_lengths`), and what is compiled in — not
+    the counts and sizes in use, which the kernels read at run time."""
+    grid_b = None if mesh is None else mesh.member_grid
+    compiled = (
         n_materials,
         n_planes,
         slots,
         wall_slots,
-        tuple(int(g) for g in grid_dims),
         fp,
-        wall,
-        shapes,
+        None if mesh is None else mesh.material_index,
+        grid_b is not None,
+        bool(surfaces),
+    )
+    rounded = _rounded(_lengths(grid_dims, mesh, surfaces))
+    return (_rows(n, n_clumps, surfaces, clump_kinds, rows)[1], rounded, compiled)
+
+
+def _rounded(lengths: tuple) -> tuple:
+    """The lengths a new model's grid and mesh fields get: each need rounded up as the
+    particles' rows are (budget.rows_for, less than 1.5 times it), so that bowls and grids of
+    nearby sizes share their kernels, in one process and in Taichi's cache on disk."""
+    return tuple(rows_for(k) for k in lengths)
+
+
+def _lengths(grid_dims, mesh, surfaces) -> tuple:
+    """The least lengths of a model's grid and mesh fields: the broad-phase grid's cells;
+    the mesh's faces, its cells' start entries (its grid's, then the members' grid's) and
+    their face ids, its footprint raster's cells along x and y; the parts' surfaces'
+    triangles, surfaces, lookup cells and face ids (each at least 1)."""
+    cells = int(np.prod([int(g) for g in grid_dims]))
+    faces, starts, entries, foot = 1, 2, 1, (1, 1)
+    if mesh is not None:
+        grid_b = mesh.member_grid
+        faces = len(mesh.faces)
+        starts = int(np.prod(mesh.dims)) + 1 + (0 if grid_b is None else len(grid_b[3]))
+        entries = len(mesh.cell_ids) + (0 if grid_b is None else len(grid_b[4]))
+        foot = tuple(int(d) for d in mesh.footprint.mask.shape)
+    return tuple(
+        max(int(k), 1)
+        for k in (
+            cells,
+            faces,
+            starts,
+            entries,
+            *foot,
+            sum(len(u.triangles) for u in surfaces),
+            len(surfaces),
+            sum(len(u.start) for u in surfaces),
+            sum(len(u.ids) for u in surfaces),
+        )
     )
 
 
@@ -679,11 +767,11 @@ def _loops(rows: tuple) -> tuple[bool, bool, bool, bool]:
 
 def _fits(free: tuple, wanted: tuple) -> bool:
     """Whether a model of shape key ``free`` serves one that asks for ``wanted``
-    (:meth:`Model.__new__`): the same but for rows, at least as many of each, and rows
-    that decide the same loops."""
+    (:meth:`Model.__new__`): the same compiled-in values, at least as many rows and as
+    long grid and mesh fields, and rows that decide the same loops."""
     return (
-        free[1:] == wanted[1:]
-        and all(have >= asked for have, asked in zip(free[0], wanted[0]))
+        free[2] == wanted[2]
+        and all(have >= asked for have, asked in zip(free[0] + free[1], wanted[0] + wanted[1]))
         and _loops(free[0]) == _loops(wanted[0])
     )
 
@@ -716,18 +804,24 @@ def _fill_surfaces(model: Model, surfaces: list, kind: np.ndarray) -> list:
     id_base = np.cumsum([0] + [len(u.ids) for u in surfaces])
     fill = []  # (field, array) pairs for pool.load
     if surfaces:
-        fill.append((model.surf_vertex, np.concatenate([u.triangles for u in surfaces])))
-        fill.append((model.surf_lo, np.array([u.lo for u in surfaces])))
-        fill.append((model.surf_h, np.array([u.cell for u in surfaces])))
-        fill.append((model.surf_dims, np.array([u.dims for u in surfaces])))
-        fill.append((model.surf_cell_base, cell_base[:-1]))
-        fill.append((model.surf_face_base, face_base[:-1]))
-        # each surface's CSR starts shifted to its ids' place, its ids to its faces'
-        starts = [u.start + id_base[k] for k, u in enumerate(surfaces)]
-        fill.append((model.surf_start, np.concatenate(starts)))
-        fill.append(
-            (model.surf_ids, np.concatenate([u.ids + face_base[k] for k, u in enumerate(surfaces)]))
-        )
+        put = [
+            (model.surf_vertex, np.concatenate([u.triangles for u in surfaces])),
+            (model.surf_lo, np.array([u.lo for u in surfaces])),
+            (model.surf_h, np.array([u.cell for u in surfaces])),
+            (model.surf_dims, np.array([u.dims for u in surfaces])),
+            (model.surf_cell_base, cell_base[:-1]),
+            (model.surf_face_base, face_base[:-1]),
+            # each surface's CSR starts shifted to its ids' place, its ids to its faces'
+            (
+                model.surf_start,
+                np.concatenate([u.start + id_base[k] for k, u in enumerate(surfaces)]),
+            ),
+            (
+                model.surf_ids,
+                np.concatenate([u.ids + face_base[k] for k, u in enumerate(surfaces)]),
+            ),
+        ]  # (each as long as its field: the fields' lengths may be another model's)
+        fill += [(f, _padded(a, f.shape[0], a[-1])) for f, a in put]
     counts = np.array([0 if k < 0 else len(surfaces[k].triangles) for k in kind], dtype=np.int64)
     first = np.concatenate([[0], np.cumsum(counts)[:-1]])
     fill.append((model.clump_template, model.padded(kind, model.clump_rows)))

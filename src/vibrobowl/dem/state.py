@@ -99,7 +99,7 @@ class State:
         self.wall_work = F.vector(maps.N_MAP, ti.f64, (n, q))
         self.dissipated = F.vector(3, ti.f64, n)  # J: normal, tangential, rolling
         # per wall element (planes, then the mesh's faces) its map (kernels/maps.py MAP_*)
-        elements = max(model.n_planes + model.n_faces, 1)
+        elements = max(model.n_planes + (model.mesh_face_rows if model.has_mesh else 0), 1)
         self.wall_energy = F.vector(maps.N_MAP, ti.f64, elements)
         # where the grain is with respect to the wall mesh (kernels/broadphase.py STATUS_*)
         self.status = F.scalar(ti.i32, n)
@@ -207,6 +207,8 @@ def _rows_of(m: Model) -> dict:
         out.update((name, (m.n_clumps, m.clump_rows)) for name in _CLUMP_FIELDS)
     if m.face_rows:
         out["part_face"] = (m.n_part_faces, m.face_rows)
+    if m.has_mesh:
+        out["wall_energy"] = (m.n_planes + m.n_faces, m.n_planes + m.mesh_face_rows)
     return out
 
 
