@@ -215,7 +215,7 @@ def test_cases_are_told_how_many_run_at_once(tmp_path, monkeypatch):
 
 def test_cases_of_a_shape_run_largest_first_with_its_rows(tmp_path, monkeypatch):
     """A kept case worker serves a case of fewer grains from the model the case before left
-    (vibrobowl.worker): so the cases of a shape (here a grain radius) run from the largest
+    (vibrobowl.worker): so the cases of a shape (here the neighbour slots) run from the largest
     down, one shape after the other in the sweep's order, and each builds its model with
     the rows of its shape's largest (vibrobowl.dem.setup.rows_as)."""
     seen = []
@@ -223,14 +223,14 @@ def test_cases_of_a_shape_run_largest_first_with_its_rows(tmp_path, monkeypatch)
     def run(self, config, items, out, resume, env):
         values = dict(i.split("=", 1) for i in items)
         rows_as = json.loads(env[budget.ROWS_AS_ENV])
-        seen.append((float(values["media.radius"]), int(values["media.count"]), rows_as))
+        seen.append((int(values["simulation.neighbor_slots"]), int(values["media.count"]), rows_as))
         return worker.Outcome(0, "{}", "")
 
     monkeypatch.setattr(worker.Worker, "run", run)
-    axes = {"media.radius": [0.003, 0.002], "media.count": [300, 500, 400]}
+    axes = {"simulation.neighbor_slots": [16, 24], "media.count": [300, 500, 400]}
     sweep.run(sweep.load(_write(tmp_path, axes=axes)), tmp_path / "out", workers=1)
     largest = {"media": {"count": 500, "fill_level": None}, "parts": []}
-    assert seen == [(r, n, largest) for r in (0.003, 0.002) for n in (500, 400, 300)]
+    assert seen == [(k, n, largest) for k in (16, 24) for n in (500, 400, 300)]
 
 
 def test_a_resumed_sweep_sizes_its_cases_as_the_whole_sweep_did(tmp_path, monkeypatch):
@@ -260,7 +260,7 @@ def test_a_resumed_sweep_sizes_its_cases_as_the_whole_sweep_did(tmp_path, monkey
 
 class _Recorder:
     """A case worker that runs nothing (each case "prints" an empty summary) and notes which
-    thread ran and closed it, and each case's grain radius."""
+    thread ran and closed it, and each case's neighbour slots."""
 
     seen: list = []
 
@@ -269,8 +269,8 @@ class _Recorder:
 
     def run(self, config, items, out, resume, env):
         self.started = self.started or threading.get_ident()
-        radius = next(i for i in items if i.startswith("media.radius="))
-        _Recorder.seen.append(("run", threading.get_ident(), radius))
+        slots = next(i for i in items if i.startswith("simulation.neighbor_slots="))
+        _Recorder.seen.append(("run", threading.get_ident(), slots))
         time.sleep(0.5)  # (both threads have taken their first case long before)
         return worker.Outcome(0, "{}", "")
 
@@ -284,13 +284,13 @@ class _Recorder:
 def test_local_workers_keep_to_a_shape_and_end_in_the_thread_that_started_them(
     tmp_path, monkeypatch
 ):
-    """Two workers, two shapes (grain radii) of two cases each: each worker runs the two
+    """Two workers, two shapes (neighbour slots) of two cases each: each worker runs the two
     cases of one shape (its kernels kept between them), and is closed by the thread that
     started it, while that thread lives — a worker dies with it (PR_SET_PDEATHSIG), before
     Taichi has written what it compiled to its cache."""
     _Recorder.seen = []
     monkeypatch.setattr(worker, "Worker", _Recorder)
-    axes = {"machine.unbalance.separation_deg": [90, 270], "media.radius": [0.002, 0.0025]}
+    axes = {"machine.unbalance.separation_deg": [90, 270], "simulation.neighbor_slots": [16, 24]}
     s = sweep.load(_write(tmp_path, axes=axes))
     sweep.run(s, tmp_path / "out", workers=2)
     runs = [(t, r) for what, t, r in _Recorder.seen if what == "run"]

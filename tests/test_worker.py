@@ -35,12 +35,18 @@ def _datasets(path) -> dict:
     return found
 
 
-def test_signatures_follow_the_shape_not_the_angle_the_seed_or_the_counts():
+def test_signatures_follow_the_shape_not_the_angle_the_seed_the_counts_or_the_sizes():
     base = worker.signature(QUICK, TINY)
     assert base is not None
-    for same in ("machine.unbalance.separation_deg=270", "simulation.seed=7", "media.count=3000"):
+    for same in (
+        "machine.unbalance.separation_deg=270",
+        "simulation.seed=7",
+        "media.count=3000",
+        "media.radius=0.002",
+        "bowl.tube_radius=0.047",
+    ):
         assert worker.signature(QUICK, TINY + [same]) == base, same
-    for other in ("media.radius=0.002", "simulation.precision=f64", "simulation.neighbor_slots=40"):
+    for other in ("media.material=steel", "simulation.precision=f64", "simulation.wall_slots=4"):
         assert worker.signature(QUICK, TINY + [other]) != base, other
     assert worker.signature(QUICK, TINY + ["media.count=-1"]) is None  # (the run says why)
     # the parts' counts alone do not change it, their kinds do; the size orders the cases
@@ -126,6 +132,28 @@ def test_a_kept_worker_serves_fewer_grains_from_its_model_and_starts_anew_for_mo
         two.close()
     _equal_results(out["c"], out["d"])
     _equal_results(out["b"], out["e"])
+
+
+@pytest.mark.slow
+def test_a_kept_worker_serves_larger_grains_in_a_smaller_bowl_and_gives_their_bits(tmp_path):
+    """A case of 3.3 mm grains in a bowl of a 47 mm tube after one of 3 mm grains in the
+    50 mm tube: other grids and raster, whose fields the model the first case left holds
+    (vibrobowl.dem.model._rounded). It runs in that model and compiles nothing, with the bits
+    of a worker that ran it first."""
+    coarse = TINY + ["media.radius=0.0033", "bowl.tube_radius=0.047"]
+    one, two = (worker.Worker(set(), threading.Lock()) for _ in range(2))
+    out = {name: tmp_path / f"{name}.h5" for name in "abc"}
+    try:
+        assert one.run(str(QUICK), TINY, str(out["a"]), False, {}).returncode == 0
+        kept = one.run(str(QUICK), coarse, str(out["b"]), False, {})
+        assert kept.returncode == 0, kept.stderr
+        assert kept.kept and kept.compiled == 0, kept.compiled
+        alone = two.run(str(QUICK), coarse, str(out["c"]), False, {})
+        assert alone.returncode == 0 and not alone.kept, alone.stderr
+    finally:
+        one.close()
+        two.close()
+    _equal_results(out["b"], out["c"])
 
 
 @pytest.mark.slow

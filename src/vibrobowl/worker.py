@@ -9,11 +9,13 @@ one before compiles nothing. Each case is ``vibrobowl run`` itself (:func:`vibro
 files of its own, as a process's would.
 
 Taichi is kept only between cases whose configs differ in nothing but :data:`SHAPE_FREE`
-(the machine, the seed, the durations …) and the counts of :data:`COUNTS` (the grains, the
-fill level, the parts of each kind). Cases that differ in shape-free keys alone build
-models of the same shape; a model with rows for more particles and parts serves a case of
-fewer (vibrobowl.dem.model), so
-a case of fewer grains or parts than the one before finds its kernels compiled too
+(the machine, the seed, the durations …), the counts of :data:`COUNTS` (the grains, the
+fill level, the parts of each kind) and the sizes of :data:`SIZES` (the grains' radius, the
+bowl). Cases that differ in shape-free keys alone build
+models of the same shape; a model with rows for more particles and parts, and grid and
+mesh fields at least as long, serves a case of fewer or coarser (vibrobowl.dem.model), so
+a case of fewer grains or parts, or of larger grains, than the one before finds its kernels
+compiled too
 (:func:`vibrobowl.sweep.run` orders a sweep's cases so, the largest first); one that the
 model left by the case before cannot serve starts Taichi anew when it builds its model
 (:func:`vibrobowl.kernels.runtime.restart_unless_reused`), as before any other case:
@@ -63,6 +65,11 @@ SHAPE_FREE = (
 # the counts a case worker keeps Taichi across as well (a kept model's rows serve fewer):
 # the grains (or the fill level) and each kind of part's
 COUNTS = ("media.count", "media.fill_level")
+# and the sizes: the grains' radius and the bowl decide the lengths of the grids' and the
+# mesh's fields, which a kept model's longer ones serve (vibrobowl.dem.model._rounded); what
+# else of them a kernel compiles in (the bowl's material, a central column's planes) makes
+# the model one the kept one cannot serve, and the case starts Taichi anew
+SIZES = ("media.radius", "bowl")
 PART_COUNT = "count"
 
 
@@ -239,9 +246,9 @@ def _without(data: dict, paths) -> dict:
 
 
 def signature(config: str, items) -> str | None:
-    """Which cases a worker keeps Taichi between: the config without :data:`SHAPE_FREE`
-    and the counts (:data:`COUNTS`, each part's), as text (None: the config does not load;
-    the run will say why)."""
+    """Which cases a worker keeps Taichi between: the config without :data:`SHAPE_FREE`,
+    the counts (:data:`COUNTS`, each part's) and the sizes (:data:`SIZES`), as text (None:
+    the config does not load; the run will say why)."""
     found = shape(config, items)
     return None if found is None else found[0]
 
@@ -262,7 +269,7 @@ def shape(config: str, items) -> tuple[str, tuple[int, int], str] | None:
     data = scenario.model_dump(mode="json")
     # (a relative path in the config resolves against its folder)
     data["_folder"] = str(Path(config).resolve().parent)
-    data = _without(data, SHAPE_FREE + COUNTS)
+    data = _without(data, SHAPE_FREE + COUNTS + SIZES)
     data["parts"] = [{k: v for k, v in g.items() if k != PART_COUNT} for g in data["parts"]]
     media, parts = scenario.media, [g.count for g in scenario.parts]
     size = fill_count(scenario.bowl, media), sum(parts)
