@@ -233,6 +233,22 @@ def test_cases_of_a_shape_run_largest_first_with_its_rows(tmp_path, monkeypatch)
     assert seen == [(k, n, largest) for k in (16, 24) for n in (500, 400, 300)]
 
 
+def test_cases_of_one_count_run_the_smallest_grains_first(tmp_path, monkeypatch):
+    """The grains' radius is no shape of its own (a kept model with longer grids serves
+    larger grains: vibrobowl.worker.SIZES): of a shape's cases of one count, the smallest
+    grains — the longest grids — run first, so that the model they leave serves the rest."""
+    seen = []
+
+    def run(self, config, items, out, resume, env):
+        seen.append(float(dict(i.split("=", 1) for i in items)["media.radius"]))
+        return worker.Outcome(0, "{}", "")
+
+    monkeypatch.setattr(worker.Worker, "run", run)
+    axes = {"media.radius": [0.003, 0.0025, 0.0035], "media.count": [300]}
+    sweep.run(sweep.load(_write(tmp_path, axes=axes)), tmp_path / "out", workers=1)
+    assert seen == [0.0025, 0.003, 0.0035]
+
+
 def test_a_resumed_sweep_sizes_its_cases_as_the_whole_sweep_did(tmp_path, monkeypatch):
     """The rows a case's model takes are those of its shape's largest case in the whole
     sweep, a case done before a --resume included: the resumed cases build the model shape

@@ -52,7 +52,7 @@ def test_signatures_follow_the_shape_not_the_angle_the_seed_the_counts_or_the_si
     # the parts' counts alone do not change it, their kinds do; the size orders the cases
     parts = worker.shape(QUICK, [])
     more = worker.shape(QUICK, ["parts.0.count=2"])
-    assert more[0] == parts[0] and (more[1], parts[1]) == ((2000, 4), (2000, 3))
+    assert more[0] == parts[0] and (more[1], parts[1]) == ((2000, 4, 0.003), (2000, 3, 0.003))
     assert worker.signature(QUICK, ["parts.0.shape=distal_phalanx"]) != parts[0]
     filled = worker.shape(QUICK, TINY + ["media.count=null", "media.fill_level=0.2"])
     assert filled[0] == base and filled[1][0] > 300

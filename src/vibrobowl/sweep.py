@@ -385,13 +385,14 @@ def run(
     _prepare(sweep, out, resume)
     with lock.holding(out / ".lock", str(out)):  # one sweep at a time in this folder
         todo = [c for c in sweep.cases if not is_complete(out, c)]
-        # the cases of a shape next to each other, the most grains and parts first, in
-        # their order otherwise: a case worker keeps its compiled kernels from one case to
-        # the next only within a shape, and for a case no larger than the one before
+        # the cases of a shape next to each other, the most grains and parts first, then
+        # the smallest grains (the longest grids), in their order otherwise: a case worker
+        # keeps its compiled kernels from one case to the next only within a shape, and for
+        # a case no larger than the one before
         shapes, sizes, counts = _shapes(sweep, sweep.cases)
 
         def order(c):
-            return shapes[c.id], -sizes[c.id][0], -sizes[c.id][1]
+            return shapes[c.id], -sizes[c.id][0], -sizes[c.id][1], sizes[c.id][2]
 
         todo.sort(key=order)
         # and each case's model sized as its shape's largest (vibrobowl.dem.setup.rows_as):
@@ -416,7 +417,7 @@ def run(
 
 def _shapes(sweep: Sweep, cases: list) -> tuple[dict, dict, dict]:
     """Each case's shape (:func:`vibrobowl.worker.signature`), as the index of the first
-    case of that shape, its size (grains, parts) and its counts
+    case of that shape, its size (grains, parts, smallest grain radius) and its counts
     (:func:`vibrobowl.worker.shape`), by case id."""
     first: dict = {}
     signed: dict = {}  # (a seed is shape-free: one config loaded for a case's repeats)
@@ -424,7 +425,7 @@ def _shapes(sweep: Sweep, cases: list) -> tuple[dict, dict, dict]:
     for i, c in enumerate(cases):
         items = tuple(o for o in c.overrides if not o.startswith("simulation.seed="))
         if items not in signed:
-            signed[items] = worker_process.shape(sweep.base, items) or (None, (0, 0), "")
+            signed[items] = worker_process.shape(sweep.base, items) or (None, (0, 0, 0.0), "")
         key, sizes[c.id], counts[c.id] = signed[items]
         shapes[c.id] = first.setdefault(key, i)
     return shapes, sizes, counts

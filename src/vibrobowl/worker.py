@@ -253,9 +253,10 @@ def signature(config: str, items) -> str | None:
     return None if found is None else found[0]
 
 
-def shape(config: str, items) -> tuple[str, tuple[int, int], str] | None:
+def shape(config: str, items) -> tuple[str, tuple[int, int, float], str] | None:
     """(:func:`signature`, the case's size: its grains — as the parametric channel's fill
-    level gives them for a mesh bowl, in the order of the fill levels — and its parts, its
+    level gives them for a mesh bowl, in the order of the fill levels —, its parts and its
+    smallest grain radius (m: the smaller, the longer its grids), its
     counts as :func:`vibrobowl.dem.setup.rows_as` takes them), or None where the config
     does not load."""
     from . import config as configs
@@ -272,7 +273,7 @@ def shape(config: str, items) -> tuple[str, tuple[int, int], str] | None:
     data = _without(data, SHAPE_FREE + COUNTS + SIZES)
     data["parts"] = [{k: v for k, v in g.items() if k != PART_COUNT} for g in data["parts"]]
     media, parts = scenario.media, [g.count for g in scenario.parts]
-    size = fill_count(scenario.bowl, media), sum(parts)
+    size = fill_count(scenario.bowl, media), sum(parts), getattr(media.radius, "min", media.radius)
     counts = {"media": {"count": media.count, "fill_level": media.fill_level}, "parts": parts}
     return json.dumps(data, sort_keys=True), size, json.dumps(counts)
 
