@@ -11,11 +11,10 @@ files of its own, as a process's would.
 Taichi is kept only between cases whose configs differ in nothing but :data:`SHAPE_FREE`
 (the machine, the seed, the durations …), the counts of :data:`COUNTS` (the grains, the
 fill level, the parts of each kind) and the sizes of :data:`SIZES` (the grains' radius, the
-bowl). Cases that differ in shape-free keys alone build
-models of the same shape; a model with rows for more particles and parts, and grid and
-mesh fields at least as long, serves a case of fewer or coarser (vibrobowl.dem.model), so
-a case of fewer grains or parts, or of larger grains, than the one before finds its kernels
-compiled too
+bowl). Cases that differ in shape-free keys alone build models of the same shape; a model
+with rows for more particles and parts, and grid and mesh fields at least as long, serves a
+case of fewer or larger grains (vibrobowl.dem.model), so a case of fewer grains or parts,
+or of larger grains, than the one before finds its kernels compiled too
 (:func:`vibrobowl.sweep.run` orders a sweep's cases so, the largest first); one that the
 model left by the case before cannot serve starts Taichi anew when it builds its model
 (:func:`vibrobowl.kernels.runtime.restart_unless_reused`), as before any other case:

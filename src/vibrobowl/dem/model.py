@@ -654,11 +654,7 @@ class Model:
         """Per-particle values ``a`` (first axis: the n particles) as long as the fields'
         ``rows`` (or per-clump values as long as ``clump_rows``, say: ``rows``), the rows
         not in use zero."""
-        a = np.asarray(a)
-        rows = self.rows if rows is None else rows
-        if len(a) == rows:
-            return a
-        return np.pad(a, ((0, rows - len(a)),) + ((0, 0),) * (a.ndim - 1))
+        return _padded(a, self.rows if rows is None else rows)
 
 
 # a model's plain sizes that no kernel reads (the host's; the kernels read them from fields,
@@ -680,8 +676,11 @@ _RUN_TIME = (
 
 
 def _padded(a, length: int, value=0) -> np.ndarray:
-    """Array ``a`` lengthened along its first axis to ``length`` with ``value``."""
+    """Array ``a`` lengthened along its first axis to ``length`` with ``value`` (``a`` as it
+    is where that is its length)."""
     a = np.asarray(a)
+    if len(a) == length:
+        return a
     pad = np.full((length - len(a),) + a.shape[1:], value, dtype=a.dtype)
     return np.concatenate([a, pad])
 
