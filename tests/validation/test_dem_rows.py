@@ -7,8 +7,8 @@ asked for fewer (the pool: vibrobowl.dem.model.Model.__new__), with the bits of 
 
 The same holds for the grids' and the wall mesh's fields (vibrobowl.dem.model._rounded):
 their lengths are rounded up and the sizes in use (grid dimensions, cells, faces) are read
-at run time, so a free model serves a run of another grain size or bowl — other grids and footprint
-raster — when its fields are long enough."""
+at run time, so a free model serves a run of another grain size or bowl — other grids and
+footprint raster — when its fields are long enough."""
 
 import numpy as np
 import pytest
