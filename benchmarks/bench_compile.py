@@ -1,6 +1,6 @@
 """What compiling costs a run (not a test: prints figures).
 
-    python benchmarks/bench_compile.py [--config configs/quick.yaml] [--runs 3]
+    python benchmarks/bench_compile.py [--config configs/quick.yaml] [--runs 3] [--warm 3]
                                        [--other K=V ...] [--set K=V ...] [--json]
 
 Three ways to start the same short run of ``--config`` (its vibration cut to a few
@@ -17,6 +17,18 @@ that cache running the config so changed (**warm, K=V**: the next case of a swee
 fill, ``media.count=2600``, or over the parts, ``parts.0.count=2``; it finds its kernels
 in the cache when its particles, clumps and part faces fit the same rows,
 vibrobowl.dem.model's ``spare``).
+
+The warm start is run ``--warm`` times (a VM's speed wanders by tenths of a second from one
+start to the next): each figure, and their median. **warm, command line** is the same cut
+run as a user starts it, ``vibrobowl run CONFIG --set …`` in a fresh process with the filled
+cache, timed by this script from the process's start to its exit (the command line's own
+imports and the results file included), as often.
+
+Every interpreter started here keeps Python's bytecode cache as Python does by default
+(``PYTHONDONTWRITEBYTECODE`` is dropped from its environment): a user's second start reads
+the ``.pyc`` files its first one wrote, and a sandbox that sets that variable would make
+every start compile vibrobowl's own modules again (about a tenth of a second), which no
+user's warm start pays.
 """
 
 from __future__ import annotations
@@ -24,9 +36,11 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 from common import emit, print_machine
@@ -67,23 +81,44 @@ print(json.dumps(rows))
 """
 
 
-def child(config: str, sets: list[str], runs: int, cache: str) -> list[dict]:
+def _env(cache: str) -> dict:
+    """A child's environment: the Taichi cache ``cache``, Python's bytecode cache on."""
     env = dict(os.environ, TI_OFFLINE_CACHE_FILE_PATH=cache)
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
+    return env
+
+
+def child(config: str, sets: list[str], runs: int, cache: str) -> list[dict]:
     out = subprocess.run(
         [sys.executable, "-c", CHILD, config, json.dumps(sets), str(runs)],
         capture_output=True,
         text=True,
-        env=env,
+        env=_env(cache),
         check=True,
         cwd=ROOT,
     )
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+def command_line(config: str, sets: list[str], cache: str, gamma: float = 90.0) -> dict:
+    """``vibrobowl run`` of ``config`` with ``sets`` at ``gamma`` in a fresh process: seconds
+    from its start to its exit."""
+    cli = Path(sys.executable).with_name("vibrobowl")
+    with tempfile.TemporaryDirectory(prefix="vibrobowl-out-") as out:
+        argv = [str(cli), "run", config, "--out", str(Path(out) / "run.h5")]
+        for s in [*sets, f"machine.unbalance.separation_deg={gamma}"]:
+            argv += ["--set", s]
+        t = time.perf_counter()
+        subprocess.run(argv, capture_output=True, env=_env(cache), check=True, cwd=ROOT)
+        seconds = time.perf_counter() - t
+    return {"run": 0, "gamma": gamma, "seconds": seconds, "first_launches_s": None}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--config", default=str(ROOT / "configs" / "quick.yaml"))
     ap.add_argument("--runs", type=int, default=3, help="runs in the pooled process (≥ 2)")
+    ap.add_argument("--warm", type=int, default=3, help="warm starts of each kind (≥ 1)")
     ap.add_argument(
         "--other",
         action="append",
@@ -99,12 +134,20 @@ def main() -> None:
     rows = []
     with tempfile.TemporaryDirectory(prefix="vibrobowl-ticache-") as cache:
         cold = child(a.config, sets, a.runs, cache)  # (fills the cache)
-        warm = child(a.config, sets, 1, cache)
+        warm, cli = [], []
+        for _ in range(max(1, a.warm)):  # (in turns: the VM's drift falls on both alike)
+            warm.append(child(a.config, sets, 1, cache)[0])
+            cli.append(command_line(a.config, sets, cache))
         others = [(o, child(a.config, sets + o.split(","), 1, cache)) for o in a.other]
     rows.append({"start": "cold", **cold[0]})
-    rows.append({"start": "warm", **warm[0]})
+    rows += [{"start": "warm", **r} for r in warm]
+    rows += [{"start": "warm, command line", **r} for r in cli]
     rows += [{"start": f"warm, {o}", **r[0]} for o, r in others]
     rows += [{"start": "pooled", **r} for r in cold[1:]]
+    for name, runs in (("warm", warm), ("warm, command line", cli)):
+        median = statistics.median(r["seconds"] for r in runs)
+        rows.append({**runs[0], "start": f"{name}, median", "seconds": median})
+        rows[-1]["first_launches_s"] = None
     emit(
         rows,
         a.json,
@@ -112,9 +155,15 @@ def main() -> None:
             ("start", max(18, *(len(r["start"]) + 1 for r in rows)), lambda r: r["start"]),
             ("γ °", 5, lambda r: f"{r['gamma']:.0f}"),
             ("s to the end", 13, lambda r: f"{r['seconds']:.2f}"),
-            ("first launches s", 17, lambda r: f"{r['first_launches_s']:.2f}"),
+            ("first launches s", 17, _first),
         ],
     )
+
+
+def _first(row: dict) -> str:
+    """The first launches' cell: not timed in a command-line run, nor a median's."""
+    value = row["first_launches_s"]
+    return "" if value is None else f"{value:.2f}"
 
 
 if __name__ == "__main__":
