@@ -24,6 +24,15 @@ TINY = [
 ]
 # the same at the other angle: a case of the same shape
 AT_270 = TINY + ["machine.unbalance.separation_deg=270"]
+# and of other contact properties, grains of another material, a material's other density
+# and another time step: numbers the kernels read at run time, a shape of the same too
+RECALIBRATED = AT_270 + [
+    "contacts.default.friction=0.3",
+    "contacts.default.restitution=0.7",
+    "media.material=steel",
+    "materials.steel.density=7000",
+    "simulation.rayleigh_fraction=0.15",
+]
 # the summary's keys that are timings or the file written, not results
 TIMINGS = {"wall_time_s", "particle_steps_per_s", "output"}
 
@@ -35,7 +44,7 @@ def _datasets(path) -> dict:
     return found
 
 
-def test_signatures_follow_the_shape_not_the_angle_the_seed_the_counts_or_the_sizes():
+def test_signatures_follow_the_shape_not_the_angle_the_seed_the_counts_sizes_or_contacts():
     base = worker.signature(QUICK, TINY)
     assert base is not None
     for same in (
@@ -43,10 +52,24 @@ def test_signatures_follow_the_shape_not_the_angle_the_seed_the_counts_or_the_si
         "simulation.seed=7",
         "media.count=3000",
         "media.radius=0.002",
+        "simulation.skin=0.4",
         "bowl.tube_radius=0.047",
+        "contacts.default.friction=0.3",
+        "contacts={default: {restitution: 0.6}, ceramic-steel: {friction: 0.2}}",
+        "media.material=steel",
+        "materials.steel.youngs_modulus=1.0e9",
+        "simulation.time_step=1.0e-5",
+        "simulation.max_overlap=0.1",
+        "output.energy_map.toroidal_bins=36",
     ):
         assert worker.signature(QUICK, TINY + [same]) == base, same
-    for other in ("media.material=steel", "simulation.precision=f64", "simulation.wall_slots=4"):
+    glass = "materials.glass={density: 2500, youngs_modulus: 1.0e8, poisson_ratio: 0.25}"
+    for other in (
+        "simulation.precision=f64",
+        "simulation.wall_slots=4",
+        "simulation.neighbor_slots=24",
+        glass,  # (one material more: the tables' size is compiled in)
+    ):
         assert worker.signature(QUICK, TINY + [other]) != base, other
     assert worker.signature(QUICK, TINY + ["media.count=-1"]) is None  # (the run says why)
     # the parts' counts alone do not change it, their kinds do; the size orders the cases
@@ -54,6 +77,7 @@ def test_signatures_follow_the_shape_not_the_angle_the_seed_the_counts_or_the_si
     more = worker.shape(QUICK, ["parts.0.count=2"])
     assert more[0] == parts[0] and (more[1], parts[1]) == ((2000, 4, 0.003), (2000, 3, 0.003))
     assert worker.signature(QUICK, ["parts.0.shape=distal_phalanx"]) != parts[0]
+    assert worker.signature(QUICK, ["parts.0.material=ceramic"]) == parts[0]
     filled = worker.shape(QUICK, TINY + ["media.count=null", "media.fill_level=0.2"])
     assert filled[0] == base and filled[1][0] > 300
 
@@ -158,13 +182,16 @@ def test_a_kept_worker_serves_larger_grains_in_a_smaller_bowl_and_gives_their_bi
 
 @pytest.mark.slow
 def test_a_kept_worker_compiles_nothing_for_a_same_shaped_case_and_gives_its_bits(tmp_path):
+    """The second case, at another angle and of other contact properties, material and
+    time step (RECALIBRATED), runs in the model the first left, compiles nothing and gives
+    the bits of a worker that ran it first."""
     live, guard = set(), threading.Lock()
     kept = worker.Worker(live, guard)
     try:
         first = kept.run(str(QUICK), TINY, str(tmp_path / "a.h5"), False, {})
         assert first.returncode == 0, first.stderr
         assert not first.kept
-        second = kept.run(str(QUICK), AT_270, str(tmp_path / "b.h5"), False, {})
+        second = kept.run(str(QUICK), RECALIBRATED, str(tmp_path / "b.h5"), False, {})
         assert second.returncode == 0, second.stderr
         assert second.kept and second.compiled == 0, second.compiled
         assert not live  # (a process is in the set only while a case runs)
@@ -183,7 +210,7 @@ def test_a_kept_worker_compiles_nothing_for_a_same_shaped_case_and_gives_its_bit
         assert not (tmp_path / "c.h5").exists()
 
         # the second case again, now in a worker of its own: the same results, bit for bit
-        alone = kept.run(str(QUICK), AT_270, str(tmp_path / "alone.h5"), False, {})
+        alone = kept.run(str(QUICK), RECALIBRATED, str(tmp_path / "alone.h5"), False, {})
         assert alone.returncode == 0, alone.stderr
         assert not alone.kept
     finally:

@@ -9,9 +9,11 @@ one before compiles nothing. Each case is ``vibrobowl run`` itself (:func:`vibro
 files of its own, as a process's would.
 
 Taichi is kept only between cases whose configs differ in nothing but :data:`SHAPE_FREE`
-(the machine, the seed, the durations …), the counts of :data:`COUNTS` (the grains, the
-fill level, the parts of each kind) and the sizes of :data:`SIZES` (the grains' radius, the
-bowl). Cases that differ in shape-free keys alone build models of the same shape; a model
+(the machine, the contact properties, the materials' properties — not their names —, the
+seed, the durations, the time step …), the counts of :data:`COUNTS` (the grains, the fill
+level; and the parts of each kind, whose material is free too: :data:`PART_FREE`) and the
+sizes of :data:`SIZES` (the grains' radius, the lists' skin, the bowl). Cases that differ
+in shape-free keys alone build models of the same shape; a model
 with rows for more particles and parts, and grid and mesh fields at least as long, serves a
 case of fewer or larger grains (vibrobowl.dem.model), so a case of fewer grains or parts,
 or of larger grains, than the one before finds its kernels compiled too
@@ -52,24 +54,40 @@ SHAPE_FREE = (
     "machine",
     "design",
     "finishing",
+    # the contact law's numbers: the material-pair tables are fields, and a material's
+    # properties fill them (its name stays: the tables' size, the materials' number, is
+    # compiled in); which material the grains are is a number a particle
+    "contacts",
+    "media.material",
     "simulation.seed",
     "simulation.duration",
     "simulation.settle_time",
     "simulation.measure_from",
     "simulation.until_steady",
+    # the time step is a kernel's argument, the overlap limit a field; the sort, the
+    # spinners, the blocks and the maps are the host's
+    "simulation.time_step",
+    "simulation.rayleigh_fraction",
+    "simulation.max_overlap",
+    "simulation.sort_every",
+    "simulation.keep_awake",
+    "simulation.blocks",
     "output.path",
     "output.snapshot_interval",
     "output.checkpoint_interval",
+    "output.energy_map",
 )
 # the counts a case worker keeps Taichi across as well (a kept model's rows serve fewer):
 # the grains (or the fill level) and each kind of part's
 COUNTS = ("media.count", "media.fill_level")
-# and the sizes: the grains' radius and the bowl decide the lengths of the grids' and the
-# mesh's fields, which a kept model's longer ones serve (vibrobowl.dem.model._rounded); what
-# else of them a kernel compiles in (the bowl's material, a central column's planes) makes
-# the model one the kept one cannot serve, and the case starts Taichi anew
-SIZES = ("media.radius", "bowl")
-PART_COUNT = "count"
+# and the sizes: the grains' radius, the lists' skin and the bowl decide the lengths of the
+# grids' and the mesh's fields, which a kept model's longer ones serve
+# (vibrobowl.dem.model._rounded); what else of them a kernel compiles in (the bowl's
+# material, a central column's planes) makes the model one the kept one cannot serve, and
+# the case starts Taichi anew
+SIZES = ("media.radius", "simulation.skin", "bowl")
+# a part group's keys of no shape: its count (rows a kept model's serve) and its material
+PART_FREE = ("count", "material")
 
 
 # --------------------------------------------------------------------------------------
@@ -270,7 +288,8 @@ def shape(config: str, items) -> tuple[str, tuple[int, int, float], str] | None:
     # (a relative path in the config resolves against its folder)
     data["_folder"] = str(Path(config).resolve().parent)
     data = _without(data, SHAPE_FREE + COUNTS + SIZES)
-    data["parts"] = [{k: v for k, v in g.items() if k != PART_COUNT} for g in data["parts"]]
+    data["materials"] = sorted(data["materials"])  # (the names: their properties are free)
+    data["parts"] = [{k: v for k, v in g.items() if k not in PART_FREE} for g in data["parts"]]
     media, parts = scenario.media, [g.count for g in scenario.parts]
     size = fill_count(scenario.bowl, media), sum(parts), getattr(media.radius, "min", media.radius)
     counts = {"media": {"count": media.count, "fill_level": media.fill_level}, "parts": parts}
