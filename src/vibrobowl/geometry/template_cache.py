@@ -4,10 +4,14 @@ A part's template — its principal frame, sphere fill and face lookup — takes
 build (the built-in phalanges: 2.5–4 s each on 2 cores), and every run, every sweep case
 and every test that has parts would build the same ones again. The cache keeps each in one
 ``.npz`` file named by a hash of everything it is made from: the mesh's vertices and faces
-(as given), the density, the fill's settings, and the source of the module that builds it
+(as given), the density, the fill's settings, the source of the module that builds it
 (``geometry/parts.py``), so that a change to the construction is never served from an old
-file. A file that cannot be read is built again; one that
+file, and the file's format. A file that cannot be read is built again; one that
 cannot be written is not kept (the run goes on).
+
+The files are not compressed: a phalanx's face lookup is 1.3–2 million ids, which zlib
+kept in 1.4–2 MB but took 19–26 ms a part to inflate at every run's start, against 4–5 ms
+to read the 5.5–8 MB plainly (a run of configs/quick.yaml loads three).
 
 Where: ``$VIBROBOWL_CACHE`` if set (``off`` turns the cache off), else
 ``$XDG_CACHE_HOME/vibrobowl`` or ``~/.cache/vibrobowl``; the templates in ``parts/`` below
@@ -25,6 +29,8 @@ import numpy as np
 
 # the code that builds a template: its source is part of every key
 _BUILDER = Path(__file__).with_name("parts.py")
+# and the files' format (the compressed files of before are named by keys without it)
+_FORMAT = b"npz, not compressed"
 
 
 def cache_dir() -> Path | None:
@@ -41,6 +47,7 @@ def cache_dir() -> Path | None:
 def key(vertices: np.ndarray, faces: np.ndarray, *numbers) -> str:
     """The hash naming a template built from ``vertices``, ``faces`` and ``numbers``."""
     h = hashlib.sha256(_BUILDER.read_bytes())
+    h.update(_FORMAT)
     h.update(np.ascontiguousarray(vertices, dtype=np.float64).tobytes())
     h.update(np.ascontiguousarray(faces, dtype=np.int64).tobytes())
     h.update(repr(tuple(float(x) for x in numbers)).encode())
@@ -69,7 +76,7 @@ def store(name: str, arrays: dict[str, np.ndarray]) -> None:
         fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
         try:
             with os.fdopen(fd, "wb") as fh:
-                np.savez_compressed(fh, **arrays)
+                np.savez(fh, **arrays)
             os.replace(tmp, folder / f"{name}.npz")
         finally:
             if os.path.exists(tmp):
