@@ -62,6 +62,16 @@ def restart() -> None:
     init(**_state["settings"])
 
 
+def shut_down() -> None:
+    """End Taichi, if this process started it, for the process's end: Taichi writes what it
+    compiled to its cache on disk and frees its memory here (which the process's end does
+    too, but only once Python's last garbage collection reaches Taichi's program). Nothing
+    of Taichi may be used after it."""
+    if starts():
+        ti.reset()
+        restart_at_next_init()
+
+
 def starts() -> int:
     """How many times :func:`init` has started Taichi in this process."""
     return _state.get("starts", 0)

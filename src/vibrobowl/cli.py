@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import gc
 import json
 import math
 import sys
@@ -186,6 +187,29 @@ def _parser() -> argparse.ArgumentParser:
     rep.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
     rep.set_defaults(run=_report, needs_config=False)
     return p
+
+
+def entry() -> None:
+    """The ``vibrobowl`` command: :func:`main`, then a quick end of the process."""
+    code = main()
+    end_quickly()
+    raise SystemExit(code)
+
+
+def end_quickly() -> None:
+    """Ready the process to end without Python's last walk over its objects: Taichi ended
+    (its cache on disk written, its memory freed: vibrobowl.kernels.runtime.shut_down) and
+    every object left frozen out of the garbage collector. Python's finalisation otherwise
+    runs a full collection over all of Taichi's, trimesh's and SciPy's objects: 0.3–0.5 s
+    of every run's end on 2 cores, for nothing — the results and locks are closed by then,
+    and what must run at the end is an ``atexit`` handler (the spinners' shutdown,
+    ``weakref.finalize``), which still runs."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    runtime = sys.modules.get("vibrobowl.kernels.runtime")  # (not imported: never started)
+    if runtime is not None:
+        runtime.shut_down()
+    gc.freeze()
 
 
 def main(argv: list[str] | None = None) -> int:

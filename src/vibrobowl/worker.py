@@ -384,4 +384,8 @@ def main() -> int:  # pragma: no cover - runs in the worker
 
 
 if __name__ == "__main__":  # pragma: no cover
-    raise SystemExit(main())
+    _code = main()
+    from .cli import end_quickly
+
+    end_quickly()  # (Taichi's cache written, no last walk over the objects)
+    raise SystemExit(_code)
