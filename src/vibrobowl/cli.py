@@ -189,8 +189,17 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+# Python's youngest generation is collected every this many allocations in the command's
+# process (the default, 700, ran 330 collections, 0.2-0.25 s, in a warm start of
+# configs/quick.yaml, most of them walking the objects of the imports and of Taichi's front
+# end that outlive them; 50 000: four, 0.1 s). The stepping that follows allocates little.
+YOUNG_COLLECTED_EVERY = 50_000
+
+
 def entry() -> None:
-    """The ``vibrobowl`` command: :func:`main`, then a quick end of the process."""
+    """The ``vibrobowl`` command: :func:`main`, with Python's garbage collection made less
+    frequent (:data:`YOUNG_COLLECTED_EVERY`), then a quick end of the process."""
+    gc.set_threshold(YOUNG_COLLECTED_EVERY, *gc.get_threshold()[1:])
     code = main()
     end_quickly()
     raise SystemExit(code)

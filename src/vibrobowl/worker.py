@@ -384,8 +384,11 @@ def main() -> int:  # pragma: no cover - runs in the worker
 
 
 if __name__ == "__main__":  # pragma: no cover
-    _code = main()
-    from .cli import end_quickly
+    import gc
 
+    from .cli import YOUNG_COLLECTED_EVERY, end_quickly
+
+    gc.set_threshold(YOUNG_COLLECTED_EVERY, *gc.get_threshold()[1:])  # (as the command's)
+    _code = main()
     end_quickly()  # (Taichi's cache written, no last walk over the objects)
     raise SystemExit(_code)
