@@ -160,7 +160,8 @@ def check_clear_of_wall(
     ``source`` (the channel, for the message) overlaps the wall ``mesh`` by more than
     ``limit`` of its radius (``simulation.max_overlap``): the
     fill, not the time step, would be the cause of the first step's overlap. The exact
-    distance to each face within reach (the faces listed by the wall's grid)."""
+    distance to each face within reach (the faces listed by the wall's grid, less those
+    whose plane is farther than the sphere's radius)."""
     from trimesh.triangles import closest_point
 
     from .model import _face_grid
@@ -179,6 +180,12 @@ def check_clear_of_wall(
         + np.arange(count.sum())
         - np.repeat(np.cumsum(count) - count, count)
     ]
+    # a sphere farther from a face's plane than its radius cannot overlap the face: of the
+    # pairs the cells list (128 709 for configs/quick.yaml's fill) a few hundred are nearer
+    normal = np.asarray(mesh.face_normals, dtype=np.float64)[face]
+    plane = np.abs(np.einsum("ij,ij->i", centres[sphere] - tri[face, 0], normal))
+    near = plane < radii[sphere]
+    sphere, face = sphere[near], face[near]
     if not len(face):
         return
     gap = np.linalg.norm(closest_point(tri[face], centres[sphere]) - centres[sphere], axis=1)
