@@ -68,17 +68,20 @@ def footprint(mesh: trimesh.Trimesh, cell: float) -> Footprint:
         local = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
         ix = i0[face, 0] + local % np.maximum(nxy[face, 0], 1)
         iy = i0[face, 1] + local // np.maximum(nxy[face, 0], 1)
-        p = lo + (np.stack([ix, iy], axis=1) + 0.5) * cell
-        # … that lie in its projection (all three edge functions of one sign, edges included)
-        a, b, c = t[face, 0], t[face, 1], t[face, 2]
-
-        def side(u, v):
-            du, dp = v - u, p - u
-            return du[:, 0] * dp[:, 1] - du[:, 1] * dp[:, 0]
-
-        s = np.stack([side(a, b), side(b, c), side(c, a)], axis=1)
+        px = lo[0] + (ix + 0.5) * cell
+        py = lo[1] + (iy + 0.5) * cell
+        # … that lie in its projection (all three edge functions of one sign, edges
+        # included): an edge u → v's function (v − u) × (p − u), each a face's edge
+        # vector taken per face and its corner per centre, in one coordinate at a time (a
+        # gather of a column is a fraction of one of the rows of (n, 2) arrays)
         eps = 1e-12 * cell * cell
-        inside = np.all(s >= -eps, axis=1) | np.all(s <= eps, axis=1)
+        above, below = None, None
+        for u, v in ((0, 1), (1, 2), (2, 0)):
+            du_x, du_y = (t[:, v, 0] - t[:, u, 0])[face], (t[:, v, 1] - t[:, u, 1])[face]
+            side = du_x * (py - t[face, u, 1]) - du_y * (px - t[face, u, 0])
+            above = side >= -eps if above is None else above & (side >= -eps)
+            below = side <= eps if below is None else below & (side <= eps)
+        inside = above | below
         mask[ix[inside], iy[inside]] = True
         np.minimum.at(floor, (ix[inside], iy[inside]), z_low[face[inside]])
     mask = binary_erosion(mask, structure=np.ones((3, 3), dtype=bool))
