@@ -83,8 +83,9 @@ COUNTS = ("media.count", "media.fill_level")
 # and the sizes: the grains' radius, the lists' skin and the bowl decide the lengths of the
 # grids' and the mesh's fields, which a kept model's longer ones serve
 # (vibrobowl.dem.model._rounded); what else of them a kernel compiles in (the bowl's
-# material, a central column's planes) makes the model one the kept one cannot serve, and
-# the case starts Taichi anew
+# material) makes the model one the kept one cannot serve, and the case starts Taichi anew.
+# (The sweep orders a shape's cases by the grains' radius, not the skin: a case of a
+# smaller skin after one of a larger may find the grid too short and start anew.)
 SIZES = ("media.radius", "simulation.skin", "bowl")
 # a part group's keys of no shape: its count (rows a kept model's serve) and its material
 PART_FREE = ("count", "material")
