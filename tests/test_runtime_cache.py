@@ -59,3 +59,49 @@ def test_the_offline_cache_keeps_a_gigabyte():
     runtime.init(threads=1)
     assert impl.current_cfg().offline_cache_max_size_of_files == runtime.OFFLINE_CACHE_BYTES
     assert runtime.OFFLINE_CACHE_BYTES >= 1 << 30
+
+
+_QUICK_END = """
+import gc, sys
+import taichi as ti
+from vibrobowl import cli
+from vibrobowl.kernels import runtime
+
+@ti.kernel
+def ramp(f: ti.template(), step: ti.f32):
+    for i in f:
+        f[i] = i * step
+
+runtime.init(threads=1)
+f = ti.field(ti.f32, 64)
+ramp(f, 0.5)
+assert f[3] == 1.5
+if sys.argv[1] == "quick":
+    cli.end_quickly()  # (what the command's entry point does before it exits)
+else:
+    gc.freeze()  # (the objects frozen, Taichi not ended)
+"""
+
+
+def test_a_process_ended_quickly_leaves_its_kernels_in_the_cache(tmp_path):
+    """vibrobowl.cli.end_quickly: Taichi ended before the objects are frozen out of the
+    garbage collector, so that what the process compiled is on disk for the next start.
+    Frozen without that, the program is never destroyed and nothing is written (if this
+    control stops holding, Taichi writes its cache some other way)."""
+    import os
+    import subprocess
+    import sys
+
+    program = tmp_path / "ramp.py"  # (Taichi reads a kernel's source from its file)
+    program.write_text(_QUICK_END)
+    found = {}
+    for mode in ("quick", "frozen"):
+        folder = tmp_path / mode
+        env = dict(os.environ, TI_OFFLINE_CACHE_FILE_PATH=str(folder))
+        done = subprocess.run(
+            [sys.executable, str(program), mode], env=env, capture_output=True, text=True
+        )
+        assert done.returncode == 0, done.stderr
+        found[mode] = len(list(folder.rglob("*.tic")))
+    assert found["quick"] >= 1
+    assert found["frozen"] == 0
