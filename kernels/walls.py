@@ -246,7 +246,7 @@ def walls(m: ti.template(), s: ti.template(), ws: ti.template(), i, dt, k, step)
         normal = ti.Vector([0.0, 0.0, 0.0])  # lab, for a plane
         n_body = ti.Vector([0.0, 0.0, 0.0], ti.f64)  # body frame, for a face
         q_body = ti.Vector([0.0, 0.0, 0.0], ti.f64)
-        material = m.mesh_material
+        material = m.mesh_material[None]
         if j < m.n_planes:
             delta, material = plane_overlap(m, s, i, j)
             if delta > 0.0:
@@ -359,7 +359,7 @@ def wall_point(ws: ti.template(), rot, n, q, k):
 def wall_overlap(m: ti.template(), s: ti.template(), ws: ti.template(), i, element, k):
     """(overlap of particle i with wall element ``element`` in frame k, its material)."""
     delta = 0.0
-    material = m.mesh_material
+    material = m.mesh_material[None]
     if element < m.n_planes:
         delta, material = plane_overlap(m, s, i, element)
     elif ti.static(m.has_mesh):

@@ -24,12 +24,13 @@ TINY = [
 ]
 # the same at the other angle: a case of the same shape
 AT_270 = TINY + ["machine.unbalance.separation_deg=270"]
-# and of other contact properties, grains of another material, a material's other density
-# and another time step: numbers the kernels read at run time, a shape of the same too
+# and of other contact properties, grains and a bowl of other materials, a material's other
+# density and another time step: numbers the kernels read at run time, a shape of the same
 RECALIBRATED = AT_270 + [
     "contacts.default.friction=0.3",
     "contacts.default.restitution=0.7",
     "media.material=steel",
+    "bowl.material=ceramic",
     "materials.steel.density=7000",
     "simulation.rayleigh_fraction=0.15",
 ]
@@ -182,7 +183,7 @@ def test_a_kept_worker_serves_larger_grains_in_a_smaller_bowl_and_gives_their_bi
 
 @pytest.mark.slow
 def test_a_kept_worker_compiles_nothing_for_a_same_shaped_case_and_gives_its_bits(tmp_path):
-    """The second case, at another angle and of other contact properties, material and
+    """The second case, at another angle and of other contact properties, materials and
     time step (RECALIBRATED), runs in the model the first left, compiles nothing and gives
     the bits of a worker that ran it first."""
     live, guard = set(), threading.Lock()

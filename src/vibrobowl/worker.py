@@ -82,8 +82,8 @@ SHAPE_FREE = (
 COUNTS = ("media.count", "media.fill_level")
 # and the sizes: the grains' radius, the lists' skin and the bowl decide the lengths of the
 # grids' and the mesh's fields, which a kept model's longer ones serve
-# (vibrobowl.dem.model._rounded); what else of them a kernel compiles in (the bowl's
-# material) makes the model one the kept one cannot serve, and the case starts Taichi anew.
+# (vibrobowl.dem.model._rounded; the bowl's material is a number the kernels read); a case
+# whose fields the kept model's are too short for starts Taichi anew.
 # (The sweep orders a shape's cases by the grains' radius, not the skin: a case of a
 # smaller skin after one of a larger may find the grid too short and start anew.)
 SIZES = ("media.radius", "simulation.skin", "bowl")

@@ -325,7 +325,9 @@ class Model:
         # 3–5), and a static grid listing, per cell, the faces within reach of a grain there
         self.n_faces = 0 if mesh is None else len(mesh.faces)
         self.has_mesh = mesh is not None  # (the kernels' test; n_faces is the host's)
-        self.mesh_material = 0 if mesh is None else mesh.material_index
+        # the bowl's material, an index of the pair tables: read at run time, so that bowls
+        # of other materials share the kernels
+        self.mesh_material = F.scalar(ti.i32, ())
         self.mesh_dims = (1, 1, 1) if mesh is None else tuple(int(d) for d in mesh.dims)
         self.mesh_n = F.vector(3, ti.i32, ())  # its grid's cells along x, y, z
         faces = self.mesh_face_rows
@@ -563,6 +565,7 @@ class Model:
                 (model.mesh_top, wall.footprint.top),
                 (model.mesh_lo, wall.lo),
                 (model.mesh_cell, wall.cell),
+                (model.mesh_material, np.array(wall.material_index)),
             ]
             start, ids = wall.cell_start, wall.cell_ids
             if wall.member_grid is not None:
@@ -712,7 +715,6 @@ def _shape_key(
         slots,
         wall_slots,
         fp,
-        None if mesh is None else mesh.material_index,
         grid_b is not None,
         bool(surfaces),
     )
