@@ -146,8 +146,9 @@ def main() -> None:
     rows += [{"start": "pooled", **r} for r in cold[1:]]
     for name, runs in (("warm", warm), ("warm, command line", cli)):
         median = statistics.median(r["seconds"] for r in runs)
-        rows.append({**runs[0], "start": f"{name}, median", "seconds": median})
-        rows[-1]["first_launches_s"] = None
+        rows.append(
+            {**runs[0], "start": f"{name}, median", "seconds": median, "first_launches_s": None}
+        )
     emit(
         rows,
         a.json,

@@ -190,9 +190,10 @@ def _parser() -> argparse.ArgumentParser:
 
 
 # Python's youngest generation is collected every this many allocations in the command's
-# process (the default, 700, ran 330 collections, 0.2-0.25 s, in a warm start of
-# configs/quick.yaml, most of them walking the objects of the imports and of Taichi's front
-# end that outlive them; 50 000: four, 0.1 s). The stepping that follows allocates little.
+# process: at the default, 700, a warm start of configs/quick.yaml ran 333 collections in
+# 0.20-0.27 s, most of them walking the objects of the imports and of Taichi's front end,
+# which outlive them; from the entry point on at 50 000, 82 in 0.10-0.12 s (the imports
+# before it at the default). The stepping that follows allocates little.
 YOUNG_COLLECTED_EVERY = 50_000
 
 
