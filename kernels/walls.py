@@ -240,13 +240,14 @@ def walls(m: ti.template(), s: ti.template(), ws: ti.template(), i, dt, k, step)
     q_active = ti.Vector([0.0, 0.0, 0.0], ti.f64)
     q_inactive = ti.Vector([0.0, 0.0, 0.0], ti.f64)
     fresh = ws.wall_open[i] == 0  # (no wall contact in the last step: a new one hits)
+    mesh_material = m.mesh_material[None]  # (read once, not at every element)
     for j in range(m.n_planes + faces + feature):
         element = -1
         delta = 0.0
         normal = ti.Vector([0.0, 0.0, 0.0])  # lab, for a plane
         n_body = ti.Vector([0.0, 0.0, 0.0], ti.f64)  # body frame, for a face
         q_body = ti.Vector([0.0, 0.0, 0.0], ti.f64)
-        material = m.mesh_material[None]
+        material = mesh_material
         if j < m.n_planes:
             delta, material = plane_overlap(m, s, i, j)
             if delta > 0.0:
