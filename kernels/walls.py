@@ -240,7 +240,9 @@ def walls(m: ti.template(), s: ti.template(), ws: ti.template(), i, dt, k, step)
     q_active = ti.Vector([0.0, 0.0, 0.0], ti.f64)
     q_inactive = ti.Vector([0.0, 0.0, 0.0], ti.f64)
     fresh = ws.wall_open[i] == 0  # (no wall contact in the last step: a new one hits)
-    mesh_material = m.mesh_material[None]  # (read once, not at every element)
+    mesh_material = 0  # (read once, not at every element; a model without a mesh reads none)
+    if ti.static(m.has_mesh):
+        mesh_material = m.mesh_material[None]
     for j in range(m.n_planes + faces + feature):
         element = -1
         delta = 0.0
