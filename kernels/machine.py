@@ -322,9 +322,12 @@ def trace(s: ti.template(), ws: ti.template(), k):
     ws.trace[k] = row
 
 
-@ti.kernel
-def frame_now(s: ti.template(), ws: ti.template()):
-    """Frame slot 0 at the state's pose and velocity (a run set up or restored)."""
+@ti.func
+def frame_now(mc: ti.template(), s: ti.template(), ws: ti.template()):
+    """Coupled, frame slot 0 at the state's pose and velocity (a run set up or restored); a
+    one-way engine's frames are its motion's (nothing). One kernel for both modes (the step's
+    ``frame``), so that a one-way run leaves it compiled for a coupled one."""
     ti.loop_config(serialize=True)
     for _ in range(1):
-        write_frame(s, ws, 0, s.bowl_qd[None], s.bowl_qd[None])
+        if mc.advanced[None] != 0:
+            write_frame(s, ws, 0, s.bowl_qd[None], s.bowl_qd[None])

@@ -30,8 +30,9 @@ bowl's sums are integers, so results do not depend on the thread count, and mome
 exactly conserved.
 
 Fields used: model ``m``, state ``s``, workspace ``ws`` (the engine's ``Workspace``), the
-machine ``mc`` (``vibrobowl.dem.machine``: its parameters ``mc.p``; ``mc.coupled`` whether
-the bowl's motion is advanced here, else the frame table holds a prescribed motion).
+machine ``mc`` (``vibrobowl.dem.machine``: its parameters ``mc.p``; ``mc.advanced``, read at
+run time so that both modes share the kernels, whether the bowl's motion is advanced here,
+else the frame table holds a prescribed motion).
 """
 
 from typing import NamedTuple
@@ -55,9 +56,9 @@ def kick_drift(m: ti.template(), s: ti.template(), ws: ti.template(), mc: ti.tem
     make the engine rebuild."""
     worst = ti.cast(0.0, ti.f64)
     gate = rebuild_gate(m)
-    if ti.static(mc.coupled):
-        ti.loop_config(serialize=True)
-        for _ in range(1):
+    ti.loop_config(serialize=True)
+    for _ in range(1):
+        if mc.advanced[None] != 0:
             machine.begin(mc.p, s, ws, machine.time_step(mc, dt))
     ti.loop_config(serialize=m.serial)
     for i in range(m.count[None]):
@@ -80,6 +81,7 @@ class Kernels(NamedTuple):
     count: Quick  # () -> None: the rebuild's binning and counting (broadphase)
     fill: Quick  # (forget) -> None: and its new rows
     fill_long: Quick  # () -> None: before fill, the rows longer than the slots, if any
+    frame: Quick  # () -> None: coupled, frame slot 0 at the state's pose (machine.frame_now)
 
 
 def bind(m, s, ws, mc) -> Kernels:
@@ -114,7 +116,12 @@ def bind(m, s, ws, mc) -> Kernels:
     def fill_long():
         broadphase.fill_long_rows(m, s, ws)
 
-    return Kernels(*(Quick(k) for k in (forces, begin, flags, count, fill, fill_long)))
+    @ti.kernel
+    def frame():
+        machine.frame_now(mc, s, ws)
+
+    kernels = (forces, begin, flags, count, fill, fill_long, frame)
+    return Kernels(*(Quick(k) for k in kernels))
 
 
 @ti.func
@@ -128,7 +135,7 @@ def _forces(
     it)."""
     worst = ti.cast(0.0, ti.f64)
     frame = k
-    if ti.static(mc.coupled):
+    if mc.advanced[None] != 0:
         frame = 0
     gate = rebuild_gate(m)
     # pass 1: every pair once, by its lower id; results parked in the pair's slot
@@ -248,10 +255,10 @@ def _forces(
     ti.loop_config(serialize=True)
     for _ in range(1):
         s.bowl_wall[None] = machine.taken(ti.Vector([w0, w1, w2, w3, w4, w5]))
-        if ti.static(mc.coupled):
+        coupled = mc.advanced[None] != 0
+        if coupled:
             machine.end(mc.p, s, machine.time_step(mc, dt))
         machine.trace(s, ws, k)  # (the step's end: the bowl's state at t_{n+1})
-        if ti.static(mc.coupled):
-            if drift != 0:
-                machine.begin(mc.p, s, ws, machine.time_step(mc, dt))
+        if coupled and drift != 0:
+            machine.begin(mc.p, s, ws, machine.time_step(mc, dt))
     return worst

@@ -24,9 +24,11 @@ TINY = [
 ]
 # the same at the other angle: a case of the same shape
 AT_270 = TINY + ["machine.unbalance.separation_deg=270"]
-# and of other contact properties, grains and a bowl of other materials, a material's other
-# density and another time step: numbers the kernels read at run time, a shape of the same
+# and coupled, of other contact properties, grains and a bowl of other materials, a
+# material's other density and another time step: numbers the kernels read at run time, a
+# shape of the same
 RECALIBRATED = AT_270 + [
+    "motion.mode=coupled",
     "contacts.default.friction=0.3",
     "contacts.default.restitution=0.7",
     "media.material=steel",
@@ -50,6 +52,8 @@ def test_signatures_follow_the_shape_not_the_angle_the_seed_the_counts_sizes_or_
     assert base is not None
     for same in (
         "machine.unbalance.separation_deg=270",
+        "motion.mode=coupled",
+        "motion.mode=startup",
         "simulation.seed=7",
         "media.count=3000",
         "media.radius=0.002",
@@ -183,8 +187,8 @@ def test_a_kept_worker_serves_larger_grains_in_a_smaller_bowl_and_gives_their_bi
 
 @pytest.mark.slow
 def test_a_kept_worker_compiles_nothing_for_a_same_shaped_case_and_gives_its_bits(tmp_path):
-    """The second case, at another angle and of other contact properties, materials and
-    time step (RECALIBRATED), runs in the model the first left, compiles nothing and gives
+    """The second case, coupled, at another angle and of other contact properties, materials
+    and time step (RECALIBRATED), runs in the model the first left, compiles nothing and gives
     the bits of a worker that ran it first."""
     live, guard = set(), threading.Lock()
     kept = worker.Worker(live, guard)

@@ -72,7 +72,7 @@ def _run(scenario, base, count, progress, checkpoint, resume, sized) -> RunResul
     else:
         held = HeldMotion.at(setup.motion, 0.0)
         motion = held if place.stage == "settle" else setup.motion
-        eng = Engine(setup.model, state, setup.dt, motion, sort_every=every)
+        eng = Engine(setup.model, state, setup.dt, motion, machine=setup.machine, sort_every=every)
     checkpoints = Checkpointer(checkpoint, scenario.output.checkpoint_interval, scenario)
     if place.stage == "settle":
         stages.settle(setup, eng, place, checkpoints, observers, progress)

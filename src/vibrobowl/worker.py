@@ -9,9 +9,10 @@ one before compiles nothing. Each case is ``vibrobowl run`` itself (:func:`vibro
 files of its own, as a process's would.
 
 Taichi is kept only between cases whose configs differ in nothing but :data:`SHAPE_FREE`
-(the machine, the contact properties, the materials' properties — not their names —, the
-seed, the durations, the time step …), the counts of :data:`COUNTS` (the grains, the fill
-level; and the parts of each kind, whose material is free too: :data:`PART_FREE`) and the
+(the machine, its motion and whether the charge loads it, the contact properties, the
+materials' properties — not their names —, the seed, the durations, the time step …), the
+counts of :data:`COUNTS` (the grains, the fill level; and the parts of each kind, whose
+material is free too: :data:`PART_FREE`) and the
 sizes of :data:`SIZES` (the grains' radius, the lists' skin, the bowl). Cases that differ
 in shape-free keys alone build models of the same shape; a model
 with rows for more particles and parts, and grid and mesh fields at least as long, serves a
@@ -52,6 +53,9 @@ from pathlib import Path
 # cases that differ only in these keep Taichi and the pool (see the module)
 SHAPE_FREE = (
     "machine",
+    # one-way or coupled: the kernels read the mode (vibrobowl.dem.machine), the rest is the
+    # host's
+    "motion",
     "design",
     "finishing",
     # the contact law's numbers: the material-pair tables are fields, and a material's

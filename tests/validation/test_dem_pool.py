@@ -43,7 +43,7 @@ def test_a_second_same_shaped_engine_reuses_the_first_compiles_nothing_and_gives
         second = _engine()
         again = (id(second.model), id(second.state), id(second.work), id(second.machine))
         b = _run(second)
-    assert again == ids  # (the machine: the one prescribed machine every engine shares)
+    assert again == ids  # (the prescribed machine too: one of the scope's, pooled)
     # its kernels were the first's; its fields are zeroed and loaded through their memory
     assert _compiled() == before
     for key in a:

@@ -160,11 +160,11 @@ class Engine:
         self._frame_arrays: list[np.ndarray] | None = None  # (_load_frames)
         self._record: int | None = None  # keep the machine's state every so many steps
         self._history: list[np.ndarray] = []
+        self._k.frame()  # (coupled: slot 0 at the state's pose; one-way: nothing)
         if self.coupled:
             self.motion = None
             if t0 is not None:
                 self.set_time(t0)
-            self.machine.frame_now(state, self.work)
         else:
             self.set_motion(HeldMotion() if motion is None else motion, t0)
         if self.steps == 0:
@@ -215,7 +215,7 @@ class Engine:
         """Set the coupled machine's state (:meth:`Machine.set_state`); a new pose makes
         every grain scan its wall faces afresh."""
         self.machine.set_state(self.state, q, qd, shaft, mode)
-        self.machine.frame_now(self.state, self.work)
+        self._k.frame()
         if q is not None:
             self.rebuild()
 

@@ -13,7 +13,6 @@ import numpy as np
 import taichi as ti
 
 from ..dynamics.model import MachineModel
-from ..kernels import machine as kernel
 from ..kernels import runtime
 from ..kernels.machine import LEDGER_NAMES, MODE_DRIVE, MODE_FREE, Params
 from . import pool
@@ -40,7 +39,9 @@ class Machine:
     """The machine's numbers for the kernels; ``coupled``: advanced with the DEM."""
 
     def __new__(cls, model: MachineModel | None = None, coupled: bool = True):
-        return pool.take(cls, (bool(coupled),))
+        # (one key for both modes: whether the bowl is advanced is a field the kernels read,
+        # so a one-way run and a coupled one share their kernels)
+        return pool.take(cls, ())
 
     def __init__(self, model: MachineModel | None = None, coupled: bool = True):
         if coupled and model is None:
@@ -49,7 +50,9 @@ class Machine:
         F = pool.Fields(self)  # (a reused one, vibrobowl.dem.pool: its own fields, zeroed)
         self.p = F.struct(Params, ())
         self.dt = F.scalar(ti.f64, ())  # s, the engine's time step (the engine sets it)
+        self.advanced = F.scalar(ti.i32, ())  # 1: coupled (the kernels' test of the mode)
         F.done()
+        pool.load([(self.advanced, np.asarray(int(self.coupled)))])
         self.model = None
         if model is not None:
             self.load(model)
@@ -79,10 +82,14 @@ class Machine:
 
     @classmethod
     def prescribed(cls) -> "Machine":
-        """Not coupled: the wall follows the engine's motion. One machine for every engine
-        of the running Taichi program: no kernel reads a prescribed machine's fields (they
-        are read under ``mc.coupled`` only), and one object keeps the kernels compiled for
-        it (they take the machine as a template argument) good for every engine."""
+        """Not coupled: the wall follows the engine's motion. Inside a pool scope a pooled
+        machine, which a coupled run's machine of another scope may be (the mode is a field
+        the kernels read, ``advanced``, so the kernels compiled for it serve both modes);
+        outside one, one machine for every engine of the running Taichi program, so that the
+        kernels compiled for it (they take the machine as a template argument) serve every
+        engine. No kernel reads a prescribed machine's parameters."""
+        if pool.scoped():
+            return cls(None, coupled=False)
         if not _prescribed:
             _prescribed.append(pool.lasting(cls, None, coupled=False))
         return _prescribed[0]
@@ -111,10 +118,6 @@ class Machine:
         out = dict(zip(names, pool.read(fields + (state.bowl_ledger,))))  # (one kernel)
         out["mode"] = int(out["mode"])
         return out
-
-    def frame_now(self, state, work) -> None:
-        """Frame slot 0 of the workspace at the state's pose (coupled)."""
-        kernel.frame_now(state, work)
 
     def energy(self, state) -> dict[str, float]:
         """The bowl's energies, J: kinetic ½·Σ m_j·q̇_j² and spring ½·Σ k_j·q_j² of the

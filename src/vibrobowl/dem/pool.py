@@ -11,8 +11,8 @@ back to the pool when the scope ends. The next one made with the same shape — 
 with the same sizes (its rows for particles, ``Model.rows``, not the particles it holds;
 list slots, materials, planes, grid, mesh and its grids, clumps and their surfaces; or with
 more rows than it asks for, :meth:`~vibrobowl.dem.model.Model.__new__`), a state
-or a workspace over that same model object, a coupled
-machine (every engine shares the one prescribed machine) — is that object again: its
+or a workspace over that same model object, a machine
+(coupled or not: the mode is a field) — is that object again: its
 fields zeroed (see :func:`load`), then filled as a new
 one's would be, so that it holds the same bits as a new object would and every kernel it
 meets is compiled already.
@@ -58,6 +58,11 @@ def scope():
             _free.setdefault(obj.__dict__["_pool_key"], []).append(obj)
 
 
+def scoped() -> bool:
+    """Whether a :func:`scope` is open (what is made now goes back to the pool)."""
+    return bool(_scopes)
+
+
 def _served(cls, key: tuple, fits=None) -> tuple:
     """(the key of the free objects :func:`take` would hand one of out, or ``key``;
     those objects, possibly none)."""
@@ -93,7 +98,8 @@ def take(cls, key: tuple, fits=None):
 
 def lasting(cls, *args, **kwargs):
     """A new ``cls`` that no scope takes back: an object kept for the Taichi program's
-    life (the prescribed :class:`~vibrobowl.dem.machine.Machine` every engine shares)."""
+    life (the prescribed :class:`~vibrobowl.dem.machine.Machine` that every engine made
+    outside a scope shares)."""
     obj = object.__new__(cls)
     obj.__dict__["_pool_key"] = (cls, "lasting")
     obj.__init__(*args, **kwargs)
