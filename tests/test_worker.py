@@ -24,15 +24,16 @@ TINY = [
 ]
 # the same at the other angle: a case of the same shape
 AT_270 = TINY + ["machine.unbalance.separation_deg=270"]
-# and coupled, of other contact properties, grains and a bowl of other materials, a
-# material's other density and another time step: numbers the kernels read at run time, a
-# shape of the same
+# and coupled, of other contact properties, grains of another material, a bowl of a fourth
+# one, a material's other density and another time step: numbers the kernels read at run
+# time, a shape of the same
 RECALIBRATED = AT_270 + [
     "motion.mode=coupled",
     "contacts.default.friction=0.3",
     "contacts.default.restitution=0.7",
     "media.material=steel",
-    "bowl.material=ceramic",
+    "materials.glass={density: 2500, youngs_modulus: 6.0e7, poisson_ratio: 0.22}",
+    "bowl.material=glass",
     "materials.steel.density=7000",
     "simulation.rayleigh_fraction=0.15",
 ]
@@ -68,14 +69,17 @@ def test_signatures_follow_the_shape_not_the_angle_the_seed_the_counts_sizes_or_
         "output.energy_map.toroidal_bins=36",
     ):
         assert worker.signature(QUICK, TINY + [same]) == base, same
+    # a fourth material keeps the tables' four rows, a fifth makes them eight (compiled in)
     glass = "materials.glass={density: 2500, youngs_modulus: 1.0e8, poisson_ratio: 0.25}"
+    brass = "materials.brass={density: 8500, youngs_modulus: 1.0e8, poisson_ratio: 0.34}"
+    assert worker.signature(QUICK, TINY + [glass]) == base
     for other in (
-        "simulation.precision=f64",
-        "simulation.wall_slots=4",
-        "simulation.neighbor_slots=24",
-        glass,  # (one material more: the tables' size is compiled in)
+        ["simulation.precision=f64"],
+        ["simulation.wall_slots=4"],
+        ["simulation.neighbor_slots=24"],
+        [glass, brass],
     ):
-        assert worker.signature(QUICK, TINY + [other]) != base, other
+        assert worker.signature(QUICK, TINY + other) != base, other
     assert worker.signature(QUICK, TINY + ["media.count=-1"]) is None  # (the run says why)
     # the parts' counts alone do not change it, their kinds do; the size orders the cases
     parts = worker.shape(QUICK, [])

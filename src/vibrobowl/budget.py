@@ -128,6 +128,21 @@ def rows_for(n: int) -> int:
     return k * 3 // 4 if k >= 4 and k * 3 // 4 >= n else k
 
 
+# the material-pair tables' least rows (material_rows_for)
+MATERIAL_ROWS = 4
+
+
+def material_rows_for(materials: int) -> int:
+    """The rows of a model's material-pair tables: ``materials`` rounded up to
+    MATERIAL_ROWS·2^k, so that models of one to four materials (the default config has
+    three, a box bed one) share the kernels that compile the tables' size in; the rows past
+    the materials are never read."""
+    rows = MATERIAL_ROWS
+    while rows < materials:
+        rows *= 2
+    return rows
+
+
 def spare_rows(n: int, clumps: int, largest_faces: int) -> tuple[int, int, int]:
     """The rows of a run's model (``Model.build``'s ``spare``) of ``n`` particles and
     ``clumps`` parts whose largest has ``largest_faces`` map faces: for the particles

@@ -10,13 +10,13 @@ files of its own, as a process's would.
 
 Taichi is kept only between cases whose configs differ in nothing but :data:`SHAPE_FREE`
 (the machine, its motion and whether the charge loads it, the contact properties, the
-materials' properties — not their names —, the seed, the durations, the time step …), the
-counts of :data:`COUNTS` (the grains, the fill level; and the parts of each kind, whose
-material is free too: :data:`PART_FREE`) and the
-sizes of :data:`SIZES` (the grains' radius, the lists' skin, the bowl). Cases that differ
-in shape-free keys alone build models of the same shape; a model
-with rows for more particles and parts, and grid and mesh fields at least as long, serves a
-case of fewer or larger grains (vibrobowl.dem.model), so a case of fewer grains or parts,
+materials' properties and names — their number is compiled in, rounded up to 4, 8, … —,
+the seed, the durations, the time step …), the counts of :data:`COUNTS` (the grains, the
+fill level; and the parts of each kind, whose material is free too: :data:`PART_FREE`)
+and the sizes of :data:`SIZES` (the grains' radius, the lists' skin, the bowl). Cases that
+differ in shape-free keys alone build models of the same shape; a model with rows for more
+particles and parts, and grid and mesh fields at least as long, serves a case of fewer or
+larger grains (vibrobowl.dem.model), so a case of fewer grains or parts,
 or of larger grains, than the one before finds its kernels compiled too
 (:func:`vibrobowl.sweep.run` orders a sweep's cases so, the largest first); one that the
 model left by the case before cannot serve starts Taichi anew when it builds its model
@@ -59,8 +59,9 @@ SHAPE_FREE = (
     "design",
     "finishing",
     # the contact law's numbers: the material-pair tables are fields, and a material's
-    # properties fill them (its name stays: the tables' size, the materials' number, is
-    # compiled in); which material the grains are is a number a particle
+    # properties fill them (of the materials only their number, rounded up, is compiled in:
+    # the tables' rows, vibrobowl.budget.material_rows_for); which material the grains are
+    # is a number a particle
     "contacts",
     "media.material",
     "simulation.seed",
@@ -282,6 +283,7 @@ def shape(config: str, items) -> tuple[str, tuple[int, int, float], str] | None:
     counts as :func:`vibrobowl.dem.setup.rows_as` takes them), or None where the config
     does not load."""
     from . import config as configs
+    from .budget import material_rows_for
     from .dem.packing import fill_count
     from .errors import UserError
 
@@ -293,7 +295,8 @@ def shape(config: str, items) -> tuple[str, tuple[int, int, float], str] | None:
     # (a relative path in the config resolves against its folder)
     data["_folder"] = str(Path(config).resolve().parent)
     data = _without(data, SHAPE_FREE + COUNTS + SIZES)
-    data["materials"] = sorted(data["materials"])  # (the names: their properties are free)
+    # (the materials' properties and names are free: the tables' rows are compiled in)
+    data["materials"] = material_rows_for(len(data["materials"]))
     data["parts"] = [{k: v for k, v in g.items() if k not in PART_FREE} for g in data["parts"]]
     media, parts = scenario.media, [g.count for g in scenario.parts]
     size = fill_count(scenario.bowl, media), sum(parts), getattr(media.radius, "min", media.radius)

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import taichi as ti
 
-from ..budget import rows_for, spare_rows
+from ..budget import material_rows_for, rows_for, spare_rows
 from ..config import Machine, Simulation
 from ..geometry.footprint import Footprint
 from ..kernels import runtime
@@ -239,7 +239,7 @@ class Model:
     def __init__(
         self,
         n: int,
-        n_materials: int,
+        material_rows: int,
         n_planes: int,
         slots: int,
         wall_slots: int,
@@ -311,7 +311,7 @@ class Model:
         self.inv_mass = F.scalar(fp, n)
         self.inv_inertia = F.scalar(fp, n)
         self.material = F.scalar(ti.i32, n)
-        mm = (n_materials, n_materials)
+        mm = (material_rows, material_rows)  # (the materials' rows: material_rows_for)
         self.e_star, self.g_star = F.scalar(fp, mm), F.scalar(fp, mm)
         # the damping β as the contact law's factors (vibrobowl.kernels.contact.damping_factors)
         self.damp_n, self.damp_t = F.scalar(fp, mm), F.scalar(fp, mm)
@@ -520,7 +520,7 @@ class Model:
             kind.append(known[0] if known else len(surfaces) - 1)
         model = cls(
             n,
-            len(tables.names),
+            material_rows_for(len(tables.names)),
             len(planes),
             slots,
             wall_slots,
@@ -625,11 +625,13 @@ class Model:
             (model.inv_inertia, model.padded(1.0 / inertia)),
             (model.material, model.padded(mat)),
         ]
+        rows = model.e_star.shape[0]
         for name in ("e_star", "g_star", "friction", "rolling_friction"):
-            fill.append((getattr(model, name), getattr(tables, name)))
+            fill.append((getattr(model, name), _square(getattr(tables, name), rows)))
         damping = damping_factors(tables.beta, tables.e_star, tables.g_star)
-        fill += [(model.damp_n, damping[0]), (model.damp_t, damping[1])]
-        fill.append((model.rolling_model, tables.rolling_model))
+        fill += [(model.damp_n, _square(damping[0], rows))]
+        fill += [(model.damp_t, _square(damping[1], rows))]
+        fill.append((model.rolling_model, _square(tables.rolling_model, rows)))
         if planes:
             normals = [np.asarray(p.normal, float) for p in planes]
             fill += [
@@ -678,6 +680,14 @@ _RUN_TIME = (
 )
 
 
+def _square(a, rows: int) -> np.ndarray:
+    """A material-pair table ``a`` (M, M) as the model's (rows, rows), zero past M."""
+    a = np.asarray(a)
+    out = np.zeros((rows, rows), dtype=a.dtype)
+    out[: a.shape[0], : a.shape[1]] = a
+    return out
+
+
 def _padded(a, length: int, value=0) -> np.ndarray:
     """Array ``a`` lengthened along its first axis to ``length`` with ``value`` (``a`` as it
     is where that is its length)."""
@@ -690,7 +700,7 @@ def _padded(a, length: int, value=0) -> np.ndarray:
 
 def _shape_key(
     n,
-    n_materials,
+    material_rows,
     n_planes,
     slots,
     wall_slots,
@@ -710,7 +720,7 @@ def _shape_key(
     the counts and sizes in use, which the kernels read at run time."""
     grid_b = None if mesh is None else mesh.member_grid
     compiled = (
-        n_materials,
+        material_rows,
         n_planes,
         slots,
         wall_slots,
