@@ -223,15 +223,33 @@ def own_step(p: ti.template(), s: ti.template(), dt, q_wall):
     pp = p[None]
     drive = (s.bowl_mode[None] & MODE_DRIVE) != 0
     y = pack(s)
-    k1, e1, d1, m1 = derivative(p, y, q_wall, drive)
-    k2, e2, d2, m2 = derivative(p, y + 0.5 * dt * k1, q_wall, drive)
-    k3, e3, d3, m3 = derivative(p, y + 0.5 * dt * k2, q_wall, drive)
-    k4, e4, d4, m4 = derivative(p, y + dt * k3, q_wall, drive)
-    y1 = y + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    # the four stages in a loop, not four inlined copies of the derivative: Taichi's front
+    # end walks an inlined function's source at each copy, in every fresh process, and the
+    # step's kernels hold this code in both modes (the mode is read at run time). The sums
+    # run in the order of k1 + 2·k2 + 2·k3 + k4 (0 + 1·k1 is k1), the same bits.
+    k = state14(0.0)
+    k_sum = state14(0.0)
+    works = ti.Vector([0.0, 0.0, 0.0], ti.f64)  # excitation, damper, motor
+    for stage in range(4):
+        h = ti.cast(0.0, ti.f64)
+        if stage == 1 or stage == 2:
+            h = 0.5 * dt
+        elif stage == 3:
+            h = dt
+        weight = ti.cast(1.0, ti.f64)
+        if stage == 1 or stage == 2:
+            weight = 2.0
+        y_stage = y
+        if stage > 0:
+            y_stage = y + h * k
+        k, e, d, mo = derivative(p, y_stage, q_wall, drive)
+        k_sum += weight * k
+        works += weight * ti.Vector([e, d, mo], ti.f64)
+    y1 = y + dt / 6.0 * k_sum
     led = s.bowl_ledger[None]
-    led[LEDGER_EXCITATION] += dt / 6.0 * (e1 + 2.0 * e2 + 2.0 * e3 + e4)
-    led[LEDGER_SUSPENSION] += dt / 6.0 * (d1 + 2.0 * d2 + 2.0 * d3 + d4)
-    led[LEDGER_MOTOR] += dt / 6.0 * (m1 + 2.0 * m2 + 2.0 * m3 + m4)
+    led[LEDGER_EXCITATION] += dt / 6.0 * works[0]
+    led[LEDGER_SUSPENSION] += dt / 6.0 * works[1]
+    led[LEDGER_MOTOR] += dt / 6.0 * works[2]
     for j in ti.static(range(3)):  # (the exact change of momentum the step made)
         led[LEDGER_IMPULSE + j] += pp.mass[j] * (y1[6 + j] - y[6 + j])
     s.bowl_ledger[None] = led
@@ -258,17 +276,18 @@ def write_frame(s: ti.template(), ws: ti.template(), k, qd_mid, qd_end):
 def begin(p: ti.template(), s: ti.template(), ws: ti.template(), dt):
     """Step (1): the half kick, the machine's own step, the frame (slot 0) the step's
     contacts see. A held bowl stays where it is, at rest."""
+    mid = s.bowl_qd[None]
+    predicted = mid
     if (s.bowl_mode[None] & MODE_FREE) != 0:
         q_wall = generalized(s.bowl_q[None], s.bowl_wall[None])  # (the kick moves no q)
         kick(p, s, 0.5 * dt, q_wall)
         qd_kicked = s.bowl_qd[None]
         own_step(p, s, dt, q_wall)
         qd = s.bowl_qd[None]
+        mid = 0.5 * (qd_kicked + qd)
         # the end velocity as the second half kick will make it with the last force
         predicted = qd + 0.5 * dt * generalized(s.bowl_q[None], s.bowl_wall[None]) / p[None].mass
-        write_frame(s, ws, 0, 0.5 * (qd_kicked + qd), predicted)
-    else:
-        write_frame(s, ws, 0, s.bowl_qd[None], s.bowl_qd[None])
+    write_frame(s, ws, 0, mid, predicted)  # (one inlined copy for both branches)
 
 
 @ti.func
