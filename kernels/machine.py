@@ -84,11 +84,11 @@ WALL_SCALE = 2.0**32
 
 
 @ti.func
-def time_step(mc: ti.template(), dt):
-    """The machine's time step: the engine's dt in f64 (``mc.dt``; the kernels' own ``dt``
+def time_step(ws: ti.template(), dt):
+    """The machine's time step: the engine's dt in f64 (``ws.machine_dt``; the kernels' ``dt``
     argument has the run's precision, and an f32 dt would put the shaft off its phase by
     1e-8 a step), or 0 when the step's dt is 0 (the forces of a state, no step)."""
-    h = mc.dt[None]
+    h = ws.machine_dt[None]
     if dt == 0.0:
         h = 0.0
     return h
@@ -342,11 +342,11 @@ def trace(s: ti.template(), ws: ti.template(), k):
 
 
 @ti.func
-def frame_now(mc: ti.template(), s: ti.template(), ws: ti.template()):
+def frame_now(s: ti.template(), ws: ti.template()):
     """Coupled, frame slot 0 at the state's pose and velocity (a run set up or restored); a
     one-way engine's frames are its motion's (nothing). One kernel for both modes (the step's
     ``frame``), so that a one-way run leaves it compiled for a coupled one."""
     ti.loop_config(serialize=True)
     for _ in range(1):
-        if mc.advanced[None] != 0:
+        if ws.coupled[None] != 0:
             write_frame(s, ws, 0, s.bowl_qd[None], s.bowl_qd[None])

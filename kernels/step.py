@@ -29,10 +29,11 @@ No float atomics on forces: sums run in slot order (rows are sorted by partner i
 bowl's sums are integers, so results do not depend on the thread count, and momentum is
 exactly conserved.
 
-Fields used: model ``m``, state ``s``, workspace ``ws`` (the engine's ``Workspace``), the
-machine ``mc`` (``vibrobowl.dem.machine``: its parameters ``mc.p``; ``mc.advanced``, read at
-run time so that both modes share the kernels, whether the bowl's motion is advanced here,
-else the frame table holds a prescribed motion).
+Fields used: model ``m``, state ``s``, workspace ``ws`` (the engine's ``Workspace``, which
+also holds the engine's machine: ``ws.coupled``, read at run time so that both modes share
+the kernels, whether the bowl's motion is advanced here — else the frame table holds a
+prescribed motion —, and the machine's numbers ``ws.machine_p``, ``ws.machine_dt``;
+``vibrobowl.dem.machine``).
 """
 
 from typing import NamedTuple
@@ -50,7 +51,7 @@ from .walls import walls
 
 
 @ti.func
-def kick_drift(m: ti.template(), s: ti.template(), ws: ti.template(), mc: ti.template(), dt):
+def kick_drift(m: ti.template(), s: ti.template(), ws: ti.template(), dt):
     """The first half of a step of every particle (clumps with their members) and, coupled,
     of the bowl; returns the largest squared displacement since the last build that could
     make the engine rebuild."""
@@ -58,8 +59,8 @@ def kick_drift(m: ti.template(), s: ti.template(), ws: ti.template(), mc: ti.tem
     gate = rebuild_gate(m)
     ti.loop_config(serialize=True)
     for _ in range(1):
-        if mc.advanced[None] != 0:
-            machine.begin(mc.p, s, ws, machine.time_step(mc, dt))
+        if ws.coupled[None] != 0:
+            machine.begin(ws.machine_p, s, ws, machine.time_step(ws, dt))
     ti.loop_config(serialize=m.serial)
     for i in range(m.count[None]):
         moved = kick_drift_one(m, s, ws, i, dt)
@@ -80,13 +81,13 @@ class Kernels(NamedTuple):
     flags: Quick  # () -> ws.flags
     count: Quick  # () -> None: the rebuild's binning and counting (broadphase)
     fill: Quick  # (forget) -> None: and its new rows
-    fill_long: Quick  # () -> None: before fill, the rows longer than the slots, if any
     frame: Quick  # () -> None: coupled, frame slot 0 at the state's pose (machine.frame_now)
+    fill_long: Quick  # () -> None: before fill, the rows longer than the slots, if any
 
 
-def bind(m, s, ws, mc) -> Kernels:
-    """The step's kernels for model ``m``, state ``s``, workspace ``ws`` and machine
-    ``mc`` (:class:`Kernels`). Bound once per engine: a launch with four template arguments
+def bind(m, s, ws) -> Kernels:
+    """The step's kernels for model ``m``, state ``s`` and workspace ``ws`` (:class:`Kernels`).
+    Bound once per engine: a launch with three template arguments
     costs tens of µs more in Python than one with none, a visible share of a small model's
     step; and they launch quickly (:class:`.launch.Quick`: without Taichi's per-launch
     checks; a field read from Python is such a launch too): a small bed's step and rebuild
@@ -94,11 +95,11 @@ def bind(m, s, ws, mc) -> Kernels:
 
     @ti.kernel
     def forces(dt: float, drift: ti.i32, k: ti.i32, step: ti.i32) -> ti.f64:
-        return _forces(m, s, ws, mc, dt, drift, k, step)
+        return _forces(m, s, ws, dt, drift, k, step)
 
     @ti.kernel
     def begin(dt: float) -> ti.f64:
-        return kick_drift(m, s, ws, mc, dt)
+        return kick_drift(m, s, ws, dt)
 
     @ti.kernel
     def flags() -> ti.i32:
@@ -118,16 +119,14 @@ def bind(m, s, ws, mc) -> Kernels:
 
     @ti.kernel
     def frame():
-        machine.frame_now(mc, s, ws)
+        machine.frame_now(s, ws)
 
-    kernels = (forces, begin, flags, count, fill, fill_long, frame)
+    kernels = (forces, begin, flags, count, fill, frame, fill_long)
     return Kernels(*(Quick(k) for k in kernels))
 
 
 @ti.func
-def _forces(
-    m: ti.template(), s: ti.template(), ws: ti.template(), mc: ti.template(), dt, drift, k, step
-):
+def _forces(m: ti.template(), s: ti.template(), ws: ti.template(), dt, drift, k, step):
     """Contacts (the mesh in frame ``k``; coupled, always frame 0, which the bowl's own
     step writes) and the end of step number ``step``; with ``drift`` also the half kick and
     drift that begin the next step (returning the largest squared displacement since the
@@ -135,7 +134,7 @@ def _forces(
     it)."""
     worst = ti.cast(0.0, ti.f64)
     frame = k
-    if mc.advanced[None] != 0:
+    if ws.coupled[None] != 0:
         frame = 0
     gate = rebuild_gate(m)
     # pass 1: every pair once, by its lower id; results parked in the pair's slot
@@ -255,10 +254,10 @@ def _forces(
     ti.loop_config(serialize=True)
     for _ in range(1):
         s.bowl_wall[None] = machine.taken(ti.Vector([w0, w1, w2, w3, w4, w5]))
-        coupled = mc.advanced[None] != 0
+        coupled = ws.coupled[None] != 0
         if coupled:
-            machine.end(mc.p, s, machine.time_step(mc, dt))
+            machine.end(ws.machine_p, s, machine.time_step(ws, dt))
         machine.trace(s, ws, k)  # (the step's end: the bowl's state at t_{n+1})
         if coupled and drift != 0:
-            machine.begin(mc.p, s, ws, machine.time_step(mc, dt))
+            machine.begin(ws.machine_p, s, ws, machine.time_step(ws, dt))
     return worst

@@ -108,7 +108,7 @@ def test_an_engine_steps_to_the_same_bits_launched_quickly_or_by_taichi():
     del eng
     with pool.scope():  # (the same objects again, compiled: only the launch differs)
         eng = h.trio_engine()
-        eng._k = type(eng._k)(*(k._kernel for k in eng._k))  # (Taichi's launch, all six)
+        eng._k = type(eng._k)(*(k._kernel for k in eng._k))  # (Taichi's launch, all seven)
         taichi = h.trio_run(eng, 3000)
     assert np.all(quick["dissipated"].sum(axis=0) > 0.0)
     for key, value in quick.items():

@@ -53,12 +53,14 @@ def engine(
     mesh=None,
     scenario=None,
     sort_every=0,
+    machine=None,
     **law,
 ):
     """An engine of grains at ``x`` (n, 3) m. The grains are ceramic of the module's
     constants with the law of :func:`tables` (``law``: its arguments), or, with
     ``scenario`` (a :class:`vibrobowl.config.Scenario`), its media: their material, density
-    and the scenario's whole contact table. ``sort_every``: the engine's spatial sorts."""
+    and the scenario's whole contact table. ``sort_every``: the engine's spatial sorts;
+    ``machine``: the engine's (default: the bowl held)."""
     fp = runtime.init(precision=precision, threads=threads)
     x = np.atleast_2d(np.asarray(x, dtype=float))
     n = len(x)
@@ -80,7 +82,7 @@ def engine(
     )
     state = State(model)
     state.set(x, v if v is not None else np.zeros((n, 3)), w if w is not None else np.zeros((n, 3)))
-    return Engine(model, state, dt, sort_every=sort_every)
+    return Engine(model, state, dt, sort_every=sort_every, machine=machine)
 
 
 FLOOR = Plane((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), "ceramic")
@@ -258,9 +260,9 @@ TRIO_X = np.array([[0.0, 0.0, 0.0035], [0.0, 0.0, 0.0096], [0.012, 0.004, 0.0045
 TRIO_V = np.array([[0.05, 0.0, 0.0], [0.0, 0.02, -0.1], [-0.1, 0.0, -0.3]])
 
 
-def trio_engine():
+def trio_engine(machine=None):
     """The engine of :data:`TRIO_X` (ceramic, gravity, a plane and a floor mesh, rolling
-    resistance)."""
+    resistance); ``machine``: the engine's (default: the floor held)."""
     return engine(
         TRIO_X,
         v=TRIO_V,
@@ -270,6 +272,7 @@ def trio_engine():
         mesh=floor_mesh(4),
         rolling=0.1,
         model="epsd2",
+        machine=machine,
     )
 
 

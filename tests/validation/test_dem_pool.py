@@ -33,7 +33,7 @@ def _compiled() -> int:
 def test_a_second_same_shaped_engine_reuses_the_first_compiles_nothing_and_gives_its_bits():
     with pool.scope():
         first = _engine()
-        ids = (id(first.model), id(first.state), id(first.work), id(first.machine))
+        ids = (id(first.model), id(first.state), id(first.work))
         a = _run(first)
     # (the pair and the walls have dissipated by every mechanism; wall springs loaded at the end)
     assert np.all(a["dissipated"].sum(axis=0) > 0.0) and np.any(a["wall_xi"] != 0.0)
@@ -41,9 +41,9 @@ def test_a_second_same_shaped_engine_reuses_the_first_compiles_nothing_and_gives
     before = _compiled()
     with pool.scope():
         second = _engine()
-        again = (id(second.model), id(second.state), id(second.work), id(second.machine))
+        again = (id(second.model), id(second.state), id(second.work))
         b = _run(second)
-    assert again == ids  # (the prescribed machine too: one of the scope's, pooled)
+    assert again == ids  # (the workspace holds the machine's numbers too)
     # its kernels were the first's; its fields are zeroed and loaded through their memory
     assert _compiled() == before
     for key in a:
@@ -56,6 +56,38 @@ def test_a_second_same_shaped_engine_reuses_the_first_compiles_nothing_and_gives
         b3 = _run(_engine())
     assert _compiled() == before  # the third compiles nothing at all
     np.testing.assert_array_equal(a["x"], b3["x"])
+
+
+def test_a_coupled_engine_on_a_one_way_engines_objects_compiles_nothing():
+    """Whether the bowl is coupled is a number the step reads (``Workspace.coupled``), and the
+    machine's numbers are copied into the workspace: a coupled engine of the shape of a
+    one-way one before it runs on that one's objects and kernels, and its bowl, free on its
+    springs and driven, moves; a one-way engine after it, on the same objects again, steps
+    to the first one's bits."""
+    from vibrobowl.config import Scenario
+    from vibrobowl.dem.machine import MODE_DRIVE, MODE_FREE, Machine
+    from vibrobowl.dynamics import MachineModel
+
+    with pool.scope():
+        one_way = _run(_engine(), 300)
+    before = _compiled()
+    machine = Machine(MachineModel.from_config(Scenario().machine))
+    with pool.scope():
+        eng = _engine(machine)
+        eng.set_machine(np.zeros(6), np.zeros(6), (0.0, 0.0), MODE_FREE | MODE_DRIVE)
+        _run(eng, 300)
+        bowl = Machine.read(eng.state)
+    assert _compiled() == before
+    # (driven from rest: the shaft turns, and the bowl moves on its springs)
+    assert bowl["shaft"][1] > 0.0 and np.abs(bowl["q"]).max() > 0.0
+    with pool.scope():
+        again = _run(_engine(), 300)
+    assert _compiled() == before
+    for key in one_way:
+        if key == "energy":
+            assert one_way[key] == again[key]
+        else:
+            np.testing.assert_array_equal(one_way[key], again[key], err_msg=key)
 
 
 def test_an_engine_whose_fields_move_by_kernels_gives_the_same_bits(monkeypatch):

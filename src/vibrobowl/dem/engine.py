@@ -14,6 +14,7 @@ from ..dynamics.motion import BowlMotion, HeldMotion
 from ..dynamics.rotation import rotation_matrix
 from ..errors import ModelError
 from ..kernels import awake, clump, integrate, ledger, status, step, views, walls
+from ..kernels.machine import Params
 from ..kernels.status import STATUS_ESCAPED
 from ..metrics.machine import ROW
 from . import order, pool
@@ -68,6 +69,12 @@ class Workspace:
         self.part_f = F.vector(3, fp, n)  # a particle's share of its upper pairs (pass 1)
         self.part_t = F.vector(3, fp, n)
         self.up_on = F.scalar(ti.i8, n)  # 1 while an upper pair touches (part_f, part_t set)
+        # the engine's machine (vibrobowl.dem.machine.Machine.put): 1 if coupled (the bowl
+        # advanced with the step, read at run time: both modes share the kernels), the time
+        # step in f64, and the machine's numbers (read only when coupled)
+        self.coupled = F.scalar(ti.i32, ())
+        self.machine_dt = F.scalar(ti.f64, ())
+        self.machine_p = F.struct(Params, ())
         self.x_ref = F.vector(3, ti.f64, n)
         # each particle's last full scan of its wall cell's faces: the cell (−1: none yet),
         # its body-frame position then, the faces it found near (kernels.walls.WALL_LIST at
@@ -107,13 +114,13 @@ class Workspace:
         # the step's kernels bound to it (:meth:`kernels`), which a reused one keeps
         self._bound: dict = self.__dict__.get("_bound", {})
 
-    def kernels(self, model: Model, state: State, machine: Machine) -> step.Kernels:
+    def kernels(self, model: Model, state: State) -> step.Kernels:
         """The engine's kernels over this workspace (:func:`vibrobowl.kernels.step.bind`),
-        bound once per state and machine: a reused workspace has them compiled already."""
-        key = (id(state), id(machine))
-        if key not in self._bound:  # (the entry keeps state and machine alive: ids unique)
-            self._bound[key] = (state, machine, step.bind(model, state, self, machine))
-        return self._bound[key][2]
+        bound once per state: a reused workspace has them compiled already."""
+        key = id(state)
+        if key not in self._bound:  # (the entry keeps the state alive: ids unique)
+            self._bound[key] = (state, step.bind(model, state, self))
+        return self._bound[key][1]
 
 
 class Engine:
@@ -151,9 +158,9 @@ class Engine:
         self._ids = views.read(state.grain_id, model.n_grains)
         self.machine = Machine.prescribed() if machine is None else machine
         self.coupled = self.machine.coupled
-        pool.load([(self.machine.dt, np.asarray(self.dt))])
         self.work = Workspace(model)
-        self._k = self.work.kernels(model, state, self.machine)
+        self.machine.put(self.work, self.dt)
+        self._k = self.work.kernels(model, state)
         self.rebuilds = 0
         self._half_skin2 = (0.5 * float(views.read(model.skin))) ** 2
         self._frame = 0  # the frame-table slot of the state's time

@@ -1,5 +1,6 @@
-"""The machine on the DEM's side: its parameters as Taichi fields, and what the host sets and
-reads of its state (``vibrobowl.kernels.machine`` advances it).
+"""The machine on the DEM's side: its parameters for the kernels (copied into an engine's
+workspace), and what the host sets and reads of its state (``vibrobowl.kernels.machine``
+advances it).
 
 :class:`Machine` is what an :class:`~vibrobowl.dem.engine.Engine` is given: coupled (the
 seed paper's equations advanced with the DEM, the charge's contacts acting on the bowl) or
@@ -10,11 +11,9 @@ charge's force on the bowl is still summed, for the record). SI units.
 from __future__ import annotations
 
 import numpy as np
-import taichi as ti
 
 from ..dynamics.model import MachineModel
-from ..kernels import runtime
-from ..kernels.machine import LEDGER_NAMES, MODE_DRIVE, MODE_FREE, Params
+from ..kernels.machine import LEDGER_NAMES, MODE_DRIVE, MODE_FREE
 from . import pool
 
 __all__ = ["Machine", "MODE_DRIVE", "MODE_FREE", "LEDGER_NAMES", "sagged_pose"]
@@ -29,37 +28,27 @@ def sagged_pose(motion, charge_mass: float, k_z: float, gravity: float) -> np.nd
     return q
 
 
-# the prescribed machine of the running Taichi program (Machine.prescribed)
-_prescribed: list = []
-runtime.on_restart(_prescribed.clear)
-
-
-@ti.data_oriented
 class Machine:
-    """The machine's numbers for the kernels; ``coupled``: advanced with the DEM."""
+    """The machine's numbers for the kernels; ``coupled``: advanced with the DEM.
 
-    def __new__(cls, model: MachineModel | None = None, coupled: bool = True):
-        # (one key for both modes: whether the bowl is advanced is a field the kernels read,
-        # so a one-way run and a coupled one share their kernels)
-        return pool.take(cls, ())
+    A host object: an engine copies its numbers, its time step and its mode into fields of
+    its own workspace (:meth:`put`), which the step's kernels read. So the kernels take no
+    machine (they are bound to the workspace and the state), and a one-way run and a coupled
+    one share them: the mode is a number they read (``Workspace.coupled``)."""
 
     def __init__(self, model: MachineModel | None = None, coupled: bool = True):
         if coupled and model is None:
             raise ValueError("a coupled machine needs its MachineModel")
         self.coupled = bool(coupled)
-        F = pool.Fields(self)  # (a reused one, vibrobowl.dem.pool: its own fields, zeroed)
-        self.p = F.struct(Params, ())
-        self.dt = F.scalar(ti.f64, ())  # s, the engine's time step (the engine sets it)
-        self.advanced = F.scalar(ti.i32, ())  # 1: coupled (the kernels' test of the mode)
-        F.done()
-        pool.load([(self.advanced, np.asarray(int(self.coupled)))])
         self.model = None
+        self._numbers: dict[str, np.ndarray] = {}
+        self._work = None  # the workspace of the engine it was last put in (load)
         if model is not None:
             self.load(model)
 
     def load(self, model: MachineModel) -> None:
-        """Take the numbers of ``model`` (the kernels read them at every step: an engine
-        goes on with the new ones, no new compile)."""
+        """Take the numbers of ``model`` (the kernels read them at every step: the engine
+        this machine was last put in goes on with the new ones, no new compile)."""
         self.model = model
         numbers = {
             "mass": model.mass,
@@ -77,22 +66,27 @@ class Machine:
             "shaft_inertia": model.shaft_inertia,
             "tilt_reaction": model.tilt_reaction,
         }
+        self._numbers = {k: np.asarray(v) for k, v in numbers.items()}
+        if self._work is not None:
+            self._put_numbers(self._work)
+
+    def put(self, work, dt: float) -> None:
+        """Into an engine's workspace ``work``: the mode, the engine's time step ``dt`` (s)
+        and, coupled, the machine's numbers (a one-way engine's kernels read none of them)."""
+        mode = np.asarray(int(self.coupled))
+        pool.load([(work.coupled, mode), (work.machine_dt, np.asarray(dt))])
+        if self.coupled:
+            self._put_numbers(work)
+            self._work = work
+
+    def _put_numbers(self, work) -> None:
         # (through the fields' memory: a host write of the struct compiles a kernel a member)
-        pool.load((self.p.get_member_field(k), np.asarray(v)) for k, v in numbers.items())
+        pool.load((work.machine_p.get_member_field(k), v) for k, v in self._numbers.items())
 
     @classmethod
     def prescribed(cls) -> "Machine":
-        """Not coupled: the wall follows the engine's motion. Inside a pool scope a pooled
-        machine, which a coupled run's machine of another scope may be (the mode is a field
-        the kernels read, ``advanced``, so the kernels compiled for it serve both modes);
-        outside one, one machine for every engine of the running Taichi program, so that the
-        kernels compiled for it (they take the machine as a template argument) serve every
-        engine. No kernel reads a prescribed machine's parameters."""
-        if pool.scoped():
-            return cls(None, coupled=False)
-        if not _prescribed:
-            _prescribed.append(pool.lasting(cls, None, coupled=False))
-        return _prescribed[0]
+        """Not coupled: the wall follows the engine's motion."""
+        return cls(None, coupled=False)
 
     # ---- the state's machine part ------------------------------------------------------
     @staticmethod

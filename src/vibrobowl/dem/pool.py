@@ -5,17 +5,15 @@ Taichi compiles a kernel for every data-oriented object it is handed (it keys a 
 argument by the object) and a small one for every field that numpy fills or reads; an
 engine's kernels take seconds to compile, often more than a short run takes to step. Inside
 a :func:`scope`, a :class:`~vibrobowl.dem.model.Model`, its
-:class:`~vibrobowl.dem.state.State`\\ s, an engine's
-:class:`~vibrobowl.dem.engine.Workspace` and a :class:`~vibrobowl.dem.machine.Machine` go
-back to the pool when the scope ends. The next one made with the same shape — a model built
-with the same sizes (its rows for particles, ``Model.rows``, not the particles it holds;
-list slots, materials, planes, grid, mesh and its grids, clumps and their surfaces; or with
-more rows than it asks for, :meth:`~vibrobowl.dem.model.Model.__new__`), a state
-or a workspace over that same model object, a machine
-(coupled or not: the mode is a field) — is that object again: its
-fields zeroed (see :func:`load`), then filled as a new
-one's would be, so that it holds the same bits as a new object would and every kernel it
-meets is compiled already.
+:class:`~vibrobowl.dem.state.State`\\ s and an engine's
+:class:`~vibrobowl.dem.engine.Workspace` (which holds the engine's machine's numbers and
+mode) go back to the pool when the scope ends. The next one made with the same shape — a
+model built with the same sizes (its rows for particles, ``Model.rows``, not the particles
+it holds; list slots, materials, planes, grid, mesh and its grids, clumps and their
+surfaces; or with more rows than it asks for, :meth:`~vibrobowl.dem.model.Model.__new__`),
+a state or a workspace over that same model object — is that object again: its fields
+zeroed (see :func:`load`), then filled as a new one's would be, so that it holds the same
+bits as a new object would and every kernel it meets is compiled already.
 
 Objects made outside a scope are never handed out again. An object of a scope must not be
 used once the scope has ended: the next same-shaped one is the same object. Restarting
@@ -58,11 +56,6 @@ def scope():
             _free.setdefault(obj.__dict__["_pool_key"], []).append(obj)
 
 
-def scoped() -> bool:
-    """Whether a :func:`scope` is open (what is made now goes back to the pool)."""
-    return bool(_scopes)
-
-
 def _served(cls, key: tuple, fits=None) -> tuple:
     """(the key of the free objects :func:`take` would hand one of out, or ``key``;
     those objects, possibly none)."""
@@ -93,16 +86,6 @@ def take(cls, key: tuple, fits=None):
     obj.__dict__["_pool_key"] = key
     if _scopes:
         _scopes[-1].append(obj)
-    return obj
-
-
-def lasting(cls, *args, **kwargs):
-    """A new ``cls`` that no scope takes back: an object kept for the Taichi program's
-    life (the prescribed :class:`~vibrobowl.dem.machine.Machine` that every engine made
-    outside a scope shares)."""
-    obj = object.__new__(cls)
-    obj.__dict__["_pool_key"] = (cls, "lasting")
-    obj.__init__(*args, **kwargs)
     return obj
 
 
