@@ -224,9 +224,8 @@ def own_step(p: ti.template(), s: ti.template(), dt, q_wall):
     drive = (s.bowl_mode[None] & MODE_DRIVE) != 0
     y = pack(s)
     # the four stages in a loop, not four inlined copies of the derivative: Taichi's front
-    # end walks an inlined function's source at each copy, in every fresh process, and the
-    # step's kernels hold this code in both modes (the mode is read at run time). The sums
-    # run in the order of k1 + 2·k2 + 2·k3 + k4 (0 + 1·k1 is k1), the same bits.
+    # end walks an inlined function's source at each copy, in every fresh process. The sums
+    # run in the order of k1 + 2·k2 + 2·k3 + k4 (0 + 1·k1 is k1): the same bits.
     k = state14(0.0)
     k_sum = state14(0.0)
     works = ti.Vector([0.0, 0.0, 0.0], ti.f64)  # excitation, damper, motor
@@ -341,12 +340,27 @@ def trace(s: ti.template(), ws: ti.template(), k):
     ws.trace[k] = row
 
 
+# what a launch of the machine's own kernel does (:func:`advance`; kernels/step.py ``machine``)
+MACHINE_END = 1  # the step's end: the second half kick by the step's new charge force, the trace
+MACHINE_BEGIN = 2  # the next step's begin: the half kick, the machine's own step, the frame
+MACHINE_FRAME = 4  # frame slot 0 at the state's pose and velocity (a run set up or restored)
+
+
 @ti.func
-def frame_now(s: ti.template(), ws: ti.template()):
-    """Coupled, frame slot 0 at the state's pose and velocity (a run set up or restored); a
-    one-way engine's frames are its motion's (nothing). One kernel for both modes (the step's
-    ``frame``), so that a one-way run leaves it compiled for a coupled one."""
+def advance(s: ti.template(), ws: ti.template(), dt, k, what):
+    """The coupled machine's part of a step, in a kernel of its own (which a one-way engine
+    never compiles: the machine's code compiled into the step's kernel made it 1–1.5 s
+    longer to compile in every mode). ``what``: MACHINE_END (at the end of step k, after
+    the step kernel summed the charge's force: the kick and trace row k), MACHINE_BEGIN (of
+    the next step: before the grains' contacts, which see the frame it writes),
+    MACHINE_FRAME."""
     ti.loop_config(serialize=True)
     for _ in range(1):
-        if ws.coupled[None] != 0:
+        h = time_step(ws, dt)
+        if what & MACHINE_END:
+            end(ws.machine_p, s, h)
+            trace(s, ws, k)  # (the step's end: the bowl's state at t_{n+1})
+        if what & MACHINE_BEGIN:
+            begin(ws.machine_p, s, ws, h)
+        if what & MACHINE_FRAME:
             write_frame(s, ws, 0, s.bowl_qd[None], s.bowl_qd[None])

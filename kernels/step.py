@@ -2,7 +2,9 @@
 
 ``kick_drift`` begins a step (:mod:`.integrate`, :mod:`.clump`); the kernel ``forces`` that
 :func:`bind` returns computes the contacts at (x, v½, ω½), ends the step, and,
-inside a run, begins the next one with the kick and drift — so a step is one launch.
+inside a run, begins the next one with the kick and drift — so a step is one launch (and,
+coupled, a second of the machine's own kernel, ``advance``: the bowl's part of the step,
+which a one-way engine never compiles).
 
 Its passes are the kernel's top-level loops (each runs in parallel):
 
@@ -22,8 +24,9 @@ Its passes are the kernel's top-level loops (each runs in parallel):
    them as computed.
 3. **clumps** — each clump sums its members and ends its step (:mod:`.clump`).
 4. **the bowl** — one thread takes the charge's force and moment on the bowl, which
-   pass 2 summed in fixed point (``s.bowl_wall``), and, in coupled mode, ends the bowl's
-   step and begins its next (:mod:`.machine`).
+   pass 2 summed in fixed point (``s.bowl_wall``), and writes the step's trace row; in
+   coupled mode the ``advance`` launch after the step ends the bowl's step, writes the row
+   and begins its next (:mod:`.machine`).
 
 No float atomics on forces: sums run in slot order (rows are sorted by partner id), and the
 bowl's sums are integers, so results do not depend on the thread count, and momentum is
@@ -52,15 +55,11 @@ from .walls import walls
 
 @ti.func
 def kick_drift(m: ti.template(), s: ti.template(), ws: ti.template(), dt):
-    """The first half of a step of every particle (clumps with their members) and, coupled,
-    of the bowl; returns the largest squared displacement since the last build that could
-    make the engine rebuild."""
+    """The first half of a step of every particle (clumps with their members; coupled, the
+    bowl's is the machine kernel's, launched before); returns the largest squared
+    displacement since the last build that could make the engine rebuild."""
     worst = ti.cast(0.0, ti.f64)
     gate = rebuild_gate(m)
-    ti.loop_config(serialize=True)
-    for _ in range(1):
-        if ws.coupled[None] != 0:
-            machine.begin(ws.machine_p, s, ws, machine.time_step(ws, dt))
     ti.loop_config(serialize=m.serial)
     for i in range(m.count[None]):
         moved = kick_drift_one(m, s, ws, i, dt)
@@ -81,7 +80,7 @@ class Kernels(NamedTuple):
     flags: Quick  # () -> ws.flags
     count: Quick  # () -> None: the rebuild's binning and counting (broadphase)
     fill: Quick  # (forget) -> None: and its new rows
-    frame: Quick  # () -> None: coupled, frame slot 0 at the state's pose (machine.frame_now)
+    advance: Quick  # (dt, k, what) -> None: coupled, the bowl's part (machine.advance)
     fill_long: Quick  # () -> None: before fill, the rows longer than the slots, if any
 
 
@@ -118,10 +117,10 @@ def bind(m, s, ws) -> Kernels:
         broadphase.fill_long_rows(m, s, ws)
 
     @ti.kernel
-    def frame():
-        machine.frame_now(s, ws)
+    def advance(dt: float, k: ti.i32, what: ti.i32):
+        machine.advance(s, ws, dt, k, what)
 
-    kernels = (forces, begin, flags, count, fill, frame, fill_long)
+    kernels = (forces, begin, flags, count, fill, advance, fill_long)
     return Kernels(*(Quick(k) for k in kernels))
 
 
@@ -250,14 +249,11 @@ def _forces(m: ti.template(), s: ti.template(), ws: ti.template(), dt, drift, k,
         ti.loop_config(serialize=m.serial_clumps)
         for c in range(m.clumps[None]):
             ti.atomic_max(worst, clump.finish(m, s, ws, c, dt, drift))
-    # pass 4: the charge's force and moment on the bowl (summed in pass 2), the bowl's step
+    # pass 4: the charge's force and moment on the bowl (summed in pass 2); one-way, the
+    # trace row (coupled, the machine kernel launched next ends the bowl's step and writes it)
     ti.loop_config(serialize=True)
     for _ in range(1):
         s.bowl_wall[None] = machine.taken(ti.Vector([w0, w1, w2, w3, w4, w5]))
-        coupled = ws.coupled[None] != 0
-        if coupled:
-            machine.end(ws.machine_p, s, machine.time_step(ws, dt))
-        machine.trace(s, ws, k)  # (the step's end: the bowl's state at t_{n+1})
-        if coupled and drift != 0:
-            machine.begin(ws.machine_p, s, ws, machine.time_step(ws, dt))
+        if ws.coupled[None] == 0:
+            machine.trace(s, ws, k)  # (the step's end)
     return worst

@@ -102,9 +102,11 @@ def test_an_engine_steps_to_the_same_bits_launched_quickly_or_by_taichi():
         eng = h.trio_engine()
         assert all(isinstance(k, Quick) for k in eng._k)
         quick = h.trio_run(eng, 3000)
-        # (they did launch quickly; all but the long rows' fill, which this bed never needs)
-        assert all(k._bound is not None for k in eng._k[:-1])
-        assert eng._k.fill_long._bound is None
+        # (they did launch quickly; all but the long rows' fill, which this bed never needs,
+        # and the coupled machine's kernel, which a one-way engine never launches)
+        idle = ("fill_long", "advance")
+        assert all(k._bound is not None for n, k in eng._k._asdict().items() if n not in idle)
+        assert eng._k.fill_long._bound is None and eng._k.advance._bound is None
     del eng
     with pool.scope():  # (the same objects again, compiled: only the launch differs)
         eng = h.trio_engine()

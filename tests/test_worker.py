@@ -24,11 +24,10 @@ TINY = [
 ]
 # the same at the other angle: a case of the same shape
 AT_270 = TINY + ["machine.unbalance.separation_deg=270"]
-# and coupled, of other contact properties, grains of another material, a bowl of a fourth
-# one, a material's other density and another time step: numbers the kernels read at run
-# time, a shape of the same
+# and of other contact properties, grains of another material, a bowl of a fourth one, a
+# material's other density and another time step: numbers the kernels read at run time, a
+# shape of the same (and of the same as TINY coupled: the mode is read at run time too)
 RECALIBRATED = AT_270 + [
-    "motion.mode=coupled",
     "contacts.default.friction=0.3",
     "contacts.default.restitution=0.7",
     "media.material=steel",
@@ -191,13 +190,14 @@ def test_a_kept_worker_serves_larger_grains_in_a_smaller_bowl_and_gives_their_bi
 
 @pytest.mark.slow
 def test_a_kept_worker_compiles_nothing_for_a_same_shaped_case_and_gives_its_bits(tmp_path):
-    """The second case, coupled, at another angle and of other contact properties, materials
-    and time step (RECALIBRATED), runs in the model the first left, compiles nothing and gives
-    the bits of a worker that ran it first."""
+    """The second case, one-way after a coupled one, at another angle and of other contact
+    properties, materials and time step (RECALIBRATED), runs in the model the first left,
+    compiles nothing and gives the bits of a worker that ran it first."""
     live, guard = set(), threading.Lock()
     kept = worker.Worker(live, guard)
     try:
-        first = kept.run(str(QUICK), TINY, str(tmp_path / "a.h5"), False, {})
+        coupled = TINY + ["motion.mode=coupled"]
+        first = kept.run(str(QUICK), coupled, str(tmp_path / "a.h5"), False, {})
         assert first.returncode == 0, first.stderr
         assert not first.kept
         second = kept.run(str(QUICK), RECALIBRATED, str(tmp_path / "b.h5"), False, {})

@@ -58,10 +58,11 @@ def test_a_second_same_shaped_engine_reuses_the_first_compiles_nothing_and_gives
     np.testing.assert_array_equal(a["x"], b3["x"])
 
 
-def test_a_coupled_engine_on_a_one_way_engines_objects_compiles_nothing():
+def test_a_coupled_engine_on_a_one_way_engines_objects_compiles_the_machines_kernel_alone():
     """Whether the bowl is coupled is a number the step reads (``Workspace.coupled``), and the
     machine's numbers are copied into the workspace: a coupled engine of the shape of a
-    one-way one before it runs on that one's objects and kernels, and its bowl, free on its
+    one-way one before it runs on that one's objects and kernels, compiling only the
+    machine's own (``advance``, which no one-way engine compiles), and its bowl, free on its
     springs and driven, moves; a one-way engine after it, on the same objects again, steps
     to the first one's bits."""
     from vibrobowl.config import Scenario
@@ -77,7 +78,8 @@ def test_a_coupled_engine_on_a_one_way_engines_objects_compiles_nothing():
         eng.set_machine(np.zeros(6), np.zeros(6), (0.0, 0.0), MODE_FREE | MODE_DRIVE)
         _run(eng, 300)
         bowl = Machine.read(eng.state)
-    assert _compiled() == before
+    assert _compiled() == before + 1
+    before += 1
     # (driven from rest: the shaft turns, and the bowl moves on its springs)
     assert bowl["shaft"][1] > 0.0 and np.abs(bowl["q"]).max() > 0.0
     with pool.scope():

@@ -14,7 +14,7 @@ from ..dynamics.motion import BowlMotion, HeldMotion
 from ..dynamics.rotation import rotation_matrix
 from ..errors import ModelError
 from ..kernels import awake, clump, integrate, ledger, status, step, views, walls
-from ..kernels.machine import Params
+from ..kernels.machine import MACHINE_BEGIN, MACHINE_END, MACHINE_FRAME, Params
 from ..kernels.status import STATUS_ESCAPED
 from ..metrics.machine import ROW
 from . import order, pool
@@ -167,8 +167,8 @@ class Engine:
         self._frame_arrays: list[np.ndarray] | None = None  # (_load_frames)
         self._record: int | None = None  # keep the machine's state every so many steps
         self._history: list[np.ndarray] = []
-        self._k.frame()  # (coupled: slot 0 at the state's pose; one-way: nothing)
         if self.coupled:
+            self._k.advance(0.0, 0, MACHINE_FRAME)  # (slot 0 at the state's pose)
             self.motion = None
             if t0 is not None:
                 self.set_time(t0)
@@ -182,6 +182,8 @@ class Engine:
             # history change, no velocity change)
             integrate.start_halves(state, self.work)
             self._k.forces(0.0, 0, 0, 0)
+            if self.coupled:  # (the bowl's step end at dt = 0: its trace row)
+                self._k.advance(0.0, 0, MACHINE_END)
         self._check()
 
     @property
@@ -222,7 +224,8 @@ class Engine:
         """Set the coupled machine's state (:meth:`Machine.set_state`); a new pose makes
         every grain scan its wall faces afresh."""
         self.machine.set_state(self.state, q, qd, shaft, mode)
-        self._k.frame()
+        if self.coupled:
+            self._k.advance(0.0, 0, MACHINE_FRAME)
         if q is not None:
             self.rebuild()
 
@@ -340,6 +343,8 @@ class Engine:
 
     def _steps(self, n_steps: int) -> None:
         s, dt = self.state, self.dt
+        if self.coupled:  # (the bowl begins its step: the frame the contacts see)
+            self._k.advance(dt, 0, MACHINE_BEGIN)
         worst = self._k.begin(dt)
         done = 0
         while done < n_steps:
@@ -357,7 +362,10 @@ class Engine:
                     self._rebuild()
                 # all but the last step also begin the next one: the state is whole between
                 # runs
-                worst = self._k.forces(dt, int(done + k < n_steps - 1), k, s.steps)
+                drift = int(done + k < n_steps - 1)
+                worst = self._k.forces(dt, drift, k, s.steps)
+                if self.coupled:  # (the bowl ends its step, and inside a run begins the next)
+                    self._k.advance(dt, k, MACHINE_END | (MACHINE_BEGIN if drift else 0))
                 s.steps += 1
                 self._frame = 0 if self.coupled else k
                 if k % 200 == 199:
