@@ -349,7 +349,7 @@ MACHINE_FRAME = 4  # frame slot 0 at the state's pose and velocity (a run set up
 @ti.func
 def advance(s: ti.template(), ws: ti.template(), dt, k, what):
     """The coupled machine's part of a step, in a kernel of its own (which a one-way engine
-    never compiles: the machine's code compiled into the step's kernel made it 1–1.5 s
+    never compiles: the machine's code compiled into the step's kernel made it 1.0–1.9 s
     longer to compile in every mode). ``what``: MACHINE_END (at the end of step k, after
     the step kernel summed the charge's force: the kick and trace row k), MACHINE_BEGIN (of
     the next step: before the grains' contacts, which see the frame it writes),
