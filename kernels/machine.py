@@ -340,7 +340,7 @@ def trace(s: ti.template(), ws: ti.template(), k):
     ws.trace[k] = row
 
 
-# what a launch of the machine's own kernel does (:func:`advance`; kernels/step.py ``machine``)
+# what a launch of the machine's own kernel does (:func:`advance`; kernels/step.py ``advance``)
 MACHINE_END = 1  # the step's end: the second half kick by the step's new charge force, the trace
 MACHINE_BEGIN = 2  # the next step's begin: the half kick, the machine's own step, the frame
 MACHINE_FRAME = 4  # frame slot 0 at the state's pose and velocity (a run set up or restored)

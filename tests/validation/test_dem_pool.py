@@ -30,6 +30,15 @@ def _compiled() -> int:
     return sum(len(k.compiled_kernels) for k in impl.get_runtime().kernels)
 
 
+def _same(a: dict, b: dict) -> None:
+    """Two runs' fields (``_run``) bit for bit, and their energies."""
+    for key in a:
+        if key == "energy":
+            assert a[key] == b[key]
+        else:
+            np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+
+
 def test_a_second_same_shaped_engine_reuses_the_first_compiles_nothing_and_gives_its_bits():
     with pool.scope():
         first = _engine()
@@ -46,11 +55,7 @@ def test_a_second_same_shaped_engine_reuses_the_first_compiles_nothing_and_gives
     assert again == ids  # (the workspace holds the machine's numbers too)
     # its kernels were the first's; its fields are zeroed and loaded through their memory
     assert _compiled() == before
-    for key in a:
-        if key == "energy":
-            assert a[key] == b[key]
-        else:
-            np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+    _same(a, b)
     before = _compiled()
     with pool.scope():
         b3 = _run(_engine())
@@ -85,11 +90,7 @@ def test_a_coupled_engine_on_a_one_way_engines_objects_compiles_the_machines_ker
     with pool.scope():
         again = _run(_engine(), 300)
     assert _compiled() == before
-    for key in one_way:
-        if key == "energy":
-            assert one_way[key] == again[key]
-        else:
-            np.testing.assert_array_equal(one_way[key], again[key], err_msg=key)
+    _same(one_way, again)
 
 
 def test_an_engine_whose_fields_move_by_kernels_gives_the_same_bits(monkeypatch):
@@ -106,11 +107,7 @@ def test_an_engine_whose_fields_move_by_kernels_gives_the_same_bits(monkeypatch)
     with pool.scope():
         runs.append(_run(_engine()))  # (reused: zeroed and loaded by kernels)
     for b in runs:
-        for key in a:
-            if key == "energy":
-                assert a[key] == b[key]
-            else:
-                np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+        _same(a, b)
 
 
 @PATHS

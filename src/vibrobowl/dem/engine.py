@@ -221,8 +221,10 @@ class Engine:
         self._frame = 0
 
     def set_machine(self, q=None, qd=None, shaft=None, mode: int | None = None) -> None:
-        """Set the coupled machine's state (:meth:`Machine.set_state`); a new pose makes
-        every grain scan its wall faces afresh."""
+        """Set the coupled machine's state (:meth:`Machine.set_state`) and take its numbers
+        again (a machine given new ones, :meth:`Machine.load`); a new pose makes every grain
+        scan its wall faces afresh."""
+        self.machine.put(self.work, self.dt)
         self.machine.set_state(self.state, q, qd, shaft, mode)
         if self.coupled:
             self._k.advance(0.0, 0, MACHINE_FRAME)

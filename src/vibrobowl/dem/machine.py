@@ -42,13 +42,13 @@ class Machine:
         self.coupled = bool(coupled)
         self.model = None
         self._numbers: dict[str, np.ndarray] = {}
-        self._work = None  # the workspace of the engine it was last put in (load)
         if model is not None:
             self.load(model)
 
     def load(self, model: MachineModel) -> None:
-        """Take the numbers of ``model`` (the kernels read them at every step: the engine
-        this machine was last put in goes on with the new ones, no new compile)."""
+        """Take the numbers of ``model``; an engine takes them when it is made and when its
+        machine's state is set (``Engine.set_machine``): an engine goes on with new ones,
+        no new compile."""
         self.model = model
         numbers = {
             "mass": model.mass,
@@ -67,21 +67,15 @@ class Machine:
             "tilt_reaction": model.tilt_reaction,
         }
         self._numbers = {k: np.asarray(v) for k, v in numbers.items()}
-        if self._work is not None:
-            self._put_numbers(self._work)
 
     def put(self, work, dt: float) -> None:
         """Into an engine's workspace ``work``: the mode, the engine's time step ``dt`` (s)
         and, coupled, the machine's numbers (a one-way engine's kernels read none of them)."""
-        mode = np.asarray(int(self.coupled))
-        pool.load([(work.coupled, mode), (work.machine_dt, np.asarray(dt))])
-        if self.coupled:
-            self._put_numbers(work)
-            self._work = work
-
-    def _put_numbers(self, work) -> None:
-        # (through the fields' memory: a host write of the struct compiles a kernel a member)
-        pool.load((work.machine_p.get_member_field(k), v) for k, v in self._numbers.items())
+        fields = [(work.coupled, np.asarray(int(self.coupled))), (work.machine_dt, np.asarray(dt))]
+        if self.coupled:  # (through the fields' memory: a host write of the struct would
+            # compile a kernel a member)
+            fields += [(work.machine_p.get_member_field(k), v) for k, v in self._numbers.items()]
+        pool.load(fields)
 
     @classmethod
     def prescribed(cls) -> "Machine":
