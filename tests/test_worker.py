@@ -26,7 +26,7 @@ TINY = [
 AT_270 = TINY + ["machine.unbalance.separation_deg=270"]
 # and of other contact properties, grains of another material, a bowl of a fourth one, a
 # material's other density and another time step: numbers the kernels read at run time, a
-# shape of the same (and of the same as TINY coupled: the mode is read at run time too)
+# shape of the same (and the shape of TINY coupled too: the mode is read at run time)
 RECALIBRATED = AT_270 + [
     "contacts.default.friction=0.3",
     "contacts.default.restitution=0.7",
