@@ -198,10 +198,16 @@ YOUNG_COLLECTED_EVERY = 50_000
 
 
 def entry() -> None:
-    """The ``vibrobowl`` command: :func:`main`, with Python's garbage collection made less
-    frequent (:data:`YOUNG_COLLECTED_EVERY`), then a quick end of the process."""
+    """The ``vibrobowl`` command: :func:`main` as :func:`run_and_exit` runs it."""
+    run_and_exit(main)
+
+
+def run_and_exit(run) -> None:
+    """A process's work ``run()`` (which returns the exit status) with Python's garbage
+    collection made less frequent (:data:`YOUNG_COLLECTED_EVERY`), then a quick end of the
+    process (:func:`end_quickly`): the command's, and a sweep's case worker's."""
     gc.set_threshold(YOUNG_COLLECTED_EVERY, *gc.get_threshold()[1:])
-    code = main()
+    code = run()
     end_quickly()
     raise SystemExit(code)
 

@@ -16,8 +16,8 @@ fill level; and the parts of each kind, whose material is free too: :data:`PART_
 and the sizes of :data:`SIZES` (the grains' radius, the lists' skin, the bowl). Cases that
 differ in shape-free keys alone build models of the same shape; a model with rows for more
 particles and parts, and grid and mesh fields at least as long, serves a case of fewer or
-larger grains (vibrobowl.dem.model), so a case of fewer grains or parts,
-or of larger grains, than the one before finds its kernels compiled too
+larger grains (vibrobowl.dem.model), so a case of fewer grains or parts, or of larger
+grains, than the one before finds its kernels compiled too
 (:func:`vibrobowl.sweep.run` orders a sweep's cases so, the largest first); one that the
 model left by the case before cannot serve starts Taichi anew when it builds its model
 (:func:`vibrobowl.kernels.runtime.restart_unless_reused`), as before any other case:
@@ -392,11 +392,6 @@ def main() -> int:  # pragma: no cover - runs in the worker
 
 
 if __name__ == "__main__":  # pragma: no cover
-    import gc
+    from .cli import run_and_exit
 
-    from .cli import YOUNG_COLLECTED_EVERY, end_quickly
-
-    gc.set_threshold(YOUNG_COLLECTED_EVERY, *gc.get_threshold()[1:])  # (as the command's)
-    _code = main()
-    end_quickly()  # (Taichi's cache written, no last walk over the objects)
-    raise SystemExit(_code)
+    run_and_exit(main)  # (as the command: Taichi's cache written, no last walk over objects)

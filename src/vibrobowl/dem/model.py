@@ -629,8 +629,7 @@ class Model:
         for name in ("e_star", "g_star", "friction", "rolling_friction"):
             fill.append((getattr(model, name), _square(getattr(tables, name), rows)))
         damping = damping_factors(tables.beta, tables.e_star, tables.g_star)
-        fill += [(model.damp_n, _square(damping[0], rows))]
-        fill += [(model.damp_t, _square(damping[1], rows))]
+        fill += [(f, _square(d, rows)) for f, d in zip((model.damp_n, model.damp_t), damping)]
         fill.append((model.rolling_model, _square(tables.rolling_model, rows)))
         if planes:
             normals = [np.asarray(p.normal, float) for p in planes]
