@@ -8,6 +8,7 @@ from taichi.lang import impl
 
 from helpers import dem as h
 from vibrobowl.dem import pool
+from vibrobowl.kernels import views
 
 X, V = h.TRIO_X, h.TRIO_V
 _engine, _run = h.trio_engine, h.trio_run
@@ -20,8 +21,6 @@ PATHS = pytest.mark.parametrize("path", ["memory", "kernel"])
 
 def _path(path, monkeypatch) -> None:
     """Fields moved as on ``path``."""
-    from vibrobowl.kernels import views
-
     if path == "kernel":
         monkeypatch.setattr(views, "available", lambda: False)
 
@@ -97,8 +96,6 @@ def test_an_engine_whose_fields_move_by_kernels_gives_the_same_bits(monkeypatch)
     """Off the CPU the fields are loaded, read and zeroed by kernels, and an engine's first
     mid-step velocities copied by one (vibrobowl.kernels.views.available false): a new
     engine and a reused one step to the bits of an engine on the CPU's memory path."""
-    from vibrobowl.kernels import views
-
     runs = []
     with pool.scope():
         a = _run(_engine())
@@ -265,7 +262,7 @@ def test_a_fields_memory_as_numpy_is_the_field():
     import taichi as ti
     from taichi.lang.matrix import MatrixField
 
-    from vibrobowl.kernels import runtime, views
+    from vibrobowl.kernels import runtime
 
     runtime.init(precision="f64", threads=1)
     rng = np.random.default_rng(11)
@@ -310,3 +307,21 @@ def test_a_fields_memory_as_numpy_is_the_field():
             np.testing.assert_array_equal(got, expected)
             got[...] = 1
             assert total(field) == got.size
+
+
+def test_a_model_without_a_mesh_is_not_served_by_a_free_one_with_a_mesh():
+    # A bare model's grid and mesh lengths (1 face, 2 start entries, …) fit any mesh
+    # model's, but whether a mesh is there is compiled in: served by the mesh model's
+    # objects it would run on that model's kernels, which test a floor no longer there.
+    z0, dt, steps = 0.0031, 2e-6, 20000
+    with pool.scope():
+        on_mesh = h.engine([[0.0, 0.0, z0]], gravity=(0.0, 0.0, -9.81), dt=dt, mesh=h.floor_mesh(4))
+        model = on_mesh.model
+        on_mesh.run(steps)
+        assert abs(views.read(on_mesh.state.x)[0, 2] - h.R) < 2e-4  # resting on the floor
+    with pool.scope():
+        bare = h.engine([[0.0, 0.0, z0]], gravity=(0.0, 0.0, -9.81), dt=dt)
+        assert bare.model is not model
+        bare.run(steps)
+        t = steps * dt  # in free fall: no floor
+        np.testing.assert_allclose(views.read(bare.state.x)[0, 2], z0 - 9.81 * t * t / 2, atol=1e-6)

@@ -724,6 +724,7 @@ def _shape_key(
         slots,
         wall_slots,
         fp,
+        mesh is not None,  # (has_mesh: a mesh model's lengths fit a bare one's)
         grid_b is not None,
         bool(surfaces),
     )
