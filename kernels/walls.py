@@ -362,7 +362,9 @@ def wall_point(ws: ti.template(), rot, n, q, k):
 def wall_overlap(m: ti.template(), s: ti.template(), ws: ti.template(), i, element, k):
     """(overlap of particle i with wall element ``element`` in frame k, its material)."""
     delta = 0.0
-    material = m.mesh_material[None]
+    material = 0  # (a model without a mesh reads no mesh material)
+    if ti.static(m.has_mesh):
+        material = m.mesh_material[None]
     if element < m.n_planes:
         delta, material = plane_overlap(m, s, i, element)
     elif ti.static(m.has_mesh):

@@ -480,7 +480,7 @@ class Engine:
         ``maps.N_MAP``; ``vibrobowl.kernels.maps.MAP_*``), open contacts included."""
         walls.flush_wall_energy(self.model, self.state)
         m = self.model  # (the mesh's faces in use: its field may be longer)
-        return views.read(self.state.wall_energy, m.n_planes + m.n_faces if m.has_mesh else None)
+        return views.read(self.state.wall_energy, m.wall_elements if m.has_mesh else None)
 
     def energies(self) -> dict[str, float]:
         """Energy ledger, J: kinetic, potential (gravity, 0 at z = 0), elastic (stored in

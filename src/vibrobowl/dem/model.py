@@ -654,6 +654,12 @@ class Model:
         pool.seal(model, run_time=_RUN_TIME)
         return model
 
+    @property
+    def wall_elements(self) -> int:
+        """The wall elements in use (the kernels' numbering: the planes, then the mesh's
+        faces; a field of the elements may be longer, by the mesh's spare face rows)."""
+        return self.n_planes + self.n_faces
+
     def padded(self, a, rows: int | None = None) -> np.ndarray:
         """Per-particle values ``a`` (first axis: the n particles) as long as the fields'
         ``rows`` (or per-clump values as long as ``clump_rows``, say: ``rows``), the rows

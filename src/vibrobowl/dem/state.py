@@ -208,7 +208,7 @@ def _rows_of(m: Model) -> dict:
     if m.face_rows:
         out["part_face"] = (m.n_part_faces, m.face_rows)
     if m.has_mesh:
-        out["wall_energy"] = (m.n_planes + m.n_faces, m.n_planes + m.mesh_face_rows)
+        out["wall_energy"] = (m.wall_elements, m.n_planes + m.mesh_face_rows)
     return out
 
 
