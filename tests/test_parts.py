@@ -249,3 +249,39 @@ def test_a_cached_template_is_the_built_one_and_a_bad_file_is_built_again(tmp_pa
     assert template_cache.cache_dir() is None
     parts.template(mesh, 1010.0, 16, 0.4e-3)  # (another key: it would be a second file)
     assert len(list((tmp_path / "parts").glob("*.npz"))) == 1
+
+
+def test_the_template_cache_keeps_the_recently_used_within_its_limit(tmp_path, monkeypatch):
+    """Past template_cache.LIMIT bytes, each new file sends the least recently used away
+    (a read counts as a use), never itself; an old temporary file of a write cut short goes
+    too, a fresh one (a write under way) stays."""
+    import os
+    import time
+
+    from vibrobowl.geometry import template_cache
+
+    monkeypatch.setenv("VIBROBOWL_CACHE", str(tmp_path))
+    block = {"a": np.zeros(125_000)}  # (1 MB and the header)
+    folder = tmp_path / "parts"
+    template_cache.store("first", block)
+    size = (folder / "first.npz").stat().st_size
+    monkeypatch.setattr(template_cache, "LIMIT", 3 * size)
+    old = time.time() - 7200
+    for k, name in enumerate(("second", "third")):
+        template_cache.store(name, block)
+        os.utime(folder / f"{name}.npz", (old + k, old + k))
+    os.utime(folder / "first.npz", (old - 1, old - 1))  # the oldest written …
+    assert template_cache.load("first") is not None  # … but the last used
+    (folder / "cut.tmp").write_bytes(b"x")
+    os.utime(folder / "cut.tmp", (old, old))
+    (folder / "writing.tmp").write_bytes(b"x")
+    template_cache.store("fourth", block)
+    assert sorted(p.name for p in folder.iterdir()) == [
+        "first.npz",
+        "fourth.npz",
+        "third.npz",
+        "writing.tmp",
+    ]
+    monkeypatch.setattr(template_cache, "LIMIT", size // 2)  # (smaller than one file)
+    template_cache.store("fifth", block)
+    assert sorted(p.name for p in folder.glob("*.npz")) == ["fifth.npz"]

@@ -16,13 +16,21 @@ to read the 5.5–8 MB plainly (a run of configs/quick.yaml loads three).
 Where: ``$VIBROBOWL_CACHE`` if set (``off`` turns the cache off), else
 ``$XDG_CACHE_HOME/vibrobowl`` or ``~/.cache/vibrobowl``; the templates in ``parts/`` below
 it. A cached template equals a built one to the bit (the arrays are stored as they are).
+
+The folder is kept under :data:`LIMIT` bytes: every change to the builder's source names
+every template anew, so the files of earlier versions (and of meshes no longer used) would
+pile up. A file read is marked as used (its time set to now); after each new file, the
+least recently used go until the rest fit, the new one always kept. A write that was cut
+short leaves a ``.tmp`` file, removed then once it is an hour old.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -31,6 +39,10 @@ import numpy as np
 _BUILDER = Path(__file__).with_name("parts.py")
 # and the files' format (the compressed files of before are named by keys without it)
 _FORMAT = b"npz, not compressed"
+# the folder's most bytes: some sixty templates of the built-in phalanges (5.5–8 MB each)
+LIMIT = 512 * 2**20
+# s: a temporary file older than this is a write cut short
+_STALE_TMP = 3600.0
 
 
 def cache_dir() -> Path | None:
@@ -59,11 +71,15 @@ def load(name: str) -> dict[str, np.ndarray] | None:
     folder = cache_dir()
     if folder is None:
         return None
+    path = folder / f"{name}.npz"
     try:
-        with np.load(folder / f"{name}.npz", allow_pickle=False) as data:
-            return {k: data[k] for k in data.files}
+        with np.load(path, allow_pickle=False) as data:
+            arrays = {k: data[k] for k in data.files}
     except (OSError, ValueError, KeyError, EOFError):
         return None
+    with contextlib.suppress(OSError):  # (used now: the last to go, _prune)
+        os.utime(path)
+    return arrays
 
 
 def store(name: str, arrays: dict[str, np.ndarray]) -> None:
@@ -82,4 +98,39 @@ def store(name: str, arrays: dict[str, np.ndarray]) -> None:
             if os.path.exists(tmp):
                 os.unlink(tmp)
     except OSError:
-        pass
+        return
+    _prune(folder, keep=f"{name}.npz")
+
+
+def _prune(folder: Path, keep: str) -> None:
+    """The least recently used templates of ``folder`` removed until the rest are at most
+    :data:`LIMIT` bytes (never ``keep``), and temporary files of writes cut short. A file
+    that goes away meanwhile (another process's prune) or cannot be removed is passed by."""
+    now = time.time()
+    files = []
+    try:
+        entries = list(folder.iterdir())
+    except OSError:
+        return
+    for path in entries:
+        try:
+            st = path.stat()
+        except OSError:
+            continue
+        if path.suffix == ".tmp":
+            if now - st.st_mtime > _STALE_TMP:
+                with contextlib.suppress(OSError):
+                    path.unlink()
+        elif path.suffix == ".npz":
+            files.append((st.st_mtime, st.st_size, path))
+    total = sum(size for _, size, _ in files)
+    for _, size, path in sorted(files, key=lambda f: f[0]):
+        if total <= LIMIT:
+            break
+        if path.name == keep:
+            continue
+        try:
+            path.unlink()
+        except OSError:
+            continue
+        total -= size
