@@ -233,20 +233,35 @@ def test_cases_of_a_shape_run_largest_first_with_its_rows(tmp_path, monkeypatch)
     assert seen == [(k, n, largest) for k in (16, 24) for n in (500, 400, 300)]
 
 
-def test_cases_of_one_count_run_the_smallest_grains_first(tmp_path, monkeypatch):
-    """The grains' radius is no shape of its own (a kept model with longer grids serves
-    larger grains: vibrobowl.worker.SIZES): of a shape's cases of one count, the smallest
-    grains — the longest grids — run first, so that the model they leave serves the rest."""
+def test_cases_of_one_count_run_the_smallest_grid_cells_first(tmp_path, monkeypatch):
+    """The grains' radius and the skin are no shape of their own (a kept model with longer
+    grids serves larger cells: vibrobowl.worker.SIZES): of a shape's cases of one count,
+    those of the smallest broad-phase cell, 2·r + skin·r — the longest grids — run first,
+    so that the model they leave serves the rest; a thin skin before a wide one of the
+    same grains, and before larger grains of a thinner cell than its own."""
     seen = []
 
     def run(self, config, items, out, resume, env):
-        seen.append(float(dict(i.split("=", 1) for i in items)["media.radius"]))
+        values = dict(i.split("=", 1) for i in items)
+        seen.append((float(values["media.radius"]), float(values["simulation.skin"])))
         return worker.Outcome(0, "{}", "")
 
     monkeypatch.setattr(worker.Worker, "run", run)
-    axes = {"media.radius": [0.003, 0.0025, 0.0035], "media.count": [300]}
+    axes = {
+        "media.radius": [0.003, 0.0025, 0.0035],
+        "simulation.skin": [0.7, 0.3],
+        "media.count": [300],
+    }
     sweep.run(sweep.load(_write(tmp_path, axes=axes)), tmp_path / "out", workers=1)
-    assert seen == [0.0025, 0.003, 0.0035]
+    # (cells 5.75, 6.75, 6.9, 8.05, 8.1 and 9.45 mm)
+    assert seen == [
+        (0.0025, 0.3),
+        (0.0025, 0.7),
+        (0.003, 0.3),
+        (0.0035, 0.3),
+        (0.003, 0.7),
+        (0.0035, 0.7),
+    ]
 
 
 def test_a_resumed_sweep_sizes_its_cases_as_the_whole_sweep_did(tmp_path, monkeypatch):

@@ -386,7 +386,8 @@ def run(
     with lock.holding(out / ".lock", str(out)):  # one sweep at a time in this folder
         todo = [c for c in sweep.cases if not is_complete(out, c)]
         # the cases of a shape next to each other, the most grains and parts first, then
-        # the smallest grains (the longest grids), in their order otherwise: a case worker
+        # the smallest grid cells (the longest grids: small grains, a thin skin), in their
+        # order otherwise: a case worker
         # keeps its compiled kernels from one case to the next only within a shape, and for
         # a case no larger than the one before
         shapes, sizes, counts = _shapes(sweep, sweep.cases)
@@ -417,7 +418,7 @@ def run(
 
 def _shapes(sweep: Sweep, cases: list) -> tuple[dict, dict, dict]:
     """Each case's shape (:func:`vibrobowl.worker.signature`), as the index of the first
-    case of that shape, its size (grains, parts, smallest grain radius) and its counts
+    case of that shape, its size (grains, parts, broad-phase cell) and its counts
     (:func:`vibrobowl.worker.shape`), by case id."""
     first: dict = {}
     signed: dict = {}  # (a seed is shape-free: one config loaded for a case's repeats)

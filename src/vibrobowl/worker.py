@@ -88,9 +88,9 @@ COUNTS = ("media.count", "media.fill_level")
 # and the sizes: the grains' radius, the lists' skin and the bowl decide the lengths of the
 # grids' and the mesh's fields, which a kept model's longer ones serve
 # (vibrobowl.dem.model._rounded; the bowl's material is a number the kernels read); a case
-# whose fields the kept model's are too short for starts Taichi anew.
-# (The sweep orders a shape's cases by the grains' radius, not the skin: a case of a
-# smaller skin after one of a larger may find the grid too short and start anew.)
+# whose fields the kept model's are too short for starts Taichi anew. (The sweep runs a
+# shape's cases of one count from the smallest broad-phase cell on, which the radius and
+# the skin set together: shape's size.)
 SIZES = ("media.radius", "simulation.skin", "bowl")
 # a part group's keys of no shape: its count (rows a kept model's serve) and its material
 PART_FREE = ("count", "material")
@@ -279,9 +279,10 @@ def signature(config: str, items) -> str | None:
 def shape(config: str, items) -> tuple[str, tuple[int, int, float], str] | None:
     """(:func:`signature`, the case's size: its grains — as the parametric channel's fill
     level gives them for a mesh bowl, in the order of the fill levels —, its parts and its
-    smallest grain radius (m: the smaller, the longer its grids), its
-    counts as :func:`vibrobowl.dem.setup.rows_as` takes them), or None where the config
-    does not load."""
+    broad-phase cell (m, the largest grain's diameter and the skin: the smaller, the longer
+    its grids — the particles' and, with the grain's reach, the mesh's), its counts as
+    :func:`vibrobowl.dem.setup.rows_as` takes them), or None where the config does not
+    load."""
     from . import config as configs
     from .budget import material_rows_for
     from .dem.packing import fill_count
@@ -299,7 +300,9 @@ def shape(config: str, items) -> tuple[str, tuple[int, int, float], str] | None:
     data["materials"] = material_rows_for(len(data["materials"]))
     data["parts"] = [{k: v for k, v in g.items() if k not in PART_FREE} for g in data["parts"]]
     media, parts = scenario.media, [g.count for g in scenario.parts]
-    size = fill_count(scenario.bowl, media), sum(parts), getattr(media.radius, "min", media.radius)
+    smallest = getattr(media.radius, "min", media.radius)
+    cell = 2.0 * getattr(media.radius, "max", media.radius) + scenario.simulation.skin * smallest
+    size = fill_count(scenario.bowl, media), sum(parts), cell  # (as Model.build's grid)
     counts = {"media": {"count": media.count, "fill_level": media.fill_level}, "parts": parts}
     return json.dumps(data, sort_keys=True), size, json.dumps(counts)
 
