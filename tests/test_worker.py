@@ -83,7 +83,8 @@ def test_signatures_follow_the_shape_not_the_angle_the_seed_the_counts_sizes_or_
     # the parts' counts alone do not change it, their kinds do; the size orders the cases
     parts = worker.shape(QUICK, [])
     more = worker.shape(QUICK, ["parts.0.count=2"])
-    assert more[0] == parts[0] and (more[1], parts[1]) == ((2000, 4, 0.003), (2000, 3, 0.003))
+    cell = 2 * 0.003 + 0.5 * 0.003  # (the broad-phase cell of 3 mm grains and a skin of r/2)
+    assert more[0] == parts[0] and (more[1], parts[1]) == ((2000, 4, cell), (2000, 3, cell))
     assert worker.signature(QUICK, ["parts.0.shape=distal_phalanx"]) != parts[0]
     assert worker.signature(QUICK, ["parts.0.material=ceramic"]) == parts[0]
     filled = worker.shape(QUICK, TINY + ["media.count=null", "media.fill_level=0.2"])
