@@ -237,8 +237,9 @@ def test_cases_of_one_count_run_the_smallest_grid_cells_first(tmp_path, monkeypa
     """The grains' radius and the skin are no shape of their own (a kept model with longer
     grids serves larger cells: vibrobowl.worker.SIZES): of a shape's cases of one count,
     those of the smallest broad-phase cell, 2·r + skin·r — the longest grids — run first,
-    so that the model they leave serves the rest; a thin skin before a wide one of the
-    same grains, and before larger grains of a thinner cell than its own."""
+    so that the model they leave serves the rest: a thin skin before a wide one of the same
+    grains, and larger grains of a thin skin before smaller ones of a wide skin whose cell
+    is the larger."""
     seen = []
 
     def run(self, config, items, out, resume, env):

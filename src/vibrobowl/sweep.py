@@ -387,9 +387,8 @@ def run(
         todo = [c for c in sweep.cases if not is_complete(out, c)]
         # the cases of a shape next to each other, the most grains and parts first, then
         # the smallest grid cells (the longest grids: small grains, a thin skin), in their
-        # order otherwise: a case worker
-        # keeps its compiled kernels from one case to the next only within a shape, and for
-        # a case no larger than the one before
+        # order otherwise: a case worker keeps its compiled kernels from one case to the
+        # next only within a shape, and for a case no larger than the one before
         shapes, sizes, counts = _shapes(sweep, sweep.cases)
 
         def order(c):

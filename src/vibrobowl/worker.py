@@ -88,9 +88,9 @@ COUNTS = ("media.count", "media.fill_level")
 # and the sizes: the grains' radius, the lists' skin and the bowl decide the lengths of the
 # grids' and the mesh's fields, which a kept model's longer ones serve
 # (vibrobowl.dem.model._rounded; the bowl's material is a number the kernels read); a case
-# whose fields the kept model's are too short for starts Taichi anew. (The sweep runs a
+# whose fields the kept model's are too short for starts Taichi anew. (So the sweep runs a
 # shape's cases of one count from the smallest broad-phase cell on, which the radius and
-# the skin set together: shape's size.)
+# the skin set together: the size :func:`shape` gives.)
 SIZES = ("media.radius", "simulation.skin", "bowl")
 # a part group's keys of no shape: its count (rows a kept model's serve) and its material
 PART_FREE = ("count", "material")
