@@ -349,11 +349,11 @@ MACHINE_FRAME = 4  # frame slot 0 at the state's pose and velocity (a run set up
 @ti.func
 def advance(s: ti.template(), ws: ti.template(), dt, k, what):
     """The coupled machine's part of a step, in a kernel of its own (which a one-way engine
-    never compiles: the machine's code compiled into the step's kernel made it 1.0–1.9 s
-    longer to compile in every mode). ``what``: MACHINE_END (at the end of step k, after
-    the step kernel summed the charge's force: the kick and trace row k), MACHINE_BEGIN (of
-    the next step: before the grains' contacts, which see the frame it writes),
-    MACHINE_FRAME."""
+    never compiles: compiled into the step's kernel, the machine's code lengthened that
+    kernel's compile in every mode; benchmarks/HISTORY.md). ``what``: MACHINE_END (at the
+    end of step k, after the step kernel summed the charge's force: the kick and trace row
+    k), MACHINE_BEGIN (of the next step: before the grains' contacts, which see the frame
+    it writes), MACHINE_FRAME."""
     ti.loop_config(serialize=True)
     for _ in range(1):
         h = time_step(ws, dt)

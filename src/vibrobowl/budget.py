@@ -128,6 +128,14 @@ def rows_for(n: int) -> int:
     return k * 3 // 4 if k >= 4 and k * 3 // 4 >= n else k
 
 
+def grid_cell(largest_radius: float, skin: float) -> float:
+    """The broad-phase grid's cell (m) for free grains of ``largest_radius`` and a list
+    skin of ``skin`` (m): a pair within reach lies in neighbouring cells. The model's grid
+    (``Model.build``) and a sweep's order of its cases (the smaller the cell, the longer
+    the grids: ``vibrobowl.worker.shape``) take it from here."""
+    return 2.0 * largest_radius + skin
+
+
 # the material-pair tables' least rows (material_rows_for)
 MATERIAL_ROWS = 4
 

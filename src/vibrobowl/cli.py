@@ -190,10 +190,10 @@ def _parser() -> argparse.ArgumentParser:
 
 
 # Python's youngest generation is collected every this many allocations in the command's
-# process: at the default, 700, a warm start of configs/quick.yaml ran 333 collections in
-# 0.20-0.27 s, most of them walking the objects of the imports and of Taichi's front end,
-# which outlive them; from the entry point on at 50 000, 82 in 0.10-0.12 s (the imports
-# before it at the default). The stepping that follows allocates little.
+# process: at the default, 700, a warm start spent a visible share of its time in
+# collections that walked the objects of the imports and of Taichi's front end, which
+# outlive them (benchmarks/HISTORY.md, issue 23's twenty-seventh part). The stepping that
+# follows allocates little.
 YOUNG_COLLECTED_EVERY = 50_000
 
 

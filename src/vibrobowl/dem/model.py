@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import taichi as ti
 
-from ..budget import material_rows_for, rows_for, spare_rows
+from ..budget import grid_cell, material_rows_for, rows_for, spare_rows
 from ..config import Machine, Simulation
 from ..geometry.footprint import Footprint
 from ..kernels import runtime
@@ -498,7 +498,7 @@ class Model:
         # the grid bins the free grains only (clump members, larger and few, find their
         # partners through their clumps: kernels/broadphase.py)
         r_grid = float(radius[:n_grains].max()) if n_grains else float(radius.max())
-        cell = 2.0 * r_grid + skin
+        cell = grid_cell(r_grid, skin)
         dims = np.maximum(np.ceil((hi - lo) / cell).astype(int), 1)
         wall = None
         if mesh is not None:
