@@ -30,21 +30,33 @@ def set_history(s: ti.template(), k, hist):
 
 
 @ti.func
+def separation(m: ti.template(), s: ti.template(), a, b):
+    """(d, d_sqr, ra, rb, near) of particles a and b: their centres' difference x_a − x_b
+    (in the working precision), its square, their radii, and whether they may touch — the
+    squared distance against the squared reach with a margin, which leaves the decision to
+    the exact test in :func:`pair` (most entries are not touching: no square root for
+    them)."""
+    d = ti.cast(s.x[a] - s.x[b], float)
+    ra, rb = m.radius[a], m.radius[b]
+    reach = ra + rb
+    d_sqr = d.norm_sqr()
+    return d, d_sqr, ra, rb, d_sqr < reach * reach * 1.0001
+
+
+@ti.func
 def pair(m: ti.template(), s: ti.template(), ws: ti.template(), a, b, k, dt):
     """Contact of particles a < b whose history is entry k of the lists (in a's row).
 
     Returns (force on a, torque on a, torque on b, dissipated works (3,), wear (4,)); writes
     the entry's history (a contact that just ended releases its springs' energy into the
-    works and forgets it).
+    works and forgets it). An entry neither :func:`separation`'s ``near`` nor holding a
+    history gets zeros and keeps its (empty) history: the step skips it.
     """
-    d = ti.cast(s.x[a] - s.x[b], float)
-    ra, rb = m.radius[a], m.radius[b]
+    d, d_sqr, ra, rb, near = separation(m, s, a, b)
     reach = ra + rb
     dist = 0.0
-    delta = -1.0  # most entries are not touching: no square root for them (the margin
-    # leaves the decision to the exact test below)
-    d_sqr = d.norm_sqr()
-    if d_sqr < reach * reach * 1.0001:
+    delta = -1.0
+    if near:
         dist = ti.sqrt(d_sqr)
         delta = reach - dist
     f_a = ti.Vector([0.0, 0.0, 0.0])

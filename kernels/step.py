@@ -48,7 +48,7 @@ from .integrate import finish_one, freeze, is_free, kick_drift_one, kick_drift_w
 from .launch import Quick
 from .ledger import EXCHANGE_ESCAPED, EXCHANGE_WALL_WORK, kinetic, nonzero
 from .maps import book_part
-from .pairs import contact_point, pair
+from .pairs import contact_point, pair, separation
 from .status import STATUS_ESCAPED
 from .walls import walls
 
@@ -147,6 +147,11 @@ def _forces(m: ti.template(), s: ti.template(), ws: ti.template(), dt, drift, k,
         for e in range(start + ws.first_upper[i], start + s.nbr_count[i]):
             j = s.nbr[e]
             was = s.hist_st[e] > 0.0
+            # most entries of a vibrated bed neither touch nor held a contact a step ago:
+            # for them the pair would give zeros and change nothing, so the law's code and
+            # the bookkeeping below are not run (the pair's own test is this one)
+            if not was and not separation(m, s, i, j)[4]:
+                continue
             f_a, t_a, t_b, wk, wear = pair(m, s, ws, i, j, e, dt)
             now = s.hist_st[e] > 0.0
             if now:
