@@ -120,7 +120,7 @@ def init(
     # on disk, the test suite's models more than 100 MB in all: with that cap the suite's
     # second run on a machine found next to nothing of its first (benchmarks/HISTORY.md)
     kwargs = dict(
-        arch=getattr(ti, _ARCHS[arch]),
+        arch=_gpu() if arch == "gpu" else getattr(ti, _ARCHS[arch]),
         default_fp=fp,
         random_seed=seed,
         log_level=ti.WARN,
@@ -171,6 +171,22 @@ def compile_mode() -> str:
             + ", ".join(COMPILE_MODES)
         )
     return mode
+
+
+def _gpu():
+    """The arch of ``arch: gpu``: CUDA, Vulkan or Metal, the first Taichi finds here, else
+    the CPU (as Taichi itself falls back from an arch it lacks, with a warning). Not Taichi's
+    own ``ti.gpu``, which tries OpenGL too: on a machine without it that probe ends the
+    process with a segmentation fault."""
+    import warnings
+
+    from taichi.lang.misc import is_arch_supported
+
+    for name in ("cuda", "vulkan", "metal"):
+        if is_arch_supported(getattr(ti, name)):
+            return getattr(ti, name)
+    warnings.warn("simulation.arch = gpu: no CUDA, Vulkan or Metal here; running on the CPU")
+    return ti.cpu
 
 
 def threads() -> int:

@@ -148,3 +148,69 @@ def test_output_files_get_the_usual_permissions(capsys, paper_path, tmp_path):
     mask = os.umask(0)
     os.umask(mask)
     assert h5.stat().st_mode & 0o777 == 0o666 & ~mask
+
+
+@pytest.mark.parametrize(
+    "setting",
+    [
+        "machine.mass=1e160",
+        "machine.drive.synchronous_speed=1e-300",
+        "machine.unbalance.mass=1e300",
+    ],
+)
+def test_design_out_of_range_values_exit_2(capsys, paper_path, setting):
+    # an overflow, a zero divisor, and results that are not finite (which JSON cannot hold):
+    # a clear error, no traceback, nothing on stdout
+    code, out, err = run(capsys, "design", paper_path, "--set", setting, "--json")
+    assert code == 2 and out == ""
+    assert "design calculation" in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("name", ["r.xdmf", "config"])
+def test_run_out_that_would_overwrite_its_own_files(capsys, paper_path, tmp_path, name):
+    # FILE.xdmf is the XDMF's own name, and the config is an input: both refused before the
+    # run, and nothing written
+    config = tmp_path / "run.yaml"
+    config.write_text(paper_path.read_text())
+    out = config if name == "config" else tmp_path / name
+    code, _, err = run(capsys, "run", config, "--out", out)
+    assert code == 2 and "--out" in err and "Traceback" not in err
+    assert config.read_text() == paper_path.read_text()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.yaml"]
+
+
+def test_run_out_whose_xdmf_is_a_directory(capsys, paper_path, tmp_path):
+    (tmp_path / "r.xdmf").mkdir()
+    code, _, err = run(capsys, "run", paper_path, "--out", tmp_path / "r.h5")
+    assert code == 2 and "r.xdmf" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["r.xdmf"]
+
+
+def test_sweep_out_that_cannot_be_made(capsys, tmp_path, paper_path):
+    sweep = tmp_path / "s.yaml"
+    sweep.write_text(f"base: {paper_path}\naxes:\n  machine.unbalance.separation_deg: [0, 90]\n")
+    (tmp_path / "afile").write_text("")
+    code, _, err = run(capsys, "sweep", sweep, "--out", tmp_path / "afile" / "sub")
+    assert code == 2 and "cannot make the folder" in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("damage", ["summary", "config", "data"])
+def test_report_of_a_damaged_results_file(capsys, tmp_path, damage):
+    # a file with the datasets a report looks for, damaged one way: a clear error naming it,
+    # and no report folder (not half a report)
+    path = tmp_path / "r.h5"
+    with h5py.File(path, "w") as f:
+        f["metrics/time"] = np.arange(3.0)
+        f["maps/torus_energy"] = np.zeros((2, 2))
+        f["media/position"] = np.zeros((2, 3))
+        f.attrs["summary"] = "{not json" if damage == "summary" else "{}"
+        if damage != "config":
+            f.attrs["config"] = "machine: {mass: 1}\n"
+    if damage == "data":  # (random bytes over the datasets' storage)
+        raw = bytearray(path.read_bytes())
+        raw[len(raw) // 2 :] = bytes(len(raw) - len(raw) // 2)
+        path.write_bytes(bytes(raw))
+    out = tmp_path / "figures"
+    code, _, err = run(capsys, "report", path, "--out", out)
+    assert code == 2 and "r.h5" in err and "Traceback" not in err
+    assert not out.exists()

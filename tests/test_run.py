@@ -471,3 +471,19 @@ def test_a_signal_in_the_last_chunk_says_the_run_is_whole(tmp_path, monkeypatch,
     assert not checkpoint.path_for(out).exists()
     assert "SIGTERM came as the run ended: its results are whole" in err
     assert checkpoint.stop_requested() == 0  # (cleared for whatever runs next)
+
+
+def test_a_measuring_window_shorter_than_its_blocks_is_refused():
+    # checked before the first step (simulate._run, right after the fill): each block of the
+    # window needs a time step at least
+    from types import SimpleNamespace
+
+    from vibrobowl import stages
+    from vibrobowl.errors import ConfigError
+
+    sim = SimpleNamespace(duration=0.004, measure_from=0.00399, blocks=4)
+    setup = SimpleNamespace(scenario=SimpleNamespace(simulation=sim), dt=1.9e-5)
+    with pytest.raises(ConfigError, match="simulation.measure_from"):
+        stages.check_window(setup)
+    sim.measure_from = 0.004 - 4 * 1.9e-5  # four steps: one a block
+    stages.check_window(setup)

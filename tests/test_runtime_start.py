@@ -32,3 +32,35 @@ def test_taichi_starts_without_asking_for_a_newer_version():
     )
     assert out.returncode == 0, out.stderr
     assert int(out.stdout.split()[-1]) == 0  # (version checks started)
+
+
+def test_arch_gpu_picks_a_gpu_taichi_has_or_the_cpu(monkeypatch):
+    # `simulation.arch: gpu` is resolved here, not by Taichi's ti.gpu, whose OpenGL probe
+    # ends the process on a machine without OpenGL: the first of CUDA, Vulkan and Metal
+    # Taichi supports, else the CPU with a warning (Taichi's probe itself is replaced here)
+    import warnings
+
+    import pytest
+    import taichi as ti
+    import taichi.lang.misc as misc
+
+    from vibrobowl.kernels import runtime
+
+    asked = []
+
+    def supported(only):
+        def probe(arch):
+            asked.append(arch)
+            return arch == only
+
+        return probe
+
+    monkeypatch.setattr(misc, "is_arch_supported", supported(ti.vulkan))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert runtime._gpu() == ti.vulkan
+    assert ti.opengl not in asked
+    monkeypatch.setattr(misc, "is_arch_supported", supported(None))
+    with pytest.warns(UserWarning, match="running on the CPU"):
+        assert runtime._gpu() == ti.cpu
+    assert ti.opengl not in asked

@@ -323,11 +323,25 @@ def _print_motion(out: dict) -> None:
 # ---------------------------------------------------------------------------------------
 def _run(args, scenario) -> dict:
     from . import budget, simulate
-    from .results import write_run, write_run_xdmf
+    from .results import write_run, write_run_xdmf, xdmf_path
 
     out = args.out if args.out is not None else Path(scenario.output.path)
     if out.is_dir():
         raise UserError(f"--out '{out}' is a directory; give a file name (FILE.h5)")
+    # the XDMF is written beside the results as FILE.xdmf: it must be another file, and the
+    # run must not write over its own config
+    if xdmf_path(out).resolve() == out.resolve():
+        raise UserError(
+            f"--out '{out}' ends in .xdmf, the name of the XDMF file written beside the "
+            "results (FILE.h5 → FILE.xdmf): give a file name such as FILE.h5"
+        )
+    if xdmf_path(out).is_dir():
+        raise UserError(
+            f"--out '{out}': its XDMF file '{xdmf_path(out)}' would be a directory that is "
+            "there; give another file name"
+        )
+    if args.config is not None and out.resolve() == Path(args.config).resolve():
+        raise UserError(f"--out '{out}' is the config file itself; give another file name")
 
     def sized(size):  # (the run checks its size itself, an absurd one refused with figures)
         if size.wall_time > budget.LONG:
@@ -387,7 +401,11 @@ def _run(args, scenario) -> dict:
                 bar.close()
         result.summary = result.summary.with_output(out)
         write_run(out, scenario, result)
-        xdmf = write_run_xdmf(out)
+        try:
+            xdmf = write_run_xdmf(out)
+        except BaseException:  # (no results without their XDMF: never half of an output)
+            out.unlink(missing_ok=True)
+            raise
         saved.unlink(missing_ok=True)  # the result is whole: nothing left to resume
         late = stop_requested()
         if late:  # (the signal came in the last chunk of steps: the run had nothing left)
@@ -604,11 +622,40 @@ def _charge_mass(text: str) -> float:
     return value
 
 
+def _not_finite(value, name: str = "") -> str:
+    """The first entry of a nested dict or list of results that is a number but not finite,
+    as 'name = value' ('' if none)."""
+    if isinstance(value, dict):
+        items = [(f"{name}.{k}" if name else str(k), v) for k, v in value.items()]
+    elif isinstance(value, (list, tuple)):
+        items = [(f"{name}[{k}]", v) for k, v in enumerate(value)]
+    else:
+        number = isinstance(value, (int, float)) and not isinstance(value, bool)
+        return f"{name} = {value}" if number and not math.isfinite(value) else ""
+    for key, item in items:
+        found = _not_finite(item, key)
+        if found:
+            return found
+    return ""
+
+
 def _design(args, scenario) -> dict:
     if args.charge_mass is not None:
         d = scenario.design.model_copy(update={"charge_mass": _charge_mass(args.charge_mass)})
         scenario = scenario.model_copy(update={"design": d})
-    out = design.design_report(scenario)
+    try:
+        out = design.design_report(scenario)
+    except (ArithmeticError, IndexError) as exc:  # (overflow, a zero divisor, no root found)
+        raise ConfigError(
+            f"the design calculation fails for this config ({type(exc).__name__}: {exc}): "
+            "a machine, bowl or design value is far out of any machine's range"
+        ) from None
+    bad = _not_finite(out)
+    if bad:
+        raise ConfigError(
+            f"the design calculation gives {bad} for this config: a machine, bowl or design "
+            "value is far out of any machine's range"
+        )
     if not args.json:
         ub, tg = out["unbalance"], out["targets"]
         print(

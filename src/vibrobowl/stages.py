@@ -179,6 +179,23 @@ def settle(
     start_drive(setup, eng)
 
 
+def check_window(setup: Setup) -> None:
+    """Refuse, before any step, a measuring window that cannot hold its blocks: each of
+    ``simulation.blocks`` needs at least one time step of the window, which runs from
+    ``simulation.measure_from`` to ``simulation.duration`` in steps of the run's time step."""
+    from .errors import ConfigError
+
+    sim, dt = setup.scenario.simulation, setup.dt
+    span = int(round(sim.duration / dt)) - int(round(sim.measure_from / dt))
+    if span < sim.blocks:
+        raise ConfigError(
+            f"the measuring window, simulation.measure_from = {sim.measure_from:g} s to "
+            f"simulation.duration = {sim.duration:g} s, is {max(span, 0)} time step(s) of "
+            f"{dt:.3g} s, fewer than its simulation.blocks = {sim.blocks}: lower "
+            "simulation.measure_from or raise simulation.duration"
+        )
+
+
 def vibrate(
     setup: Setup, eng, progress: Progress, checkpoints: Checkpointer, observers, energy, report=None
 ) -> None:
@@ -292,7 +309,9 @@ def measure(
     mark_times = np.asarray(energy.mark_times)
     window_s = float(mark_times[-1] - mark_times[0])
 
-    tor, pol = circulation.media.rates(since=sim.measure_from)
+    # (from the window's first mark, which a sample shares: sim.measure_from rounded to
+    # whole steps may fall just after it)
+    tor, pol = circulation.media.rates(since=mark_times[0])
     rates_b = exposure.block_rates(circulation.media.times, circulation.media.toroidal, mark_times)
     series = np.asarray(energy.series, dtype=float).reshape(-1, 4)
     series = series - series[:1]  # since the vibration started

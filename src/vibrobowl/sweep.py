@@ -478,7 +478,10 @@ def _prepare(sweep: Sweep, out: Path, resume: bool) -> None:
             )
     elif resume and (out / "cases").exists():
         raise UserError(f"--resume: '{out}' has no sweep.yaml; it is not a sweep's folder")
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"--out '{out}': cannot make the folder ({exc.strerror})") from None
     with atomic_path(saved) as tmp:
         tmp.write_text(resolved)
 
