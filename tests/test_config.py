@@ -230,3 +230,11 @@ def test_console_script_bad_config(tmp_path):
     assert proc.stdout == ""
     assert "machine.mass = -3: must be greater than 0" in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+@pytest.mark.parametrize("key, value", [("poloidal", 100_000), ("toroidal", 10**6)])
+def test_a_bowl_resolution_beyond_its_bound_is_refused(key, value):
+    # at poloidal = 100 000 the tube's faces fell apart into none, and the run stopped in a
+    # TypeError after the mesh's build
+    with pytest.raises(ConfigError, match=f"bowl.resolution.{key}"):
+        from_mapping({}, [f"bowl.resolution.{key}={value}"])

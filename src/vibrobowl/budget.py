@@ -243,6 +243,8 @@ def estimate(scenario: Scenario, count: int | None = None, mesh=None, templates=
         dt = float(sim.time_step)
     steps = math.ceil((sim.settle_time + sim.longest) / dt)  # (until_steady: at most)
     if mesh is not None:
+        if len(mesh.faces) == 0:
+            raise ModelError("the bowl's wall mesh has no faces left (check bowl.resolution)")
         faces, (lo, hi) = len(mesh.faces), mesh.bounds
     elif bowl.mesh is None:
         faces, (lo, hi) = _parametric_faces(scenario), _parametric_bounds(scenario)

@@ -238,8 +238,10 @@ class Design(_Section):
 # bowl, media, parts, materials, contacts
 # --------------------------------------------------------------------------------------
 class Resolution(_Section):
-    toroidal: Annotated[int, Field(ge=8)] = 96
-    poloidal: Annotated[int, Field(ge=4)] = 24
+    # (the upper bounds: about 8 million faces at most, where the paper's bowl has 7 296; at
+    # poloidal = 100 000 the tube's faces fell apart into none)
+    toroidal: Annotated[int, Field(ge=8, le=4096)] = 96
+    poloidal: Annotated[int, Field(ge=4, le=1024)] = 24
 
 
 class Bowl(_Section):
