@@ -645,7 +645,7 @@ def _design(args, scenario) -> dict:
         scenario = scenario.model_copy(update={"design": d})
     try:
         out = design.design_report(scenario)
-    except (ArithmeticError, IndexError) as exc:  # (overflow, a zero divisor, no root found)
+    except ArithmeticError as exc:  # (an overflow, a zero divisor)
         raise ConfigError(
             f"the design calculation fails for this config ({type(exc).__name__}: {exc}): "
             "a machine, bowl or design value is far out of any machine's range"

@@ -200,7 +200,10 @@ def shaft_check(
     # at the ends of the torque span, the side inside it (the larger stress)
     torques = np.where((points >= lo) & (points <= hi), t, 0.0)
     vm = von_mises(m, torques, sh.diameter)
-    k = int(np.flatnonzero(vm >= vm.max() * (1.0 - 1e-12))[0])  # of equal peaks, the lowest
+    peaks = np.flatnonzero(vm >= vm.max() * (1.0 - 1e-12))  # of equal peaks, the lowest
+    # (none where a stress is not finite — a diameter far too small —: then that one, which
+    # the design's report refuses)
+    k = int(peaks[0]) if len(peaks) else int(np.argmax(~np.isfinite(vm)))
     peak, tq = float(vm[k]), float(torques[k])
     r_a, r_b = reactions(supports, loads)
     rigidity = sh.youngs_modulus * math.pi * sh.diameter**4 / 64.0  # E·I of a round section

@@ -179,19 +179,26 @@ def settle(
     start_drive(setup, eng)
 
 
+def window_steps(sim, dt: float) -> tuple[int, int]:
+    """(the steps of the vibration before the measuring window, the window's steps) for the
+    simulation section ``sim`` at time step ``dt`` (s)."""
+    window = int(round(sim.measure_from / dt))
+    return window, int(round(sim.duration / dt)) - window
+
+
 def check_window(setup: Setup) -> None:
     """Refuse, before any step, a measuring window that cannot hold its blocks: each of
     ``simulation.blocks`` needs at least one time step of the window, which runs from
     ``simulation.measure_from`` to ``simulation.duration`` in steps of the run's time step."""
     from .errors import ConfigError
 
-    sim, dt = setup.scenario.simulation, setup.dt
-    span = int(round(sim.duration / dt)) - int(round(sim.measure_from / dt))
+    sim = setup.scenario.simulation
+    _, span = window_steps(sim, setup.dt)
     if span < sim.blocks:
         raise ConfigError(
             f"the measuring window, simulation.measure_from = {sim.measure_from:g} s to "
             f"simulation.duration = {sim.duration:g} s, is {max(span, 0)} time step(s) of "
-            f"{dt:.3g} s, fewer than its simulation.blocks = {sim.blocks}: lower "
+            f"{setup.dt:.3g} s, fewer than its simulation.blocks = {sim.blocks}: lower "
             "simulation.measure_from or raise simulation.duration"
         )
 
@@ -211,10 +218,9 @@ def vibrate(
     sim, dt, motion = setup.scenario.simulation, setup.dt, setup.motion
     period = 2.0 * math.pi / motion.shaft_speed if motion.shaft_speed > 0 else 0.05
     every = max(int(round(period / SAMPLES_PER_CYCLE / dt)), 1)
-    window = int(round(sim.measure_from / dt))
+    window, span = window_steps(sim, dt)
     if not progress.total:
-        progress.total = int(round(sim.duration / dt))
-    span = int(round(sim.duration / dt)) - window
+        progress.total = window + span
     # a block is whole sampling chunks where the window allows (the samples keep their
     # grid), else an even share of the window
     block = (span // sim.blocks // every) * every or max(span // sim.blocks, 1)
