@@ -240,9 +240,7 @@ def walls(m: ti.template(), s: ti.template(), ws: ti.template(), i, dt, k, step)
     q_active = ti.Vector([0.0, 0.0, 0.0], ti.f64)
     q_inactive = ti.Vector([0.0, 0.0, 0.0], ti.f64)
     fresh = ws.wall_open[i] == 0  # (no wall contact in the last step: a new one hits)
-    mesh_material = 0  # (read once, not at every element; a model without a mesh reads none)
-    if ti.static(m.has_mesh):
-        mesh_material = m.mesh_material[None]
+    mesh_material = _mesh_material(m)  # (read once, not at every element)
     for j in range(m.n_planes + faces + feature):
         element = -1
         delta = 0.0
@@ -359,12 +357,19 @@ def wall_point(ws: ti.template(), rot, n, q, k):
 
 
 @ti.func
+def _mesh_material(m: ti.template()):
+    """The wall mesh's material (0 in a model without a mesh, which reads none)."""
+    material = 0
+    if ti.static(m.has_mesh):
+        material = m.mesh_material[None]
+    return material
+
+
+@ti.func
 def wall_overlap(m: ti.template(), s: ti.template(), ws: ti.template(), i, element, k):
     """(overlap of particle i with wall element ``element`` in frame k, its material)."""
     delta = 0.0
-    material = 0  # (a model without a mesh reads no mesh material)
-    if ti.static(m.has_mesh):
-        material = m.mesh_material[None]
+    material = _mesh_material(m)
     if element < m.n_planes:
         delta, material = plane_overlap(m, s, i, element)
     elif ti.static(m.has_mesh):

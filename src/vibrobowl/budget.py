@@ -128,6 +128,13 @@ def rows_for(n: int) -> int:
     return k * 3 // 4 if k >= 4 and k * 3 // 4 >= n else k
 
 
+def list_skin(skin: float, smallest_radius: float) -> float:
+    """The neighbour lists' skin (m): ``simulation.skin`` (in units of the smallest grain's
+    radius) times ``smallest_radius`` (m). The model's (``dem.setup.model_options``), the
+    size estimate's and a sweep's order of its cases (``vibrobowl.worker.shape``)."""
+    return skin * smallest_radius
+
+
 def grid_cell(largest_radius: float, skin: float) -> float:
     """The broad-phase grid's cell (m) for free grains of ``largest_radius`` and a list
     skin of ``skin`` (m): a pair within reach lies in neighbouring cells. The model's grid
@@ -252,7 +259,7 @@ def estimate(scenario: Scenario, count: int | None = None, mesh=None, templates=
         faces, (lo, hi) = 0, _parametric_bounds(scenario)  # (the channel the grains fill)
     # the broad-phase grid of dem.model.Model.build over the domain of dem.setup.media_in_bowl
     r_small = min([r_min] + ([] if templates is None else [r for r, _ in pairs]))
-    cell = 2.0 * r_max + sim.skin * r_small
+    cell = grid_cell(r_max, list_skin(sim.skin, r_small))
     cells = 1
     for d in range(3):
         span = float(hi[d]) - float(lo[d]) + 2.0 * r_max + (bowl.tube_radius if d == 2 else 0)

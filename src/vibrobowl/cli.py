@@ -340,7 +340,7 @@ def _run(args, scenario) -> dict:
             f"--out '{out}': its XDMF file '{xdmf_path(out)}' would be a directory that is "
             "there; give another file name"
         )
-    if args.config is not None and out.resolve() == Path(args.config).resolve():
+    if out.resolve() == Path(args.config).resolve():
         raise UserError(f"--out '{out}' is the config file itself; give another file name")
 
     def sized(size):  # (the run checks its size itself, an absurd one refused with figures)

@@ -284,7 +284,7 @@ def shape(config: str, items) -> tuple[str, tuple[int, int, float], str] | None:
     :func:`vibrobowl.dem.setup.rows_as` takes them), or None where the config does not
     load."""
     from . import config as configs
-    from .budget import grid_cell, material_rows_for
+    from .budget import grid_cell, list_skin, material_rows_for
     from .dem.packing import fill_count
     from .errors import UserError
 
@@ -301,7 +301,7 @@ def shape(config: str, items) -> tuple[str, tuple[int, int, float], str] | None:
     data["parts"] = [{k: v for k, v in g.items() if k not in PART_FREE} for g in data["parts"]]
     media, parts = scenario.media, [g.count for g in scenario.parts]
     largest, smallest = (getattr(media.radius, k, media.radius) for k in ("max", "min"))
-    cell = grid_cell(largest, scenario.simulation.skin * smallest)  # (the skin as setup's)
+    cell = grid_cell(largest, list_skin(scenario.simulation.skin, smallest))
     size = fill_count(scenario.bowl, media), sum(parts), cell
     counts = {"media": {"count": media.count, "fill_level": media.fill_level}, "parts": parts}
     return json.dumps(data, sort_keys=True), size, json.dumps(counts)

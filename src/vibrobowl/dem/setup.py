@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..budget import list_skin
 from ..config import Material, Scenario, Simulation
 from ..kernels import runtime
 from ..kernels.awake import cases_at_once
@@ -39,7 +40,7 @@ def time_step(simulation: Simulation, radius, material, materials: dict[str, Mat
 def model_options(simulation: Simulation, radius) -> dict:
     """Keyword arguments of :meth:`vibrobowl.dem.model.Model.build` from ``simulation``."""
     return {
-        "skin": simulation.skin * float(np.min(radius)),
+        "skin": list_skin(simulation.skin, float(np.min(radius))),
         "slots": simulation.neighbor_slots,
         "wall_slots": simulation.wall_slots,
         "max_overlap": simulation.max_overlap,
