@@ -164,3 +164,23 @@ def test_an_alias_bomb_is_refused(tmp_path):
         "  steel: *m\n"
     )
     assert config.load(fine).materials["pa12"].density == 2500
+
+
+def test_a_key_given_twice_is_refused(tmp_path):
+    """A key written twice in one mapping (PyYAML would keep the last without a word, and
+    the first value the user wrote would be lost) is refused with both lines, in a config,
+    a sweep file and a --set value; a key that a merge (<<: *base) brings in may still be
+    set again."""
+    from vibrobowl.errors import ConfigError
+
+    twice = tmp_path / "twice.yaml"
+    twice.write_text("machine:\n  mass: 1\nbowl: {}\nmachine:\n  mass: 2\n")
+    with pytest.raises(ConfigError, match=r"line 4.*'machine' is given twice \(first at line 1\)"):
+        config.load(twice)
+    with pytest.raises(ConfigError, match="'machine' is given twice"):
+        sweep.load(twice)
+    with pytest.raises(ConfigError, match="'mass' is given twice"):
+        config.load(PAPER, ["machine={mass: 1, mass: 2}"])
+    merged = tmp_path / "merged.yaml"
+    merged.write_text("x: &m {mass: 3.0, inertia: null}\nmachine:\n  <<: *m\n  mass: 4.0\n")
+    assert config.read_yaml(merged)["machine"] == {"mass": 4.0, "inertia": None}

@@ -23,10 +23,40 @@ from .schema import Scenario
 
 
 class _Loader(yaml.SafeLoader):
-    """PyYAML's safe loader with YAML 1.2 floats: ``5.0e7`` and ``1e-3`` are numbers.
+    """PyYAML's safe loader with YAML 1.2 floats: ``5.0e7`` and ``1e-3`` are numbers, and a
+    key given twice in one mapping is an error.
 
-    (YAML 1.1, PyYAML's default, reads an exponent without a sign as a string.)
+    (YAML 1.1, PyYAML's default, reads an exponent without a sign as a string; PyYAML keeps
+    the last of two equal keys without a word, so a value the user wrote would be dropped.)
     """
+
+    def construct_mapping(self, node, deep=False):
+        if isinstance(node, yaml.MappingNode):
+            _refuse_repeated_keys(self, node)
+        return super().construct_mapping(node, deep=deep)
+
+
+def _refuse_repeated_keys(loader: yaml.SafeLoader, node: yaml.MappingNode) -> None:
+    """Raise a :class:`yaml.constructor.ConstructorError` at the second of two equal keys
+    written in ``node``. Keys a merge (``<<: *base``) brings in may be overridden: only the
+    keys written in the mapping itself are compared."""
+    seen: dict[Any, Any] = {}
+    for key_node, _ in node.value:
+        if not isinstance(key_node, yaml.ScalarNode) or key_node.tag.endswith(":merge"):
+            continue
+        key = loader.construct_object(key_node)
+        try:
+            first = seen.setdefault(key, key_node.start_mark)
+        except TypeError:  # (an unhashable key: the constructor refuses it next)
+            continue
+        if first is not key_node.start_mark:
+            raise yaml.constructor.ConstructorError(
+                "while constructing a mapping",
+                node.start_mark,
+                f"the key {key!r} is given twice (first at line {first.line + 1}); "
+                "remove one",
+                key_node.start_mark,
+            )
 
 
 class _Dumper(yaml.SafeDumper):
