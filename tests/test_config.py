@@ -137,6 +137,11 @@ BAD = [
         "at least 0",
     ),
     (["bowl.tube_radius=0.135"], "bowl.tube_radius = 0.135", "smaller than bowl.mean_radius"),
+    (
+        ["bowl.central_column=true", "bowl.column_height=-1"],
+        "bowl.column_height = -1",
+        "must not be below the inner rim's top",
+    ),
     (["contacts.default.restitution=0"], "contacts.default.restitution = 0", "greater than 0"),
     (["contacts.default.restitution=1.2"], "contacts.default.restitution = 1.2", "at most 1"),
     (["machine.massa=3"], "machine.massa = 3", "unknown key; allowed here: damping"),

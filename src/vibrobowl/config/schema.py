@@ -266,6 +266,15 @@ class Bowl(_Section):
                 self.tube_radius,
                 f"must be smaller than bowl.mean_radius ({self.mean_radius})",
             )
+        rim_top = self.center_height + self.rim_height
+        if self.mesh is None and self.central_column and self.column_height < rim_top:
+            # (the column would end at the rim's top whatever was asked: not the bowl asked)
+            raise _CrossCheck(
+                "column_height",
+                self.column_height,
+                f"must not be below the inner rim's top, bowl.center_height + bowl.rim_height "
+                f"({rim_top:g} m), with bowl.central_column",
+            )
         return self
 
 
