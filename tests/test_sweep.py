@@ -14,7 +14,7 @@ import yaml
 
 from helpers import QUICK, run_cli
 from vibrobowl import budget, sweep, worker
-from vibrobowl.errors import ConfigError
+from vibrobowl.errors import ConfigError, UserError
 from vibrobowl.kernels import awake
 
 # a tiny case: 300 grains (the kernels test_run's media-only runs compile), no parts, 0.05 s
@@ -187,6 +187,30 @@ def test_bad_sweep_files_are_clear_errors(tmp_path, spec, message):
     p = run_cli("sweep", str(path), "--out", str(tmp_path / "o"))
     assert p.returncode == 2 and "Traceback" not in p.stderr
     assert not (tmp_path / "o").exists()
+
+
+def test_a_sweep_that_fails_before_its_cases_leaves_nothing(tmp_path, monkeypatch):
+    """A Dask scheduler that cannot be reached is a clear error that leaves no sweep.yaml
+    or folder behind (a later run without --resume would refuse the folder as holding a
+    sweep); a folder that was there before stays as it was. (Dask's Client is made to fail
+    at once: a real unreachable address takes its 30 s connect timeout.)"""
+    distributed = pytest.importorskip("dask.distributed")
+
+    def unreachable(address, timeout):
+        raise OSError(f"Timed out trying to connect to {address} after {timeout} s")
+
+    monkeypatch.setattr(distributed, "Client", unreachable)
+    s = sweep.load(_write(tmp_path, axes={"machine.unbalance.separation_deg": [90]}))
+    out = tmp_path / "new" / "o"
+    with pytest.raises(UserError, match="cannot reach the scheduler"):
+        sweep.run(s, out, dask="tcp://127.0.0.1:1")
+    assert not out.exists()
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("kept")
+    with pytest.raises(UserError, match="cannot reach the scheduler"):
+        sweep.run(s, mine, dask="tcp://127.0.0.1:1")
+    assert sorted(x.name for x in mine.iterdir()) == ["notes.txt"]
 
 
 def test_missing_base_is_a_clear_error(tmp_path):

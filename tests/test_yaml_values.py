@@ -131,6 +131,7 @@ def test_saved_sweep_reads_back_as_written(tmp_path):
         {"bowl.material": "1e3", "machine.mass": 10.0},
     ]
     out = tmp_path / "out"
+    sweep._folder(out)
     sweep._prepare(s, out, resume=False)
     sweep.write_table(s, out)
     saved, _ = sweep_report.load_rows(out)

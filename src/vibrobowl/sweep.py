@@ -378,40 +378,54 @@ def run(
     resume: bool = False,
     progress=None,
 ) -> list[dict]:
-    """Run the sweep's cases into folder ``out``; returns one record per case (in order)."""
+    """Run the sweep's cases into folder ``out``; returns one record per case (in order).
+
+    A sweep that ends in an error before any case began leaves no trace in ``out``: the
+    ``sweep.yaml`` it wrote and the folder it made are removed."""
     from . import lock
 
     out = Path(out)
-    _prepare(sweep, out, resume)
-    with lock.holding(out / ".lock", str(out)):  # one sweep at a time in this folder
-        todo = [c for c in sweep.cases if not is_complete(out, c)]
-        # the cases of a shape next to each other, the most grains and parts first, then
-        # the smallest grid cells (the longest grids: small grains, a thin skin), in their
-        # order otherwise: a case worker keeps its compiled kernels from one case to the
-        # next only within a shape, and for a case no larger than the one before
-        shapes, sizes, counts = _shapes(sweep, sweep.cases)
+    made: list[Path] = []
+    try:
+        made += _folder(out)
+        with lock.holding(out / ".lock", str(out)):  # one sweep at a time in this folder
+            made += _prepare(sweep, out, resume)
+            return _run_cases(sweep, out, workers, dask, progress)
+    except BaseException:
+        if not (out / "cases").exists():  # no case began (a cluster not reached, say):
+            _unmake(made)  # nothing of this sweep is left to resume
+        raise
 
-        def order(c):
-            return shapes[c.id], -sizes[c.id][0], -sizes[c.id][1], sizes[c.id][2]
 
-        todo.sort(key=order)
-        # and each case's model sized as its shape's largest (vibrobowl.dem.setup.rows_as):
-        # one model shape a case shape, served by the one before in a worker, and found in
-        # Taichi's cache on disk by a fresh worker whichever of the cases it starts with —
-        # the largest of the whole sweep, done cases included, so that a resumed sweep
-        # builds the model shapes its first run built (and compiled)
-        largest: dict = {}
-        for c in sorted(sweep.cases, key=order):
-            largest.setdefault(shapes[c.id], counts[c.id])
-        rows_as = {c.id: largest[shapes[c.id]] for c in todo}
-        records: dict[str, dict] = {}
-        if dask is None:
-            workers = max(1, min(workers or 1, len(todo) or 1))
-            threads = max(1, _cores() // workers)
-            _run_local(sweep, out, todo, shapes, rows_as, workers, threads, records, progress)
-        else:
-            _run_dask(sweep, out, todo, rows_as, dask, workers, records, progress)
-        rows = write_table(sweep, out, records)
+def _run_cases(sweep, out, workers, dask, progress) -> list[dict]:
+    todo = [c for c in sweep.cases if not is_complete(out, c)]
+    # the cases of a shape next to each other, the most grains and parts first, then
+    # the smallest grid cells (the longest grids: small grains, a thin skin), in their
+    # order otherwise: a case worker keeps its compiled kernels from one case to the
+    # next only within a shape, and for a case no larger than the one before
+    shapes, sizes, counts = _shapes(sweep, sweep.cases)
+
+    def order(c):
+        return shapes[c.id], -sizes[c.id][0], -sizes[c.id][1], sizes[c.id][2]
+
+    todo.sort(key=order)
+    # and each case's model sized as its shape's largest (vibrobowl.dem.setup.rows_as):
+    # one model shape a case shape, served by the one before in a worker, and found in
+    # Taichi's cache on disk by a fresh worker whichever of the cases it starts with —
+    # the largest of the whole sweep, done cases included, so that a resumed sweep
+    # builds the model shapes its first run built (and compiled)
+    largest: dict = {}
+    for c in sorted(sweep.cases, key=order):
+        largest.setdefault(shapes[c.id], counts[c.id])
+    rows_as = {c.id: largest[shapes[c.id]] for c in todo}
+    records: dict[str, dict] = {}
+    if dask is None:
+        workers = max(1, min(workers or 1, len(todo) or 1))
+        threads = max(1, _cores() // workers)
+        _run_local(sweep, out, todo, shapes, rows_as, workers, threads, records, progress)
+    else:
+        _run_dask(sweep, out, todo, rows_as, dask, workers, records, progress)
+    rows = write_table(sweep, out, records)
     return rows
 
 
@@ -461,13 +475,27 @@ class _Plan:
             self._left.clear()
 
 
-def _prepare(sweep: Sweep, out: Path, resume: bool) -> None:
+def _folder(out: Path) -> list[Path]:
+    """Make the sweep's folder ``out``; returns ``[out]`` if it was not there before (for
+    :func:`_unmake`), else ``[]``."""
+    if out.exists() and not out.is_dir():
+        raise UserError(f"--out '{out}' is a file; give a directory")
+    made = [] if out.is_dir() else [out]
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"--out '{out}': cannot make the folder ({exc.strerror})") from None
+    return made
+
+
+def _prepare(sweep: Sweep, out: Path, resume: bool) -> list[Path]:
+    """Check folder ``out`` against the sweep (a new one, or the same sweep's with
+    ``resume``) and write its ``sweep.yaml``; returns ``[sweep.yaml]`` if it was not there
+    before (for :func:`_unmake`), else ``[]``."""
     from .results import atomic_path
 
     resolved = config.dump_yaml(sweep.resolved())  # (read back alike by vibrobowl report)
     saved = out / "sweep.yaml"
-    if out.exists() and not out.is_dir():
-        raise UserError(f"--out '{out}' is a file; give a directory")
     if saved.is_file():
         if not resume:
             raise UserError(f"'{out}' already holds a sweep; --resume it, or choose another --out")
@@ -478,12 +506,18 @@ def _prepare(sweep: Sweep, out: Path, resume: bool) -> None:
             )
     elif resume and (out / "cases").exists():
         raise UserError(f"--resume: '{out}' has no sweep.yaml; it is not a sweep's folder")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise UserError(f"--out '{out}': cannot make the folder ({exc.strerror})") from None
+    made = [] if saved.is_file() else [saved]
     with atomic_path(saved) as tmp:
         tmp.write_text(resolved)
+    return made
+
+
+def _unmake(made: list[Path]) -> None:
+    """Remove what :func:`_prepare` made, the file before its folder (a folder only if
+    nothing else was put in it)."""
+    for path in reversed(made):
+        with contextlib.suppress(OSError):
+            path.rmdir() if path.is_dir() else path.unlink()
 
 
 def _run_local(sweep, out, todo, shapes, rows_as, workers, threads, records, progress):
