@@ -33,3 +33,13 @@ def test_a_failed_first_write_leaves_nothing(tmp_path):
             raise OSError(errno.EDQUOT, "Disk quota exceeded")
     assert "unchanged" not in str(info.value)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_folder_where_the_file_goes_is_named_as_one(tmp_path):
+    target = tmp_path / "out.h5"
+    target.mkdir()
+    with pytest.raises(UserError, match="cannot write .*out.h5.*a folder is there") as info:
+        with atomic_path(target) as tmp:
+            tmp.write_bytes(b"whole")
+    assert "unchanged" not in str(info.value)
+    assert [p.name for p in tmp_path.iterdir()] == ["out.h5"] and target.is_dir()

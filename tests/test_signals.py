@@ -136,6 +136,18 @@ def test_the_lock_refuses_a_second_holder(tmp_path):
         pass
 
 
+def test_a_lock_path_that_cannot_be_opened_is_named(tmp_path):
+    """A folder where the lock file goes: the message names the lock file, not the results
+    file (which is not a folder)."""
+    from vibrobowl.errors import UserError
+
+    path = tmp_path / "r.h5.lock"
+    path.mkdir()
+    with pytest.raises(UserError, match=r"its lock file '.*r\.h5\.lock' cannot be opened"):
+        with lock.holding(path, "r.h5"):
+            pass
+
+
 def _sweep_spec(tmp_path):
     """A sweep file of two SMALL cases (γ = 90° and 270°)."""
     spec = tmp_path / "s.yaml"

@@ -34,7 +34,10 @@ def holding(lock: Path, what: str):
         try:
             fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
         except OSError as exc:
-            raise UserError(f"cannot write '{what}': {exc.strerror or exc}") from None
+            raise UserError(
+                f"cannot write '{what}': its lock file '{lock}' cannot be opened "
+                f"({exc.strerror or exc}); remove what is there, or give another output"
+            ) from None
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:

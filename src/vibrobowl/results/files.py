@@ -30,7 +30,10 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
         os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the usual permissions
         os.replace(tmp, path)
     except OSError as exc:  # a full disk, a quota, a lost mount: the old file stays as it was
-        kept = " (the file there before is unchanged)" if path.exists() else ""
+        if path.is_dir():
+            kept = " (a folder is there; give a file's path)"
+        else:
+            kept = " (the file there before is unchanged)" if path.exists() else ""
         raise UserError(f"cannot write '{path}': {exc.strerror or exc}{kept}") from None
     finally:
         tmp.unlink(missing_ok=True)
