@@ -53,8 +53,7 @@ def _refuse_repeated_keys(loader: yaml.SafeLoader, node: yaml.MappingNode) -> No
             raise yaml.constructor.ConstructorError(
                 "while constructing a mapping",
                 node.start_mark,
-                f"the key {key!r} is given twice (first at line {first.line + 1}); "
-                "remove one",
+                f"the key {key!r} is given twice (first at line {first.line + 1}); remove one",
                 key_node.start_mark,
             )
 
