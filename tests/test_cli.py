@@ -1,5 +1,6 @@
 """The command-line contract: JSON keys, files written, clean errors."""
 
+import csv
 import json
 
 import h5py
@@ -213,4 +214,34 @@ def test_report_of_a_damaged_results_file(capsys, tmp_path, damage):
     out = tmp_path / "figures"
     code, _, err = run(capsys, "report", path, "--out", out)
     assert code == 2 and "r.h5" in err and "Traceback" not in err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("bad", ["abc", "nan", "inf"])
+def test_report_of_a_sweep_whose_table_is_damaged(capsys, tmp_path, bad):
+    # summary.csv holds numbers or nothing in its metric columns (the summaries are JSON,
+    # which has no NaN): anything else is a damaged table, named with its line and column,
+    # not a figure drawn from it
+    from vibrobowl.summary import RunSummary
+
+    folder = tmp_path / "sweep"
+    folder.mkdir()
+    (folder / "sweep.yaml").write_text("axes:\n  machine.unbalance.separation_deg: [0, 90]\n")
+    header = ["case", "machine.unbalance.separation_deg", "repeat", "seed", "status", "error"]
+    header += list(RunSummary.flat({}))
+    rows = []
+    for k, gamma in enumerate((0, 90)):
+        row = dict.fromkeys(header, "")
+        row.update(case=f"c{k}", repeat=0, seed=1, status="done", steady="True")
+        row.update({"machine.unbalance.separation_deg": gamma, "circulation_rate_rad_s": 0.1})
+        rows.append(row)
+    rows[1]["circulation_rate_rad_s"] = bad
+    with open(folder / "summary.csv", "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=header)
+        writer.writeheader()
+        writer.writerows(rows)
+    out = tmp_path / "figures"
+    code, _, err = run(capsys, "report", folder, "--out", out)
+    assert code == 2 and "Traceback" not in err
+    assert f"line 3: circulation_rate_rad_s = '{bad}' is not a finite number" in err, err
     assert not out.exists()

@@ -15,6 +15,7 @@ import numpy as np
 
 from ..config import read_yaml
 from ..errors import UserError
+from ..summary import RunSummary
 from .common import plt, save_png
 
 
@@ -33,9 +34,32 @@ def load_rows(folder: Path) -> tuple[dict, list[dict]]:
         )
     rows = []
     with open(table, newline="") as fh:
-        for row in csv.DictReader(fh):
+        reader = csv.DictReader(fh)
+        for row in reader:
+            for key in _NUMBERS.intersection(row):
+                if not _finite_or_empty(row[key]):
+                    raise UserError(
+                        f"'{table}' line {reader.line_num}: {key} = {row[key]!r} is not a "
+                        "finite number (the sweep writes numbers or nothing there); the file "
+                        "is damaged: `vibrobowl sweep SWEEP.yaml --out DIR --resume` writes "
+                        "it again from the cases' folders"
+                    )
             rows.append({k: _number(v) for k, v in row.items()})
     return spec, rows
+
+
+# the columns of summary.csv that hold a number or nothing: the run summaries' (JSON, which
+# holds no NaN or infinity), less its flag and path, and each case's repeat and seed
+_NUMBERS = (set(RunSummary.flat({})) - {"steady", "output"}) | {"repeat", "seed"}
+
+
+def _finite_or_empty(text) -> bool:
+    if text == "":
+        return True
+    try:
+        return math.isfinite(float(text))
+    except (TypeError, ValueError):  # (None: a row shorter than the header)
+        return False
 
 
 def _number(text: str):
