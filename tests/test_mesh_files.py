@@ -151,6 +151,17 @@ def test_part_meshes_that_are_open_not_finite_or_not_meshes(tmp_path):
     assert _part(good).is_watertight
 
 
+def test_a_part_too_thin_to_fill_is_named_by_its_key(tmp_path):
+    """A closed sheet (40 × 40 × 0.02 mm): no point of the sphere fill's grid falls inside
+    it; the message names the config key and the file."""
+    sheet = tmp_path / "sheet.stl"
+    trimesh.creation.box(extents=(0.04, 0.04, 2e-5)).export(sheet)
+    group = PartGroup(mesh=str(sheet), mesh_units="m")
+    with pytest.raises(ConfigError) as err:
+        parts.group_template(group, 1000.0, key="parts.2")
+    assert str(err.value).startswith(f"parts.2.mesh = '{sheet}': the part is too thin"), err
+
+
 def test_names_and_folders_that_are_no_mesh_files(tmp_path):
     notes = tmp_path / "bowl.txt"
     notes.write_text("v 0 0 0\n")

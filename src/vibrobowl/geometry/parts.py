@@ -267,7 +267,11 @@ def sphere_fill(mesh: trimesh.Trimesh, max_spheres: int, max_deviation: float) -
     axes = [np.arange(lo[d] + 0.5 * h + 0.0123 * math.sqrt(2.0) * h, hi[d], h) for d in range(3)]
     inside = _inside_grid(tri, *axes)
     if len(inside) == 0:
-        raise ConfigError("a part is too thin for its sphere fill's grid (no interior point)")
+        raise ConfigError(
+            f"the part is too thin to fill with spheres: none of the {len(axes[0])} × "
+            f"{len(axes[1])} × {len(axes[2])} points of the fill's grid over its bounds "
+            f"(spacing {h * 1e3:.3g} mm) lies inside it"
+        )
     surface = _surface_samples(mesh, _SURFACE_SPACING * max_deviation)
     # the distance to the nearest sample overestimates the distance to the surface by up to
     # about the samples' spacing; the chosen spheres are trimmed to the exact one below
@@ -516,10 +520,11 @@ def group_template(
 ) -> PartTemplate:
     """The template of a config's part group."""
     name = group.shape or Path(group.mesh).stem
-    return template(
-        part_mesh(group, base, key),
-        density,
-        group.fill.max_spheres,
-        1e-3 * group.fill.max_deviation_mm,
-        name,
-    )
+    what = f"{key}.shape = {group.shape}" if group.shape else f"{key}.mesh = '{group.mesh}'"
+    mesh = part_mesh(group, base, key)
+    try:
+        return template(
+            mesh, density, group.fill.max_spheres, 1e-3 * group.fill.max_deviation_mm, name
+        )
+    except ConfigError as exc:  # (the fill's own message, without the key that chose it)
+        raise ConfigError(f"{what}: {exc}") from None
