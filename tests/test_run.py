@@ -487,3 +487,47 @@ def test_a_measuring_window_shorter_than_its_blocks_is_refused():
         stages.check_window(setup)
     sim.measure_from = 0.004 - 4 * 1.9e-5  # four steps: one a block
     stages.check_window(setup)
+
+
+def test_the_walls_top_speed_and_the_overlap_it_would_give():
+    # stages.wall_speed against the rigid body's exact speeds, on a 0.2 × 0.2 × 0.1 m box:
+    # a translation of amplitude A at Ω moves every point at A·Ω; a yaw of amplitude a
+    # (about the centre of mass, on the box's axis) moves its corners, 0.1·√2 m out, at
+    # a·Ω·0.1·√2 at most (ω = ψ̇ exactly for a rotation about one axis)
+    from types import SimpleNamespace
+
+    import trimesh
+
+    from vibrobowl import stages
+    from vibrobowl.dynamics import HarmonicMotion
+    from vibrobowl.errors import ModelError
+
+    omega, box = 150.0, trimesh.creation.box(extents=(0.2, 0.2, 0.1))
+    scenario = config.load(QUICK)
+
+    def setup(amplitude, phase=np.zeros(6)):
+        motion = HarmonicMotion(amplitude, phase, omega)
+        return SimpleNamespace(motion=motion, mesh=box, scenario=scenario)
+
+    def shaken(phase=np.zeros(6)):
+        return setup([2e-3, 0, 0, 0, 0, 0], phase)
+
+    # (sampled 64 times a revolution: a peak read up to 0.12 % low; these phases put the
+    # peak between two samples)
+    phase = np.full(6, 0.5 * 2 * math.pi / 64)
+    assert stages.wall_speed(shaken(phase)) == pytest.approx(2e-3 * omega, rel=1.25e-3)
+    assert stages.wall_speed(shaken(phase)) < 2e-3 * omega
+    turned = setup([0, 0, 0, 0, 0, 4e-3], phase)
+    assert stages.wall_speed(turned) == pytest.approx(
+        4e-3 * omega * 0.1 * math.sqrt(2), rel=1.25e-3
+    )
+    stages.check_wall_speed(shaken())  # 0.3 m/s: a few per cent of a radius
+    # Hertz: δ/r = (5π·ρ·v²/(4·E*))^(2/5) reaches simulation.max_overlap = 0.2 at v_max;
+    # a wall a little below it passes, a little above is refused before any step
+    media = scenario.materials[scenario.media.material]
+    wall = scenario.materials[scenario.bowl.material]
+    e_star = 1.0 / sum((1 - m.poisson_ratio**2) / m.youngs_modulus for m in (media, wall))
+    v_max = math.sqrt(0.2**2.5 * 4 * e_star / (5 * math.pi * media.density))
+    stages.check_wall_speed(setup([0.99 * v_max / omega, 0, 0, 0, 0, 0]))
+    with pytest.raises(ModelError, match=r"wall moves at up to .* m/s.*about 2[01]% of its"):
+        stages.check_wall_speed(setup([1.01 * v_max / omega, 0, 0, 0, 0, 0]))

@@ -57,6 +57,7 @@ def _run(scenario, base, count, progress, checkpoint, resume, sized) -> RunResul
         saved.check(checkpoint, scenario)  # (a wrong checkpoint refused before the set-up)
     setup, state = stages.fill(scenario, base, count, sized)
     stages.check_window(setup)
+    stages.check_wall_speed(setup)
     channel = channel_of(scenario.bowl, setup.mesh)  # (R_t, z_c: keys', or bowl.mesh's)
     circulation = CirculationObserver(setup.model, channel.mean_radius, channel.center_height)
     energy, trajectory = EnergyObserver(), TrajectoryObserver()

@@ -203,6 +203,54 @@ def check_window(setup: Setup) -> None:
         )
 
 
+def wall_speed(setup: Setup) -> float:
+    """The fastest a point of the bowl's wall moves in the vibration, m/s: over the vertices
+    of the mesh's convex hull (where the largest speed of a rigid body's points is), 64
+    times a shaft revolution (a peak is missed by 1 − cos(π/64) = 0.12 % at most) over one
+    revolution of the steady state, or over the run-up's whole duration."""
+    motion, sim = setup.motion, setup.scenario.simulation
+    period = 2.0 * math.pi / motion.shaft_speed if motion.shaft_speed > 0 else 0.05
+    span = sim.longest if hasattr(motion, "t_end") else period  # (a run-up: all of it)
+    count = max(int(math.ceil(64 * span / period)), 64)
+    times = np.arange(count) * (span / count)
+    hull = np.asarray(setup.mesh.convex_hull.vertices, dtype=float)
+    fastest = 0.0
+    for chunk in np.array_split(times, max(count // 256, 1)):  # (memory: times × vertices)
+        _, rot, v, w = motion.frames(chunk)
+        arm = np.einsum("tij,nj->tni", rot, hull)  # (the lab-frame arms)
+        speed = np.linalg.norm(v[:, None, :] + np.cross(w[:, None, :], arm), axis=2)
+        fastest = max(fastest, float(speed.max()))
+    return fastest
+
+
+def check_wall_speed(setup: Setup) -> None:
+    """Refuse, before any step, a bowl whose wall moves so fast that a resting grain it
+    strikes would overlap it by more than ``simulation.max_overlap`` of its radius: the
+    overlap the engine would stop the run for (after the settle, at the first such blow).
+
+    Hertz's undamped impact at speed v: ½·m·v² = (8/15)·E*·√r·δ^{5/2} with m = ρ·(4/3)·π·r³
+    gives δ/r = (5π·ρ·v² / (4·E*))^{2/5}, the same for every grain size. (A damped impact
+    overlaps a little less; the limit is far above any finisher's wall, at 7 m/s for the
+    default media.)"""
+    from .dem.materials import effective_moduli
+    from .errors import ModelError
+
+    scenario = setup.scenario
+    media = scenario.materials[scenario.media.material]
+    e_star, _ = effective_moduli(media, scenario.materials[scenario.bowl.material])
+    v = wall_speed(setup)
+    overlap = (1.25 * math.pi * media.density * v**2 / e_star) ** 0.4
+    if overlap > scenario.simulation.max_overlap:
+        raise ModelError(
+            f"the bowl's wall moves at up to {v:.3g} m/s in this motion (its amplitudes and "
+            f"tilts, with bowl.center_height = {scenario.bowl.center_height:g} m from the "
+            "centre of mass as the tilts' lever): a grain struck at that speed would overlap "
+            f"it by about {overlap:.0%} of its radius, more than simulation.max_overlap = "
+            f"{scenario.simulation.max_overlap:g}; check the bowl's placement and the "
+            "machine's unbalance, or raise the Young's moduli"
+        )
+
+
 def vibrate(
     setup: Setup, eng, progress: Progress, checkpoints: Checkpointer, observers, energy, report=None
 ) -> None:
