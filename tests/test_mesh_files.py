@@ -162,6 +162,38 @@ def test_a_part_too_thin_to_fill_is_named_by_its_key(tmp_path):
     assert str(err.value).startswith(f"parts.2.mesh = '{sheet}': the part is too thin"), err
 
 
+def test_a_part_of_several_shells(tmp_path):
+    """A cavity's shell faces into the cavity (its volume is taken away, whichever way the
+    file had it facing), a solid inside the cavity faces out again, separate pieces add up,
+    and shells that cross each other are refused: their solid is their union, which such a
+    mesh does not describe."""
+    outer = trimesh.creation.box(extents=(0.03, 0.03, 0.03))
+    cavity = trimesh.creation.box(extents=(0.01, 0.01, 0.01))  # facing out, as a solid's
+    ball = trimesh.creation.icosphere(subdivisions=2, radius=0.003)
+    hollow = tmp_path / "hollow.stl"
+    trimesh.util.concatenate([outer, cavity, ball]).export(hollow)
+    # (an STL holds f32 coordinates)
+    assert _part(hollow).volume == pytest.approx(0.03**3 - 0.01**3 + ball.volume, rel=1e-6)
+    bar = trimesh.creation.box(extents=(0.02, 0.01, 0.01))
+    apart = bar.copy()
+    apart.apply_translation((0.05, 0, 0))
+    apart.invert()
+    pieces = tmp_path / "pieces.stl"
+    trimesh.util.concatenate([bar, apart]).export(pieces)
+    assert _part(pieces).volume == pytest.approx(2 * 0.02 * 0.01 * 0.01, rel=1e-6)
+    shifted = bar.copy()
+    shifted.apply_translation((0.01, 0, 0))  # half of it inside the first
+    beam = trimesh.creation.box(extents=(0.004, 0.04, 0.004))  # across the bar
+    for k, other in enumerate((shifted, beam)):
+        crossed = tmp_path / f"crossed{k}.stl"
+        trimesh.util.concatenate([bar, other]).export(crossed)
+        assert "shells cross each other" in _refused(_part, crossed)
+    touching = bar.copy()
+    touching.apply_translation((0.02, 0, 0))  # face to face: two solids side by side
+    mesh = parts.check_closed(trimesh.util.concatenate([bar, touching]), "touching")
+    assert mesh.volume == pytest.approx(2 * 0.02 * 0.01 * 0.01, rel=1e-12)
+
+
 def test_names_and_folders_that_are_no_mesh_files(tmp_path):
     notes = tmp_path / "bowl.txt"
     notes.write_text("v 0 0 0\n")

@@ -133,6 +133,23 @@ def part_mesh(group: PartGroup, base: Path | None = None, key: str = "parts") ->
     return check_closed(mesh, f"{key}.mesh = '{group.mesh}'")
 
 
+def _shell_points(shell: trimesh.Trimesh) -> np.ndarray:
+    """Points of a closed, outward-facing shell to test against another: vertices and points
+    spread over its faces (two crossed beams have no vertex inside each other), each a hair
+    inside it (a point on a face that two touching shells share is on neither side)."""
+    rng = np.random.default_rng(11)
+    vertices = np.asarray(shell.vertices)
+    pick = rng.choice(len(vertices), min(len(vertices), _SHELL_SAMPLES), replace=False)
+    spread, faces = trimesh.sample.sample_surface(shell, _SHELL_SAMPLES, seed=11)
+    hair = 1e-6 * float(np.linalg.norm(shell.extents))
+    return np.concatenate(
+        [
+            vertices[pick] - hair * np.asarray(shell.vertex_normals)[pick],
+            spread - hair * np.asarray(shell.face_normals)[faces],
+        ]
+    )
+
+
 def check_closed(mesh: trimesh.Trimesh, what: str) -> trimesh.Trimesh:
     """``mesh`` if it is closed with an interior (outward normals made so), else a
     ConfigError naming ``what``."""
@@ -141,13 +158,59 @@ def check_closed(mesh: trimesh.Trimesh, what: str) -> trimesh.Trimesh:
             f"{what}: the mesh is not closed (it has holes or open edges); a "
             f"part needs a closed surface to have an inside and a mass"
         )
-    mesh = mesh.copy()
-    mesh.fix_normals()
+    mesh = _oriented(mesh.copy(), what)
     if not mesh.is_winding_consistent or mesh.volume <= 1e-15:
         raise ConfigError(
             f"{what}: the mesh encloses no volume (inconsistent faces or a flat surface)"
         )
     return mesh
+
+
+# the most separate shells a part's mesh may have (each pair is compared below), and the
+# points spread over a shell's faces for the comparison
+MAX_SHELLS = 32
+_SHELL_SAMPLES = 512
+
+
+def _oriented(mesh: trimesh.Trimesh, what: str) -> trimesh.Trimesh:
+    """``mesh`` with each of its shells facing out of the solid: a shell inside an odd
+    number of others bounds a cavity and faces in. (Trimesh's fix_normals turns every shell
+    outward, which fills a cavity and counts its volume twice over.) Shells that cross one
+    another are refused: the solid they mean is their union, which a mesh of overlapping
+    shells does not describe (its volume counts the overlap twice, and the inside test a
+    sphere fill uses leaves the overlap out)."""
+    if mesh.body_count <= 1:
+        mesh.fix_normals(multibody=False)
+        return mesh
+    shells = mesh.split(only_watertight=False)
+    if len(shells) > MAX_SHELLS:
+        raise ConfigError(
+            f"{what}: the mesh has {len(shells)} separate shells, more than {MAX_SHELLS}; a "
+            "part is one solid: join its pieces into one closed surface first"
+        )
+    for shell in shells:
+        shell.fix_normals(multibody=False)
+    depth = [0] * len(shells)
+    for i, shell in enumerate(shells):
+        points = _shell_points(shell)
+        for j, other in enumerate(shells):
+            lo, hi = other.bounds
+            if i == j or not np.any(np.all((points >= lo) & (points <= hi), axis=1)):
+                continue  # (none of its points within the other's bounds: outside it)
+            w = winding_numbers(points, np.asarray(other.triangles))
+            inside, outside = w > 0.75, w < 0.25  # (between: on the other's surface)
+            if inside.any() and outside.any():
+                raise ConfigError(
+                    f"{what}: two of the mesh's {len(shells)} shells cross each other (of "
+                    f"{len(points)} points on shell {i + 1}, {int(inside.sum())} lie inside "
+                    f"shell {j + 1} and {int(outside.sum())} outside); a part is one solid: "
+                    "join the shells into one closed surface (a boolean union) first"
+                )
+            depth[i] += int(inside.any())
+    for shell, d in zip(shells, depth):
+        if d % 2:
+            shell.invert()  # (a cavity's wall: facing into it, out of the solid)
+    return trimesh.util.concatenate(shells)
 
 
 # --------------------------------------------------------------------------------------
