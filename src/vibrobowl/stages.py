@@ -128,11 +128,15 @@ def start_drive(setup: Setup, eng) -> None:
         eng.set_machine(mode=MODE_FREE | MODE_DRIVE)
 
 
+def revolution(motion) -> float:
+    """One shaft revolution of ``motion``'s steady speed, s (0.05 s for a shaft at rest)."""
+    speed = motion.shaft_speed
+    return 2.0 * math.pi / speed if speed > 0 else 0.05
+
+
 def machine_every(setup: Setup) -> int:
     """Steps between two kept states of the machine (``MACHINE_SAMPLES_PER_CYCLE``)."""
-    speed = setup.motion.shaft_speed
-    period = 2.0 * math.pi / speed if speed > 0 else 0.05
-    return max(int(round(period / MACHINE_SAMPLES_PER_CYCLE / setup.dt)), 1)
+    return max(int(round(revolution(setup.motion) / MACHINE_SAMPLES_PER_CYCLE / setup.dt)), 1)
 
 
 def _weight(setup: Setup) -> float:
@@ -208,9 +212,11 @@ def wall_speed(setup: Setup) -> float:
     of the mesh's convex hull (where the largest speed of a rigid body's points is), 64
     times a shaft revolution (a peak is missed by 1 − cos(π/64) = 0.12 % at most) over one
     revolution of the steady state, or over the run-up's whole duration."""
+    from .dynamics.motion import StartupMotion
+
     motion, sim = setup.motion, setup.scenario.simulation
-    period = 2.0 * math.pi / motion.shaft_speed if motion.shaft_speed > 0 else 0.05
-    span = sim.longest if hasattr(motion, "t_end") else period  # (a run-up: all of it)
+    period = revolution(motion)
+    span = sim.longest if isinstance(motion, StartupMotion) else period
     count = max(int(math.ceil(64 * span / period)), 64)
     times = np.arange(count) * (span / count)
     hull = np.asarray(setup.mesh.convex_hull.vertices, dtype=float)
@@ -264,8 +270,7 @@ def vibrate(
     from .observers import Sample
 
     sim, dt, motion = setup.scenario.simulation, setup.dt, setup.motion
-    period = 2.0 * math.pi / motion.shaft_speed if motion.shaft_speed > 0 else 0.05
-    every = max(int(round(period / SAMPLES_PER_CYCLE / dt)), 1)
+    every = max(int(round(revolution(motion) / SAMPLES_PER_CYCLE / dt)), 1)
     window, span = window_steps(sim, dt)
     if not progress.total:
         progress.total = window + span
