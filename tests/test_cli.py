@@ -245,3 +245,26 @@ def test_report_of_a_sweep_whose_table_is_damaged(capsys, tmp_path, bad):
     assert code == 2 and "Traceback" not in err
     assert f"line 3: circulation_rate_rad_s = '{bad}' is not a finite number" in err, err
     assert not out.exists()
+
+
+@pytest.mark.parametrize("bad", ["too long", "under a file"])
+@pytest.mark.parametrize("command", ["motion", "run", "parts", "report", "sweep"])
+def test_an_output_path_the_system_refuses(capsys, tmp_path, paper_path, command, bad):
+    # a name of 300 characters (the system's limit is 255 a name): the system's words and
+    # the path cut short; a path through a file: that file named (the system's mkdir says
+    # "File exists"); exit 2 whichever check first touches the path
+    first = {"report": tmp_path / "none.h5", "sweep": tmp_path / "s.yaml"}.get(command, paper_path)
+    if command == "report":
+        with h5py.File(first, "w") as f:
+            f.attrs["summary"] = "{}"
+    if command == "sweep":
+        first.write_text(f"base: {paper_path}\naxes:\n  machine.unbalance.separation_deg: [0]\n")
+    suffix = ".h5" if command in ("motion", "run") else ""
+    (tmp_path / "afile").write_text("")
+    out = tmp_path / ("x" * 300) if bad == "too long" else tmp_path / "afile" / "sub"
+    code, stdout, err = run(capsys, command, first, "--out", f"{out}{suffix}")
+    assert code == 2 and stdout == "" and "Traceback" not in err
+    if bad == "too long":
+        assert "File name too long" in err and "characters)" in err, err
+    else:
+        assert f"'{tmp_path / 'afile'}' is a file, not a folder" in err, err

@@ -244,10 +244,25 @@ def main(argv: list[str] | None = None) -> int:
     except _StopNow as exc:
         print(f"vibrobowl {args.command}: stopped at once, nothing saved", file=sys.stderr)
         return 128 + exc.signum
+    except OSError as exc:  # a path the system refuses (a name too long, say) where no
+        # check above named it: the system's words and the path, not a traceback
+        print(f"vibrobowl {args.command}: error: {_os_problem(exc)}", file=sys.stderr)
+        return UserError.exit_code
     code = result.pop("_exit", 0) if isinstance(result, dict) else 0
     if args.json:
         print(json.dumps(result, allow_nan=False))
     return code
+
+
+def _os_problem(exc: OSError) -> str:
+    """An OSError in words: what the system said, and of which path (cut short)."""
+    words = exc.strerror or str(exc)
+    if exc.filename is None:
+        return words
+    name = str(exc.filename)
+    if len(name) > 120:
+        return f"'{name[:60]}…{name[-40:]}' ({len(name):,} characters): {words}"
+    return f"'{name}': {words}"
 
 
 # ---------------------------------------------------------------------------------------

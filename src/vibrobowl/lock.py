@@ -25,11 +25,10 @@ def holding(lock: Path, what: str):
     except ImportError:  # pragma: no cover - not POSIX
         yield
         return
+    from .results.files import make_folder
+
     lock = Path(lock)
-    try:
-        lock.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise UserError(f"cannot write '{what}': {exc.strerror or exc}") from None
+    make_folder(lock.parent, f"cannot write '{what}'")
     while True:
         try:
             fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)

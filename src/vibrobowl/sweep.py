@@ -480,11 +480,10 @@ def _folder(out: Path) -> list[Path]:
     :func:`_unmake`), else ``[]``."""
     if out.exists() and not out.is_dir():
         raise UserError(f"--out '{out}' is a file; give a directory")
+    from .results.files import make_folder
+
     made = [] if out.is_dir() else [out]
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise UserError(f"--out '{out}': cannot make the folder ({exc.strerror})") from None
+    make_folder(out, f"--out '{out}': cannot make the folder")
     return made
 
 

@@ -23,6 +23,7 @@ from ..config import parse_yaml
 from ..errors import UserError
 from ..metrics.energy_maps import face_areas
 from ..metrics.exposure import exposure_stats
+from ..results.files import make_folder
 from .common import plt, save_png
 
 # what reading a damaged results file (or a sweep's summary) raises past the checks below:
@@ -39,8 +40,8 @@ def report(path: Path, out: Path) -> list[Path]:
     if out.exists() and not out.is_dir():
         raise UserError(f"--out '{out}' is a file; give a directory")
     made = not out.exists()
+    make_folder(out, f"--out '{out}': cannot make the folder")
     try:
-        out.mkdir(parents=True, exist_ok=True)
         staging = Path(tempfile.mkdtemp(prefix=".report-", dir=out))
     except OSError as exc:
         raise UserError(f"--out '{out}': cannot make the folder ({exc.strerror})") from None

@@ -18,8 +18,8 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     write that fails with an OS error (ENOSPC, EDQUOT, EIO …) leaves no partial file and the
     previous ``path`` untouched, and is reported as a :class:`UserError` naming the file."""
     path = Path(path)
+    make_folder(path.parent, f"cannot write '{path}'")
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     except OSError as exc:
         raise UserError(f"cannot write '{path}': {exc.strerror or exc}") from None
@@ -37,6 +37,20 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
         raise UserError(f"cannot write '{path}': {exc.strerror or exc}{kept}") from None
     finally:
         tmp.unlink(missing_ok=True)
+
+
+def make_folder(folder: str | Path, what: str) -> None:
+    """Make ``folder`` and the folders above it; a :class:`UserError` starting with ``what``
+    if the system refuses (a folder on the way that is a file is named as one: the system
+    says "File exists" of it)."""
+    folder = Path(folder)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        on_way = [folder, *folder.parents]
+        file = next((p for p in on_way if p.exists() and not p.is_dir()), None)
+        why = f"'{file}' is a file, not a folder" if file else exc.strerror or exc
+        raise UserError(f"{what}: {why}") from None
 
 
 def _umask() -> int:
