@@ -268,3 +268,30 @@ def test_an_output_path_the_system_refuses(capsys, tmp_path, paper_path, command
         assert "File name too long" in err and "characters)" in err, err
     else:
         assert f"'{tmp_path / 'afile'}' is a file, not a folder" in err, err
+
+
+@pytest.mark.parametrize(
+    "case", ["same angle", "config", "a figure", "the plots folder", "a figure's name taken"]
+)
+def test_motion_outputs_that_would_collide(capsys, tmp_path, paper_path, case):
+    # each refused with exit 2 and nothing written: two angles of one group name (the first
+    # would be lost, or h5py fail), --out naming the config, one of the figures or the
+    # --plots folder, and a figure's name taken by a folder (the other figures not left)
+    config = tmp_path / "c.yaml"
+    config.write_text(paper_path.read_text())
+    plots, out, gammas = tmp_path / "plots", tmp_path / "m.h5", ["90"]
+    if case == "same angle":
+        gammas = ["90", "90.0000001"]
+    elif case == "config":
+        out = config
+    elif case == "a figure":
+        out = plots / "table3.csv"
+    elif case == "the plots folder":
+        out = plots = tmp_path / "both"
+    else:
+        (plots / "table3.md").mkdir(parents=True)
+    before = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*"))
+    code, _, err = run(capsys, "motion", config, "--gamma", *gammas, "--out", out, "--plots", plots)
+    assert code == 2 and "Traceback" not in err, err
+    assert sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*")) == before
+    assert config.read_text() == paper_path.read_text()

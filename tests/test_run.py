@@ -199,6 +199,13 @@ def test_run_prints_one_json_object_and_writes_the_file(small_run):
     ]
     for f in figures:
         assert f.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and f.stat().st_size > 10_000
+    # a report whose figure's name is taken by a folder: refused once all are made, before
+    # any is moved in, so that no part of a report is left
+    taken = tmp_path / "taken" / "torus_energy.png"
+    taken.mkdir(parents=True)
+    p = run_cli("report", str(out), "--out", str(taken.parent))
+    assert p.returncode == 2 and "is a folder" in p.stderr and "Traceback" not in p.stderr
+    assert [f.name for f in taken.parent.iterdir()] == ["torus_energy.png"]
 
 
 def _check_xdmf(xdmf, h5, bowl_pose):

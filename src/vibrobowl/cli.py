@@ -268,29 +268,81 @@ def _os_problem(exc: OSError) -> str:
 # ---------------------------------------------------------------------------------------
 def _motion(args, scenario) -> dict:
     from .dynamics.study import run_study, summary
+    from .report.common import write_all
+    from .results import gamma_label, write_motion
 
     gammas = args.gamma or [scenario.machine.unbalance.separation_deg]
     for g in gammas:
         if not (math.isfinite(g) and 0.0 <= g < 360.0):
             raise ConfigError(f"--gamma {g:g}: a separation angle must be in [0, 360) deg")
-    if args.out is not None and args.out.is_dir():
-        raise UserError(f"--out '{args.out}' is a directory; give a file name (FILE.h5)")
-    if args.plots is not None and args.plots.exists() and not args.plots.is_dir():
-        raise UserError(f"--plots '{args.plots}' is a file; give a directory")
+    named: dict = {}
+    for k, g in enumerate(gammas):  # (each angle is a group of the results, named to 6 digits)
+        first = named.setdefault(gamma_label(g), k)
+        if first != k:
+            raise ConfigError(
+                f"--gamma {gammas[first]!r} and {g!r} are the same angle to the 6 digits that "
+                f"name its results ({gamma_label(g)}): give each angle once"
+            )
+    _check_motion_outputs(args)
 
     wants_startup = args.out is not None or args.plots is not None
     results = run_study(scenario, gammas, with_startup=wants_startup)
     out = summary(scenario, results)
+    new = args.out is not None and not args.out.exists()
     if args.out is not None:
-        from .results import write_motion
-
         write_motion(args.out, scenario, results, out["natural_frequencies_hz"])
-    written = _motion_plots(args.plots, scenario, results) if args.plots is not None else []
+    written = []
+    if args.plots is not None:
+        try:
+            written = write_all(
+                args.plots, lambda folder: _motion_plots(folder, scenario, results), "--plots"
+            )
+        except BaseException:
+            if new:  # (the results and their figures, or neither)
+                args.out.unlink(missing_ok=True)
+            raise
     if not args.json:
         _print_motion(out)
         for path in ([args.out] if args.out else []) + written:
             print(f"wrote {path}")
     return out
+
+
+def _check_out_file(out: Path, config) -> None:
+    """Refuse a results file ``--out`` that is a folder, or the config file it is run from."""
+    if out.is_dir():
+        raise UserError(f"--out '{out}' is a directory; give a file name (FILE.h5)")
+    if out.resolve() == Path(config).resolve():
+        raise UserError(f"--out '{out}' is the config file itself; give another file name")
+
+
+# the files `vibrobowl motion --plots DIR` writes there (report.dynamics)
+MOTION_FIGURES = (
+    "fig4_displacement.png",
+    "fig5_drive.png",
+    "fig6_trajectories.png",
+    "frequency_response.png",
+    "table3.csv",
+    "table3.md",
+)
+
+
+def _check_motion_outputs(args) -> None:
+    """Refuse, before the study, a ``--out`` that is a folder, the config file, the
+    ``--plots`` folder or one of its figures, and a ``--plots`` that is a file."""
+    out, plots = args.out, args.plots
+    if plots is not None and plots.exists() and not plots.is_dir():
+        raise UserError(f"--plots '{plots}' is a file; give a directory")
+    if out is None:
+        return
+    _check_out_file(out, args.config)
+    if plots is not None and out.resolve() == plots.resolve():
+        raise UserError(f"--out '{out}' is the --plots folder too; give each its own name")
+    if plots is not None and out.resolve() in {(plots / n).resolve() for n in MOTION_FIGURES}:
+        raise UserError(
+            f"--out '{out}' is one of the figures --plots writes ({', '.join(MOTION_FIGURES)}); "
+            "give another file name"
+        )
 
 
 def _motion_plots(folder: Path, scenario, results) -> list[Path]:
@@ -341,10 +393,8 @@ def _run(args, scenario) -> dict:
     from .results import write_run, write_run_xdmf, xdmf_path
 
     out = args.out if args.out is not None else Path(scenario.output.path)
-    if out.is_dir():
-        raise UserError(f"--out '{out}' is a directory; give a file name (FILE.h5)")
-    # the XDMF is written beside the results as FILE.xdmf: it must be another file, and the
-    # run must not write over its own config
+    _check_out_file(out, args.config)
+    # the XDMF is written beside the results as FILE.xdmf: it must be another file
     if xdmf_path(out).resolve() == out.resolve():
         raise UserError(
             f"--out '{out}' ends in .xdmf, the name of the XDMF file written beside the "
@@ -355,8 +405,6 @@ def _run(args, scenario) -> dict:
             f"--out '{out}': its XDMF file '{xdmf_path(out)}' would be a directory that is "
             "there; give another file name"
         )
-    if out.resolve() == Path(args.config).resolve():
-        raise UserError(f"--out '{out}' is the config file itself; give another file name")
 
     def sized(size):  # (the run checks its size itself, an absurd one refused with figures)
         if size.wall_time > budget.LONG:

@@ -10,9 +10,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import shutil
-import tempfile
 from pathlib import Path
 
 import h5py
@@ -23,8 +20,7 @@ from ..config import parse_yaml
 from ..errors import UserError
 from ..metrics.energy_maps import face_areas
 from ..metrics.exposure import exposure_stats
-from ..results.files import make_folder
-from .common import plt, save_png
+from .common import plt, save_png, write_all
 
 # what reading a damaged results file (or a sweep's summary) raises past the checks below:
 # h5py's read errors (OSError, and RuntimeError for a damaged link table), missing or
@@ -33,35 +29,21 @@ DAMAGED = (OSError, RuntimeError, KeyError, ValueError, TypeError, IndexError)
 
 
 def report(path: Path, out: Path) -> list[Path]:
-    """All figures of the results file (or sweep folder) ``path`` into folder ``out``: made in
-    a folder of their own inside ``out`` and moved into it at the end, so that a file that
-    cannot be read leaves no part of a report (a UserError names it)."""
-    path, out = Path(path), Path(out)
-    if out.exists() and not out.is_dir():
-        raise UserError(f"--out '{out}' is a file; give a directory")
-    made = not out.exists()
-    make_folder(out, f"--out '{out}': cannot make the folder")
-    try:
-        staging = Path(tempfile.mkdtemp(prefix=".report-", dir=out))
-    except OSError as exc:
-        raise UserError(f"--out '{out}': cannot make the folder ({exc.strerror})") from None
-    try:
+    """All figures of the results file (or sweep folder) ``path`` into folder ``out``, all or
+    none (:func:`~.common.write_all`): a file that cannot be read leaves no part of a report
+    (a UserError names it)."""
+    path = Path(path)
+
+    def make(folder: Path) -> list[Path]:
         try:
-            written = _figures(path, staging)
+            return _figures(path, folder)
         except DAMAGED as exc:
             raise UserError(
                 f"'{path}' cannot be read as vibrobowl results ({type(exc).__name__}: {exc}); "
                 "the file may be damaged"
             ) from None
-        final = []
-        for p in written:
-            final.append(out / p.relative_to(staging))
-            os.replace(p, final[-1])
-        return final
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
-        if made and not any(out.iterdir()):
-            out.rmdir()
+
+    return write_all(out, make)
 
 
 def _figures(path: Path, out: Path) -> list[Path]:
