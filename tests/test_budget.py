@@ -113,10 +113,11 @@ def test_check_refuses_what_does_not_fit_with_the_figures():
         (["media.count=100000000"], "GB of memory, more than this machine"),
         (["media.count=null", "media.fill_level=0.5", "media.radius=1e-5"], "TB of memory"),
         (["media.radius=1e-5"], "1,227,008,835,201 grid cells"),
-        (
+        (  # toroidal × (poloidal + profile) bins
             ["output.energy_map={toroidal_bins: 1000000, poloidal_bins: 1000000}"],
-            "an energy map of 1,000,000,000,000 bins",
+            "energy maps of 1,000,032,000,000 bins",
         ),
+        (["output.energy_map.profile_bins=1000000000"], "energy maps of 72,000,001,728 bins"),
         (  # the run-up from rest solved over 10^6 s before the DEM: 550 GB
             ["motion.mode=startup", "simulation.duration=1e6", "simulation.time_step=1"],
             "the run-up's solution over 1e+06 s",

@@ -168,6 +168,11 @@ BAD = [
     (["contacts.steel-wood={}"], "contacts.steel-wood", "'a-b' with a and b in materials"),
     (["parts.0.shape=null"], "parts.0.shape = None", "exactly one of shape and mesh"),
     (["machine.drive.breakdown_slip=1.5"], "machine.drive.breakdown_slip = 1.5", "less than 1"),
+    (  # (the slip law's s_m² + s² underflows to 0 at the synchronous speed)
+        ["machine.drive.breakdown_slip=1e-300"],
+        "machine.drive.breakdown_slip = 1e-300",
+        "at least 0.001",
+    ),
 ]
 
 

@@ -55,8 +55,8 @@ LONG = 600.0  # s: a run estimated longer than this says so before it starts
 ODE_BYTES_PER_REVOLUTION = 24 * (7 * 14 + 1) * 8 + 32 * 16 * 8
 # and the solve's time a simulated second (benchmarks/bench_dynamics.py: 0.64 s for 3 s)
 ODE_SECONDS_PER_SECOND = 0.21
-# the energy map's arrays of toroidal × poloidal bins, f64 (metrics.energy_maps.torus_map
-# and its results)
+# the energy maps' arrays of toroidal × poloidal and toroidal × profile bins, f64
+# (metrics.energy_maps.torus_map and profile_map, and their results)
 MAP_BYTES_PER_BIN = 4 * 8
 
 
@@ -75,7 +75,7 @@ class Estimate:
     steps: int
     bytes: int
     particle_bytes: int  # per particle (grain or member sphere)
-    map_bins: int = 0  # of the energy map (output.energy_map)
+    map_bins: int = 0  # of the energy maps (output.energy_map: torus and profile)
     ode_time: float = 0.0  # s of run-up from rest solved before the DEM starts
     ode_bytes: int = 0
     rows: int = 0  # the per-particle fields' length (rows_for), ≥ grains + members
@@ -98,7 +98,7 @@ class Estimate:
             f"{self.faces:,} faces × {FACE_BYTES} B, {self.cells:,} grid cells × "
             f"{CELL_BYTES} B, {self.raster:,} raster cells × {RASTER_BYTES} B, "
             f"{self.snapshots:,} snapshots of {self.grains:,} grains × "
-            f"{SNAPSHOT_BYTES} B, an energy map of {self.map_bins:,} bins × "
+            f"{SNAPSHOT_BYTES} B, energy maps of {self.map_bins:,} bins × "
             f"{MAP_BYTES_PER_BIN} B, "
             + (
                 f"the parts' maps of {self.part_faces:,} faces × {PART_FACE_BYTES} B, "
@@ -273,7 +273,7 @@ def estimate(scenario: Scenario, count: int | None = None, mesh=None, templates=
     base, per_slot, per_wall = _PARTICLE_BYTES[sim.precision]
     particle = base + per_slot * sim.neighbor_slots + per_wall * sim.wall_slots
     emap = scenario.output.energy_map
-    bins = emap.toroidal_bins * emap.poloidal_bins
+    bins = emap.toroidal_bins * (emap.poloidal_bins + emap.profile_bins)  # (both maps)
     motion = scenario.motion
     run_up = motion.mode == "startup" or (motion.mode == "coupled" and motion.start == "rest")
     ode_time = sim.longest + 1e-3 if run_up else 0.0  # (stages.fill solves that far)

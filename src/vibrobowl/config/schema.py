@@ -94,7 +94,9 @@ class Drive(_Section):
 
     synchronous_speed: Positive = 150.0  # rad/s, ω
     rated_power: Positive = 180.0  # W, P
-    breakdown_slip: Fraction = 0.15  # s_m, slip at the breakdown torque
+    # s_m, slip at the breakdown torque (a motor's is 0.05–0.5; below 1e-3 the slip law's
+    # s_m² + s² can vanish at the synchronous speed)
+    breakdown_slip: Annotated[float, Field(ge=1e-3, lt=1)] = 0.15
     breakdown_torque_factor: Positive = 2.2  # M_max = factor · P / ω (eq. 5)
     bearing_diameter: Positive = 0.02  # m, d
     bearing_friction: NonNegative = 0.004  # f, bearing friction coefficient
