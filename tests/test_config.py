@@ -167,6 +167,11 @@ BAD = [
     (["machine.damping_ratio=0.2"], "machine.damping_ratio = 0.2", "not both"),
     (["contacts.steel-wood={}"], "contacts.steel-wood", "'a-b' with a and b in materials"),
     (["parts.0.shape=null"], "parts.0.shape = None", "exactly one of shape and mesh"),
+    (
+        ["parts.0.shape=middle_phalanx", "parts.0.tip_diameter_mm=8"],
+        "parts.0.tip_diameter_mm = 8",
+        "applies to the distal_phalanx only",
+    ),
     (["machine.drive.breakdown_slip=1.5"], "machine.drive.breakdown_slip = 1.5", "less than 1"),
     (  # (the slip law's s_m² + s² underflows to 0 at the synchronous speed)
         ["machine.drive.breakdown_slip=1e-300"],

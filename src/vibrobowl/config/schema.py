@@ -350,6 +350,12 @@ class PartGroup(_Section):
                     raise _CrossCheck(
                         key, getattr(self, key), "applies to a built-in shape, not to a mesh part"
                     )
+        if self.tip_diameter_mm is not None and self.shape not in (None, "distal_phalanx"):
+            raise _CrossCheck(
+                "tip_diameter_mm",
+                self.tip_diameter_mm,
+                f"applies to the distal_phalanx only (a {self.shape} has no tip)",
+            )
         return self
 
 
