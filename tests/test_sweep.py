@@ -178,6 +178,14 @@ def test_a_failing_case_is_recorded_and_the_sweep_goes_on(tmp_path):
         ({"axes": {"media.count": [100]}, "repeat": 2}, "repeat: unknown key"),
         ({"axes": {"media.count": [100]}, "repeats": 0}, "repeats"),
         ({"axes": {"media.count": [-5]}}, "media.count"),
+        (  # one value twice (90 and 90.0 are one angle): the same run counted twice
+            {"axes": {"machine.unbalance.separation_deg": [90, 270, 90.0]}},
+            "cases case_0000 and case_0002 are one run",
+        ),
+        (  # seeds 1 and 2, each repeated with the next seed: seed 2 run twice
+            {"axes": {"simulation.seed": [1, 2]}, "repeats": 2},
+            "cases case_0000_r1 and case_0001_r0 are one run",
+        ),
     ],
 )
 def test_bad_sweep_files_are_clear_errors(tmp_path, spec, message):
@@ -211,6 +219,35 @@ def test_a_sweep_that_fails_before_its_cases_leaves_nothing(tmp_path, monkeypatc
     with pytest.raises(UserError, match="cannot reach the scheduler"):
         sweep.run(s, mine, dask="tcp://127.0.0.1:1")
     assert sorted(x.name for x in mine.iterdir()) == ["notes.txt"]
+
+
+def test_an_address_that_is_no_address_is_a_clear_error(tmp_path):
+    pytest.importorskip("dask.distributed")
+    s = sweep.load(_write(tmp_path, axes={"machine.unbalance.separation_deg": [90]}))
+    with pytest.raises(UserError, match="not a scheduler's address"):
+        sweep.run(s, tmp_path / "o", dask="not a url")
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_damaged_case_summary_runs_again_on_resume(tmp_path, monkeypatch):
+    """A case whose summary.json cannot be read is not done: --resume runs it again (and the
+    table is written), where it raised json's JSONDecodeError."""
+    ran = []
+
+    def run(self, config, items, out, resume, env):  # a case that ran and printed its summary
+        ran.append(Path(out).parent.name)
+        return worker.Outcome(0, '{"circulation_rate_rad_s": -0.4}', "")
+
+    monkeypatch.setattr(worker.Worker, "run", run)
+    s = sweep.load(_write(tmp_path, axes={"machine.unbalance.separation_deg": [90, 270]}))
+    out = tmp_path / "out"
+    sweep.run(s, out)
+    assert ran == ["case_0000", "case_0001"]
+    (out / "cases" / "case_0001" / "summary.json").write_text('{"circulation_rate')
+    rows = sweep.run(s, out, resume=True)
+    assert ran[2:] == ["case_0001"]
+    assert [r["status"] for r in rows] == ["done", "done"]
+    assert rows[1]["circulation_rate_rad_s"] == -0.4
 
 
 def test_missing_base_is_a_clear_error(tmp_path):

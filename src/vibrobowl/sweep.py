@@ -205,7 +205,36 @@ def load(path: str | Path) -> Sweep:
             case_id = f"case_{i:04d}" + (f"_r{r}" if spec.repeats > 1 else "")
             overrides = tuple(items + ([_item("simulation.seed", seed)] if r else []))
             sweep.cases.append(Case(case_id, values, r, seed, overrides))
+    _refuse_repeated_runs(path, sweep.cases)
     return sweep
+
+
+def _refuse_repeated_runs(path: Path, cases: list) -> None:
+    """A :class:`ConfigError` for two cases that are one run: the same values of the axes
+    (an axis value given twice) with the same seed (a ``simulation.seed`` axis whose
+    repeats take each other's seeds). Their results would be the same and counted as two."""
+    seen: dict = {}
+    for c in cases:
+        values = {k: v for k, v in c.values.items() if k != "simulation.seed"}
+        key = (_flow(_plain(values)), c.seed)
+        first = seen.setdefault(key, c)
+        if first is not c:
+            raise ConfigError(
+                f"sweep file '{path}': cases {first.id} and {c.id} are one run (values "
+                f"{values}, seed {c.seed}): give each axis value once, and use repeats "
+                "or a simulation.seed axis for the seeds, not both"
+            )
+
+
+def _plain(value: Any) -> Any:
+    """``value`` with whole floats as integers (90.0 and 90 are one angle), for comparing."""
+    if isinstance(value, float) and value.is_integer():
+        return int(value)
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in sorted(value.items(), key=lambda kv: str(kv[0]))}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    return value
 
 
 # --------------------------------------------------------------------------------------
@@ -215,8 +244,18 @@ def case_dir(out: Path, case: Case) -> Path:
     return Path(out) / "cases" / case.id
 
 
+def case_summary(out: Path, case: Case) -> dict | None:
+    """The case's ``summary.json``, or None when it has none, or one that cannot be read as
+    a summary (a damaged file: the case runs again on ``--resume``)."""
+    try:
+        summary = json.loads((case_dir(out, case) / "summary.json").read_text())
+    except (OSError, UnicodeDecodeError, ValueError):
+        return None
+    return summary if isinstance(summary, dict) else None
+
+
 def is_complete(out: Path, case: Case) -> bool:
-    return (case_dir(out, case) / "summary.json").is_file()
+    return case_summary(out, case) is not None
 
 
 def _die_with_parent():  # pragma: no cover - runs in the child
@@ -590,6 +629,11 @@ def _run_dask(sweep, out, todo, rows_as, address, workers, records, progress):
                 client = Client(address, timeout=30)
             except (OSError, TimeoutError) as exc:
                 raise UserError(f"--dask {address}: cannot reach the scheduler ({exc})") from None
+            except ValueError as exc:  # (no scheme or port: "not a url")
+                raise UserError(
+                    f"--dask {address!r}: not a scheduler's address ({exc}); give "
+                    "tcp://HOST:PORT, or local"
+                ) from None
         with client:
             # a LocalCluster shares this machine's cores; on a remote cluster a case takes one
             # thread (run one Dask worker per core there)
@@ -638,8 +682,8 @@ def write_table(sweep: Sweep, out: Path, records: dict | None = None) -> list[di
             "repeat": c.repeat,
             "seed": c.seed,
         }
-        if (folder / "summary.json").is_file():
-            summary = json.loads((folder / "summary.json").read_text())
+        summary = case_summary(out, c)
+        if summary is not None:
             row.update(status="done", error="", **RunSummary.flat(summary))
         else:
             rec = (records or {}).get(c.id)
