@@ -80,6 +80,15 @@ def test_units_off_by_1000_are_caught(tmp_path):
     geo.parametric_mesh(bowl()).export(small)
     with pytest.raises(ConfigError, match="set bowl.mesh_units: m"):
         geo.bowl_mesh(bowl(f"bowl.mesh={small}", "bowl.mesh_units=mm"))
+    # a size that no unit makes plausible: no hint to set the units the run has already
+    tiny = tmp_path / "bowl_tiny.stl"
+    mesh = geo.parametric_mesh(bowl())
+    mesh.apply_scale(0.02)  # 7.4 mm across in m, 7.4 µm in mm
+    mesh.export(tiny)
+    for units in ("m", "mm"):
+        with pytest.raises(ConfigError, match="no better: check the file's coordinates") as err:
+            geo.bowl_mesh(bowl(f"bowl.mesh={tiny}", f"bowl.mesh_units={units}"))
+        assert "set bowl.mesh_units" not in str(err.value)
 
 
 def test_unreadable_or_missing_file(tmp_path):

@@ -74,15 +74,19 @@ def read_mesh(
     if span <= 0:
         raise ConfigError(f"{what}: all its vertices are one point; it encloses nothing")
     units_key = key.rsplit(".", 1)[0] + ".mesh_units"
-    if span > plausible[1]:
+    if span > plausible[1] or span < plausible[0]:
+        other = {"m": "mm", "mm": "m"}[units]
+        in_other = span * (1e3 if units == "mm" else 1e-3)
+        fits = plausible[0] <= in_other <= plausible[1]
         raise ConfigError(
-            f"{what} spans {span:g} m with {units_key}: {units}; if "
-            f"the file is in millimetres set {units_key}: mm"
-        )
-    if span < plausible[0]:
-        raise ConfigError(
-            f"{what} spans {span:g} m with {units_key}: {units}; if "
-            f"the file is in metres set {units_key}: m"
+            f"{what} spans {span:g} m with {units_key}: {units}, outside "
+            f"{plausible[0]:g}–{plausible[1]:g} m; "
+            + (
+                f"if the file is in {_UNIT_WORDS[other]} set {units_key}: {other}"
+                if fits
+                else f"in {_UNIT_WORDS[other]} it would span {in_other:g} m, no better: "
+                "check the file's coordinates"
+            )
         )
     areas = mesh.area_faces
     degenerate = int(np.sum(areas <= 1e-12 * span**2))
@@ -93,6 +97,9 @@ def read_mesh(
             f"try again"
         )
     return mesh
+
+
+_UNIT_WORDS = {"m": "metres", "mm": "millimetres"}
 
 
 def _format_problem(kind: str, data: bytes) -> str | None:
