@@ -538,3 +538,13 @@ def test_the_walls_top_speed_and_the_overlap_it_would_give():
     stages.check_wall_speed(setup([0.99 * v_max / omega, 0, 0, 0, 0, 0]))
     with pytest.raises(ModelError, match=r"wall moves at up to .* m/s.*about 2[01]% of its"):
         stages.check_wall_speed(setup([1.01 * v_max / omega, 0, 0, 0, 0, 0]))
+
+
+def test_a_settle_chunk_is_bounded_in_steps():
+    # 0.01 s a chunk (526 steps at quick.yaml's 1.9e-5 s), but at most 20 000 steps: at
+    # 1e-9 s a chunk would be 10^7 steps, hours before a SIGTERM's checkpoint
+    from vibrobowl import stages
+
+    assert stages.settle_chunk(1.9e-5) == 526
+    assert stages.settle_chunk(1e-9) == stages.SETTLE_CHUNK_STEPS == 20_000
+    assert stages.settle_chunk(1.0) == 1

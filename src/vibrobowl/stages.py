@@ -34,8 +34,12 @@ from .summary import RunResult, RunSummary
 SAMPLES_PER_CYCLE = 4
 # Settled: translational kinetic energy below this fraction of Σ m·g·r.
 SETTLED = 1e-6
-# Settling runs in chunks of this many seconds between checks.
+# Settling runs in chunks of this many seconds between checks, and of at most this many
+# steps: a signal is honoured at the end of a chunk, and at a time step far below the
+# automatic one (1e-9 s: 10⁷ steps to 0.01 s) a chunk would take hours. (The automatic
+# step is 10–20 µs, 500–1 000 steps a chunk: the steps' bound applies below 5e-7 s.)
 SETTLE_CHUNK = 0.01
+SETTLE_CHUNK_STEPS = 20_000
 
 
 # Two blocks' circulation rates closer than this agree, whatever their ratio (rad/s): a
@@ -158,6 +162,12 @@ def _weight(setup: Setup) -> float:
     )
 
 
+def settle_chunk(dt: float) -> int:
+    """The steps of one chunk of settling at time step ``dt`` (s): ``SETTLE_CHUNK`` s, at most
+    ``SETTLE_CHUNK_STEPS`` steps."""
+    return min(max(int(round(SETTLE_CHUNK / dt)), 1), SETTLE_CHUNK_STEPS)
+
+
 def settle(
     setup: Setup, eng, progress: Progress, checkpoints: Checkpointer, observers, report=None
 ) -> None:
@@ -166,7 +176,7 @@ def settle(
     t = 0 (:func:`start_drive`)."""
     sim, dt = setup.scenario.simulation, setup.dt
     weight = _weight(setup)
-    chunk = max(int(round(SETTLE_CHUNK / dt)), 1)
+    chunk = settle_chunk(dt)
     while progress.settled < sim.settle_time - 0.5 * dt:
         steps = min(chunk, max(int(round((sim.settle_time - progress.settled) / dt)), 1))
         eng.run(steps)
