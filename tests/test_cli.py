@@ -243,7 +243,7 @@ def test_report_of_a_sweep_whose_table_is_damaged(capsys, tmp_path, bad):
     out = tmp_path / "figures"
     code, _, err = run(capsys, "report", folder, "--out", out)
     assert code == 2 and "Traceback" not in err
-    assert f"line 3: circulation_rate_rad_s = '{bad}' is not a finite number" in err, err
+    assert f"damaged: line 3: circulation_rate_rad_s = '{bad}' is not a finite number" in err, err
     assert not out.exists()
 
 
@@ -295,3 +295,15 @@ def test_motion_outputs_that_would_collide(capsys, tmp_path, paper_path, case):
     assert code == 2 and "Traceback" not in err, err
     assert sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*")) == before
     assert config.read_text() == paper_path.read_text()
+
+
+def test_report_of_a_sweep_whose_table_has_no_header(capsys, tmp_path):
+    # an empty (or cut) summary.csv is a damaged table, not a sweep with no case done
+    folder = tmp_path / "sweep"
+    folder.mkdir()
+    (folder / "sweep.yaml").write_text("axes:\n  machine.unbalance.separation_deg: [0, 90]\n")
+    (folder / "summary.csv").write_text("")
+    code, _, err = run(capsys, "report", folder, "--out", tmp_path / "figures")
+    assert code == 2 and "Traceback" not in err
+    assert "damaged: its header lacks case, status, machine.unbalance.separation_deg" in err, err
+    assert not (tmp_path / "figures").exists()

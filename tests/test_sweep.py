@@ -231,7 +231,8 @@ def test_an_address_that_is_no_address_is_a_clear_error(tmp_path):
 
 def test_a_damaged_case_summary_runs_again_on_resume(tmp_path, monkeypatch):
     """A case whose summary.json cannot be read is not done: --resume runs it again (and the
-    table is written), where it raised json's JSONDecodeError."""
+    table is written), where it raised json's JSONDecodeError; a damaged sweep.yaml is named
+    as damaged."""
     ran = []
 
     def run(self, config, items, out, resume, env):  # a case that ran and printed its summary
@@ -248,6 +249,10 @@ def test_a_damaged_case_summary_runs_again_on_resume(tmp_path, monkeypatch):
     assert ran[2:] == ["case_0001"]
     assert [r["status"] for r in rows] == ["done", "done"]
     assert rows[1]["circulation_rate_rad_s"] == -0.4
+    # a damaged sweep.yaml is said to be one, not "written by a different sweep"
+    (out / "sweep.yaml").write_text("base: [unclosed\n")
+    with pytest.raises(UserError, match="sweep.yaml' is damaged"):
+        sweep.run(s, out, resume=True)
 
 
 def test_missing_base_is_a_clear_error(tmp_path):

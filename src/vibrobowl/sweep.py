@@ -50,6 +50,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
+import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from . import config
@@ -537,7 +538,21 @@ def _prepare(sweep: Sweep, out: Path, resume: bool) -> list[Path]:
     if saved.is_file():
         if not resume:
             raise UserError(f"'{out}' already holds a sweep; --resume it, or choose another --out")
-        if saved.read_text() != resolved:
+        try:
+            before = saved.read_text()
+        except (OSError, UnicodeDecodeError) as exc:
+            raise UserError(f"--resume: '{saved}' cannot be read ({exc})") from None
+        if before != resolved:
+            try:
+                kept = config.parse_yaml(before)
+            except yaml.YAMLError:
+                kept = None
+            if not isinstance(kept, dict) or "cases" not in kept:
+                raise UserError(
+                    f"--resume: '{saved}' is damaged (not the resolved sweep `vibrobowl "
+                    "sweep` writes); the cases' results are kept in cases/: start the sweep "
+                    "in another folder"
+                )
             raise UserError(
                 f"--resume: '{saved}' was written by a different sweep (base, "
                 f"set, axes or repeats changed); resume with the same sweep file"

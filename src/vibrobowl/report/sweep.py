@@ -35,14 +35,17 @@ def load_rows(folder: Path) -> tuple[dict, list[dict]]:
     rows = []
     with open(table, newline="") as fh:
         reader = csv.DictReader(fh)
+        header = reader.fieldnames or ()
+        missing = [k for k in ("case", "status", *spec["axes"]) if k not in header]
+        if missing:
+            raise _damaged(table, f"its header lacks {', '.join(missing)}")
         for row in reader:
             for key in _NUMBERS.intersection(row):
                 if not _finite_or_empty(row[key]):
-                    raise UserError(
-                        f"'{table}' line {reader.line_num}: {key} = {row[key]!r} is not a "
-                        "finite number (the sweep writes numbers or nothing there); the file "
-                        "is damaged: `vibrobowl sweep SWEEP.yaml --out DIR --resume` writes "
-                        "it again from the cases' folders"
+                    raise _damaged(
+                        table,
+                        f"line {reader.line_num}: {key} = {row[key]!r} is not a finite number "
+                        "(the sweep writes numbers or nothing there)",
                     )
             rows.append({k: _number(v) for k, v in row.items()})
     return spec, rows
@@ -51,6 +54,13 @@ def load_rows(folder: Path) -> tuple[dict, list[dict]]:
 # the columns of summary.csv that hold a number or nothing: the run summaries' (JSON, which
 # holds no NaN or infinity), less its flag and path, and each case's repeat and seed
 _NUMBERS = (set(RunSummary.flat({})) - {"steady", "output"}) | {"repeat", "seed"}
+
+
+def _damaged(table: Path, what: str) -> UserError:
+    return UserError(
+        f"'{table}' is damaged: {what}; `vibrobowl sweep SWEEP.yaml --out DIR --resume` "
+        "writes it again from the cases' folders"
+    )
 
 
 def _finite_or_empty(text) -> bool:
