@@ -199,6 +199,10 @@ def test_a_charge_that_compresses_the_springs_solid_exits_2(paper_path):
     loaded(paper_path, most * 0.99)
     with pytest.raises(ModelError, match=r"design\.charge_mass \(--charge-mass\) = 50 kg"):
         loaded(paper_path, 50)
+    # one spring (Q/6 holds 10.5 kg): the empty machine is the cause, not the charge
+    with pytest.raises(ModelError, match=r"^machine\.mass = 13\.55 kg alone is too heavy") as err:
+        loaded(paper_path, 0, "machine.springs.count=1")
+    assert "charge_mass" not in str(err.value)
 
 
 # --------------------------------------------------------------------------------------

@@ -195,15 +195,21 @@ def loaded_report(scenario: Scenario) -> dict:
     max_weight = coil_bind_weight(mach.springs)
     if weight >= max_weight:
         most = max_weight / mach.gravity - mach.mass
-        allowed = (
-            f"at most {most:.3g} kg with machine.springs as they are"
-            if most > 0
-            else "machine.mass alone is too heavy for machine.springs"
+        solid = (
+            f"the springs would be compressed solid (coils touching: the loaded pitch of "
+            f"eqs. 16–18 down to the wire diameter), which {max_weight / mach.gravity:.3g} kg "
+            "does"
         )
+        if most <= 0:  # (the empty machine: the charge is not the cause)
+            raise ModelError(
+                f"machine.mass = {mach.mass:g} kg alone is too heavy for machine.springs "
+                f"(count {mach.springs.count}): under its weight {solid}; raise "
+                "machine.springs.count or machine.springs.wire_diameter, or lower machine.mass"
+            )
         raise ModelError(
             f"design.charge_mass (--charge-mass) = {mc:g} kg: under the weight of "
-            f"{mach.mass + mc:g} kg the springs would be compressed solid (coils touching: the "
-            f"loaded pitch of eqs. 16–18 down to the wire diameter); {allowed}"
+            f"{mach.mass + mc:g} kg {solid}; at most {most:.3g} kg with machine.springs as "
+            "they are"
         )
     x, phi = des.linear_amplitude_mm * 1e-3, des.angular_amplitude_rad
     loaded = loaded_machine(mach, mc, bowl.mean_radius, bowl.center_height)
