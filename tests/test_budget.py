@@ -163,3 +163,6 @@ def test_a_long_run_says_how_long_before_it_starts(tmp_path):
         proc.wait()
     assert first.startswith("vibrobowl run: at least 8,719,102 steps of 2,192 particles")
     assert "roughly 79.6 min" in first
+    # (quick.yaml's three parts, not built yet: at 64 spheres each at most, as the schema's
+    # default fill.max_spheres; the figures differ from the check once they are built)
+    assert "(the parts counted at 192 spheres at most, their maps not yet)" in first

@@ -408,10 +408,17 @@ def _run(args, scenario) -> dict:
 
     def sized(size):  # (the run checks its size itself, an absurd one refused with figures)
         if size.wall_time > budget.LONG:
+            # (from the scenario alone: the parts, not built yet, counted at their
+            # fill.max_spheres and without their maps; checked again once built)
+            parts = (
+                f" (the parts counted at {size.members:,} spheres at most, their maps not yet)"
+                if size.members
+                else ""
+            )
             print(
                 f"vibrobowl run: at least {size.steps:,} steps of "
                 f"{size.grains + size.members:,} particles, about "
-                f"{budget.size_words(size.bytes)} of memory: roughly "
+                f"{budget.size_words(size.bytes)} of memory{parts}: roughly "
                 f"{budget.duration_words(size.wall_time)} at {budget.RATE / 1e6:g} M "
                 f"particle-steps/s (more cores run faster)",
                 file=sys.stderr,
