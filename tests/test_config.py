@@ -151,6 +151,7 @@ BAD = [
         "allowed here: poloidal, toroidal",
     ),
     (["simulation.precision=f16"], "simulation.precision = 'f16'", "'f32' or 'f64'"),
+    (["motion.startup_time=1e9"], "motion.startup_time = 1000000000.0", "at most 600"),
     (["simulation.time_step=-1e-5"], "simulation.time_step = -1e-05", "greater than 0"),
     (
         ["simulation.measure_from=2"],

@@ -286,6 +286,18 @@ def _motion(args, scenario) -> dict:
     _check_motion_outputs(args)
 
     wants_startup = args.out is not None or args.plots is not None
+    if wants_startup:
+        from . import budget
+
+        solve = len(gammas) * scenario.motion.startup_time * budget.ODE_SECONDS_PER_SECOND
+        if solve > MOTION_SAYS_AFTER:
+            print(
+                f"vibrobowl motion: solving {len(gammas)} run-up(s) of "
+                f"{scenario.motion.startup_time:g} s (motion.startup_time): roughly "
+                f"{budget.duration_words(solve)}",
+                file=sys.stderr,
+                flush=True,
+            )
     results = run_study(scenario, gammas, with_startup=wants_startup)
     out = summary(scenario, results)
     new = args.out is not None and not args.out.exists()
@@ -315,6 +327,9 @@ def _check_out_file(out: Path, config) -> None:
     if out.resolve() == Path(config).resolve():
         raise UserError(f"--out '{out}' is the config file itself; give another file name")
 
+
+# a run-up solve estimated longer than this (s) is announced before it starts
+MOTION_SAYS_AFTER = 10.0
 
 # the files `vibrobowl motion --plots DIR` writes there (report.dynamics)
 MOTION_FIGURES = (

@@ -220,7 +220,10 @@ class Motion(_Section):
     # pose at t = 0 while the charge settles) or from rest (the bowl free on its springs,
     # sagging under the charge, while it settles; then the run-up through resonance)
     start: Literal["steady", "rest"] = "steady"
-    startup_time: Positive = 3.0  # s of run-up from rest to simulate (time history, figures)
+    # s of run-up from rest that `vibrobowl motion` solves (time history, figures): the
+    # paper's machine is steady within 2 s; the solve takes about 0.2 s a simulated second
+    # and γ, so 600 s is two minutes an angle (and ~200 MB of dense output)
+    startup_time: Annotated[float, Field(gt=0, le=600)] = 3.0
     rtol: Annotated[float, Field(gt=0, lt=1e-2)] = 1e-8  # ODE solver relative tolerance
 
 
