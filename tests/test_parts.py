@@ -285,3 +285,17 @@ def test_the_template_cache_keeps_the_recently_used_within_its_limit(tmp_path, m
     monkeypatch.setattr(template_cache, "LIMIT", size // 2)  # (smaller than one file)
     template_cache.store("fifth", block)
     assert sorted(p.name for p in folder.glob("*.npz")) == ["fifth.npz"]
+
+
+@pytest.mark.parametrize(
+    "given,blamed",
+    [
+        ({"tip_diameter_mm": 100}, "tip_diameter_mm = 100"),
+        ({"joint_diameter_mm": 100}, "joint_diameter_mm = 100"),
+        ({"diameter_mm": 100}, "diameter_mm = 100"),
+        ({"length_mm": 5}, "joint_diameter_mm = 14"),  # (the distal's widest default)
+    ],
+)
+def test_a_phalanx_too_short_for_its_heads_names_the_widest(given, blamed):
+    with pytest.raises(ConfigError, match=f"lower parts.0.{blamed} or raise parts.0.length_mm"):
+        parts.phalanx_mesh("distal_phalanx", key="parts.0", **given)

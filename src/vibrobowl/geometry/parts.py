@@ -88,11 +88,18 @@ def phalanx_mesh(
     rj = 0.5e-3 * dims["joint_diameter_mm"]
     distal = shape == "distal_phalanx"
     rt = 0.5e-3 * (dims["tip_diameter_mm"] or dims["diameter_mm"])
-    if 2 * rj > length or 2 * max(rs, rt) > length:
+    if 2 * max(rj, rs, rt) > length:
+        # (the widest of the diameters a shape of this kind has is the one to lower)
+        widest = max(
+            ("joint_diameter_mm", rj),
+            ("diameter_mm", rs),
+            ("tip_diameter_mm", rt if distal and dims["tip_diameter_mm"] else 0.0),
+            key=lambda kv: kv[1],
+        )[0]
         raise ConfigError(
             f"{key}.length_mm = {dims['length_mm']:g}: a {shape} that short "
             f"cannot have heads of {2e3 * max(rj, rs, rt):g} mm diameter; lower "
-            f"{key}.joint_diameter_mm/diameter_mm or raise {key}.length_mm"
+            f"{key}.{widest} = {dims[widest]:g} or raise {key}.length_mm"
         )
     z = np.linspace(0.0, length, _PROFILE_POINTS)
 
