@@ -194,6 +194,19 @@ def test_a_part_of_several_shells(tmp_path):
     assert mesh.volume == pytest.approx(2 * 0.02 * 0.01 * 0.01, rel=1e-12)
 
 
+def test_a_mesh_of_huge_coordinates_is_named_by_its_size(tmp_path):
+    # 1e31 m across: refused by its span before trimesh's vertex merge, which overflows
+    # there (with NumPy's warnings) and left "all its vertices are one point"
+    import warnings
+
+    huge = tmp_path / "huge.stl"
+    trimesh.creation.icosphere(subdivisions=1, radius=5e30).export(huge)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        message = _refused(lambda path: _part(path, "m"), huge)
+    assert "spans 1e+31 m with parts.0.mesh_units: m" in message, message
+
+
 def test_names_and_folders_that_are_no_mesh_files(tmp_path):
     notes = tmp_path / "bowl.txt"
     notes.write_text("v 0 0 0\n")

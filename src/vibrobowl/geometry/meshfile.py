@@ -67,10 +67,10 @@ def read_mesh(
             f"{what}: {bad} of its {len(faces)} triangles have a vertex that is not a finite "
             f"number (NaN or infinity); repair or export the mesh again"
         )
-    mesh.process()  # (what trimesh.load does by default: vertices merged)
-    if units == "mm":
-        mesh.apply_scale(1e-3)
-    span = float(np.max(mesh.extents))
+    # the size in metres, checked before trimesh's vertex merge (which overflows on
+    # coordinates of 1e31 and would leave "one point")
+    used = vertices[faces].reshape(-1, 3)
+    span = float(np.max(used.max(axis=0) - used.min(axis=0))) * (1e-3 if units == "mm" else 1.0)
     if span <= 0:
         raise ConfigError(f"{what}: all its vertices are one point; it encloses nothing")
     units_key = key.rsplit(".", 1)[0] + ".mesh_units"
@@ -88,6 +88,9 @@ def read_mesh(
                 "check the file's coordinates"
             )
         )
+    mesh.process()  # (what trimesh.load does by default: vertices merged)
+    if units == "mm":
+        mesh.apply_scale(1e-3)
     areas = mesh.area_faces
     degenerate = int(np.sum(areas <= 1e-12 * span**2))
     if degenerate:
