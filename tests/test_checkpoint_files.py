@@ -13,6 +13,7 @@ import pytest
 
 from helpers import QUICK, VIBROBOWL
 from vibrobowl import checkpoint, config
+from vibrobowl.errors import UserError
 
 SMALL = [
     "media.count=300",
@@ -45,13 +46,15 @@ def _resume(out: Path, *extra):
 class _Fake:
     """A state's arrays as State.to_numpy gives them (no Taichi needed to write a record)."""
 
+    def __init__(self, x=None):
+        self.x = np.zeros((3, 3)) if x is None else x
+
     def to_numpy(self):
-        return {"x": np.zeros((3, 3)), "steps": np.array(0), "time_origin": np.array(0.0)}
+        return {"x": self.x, "steps": np.array(0), "time_origin": np.array(0.0)}
 
 
-def _record(path: Path, sets=()):
-    """A checkpoint file of the config with SMALL (+ ``sets``): the record of a run that has
-    not begun (its observers' as they start), fake state arrays."""
+def _observers():
+    """A run's observers as they start."""
     from vibrobowl.observers import (
         CirculationObserver,
         EnergyObserver,
@@ -60,15 +63,21 @@ def _record(path: Path, sets=()):
         TrajectoryObserver,
     )
 
-    scenario = config.load(QUICK, [*SMALL, *sets])
-    observers = (
+    return (
         CirculationObserver(None, 0.135, 0.0),
         EnergyObserver(),
         SnapshotObserver(0.05, 1e-5),
         TrajectoryObserver(),
         MachineObserver(),
     )
-    checkpoint.save(path, scenario, _Fake(), checkpoint.Progress(), observers)
+
+
+def _record(path: Path, sets=(), progress=None, state=None):
+    """A checkpoint file of the config with SMALL (+ ``sets``): the record of a run that has
+    not begun (its observers' as they start, or ``progress``), fake state arrays."""
+    scenario = config.load(QUICK, [*SMALL, *sets])
+    progress = checkpoint.Progress() if progress is None else progress
+    checkpoint.save(path, scenario, state or _Fake(), progress, _observers())
     return path
 
 
@@ -139,6 +148,44 @@ def test_a_damaged_record(out, tmp_path):
 def test_a_checkpoint_of_another_config(out):
     _record(checkpoint.path_for(out), ["simulation.seed=7"])
     assert "different scenario" in _resume(out)
+
+
+@pytest.mark.parametrize(
+    "edit,named",
+    [
+        ({"done": "5"}, "done"),
+        ({"done": -5}, "done"),
+        ({"done": 9, "total": 4}, "done"),
+        ({"stage": "measure"}, "stage"),
+        ({"settled": float("nan")}, "settled"),
+        ({"steady": 1}, "steady"),
+        ({"later": 1}, "later"),
+    ],
+)
+def test_a_progress_record_out_of_kind_or_range(tmp_path, edit, named):
+    """A record edited or damaged (its JSON still valid): each value checked, where a string
+    raised a TypeError and a negative count resumed a run from before its start."""
+    progress = checkpoint.Progress(stage="vibrate", settled=0.05, done=4, total=100)
+    path = _record(tmp_path / "c.npz", progress=progress)
+    with np.load(path) as data:
+        arrays = {k: data[k] for k in data.files}
+    meta = json.loads(str(arrays["meta"][()]))
+    meta["progress"].update(edit)
+    arrays["meta"] = np.array(json.dumps(meta))
+    np.savez(path, **arrays)
+    with pytest.raises(UserError, match=rf"is damaged \(its progress record: {named}\)"):
+        checkpoint.load(path, config.load(QUICK, SMALL), _observers())
+
+
+def test_a_state_that_is_not_finite(tmp_path):
+    x = np.zeros((3, 3))
+    x[1, 2] = np.nan
+    path = _record(tmp_path / "c.npz", state=_Fake(x))
+    with pytest.raises(UserError, match="values of state/x that are not finite"):
+        checkpoint.load(path, config.load(QUICK, SMALL), _observers())
+    path = _record(tmp_path / "c.npz")  # (and the record as written resumes)
+    _, progress = checkpoint.load(path, config.load(QUICK, SMALL), _observers())
+    assert progress == checkpoint.Progress()
 
 
 @pytest.mark.slow

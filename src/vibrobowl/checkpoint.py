@@ -10,8 +10,9 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
 import zipfile
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
 import numpy as np
@@ -141,8 +142,49 @@ def load(path: Path, scenario: Scenario, observers) -> tuple[dict, Progress]:
                 meta["observers"][obs.name],
                 {k[len(prefix) :]: data[k] for k in data.files if k.startswith(prefix)},
             )
-        progress = Progress(**meta["progress"])
+        progress = _progress(path, meta["progress"])
+        bad = next(
+            (k for k, a in state.items() if a.dtype.kind == "f" and not np.isfinite(a).all()),
+            None,
+        )
+        if bad is not None:
+            raise UserError(
+                f"--resume: the checkpoint '{path}' holds values of state/{bad} that are not "
+                "finite numbers (a run that blew up, or a damaged file); " + _AFRESH
+            )
     return state, progress
+
+
+def _progress(path, record: dict) -> Progress:
+    """The :class:`Progress` of a checkpoint's record, each value checked for its kind and
+    range (a record edited or damaged would resume a run from nowhere)."""
+    names = {f.name for f in fields(Progress)}
+
+    def count(v):
+        return isinstance(v, int) and not isinstance(v, bool) and v >= 0
+
+    def seconds(v):
+        return isinstance(v, (int, float)) and not isinstance(v, bool) and 0 <= v < math.inf
+
+    checks = {
+        "stage": lambda v: v in ("settle", "vibrate"),
+        "settled": seconds,
+        "done": count,
+        "vib_time": seconds,
+        "total": count,
+        "steady": lambda v: v is None or isinstance(v, bool),
+    }
+    wrong = sorted(set(record) ^ names) + [
+        k for k, ok in checks.items() if k in record and not ok(record[k])
+    ]
+    if not wrong and record["total"] and record["done"] > record["total"]:
+        wrong = ["done"]
+    if wrong:
+        raise UserError(
+            f"--resume: the checkpoint '{path}' is damaged (its progress record: "
+            f"{', '.join(wrong)}); " + _AFRESH
+        )
+    return Progress(**record)
 
 
 def restore_state(path: Path, state, arrays: dict) -> None:
