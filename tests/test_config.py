@@ -254,3 +254,15 @@ def test_a_bowl_resolution_beyond_its_bound_is_refused(key, value):
     # TypeError after the mesh's build
     with pytest.raises(ConfigError, match=f"bowl.resolution.{key}"):
         from_mapping({}, [f"bowl.resolution.{key}={value}"])
+
+
+def test_a_sweep_file_given_as_a_config_and_the_other_way_round():
+    # each named for what it is, with the command that runs it
+    from helpers import QUICK
+    from vibrobowl import sweep
+
+    gamma = QUICK.parent / "sweep_gamma.yaml"
+    with pytest.raises(ConfigError, match=r"is a sweep file .*`vibrobowl sweep .*sweep_gamma"):
+        config.load(gamma)
+    with pytest.raises(ConfigError, match=r"is a scenario config .*`vibrobowl run .*quick.yaml`"):
+        sweep.load(QUICK)

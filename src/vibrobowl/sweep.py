@@ -129,6 +129,12 @@ def read_spec(path: str | Path) -> SweepSpec:
     data = config.read_yaml(path, "sweep file")
     if not isinstance(data, dict):
         raise ConfigError(f"sweep file '{path}' must hold a mapping (base:, axes:, ...)")
+    if "base" not in data and set(data) & set(config.Scenario.model_fields):
+        raise ConfigError(
+            f"sweep file '{path}' is a scenario config (machine:, bowl:, ...), not a sweep: "
+            f"run it with `vibrobowl run {path}`, or sweep it from a file of base: {path} "
+            "and axes:"
+        )
     try:
         spec = SweepSpec.model_validate(data)
     except ValidationError as exc:

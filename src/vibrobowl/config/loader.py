@@ -169,6 +169,11 @@ def load(path: str | Path, overrides: typing.Sequence[str] = ()) -> Scenario:
             f"config file '{path}' must hold a mapping of sections "
             f"(machine:, bowl:, ...), not a {type(data).__name__}"
         )
+    if "base" in data and "axes" in data and not set(data) & set(Scenario.model_fields):
+        raise ConfigError(
+            f"config file '{path}' is a sweep file (base:, axes:), not a scenario: run it "
+            f"with `vibrobowl sweep {path}`"
+        )
     return from_mapping(data, overrides, source=str(path))
 
 
