@@ -546,5 +546,62 @@ def test_a_settle_chunk_is_bounded_in_steps():
     from vibrobowl import stages
 
     assert stages.settle_chunk(1.9e-5) == 526
-    assert stages.settle_chunk(1e-9) == stages.SETTLE_CHUNK_STEPS == 20_000
+    assert stages.settle_chunk(1e-9) == stages.CHUNK_STEPS == 20_000
     assert stages.settle_chunk(1.0) == 1
+
+
+def test_a_signal_inside_a_chunk_of_vibration_resumes_to_the_same_result(tmp_path, monkeypatch):
+    # pieces of 7 steps (stages.CHUNK_STEPS, 20 000 in earnest: a chunk is one sample's
+    # 500-2 500 steps at the automatic time step): the same bits as whole chunks; a stop
+    # asked for in the vibration's first chunk saves the checkpoint after the first piece,
+    # with the chunk's end, and the resumed run samples where the uninterrupted one does
+    from vibrobowl import checkpoint, stages
+    from vibrobowl.checkpoint import Interrupted
+    from vibrobowl.dem.engine import Engine
+
+    scenario = config.load(
+        QUICK,
+        [
+            "media.count=200",
+            "parts=[]",
+            "simulation.threads=1",
+            "simulation.settle_time=0.01",
+            # (blocks of two samples' steps: the first chunk ends at a sample, not a mark)
+            "simulation.duration=0.1",
+            "simulation.measure_from=0",
+        ],
+    )
+    whole = run(scenario)
+    monkeypatch.setattr(stages, "CHUNK_STEPS", 7)
+    pieces = run(scenario)
+    saved = tmp_path / "r.checkpoint.npz"
+    vibrating = []  # (a SIGTERM in the vibration's first piece: asked for as the piece runs)
+    start_drive, engine_run = stages.start_drive, Engine.run
+
+    def started(setup, eng):
+        start_drive(setup, eng)
+        vibrating.append(True)
+
+    def run_piece(self, n_steps):
+        engine_run(self, n_steps)
+        if vibrating:
+            checkpoint.request_stop(15)
+
+    monkeypatch.setattr(stages, "start_drive", started)
+    monkeypatch.setattr(Engine, "run", run_piece)
+    try:
+        with pytest.raises(Interrupted):
+            run(scenario, checkpoint=saved)
+    finally:
+        checkpoint.clear_stop()
+        monkeypatch.setattr(Engine, "run", engine_run)
+    with np.load(saved) as data:
+        progress = json.loads(str(data["meta"][()]))["progress"]
+    every = progress["chunk_end"] - (progress["done"] - 7)  # (one sample's steps)
+    assert progress["chunk_end"] > progress["done"] and every > 7
+    resumed = run(scenario, checkpoint=saved, resume=True)
+    for other in (pieces, resumed):
+        np.testing.assert_array_equal(other.positions, whole.positions)
+        np.testing.assert_array_equal(other.time, whole.time)
+        np.testing.assert_array_equal(other.toroidal, whole.toroidal)
+        np.testing.assert_array_equal(other.wall_energy, whole.wall_energy)

@@ -26,8 +26,9 @@ from .results import atomic_path
 class Progress:
     """Where the pipeline is: the stage (``settle`` | ``vibrate``), the settling done (s),
     the vibration steps done, the wall time spent vibrating (s), the vibration's steps in
-    all (0: not yet set; ``simulation.until_steady`` lengthens it) and whether the window's
-    last blocks agreed (``vibrobowl.stages.vibrate``)."""
+    all (0: not yet set; ``simulation.until_steady`` lengthens it), whether the window's
+    last blocks agreed, and where a chunk of vibration cut short by a signal was to end
+    (``vibrobowl.stages.vibrate``)."""
 
     stage: str = "settle"
     settled: float = 0.0
@@ -35,6 +36,7 @@ class Progress:
     vib_time: float = 0.0
     total: int = 0
     steady: bool | None = None
+    chunk_end: int = 0  # the vibration step a chunk a signal cut short was to end at (or 0)
 
 
 def path_for(out: Path) -> Path:
@@ -173,12 +175,17 @@ def _progress(path, record: dict) -> Progress:
         "vib_time": seconds,
         "total": count,
         "steady": lambda v: v is None or isinstance(v, bool),
+        "chunk_end": count,
     }
-    wrong = sorted(set(record) ^ names) + [
+    # (a key missing is a record of an earlier version: its default)
+    wrong = sorted(set(record) - names) + [
         k for k, ok in checks.items() if k in record and not ok(record[k])
     ]
-    if not wrong and record["total"] and record["done"] > record["total"]:
+    whole = {**asdict(Progress()), **record}
+    if not wrong and whole["total"] and whole["done"] > whole["total"]:
         wrong = ["done"]
+    if not wrong and whole["chunk_end"] and not whole["done"] < whole["chunk_end"]:
+        wrong = ["chunk_end"]
     if wrong:
         raise UserError(
             f"--resume: the checkpoint '{path}' is damaged (its progress record: "

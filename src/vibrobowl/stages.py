@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .checkpoint import Checkpointer, Progress
+from .checkpoint import Checkpointer, Progress, stop_requested
 from .config import Scenario
 from .summary import RunResult, RunSummary
 
@@ -34,12 +34,14 @@ from .summary import RunResult, RunSummary
 SAMPLES_PER_CYCLE = 4
 # Settled: translational kinetic energy below this fraction of Σ m·g·r.
 SETTLED = 1e-6
-# Settling runs in chunks of this many seconds between checks, and of at most this many
-# steps: a signal is honoured at the end of a chunk, and at a time step far below the
-# automatic one (1e-9 s: 10⁷ steps to 0.01 s) a chunk would take hours. (The automatic
-# step is 10–20 µs, 500–1 000 steps a chunk: the steps' bound applies below 5e-7 s.)
+# Settling runs in chunks of this many seconds between checks.
 SETTLE_CHUNK = 0.01
-SETTLE_CHUNK_STEPS = 20_000
+# The most steps the engine runs before a signal is looked at: a signal's checkpoint is
+# taken there, and at a time step far below the automatic one (1e-9 s: 10⁷ steps to 0.01 s
+# of settling or a quarter revolution of vibration) a chunk would take hours. (The
+# automatic step is 10–20 µs: 500–1 000 steps a settling chunk, 500–2 500 a vibration's
+# sample; the bound applies below about 5e-7 s.)
+CHUNK_STEPS = 20_000
 
 
 # Two blocks' circulation rates closer than this agree, whatever their ratio (rad/s): a
@@ -164,8 +166,8 @@ def _weight(setup: Setup) -> float:
 
 def settle_chunk(dt: float) -> int:
     """The steps of one chunk of settling at time step ``dt`` (s): ``SETTLE_CHUNK`` s, at most
-    ``SETTLE_CHUNK_STEPS`` steps."""
-    return min(max(int(round(SETTLE_CHUNK / dt)), 1), SETTLE_CHUNK_STEPS)
+    ``CHUNK_STEPS`` steps."""
+    return min(max(int(round(SETTLE_CHUNK / dt)), 1), CHUNK_STEPS)
 
 
 def settle(
@@ -314,11 +316,22 @@ def vibrate(
             if progress.done >= progress.total:
                 break
             continue
-        steps = min(every, progress.total - progress.done, next_mark() - progress.done)
-        t0 = time.perf_counter()
-        eng.run(steps)
-        progress.vib_time += time.perf_counter() - t0
-        progress.done += steps
+        # to the next sample (or mark): that chunk's planned end, or the end of a chunk a
+        # signal cut short, kept in its checkpoint, so that the samples fall where an
+        # uninterrupted run has them
+        target = progress.chunk_end or progress.done + min(
+            every, progress.total - progress.done, next_mark() - progress.done
+        )
+        while progress.done < target:  # in pieces of CHUNK_STEPS at most
+            steps = min(target - progress.done, CHUNK_STEPS)
+            t0 = time.perf_counter()
+            eng.run(steps)
+            progress.vib_time += time.perf_counter() - t0
+            progress.done += steps
+            if progress.done < target and stop_requested():
+                progress.chunk_end = target
+                checkpoints.maybe_save(eng.state, progress, observers)  # (saves and stops)
+        progress.chunk_end = 0
         sample()
         if report:
             report(
