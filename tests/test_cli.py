@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from vibrobowl import cli
+from vibrobowl.report import dynamics as dynamics_figures
 
 COORDS = ["x", "y", "z", "phi", "theta", "psi"]
 
@@ -107,6 +108,7 @@ def test_motion_writes_hdf5_plots_and_table3(capsys, paper_path, tmp_path):
         "table3.csv",
         "table3.md",
     }
+    assert set(dynamics_figures.FIGURES) == names  # (what --out is checked against)
     for p in plots.glob("*.png"):
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     table = (plots / "table3.md").read_text()

@@ -269,35 +269,14 @@ def _os_problem(exc: OSError) -> str:
 def _motion(args, scenario) -> dict:
     from .dynamics.study import run_study, summary
     from .report.common import write_all
-    from .results import gamma_label, write_motion
+    from .results import write_motion
 
     gammas = args.gamma or [scenario.machine.unbalance.separation_deg]
-    for g in gammas:
-        if not (math.isfinite(g) and 0.0 <= g < 360.0):
-            raise ConfigError(f"--gamma {g:g}: a separation angle must be in [0, 360) deg")
-    named: dict = {}
-    for k, g in enumerate(gammas):  # (each angle is a group of the results, named to 6 digits)
-        first = named.setdefault(gamma_label(g), k)
-        if first != k:
-            raise ConfigError(
-                f"--gamma {gammas[first]!r} and {g!r} are the same angle to the 6 digits that "
-                f"name its results ({gamma_label(g)}): give each angle once"
-            )
+    _check_gammas(gammas)
     _check_motion_outputs(args)
-
     wants_startup = args.out is not None or args.plots is not None
     if wants_startup:
-        from . import budget
-
-        solve = len(gammas) * scenario.motion.startup_time * budget.ODE_SECONDS_PER_SECOND
-        if solve > MOTION_SAYS_AFTER:
-            print(
-                f"vibrobowl motion: solving {len(gammas)} run-up(s) of "
-                f"{scenario.motion.startup_time:g} s (motion.startup_time): roughly "
-                f"{budget.duration_words(solve)}",
-                file=sys.stderr,
-                flush=True,
-            )
+        _announce_run_ups(scenario, len(gammas))
     results = run_study(scenario, gammas, with_startup=wants_startup)
     out = summary(scenario, results)
     new = args.out is not None and not args.out.exists()
@@ -321,41 +300,76 @@ def _motion(args, scenario) -> dict:
 
 
 def _check_out_file(out: Path, config) -> None:
-    """Refuse a results file ``--out`` that is a folder, or the config file it is run from."""
+    """Refuse a results file ``--out`` that is a folder, under a file, or the config file it
+    is run from."""
+    from .results.files import not_a_folder
+
     if out.is_dir():
         raise UserError(f"--out '{out}' is a directory; give a file name (FILE.h5)")
+    if problem := not_a_folder(out.parent):
+        raise UserError(f"cannot write '{out}': {problem}")
     if out.resolve() == Path(config).resolve():
         raise UserError(f"--out '{out}' is the config file itself; give another file name")
+
+
+def _check_gammas(gammas: list[float]) -> None:
+    """Refuse an angle outside [0, 360), and two that name one group of the results (to
+    the 6 digits of :func:`vibrobowl.results.gamma_label`)."""
+    from .results import gamma_label
+
+    named: dict = {}
+    for k, g in enumerate(gammas):
+        if not (math.isfinite(g) and 0.0 <= g < 360.0):
+            raise ConfigError(f"--gamma {g:g}: a separation angle must be in [0, 360) deg")
+        first = named.setdefault(gamma_label(g), k)
+        if first != k:
+            raise ConfigError(
+                f"--gamma {gammas[first]!r} and {g!r} are the same angle to the 6 digits that "
+                f"name its results ({gamma_label(g)}): give each angle once"
+            )
 
 
 # a run-up solve estimated longer than this (s) is announced before it starts
 MOTION_SAYS_AFTER = 10.0
 
-# the files `vibrobowl motion --plots DIR` writes there (report.dynamics)
-MOTION_FIGURES = (
-    "fig4_displacement.png",
-    "fig5_drive.png",
-    "fig6_trajectories.png",
-    "frequency_response.png",
-    "table3.csv",
-    "table3.md",
-)
+
+def _announce_run_ups(scenario, count: int) -> None:
+    """Say on stderr how long the ``count`` run-ups will take to solve, if long."""
+    from . import budget
+
+    solve = count * scenario.motion.startup_time * budget.ODE_SECONDS_PER_SECOND
+    if solve > MOTION_SAYS_AFTER:
+        print(
+            f"vibrobowl motion: solving {count} run-up(s) of {scenario.motion.startup_time:g} s "
+            f"(motion.startup_time): roughly {budget.duration_words(solve)}",
+            file=sys.stderr,
+            flush=True,
+        )
 
 
 def _check_motion_outputs(args) -> None:
-    """Refuse, before the study, a ``--out`` that is a folder, the config file, the
-    ``--plots`` folder or one of its figures, and a ``--plots`` that is a file."""
+    """Refuse, before the study, a ``--plots`` that is a file or has a figure's name taken
+    by a folder, and a ``--out`` that is a folder, the config file, the ``--plots`` folder
+    or one of its figures."""
+    from .report.dynamics import FIGURES
+
     out, plots = args.out, args.plots
-    if plots is not None and plots.exists() and not plots.is_dir():
-        raise UserError(f"--plots '{plots}' is a file; give a directory")
+    if plots is not None:
+        if plots.exists() and not plots.is_dir():
+            raise UserError(f"--plots '{plots}' is a file; give a directory")
+        taken = next((plots / name for name in FIGURES if (plots / name).is_dir()), None)
+        if taken is not None:  # (report.common.write_all would refuse it after the study)
+            raise UserError(f"--plots '{plots}': '{taken}' is a folder; remove it, or give another")
     if out is None:
         return
     _check_out_file(out, args.config)
-    if plots is not None and out.resolve() == plots.resolve():
+    if plots is None:
+        return
+    if out.resolve() == plots.resolve():
         raise UserError(f"--out '{out}' is the --plots folder too; give each its own name")
-    if plots is not None and out.resolve() in {(plots / n).resolve() for n in MOTION_FIGURES}:
+    if out.resolve() in {(plots / name).resolve() for name in FIGURES}:
         raise UserError(
-            f"--out '{out}' is one of the figures --plots writes ({', '.join(MOTION_FIGURES)}); "
+            f"--out '{out}' is one of the figures --plots writes ({', '.join(FIGURES)}); "
             "give another file name"
         )
 
@@ -585,9 +599,10 @@ def _parts(args, scenario) -> dict:
     import numpy as np
 
     from .dem.setup import part_templates
+    from .results.files import not_a_folder
 
-    if args.out is not None and args.out.exists() and not args.out.is_dir():
-        raise UserError(f"--out '{args.out}' is a file; give a directory")
+    if args.out is not None and (problem := not_a_folder(args.out)):  # (before the fills)
+        raise UserError(f"--out '{args.out}': {problem}; give a directory")
     base = Path(args.config).resolve().parent
     templates = part_templates(scenario, base)
     out = {
@@ -610,9 +625,11 @@ def _parts(args, scenario) -> dict:
         ]
     }
     if args.out is not None:
+        from .report.common import write_all
         from .report.parts import fill_views
 
-        out["figures"] = [str(fill_views(templates, args.out))]
+        made = write_all(args.out, lambda folder: [fill_views(templates, folder)])
+        out["figures"] = [str(p) for p in made]
     if not args.json:
         if not templates:
             print("no parts in this config")

@@ -19,6 +19,17 @@ from ..results import atomic_path
 from .common import plt
 from .common import save_png as _save
 
+# the files the figures and the table below write into their folder (`vibrobowl motion
+# --plots DIR`, whose --out may not be one of them)
+FIGURES = (
+    "fig4_displacement.png",
+    "fig5_drive.png",
+    "fig6_trajectories.png",
+    "frequency_response.png",
+    "table3.csv",
+    "table3.md",
+)
+
 
 def fig4_displacements(result: GammaResult, out: Path) -> Path:
     """Fig. 4: x, y of the centre of mass and the tilt φ against time, from rest."""

@@ -47,10 +47,15 @@ def make_folder(folder: str | Path, what: str) -> None:
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        on_way = [folder, *folder.parents]
-        file = next((p for p in on_way if p.exists() and not p.is_dir()), None)
-        why = f"'{file}' is a file, not a folder" if file else exc.strerror or exc
-        raise UserError(f"{what}: {why}") from None
+        raise UserError(f"{what}: {not_a_folder(folder) or exc.strerror or exc}") from None
+
+
+def not_a_folder(folder: str | Path) -> str | None:
+    """Why ``folder`` cannot be a folder — "'X' is a file, not a folder" for it or a folder
+    on the way that is a file — or None (a check before work whose output goes there)."""
+    folder = Path(folder)
+    file = next((p for p in (folder, *folder.parents) if p.exists() and not p.is_dir()), None)
+    return f"'{file}' is a file, not a folder" if file else None
 
 
 def _umask() -> int:
