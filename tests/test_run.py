@@ -559,12 +559,11 @@ def test_a_signal_inside_a_chunk_of_vibration_resumes_to_the_same_result(tmp_pat
     from vibrobowl.checkpoint import Interrupted
     from vibrobowl.dem.engine import Engine
 
-    scenario = config.load(
+    scenario = config.load(  # (SMALL's grains without parts: the until_steady test's shape)
         QUICK,
         [
-            "media.count=200",
+            *SMALL,
             "parts=[]",
-            "simulation.threads=1",
             "simulation.settle_time=0.01",
             # (blocks of two samples' steps: the first chunk ends at a sample, not a mark)
             "simulation.duration=0.1",
