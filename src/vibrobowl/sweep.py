@@ -471,8 +471,7 @@ def _run_cases(sweep, out, workers, dask, progress) -> list[dict]:
         _run_local(sweep, out, todo, shapes, rows_as, workers, threads, records, progress)
     else:
         _run_dask(sweep, out, todo, rows_as, dask, workers, records, progress)
-    rows = write_table(sweep, out, records)
-    return rows
+    return write_table(sweep, out, records)
 
 
 def _shapes(sweep: Sweep, cases: list) -> tuple[dict, dict, dict]:
@@ -528,9 +527,7 @@ def _folder(out: Path) -> list[Path]:
         raise UserError(f"--out '{out}' is a file; give a directory")
     from .results.files import make_folder
 
-    made = [] if out.is_dir() else [out]
-    make_folder(out, f"--out '{out}': cannot make the folder")
-    return made
+    return [out] if make_folder(out, f"--out '{out}': cannot make the folder") else []
 
 
 def _prepare(sweep: Sweep, out: Path, resume: bool) -> list[Path]:

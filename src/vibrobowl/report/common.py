@@ -36,8 +36,7 @@ def write_all(out: Path, make: Callable[[Path], list[Path]], option: str = "--ou
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise UserError(f"{option} '{out}' is a file; give a directory")
-    made = not out.exists()
-    make_folder(out, f"{option} '{out}': cannot make the folder")
+    made = make_folder(out, f"{option} '{out}': cannot make the folder")
     try:
         staging = Path(tempfile.mkdtemp(prefix=".figures-", dir=out))
     except OSError as exc:

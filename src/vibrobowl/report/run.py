@@ -65,8 +65,6 @@ def _figures(path: Path, out: Path) -> list[Path]:
                 f"'{path}' is not a vibrobowl run results file (no "
                 f"{', '.join(missing) or 'summary'}); `vibrobowl run` writes one"
             )
-        if out.exists() and not out.is_dir():
-            raise UserError(f"--out '{out}' is a file; give a directory")
         scenario = parse_yaml(f.attrs["config"])  # (written by Scenario.to_yaml)
         summary = json.loads(f.attrs["summary"])
         figures = [

@@ -84,8 +84,6 @@ def _number(text: str):
 def report(folder: Path, out: Path) -> list[Path]:
     folder = Path(folder)
     spec, rows = load_rows(folder)
-    if Path(out).exists() and not Path(out).is_dir():
-        raise UserError(f"--out '{out}' is a file; give a directory")
     axes = list(spec["axes"])
     done = [r for r in rows if r["status"] == "done"]
     if not done:

@@ -39,15 +39,17 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
         tmp.unlink(missing_ok=True)
 
 
-def make_folder(folder: str | Path, what: str) -> None:
-    """Make ``folder`` and the folders above it; a :class:`UserError` starting with ``what``
-    if the system refuses (a folder on the way that is a file is named as one: the system
-    says "File exists" of it)."""
+def make_folder(folder: str | Path, what: str) -> bool:
+    """Make ``folder`` and the folders above it; whether it was not there before. A
+    :class:`UserError` starting with ``what`` if the system refuses (a folder on the way
+    that is a file is named as one: the system says "File exists" of it)."""
     folder = Path(folder)
+    made = not folder.is_dir()
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise UserError(f"{what}: {not_a_folder(folder) or exc.strerror or exc}") from None
+    return made
 
 
 def not_a_folder(folder: str | Path) -> str | None:
