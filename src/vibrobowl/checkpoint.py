@@ -12,7 +12,7 @@ import contextlib
 import json
 import math
 import zipfile
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
@@ -160,7 +160,6 @@ def load(path: Path, scenario: Scenario, observers) -> tuple[dict, Progress]:
 def _progress(path, record: dict) -> Progress:
     """The :class:`Progress` of a checkpoint's record, each value checked for its kind and
     range (a record edited or damaged would resume a run from nowhere)."""
-    names = {f.name for f in fields(Progress)}
 
     def count(v):
         return isinstance(v, int) and not isinstance(v, bool) and v >= 0
@@ -177,8 +176,9 @@ def _progress(path, record: dict) -> Progress:
         "steady": lambda v: v is None or isinstance(v, bool),
         "chunk_end": count,
     }
-    # (a key missing is a record of an earlier version: its default)
-    wrong = sorted(set(record) - names) + [
+    # (a key missing is a record of an earlier version: its default; a field of Progress
+    # without a check here is refused as unknown, so that none goes unchecked)
+    wrong = sorted(set(record) - set(checks)) + [
         k for k, ok in checks.items() if k in record and not ok(record[k])
     ]
     whole = {**asdict(Progress()), **record}

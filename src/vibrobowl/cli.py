@@ -268,11 +268,9 @@ def _os_problem(exc: OSError) -> str:
 # ---------------------------------------------------------------------------------------
 def _motion(args, scenario) -> dict:
     from .dynamics.study import run_study, summary
-    from .report.common import write_all
-    from .results import write_motion
 
     gammas = args.gamma or [scenario.machine.unbalance.separation_deg]
-    _check_gammas(gammas)
+    _check_gammas(gammas, named=args.out is not None)
     _check_motion_outputs(args)
     wants_startup = args.out is not None or args.plots is not None
     if wants_startup:
@@ -281,9 +279,13 @@ def _motion(args, scenario) -> dict:
     out = summary(scenario, results)
     new = args.out is not None and not args.out.exists()
     if args.out is not None:
+        from .results import write_motion  # (h5py: imported for the results file only)
+
         write_motion(args.out, scenario, results, out["natural_frequencies_hz"])
     written = []
     if args.plots is not None:
+        from .report.common import write_all  # (matplotlib: imported for figures only)
+
         try:
             written = write_all(
                 args.plots, lambda folder: _motion_plots(folder, scenario, results), "--plots"
@@ -312,16 +314,19 @@ def _check_out_file(out: Path, config) -> None:
         raise UserError(f"--out '{out}' is the config file itself; give another file name")
 
 
-def _check_gammas(gammas: list[float]) -> None:
-    """Refuse an angle outside [0, 360), and two that name one group of the results (to
-    the 6 digits of :func:`vibrobowl.results.gamma_label`)."""
-    from .results import gamma_label
-
-    named: dict = {}
-    for k, g in enumerate(gammas):
+def _check_gammas(gammas: list[float], named: bool) -> None:
+    """Refuse an angle outside [0, 360), and, for a results file (``named``), two that name
+    one group of it (to the 6 digits of :func:`vibrobowl.results.gamma_label`)."""
+    for g in gammas:
         if not (math.isfinite(g) and 0.0 <= g < 360.0):
             raise ConfigError(f"--gamma {g:g}: a separation angle must be in [0, 360) deg")
-        first = named.setdefault(gamma_label(g), k)
+    if not named:
+        return
+    from .results import gamma_label  # (h5py: imported for the results file only)
+
+    groups: dict = {}
+    for k, g in enumerate(gammas):
+        first = groups.setdefault(gamma_label(g), k)
         if first != k:
             raise ConfigError(
                 f"--gamma {gammas[first]!r} and {g!r} are the same angle to the 6 digits that "
@@ -348,26 +353,24 @@ def _announce_run_ups(scenario, count: int) -> None:
 
 
 def _check_motion_outputs(args) -> None:
-    """Refuse, before the study, a ``--plots`` that is a file or has a figure's name taken
-    by a folder, and a ``--out`` that is a folder, the config file, the ``--plots`` folder
-    or one of its figures."""
-    from .report.dynamics import FIGURES
-
+    """Refuse, before the study, a ``--out`` that is a folder or the config file, a
+    ``--plots`` that is a file or has a figure's name taken by a folder, and a ``--out``
+    that is the ``--plots`` folder or one of its figures."""
     out, plots = args.out, args.plots
-    if plots is not None:
-        if plots.exists() and not plots.is_dir():
-            raise UserError(f"--plots '{plots}' is a file; give a directory")
-        taken = next((plots / name for name in FIGURES if (plots / name).is_dir()), None)
-        if taken is not None:  # (report.common.write_all would refuse it after the study)
-            raise UserError(f"--plots '{plots}': '{taken}' is a folder; remove it, or give another")
-    if out is None:
-        return
-    _check_out_file(out, args.config)
+    if out is not None:
+        _check_out_file(out, args.config)
     if plots is None:
         return
-    if out.resolve() == plots.resolve():
+    from .report.dynamics import FIGURES  # (matplotlib: imported for figures only)
+
+    if plots.exists() and not plots.is_dir():
+        raise UserError(f"--plots '{plots}' is a file; give a directory")
+    taken = next((plots / name for name in FIGURES if (plots / name).is_dir()), None)
+    if taken is not None:  # (report.common.write_all would refuse it after the study)
+        raise UserError(f"--plots '{plots}': '{taken}' is a folder; remove it, or give another")
+    if out is not None and out.resolve() == plots.resolve():
         raise UserError(f"--out '{out}' is the --plots folder too; give each its own name")
-    if out.resolve() in {(plots / name).resolve() for name in FIGURES}:
+    if out is not None and out.resolve() in {(plots / name).resolve() for name in FIGURES}:
         raise UserError(
             f"--out '{out}' is one of the figures --plots writes ({', '.join(FIGURES)}); "
             "give another file name"
